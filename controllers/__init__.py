@@ -1,0 +1,1 @@
+"""Controllers: agents mapping an observation to an action behind one predict() protocol."""

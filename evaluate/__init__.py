@@ -1,0 +1,1 @@
+"""Comparison of controllers on the paper tests and flips (python -m evaluate)."""

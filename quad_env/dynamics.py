@@ -1,0 +1,160 @@
+"""The plant's pure-function dynamics over a leading batch axis: mixer (eq. 2), eq. (1), RK4.
+
+The plant state is 17 numbers ``[p(3), v(3), q(4, w first), Ω(3), ω_rotors(4)]`` (world frame
+z up for p and v, body frame for Ω). These NumPy functions are the reference implementation
+shared by everything that simulates (the map builder included); the environments run the
+numba twin in :mod:`quad_env._kernel`, which the tests compare against them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quad_env.params import PARAM_FIELDS, TS, QuadrotorParams
+from quad_env.rotations import quat_mul, quat_to_matrix
+
+STATE_DIM = 17
+POS = slice(0, 3)
+VEL = slice(3, 6)
+QUAT = slice(6, 10)
+RATE = slice(10, 13)
+ROTORS = slice(13, 17)
+
+_P = {name: i for i, name in enumerate(PARAM_FIELDS)}
+
+
+def params_array(params: QuadrotorParams | np.ndarray) -> np.ndarray:
+    """Parameters as an array (..., 12) in the order of ``PARAM_FIELDS``."""
+    if isinstance(params, QuadrotorParams):
+        return params.as_array()
+    return np.asarray(params, dtype=float)
+
+
+def _col(p: np.ndarray, name: str) -> np.ndarray:
+    """One parameter as an array that broadcasts against a batch (..., 1)."""
+    return p[..., _P[name], None]
+
+
+def mixer_matrix(params: QuadrotorParams) -> np.ndarray:
+    """The 4×4 matrix M of eq. (2): ``[f, Γx, Γy, Γz] = M [ω1², ω2², ω3², ω4²]``."""
+    kt, kc, arm = params.kt, params.kc, params.L
+    return np.array(
+        [
+            [kt, kt, kt, kt],
+            [kt * arm, kt * arm, -kt * arm, -kt * arm],
+            [-kt * arm, kt * arm, kt * arm, -kt * arm],
+            [-kc, kc, -kc, kc],
+        ]
+    )
+
+
+def mix(omega: np.ndarray, params: QuadrotorParams | np.ndarray) -> np.ndarray:
+    """Thrust and torques ``[f, Γx, Γy, Γz]`` (N, N m) of rotor speeds ω (rad/s), eq. (2).
+
+    ``omega`` has shape (..., 4); ``params`` is a :class:`QuadrotorParams` or an array
+    (..., 12) of per-sample parameters.
+    """
+    p = params_array(params)
+    w2 = np.asarray(omega, dtype=float) ** 2
+    kt, kc, arm = _col(p, "kt")[..., 0], _col(p, "kc")[..., 0], _col(p, "L")[..., 0]
+    s1, s2, s3, s4 = w2[..., 0], w2[..., 1], w2[..., 2], w2[..., 3]
+    return np.stack(
+        [
+            kt * (s1 + s2 + s3 + s4),
+            kt * arm * (s1 + s2 - s3 - s4),
+            kt * arm * (-s1 + s2 + s3 - s4),
+            kc * (-s1 + s2 - s3 + s4),
+        ],
+        axis=-1,
+    )
+
+
+def derivative(
+    state: np.ndarray,
+    omega_cmd: np.ndarray,
+    params: QuadrotorParams | np.ndarray,
+    motor: bool = True,
+) -> np.ndarray:
+    """Time derivative of the plant state, eq. (1) corrected as in DESIGN.md.
+
+    ``m v̇ = f R e3 − m g e3 − R D Rᵀ v``, ``q̇ = ½ q ⊗ (0, Ω)``, ``J Ω̇ = (J Ω) × Ω + Γ``, and
+    with ``motor`` the first-order rotor lag ``ω̇ = (ω_cmd − ω)/τ``; without it (or with
+    τ = 0) the rotors turn at the commanded speed and their derivative is zero.
+    ``state`` (..., 17), ``omega_cmd`` (..., 4) in rad/s.
+    """
+    p = params_array(params)
+    state = np.asarray(state, dtype=float)
+    omega_cmd = np.asarray(omega_cmd, dtype=float)
+    tau = _col(p, "motor_tau")
+    lagged = motor & (tau > 0.0)
+    rotors = np.where(lagged, state[..., ROTORS], omega_cmd)
+    wrench = mix(rotors, p)
+    q = state[..., QUAT]
+    rate = state[..., RATE]
+    rot = quat_to_matrix(q)
+    mass = _col(p, "mass")
+
+    thrust_world = wrench[..., :1] * rot[..., :, 2]
+    v_body = np.einsum("...ji,...j->...i", rot, state[..., VEL])
+    drag = np.stack(
+        [_col(p, "drag_xy")[..., 0], _col(p, "drag_xy")[..., 0], _col(p, "drag_z")[..., 0]],
+        axis=-1,
+    )
+    drag_world = np.einsum("...ij,...j->...i", rot, drag * v_body)
+    accel = (thrust_world - drag_world) / mass
+    accel[..., 2] -= _col(p, "g")[..., 0]
+
+    zeros = np.zeros_like(rate[..., :1])
+    q_dot = 0.5 * quat_mul(q, np.concatenate([zeros, rate], axis=-1))
+
+    inertia = np.stack([_col(p, n)[..., 0] for n in ("Ix", "Iy", "Iz")], axis=-1)
+    rate_dot = (np.cross(inertia * rate, rate) + wrench[..., 1:]) / inertia
+
+    safe_tau = np.where(lagged, tau, 1.0)
+    rotor_dot = np.where(lagged, (omega_cmd - state[..., ROTORS]) / safe_tau, 0.0)
+    return np.concatenate([state[..., VEL], accel, q_dot, rate_dot, rotor_dot], axis=-1)
+
+
+def rk4_step(
+    state: np.ndarray,
+    omega_cmd: np.ndarray,
+    h: float,
+    params: QuadrotorParams | np.ndarray,
+    motor: bool = True,
+) -> np.ndarray:
+    """One classical Runge–Kutta step of length h with the command held, then q renormalised."""
+    p = params_array(params)
+    lagged = motor & (_col(p, "motor_tau") > 0.0)
+    state = np.array(state, dtype=float)
+    state[..., ROTORS] = np.where(lagged, state[..., ROTORS], omega_cmd)
+    k1 = derivative(state, omega_cmd, p, motor)
+    k2 = derivative(state + 0.5 * h * k1, omega_cmd, p, motor)
+    k3 = derivative(state + 0.5 * h * k2, omega_cmd, p, motor)
+    k4 = derivative(state + h * k3, omega_cmd, p, motor)
+    out = state + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    out[..., QUAT] /= np.linalg.norm(out[..., QUAT], axis=-1, keepdims=True)
+    return out
+
+
+def integrate(
+    state: np.ndarray,
+    omega_cmd: np.ndarray,
+    params: QuadrotorParams | np.ndarray,
+    dt: float = TS,
+    substeps: int = 4,
+    motor: bool = True,
+) -> np.ndarray:
+    """Advance the state by one control period dt with ``substeps`` fixed RK4 steps (ZOH input)."""
+    h = dt / substeps
+    for _ in range(substeps):
+        state = rk4_step(state, omega_cmd, h, params, motor)
+    return state
+
+
+def hover_state(params: QuadrotorParams, altitude: float = 2.5) -> np.ndarray:
+    """Level hover at rest at ``altitude`` m with every rotor at the hover speed, shape (17,)."""
+    s = np.zeros(STATE_DIM)
+    s[2] = altitude
+    s[6] = 1.0
+    s[ROTORS] = params.hover_omega
+    return s

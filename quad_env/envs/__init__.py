@@ -1,0 +1,1 @@
+"""The task environments, one per file: attitude tracking, flip and hover recovery."""

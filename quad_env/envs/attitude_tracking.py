@@ -1,0 +1,85 @@
+"""quad_env/AttitudeTracking-v0: the paper's test 1, tracking roll, pitch, yaw 0.5 sin(t − i)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from quad_env.core import COMMON_DOC, QuadrotorEnv
+from quad_env.dynamics import hover_state
+from quad_env.params import QuadrotorParams
+from quad_env.references import PAPER_ALTITUDE, tracking_reference
+
+
+class TrackingTask:
+    """Attitude references ``y_di = A sin(w t − i)`` (i = 1, 2, 3), altitude held."""
+
+    option_keys: tuple[str, ...] = ()
+
+    def __init__(self, amplitude: float, frequency: float, altitude: float) -> None:
+        for name, value in (("amplitude", amplitude), ("frequency", frequency)):
+            if not np.isfinite(value) or value < 0:
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if not np.isfinite(altitude) or not 0 < altitude <= 50:
+            raise ValueError(f"altitude must be in (0, 50] m, got {altitude!r}")
+        self.amplitude, self.frequency, self.altitude = amplitude, frequency, altitude
+
+    def sample(
+        self, rng: np.random.Generator, n: int, params: QuadrotorParams, options: dict[str, Any]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        return np.tile(hover_state(params, self.altitude), (n, 1)), np.zeros((n, 0))
+
+    def reference(
+        self, t: np.ndarray, task_params: np.ndarray, params: QuadrotorParams
+    ) -> np.ndarray:
+        return tracking_reference(
+            t, params, self.amplitude, frequency=self.frequency, altitude=self.altitude
+        )
+
+
+class AttitudeTrackingEnv(QuadrotorEnv):
+    """Track the paper's roll-pitch-yaw reference while holding altitude (paper test 1).
+
+    ## Description
+
+    Section 4 of "A numerical approach for attitude control of a quadrotor": the attitude
+    reference is built from Z-Y-X Euler angles ``roll = A sin(w t − 1)``,
+    ``pitch = A sin(w t − 2)``, ``yaw = A sin(w t − 3)`` (A = 0.5 rad, w = 1 rad/s), with the
+    exact body rates and angular accelerations of that motion as feed-forward; the altitude
+    set point is held at 2.5 m.
+
+    ## Starting State
+
+    Level hover at rest at the set-point altitude, rotors at the hover speed. The reference
+    starts at roll −0.42, pitch −0.45, yaw −0.07 rad, so the first second is a transient.
+
+    ## Arguments (this task)
+
+    | keyword | default | meaning |
+    |---------|---------|---------|
+    | amplitude | 0.5 | A, rad |
+    | frequency | 1.0 | w, rad/s |
+    | altitude | 2.5 | altitude set point, m |
+
+    Registered with ``max_episode_steps=1000`` (10 s).
+
+    ## Version History
+
+    * v0: initial version.
+    """
+
+    horizon = 10.0
+
+    def __init__(
+        self,
+        *,
+        amplitude: float = 0.5,
+        frequency: float = 1.0,
+        altitude: float = PAPER_ALTITUDE,
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(TrackingTask(amplitude, frequency, altitude), **kwargs)
+
+
+AttitudeTrackingEnv.__doc__ = (AttitudeTrackingEnv.__doc__ or "") + COMMON_DOC

@@ -1,0 +1,97 @@
+"""quad_env/Hover-v0: recover level hover from a random attitude and body rates."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from quad_env.core import COMMON_DOC, QuadrotorEnv
+from quad_env.dynamics import QUAT, RATE, hover_state
+from quad_env.params import QuadrotorParams
+from quad_env.references import PAPER_ALTITUDE, hover_reference
+from quad_env.rotations import quat_exp, quat_mul
+
+
+class HoverTask:
+    """Random initial tilt (≤ max_tilt about a random horizontal axis), heading and rates.
+
+    The reference is level at the initial heading, so the task is tilt and rate recovery;
+    task parameters per episode: (altitude, yaw).
+    """
+
+    option_keys: tuple[str, ...] = ()
+
+    def __init__(self, max_tilt: float, max_rate: float, altitude: float) -> None:
+        if not np.isfinite(max_tilt) or not 0 <= max_tilt <= np.pi:
+            raise ValueError(f"max_tilt must be in [0, π] rad, got {max_tilt!r}")
+        if not np.isfinite(max_rate) or not 0 <= max_rate <= 50:
+            raise ValueError(f"max_rate must be in [0, 50] rad/s, got {max_rate!r}")
+        if not np.isfinite(altitude) or not 0 < altitude <= 50:
+            raise ValueError(f"altitude must be in (0, 50] m, got {altitude!r}")
+        self.max_tilt, self.max_rate, self.altitude = max_tilt, max_rate, altitude
+
+    def sample(
+        self, rng: np.random.Generator, n: int, params: QuadrotorParams, options: dict[str, Any]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        states = np.tile(hover_state(params, self.altitude), (n, 1))
+        yaw = rng.uniform(-np.pi, np.pi, size=n)
+        heading = np.zeros((n, 3))
+        heading[:, 2] = yaw
+        direction = rng.uniform(-np.pi, np.pi, size=n)
+        tilt = self.max_tilt * np.sqrt(rng.uniform(0.0, 1.0, size=n))
+        tilt_vec = np.stack([np.cos(direction), np.sin(direction), np.zeros(n)], 1) * tilt[:, None]
+        states[:, QUAT] = quat_mul(quat_exp(tilt_vec), quat_exp(heading))
+        states[:, RATE] = rng.uniform(-self.max_rate, self.max_rate, size=(n, 3))
+        return states, np.stack([np.full(n, self.altitude), yaw], axis=1)
+
+    def reference(
+        self, t: np.ndarray, task_params: np.ndarray, params: QuadrotorParams
+    ) -> np.ndarray:
+        return hover_reference(t, params, task_params[:, 0], task_params[:, 1])
+
+
+class HoverEnv(QuadrotorEnv):
+    """Recover level hover at the set-point altitude from a random attitude and body rates.
+
+    ## Description
+
+    Each episode starts tilted by up to ``max_tilt`` (uniform over the disc of tilt vectors)
+    about a random horizontal axis, at a random heading, spinning at up to ``max_rate`` about
+    each body axis. The reference is level at the initial heading with zero rates, the
+    altitude set point at 2.5 m.
+
+    ## Starting State
+
+    Position (0, 0, altitude), velocity zero, rotors at hover speed, attitude and rates random
+    as above (drawn from ``env.np_random``).
+
+    ## Arguments (this task)
+
+    | keyword | default | meaning |
+    |---------|---------|---------|
+    | max_tilt | π/6 | largest initial tilt, rad (30°) |
+    | max_rate | 1.0 | largest initial |Ω_i|, rad/s |
+    | altitude | 2.5 | altitude set point, m |
+
+    Registered with ``max_episode_steps=300`` (3 s).
+
+    ## Version History
+
+    * v0: initial version.
+    """
+
+    horizon = 3.0
+
+    def __init__(
+        self,
+        *,
+        max_tilt: float = np.pi / 6,
+        max_rate: float = 1.0,
+        altitude: float = PAPER_ALTITUDE,
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(HoverTask(max_tilt, max_rate, altitude), **kwargs)
+
+
+HoverEnv.__doc__ = (HoverEnv.__doc__ or "") + COMMON_DOC

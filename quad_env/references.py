@@ -1,0 +1,162 @@
+"""Reference generators of the paper's tests, vectorised over time: RPY tracking, flips, hover.
+
+Each returns reference vectors of shape (n, REF_DIM) in the layout
+:data:`quad_env.observation.REF_LAYOUT` (physical units): desired attitude, body rates and
+angular acceleration (exact derivatives, not finite differences), the torque feed-forward
+``J Ω̇_r − (J Ω_r) × Ω_r``, and the vertical set point. Thrust feed-forward is zero (none).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quad_env.observation import REF_DIM, REF_LAYOUT
+from quad_env.params import QuadrotorParams
+from quad_env.rotations import rpy_to_quat
+
+#: Altitude of the paper's tests, m.
+PAPER_ALTITUDE = 2.5
+
+_R = REF_LAYOUT.slices
+
+
+def pack_reference(
+    q: np.ndarray,
+    omega: np.ndarray,
+    domega: np.ndarray,
+    params: QuadrotorParams,
+    z: np.ndarray | float,
+    vz: np.ndarray | float = 0.0,
+    az: np.ndarray | float = 0.0,
+    thrust: np.ndarray | float = 0.0,
+) -> np.ndarray:
+    """Reference vectors (n, REF_DIM) from their parts; the torque feed-forward is derived."""
+    n = q.shape[0]
+    out = np.zeros((n, REF_DIM))
+    inertia = params.inertia
+    out[:, _R["q_ref"]] = q
+    out[:, _R["omega_ref"]] = omega
+    out[:, _R["domega_ref"]] = domega
+    out[:, _R["torque_ref"]] = inertia * domega - np.cross(inertia * omega, omega)
+    out[:, _R["z_ref"]] = np.reshape(np.broadcast_to(z, (n,)), (n, 1))
+    out[:, _R["vz_ref"]] = np.reshape(np.broadcast_to(vz, (n,)), (n, 1))
+    out[:, _R["az_ref"]] = np.reshape(np.broadcast_to(az, (n,)), (n, 1))
+    out[:, _R["thrust_ref"]] = np.reshape(np.broadcast_to(thrust, (n,)), (n, 1))
+    return out
+
+
+def rpy_rates_to_body(rpy: np.ndarray, drpy: np.ndarray, ddrpy: np.ndarray):
+    """Body rates Ω and their derivative Ω̇ of Z-Y-X Euler angles and their derivatives.
+
+    ``Ω = [φ̇ − ψ̇ sθ, θ̇ cφ + ψ̇ sφ cθ, −θ̇ sφ + ψ̇ cφ cθ]``, differentiated exactly.
+    Shapes (n, 3) → two arrays (n, 3).
+    """
+    phi, th = rpy[:, 0], rpy[:, 1]
+    dphi, dth, dpsi = drpy[:, 0], drpy[:, 1], drpy[:, 2]
+    ddphi, ddth, ddpsi = ddrpy[:, 0], ddrpy[:, 1], ddrpy[:, 2]
+    sf, cf, st, ct = np.sin(phi), np.cos(phi), np.sin(th), np.cos(th)
+    omega = np.stack(
+        [dphi - dpsi * st, dth * cf + dpsi * sf * ct, -dth * sf + dpsi * cf * ct], axis=-1
+    )
+    domega = np.stack(
+        [
+            ddphi - ddpsi * st - dpsi * dth * ct,
+            ddth * cf
+            - dth * dphi * sf
+            + ddpsi * sf * ct
+            + dpsi * dphi * cf * ct
+            - dpsi * dth * sf * st,
+            -ddth * sf
+            - dth * dphi * cf
+            + ddpsi * cf * ct
+            - dpsi * dphi * sf * ct
+            - dpsi * dth * cf * st,
+        ],
+        axis=-1,
+    )
+    return omega, domega
+
+
+def tracking_reference(
+    t: np.ndarray,
+    params: QuadrotorParams,
+    amplitude: float = 0.5,
+    phases: tuple[float, float, float] = (1.0, 2.0, 3.0),
+    frequency: float = 1.0,
+    altitude: float = PAPER_ALTITUDE,
+) -> np.ndarray:
+    """Paper test 1: roll, pitch, yaw ``y_di = A sin(w t − i)``, i = 1, 2, 3; altitude held.
+
+    ``t`` (n,) in s, ``frequency`` w in rad/s; returns (n, REF_DIM).
+    """
+    t = np.asarray(t, dtype=float)[:, None]
+    arg = frequency * t - np.asarray(phases)
+    rpy = amplitude * np.sin(arg)
+    drpy = amplitude * frequency * np.cos(arg)
+    ddrpy = -(frequency**2) * rpy
+    omega, domega = rpy_rates_to_body(rpy, drpy, ddrpy)
+    return pack_reference(rpy_to_quat(rpy), omega, domega, params, altitude)
+
+
+def smooth_turn(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Minimum-jerk profile s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ on τ ∈ [0, 1] with s', s'' (clamped)."""
+    tau = np.clip(tau, 0.0, 1.0)
+    s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
+    ds = 30.0 * tau**2 * (1.0 - tau) ** 2
+    dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau)
+    return s, ds, dds
+
+
+FLIP_AXES = {"x": 0, "y": 1}
+
+
+def flip_reference(
+    t: np.ndarray,
+    params: QuadrotorParams,
+    axis: str | np.ndarray = "x",
+    n_flips: int | np.ndarray = 1,
+    flip_start: float | np.ndarray = 0.5,
+    flip_duration: float | np.ndarray = 1.0,
+    altitude: float | np.ndarray = PAPER_ALTITUDE,
+) -> np.ndarray:
+    """Paper test 2: level hover, then ``n_flips`` turns of 2π about body ``axis`` (x or y).
+
+    The angle follows ``θ(t) = 2π n s((t − t0)/T)`` with the minimum-jerk s of
+    :func:`smooth_turn`, so rates and accelerations start and end at zero; the other two
+    angles and the altitude are held. Every argument but ``params`` may be an array (n,)
+    (``axis`` then as 0 for x, 1 for y), one flip per sample.
+    """
+    t = np.asarray(t, dtype=float)
+    n = t.shape[0]
+    if isinstance(axis, str):
+        if axis not in FLIP_AXES:
+            raise ValueError(f"flip axis must be one of {sorted(FLIP_AXES)}, got {axis!r}")
+        axis_idx = np.full(n, FLIP_AXES[axis])
+    else:
+        axis_idx = np.broadcast_to(np.asarray(axis, dtype=int), (n,))
+    duration = np.broadcast_to(np.asarray(flip_duration, dtype=float), (n,))
+    turns = 2.0 * np.pi * np.broadcast_to(np.asarray(n_flips, dtype=float), (n,))
+    s, ds, dds = smooth_turn((t - flip_start) / duration)
+    theta = turns * s
+    dtheta = turns * ds / duration
+    ddtheta = turns * dds / duration**2
+    unit = np.zeros((n, 3))
+    unit[np.arange(n), axis_idx] = 1.0
+    q = np.concatenate([np.cos(0.5 * theta)[:, None], np.sin(0.5 * theta)[:, None] * unit], 1)
+    return pack_reference(q, dtheta[:, None] * unit, ddtheta[:, None] * unit, params, altitude)
+
+
+def hover_reference(
+    t: np.ndarray,
+    params: QuadrotorParams,
+    altitude: float | np.ndarray = PAPER_ALTITUDE,
+    yaw: float | np.ndarray = 0.0,
+) -> np.ndarray:
+    """Level attitude at heading ``yaw``, zero rates, altitude held: the hover set point."""
+    n = np.asarray(t).shape[0]
+    half = 0.5 * np.broadcast_to(np.asarray(yaw, dtype=float), (n,))
+    q = np.zeros((n, 4))
+    q[:, 0] = np.cos(half)
+    q[:, 3] = np.sin(half)
+    zeros = np.zeros((n, 3))
+    return pack_reference(q, zeros, zeros, params, altitude)
