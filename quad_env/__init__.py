@@ -15,7 +15,7 @@ from quad_env.envs.flip import FlipEnv
 from quad_env.envs.hover import HoverEnv
 from quad_env.observation import LAYOUT_VERSION, OBS, OBS_DIM, REF_DIM, REF_LAYOUT
 from quad_env.params import TS, QuadrotorParams
-from quad_env.vector import QuadrotorVectorEnv, vector_entry_point
+from quad_env.vector import QuadrotorVectorEnv, VectorEntryPoint
 
 __version__ = "0.1.0"
 
@@ -35,7 +35,7 @@ def register_envs() -> None:
         gym.register(
             id=env_id,
             entry_point=f"{cls.__module__}:{cls.__name__}",
-            vector_entry_point=vector_entry_point(cls),
+            vector_entry_point=VectorEntryPoint(cls),
             max_episode_steps=steps,
         )
 
@@ -59,5 +59,6 @@ __all__ = [
     "QuadrotorParams",
     "QuadrotorVectorEnv",
     "RewardWeights",
+    "VectorEntryPoint",
     "register_envs",
 ]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -224,7 +225,8 @@ class QuadrotorVectorEnv(VectorEnv):
         done = terminated | truncated
         if done.any():
             final_obs = np.empty(self.num_envs, dtype=object)
-            final_obs[done] = list(self._obs[done].copy())
+            for i in np.flatnonzero(done):
+                final_obs[i] = self._obs[i].copy()
             info["final_obs"] = final_obs
             info["_final_obs"] = done.copy()
             info["final_info"] = {k: v.copy() for k, v in info.items() if not k.startswith("_")}
@@ -254,11 +256,11 @@ class QuadrotorVectorEnv(VectorEnv):
         return info
 
 
-def vector_entry_point(env_class: type[QuadrotorEnv]):
-    """The ``vector_entry_point`` of a registration: builds a :class:`QuadrotorVectorEnv`."""
+@dataclass(frozen=True)
+class VectorEntryPoint:
+    """The ``vector_entry_point`` of a registration (a picklable callable)."""
 
-    def make(num_envs: int = 1, **kwargs: Any) -> QuadrotorVectorEnv:
-        return QuadrotorVectorEnv(env_class, num_envs, **kwargs)
+    env_class: type[QuadrotorEnv]
 
-    make.__name__ = f"make_vector_{env_class.__name__}"
-    return make
+    def __call__(self, num_envs: int = 1, **kwargs: Any) -> QuadrotorVectorEnv:
+        return QuadrotorVectorEnv(self.env_class, num_envs, **kwargs)

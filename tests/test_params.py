@@ -21,8 +21,16 @@ def test_hover_speed_closed_form():
 
 @pytest.mark.parametrize(
     ("field", "value"),
-    [("mass", 0.0), ("mass", -1.0), ("Ix", float("nan")), ("kt", float("inf")),
-     ("omega_max", -5.0), ("motor_tau", -0.01), ("L", "0.15"), ("g", True)],
+    [
+        ("mass", 0.0),
+        ("mass", -1.0),
+        ("Ix", float("nan")),
+        ("kt", float("inf")),
+        ("omega_max", -5.0),
+        ("motor_tau", -0.01),
+        ("L", "0.15"),
+        ("g", True),
+    ],
 )
 def test_invalid_parameter_names_field_and_range(field, value):
     with pytest.raises(ValueError, match=rf"QuadrotorParams\.{field}=.*must be a finite number in"):
