@@ -31,7 +31,7 @@ def rollout(env_id, seed, actions, **kwargs):
     obs, _ = env.reset(seed=seed)
     traj = [obs]
     for a in actions:
-        obs, reward, term, trunc, info = env.step(a)
+        obs, reward, _term, _trunc, info = env.step(a)
         traj.append(obs)
         traj.append(np.array([reward]))
         traj.append(info["state"])
@@ -110,7 +110,7 @@ def test_crash_on_the_ground_terminates_with_penalty():
     env = gym.make("quad_env/Flip-v0")
     env.reset(seed=0)
     for _ in range(300):
-        _, reward, term, trunc, info = env.step(-np.ones(4))  # rotors off: free fall from 2.5 m
+        _, _reward, term, _trunc, info = env.step(-np.ones(4))  # rotors off: free fall from 2.5 m
         if term:
             break
     assert term and info["crashed"] and not info["diverged"]
@@ -167,7 +167,7 @@ def test_nan_action_raises_and_leaves_state_unchanged():
     env = gym.make("quad_env/Hover-v0")
     env.reset(seed=0)
     before = env.unwrapped.state
-    with pytest.raises(ValueError, match="NaN or inf.*state is unchanged"):
+    with pytest.raises(ValueError, match=r"NaN or inf.*state is unchanged"):
         env.step(np.array([0.0, np.nan, 0.0, 0.0]))
     with pytest.raises(ValueError, match="NaN or inf"):
         env.step(np.array([0.0, np.inf, 0.0, 0.0]))

@@ -41,7 +41,7 @@ def test_replace_validates_and_rejects_unknown_fields():
     assert QuadrotorParams().replace(mass=0.6).mass == 0.6
     with pytest.raises(ValueError, match="unknown QuadrotorParams field"):
         QuadrotorParams().replace(weight=1.0)
-    with pytest.raises(ValueError, match="QuadrotorParams.mass"):
+    with pytest.raises(ValueError, match=r"QuadrotorParams\.mass"):
         QuadrotorParams().replace(mass=-1.0)
 
 

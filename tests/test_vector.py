@@ -47,7 +47,7 @@ def test_vector_env_truncates_and_autoresets_next_step():
         assert not trunc.any() and not term.any()
     _, _, _, trunc, info = venv.step(a)
     assert trunc.all()
-    obs, reward, term, trunc, info = venv.step(a)
+    _obs, reward, term, trunc, info = venv.step(a)
     np.testing.assert_array_equal(reward, 0.0)
     np.testing.assert_array_equal(info["t"], 0.0)
     assert not trunc.any()
@@ -58,7 +58,7 @@ def test_vector_env_same_step_autoreset_keeps_final_obs():
     venv.reset(seed=0)
     a = np.array([[-1.0] * 4, [P.hover_action] * 4])  # env 0 falls and crashes
     for _ in range(200):
-        obs, reward, term, trunc, info = venv.step(a)
+        obs, _reward, term, _trunc, info = venv.step(a)
         if term[0]:
             break
     assert term[0] and not term[1]
