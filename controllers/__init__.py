@@ -1,1 +1,42 @@
-"""Controllers: agents mapping an observation to an action behind one predict() protocol."""
+"""Controllers: agents mapping an observation to an action behind one predict() protocol.
+
+``controllers.make(name, env, **kwargs)`` builds one by name (see :data:`CONTROLLERS`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+
+from controllers.base import Controller
+from controllers.hover import HoverController
+
+
+def _env_params(env: gym.Env | None):
+    from quad_env import QuadrotorEnv
+
+    base = getattr(env, "unwrapped", None)
+    if isinstance(base, QuadrotorEnv):
+        return base.params
+    single = getattr(base, "single_env", None)
+    return single.params if single is not None else None
+
+
+def _make_hover(env: gym.Env | None, **kwargs: Any) -> Controller:
+    return HoverController(_env_params(env), **kwargs)
+
+
+#: name → factory(env, **kwargs)
+CONTROLLERS: dict[str, Callable[..., Controller]] = {"hover": _make_hover}
+
+
+def make(name: str, env: gym.Env | None = None, **kwargs: Any) -> Controller:
+    """The controller called ``name`` for ``env`` (its parameters and plant are read from it)."""
+    if name not in CONTROLLERS:
+        raise ValueError(f"unknown controller {name!r}; valid names: {sorted(CONTROLLERS)}")
+    return CONTROLLERS[name](env, **kwargs)
+
+
+__all__ = ["CONTROLLERS", "Controller", "HoverController", "make"]

@@ -1,0 +1,173 @@
+"""Control steps per second of the envs and their integration error against solve_ivp.
+
+Run: ``.venv/bin/python benchmarks/env_throughput.py`` (or ``make bench``). Prints, for the
+default physics sub-stepping (4 RK4 steps per 10 ms) and for one RK4 step per control step
+(the setting of the C++ Learning-to-Fly simulator):
+
+* one env through ``gym.make`` (all of Gymnasium's default wrappers), steps/s;
+* the native vector env at 1, 64 and 1024 envs, env-steps/s;
+* the pure-NumPy twin of the dynamics at 1024 envs, env-steps/s (integration alone);
+* the error after an aggressive 2 s manoeuvre against ``scipy.integrate.solve_ivp``
+  (DOP853, rtol 1e-10) of the same model.
+
+Each number is the median of ``--repeats`` runs (5 by default).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import gymnasium as gym
+import numpy as np
+from scipy.integrate import solve_ivp
+
+import quad_env
+from quad_env import QuadrotorParams, dynamics, rotations
+
+ENV_ID = "quad_env/Flip-v0"
+P = QuadrotorParams()
+
+#: Quoted in issue 2 (measured by its author on this kind of machine), not measured here.
+PEERS = [
+    ("PyFlyt", "single", 4_400),
+    ("RotorPy", "single", 1_300),
+    ("RotorPy gym env", "single", 430),
+    ("crazyflow", "single", 9_300),
+    ("crazyflow", "batched", 1_400_000),
+    ("Learning-to-Fly (Python loop)", "single", 36_000),
+    ("Learning-to-Fly (batched, 1 thread)", "batched", 3_700_000),
+]
+
+
+def _actions(n_steps: int, n_envs: int | None = None) -> np.ndarray:
+    rng = np.random.default_rng(0)
+    shape = (n_steps, 4) if n_envs is None else (n_steps, n_envs, 4)
+    return (P.hover_action + rng.uniform(-0.05, 0.05, size=shape)).astype(np.float32)
+
+
+def single_env_rate(substeps: int, steps: int, repeats: int) -> float:
+    env = gym.make(ENV_ID, physics_substeps=substeps)
+    actions = _actions(steps)
+    env.reset(seed=0)
+    for a in actions[:100]:
+        env.step(a)  # compile and warm up
+    rates = []
+    for _ in range(repeats):
+        env.reset(seed=0)
+        t0 = time.perf_counter()
+        for a in actions:
+            _, _, term, trunc, _ = env.step(a)
+            if term or trunc:
+                env.reset()
+        rates.append(steps / (time.perf_counter() - t0))
+    return statistics.median(rates)
+
+
+def vector_env_rate(n_envs: int, substeps: int, steps: int, repeats: int) -> float:
+    venv = gym.make_vec(
+        ENV_ID,
+        num_envs=n_envs,
+        vectorization_mode="vector_entry_point",
+        physics_substeps=substeps,
+    )
+    actions = _actions(steps, n_envs)
+    venv.reset(seed=0)
+    for a in actions[:20]:
+        venv.step(a)
+    rates = []
+    for _ in range(repeats):
+        venv.reset(seed=0)
+        t0 = time.perf_counter()
+        for a in actions:
+            venv.step(a)
+        rates.append(steps * n_envs / (time.perf_counter() - t0))
+    return statistics.median(rates)
+
+
+def numpy_twin_rate(n_envs: int, substeps: int, steps: int, repeats: int) -> float:
+    states = np.tile(dynamics.hover_state(P), (n_envs, 1))
+    cmds = np.full((n_envs, 4), P.hover_omega)
+    params = P.as_array()
+    rates = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        s = states
+        for _ in range(steps):
+            s = dynamics.integrate(s, cmds, params, quad_env.TS, substeps, True)
+        rates.append(steps * n_envs / (time.perf_counter() - t0))
+    return statistics.median(rates)
+
+
+def manoeuvre() -> np.ndarray:
+    """2 s of aggressive commands: a roll-torque burst and its reverse, with yaw and pitch."""
+    t = np.arange(200) * quad_env.TS
+    a = np.full((200, 4), P.hover_action)
+    roll = 0.3 * np.sin(2 * np.pi * t / 0.8) * (t < 1.6)
+    a += np.stack([roll, roll, -roll, -roll], 1)
+    a += 0.2 * np.sin(2 * np.pi * t / 0.5)[:, None] * np.array([-1, 1, 1, -1])
+    a += 0.1 * np.sin(2 * np.pi * t / 0.3)[:, None] * np.array([-1, 1, -1, 1])
+    return np.clip(a, -1, 1)
+
+
+def integration_error(plant: str, substeps: int) -> tuple[float, float, float]:
+    """(max position error m, max attitude error deg, peak body rate rad/s) over 2 s."""
+    motor = plant == "full"
+    env = gym.make(ENV_ID, plant=plant, physics_substeps=substeps, max_episode_steps=1000)
+    x0 = dynamics.hover_state(P)
+    env.reset(seed=0, options={"state": x0})
+
+    def rhs(_t, x, cmd):
+        return dynamics.derivative(x, cmd, P, motor)
+
+    x = x0.copy()
+    worst_p = worst_q = peak = 0.0
+    for a in manoeuvre():
+        cmd = P.omega_max * (a.astype(np.float64) + 1) / 2
+        if not motor:
+            x[13:] = cmd
+        sol = solve_ivp(
+            rhs, (0, quad_env.TS), x, args=(cmd,), method="DOP853", rtol=1e-10, atol=1e-12
+        )
+        x = sol.y[:, -1]
+        x[6:10] /= np.linalg.norm(x[6:10])
+        env.step(a)
+        s = env.unwrapped.state
+        worst_p = max(worst_p, float(np.abs(s[:3] - x[:3]).max()))
+        worst_q = max(worst_q, float(np.degrees(rotations.geodesic_angle(s[6:10], x[6:10]))))
+        peak = max(peak, float(np.linalg.norm(x[10:13])))
+    return worst_p, worst_q, peak
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--steps", type=int, default=20_000, help="single-env steps per run")
+    args = parser.parse_args()
+
+    print(f"env {ENV_ID}, median of {args.repeats} runs\n")
+    print(f"{'what':42s} {'4 RK4 substeps':>16s} {'1 RK4 substep':>16s}")
+    row = [single_env_rate(s, args.steps, args.repeats) for s in (4, 1)]
+    print(f"{'one env via gym.make (steps/s)':42s} {row[0]:16,.0f} {row[1]:16,.0f}")
+    for n in (1, 64, 1024):
+        steps = max(200, 200_000 // n) if n > 1 else args.steps
+        row = [vector_env_rate(n, s, steps, args.repeats) for s in (4, 1)]
+        print(f"{f'vector env, {n} envs (env-steps/s)':42s} {row[0]:16,.0f} {row[1]:16,.0f}")
+    row = [numpy_twin_rate(1024, s, 50, args.repeats) for s in (4, 1)]
+    print(f"{'NumPy twin, 1024 envs, dynamics only':42s} {row[0]:16,.0f} {row[1]:16,.0f}")
+
+    print("\nintegration error over a 2 s aggressive manoeuvre vs solve_ivp (DOP853, rtol 1e-10)")
+    print(f"{'plant':8s} {'substeps':>8s} {'max |Δp| (m)':>14s} {'max attitude (deg)':>19s}")
+    for plant in ("ideal", "full"):
+        for s in (4, 1):
+            dp, dq, peak = integration_error(plant, s)
+            print(f"{plant:8s} {s:8d} {dp:14.2e} {dq:19.2e}   (peak |Ω| {peak:.1f} rad/s)")
+
+    print("\npeers quoted in issue 2 (their authors' numbers, not measured here):")
+    for name, kind, rate in PEERS:
+        print(f"  {name:40s} {kind:8s} {rate:>12,d} steps/s")
+
+
+if __name__ == "__main__":
+    main()
