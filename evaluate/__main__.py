@@ -24,7 +24,7 @@ def run_episode(env_id: str, name: str, plant: str, seed: int) -> dict[str, floa
     while not done:
         action, _ = ctrl.predict(obs)
         obs, reward, term, trunc, info = env.step(action)
-        ret += reward
+        ret += float(reward)
         errors.append(rotations.geodesic_angle(info["state"][6:10], info["reference"]["q"]))
         crashed = info["crashed"] or info["diverged"]
         done = term or trunc
