@@ -28,8 +28,17 @@ def _make_hover(env: gym.Env | None, **kwargs: Any) -> Controller:
     return HoverController(_env_params(env), **kwargs)
 
 
+def _make_tabulated(env: gym.Env | None, **kwargs: Any) -> Controller:
+    from controllers.tabulated.controller import make_tabulated
+
+    return make_tabulated(env, **kwargs)
+
+
 #: name → factory(env, **kwargs)
-CONTROLLERS: dict[str, Callable[..., Controller]] = {"hover": _make_hover}
+CONTROLLERS: dict[str, Callable[..., Controller]] = {
+    "hover": _make_hover,
+    "tabulated": _make_tabulated,
+}
 
 
 def make(name: str, env: gym.Env | None = None, **kwargs: Any) -> Controller:

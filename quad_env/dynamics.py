@@ -69,37 +69,25 @@ def mix(omega: np.ndarray, params: QuadrotorParams | np.ndarray) -> np.ndarray:
     )
 
 
-def derivative(
-    state: np.ndarray,
-    omega_cmd: np.ndarray,
-    params: QuadrotorParams | np.ndarray,
-    motor: bool = True,
+def body_derivative(
+    body: np.ndarray, wrench: np.ndarray, params: QuadrotorParams | np.ndarray
 ) -> np.ndarray:
-    """Time derivative of the plant state, eq. (1) corrected as in DESIGN.md.
+    """Rigid-body part of eq. (1): d/dt of ``[p, v, q, Ω]`` (..., 13) under ``[f, Γ]`` (..., 4).
 
-    ``m v̇ = f R e3 − m g e3 − R D Rᵀ v``, ``q̇ = ½ q ⊗ (0, Ω)``, ``J Ω̇ = (J Ω) × Ω + Γ``, and
-    with ``motor`` the first-order rotor lag ``ω̇ = (ω_cmd − ω)/τ``; without it (or with
-    τ = 0) the rotors turn at the commanded speed and their derivative is zero.
-    ``state`` (..., 17), ``omega_cmd`` (..., 4) in rad/s.
+    ``m v̇ = f R e3 − m g e3 − R D Rᵀ v``, ``q̇ = ½ q ⊗ (0, Ω)``, ``J Ω̇ = (J Ω) × Ω + Γ``.
     """
     p = params_array(params)
-    state = np.asarray(state, dtype=float)
-    omega_cmd = np.asarray(omega_cmd, dtype=float)
-    tau = _col(p, "motor_tau")
-    lagged = motor & (tau > 0.0)
-    rotors = np.where(lagged, state[..., ROTORS], omega_cmd)
-    wrench = mix(rotors, p)
-    q = state[..., QUAT]
-    rate = state[..., RATE]
+    body = np.asarray(body, dtype=float)
+    wrench = np.asarray(wrench, dtype=float)
+    q = body[..., QUAT]
+    rate = body[..., RATE]
     rot = quat_to_matrix(q)
     mass = _col(p, "mass")
 
     thrust_world = wrench[..., :1] * rot[..., :, 2]
-    v_body = np.einsum("...ji,...j->...i", rot, state[..., VEL])
-    drag = np.stack(
-        [_col(p, "drag_xy")[..., 0], _col(p, "drag_xy")[..., 0], _col(p, "drag_z")[..., 0]],
-        axis=-1,
-    )
+    v_body = np.einsum("...ji,...j->...i", rot, body[..., VEL])
+    drag_xy = _col(p, "drag_xy")[..., 0]
+    drag = np.stack([drag_xy, drag_xy, _col(p, "drag_z")[..., 0]], axis=-1)
     drag_world = np.einsum("...ij,...j->...i", rot, drag * v_body)
     accel = (thrust_world - drag_world) / mass
     accel[..., 2] -= _col(p, "g")[..., 0]
@@ -109,10 +97,46 @@ def derivative(
 
     inertia = np.stack([_col(p, n)[..., 0] for n in ("Ix", "Iy", "Iz")], axis=-1)
     rate_dot = (np.cross(inertia * rate, rate) + wrench[..., 1:]) / inertia
+    return np.concatenate([body[..., VEL], accel, q_dot, rate_dot], axis=-1)
 
+
+def motor_derivative(omega: np.ndarray, omega_cmd: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """First-order rotor model ``ω̇ = (ω_cmd − ω)/τ`` (τ > 0)."""
+    return (np.asarray(omega_cmd, dtype=float) - omega) / tau
+
+
+def derivative(
+    state: np.ndarray,
+    omega_cmd: np.ndarray,
+    params: QuadrotorParams | np.ndarray,
+    motor: bool = True,
+) -> np.ndarray:
+    """Time derivative of the plant state (..., 17), eq. (1) corrected as in DESIGN.md.
+
+    The rigid body follows :func:`body_derivative` under the wrench of eq. (2) from the rotor
+    speeds; with ``motor`` the rotors follow :func:`motor_derivative` (τ = ``motor_tau``);
+    without it (or with τ = 0) they turn at the commanded speed and their derivative is zero.
+    ``omega_cmd`` (..., 4) in rad/s.
+    """
+    p = params_array(params)
+    state = np.asarray(state, dtype=float)
+    omega_cmd = np.asarray(omega_cmd, dtype=float)
+    tau = _col(p, "motor_tau")
+    lagged = motor & (tau > 0.0)
+    rotors = np.where(lagged, state[..., ROTORS], omega_cmd)
+    body_dot = body_derivative(state[..., :13], mix(rotors, p), p)
     safe_tau = np.where(lagged, tau, 1.0)
-    rotor_dot = np.where(lagged, (omega_cmd - state[..., ROTORS]) / safe_tau, 0.0)
-    return np.concatenate([state[..., VEL], accel, q_dot, rate_dot, rotor_dot], axis=-1)
+    rotor_dot = np.where(lagged, motor_derivative(state[..., ROTORS], omega_cmd, safe_tau), 0.0)
+    return np.concatenate([body_dot, rotor_dot], axis=-1)
+
+
+def rk4(fun, x: np.ndarray, h: float) -> np.ndarray:
+    """One classical Runge–Kutta step of ``ẋ = fun(x)`` (the input held over the step)."""
+    k1 = fun(x)
+    k2 = fun(x + 0.5 * h * k1)
+    k3 = fun(x + 0.5 * h * k2)
+    k4 = fun(x + h * k3)
+    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
 def rk4_step(
@@ -127,11 +151,7 @@ def rk4_step(
     lagged = motor & (_col(p, "motor_tau") > 0.0)
     state = np.array(state, dtype=float)
     state[..., ROTORS] = np.where(lagged, state[..., ROTORS], omega_cmd)
-    k1 = derivative(state, omega_cmd, p, motor)
-    k2 = derivative(state + 0.5 * h * k1, omega_cmd, p, motor)
-    k3 = derivative(state + 0.5 * h * k2, omega_cmd, p, motor)
-    k4 = derivative(state + h * k3, omega_cmd, p, motor)
-    out = state + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    out = rk4(lambda x: derivative(x, omega_cmd, p, motor), state, h)
     out[..., QUAT] /= np.linalg.norm(out[..., QUAT], axis=-1, keepdims=True)
     return out
 

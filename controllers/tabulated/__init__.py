@@ -1,0 +1,1 @@
+"""The paper's tabulated one-step prediction-map controller: the blocks of its Figure 3."""

@@ -1,0 +1,293 @@
+"""TabulatedController: the closed loop of the paper's Figure 3 on observations only.
+
+Every step (one compiled call per observation, nothing integrated online):
+
+1. *Observer/Sensors*: Ω_k, v_z, R_k(9), the measured rotor speeds and the attitude error
+   e_k (``rot_err``) are read from the observation by name.
+2. *Adaptation* (:mod:`error_adaptation`, eq. 10): the error of the last prediction,
+   ``ε_k = p(x_{k−1}, u_{k−1}) − y_k``, is low-pass filtered.
+3. *Trajectory* (:mod:`internal_reference`, eq. 7): the targets ``y^g_{k+1} = [Ω^g, v_z^g]``.
+4. *Search U* (:mod:`simplex_search`, eq. 9): ``u_k = argmin ||W (y^g − (P_y p(x_k, u) − ε̄))||``
+   over u = (ω/ω_max)² ∈ [0, 1]⁴ by walking simplices from the previous input.
+5. *Prediction M* (:mod:`prediction_map`): the map is read at the chosen input and kept for the
+   next adaptation step.
+
+Defaults per plant. The ``"ideal"`` plant (rotors follow the command at once) uses the paper's
+time constants 1/30, 1/50 and 1/2 s. The ``"full"`` plant lags 0.02 s behind each command: the
+prediction models that lag (a motor table gives the mean ω² over the step from the measured
+and commanded speeds), and the reference time constants are 1/15 s (attitude) and 1/25 s (rate),
+because with the paper's values the one-step horizon, which cannot see the lag carry on into
+later steps, makes the loop oscillate.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numba as nb
+import numpy as np
+
+from controllers.base import as_batch
+from controllers.tabulated.error_adaptation import ErrorAdaptation, adapt
+from controllers.tabulated.internal_reference import InternalReference, reference_step
+from controllers.tabulated.outputs import EPS, STATE, WEIGHT, evaluate, map_context
+from controllers.tabulated.prediction_map import GridSpec, PredictionMap
+from controllers.tabulated.simplex_search import SimplexSearch, search
+from quad_env import OBS, OBS_DIM, PLANTS, TS, QuadrotorParams
+
+_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+
+#: Reference time constants per plant (see the module docstring).
+DEFAULT_REFERENCE = {
+    "ideal": InternalReference(1.0 / 30.0, 1.0 / 50.0, 1.0 / 2.0),
+    "full": InternalReference(1.0 / 15.0, 1.0 / 25.0, 1.0 / 2.0),
+}
+
+_FIELDS = (
+    "q",
+    "omega",
+    "vel",
+    "pos",
+    "rotor",
+    "rot_err",
+    "q_ref",
+    "omega_ref",
+    "domega_ref",
+    "z_ref",
+    "vz_ref",
+)
+
+
+@_jit
+def _field(obs, idx, scale, f, j):  # pragma: no cover - compiled
+    """Entry j of observation field number f (in the order of _FIELDS), physical units."""
+    return obs[idx[f] + j] * scale[idx[f] + j]
+
+
+@_jit
+def decide(
+    obs,
+    idx,
+    scale,
+    ctx,
+    decays,
+    k_z,
+    alpha,
+    n_div,
+    max_iter,
+    u_prev,
+    p_prev,
+    has_prev,
+    action,
+    diag,
+):  # pragma: no cover - compiled
+    """One step of Figure 3 for one observation; controller state updated in place."""
+    xs = ctx[STATE]
+    eps = ctx[EPS]
+    weight = ctx[WEIGHT]
+
+    _qw, qx, qy, _qz = (
+        _field(obs, idx, scale, 0, 0),
+        _field(obs, idx, scale, 0, 1),
+        _field(obs, idx, scale, 0, 2),
+        _field(obs, idx, scale, 0, 3),
+    )
+    for j in range(3):
+        xs[j] = _field(obs, idx, scale, 1, j)
+    xs[3] = _field(obs, idx, scale, 2, 2)
+    z = _field(obs, idx, scale, 3, 2)
+    xs[4] = 1.0 - 2.0 * (qx * qx + qy * qy)
+    for j in range(4):
+        xs[5 + j] = _field(obs, idx, scale, 4, j)
+    measured = np.empty(4)
+    for j in range(4):
+        measured[j] = xs[j]
+    if has_prev[0]:
+        adapt(eps, p_prev, measured, alpha)
+    # attitude error e = log(q_r* ⊗ q) and the reference rates seen from the body, δRᵀ Ω_r
+    e0, e1, e2 = (
+        _field(obs, idx, scale, 5, 0),
+        _field(obs, idx, scale, 5, 1),
+        _field(obs, idx, scale, 5, 2),
+    )
+    ang = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+    c = math.cos(0.5 * ang)
+    k = 0.5 if ang < 1e-9 else math.sin(0.5 * ang) / ang
+    dw, dx, dy, dz = c, k * e0, k * e1, k * e2
+    r00 = 1 - 2 * (dy * dy + dz * dz)
+    r01 = 2 * (dx * dy - dw * dz)
+    r02 = 2 * (dx * dz + dw * dy)
+    r10 = 2 * (dx * dy + dw * dz)
+    r11 = 1 - 2 * (dx * dx + dz * dz)
+    r12 = 2 * (dy * dz - dw * dx)
+    r20 = 2 * (dx * dz - dw * dy)
+    r21 = 2 * (dy * dz + dw * dx)
+    r22 = 1 - 2 * (dx * dx + dy * dy)
+    wr0, wr1, wr2 = (
+        _field(obs, idx, scale, 7, 0),
+        _field(obs, idx, scale, 7, 1),
+        _field(obs, idx, scale, 7, 2),
+    )
+    ar0, ar1, ar2 = (
+        _field(obs, idx, scale, 8, 0),
+        _field(obs, idx, scale, 8, 1),
+        _field(obs, idx, scale, 8, 2),
+    )
+    wb = (
+        r00 * wr0 + r10 * wr1 + r20 * wr2,
+        r01 * wr0 + r11 * wr1 + r21 * wr2,
+        r02 * wr0 + r12 * wr1 + r22 * wr2,
+    )
+    ab = (
+        r00 * ar0 + r10 * ar1 + r20 * ar2,
+        r01 * ar0 + r11 * ar1 + r21 * ar2,
+        r02 * ar0 + r12 * ar1 + r22 * ar2,
+    )
+    gain = (1.0 - decays[0]) / TS
+    err = (e0, e1, e2)
+    target = np.empty(4)
+    for j in range(3):
+        rate_c = wb[j] - gain * err[j] + TS * ab[j]
+        target[j] = weight[j] * reference_step(xs[j], rate_c, decays[1])
+    v_c = _field(obs, idx, scale, 10, 0) + k_z * (_field(obs, idx, scale, 9, 0) - z)
+    target[3] = weight[3] * reference_step(xs[3], v_c, decays[2])
+    u = np.empty(4)
+    search(ctx, u_prev, target, n_div, max_iter, u, diag)
+    pred = np.empty(4)
+    evaluate(ctx, u, pred)
+    for j in range(4):
+        p_prev[j] = pred[j] / weight[j] + eps[j]
+        u_prev[j] = u[j]
+        action[j] = 2.0 * math.sqrt(max(u[j], 0.0)) - 1.0
+    has_prev[0] = True
+
+
+class TabulatedController:
+    """The paper's tabulated one-step prediction-map controller (protocol: reset/predict).
+
+    Arguments (all keyword):
+
+    | name | default | meaning |
+    |------|---------|---------|
+    | params | QuadrotorParams() | the model the map is built from |
+    | plant | "full" | which plant the defaults are for ("full" models the motor lag) |
+    | reference | per plant | :class:`InternalReference` time constants |
+    | adaptation | α = 0.1 | :class:`ErrorAdaptation` |
+    | search | N = 8, cap 64 | :class:`SimplexSearch` divisions and iteration cap |
+    | grid | GridSpec() | prediction-map grid |
+    | model_motor | plant == "full" | model the rotor lag in the prediction |
+    | output_weights | (1, 1, 1, 1) | W on (Ω_x, Ω_y, Ω_z in rad/s, v_z in m/s) |
+    | cache_dir | None | prediction-map cache folder (default ``$QUAD_CACHE_DIR``) |
+    """
+
+    def __init__(
+        self,
+        *,
+        params: QuadrotorParams | None = None,
+        plant: str = "full",
+        reference: InternalReference | None = None,
+        adaptation: ErrorAdaptation | None = None,
+        search: SimplexSearch | None = None,
+        grid: GridSpec | None = None,
+        model_motor: bool | None = None,
+        output_weights: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0),
+        cache_dir: str | None = None,
+        progress: bool = True,
+    ) -> None:
+        if plant not in PLANTS:
+            raise ValueError(f"unknown plant {plant!r}; valid plants: {list(PLANTS)}")
+        self.params = params or QuadrotorParams()
+        self.plant = plant
+        self.reference = reference or DEFAULT_REFERENCE[plant]
+        self.adaptation = adaptation or ErrorAdaptation()
+        self.search = search or SimplexSearch()
+        self.model_motor = (plant == "full") if model_motor is None else bool(model_motor)
+        weights = np.asarray(output_weights, dtype=float)
+        if weights.shape != (4,) or not np.all(np.isfinite(weights)) or np.any(weights <= 0):
+            raise ValueError("output_weights must be 4 positive numbers (Ω_x, Ω_y, Ω_z, v_z)")
+        tau = self.params.motor_tau if self.model_motor and self.params.motor_tau > 0 else None
+        self.map = PredictionMap.load_or_build(self.params, grid, tau, cache_dir, progress)
+        self._weights = weights
+        self._idx = np.array([OBS.slices[f].start for f in _FIELDS], dtype=np.int64)
+        self._scale = OBS.scale
+        self._decays = self.reference.decays()
+        self._n = 0
+        self.last_diagnostics: dict[str, Any] = {}
+        self.reset()
+
+    def _allocate(self, n: int) -> None:
+        self._n = n
+        hover = (self.params.hover_omega / self.params.omega_max) ** 2
+        self._u = np.full((n, 4), hover)
+        self._eps = np.zeros((n, 4))
+        self._pred = np.zeros((n, 4))
+        self._has_prev = np.zeros((n, 1), dtype=np.bool_)
+        self._ctx = [map_context(self.map, self._eps[i], self._weights) for i in range(n)]
+
+    def reset(self) -> None:
+        """Start of an episode: forget the previous input, prediction and adaptation."""
+        self._allocate(max(self._n, 1))
+
+    def _reset_rows(self, rows: np.ndarray) -> None:
+        hover = (self.params.hover_omega / self.params.omega_max) ** 2
+        self._u[rows] = hover
+        self._eps[rows] = 0.0
+        self._has_prev[rows] = False
+
+    def predict(
+        self,
+        obs: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
+        """Rotor actions in [-1, 1]⁴ for one observation (37,) or a batch (n, 37)."""
+        batch, single = as_batch(obs, OBS_DIM)
+        n = batch.shape[0]
+        if n != self._n:
+            self._allocate(n)
+        if episode_start is not None:
+            self._reset_rows(np.asarray(episode_start, dtype=bool).reshape(n))
+        actions = np.empty((n, 4), dtype=np.float32)
+        diag = np.empty(4)
+        a = np.empty(4)
+        cap = self.search.max_iterations
+        for i in range(n):
+            decide(
+                batch[i],
+                self._idx,
+                self._scale,
+                self._ctx[i],
+                self._decays,
+                self.reference.k_z,
+                self.adaptation.alpha,
+                self.search.divisions,
+                cap,
+                self._u[i],
+                self._pred[i],
+                self._has_prev[i],
+                a,
+                diag,
+            )
+            actions[i] = a
+        self.last_diagnostics = {
+            "iterations": int(diag[0]),
+            "reachable": bool(diag[1]),
+            "distance": float(diag[2]),
+            "capped": bool(diag[3]),
+        }
+        return (actions[0] if single else actions), state
+
+
+def make_tabulated(env: Any = None, **kwargs: Any) -> TabulatedController:
+    """``controllers.make("tabulated", env)``: model and plant defaults read from the env."""
+    base = getattr(env, "unwrapped", None)
+    base = getattr(base, "single_env", base)
+    if base is not None and hasattr(base, "params"):
+        kwargs.setdefault("params", base.params)
+        kwargs.setdefault("plant", base.plant)
+    return TabulatedController(**kwargs)
+
+
+__all__ = ["DEFAULT_REFERENCE", "GridSpec", "TabulatedController", "make_tabulated"]

@@ -1,0 +1,350 @@
+"""PredictionMap: the one-step map p(x_k, u_k) of the attitude and vertical dynamics (eq. 3, 12).
+
+Built offline (paper section 3.1): every point of a regular grid over the joint state × input
+space is integrated over one sample period Ts by RK4 with :mod:`quad_env.dynamics`, and the
+results are stored in Kuhn-interpolated tables. The structure of eq. (3) keeps them small:
+
+* ``rotation``: (Ω_k, Γ_k) ∈ R⁶ → (Ω_{k+1}, e_R^{k+1}) — Euler's equation depends on the body
+  rates and the torque only; e_R^{k+1} = (½ (R_{k+1}ᵀ R_k − R_kᵀ R_{k+1}))^∨ is the rotation
+  error between the two steps (eq. 11), ≈ −Ts Ω_k (eq. 15), integrated from R_k = I since it
+  does not depend on R_k;
+* ``vertical``: (R_k(9), f_k) → v_z^{k+1} − v_z^k — the vertical acceleration depends on the
+  tilt cosine R(9) and the thrust only (eq. 3);
+* ``motor`` (the ``"full"`` plant, first-order rotors of time constant τ):
+  (ω_k/ω_max, ω_c²/ω_max²) → the mean of ω²/ω_max² over the step, which is what the rotors
+  deliver while they lag behind the command ω_c.
+
+The inputs of the map are the squared nominal rotor speeds ``u_i = (ω_i/ω_max)²`` ∈ [0, 1]⁴,
+so the admissible box is exactly 0 ≤ ω_i ≤ ω_max and thrust and torques are linear in u:
+``[f, Γ] = ω_max² M u`` with M of eq. (2).
+
+Tables are cached on disk (``QUAD_CACHE_DIR`` or ``~/.cache/quad_attitude``) under a key
+hashed from the parameters, the grid and :data:`CODE_VERSION`; a cache file that does not load,
+or whose stored key differs, is rebuilt.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+import time
+import warnings
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from controllers.tabulated.kuhn import KuhnGrid
+from quad_env import TS, QuadrotorParams
+from quad_env.dynamics import body_derivative, mixer_matrix, motor_derivative, rk4
+from quad_env.rotations import quat_to_matrix
+
+#: Bump when the way tables are built changes: old cache files are then rebuilt.
+CODE_VERSION = "prediction-map-1"
+
+
+@dataclass(frozen=True)
+class GridSpec:
+    """Resolution and extent of the prediction-map grids (defaults documented per field)."""
+
+    rate_limit: float = 40.0
+    """Body-rate axes span ±rate_limit, rad/s (a 1 s flip peaks at 11.8 rad/s)."""
+    rate_points: int = 21
+    """Points per body-rate axis (spacing 4 rad/s by default)."""
+    torque_points: int = 3
+    """Points per torque axis, spanning the torques the rotors can make (Ω_{k+1} is nearly
+    affine in Γ, so 3 points already reproduce it to O(Ts²))."""
+    tilt_points: int = 21
+    """Points on the R(9) = cos(tilt) axis of the vertical table, over [−1, 1]."""
+    thrust_points: int = 21
+    """Points on the thrust axis of the vertical table, over [0, f_max]."""
+    motor_points: int = 33
+    """Points per axis of the motor table."""
+    rk4_substeps: int = 10
+    """RK4 steps per Ts when integrating each grid point."""
+
+    def __post_init__(self) -> None:
+        if not np.isfinite(self.rate_limit) or self.rate_limit <= 0:
+            raise ValueError(f"GridSpec.rate_limit must be > 0 rad/s, got {self.rate_limit!r}")
+        for name in (
+            "rate_points",
+            "torque_points",
+            "tilt_points",
+            "thrust_points",
+            "motor_points",
+            "rk4_substeps",
+        ):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 2 - (name == "rk4_substeps"):
+                raise ValueError(f"GridSpec.{name} must be an integer >= 2, got {value!r}")
+
+
+class PredictionMap:
+    """The tabulated one-step prediction of the quadrotor's attitude and vertical dynamics.
+
+    ``PredictionMap.load_or_build(params, motor_tau)`` returns the cached map (building it if
+    needed). ``motor_tau`` is the time constant of the rotor lag the prediction models
+    (None for rotors that follow the command at once).
+    """
+
+    def __init__(
+        self,
+        params: QuadrotorParams,
+        spec: GridSpec,
+        motor_tau: float | None,
+        rotation: KuhnGrid,
+        vertical: KuhnGrid,
+        motor: KuhnGrid | None,
+        build_seconds: float = 0.0,
+    ) -> None:
+        self.params = params
+        self.spec = spec
+        self.motor_tau = motor_tau
+        self.rotation = rotation
+        self.vertical = vertical
+        self.motor = motor
+        self.build_seconds = build_seconds
+        #: [f, Γx, Γy, Γz] = wrench_matrix @ u, u = (ω/ω_max)²
+        self.wrench_matrix = mixer_matrix(params) * params.omega_max**2
+
+    # -- building ------------------------------------------------------------------------
+    @staticmethod
+    def key(params: QuadrotorParams, spec: GridSpec, motor_tau: float | None) -> str:
+        """Hash of everything the tables depend on."""
+        blob = json.dumps(
+            {
+                "params": asdict(params),
+                "spec": asdict(spec),
+                "motor_tau": motor_tau,
+                "code": CODE_VERSION,
+                "ts": TS,
+            },
+            sort_keys=True,
+        )
+        return hashlib.sha256(blob.encode()).hexdigest()[:20]
+
+    @classmethod
+    def build(
+        cls,
+        params: QuadrotorParams,
+        spec: GridSpec | None = None,
+        motor_tau: float | None = None,
+        progress: bool = True,
+    ) -> PredictionMap:
+        """Integrate every grid point over Ts by RK4 (vectorised over the grid)."""
+        spec = spec or GridSpec()
+        t0 = time.perf_counter()
+        h = TS / spec.rk4_substeps
+        bar = tqdm(
+            total=3 if motor_tau else 2,
+            desc="prediction map",
+            unit="table",
+            disable=not progress,
+            leave=False,
+        )
+
+        # rotation table over (Ω, Γ)
+        g_max = np.abs(mixer_matrix(params)[1:] * params.omega_max**2).sum(axis=1) / 2
+        r = spec.rate_limit
+        lo = np.r_[[-r] * 3, -g_max]
+        hi = np.r_[[r] * 3, g_max]
+        npts = [spec.rate_points] * 3 + [spec.torque_points] * 3
+
+        def rotate(points: np.ndarray) -> np.ndarray:
+            n = points.shape[0]
+            body = np.zeros((n, 13))
+            body[:, 6] = 1.0
+            body[:, 10:13] = points[:, :3]
+            wrench = np.zeros((n, 4))
+            wrench[:, 1:] = points[:, 3:]
+            for _ in range(spec.rk4_substeps):
+                body = rk4(lambda x: body_derivative(x, wrench, params), body, h)
+                body[:, 6:10] /= np.linalg.norm(body[:, 6:10], axis=1, keepdims=True)
+            dr = quat_to_matrix(body[:, 6:10])  # R_{k+1} with R_k = I
+            skew = 0.5 * (np.swapaxes(dr, 1, 2) - dr)
+            e_r = np.stack([skew[:, 2, 1], skew[:, 0, 2], skew[:, 1, 0]], axis=1)
+            return np.concatenate([body[:, 10:13], e_r], axis=1)
+
+        rotation = KuhnGrid.from_function(rotate, lo, hi, npts)
+        bar.update()
+
+        # vertical table over (R(9), f)
+        def climb(points: np.ndarray) -> np.ndarray:
+            n = points.shape[0]
+            body = np.zeros((n, 13))
+            tilt = np.arccos(np.clip(points[:, 0], -1.0, 1.0))
+            body[:, 6] = np.cos(tilt / 2)
+            body[:, 7] = np.sin(tilt / 2)
+            wrench = np.zeros((n, 4))
+            wrench[:, 0] = points[:, 1]
+            for _ in range(spec.rk4_substeps):
+                body = rk4(lambda x: body_derivative(x, wrench, params), body, h)
+            return body[:, 5:6]
+
+        vertical = KuhnGrid.from_function(
+            climb, [-1.0, 0.0], [1.0, params.max_thrust], [spec.tilt_points, spec.thrust_points]
+        )
+        bar.update()
+
+        motor = None
+        if motor_tau:
+
+            def lag(points: np.ndarray) -> np.ndarray:
+                omega = points[:, 0].copy()
+                cmd = np.sqrt(points[:, 1])
+                x = np.stack([omega, np.zeros_like(omega)], axis=1)
+
+                def f(y: np.ndarray) -> np.ndarray:
+                    return np.stack(
+                        [motor_derivative(y[:, 0], cmd, motor_tau), y[:, 0] ** 2 / TS], 1
+                    )
+
+                for _ in range(spec.rk4_substeps):
+                    x = rk4(f, x, h)
+                return x[:, 1:2]
+
+            m = spec.motor_points
+            motor = KuhnGrid.from_function(lag, [0.0, 0.0], [1.0, 1.0], [m, m])
+            bar.update()
+        bar.close()
+        return cls(params, spec, motor_tau, rotation, vertical, motor, time.perf_counter() - t0)
+
+    # -- cache -----------------------------------------------------------------------------
+    @staticmethod
+    def cache_dir() -> Path:
+        """``$QUAD_CACHE_DIR`` or ``~/.cache/quad_attitude``."""
+        env = os.environ.get("QUAD_CACHE_DIR")
+        return Path(env) if env else Path.home() / ".cache" / "quad_attitude"
+
+    @classmethod
+    def load_or_build(
+        cls,
+        params: QuadrotorParams,
+        spec: GridSpec | None = None,
+        motor_tau: float | None = None,
+        cache_dir: Path | str | None = None,
+        progress: bool = True,
+    ) -> PredictionMap:
+        """The cached map for these parameters and grid, rebuilt if missing, stale or corrupt."""
+        spec = spec or GridSpec()
+        key = cls.key(params, spec, motor_tau)
+        folder = Path(cache_dir) if cache_dir is not None else cls.cache_dir()
+        path = folder / f"prediction-map-{key}.npz"
+        if path.exists():
+            try:
+                return cls._load(path, key, params, spec, motor_tau)
+            except Exception as exc:
+                warnings.warn(
+                    f"rebuilding the prediction map: cache {path} unusable ({exc})", stacklevel=2
+                )
+        pmap = cls.build(params, spec, motor_tau, progress)
+        try:
+            pmap._save(path, key)
+        except OSError as exc:
+            warnings.warn(f"could not write the prediction-map cache {path}: {exc}", stacklevel=2)
+        return pmap
+
+    def _save(self, path: Path, key: str) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        arrays = {
+            "key": np.array(key),
+            "rotation": self.rotation.values,
+            "vertical": self.vertical.values,
+            "build_seconds": self.build_seconds,
+        }
+        if self.motor is not None:
+            arrays["motor"] = self.motor.values
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz")
+        os.close(fd)
+        np.savez(tmp, **arrays)
+        os.replace(tmp, path)  # atomic: readers never see half a file
+
+    @classmethod
+    def _load(
+        cls, path: Path, key: str, params: QuadrotorParams, spec: GridSpec, motor_tau: float | None
+    ) -> PredictionMap:
+        with np.load(path, allow_pickle=False) as data:
+            if str(data["key"]) != key:
+                raise ValueError("stale cache: its key differs")
+            empty = cls.build_empty(params, spec, motor_tau)
+            rot = data["rotation"]
+            vert = data["vertical"]
+            if (
+                rot.shape != empty.rotation.values.shape
+                or vert.shape != empty.vertical.values.shape
+            ):
+                raise ValueError("table shapes differ from the grid")
+            if not (np.all(np.isfinite(rot)) and np.all(np.isfinite(vert))):
+                raise ValueError("non-finite table entries")
+            empty.rotation.values[:] = rot
+            empty.vertical.values[:] = vert
+            if empty.motor is not None:
+                mot = data["motor"]
+                if mot.shape != empty.motor.values.shape or not np.all(np.isfinite(mot)):
+                    raise ValueError("bad motor table")
+                empty.motor.values[:] = mot
+            empty.build_seconds = float(data["build_seconds"])
+        return empty
+
+    @classmethod
+    def build_empty(
+        cls, params: QuadrotorParams, spec: GridSpec, motor_tau: float | None
+    ) -> PredictionMap:
+        """A map with the right grids and zero tables (filled by the cache loader)."""
+        g_max = np.abs(mixer_matrix(params)[1:] * params.omega_max**2).sum(axis=1) / 2
+        r = spec.rate_limit
+        npts = [spec.rate_points] * 3 + [spec.torque_points] * 3
+        rotation = KuhnGrid(
+            np.r_[[-r] * 3, -g_max], np.r_[[r] * 3, g_max], npts, np.zeros((*npts, 6))
+        )
+        vertical = KuhnGrid(
+            [-1.0, 0.0],
+            [1.0, params.max_thrust],
+            [spec.tilt_points, spec.thrust_points],
+            np.zeros((spec.tilt_points, spec.thrust_points, 1)),
+        )
+        motor = None
+        if motor_tau:
+            m = spec.motor_points
+            motor = KuhnGrid([0.0, 0.0], [1.0, 1.0], [m, m], np.zeros((m, m, 1)))
+        return cls(params, spec, motor_tau, rotation, vertical, motor)
+
+    # -- evaluation (batched, for users and tests; the controller reads the same tables) -------
+    @property
+    def nbytes(self) -> int:
+        """Memory of the tables, bytes."""
+        tables = [self.rotation, self.vertical] + ([self.motor] if self.motor else [])
+        return sum(t.values.nbytes for t in tables)
+
+    def effective_inputs(self, rotor_ratio: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Mean (ω/ω_max)² over the step for measured ω_k/ω_max and commanded u (n, 4)."""
+        if self.motor is None:
+            return np.asarray(u, dtype=float)
+        pts = np.stack([np.ravel(rotor_ratio), np.ravel(u)], axis=1)
+        return self.motor(pts)[:, 0].reshape(np.shape(u))
+
+    def predict(
+        self,
+        rate: np.ndarray,
+        vz: np.ndarray,
+        tilt_cos: np.ndarray,
+        u: np.ndarray,
+        rotor_ratio: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """v_{k+1} = [v_z, e_R (3), Ω (3)] (n, 7) of eq. (12) for states and inputs (n, ·).
+
+        ``rate`` Ω_k (n, 3), ``vz`` (n,), ``tilt_cos`` R_k(9) (n,), ``u`` (n, 4) squared
+        nominal rotor commands, ``rotor_ratio`` ω_k/ω_max (n, 4) (needed with a motor table).
+        """
+        u = np.atleast_2d(u)
+        if self.motor is not None:
+            if rotor_ratio is None:
+                raise ValueError("this map models the motor lag: pass rotor_ratio = ω_k/ω_max")
+            u = self.effective_inputs(rotor_ratio, u)
+        wrench = u @ self.wrench_matrix.T
+        rot = self.rotation(np.concatenate([np.atleast_2d(rate), wrench[:, 1:]], axis=1))
+        dvz = self.vertical(np.stack([np.ravel(tilt_cos), wrench[:, 0]], axis=1))[:, 0]
+        return np.concatenate([(np.ravel(vz) + dvz)[:, None], rot[:, 3:], rot[:, :3]], axis=1)

@@ -1,0 +1,518 @@
+"""SimplexSearch: eq. (9) solved by walking Kuhn simplices of the triangulated input grid.
+
+Paper section 3.2: the input box ``U = [0, 1]^d`` is divided into N steps per axis and
+triangulated (Kuhn). From the simplex σ of the previous input, the output simplex Γ = the
+(error-corrected) predictions at σ's vertices is formed, the target y^g is expressed in
+barycentric coordinates of Γ's affine hull, and while a weight is negative σ is reflected
+across the facet opposite the most negative one (Freudenthal pivot, :func:`kuhn.pivot`),
+staying inside the box. When the target is reachable the walk ends in a simplex whose weights
+are all non-negative and the input is their combination of σ's vertices.
+
+The walk stops when all weights are non-negative (the target is reachable), when every
+negative weight's pivot would leave the box or revisit a simplex, or at the iteration cap.
+When it stops unreachable, the paper's "quasi-gradient" finishes the job: the affine model of
+the map through the current simplex is minimised over the whole box (exactly, by active
+sets), the walk jumps to the simplex of that minimiser and repeats until it stays put; on an
+affine map this is the box-constrained least-squares solution. The result is the projection
+of the target onto the final output simplex (the exact nearest point of Γ, by enumeration of
+its faces), or the best such projection met on the way.
+
+The outputs at a vertex come from :func:`controllers.tabulated.outputs.evaluate`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from controllers.tabulated.kuhn import locate, pivot, simplex_vertices
+from controllers.tabulated.outputs import affine_context, evaluate
+
+_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+
+#: Barycentric weights above −TOL count as non-negative.
+TOL = 1e-10
+
+
+@_jit
+def _gauss_solve(a, b, n):  # pragma: no cover - compiled
+    """Solve a[:n, :n] x = b[:n] in place (partial pivoting); False when singular."""
+    scale = 0.0
+    for i in range(n):
+        for j in range(n):
+            scale = max(scale, abs(a[i, j]))
+    if scale == 0.0:
+        return False
+    for col in range(n):
+        best = col
+        for r in range(col + 1, n):
+            if abs(a[r, col]) > abs(a[best, col]):
+                best = r
+        if abs(a[best, col]) <= 1e-13 * scale:
+            return False
+        if best != col:
+            for j in range(n):
+                a[col, j], a[best, j] = a[best, j], a[col, j]
+            b[col], b[best] = b[best], b[col]
+        for r in range(col + 1, n):
+            f = a[r, col] / a[col, col]
+            if f != 0.0:
+                for j in range(col, n):
+                    a[r, j] -= f * a[col, j]
+                b[r] -= f * b[col]
+    for col in range(n - 1, -1, -1):
+        s = b[col]
+        for j in range(col + 1, n):
+            s -= a[col, j] * b[j]
+        b[col] = s / a[col, col]
+    return True
+
+
+@_jit
+def affine_weights(y, members, count, target, lam, mat, rhs):  # pragma: no cover - compiled
+    """Least-squares barycentric weights of target on the affine hull of y[members[:count]].
+
+    Writes lam over all rows of y (zero outside ``members``); returns False when the points
+    are affinely dependent. Square systems are solved directly, others by normal equations.
+    """
+    m = y.shape[1]
+    for i in range(y.shape[0]):
+        lam[i] = 0.0
+    base = members[0]
+    if count == 1:
+        lam[base] = 1.0
+        return True
+    k = count - 1
+    if k == m:
+        for r in range(m):
+            for c in range(k):
+                mat[r, c] = y[members[c + 1], r] - y[base, r]
+            rhs[r] = target[r] - y[base, r]
+    else:
+        for r in range(k):
+            for c in range(k):
+                s = 0.0
+                for t in range(m):
+                    s += (y[members[r + 1], t] - y[base, t]) * (y[members[c + 1], t] - y[base, t])
+                mat[r, c] = s
+            s = 0.0
+            for t in range(m):
+                s += (y[members[r + 1], t] - y[base, t]) * (target[t] - y[base, t])
+            rhs[r] = s
+    if not _gauss_solve(mat, rhs, k):
+        return False
+    total = 0.0
+    for c in range(k):
+        lam[members[c + 1]] = rhs[c]
+        total += rhs[c]
+    lam[base] = 1.0 - total
+    return True
+
+
+@_jit
+def project_on_simplex(y, target, lam, work_lam, members, mat, rhs):  # pragma: no cover
+    """The point of conv(y rows) nearest to target: weights into lam, returns the distance.
+
+    Exact: the nearest point is the affine least-squares point of one face with positive
+    weights, so every face (2^(d+1) − 1 of them) is tried.
+    """
+    nv, m = y.shape
+    best = math.inf
+    for mask in range(1, 1 << nv):
+        count = 0
+        for i in range(nv):
+            if mask & (1 << i):
+                members[count] = i
+                count += 1
+        if count - 1 > m:
+            continue
+        if not affine_weights(y, members, count, target, work_lam, mat, rhs):
+            continue
+        ok = True
+        for i in range(count):
+            if work_lam[members[i]] < -TOL:
+                ok = False
+        if not ok:
+            continue
+        dist = 0.0
+        for t in range(m):
+            s = -target[t]
+            for i in range(count):
+                s += work_lam[members[i]] * y[members[i], t]
+            dist += s * s
+        if dist < best:
+            best = dist
+            for i in range(nv):
+                lam[i] = max(work_lam[i], 0.0)
+    total = 0.0
+    for i in range(nv):
+        total += lam[i]
+    for i in range(nv):
+        lam[i] /= total
+    return math.sqrt(best)
+
+
+@_jit
+def _key(base, perm, n_div):  # pragma: no cover - compiled
+    d = base.shape[0]
+    k = 0
+    for i in range(d):
+        k = k * (n_div + 1) + base[i]
+    for i in range(d):
+        k = k * d + perm[i]
+    return k
+
+
+@_jit
+def _evaluate_vertex(ctx, vertex, n_div, u, out):  # pragma: no cover - compiled
+    for i in range(vertex.shape[0]):
+        u[i] = vertex[i] / n_div
+    evaluate(ctx, u, out)
+
+
+@_jit
+def _sort_by(order, count, weight):  # pragma: no cover - compiled
+    """Insertion sort of order[:count] by increasing weight."""
+    for a in range(1, count):
+        key = order[a]
+        b = a - 1
+        while b >= 0 and weight[order[b]] > weight[key]:
+            order[b + 1] = order[b]
+            b -= 1
+        order[b + 1] = key
+
+
+@_jit
+def _move(
+    ctx,
+    order,
+    n_cand,
+    base,
+    perm,
+    verts,
+    y,
+    u,
+    n_div,
+    visited,
+    n_visited,
+    new_base,
+    new_perm,
+    new_verts,
+):  # pragma: no cover - compiled
+    """Pivot across the first candidate facet that stays in the box and is new; True if done.
+
+    The new simplex's key goes into visited[n_visited]; the outputs are shifted with the
+    vertices and only the new vertex is evaluated.
+    """
+    d = base.shape[0]
+    nv = d + 1
+    m = y.shape[1]
+    for c in range(n_cand):
+        j = order[c]
+        for i in range(d):
+            new_base[i] = base[i]
+            new_perm[i] = perm[i]
+        pivot(new_base, new_perm, j)
+        simplex_vertices(new_base, new_perm, new_verts)
+        inside = True
+        for v in range(nv):
+            for i in range(d):
+                if new_verts[v, i] < 0 or new_verts[v, i] > n_div:
+                    inside = False
+        if not inside:
+            continue
+        key = _key(new_base, new_perm, n_div)
+        seen = False
+        for v in range(n_visited):
+            if visited[v] == key:
+                seen = True
+        if seen:
+            continue
+        visited[n_visited] = key
+        if j == 0:
+            for v in range(nv - 1):
+                for t in range(m):
+                    y[v, t] = y[v + 1, t]
+            fresh = nv - 1
+        elif j == nv - 1:
+            for v in range(nv - 1, 0, -1):
+                for t in range(m):
+                    y[v, t] = y[v - 1, t]
+            fresh = 0
+        else:
+            fresh = j
+        for i in range(d):
+            base[i] = new_base[i]
+            perm[i] = new_perm[i]
+        for v in range(nv):
+            for i in range(d):
+                verts[v, i] = new_verts[v, i]
+        _evaluate_vertex(ctx, verts[fresh], n_div, u, y[fresh])
+        return True
+    return False
+
+
+@_jit
+def _affine_model(y, verts, perm, n_div, gain, offset):  # pragma: no cover - compiled
+    """y ≈ gain u + offset through the simplex's vertex outputs (u = vertex / n_div).
+
+    Along a Kuhn simplex v_j − v_{j−1} = e_{perm[j−1]}, so column perm[j−1] of the gain is
+    n_div (y_j − y_{j−1}).
+    """
+    d = verts.shape[1]
+    m = y.shape[1]
+    for j in range(1, d + 1):
+        col = perm[j - 1]
+        for t in range(m):
+            gain[t, col] = n_div * (y[j, t] - y[j - 1, t])
+    for t in range(m):
+        s = y[0, t]
+        for i in range(d):
+            s -= gain[t, i] * verts[0, i] / n_div
+        offset[t] = s
+
+
+@_jit
+def box_least_squares(gain, offset, target, u_out, mat, rhs):  # pragma: no cover - compiled
+    """argmin ||gain u + offset − target|| over u ∈ [0, 1]^d, exactly.
+
+    Every assignment of each coordinate to its lower bound, upper bound or free (3^d of them)
+    gives a least-squares problem in the free ones; the best candidate inside the box is the
+    optimum, since the optimum itself is one of them.
+    """
+    m, d = gain.shape
+    best = math.inf
+    state = np.zeros(d, dtype=np.int64)
+    free = np.empty(d, dtype=np.int64)
+    cand = np.empty(d)
+    resid = np.empty(m)
+    total = 1
+    for _ in range(d):
+        total *= 3
+    for code in range(total):
+        c = code
+        k = 0
+        for i in range(d):
+            state[i] = c % 3  # 0 free, 1 at 0, 2 at 1
+            c //= 3
+            if state[i] == 0:
+                free[k] = i
+                k += 1
+            else:
+                cand[i] = 0.0 if state[i] == 1 else 1.0
+        for t in range(m):
+            s = offset[t] - target[t]
+            for i in range(d):
+                if state[i] != 0:
+                    s += gain[t, i] * cand[i]
+            resid[t] = s
+        if k > 0:
+            for r in range(k):
+                for q in range(k):
+                    s = 0.0
+                    for t in range(m):
+                        s += gain[t, free[r]] * gain[t, free[q]]
+                    mat[r, q] = s
+                s = 0.0
+                for t in range(m):
+                    s -= gain[t, free[r]] * resid[t]
+                rhs[r] = s
+            if not _gauss_solve(mat, rhs, k):
+                continue
+            inside = True
+            for r in range(k):
+                if rhs[r] < -1e-12 or rhs[r] > 1.0 + 1e-12:
+                    inside = False
+                cand[free[r]] = min(max(rhs[r], 0.0), 1.0)
+            if not inside:
+                continue
+        value = 0.0
+        for t in range(m):
+            s = offset[t] - target[t]
+            for i in range(d):
+                s += gain[t, i] * cand[i]
+            value += s * s
+        if value < best:
+            best = value
+            for i in range(d):
+                u_out[i] = cand[i]
+    return best
+
+
+@_jit
+def search(ctx, u_start, target, n_div, max_iter, u_out, diag):  # pragma: no cover
+    """Walk from the simplex of ``u_start`` toward ``target``; the input goes into ``u_out``.
+
+    ``diag`` (4,) receives: iterations, 1.0 if the target was reachable, the distance of the
+    final output to the target, and 1.0 if the walk stopped at the iteration cap.
+    """
+    d = u_start.shape[0]
+    m = target.shape[0]
+    nv = d + 1
+    base = np.empty(d, dtype=np.int64)
+    perm = np.empty(d, dtype=np.int64)
+    frac = np.empty(d)
+    lo = np.zeros(d)
+    step = np.full(d, 1.0 / n_div)
+    npts = np.full(d, n_div + 1, dtype=np.int64)
+    locate(u_start, lo, step, npts, base, frac, perm)
+    verts = np.empty((nv, d), dtype=np.int64)
+    simplex_vertices(base, perm, verts)
+    y = np.empty((nv, m))
+    u = np.empty(d)
+    for j in range(nv):
+        _evaluate_vertex(ctx, verts[j], n_div, u, y[j])
+    lam = np.empty(nv)
+    plam = np.empty(nv)
+    work = np.empty(nv)
+    members = np.empty(nv, dtype=np.int64)
+    for j in range(nv):
+        members[j] = j
+    mat = np.empty((max(m, d), max(m, d)))
+    rhs = np.empty(max(m, d))
+    visited = np.empty(max_iter + 1, dtype=np.int64)
+    n_visited = 1
+    visited[0] = _key(base, perm, n_div)
+    new_base = np.empty(d, dtype=np.int64)
+    new_perm = np.empty(d, dtype=np.int64)
+    new_verts = np.empty((nv, d), dtype=np.int64)
+    best_u = np.empty(d)
+    best_dist = math.inf
+    reachable = False
+    capped = True
+    iters = 0
+    order = np.empty(nv, dtype=np.int64)
+    gain = np.empty((m, d))
+    offset = np.empty(m)
+    while iters < max_iter:
+        iters += 1
+        ok = affine_weights(y, members, nv, target, lam, mat, rhs)
+        if ok:
+            low = lam[0]
+            for j in range(1, nv):
+                low = min(low, lam[j])
+            if low >= -TOL:
+                reachable = True
+                capped = False
+                for i in range(d):
+                    s = 0.0
+                    for j in range(nv):
+                        s += lam[j] * verts[j, i]
+                    best_u[i] = s / n_div
+                best_dist = 0.0
+                break
+        # first the paper's move: across the facet of the most negative weight
+        n_cand = 0
+        if ok:
+            for j in range(nv):
+                if lam[j] < -TOL:
+                    order[n_cand] = j
+                    n_cand += 1
+            _sort_by(order, n_cand, lam)
+        moved = _move(
+            ctx,
+            order,
+            n_cand,
+            base,
+            perm,
+            verts,
+            y,
+            u,
+            n_div,
+            visited,
+            n_visited,
+            new_base,
+            new_perm,
+            new_verts,
+        )
+        if not moved:
+            capped = False
+            break
+        n_visited += 1
+    if not reachable:
+        # blocked by the box: the quasi-gradient step. The simplex's affine model of the map
+        # is minimised over the whole box, the walk jumps to the simplex of that minimiser,
+        # and so on until it stays put; on an affine map the first jump is exact.
+        while True:
+            dist = project_on_simplex(y, target, plam, work, members, mat, rhs)
+            if dist < best_dist:
+                best_dist = dist
+                for i in range(d):
+                    s = 0.0
+                    for j in range(nv):
+                        s += plam[j] * verts[j, i]
+                    best_u[i] = s / n_div
+            _affine_model(y, verts, perm, n_div, gain, offset)
+            box_least_squares(gain, offset, target, u, mat, rhs)
+            locate(u, lo, step, npts, new_base, frac, new_perm)
+            same = True
+            for i in range(d):
+                if new_base[i] != base[i] or new_perm[i] != perm[i]:
+                    same = False
+            if same:
+                break
+            if iters >= max_iter:
+                capped = True
+                break
+            iters += 1
+            for i in range(d):
+                base[i] = new_base[i]
+                perm[i] = new_perm[i]
+            simplex_vertices(base, perm, verts)
+            for j in range(nv):
+                _evaluate_vertex(ctx, verts[j], n_div, u, y[j])
+        for j in range(nv):
+            members[j] = j
+    for i in range(d):
+        u_out[i] = min(max(best_u[i], 0.0), 1.0)
+    diag[0] = iters
+    diag[1] = 1.0 if reachable else 0.0
+    diag[2] = best_dist
+    diag[3] = 1.0 if capped else 0.0
+
+
+class SimplexSearch:
+    """Eq. (9) over the box [0, 1]^d by walking simplices of an N-division Kuhn grid.
+
+    ``divisions`` N per input axis; ``max_iterations`` caps the walk (and so the time) of one
+    decision.
+    """
+
+    def __init__(self, divisions: int = 8, max_iterations: int = 64) -> None:
+        if not isinstance(divisions, int) or not 1 <= divisions <= 60:
+            raise ValueError(f"divisions must be an integer in [1, 60], got {divisions!r}")
+        if not isinstance(max_iterations, int) or max_iterations < 1:
+            raise ValueError(f"max_iterations must be an integer >= 1, got {max_iterations!r}")
+        self.divisions = divisions
+        self.max_iterations = max_iterations
+
+    def solve(self, ctx: tuple, u_start: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, dict]:
+        """The input minimising ||target − outputs(u)|| over the box, and diagnostics.
+
+        ``ctx`` is an output model from :mod:`controllers.tabulated.outputs`.
+        """
+        u = np.empty(np.size(u_start))
+        diag = np.empty(4)
+        search(
+            ctx,
+            np.asarray(u_start, dtype=float),
+            np.asarray(target, dtype=float),
+            self.divisions,
+            self.max_iterations,
+            u,
+            diag,
+        )
+        return u, {
+            "iterations": int(diag[0]),
+            "reachable": bool(diag[1]),
+            "distance": float(diag[2]),
+            "capped": bool(diag[3]),
+        }
+
+    def solve_affine(
+        self, a: np.ndarray, b: np.ndarray, u_start: np.ndarray, target: np.ndarray
+    ) -> tuple[np.ndarray, dict]:
+        """:meth:`solve` for the affine map y = A u + b."""
+        return self.solve(affine_context(a, b), u_start, target)
