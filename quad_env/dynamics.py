@@ -100,7 +100,9 @@ def body_derivative(
     return np.concatenate([body[..., VEL], accel, q_dot, rate_dot], axis=-1)
 
 
-def motor_derivative(omega: np.ndarray, omega_cmd: np.ndarray, tau: np.ndarray) -> np.ndarray:
+def motor_derivative(
+    omega: np.ndarray, omega_cmd: np.ndarray, tau: np.ndarray | float
+) -> np.ndarray:
     """First-order rotor model ``ω̇ = (ω_cmd − ω)/τ`` (τ > 0)."""
     return (np.asarray(omega_cmd, dtype=float) - omega) / tau
 

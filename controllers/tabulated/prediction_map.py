@@ -249,17 +249,17 @@ class PredictionMap:
 
     def _save(self, path: Path, key: str) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
-        arrays = {
+        arrays: dict[str, np.ndarray] = {
             "key": np.array(key),
             "rotation": self.rotation.values,
             "vertical": self.vertical.values,
-            "build_seconds": self.build_seconds,
+            "build_seconds": np.array(self.build_seconds),
         }
         if self.motor is not None:
             arrays["motor"] = self.motor.values
         fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz")
         os.close(fd)
-        np.savez(tmp, **arrays)
+        np.savez(tmp, **arrays)  # type: ignore[arg-type]
         os.replace(tmp, path)  # atomic: readers never see half a file
 
     @classmethod

@@ -1,0 +1,128 @@
+"""The tabulated controller in closed loop with default settings, on both plants."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import controllers
+from controllers.tabulated.error_adaptation import ErrorAdaptation
+from controllers.tabulated.internal_reference import InternalReference
+from quad_env import QuadrotorParams, rotations
+
+
+def episode(env, ctrl, seed=0):
+    obs, _ = env.reset(seed=seed)
+    ctrl.reset()
+    states, refs, infos = [], [], []
+    done = False
+    while not done:
+        action, _ = ctrl.predict(obs)
+        obs, _, term, trunc, info = env.step(action)
+        states.append(info["state"])
+        refs.append(info["reference"]["q"])
+        infos.append(info)
+        done = term or trunc
+    return np.array(states), np.array(refs), infos
+
+
+@pytest.mark.parametrize(("plant", "bound_deg"), [("ideal", 1.0), ("full", 2.0)])
+def test_attitude_tracking_rms_after_2s(plant, bound_deg):
+    env = gym.make("quad_env/AttitudeTracking-v0", plant=plant)
+    states, refs, infos = episode(env, controllers.make("tabulated", env, progress=False))
+    assert len(states) == 1000 and not infos[-1]["crashed"]
+    err = np.degrees(rotations.geodesic_angle(states[200:, 6:10], refs[200:]))
+    rms = float(np.sqrt(np.mean(err**2)))
+    print(f"{plant}: RMS attitude error after 2 s = {rms:.3f} deg")
+    assert rms <= bound_deg
+
+
+@pytest.mark.parametrize("plant", ["ideal", "full"])
+def test_flip_completes_and_ends_level(plant):
+    env = gym.make("quad_env/Flip-v0", plant=plant)
+    states, _, infos = episode(env, controllers.make("tabulated", env, progress=False))
+    assert not any(i["crashed"] or i["diverged"] for i in infos)
+    z_axis = rotations.body_z_axis(states[:, 6:10])
+    assert z_axis[:, 2].min() < -0.99  # the body z axis went through inverted
+    # and it turned about x, once, the right way: the roll angle of the body y axis unwraps to 2π
+    y_axis = rotations.quat_to_matrix(states[:, 6:10])[:, :, 1]
+    roll = np.unwrap(np.arctan2(y_axis[:, 2], y_axis[:, 1]))
+    assert roll[-1] - roll[0] == pytest.approx(2 * np.pi, abs=0.05)
+    level = np.array([1.0, 0, 0, 0])
+    final = np.degrees(rotations.geodesic_angle(states[-1, 6:10], level))
+    print(f"{plant}: final error {final:.3f} deg, lowest z {states[:, 2].min():.2f} m")
+    assert final <= 2.0
+
+
+@pytest.mark.parametrize("plant", ["ideal", "full"])
+def test_adaptation_cuts_altitude_error_of_a_heavier_vehicle(plant):
+    heavy = QuadrotorParams().replace(mass=1.2 * 0.506)
+    errors = {}
+    for alpha in (0.0, 0.1):
+        env = gym.make(
+            "quad_env/Flip-v0", plant=plant, params=heavy, flip_start=50.0, max_episode_steps=600
+        )
+        ctrl = controllers.make(
+            "tabulated",
+            env,
+            params=QuadrotorParams(),
+            adaptation=ErrorAdaptation(alpha),
+            progress=False,
+        )
+        states, _, _ = episode(env, ctrl)
+        errors[alpha] = float(np.abs(states[-100:, 2] - 2.5).mean())
+    print(f"{plant}: steady altitude error {errors}")
+    assert errors[0.1] < errors[0.0] / 3
+
+
+def test_batched_observations_give_the_same_actions_as_single_ones():
+    env = gym.make("quad_env/Hover-v0", plant="full")
+    single = [controllers.make("tabulated", env, progress=False) for _ in range(3)]
+    batched = controllers.make("tabulated", env, progress=False)
+    obs = np.stack([env.reset(seed=s)[0] for s in range(3)])
+    for _ in range(3):
+        actions, _ = batched.predict(obs)
+        for i in range(3):
+            a, _ = single[i].predict(obs[i])
+            np.testing.assert_array_equal(a, actions[i])
+        obs = obs + 0.001
+
+
+def test_reset_forgets_the_episode():
+    env = gym.make("quad_env/Hover-v0")
+    ctrl = controllers.make("tabulated", env, progress=False)
+    obs, _ = env.reset(seed=1)
+    first, _ = ctrl.predict(obs)
+    for _ in range(5):
+        ctrl.predict(env.step(first)[0])
+    ctrl.reset()
+    again, _ = ctrl.predict(obs)
+    np.testing.assert_array_equal(first, again)
+
+
+def test_internal_reference_is_eq_7():
+    ref = InternalReference(attitude=0.1, rate=0.05, vertical=0.5)
+    x, x_c = np.array([1.0, -2.0]), np.array([0.5, 0.5])
+    np.testing.assert_allclose(ref.step(x, x_c, "rate"), np.exp(-0.01 / 0.05) * (x - x_c) + x_c)
+    assert ref.k_z == pytest.approx(0.5)
+    with pytest.raises(ValueError, match="time constant must be > 0"):
+        InternalReference(attitude=0.0)
+
+
+def test_adaptation_is_eq_10():
+    adapt = ErrorAdaptation(alpha=0.25)
+    eps = adapt.update(np.array([0.4]), predicted=np.array([1.0]), measured=np.array([0.2]))
+    np.testing.assert_allclose(eps, 0.4 + 0.25 * ((1.0 - 0.2) - 0.4))
+    with pytest.raises(ValueError, match=r"alpha must be in \(0, 1\]"):
+        ErrorAdaptation(alpha=1.5)
+
+
+def test_bad_controller_arguments_raise():
+    with pytest.raises(ValueError, match="unknown plant"):
+        controllers.make("tabulated", None, plant="wet", progress=False)
+    with pytest.raises(ValueError, match="output_weights must be 4 positive numbers"):
+        controllers.make("tabulated", None, output_weights=(1, 1, 1), progress=False)
+    ctrl = controllers.make("tabulated", None, progress=False)
+    with pytest.raises(ValueError, match=r"observation must have shape \(37,\)"):
+        ctrl.predict(np.zeros(5))
+    with pytest.raises(ValueError, match="unknown controller 'lqr'"):
+        controllers.make("lqr", None)

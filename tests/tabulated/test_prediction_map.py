@@ -1,0 +1,72 @@
+"""The prediction map against an independent one-step integration, and its cache."""
+
+import numpy as np
+import pytest
+
+from controllers.tabulated.prediction_map import GridSpec, PredictionMap
+from quad_env import QuadrotorParams, dynamics, rotations
+
+P = QuadrotorParams()
+
+
+def random_states(n, seed=0):
+    rng = np.random.default_rng(seed)
+    s = np.tile(dynamics.hover_state(P), (n, 1))
+    s[:, 3:6] = rng.normal(size=(n, 3))
+    q = rng.normal(size=(n, 4))
+    s[:, 6:10] = q / np.linalg.norm(q, axis=1, keepdims=True)
+    s[:, 10:13] = rng.uniform(-20, 20, (n, 3))
+    s[:, 13:] = rng.uniform(0, P.omega_max, (n, 4))
+    return s, rng.uniform(0, 1, (n, 4))
+
+
+@pytest.mark.parametrize("motor_tau", [None, P.motor_tau])
+def test_map_predicts_the_full_model_one_step_ahead(motor_tau):
+    pmap = PredictionMap.load_or_build(P, motor_tau=motor_tau, progress=False)
+    s, u = random_states(500)
+    lagged = motor_tau is not None
+    after = dynamics.integrate(s, P.omega_max * np.sqrt(u), P, 0.01, 20, motor=lagged)
+    r33 = rotations.quat_to_matrix(s[:, 6:10])[:, 2, 2]
+    v = pmap.predict(s[:, 10:13], s[:, 5], r33, u, s[:, 13:] / P.omega_max)
+    assert np.abs(v[:, 4:] - after[:, 10:13]).max() < 0.1  # Ω, rad/s (steps of up to 3.5)
+    assert np.abs(v[:, 0] - after[:, 5]).max() < 0.03  # v_z, m/s
+    r_k, r_k1 = (rotations.quat_to_matrix(x[:, 6:10]) for x in (s, after))
+    e_r = rotations.vee(0.5 * (np.swapaxes(r_k1, 1, 2) @ r_k - np.swapaxes(r_k, 1, 2) @ r_k1))
+    assert np.abs(v[:, 1:4] - e_r).max() < 0.005  # eq. (11)
+    # eq. (15), up to the rate change over the step: Ts²/2 · Γ_max/I_x = 0.018
+    np.testing.assert_allclose(v[:, 1:4], -0.01 * s[:, 10:13], atol=0.03)
+
+
+def test_map_is_read_from_the_cache_and_rebuilt_when_corrupt_or_stale(tmp_path, monkeypatch):
+    spec = GridSpec(rate_points=5, tilt_points=5, thrust_points=5, rk4_substeps=2)
+    first = PredictionMap.load_or_build(P, spec, cache_dir=tmp_path, progress=False)
+    (path,) = tmp_path.glob("prediction-map-*.npz")
+
+    def no_build(*args, **kwargs):
+        raise AssertionError("the cache should have been used")
+
+    monkeypatch.setattr(PredictionMap, "build", classmethod(no_build))
+    again = PredictionMap.load_or_build(P, spec, cache_dir=tmp_path, progress=False)
+    np.testing.assert_array_equal(again.rotation.values, first.rotation.values)
+    monkeypatch.undo()
+
+    path.write_bytes(b"not a numpy file")
+    with pytest.warns(UserWarning, match="rebuilding the prediction map"):
+        rebuilt = PredictionMap.load_or_build(P, spec, cache_dir=tmp_path, progress=False)
+    np.testing.assert_array_equal(rebuilt.rotation.values, first.rotation.values)
+
+    data = dict(np.load(path))
+    data["key"] = np.array("someone-elses-key")
+    np.savez(path, **data)
+    with pytest.warns(UserWarning, match="stale cache"):
+        PredictionMap.load_or_build(P, spec, cache_dir=tmp_path, progress=False)
+
+    heavier = PredictionMap.key(P.replace(mass=0.6), spec, None)
+    assert heavier != PredictionMap.key(P, spec, None)
+
+
+def test_bad_grid_spec_raises():
+    with pytest.raises(ValueError, match="GridSpec.rate_points"):
+        GridSpec(rate_points=1)
+    with pytest.raises(ValueError, match="GridSpec.rate_limit"):
+        GridSpec(rate_limit=-1.0)
