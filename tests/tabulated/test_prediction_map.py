@@ -66,7 +66,7 @@ def test_map_is_read_from_the_cache_and_rebuilt_when_corrupt_or_stale(tmp_path, 
 
 
 def test_bad_grid_spec_raises():
-    with pytest.raises(ValueError, match="GridSpec.rate_points"):
+    with pytest.raises(ValueError, match=r"GridSpec\.rate_points"):
         GridSpec(rate_points=1)
-    with pytest.raises(ValueError, match="GridSpec.rate_limit"):
+    with pytest.raises(ValueError, match=r"GridSpec\.rate_limit"):
         GridSpec(rate_limit=-1.0)
