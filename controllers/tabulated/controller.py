@@ -66,6 +66,58 @@ def _field(obs, idx, scale, f, j):  # pragma: no cover - compiled
 
 
 @_jit
+def observe_outputs(obs, idx, scale, xs):  # pragma: no cover - compiled
+    """Observer/Sensors: xs ← (Ω_k, v_z, R_k(9), ω_k/ω_max) from the observation; returns z."""
+    qx = _field(obs, idx, scale, 0, 1)
+    qy = _field(obs, idx, scale, 0, 2)
+    for j in range(3):
+        xs[j] = _field(obs, idx, scale, 1, j)
+    xs[3] = _field(obs, idx, scale, 2, 2)
+    xs[4] = 1.0 - 2.0 * (qx * qx + qy * qy)
+    for j in range(4):
+        xs[5 + j] = _field(obs, idx, scale, 4, j)
+    return _field(obs, idx, scale, 3, 2)
+
+
+@_jit
+def reference_targets(obs, idx, scale, xs, z, decays, k_z, weight, target):  # pragma: no cover
+    """Trajectory: target ← W y^g_{k+1} = W [Ω^g, v_z^g] of the internal references (eq. 7).
+
+    With e = log(q_r* ⊗ q) and δR = R(exp e), the reference rates seen from the body are
+    δRᵀ Ω_r; the rate set point is Ω_c = δRᵀ Ω_r − (1 − e^{−Ts/τ_R}) e / Ts, moved on by the
+    reference's acceleration over the step, and v_c = v_{z,r} + k_z (z_r − z).
+    """
+    e0 = _field(obs, idx, scale, 5, 0)
+    e1 = _field(obs, idx, scale, 5, 1)
+    e2 = _field(obs, idx, scale, 5, 2)
+    ang = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+    k = 0.5 if ang < 1e-9 else math.sin(0.5 * ang) / ang
+    dw, dx, dy, dz = math.cos(0.5 * ang), k * e0, k * e1, k * e2
+    rot = np.empty((3, 3))
+    rot[0, 0] = 1 - 2 * (dy * dy + dz * dz)
+    rot[0, 1] = 2 * (dx * dy - dw * dz)
+    rot[0, 2] = 2 * (dx * dz + dw * dy)
+    rot[1, 0] = 2 * (dx * dy + dw * dz)
+    rot[1, 1] = 1 - 2 * (dx * dx + dz * dz)
+    rot[1, 2] = 2 * (dy * dz - dw * dx)
+    rot[2, 0] = 2 * (dx * dz - dw * dy)
+    rot[2, 1] = 2 * (dy * dz + dw * dx)
+    rot[2, 2] = 1 - 2 * (dx * dx + dy * dy)
+    gain = (1.0 - decays[0]) / TS
+    err = (e0, e1, e2)
+    for j in range(3):
+        rate_r = 0.0
+        accel_r = 0.0
+        for i in range(3):
+            rate_r += rot[i, j] * _field(obs, idx, scale, 7, i)
+            accel_r += rot[i, j] * _field(obs, idx, scale, 8, i)
+        rate_c = rate_r - gain * err[j] + TS * accel_r
+        target[j] = weight[j] * reference_step(xs[j], rate_c, decays[1])
+    v_c = _field(obs, idx, scale, 10, 0) + k_z * (_field(obs, idx, scale, 9, 0) - z)
+    target[3] = weight[3] * reference_step(xs[3], v_c, decays[2])
+
+
+@_jit
 def decide(
     obs,
     idx,
@@ -86,76 +138,15 @@ def decide(
     xs = ctx[STATE]
     eps = ctx[EPS]
     weight = ctx[WEIGHT]
-
-    _qw, qx, qy, _qz = (
-        _field(obs, idx, scale, 0, 0),
-        _field(obs, idx, scale, 0, 1),
-        _field(obs, idx, scale, 0, 2),
-        _field(obs, idx, scale, 0, 3),
-    )
-    for j in range(3):
-        xs[j] = _field(obs, idx, scale, 1, j)
-    xs[3] = _field(obs, idx, scale, 2, 2)
-    z = _field(obs, idx, scale, 3, 2)
-    xs[4] = 1.0 - 2.0 * (qx * qx + qy * qy)
-    for j in range(4):
-        xs[5 + j] = _field(obs, idx, scale, 4, j)
-    measured = np.empty(4)
-    for j in range(4):
-        measured[j] = xs[j]
+    z = observe_outputs(obs, idx, scale, xs)
     if has_prev[0]:
-        adapt(eps, p_prev, measured, alpha)
-    # attitude error e = log(q_r* ⊗ q) and the reference rates seen from the body, δRᵀ Ω_r
-    e0, e1, e2 = (
-        _field(obs, idx, scale, 5, 0),
-        _field(obs, idx, scale, 5, 1),
-        _field(obs, idx, scale, 5, 2),
-    )
-    ang = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
-    c = math.cos(0.5 * ang)
-    k = 0.5 if ang < 1e-9 else math.sin(0.5 * ang) / ang
-    dw, dx, dy, dz = c, k * e0, k * e1, k * e2
-    r00 = 1 - 2 * (dy * dy + dz * dz)
-    r01 = 2 * (dx * dy - dw * dz)
-    r02 = 2 * (dx * dz + dw * dy)
-    r10 = 2 * (dx * dy + dw * dz)
-    r11 = 1 - 2 * (dx * dx + dz * dz)
-    r12 = 2 * (dy * dz - dw * dx)
-    r20 = 2 * (dx * dz - dw * dy)
-    r21 = 2 * (dy * dz + dw * dx)
-    r22 = 1 - 2 * (dx * dx + dy * dy)
-    wr0, wr1, wr2 = (
-        _field(obs, idx, scale, 7, 0),
-        _field(obs, idx, scale, 7, 1),
-        _field(obs, idx, scale, 7, 2),
-    )
-    ar0, ar1, ar2 = (
-        _field(obs, idx, scale, 8, 0),
-        _field(obs, idx, scale, 8, 1),
-        _field(obs, idx, scale, 8, 2),
-    )
-    wb = (
-        r00 * wr0 + r10 * wr1 + r20 * wr2,
-        r01 * wr0 + r11 * wr1 + r21 * wr2,
-        r02 * wr0 + r12 * wr1 + r22 * wr2,
-    )
-    ab = (
-        r00 * ar0 + r10 * ar1 + r20 * ar2,
-        r01 * ar0 + r11 * ar1 + r21 * ar2,
-        r02 * ar0 + r12 * ar1 + r22 * ar2,
-    )
-    gain = (1.0 - decays[0]) / TS
-    err = (e0, e1, e2)
+        adapt(eps, p_prev, xs[:4], alpha)
     target = np.empty(4)
-    for j in range(3):
-        rate_c = wb[j] - gain * err[j] + TS * ab[j]
-        target[j] = weight[j] * reference_step(xs[j], rate_c, decays[1])
-    v_c = _field(obs, idx, scale, 10, 0) + k_z * (_field(obs, idx, scale, 9, 0) - z)
-    target[3] = weight[3] * reference_step(xs[3], v_c, decays[2])
+    reference_targets(obs, idx, scale, xs, z, decays, k_z, weight, target)
     u = np.empty(4)
     search(ctx, u_prev, target, n_div, max_iter, u, diag)
     pred = np.empty(4)
-    evaluate(ctx, u, pred)
+    evaluate(ctx, u, pred)  # Prediction M at the chosen input, kept for the adaptation
     for j in range(4):
         p_prev[j] = pred[j] / weight[j] + eps[j]
         u_prev[j] = u[j]

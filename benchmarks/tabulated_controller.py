@@ -1,0 +1,190 @@
+"""The tabulated controller's cost and tracking, side by side with an online one-step solver.
+
+Run: ``.venv/bin/python benchmarks/tabulated_controller.py [--plant full|ideal]``. Prints
+
+* the prediction-map build time (median of ``--repeats`` fresh builds) and the table memory;
+* the time of one decision for one observation over 2,000 steps of 1 s flips (median and
+  maximum, through ``predict`` and for the compiled step alone), with the walk's iterations;
+* the same figures for an *online* controller that solves the same one-step problem, eq. (9),
+  every step by RK4 integration of the model (:func:`quad_env.dynamics.integrate`) inside
+  ``scipy.optimize.minimize`` (L-BFGS-B, bounds = the rotor box), with the same observer,
+  internal references and adaptation (the compiled blocks of the tabulated controller);
+* both controllers' tracking errors on the paper's two tests.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+import time
+
+import numpy as np
+from scipy.optimize import minimize
+
+import controllers
+import gymnasium as gym
+import quad_env
+from controllers.tabulated.controller import (
+    TabulatedController,
+    decide,
+    observe_outputs,
+    reference_targets,
+)
+from controllers.tabulated.error_adaptation import adapt
+from controllers.tabulated.prediction_map import PredictionMap
+from quad_env import OBS_DIM, TS, dynamics, rotations
+
+
+class OnlineController:
+    """Figure 3 with "Prediction M" and "Search U" replaced by an online optimisation.
+
+    Each step minimises ``||W (y^g − (y(u) − ε̄))||²`` over u ∈ [0, 1]⁴, where y(u) integrates
+    the model over Ts from the observed state by RK4 (``substeps`` steps).
+    """
+
+    def __init__(self, tab: TabulatedController, substeps: int = 4) -> None:
+        self.tab = tab
+        self.params = tab.params
+        self.motor = tab.map.motor is not None
+        self.substeps = substeps
+        self.evaluations = 0
+        self.reset()
+
+    def reset(self) -> None:
+        self.u = np.full(4, (self.params.hover_omega / self.params.omega_max) ** 2)
+        self.eps = np.zeros(4)
+        self.pred: np.ndarray | None = None
+
+    def outputs(self, state: np.ndarray, u: np.ndarray) -> np.ndarray:
+        self.evaluations += 1
+        cmd = self.params.omega_max * np.sqrt(np.clip(u, 0.0, 1.0))
+        nxt = dynamics.integrate(state, cmd, self.params, TS, self.substeps, self.motor)
+        return np.r_[nxt[10:13], nxt[5]]
+
+    def predict(self, obs: np.ndarray, state=None, episode_start=None, deterministic=True):
+        tab = self.tab
+        xs = np.zeros(10)
+        z = observe_outputs(obs.astype(np.float64), tab._idx, tab._scale, xs)
+        if self.pred is not None:
+            adapt(self.eps, self.pred, xs[:4], tab.adaptation.alpha)
+        target = np.empty(4)
+        reference_targets(obs.astype(np.float64), tab._idx, tab._scale, xs, z, tab._decays,
+                          tab.reference.k_z, tab._weights, target)
+        plant = np.zeros(17)
+        plant[3:6] = quad_env.OBS.get(obs, "vel")
+        plant[6:10] = quad_env.OBS.get(obs, "q")
+        plant[10:13] = xs[:3]
+        plant[13:] = xs[5:9] * self.params.omega_max
+        w = tab._weights
+
+        def cost(u: np.ndarray) -> float:
+            r = target - w * (self.outputs(plant, u) - self.eps)
+            return float(r @ r)
+
+        res = minimize(cost, self.u, method="L-BFGS-B", bounds=[(0.0, 1.0)] * 4)
+        self.u = np.clip(res.x, 0.0, 1.0)
+        self.pred = self.outputs(plant, self.u)
+        return (2.0 * np.sqrt(self.u) - 1.0).astype(np.float32), state
+
+
+def run(env, ctrl, steps: int, seed: int = 0) -> dict[str, float]:
+    """Episodes until ``steps`` decisions; per-decision times and attitude errors (deg)."""
+    times, errors, after_2s = [], [], []
+    k = 0
+    while k < steps:
+        obs, _ = env.reset(seed=seed)
+        ctrl.reset()
+        done, t = False, 0
+        while not done and k < steps:
+            t0 = time.perf_counter_ns()
+            action, _ = ctrl.predict(obs)
+            times.append(time.perf_counter_ns() - t0)
+            obs, _, term, trunc, info = env.step(action)
+            err = np.degrees(rotations.geodesic_angle(info["state"][6:10], info["reference"]["q"]))
+            errors.append(err)
+            if t >= 200:
+                after_2s.append(err)
+            done, k, t = term or trunc, k + 1, t + 1
+    us = np.array(times) / 1e3
+    e = np.array(after_2s if after_2s else errors)
+    return {"median_us": float(np.median(us)), "max_us": float(us.max()),
+            "rms_deg": float(np.sqrt(np.mean(e**2))), "max_deg": float(np.max(errors))}
+
+
+def kernel_times(ctrl: TabulatedController, env, steps: int) -> tuple[float, float, list[int]]:
+    """Time of the compiled decision alone (no Python around it) over a flip's observations."""
+    obs_log = []
+    obs, _ = env.reset(seed=0)
+    ctrl.reset()
+    while len(obs_log) < steps:
+        obs_log.append(obs.astype(np.float64))
+        action, _ = ctrl.predict(obs)
+        obs, _, term, trunc, _ = env.step(action)
+        if term or trunc:
+            obs, _ = env.reset(seed=0)
+            ctrl.reset()
+    ctrl.reset()
+    times, iters = [], []
+    a, diag = np.empty(4), np.empty(4)
+    for o in obs_log:
+        t0 = time.perf_counter_ns()
+        decide(o, ctrl._idx, ctrl._scale, ctrl._ctx[0], ctrl._decays, ctrl.reference.k_z,
+               ctrl.adaptation.alpha, ctrl.search.divisions, ctrl.search.max_iterations,
+               ctrl._u[0], ctrl._pred[0], ctrl._has_prev[0], a, diag)
+        times.append(time.perf_counter_ns() - t0)
+        iters.append(int(diag[0]))
+    us = np.array(times) / 1e3
+    return float(np.median(us)), float(us.max()), iters
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--plant", default="full", choices=quad_env.PLANTS)
+    parser.add_argument("--repeats", type=int, default=3, help="fresh map builds to time")
+    parser.add_argument("--steps", type=int, default=2000, help="decisions to time")
+    parser.add_argument("--online-steps", type=int, default=2000)
+    args = parser.parse_args()
+    plant = args.plant
+
+    flip = gym.make("quad_env/Flip-v0", plant=plant)
+    tab = controllers.make("tabulated", flip, progress=False)
+    tau = tab.map.motor_tau
+    builds = []
+    for _ in range(args.repeats):
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            PredictionMap.load_or_build(tab.params, tab.map.spec, tau, tmp, progress=False)
+            builds.append(time.perf_counter() - t0)
+    print(f"plant={plant}  map: {tab.map.rotation.values.shape[0]:,} + "
+          f"{tab.map.vertical.values.shape[0]} + "
+          f"{0 if tab.map.motor is None else tab.map.motor.values.shape[0]} grid points, "
+          f"{tab.map.nbytes / 2**20:.1f} MiB of tables, build {statistics.median(builds):.2f} s "
+          f"(median of {len(builds)})")
+
+    med, mx, iters = kernel_times(tab, flip, args.steps)
+    print(f"compiled decision alone over {args.steps} flip steps: median {med:.1f} µs, "
+          f"max {mx:.1f} µs; walk iterations median {np.median(iters):.0f}, max {max(iters)} "
+          f"(cap {tab.search.max_iterations})")
+
+    online = OnlineController(tab)
+    rows = []
+    for name, ctrl, steps in (("tabulated", tab, args.steps), ("online RK4 + minimize", online,
+                                                              args.online_steps)):
+        f = run(flip, ctrl, steps)
+        track_env = gym.make("quad_env/AttitudeTracking-v0", plant=plant)
+        t = run(track_env, ctrl, 1000)
+        rows.append((name, f, t))
+    print(f"\n{'controller':24s} {'decision µs (median / max)':>28s} "
+          f"{'flip max err°':>14s} {'tracking RMS° after 2 s':>24s}")
+    for name, f, t in rows:
+        print(f"{name:24s} {f['median_us']:14.1f} / {f['max_us']:9.1f}   {f['max_deg']:12.2f}  "
+              f"{t['rms_deg']:20.3f}")
+    ratio = rows[1][1]["median_us"] / rows[0][1]["median_us"]
+    print(f"\nthe tabulated decision is {ratio:.0f}x faster (median); online model evaluations "
+          f"per decision: {online.evaluations / (args.online_steps + 1000):.0f}")
+    assert OBS_DIM == quad_env.OBS.dim
+
+
+if __name__ == "__main__":
+    main()
