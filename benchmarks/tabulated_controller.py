@@ -19,11 +19,11 @@ import statistics
 import tempfile
 import time
 
+import gymnasium as gym
 import numpy as np
 from scipy.optimize import minimize
 
 import controllers
-import gymnasium as gym
 import quad_env
 from controllers.tabulated.controller import (
     TabulatedController,
@@ -69,8 +69,17 @@ class OnlineController:
         if self.pred is not None:
             adapt(self.eps, self.pred, xs[:4], tab.adaptation.alpha)
         target = np.empty(4)
-        reference_targets(obs.astype(np.float64), tab._idx, tab._scale, xs, z, tab._decays,
-                          tab.reference.k_z, tab._weights, target)
+        reference_targets(
+            obs.astype(np.float64),
+            tab._idx,
+            tab._scale,
+            xs,
+            z,
+            tab._decays,
+            tab.reference.k_z,
+            tab._weights,
+            target,
+        )
         plant = np.zeros(17)
         plant[3:6] = quad_env.OBS.get(obs, "vel")
         plant[6:10] = quad_env.OBS.get(obs, "q")
@@ -108,8 +117,12 @@ def run(env, ctrl, steps: int, seed: int = 0) -> dict[str, float]:
             done, k, t = term or trunc, k + 1, t + 1
     us = np.array(times) / 1e3
     e = np.array(after_2s if after_2s else errors)
-    return {"median_us": float(np.median(us)), "max_us": float(us.max()),
-            "rms_deg": float(np.sqrt(np.mean(e**2))), "max_deg": float(np.max(errors))}
+    return {
+        "median_us": float(np.median(us)),
+        "max_us": float(us.max()),
+        "rms_deg": float(np.sqrt(np.mean(e**2))),
+        "max_deg": float(np.max(errors)),
+    }
 
 
 def kernel_times(ctrl: TabulatedController, env, steps: int) -> tuple[float, float, list[int]]:
@@ -129,9 +142,22 @@ def kernel_times(ctrl: TabulatedController, env, steps: int) -> tuple[float, flo
     a, diag = np.empty(4), np.empty(4)
     for o in obs_log:
         t0 = time.perf_counter_ns()
-        decide(o, ctrl._idx, ctrl._scale, ctrl._ctx[0], ctrl._decays, ctrl.reference.k_z,
-               ctrl.adaptation.alpha, ctrl.search.divisions, ctrl.search.max_iterations,
-               ctrl._u[0], ctrl._pred[0], ctrl._has_prev[0], a, diag)
+        decide(
+            o,
+            ctrl._idx,
+            ctrl._scale,
+            ctrl._ctx[0],
+            ctrl._decays,
+            ctrl.reference.k_z,
+            ctrl.adaptation.alpha,
+            ctrl.search.divisions,
+            ctrl.search.max_iterations,
+            ctrl._u[0],
+            ctrl._pred[0],
+            ctrl._has_prev[0],
+            a,
+            diag,
+        )
         times.append(time.perf_counter_ns() - t0)
         iters.append(int(diag[0]))
     us = np.array(times) / 1e3
@@ -156,33 +182,45 @@ def main() -> None:
             t0 = time.perf_counter()
             PredictionMap.load_or_build(tab.params, tab.map.spec, tau, tmp, progress=False)
             builds.append(time.perf_counter() - t0)
-    print(f"plant={plant}  map: {tab.map.rotation.values.shape[0]:,} + "
-          f"{tab.map.vertical.values.shape[0]} + "
-          f"{0 if tab.map.motor is None else tab.map.motor.values.shape[0]} grid points, "
-          f"{tab.map.nbytes / 2**20:.1f} MiB of tables, build {statistics.median(builds):.2f} s "
-          f"(median of {len(builds)})")
+    print(
+        f"plant={plant}  map: {tab.map.rotation.values.shape[0]:,} + "
+        f"{tab.map.vertical.values.shape[0]} + "
+        f"{0 if tab.map.motor is None else tab.map.motor.values.shape[0]} grid points, "
+        f"{tab.map.nbytes / 2**20:.1f} MiB of tables, build {statistics.median(builds):.2f} s "
+        f"(median of {len(builds)})"
+    )
 
     med, mx, iters = kernel_times(tab, flip, args.steps)
-    print(f"compiled decision alone over {args.steps} flip steps: median {med:.1f} µs, "
-          f"max {mx:.1f} µs; walk iterations median {np.median(iters):.0f}, max {max(iters)} "
-          f"(cap {tab.search.max_iterations})")
+    print(
+        f"compiled decision alone over {args.steps} flip steps: median {med:.1f} µs, "
+        f"max {mx:.1f} µs; walk iterations median {np.median(iters):.0f}, max {max(iters)} "
+        f"(cap {tab.search.max_iterations})"
+    )
 
     online = OnlineController(tab)
     rows = []
-    for name, ctrl, steps in (("tabulated", tab, args.steps), ("online RK4 + minimize", online,
-                                                              args.online_steps)):
+    for name, ctrl, steps in (
+        ("tabulated", tab, args.steps),
+        ("online RK4 + minimize", online, args.online_steps),
+    ):
         f = run(flip, ctrl, steps)
         track_env = gym.make("quad_env/AttitudeTracking-v0", plant=plant)
         t = run(track_env, ctrl, 1000)
         rows.append((name, f, t))
-    print(f"\n{'controller':24s} {'decision µs (median / max)':>28s} "
-          f"{'flip max err°':>14s} {'tracking RMS° after 2 s':>24s}")
+    print(
+        f"\n{'controller':24s} {'decision µs (median / max)':>28s} "
+        f"{'flip max err°':>14s} {'tracking RMS° after 2 s':>24s}"
+    )
     for name, f, t in rows:
-        print(f"{name:24s} {f['median_us']:14.1f} / {f['max_us']:9.1f}   {f['max_deg']:12.2f}  "
-              f"{t['rms_deg']:20.3f}")
+        print(
+            f"{name:24s} {f['median_us']:14.1f} / {f['max_us']:9.1f}   {f['max_deg']:12.2f}  "
+            f"{t['rms_deg']:20.3f}"
+        )
     ratio = rows[1][1]["median_us"] / rows[0][1]["median_us"]
-    print(f"\nthe tabulated decision is {ratio:.0f}x faster (median); online model evaluations "
-          f"per decision: {online.evaluations / (args.online_steps + 1000):.0f}")
+    print(
+        f"\nthe tabulated decision is {ratio:.0f}x faster (median); online model evaluations "
+        f"per decision: {online.evaluations / (args.online_steps + 1000):.0f}"
+    )
     assert OBS_DIM == quad_env.OBS.dim
 
 

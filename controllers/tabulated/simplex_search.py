@@ -12,8 +12,8 @@ The walk stops when all weights are non-negative (the target is reachable), when
 negative weight's pivot would leave the box or revisit a simplex, or at the iteration cap.
 When it stops unreachable, the paper's "quasi-gradient" finishes the job: the affine model of
 the map through the current simplex is minimised over the whole box (exactly, by active
-sets), the walk jumps to the simplex of that minimiser and repeats until it stays put; on an
-affine map this is the box-constrained least-squares solution. The result is the projection
+sets), the walk jumps to the simplex of that minimiser and repeats until it stays put or comes back;
+on an affine map this is the box-constrained least-squares solution (at most MAX_JUMPS jumps). The result is the projection
 of the target onto the final output simplex (the exact nearest point of Γ, by enumeration of
 its faces), or the best such projection met on the way.
 
@@ -34,6 +34,9 @@ _jit = nb.njit(cache=True, nogil=True, error_model="numpy")
 
 #: Barycentric weights above −TOL count as non-negative.
 TOL = 1e-10
+#: Most quasi-gradient jumps per decision (each costs d + 1 map reads and two small solves);
+#: on a near-affine map one or two are enough.
+MAX_JUMPS = 8
 
 
 @_jit
@@ -435,6 +438,9 @@ def search(ctx, u_start, target, n_div, max_iter, u_out, diag):  # pragma: no co
         # blocked by the box: the quasi-gradient step. The simplex's affine model of the map
         # is minimised over the whole box, the walk jumps to the simplex of that minimiser,
         # and so on until it stays put; on an affine map the first jump is exact.
+        jumped = np.empty(MAX_JUMPS + 2, dtype=np.int64)
+        jumped[0] = _key(base, perm, n_div)
+        n_jumps = 1
         while True:
             dist = project_on_simplex(y, target, plam, work, members, mat, rhs)
             if dist < best_dist:
@@ -453,9 +459,18 @@ def search(ctx, u_start, target, n_div, max_iter, u_out, diag):  # pragma: no co
                     same = False
             if same:
                 break
-            if iters >= max_iter:
+            if iters >= max_iter or n_jumps > MAX_JUMPS:
                 capped = True
                 break
+            key = _key(new_base, new_perm, n_div)
+            seen = False
+            for v in range(n_jumps):
+                if jumped[v] == key:
+                    seen = True
+            if seen:  # the local models send the walk back and forth: keep the best
+                break
+            jumped[n_jumps] = key
+            n_jumps += 1
             iters += 1
             for i in range(d):
                 base[i] = new_base[i]
