@@ -12,10 +12,11 @@ The walk stops when all weights are non-negative (the target is reachable), when
 negative weight's pivot would leave the box or revisit a simplex, or at the iteration cap.
 When it stops unreachable, the paper's "quasi-gradient" finishes the job: the affine model of
 the map through the current simplex is minimised over the whole box (exactly, by active
-sets), the walk jumps to the simplex of that minimiser and repeats until it stays put or comes back;
-on an affine map this is the box-constrained least-squares solution (at most MAX_JUMPS jumps). The result is the projection
-of the target onto the final output simplex (the exact nearest point of Γ, by enumeration of
-its faces), or the best such projection met on the way.
+sets), the walk jumps to the simplex of that minimiser and repeats until it stays put or
+comes back (at most MAX_JUMPS jumps); on an affine map this is the box-constrained
+least-squares solution. The result is the projection of the target onto the final output
+simplex (the exact nearest point of Γ, by enumeration of its faces), or the best such
+projection met on the way.
 
 The outputs at a vertex come from :func:`controllers.tabulated.outputs.evaluate`.
 """
