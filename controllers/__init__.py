@@ -34,9 +34,25 @@ def _make_tabulated(env: gym.Env | None, **kwargs: Any) -> Controller:
     return make_tabulated(env, **kwargs)
 
 
+def _make_geometric(env: gym.Env | None, **kwargs: Any) -> Controller:
+    from controllers.geometric import GeometricController
+
+    kwargs.setdefault("params", _env_params(env))
+    return GeometricController(**kwargs)
+
+
+def _make_pid(env: gym.Env | None, **kwargs: Any) -> Controller:
+    from controllers.pid import PIDController
+
+    kwargs.setdefault("params", _env_params(env))
+    return PIDController(**kwargs)
+
+
 #: name → factory(env, **kwargs)
 CONTROLLERS: dict[str, Callable[..., Controller]] = {
+    "geometric": _make_geometric,
     "hover": _make_hover,
+    "pid": _make_pid,
     "tabulated": _make_tabulated,
 }
 

@@ -56,6 +56,7 @@ _FIELDS = (
     "domega_ref",
     "z_ref",
     "vz_ref",
+    "az_ref",
 )
 
 
@@ -84,8 +85,10 @@ def reference_targets(obs, idx, scale, xs, z, decays, k_z, weight, target):  # p
     """Trajectory: target ← W y^g_{k+1} = W [Ω^g, v_z^g] of the internal references (eq. 7).
 
     With e = log(q_r* ⊗ q) and δR = R(exp e), the reference rates seen from the body are
-    δRᵀ Ω_r; the rate set point is Ω_c = δRᵀ Ω_r − (1 − e^{−Ts/τ_R}) e / Ts, moved on by the
-    reference's acceleration over the step, and v_c = v_{z,r} + k_z (z_r − z).
+    δRᵀ Ω_r; the rate set point is Ω_c = δRᵀ Ω_r − (1 − e^{−Ts/τ_R}) e / Ts and the vertical
+    one v_c = v_{z,r} + k_z (z_r − z). Eq. (7) holds for the error x − x_c, so a moving set
+    point enters as x^g_{k+1} = e^{A Ts} (x_k − x_c,k) + x_c,k+1, with x_c,k+1 − x_c,k taken
+    from the reference's acceleration (δRᵀ Ω̇_r, a_{z,r}) over the step.
     """
     e0 = _field(obs, idx, scale, 5, 0)
     e1 = _field(obs, idx, scale, 5, 1)
@@ -111,10 +114,11 @@ def reference_targets(obs, idx, scale, xs, z, decays, k_z, weight, target):  # p
         for i in range(3):
             rate_r += rot[i, j] * _field(obs, idx, scale, 7, i)
             accel_r += rot[i, j] * _field(obs, idx, scale, 8, i)
-        rate_c = rate_r - gain * err[j] + TS * accel_r
-        target[j] = weight[j] * reference_step(xs[j], rate_c, decays[1])
+        rate_c = rate_r - gain * err[j]
+        target[j] = weight[j] * (reference_step(xs[j], rate_c, decays[1]) + TS * accel_r)
     v_c = _field(obs, idx, scale, 10, 0) + k_z * (_field(obs, idx, scale, 9, 0) - z)
-    target[3] = weight[3] * reference_step(xs[3], v_c, decays[2])
+    accel_z = _field(obs, idx, scale, 11, 0)
+    target[3] = weight[3] * (reference_step(xs[3], v_c, decays[2]) + TS * accel_z)
 
 
 @_jit

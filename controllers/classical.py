@@ -1,0 +1,128 @@
+"""What the classical controllers share: reading observations, the altitude loop, mixing.
+
+A classical controller computes a collective thrust from the altitude loop and a body torque
+from its attitude law, and turns both into rotor speeds with :class:`controllers.mixer.Mixer`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from controllers.base import as_batch
+from controllers.mixer import Mixer
+from quad_env import OBS, OBS_DIM, QuadrotorParams
+from quad_env.rotations import quat_to_matrix
+
+
+@dataclass
+class Measured:
+    """The fields of a batch of observations a controller needs, physical units."""
+
+    rot: np.ndarray  # R, body to world (n, 3, 3)
+    rate: np.ndarray  # Ω, body (n, 3)
+    rot_ref: np.ndarray  # R_d (n, 3, 3)
+    rate_ref: np.ndarray  # Ω_d in the desired body frame (n, 3)
+    accel_ref: np.ndarray  # Ω̇_d (n, 3)
+    q: np.ndarray
+    q_ref: np.ndarray
+    z: np.ndarray
+    vz: np.ndarray
+    z_ref: np.ndarray
+    vz_ref: np.ndarray
+    az_ref: np.ndarray
+    thrust_ref: np.ndarray
+
+    @classmethod
+    def read(cls, batch: np.ndarray) -> Measured:
+        q = OBS.get(batch, "q")
+        q_ref = OBS.get(batch, "q_ref")
+        q = q / np.linalg.norm(q, axis=1, keepdims=True)
+        q_ref = q_ref / np.linalg.norm(q_ref, axis=1, keepdims=True)
+        return cls(
+            rot=quat_to_matrix(q),
+            rate=OBS.get(batch, "omega"),
+            rot_ref=quat_to_matrix(q_ref),
+            rate_ref=OBS.get(batch, "omega_ref"),
+            accel_ref=OBS.get(batch, "domega_ref"),
+            q=q,
+            q_ref=q_ref,
+            z=OBS.get(batch, "pos")[:, 2],
+            vz=OBS.get(batch, "vel")[:, 2],
+            z_ref=OBS.get(batch, "z_ref")[:, 0],
+            vz_ref=OBS.get(batch, "vz_ref")[:, 0],
+            az_ref=OBS.get(batch, "az_ref")[:, 0],
+            thrust_ref=OBS.get(batch, "thrust_ref")[:, 0],
+        )
+
+
+@dataclass(frozen=True)
+class AltitudeLoop:
+    """PD on altitude, thrust along the body z axis divided by the tilt cosine, bounded.
+
+    ``f = m (g + a_r + ω_z² (z_r − z) + 2 ζ_z ω_z (v_r − v_z)) / max(R33, cos_min)``, clipped
+    to ``[f_min_ratio m g, f_max]``; when the task gives a thrust feed-forward f_r > 0 it
+    replaces ``m (g + a_r)``. The floor keeps some thrust, so torque, while inverted.
+    """
+
+    natural_frequency: float = 2.0
+    """ω_z, rad/s."""
+    damping: float = 1.0
+    """ζ_z."""
+    cos_min: float = 0.5
+    """Smallest tilt cosine divided by (beyond 60° of tilt the thrust stops growing)."""
+    f_min_ratio: float = 0.1
+    """Thrust floor as a fraction of the weight m g."""
+
+    def thrust(self, m: Measured, params: QuadrotorParams) -> np.ndarray:
+        w, zeta = self.natural_frequency, self.damping
+        accel = w * w * (m.z_ref - m.z) + 2 * zeta * w * (m.vz_ref - m.vz)
+        base = np.where(m.thrust_ref > 0, m.thrust_ref, params.mass * (params.g + m.az_ref))
+        f = (base + params.mass * accel) / np.maximum(m.rot[:, 2, 2], self.cos_min)
+        return np.clip(f, self.f_min_ratio * params.mass * params.g, params.max_thrust)
+
+
+class ClassicalController:
+    """Base: altitude loop + an attitude law (:meth:`torque`) + the shared mixer."""
+
+    def __init__(
+        self, params: QuadrotorParams | None = None, altitude: AltitudeLoop | None = None
+    ) -> None:
+        self.params = params or QuadrotorParams()
+        self.altitude = altitude or AltitudeLoop()
+        self.mixer = Mixer(self.params)
+        self.inertia = self.params.inertia
+        self.saturated = np.zeros(1, dtype=bool)
+
+    def reset(self) -> None:
+        self.saturated = np.zeros(1, dtype=bool)
+
+    def torque(self, m: Measured) -> np.ndarray:
+        """Body torque Γ (n, 3) of the attitude law."""
+        raise NotImplementedError
+
+    def predict(
+        self,
+        obs: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
+        batch, single = as_batch(obs, OBS_DIM)
+        if episode_start is not None:
+            self._reset_rows(np.asarray(episode_start, dtype=bool).reshape(batch.shape[0]))
+        m = Measured.read(batch)
+        wrench = np.concatenate([self.altitude.thrust(m, self.params)[:, None], self.torque(m)], 1)
+        actions, self.saturated = self.mixer.actions(wrench)
+        return (actions[0] if single else actions), state
+
+    def _reset_rows(self, rows: np.ndarray) -> None:
+        """Forget the episode of the rows flagged (stateful laws override this)."""
+
+
+def relative_rates(m: Measured) -> tuple[np.ndarray, np.ndarray]:
+    """``RᵀR_d Ω_d`` and ``RᵀR_d Ω̇_d``: the reference rates seen from the body."""
+    rel = np.einsum("nji,njk->nik", m.rot, m.rot_ref)
+    return np.einsum("nij,nj->ni", rel, m.rate_ref), np.einsum("nij,nj->ni", rel, m.accel_ref)

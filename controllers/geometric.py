@@ -1,0 +1,71 @@
+"""The geometric attitude controller on SO(3) of Lee, Leok and McClamroch (CDC 2010).
+
+``e_R = ½ (R_dᵀ R − Rᵀ R_d)^∨``, ``e_Ω = Ω − Rᵀ R_d Ω_d`` and
+
+``Γ = J (−k_R e_R − k_Ω e_Ω) + Ω × J Ω − J (Ω × Rᵀ R_d Ω_d − Rᵀ R_d Ω̇_d)``
+
+(their eq. 11 with the gains written per unit inertia), so that for small errors every axis
+obeys ``ë + k_Ω ė + k_R e = 0``: ``k_R = ω_n²``, ``k_Ω = 2 ζ ω_n``. Thrust from the shared
+altitude loop, rotor speeds from the shared mixer (:mod:`controllers.classical`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from controllers.classical import AltitudeLoop, ClassicalController, Measured, relative_rates
+from quad_env import QuadrotorParams
+from quad_env.rotations import vee
+
+
+@dataclass(frozen=True)
+class GeometricGains:
+    """Closed-loop natural frequency and damping of the attitude error (every axis).
+
+    Defaults from ``benchmarks/tune_classical.py`` on ``AttitudeTracking-v0`` (full plant).
+    """
+
+    natural_frequency: float = 20.0
+    """ω_n, rad/s."""
+    damping: float = 0.9
+    """ζ."""
+
+    @property
+    def k_r(self) -> float:
+        return self.natural_frequency**2
+
+    @property
+    def k_omega(self) -> float:
+        return 2.0 * self.damping * self.natural_frequency
+
+
+class GeometricController(ClassicalController):
+    """Lee–Leok–McClamroch attitude control + altitude loop + air-mode mixer."""
+
+    def __init__(
+        self,
+        params: QuadrotorParams | None = None,
+        gains: GeometricGains | None = None,
+        altitude: AltitudeLoop | None = None,
+    ) -> None:
+        super().__init__(params, altitude)
+        self.gains = gains or GeometricGains()
+
+    def errors(self, m: Measured) -> tuple[np.ndarray, np.ndarray]:
+        """(e_R, e_Ω), each (n, 3)."""
+        rt = np.swapaxes(m.rot, 1, 2)
+        rdt = np.swapaxes(m.rot_ref, 1, 2)
+        e_r = 0.5 * vee(rdt @ m.rot - rt @ m.rot_ref)
+        rate_d, _ = relative_rates(m)
+        return e_r, m.rate - rate_d
+
+    def torque(self, m: Measured) -> np.ndarray:
+        e_r, e_w = self.errors(m)
+        rate_d, accel_d = relative_rates(m)
+        j = self.inertia
+        feedback = j * (-self.gains.k_r * e_r - self.gains.k_omega * e_w)
+        gyro = np.cross(m.rate, j * m.rate)
+        feed_forward = -j * (np.cross(m.rate, rate_d) - accel_d)
+        return feedback + gyro + feed_forward

@@ -1,0 +1,108 @@
+"""The cascaded attitude controller of common autopilots: quaternion P on attitude, PID on rates.
+
+Attitude: with ``q_e = q* ⊗ q_d`` (the rotation from the body to the desired attitude, in
+the body frame) the rate set point is ``Ω_sp = Rᵀ R_d Ω_d + k_q · 2 sgn(q_e,w) vec(q_e)``.
+Rates: ``Γ = J (k_p e + k_i ∫e − k_d Ω̇_meas + Rᵀ R_d Ω̇_d) + Ω × J Ω`` with ``e = Ω_sp − Ω``,
+the derivative on the measured rate (no kick on set-point steps), and an integrator that stops
+while the mixer saturates and is clamped (anti-windup). Per unit inertia the rate loop is
+first order with bandwidth k_p, so the cascade ``s² + k_p s + k_p k_q`` has
+``ω_n = sqrt(k_p k_q)`` and ``ζ = k_p / (2 ω_n)``: the gains are written from (ω_n, ζ).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from controllers.classical import AltitudeLoop, ClassicalController, Measured, relative_rates
+from quad_env import TS, QuadrotorParams
+from quad_env.rotations import quat_conj, quat_mul
+
+
+@dataclass(frozen=True)
+class PIDGains:
+    """Cascade natural frequency and damping, integral and derivative terms (every axis).
+
+    Defaults from ``benchmarks/tune_classical.py`` on ``AttitudeTracking-v0`` (full plant).
+    """
+
+    natural_frequency: float = 20.0
+    """ω_n of the attitude cascade, rad/s."""
+    damping: float = 0.9
+    """ζ of the cascade."""
+    integral: float = 0.2
+    """k_i / k_p, 1/s: integral time constant's inverse relative to ω_n is small."""
+    derivative: float = 0.01
+    """k_d, s: derivative on the measured rate, per unit inertia."""
+    integral_limit: float = 2.0
+    """|∫e| clamp, rad."""
+
+    @property
+    def k_p(self) -> float:
+        return 2.0 * self.damping * self.natural_frequency
+
+    @property
+    def k_q(self) -> float:
+        return self.natural_frequency / (2.0 * self.damping)
+
+    @property
+    def k_i(self) -> float:
+        return self.integral * self.natural_frequency * self.k_p
+
+
+class PIDController(ClassicalController):
+    """Quaternion-P / rate-PID cascade + altitude loop + air-mode mixer."""
+
+    def __init__(
+        self,
+        params: QuadrotorParams | None = None,
+        gains: PIDGains | None = None,
+        altitude: AltitudeLoop | None = None,
+    ) -> None:
+        super().__init__(params, altitude)
+        self.gains = gains or PIDGains()
+        self._allocate(1)
+
+    def _allocate(self, n: int) -> None:
+        self._integral = np.zeros((n, 3))
+        self._last_rate = np.full((n, 3), np.nan)
+
+    def reset(self) -> None:
+        super().reset()
+        self._allocate(self._integral.shape[0])
+
+    def _reset_rows(self, rows: np.ndarray) -> None:
+        if rows.shape[0] == self._integral.shape[0]:
+            self._integral[rows] = 0.0
+            self._last_rate[rows] = np.nan
+
+    def predict(
+        self,
+        obs: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
+        n = 1 if np.ndim(obs) == 1 else np.shape(obs)[0]
+        if n != self._integral.shape[0]:
+            self._allocate(n)
+        return super().predict(obs, state, episode_start, deterministic)
+
+    def torque(self, m: Measured) -> np.ndarray:
+        g = self.gains
+        q_e = quat_mul(quat_conj(m.q), m.q_ref)
+        sign = np.where(q_e[:, :1] < 0, -1.0, 1.0)
+        rate_d, accel_d = relative_rates(m)
+        setpoint = rate_d + g.k_q * 2.0 * sign * q_e[:, 1:]
+        err = setpoint - m.rate
+        derivative = np.where(np.isnan(self._last_rate), 0.0, (m.rate - self._last_rate) / TS)
+        self._last_rate = m.rate.copy()
+        # conditional integration: hold the integrator while the mixer saturated last step
+        hold = np.broadcast_to(self.saturated, (err.shape[0],))[:, None]
+        self._integral = np.where(hold, self._integral, self._integral + err * TS)
+        self._integral = np.clip(self._integral, -g.integral_limit, g.integral_limit)
+        j = self.inertia
+        normalised = g.k_p * err + g.k_i * self._integral - g.derivative * derivative + accel_d
+        return j * normalised + np.cross(m.rate, j * m.rate)
