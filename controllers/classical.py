@@ -62,9 +62,11 @@ class Measured:
 class AltitudeLoop:
     """PD on altitude, thrust along the body z axis divided by the tilt cosine, bounded.
 
-    ``f = m (g + a_r + ω_z² (z_r − z) + 2 ζ_z ω_z (v_r − v_z)) / max(R33, cos_min)``, clipped
-    to ``[f_min_ratio m g, f_max]``; when the task gives a thrust feed-forward f_r > 0 it
-    replaces ``m (g + a_r)``. The floor keeps some thrust, so torque, while inverted.
+    With ``F = m (g + a_r + ω_z² (z_r − z) + 2 ζ_z ω_z (v_r − v_z))`` (or, when the task gives a
+    thrust feed-forward f_r > 0, ``f_r + m (...)``) the thrust is ``F / R33`` while the tilt
+    cosine R33 ≥ cos_min, and ``F R33 / cos_min²`` below it (continuous, and zero from 90° of
+    tilt on, where any thrust pushes the vehicle down), clipped to ``[f_min_ratio m g, f_max]``.
+    The floor keeps some thrust, so torque, while inverted.
     """
 
     natural_frequency: float = 2.0
@@ -80,7 +82,11 @@ class AltitudeLoop:
         w, zeta = self.natural_frequency, self.damping
         accel = w * w * (m.z_ref - m.z) + 2 * zeta * w * (m.vz_ref - m.vz)
         base = np.where(m.thrust_ref > 0, m.thrust_ref, params.mass * (params.g + m.az_ref))
-        f = (base + params.mass * accel) / np.maximum(m.rot[:, 2, 2], self.cos_min)
+        cos_tilt = m.rot[:, 2, 2]
+        upright = cos_tilt >= self.cos_min
+        divisor = np.where(upright, np.maximum(cos_tilt, self.cos_min), 1.0)
+        gain = np.where(upright, 1.0 / divisor, np.maximum(cos_tilt, 0.0) / self.cos_min**2)
+        f = (base + params.mass * accel) * gain
         return np.clip(f, self.f_min_ratio * params.mass * params.g, params.max_thrust)
 
 

@@ -27,7 +27,7 @@ class GeometricGains:
     Defaults from ``benchmarks/tune_classical.py`` on ``AttitudeTracking-v0`` (full plant).
     """
 
-    natural_frequency: float = 20.0
+    natural_frequency: float = 30.0
     """ω_n, rad/s."""
     damping: float = 0.9
     """ζ."""

@@ -37,9 +37,9 @@ class Mixer:
         c = wrench[:, 0] / (4.0 * self.params.kt)
         lo = -s_torque.min(axis=1)  # c must be >= this for every s_i >= 0
         hi = self.s_max - s_torque.max(axis=1)  # and <= this for every s_i <= s_max
-        fits = lo <= hi
+        fits = lo <= hi + 1e-12 * self.s_max  # rounding of requests on the boundary
         span = s_torque.max(axis=1) - s_torque.min(axis=1)
-        scale = np.where(fits, 1.0, self.s_max / np.where(span > 0, span, 1.0))
+        scale = np.where(fits, 1.0, self.s_max / np.maximum(span, self.s_max))
         c_new = np.where(fits, np.clip(c, lo, np.maximum(lo, hi)), scale * lo)
         s = c_new[:, None] + scale[:, None] * s_torque
         s = np.clip(s, 0.0, self.s_max)  # only rounding is clipped here

@@ -28,7 +28,7 @@ class PIDGains:
     Defaults from ``benchmarks/tune_classical.py`` on ``AttitudeTracking-v0`` (full plant).
     """
 
-    natural_frequency: float = 20.0
+    natural_frequency: float = 30.0
     """ω_n of the attitude cascade, rad/s."""
     damping: float = 0.9
     """ζ of the cascade."""

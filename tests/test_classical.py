@@ -1,0 +1,144 @@
+"""Classical baselines: the shared mixer inverse, closed loops on both plants, the linear law."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+import controllers
+from controllers.classical import Measured
+from controllers.geometric import GeometricController, GeometricGains
+from controllers.mixer import Mixer
+from quad_env import OBS, QuadrotorParams, dynamics, rotations
+
+P = QuadrotorParams()
+MIXER = Mixer(P)
+
+
+@given(arrays(np.float64, (8, 4), elements=st.floats(0.0, 1.0)))
+def test_mixer_inverse_reproduces_feasible_requests_exactly(ratios):
+    omega = P.omega_max * ratios
+    wrench = MIXER.wrench(omega)
+    s, saturated = MIXER.squared_speeds(wrench)
+    np.testing.assert_allclose(np.sqrt(s), omega, atol=1e-6 * P.omega_max)
+    np.testing.assert_allclose(MIXER.wrench(np.sqrt(s)), wrench, rtol=1e-9, atol=1e-12)
+    assert not saturated.any()
+
+
+@given(arrays(np.float64, (16, 4), elements=st.floats(-1.0, 1.0)), st.floats(0.0, 3.0))
+def test_mixer_keeps_the_torque_direction_on_infeasible_requests(unit, stretch):
+    limits = np.array([P.max_thrust, 0.845, 0.845, 0.49])
+    wrench = unit * limits * (1 + stretch)  # often beyond what the rotors can do
+    wrench[:, 0] = np.abs(wrench[:, 0])
+    s, _ = MIXER.squared_speeds(wrench)
+    assert np.all(s >= 0) and np.all(s <= P.omega_max**2 * (1 + 1e-12))
+    big = np.linalg.norm(wrench[:, 1:], axis=1) > 1e-6
+    got = MIXER.wrench(np.sqrt(s))[big, 1:]
+    want = wrench[big, 1:]
+    cos = np.sum(got * want, axis=1) / (np.linalg.norm(got, axis=1) * np.linalg.norm(want, axis=1))
+    angle = np.degrees(np.arccos(np.clip(cos, -1, 1)))
+    assert np.all(angle < 1.0)
+
+
+def test_mixer_reduces_thrust_before_torque():
+    torque = np.array([0.3, 0.0, 0.0])
+    s, saturated = MIXER.squared_speeds(np.r_[P.max_thrust, torque][None])
+    got = MIXER.wrench(np.sqrt(s))[0]
+    np.testing.assert_allclose(got[1:], torque, atol=1e-9)  # torque delivered in full
+    assert got[0] < P.max_thrust and saturated[0]
+
+
+def settle_time(env, ctrl, tol_deg=1.0):
+    x0 = dynamics.hover_state(P)
+    tilt = np.radians(30.0) / np.sqrt(2)
+    x0[6:10] = rotations.quat_exp(np.array([tilt, tilt, 0.0]))  # 30° about a diagonal axis
+    obs, _ = env.reset(seed=0, options={"state": x0})
+    ctrl.reset()
+    errors = []
+    for _ in range(300):
+        action, _ = ctrl.predict(obs)
+        obs, _, term, _, info = env.step(action)
+        assert not term
+        errors.append(
+            np.degrees(rotations.geodesic_angle(info["state"][6:10], info["reference"]["q"]))
+        )
+    errors = np.array(errors)
+    outside = np.flatnonzero(errors >= tol_deg)
+    return (outside[-1] + 1) * 0.01 if outside.size else 0.0
+
+
+@pytest.mark.parametrize("plant", ["ideal", "full"])
+@pytest.mark.parametrize("name", ["geometric", "pid"])
+def test_hover_from_30_degrees_settles_within_1_degree_in_under_1s(name, plant):
+    env = gym.make("quad_env/Hover-v0", plant=plant)
+    t = settle_time(env, controllers.make(name, env))
+    print(f"{name} {plant}: settled within 1 deg after {t:.2f} s")
+    assert t < 1.0
+
+
+@pytest.mark.parametrize("plant", ["ideal", "full"])
+@pytest.mark.parametrize("name", ["geometric", "pid"])
+def test_attitude_tracking_rms_after_2s_is_at_most_3_degrees(name, plant):
+    env = gym.make("quad_env/AttitudeTracking-v0", plant=plant)
+    ctrl = controllers.make(name, env)
+    obs, _ = env.reset(seed=0)
+    errs = []
+    for k in range(1000):
+        action, _ = ctrl.predict(obs)
+        obs, _, term, _, info = env.step(action)
+        assert not term
+        if k >= 200:
+            errs.append(rotations.geodesic_angle(info["state"][6:10], info["reference"]["q"]))
+    rms = np.degrees(np.sqrt(np.mean(np.square(errs))))
+    print(f"{name} {plant}: RMS attitude error after 2 s = {rms:.4f} deg")
+    assert rms <= 3.0
+
+
+@pytest.mark.parametrize("plant", ["ideal", "full"])
+@pytest.mark.parametrize("name", ["geometric", "pid"])
+def test_flip_outcome_is_recorded(name, plant, record_property):
+    """Whether each baseline completes the 1 s roll flip is measured, not asserted."""
+    env = gym.make("quad_env/Flip-v0", plant=plant)
+    ctrl = controllers.make(name, env)
+    obs, _ = env.reset(seed=0)
+    lowest_z_axis, failed = 1.0, False
+    done = False
+    while not done:
+        action, _ = ctrl.predict(obs)
+        assert np.all(np.isfinite(action)) and np.all(np.abs(action) <= 1)
+        obs, _, term, trunc, info = env.step(action)
+        lowest_z_axis = min(lowest_z_axis, rotations.body_z_axis(info["state"][6:10])[2])
+        failed = failed or info["crashed"] or info["diverged"]
+        done = term or trunc
+    final = np.degrees(rotations.geodesic_angle(info["state"][6:10], np.array([1.0, 0, 0, 0])))
+    completed = (not failed) and lowest_z_axis < -0.99 and final < 5.0
+    record_property("flip_completed", completed)
+    print(
+        f"{name} {plant}: flip completed={completed}, final error {final:.2f} deg, "
+        f"final z {OBS.get(obs, 'pos')[2]:.2f} m"
+    )
+    assert failed == (term and not trunc)  # a failure always ends the episode
+
+
+def test_geometric_torque_matches_the_linearised_law_for_small_errors():
+    gains = GeometricGains(natural_frequency=12.0, damping=0.7)
+    ctrl = GeometricController(P, gains)
+    j = P.inertia
+    rng = np.random.default_rng(0)
+    for scale in (1e-3, 1e-4):
+        err_vec = rng.normal(size=3) * scale
+        rate = rng.normal(size=3) * scale
+        obs = OBS.pack(
+            q=rotations.quat_exp(err_vec)[None],
+            omega=rate[None],
+            q_ref=np.array([[1.0, 0, 0, 0]]),
+            pos=np.array([[0, 0, 2.5]]),
+            z_ref=np.array([[2.5]]),
+        )
+        m = Measured.read(obs.astype(np.float64))
+        torque = ctrl.torque(m)[0]
+        linear = -j * (gains.k_r * err_vec + gains.k_omega * rate)
+        # e_R = θ + O(θ³) and Ω × JΩ = O(Ω²): the residual is second order
+        assert np.linalg.norm(torque - linear) < 5 * scale**2 * np.linalg.norm(j) * gains.k_r
