@@ -58,9 +58,19 @@ CONTROLLERS: dict[str, Callable[..., Controller]] = {
 
 
 def make(name: str, env: gym.Env | None = None, **kwargs: Any) -> Controller:
-    """The controller called ``name`` for ``env`` (its parameters and plant are read from it)."""
+    """The controller called ``name`` for ``env`` (its parameters and plant are read from it).
+
+    Names: those of :data:`CONTROLLERS`, and ``"sb3:PATH"`` for a policy trained by
+    ``python -m train`` (PATH its run folder or model ``.zip``).
+    """
+    if name.startswith("sb3:"):
+        from controllers.sb3 import SB3Controller
+
+        return SB3Controller(name[4:], **kwargs)
     if name not in CONTROLLERS:
-        raise ValueError(f"unknown controller {name!r}; valid names: {sorted(CONTROLLERS)}")
+        raise ValueError(
+            f"unknown controller {name!r}; valid names: {sorted(CONTROLLERS)} or 'sb3:PATH'"
+        )
     return CONTROLLERS[name](env, **kwargs)
 
 

@@ -1,65 +1,226 @@
-"""Entry point of ``python -m evaluate`` / ``quad-evaluate``: run controllers on the tasks."""
+"""Entry point of ``python -m evaluate`` / ``quad-evaluate``: compare controllers on scenarios.
+
+With no arguments: every scenario, for the tabulated, geometric and PID controllers and the
+shipped PPO policy, on the full plant; a table in the terminal, ``metrics.json``,
+``metrics.csv`` and the figures in ``results/``.
+"""
 
 from __future__ import annotations
 
 import argparse
+import csv
+import json
 import sys
-
-import gymnasium as gym
-import numpy as np
+import time
+from pathlib import Path
+from typing import Any
 
 import controllers
 import quad_env
-from quad_env import rotations
+from evaluate.metrics import aggregate
+from evaluate.runner import SHIPPED, Job, Result, run_jobs
+from evaluate.scenarios import SCENARIOS
+
+DEFAULT_CONTROLLERS = ("tabulated", "geometric", "pid", "ppo")
+
+COLUMNS = (
+    ("success", "success_rate", "{:.0%}"),
+    ("RMS err°", "rms_error_deg_mean", "{:.2f}"),
+    ("max err°", "max_error_deg_mean", "{:.1f}"),
+    ("final err°", "final_error_deg_mean", "{:.2f}"),
+    ("alt. loss m", "altitude_loss_m_mean", "{:.2f}"),
+    ("settle s", "settling_time_s_mean", "{:.2f}"),
+    ("at limit", "saturation_fraction_mean", "{:.0%}"),
+    ("effort T", "control_effort_mean", "{:.2f}"),
+    ("µs/step med", "decision_median_us_mean", "{:.0f}"),
+    ("µs max", "decision_max_us_mean", "{:.0f}"),
+)
 
 
-def run_episode(env_id: str, name: str, plant: str, seed: int) -> dict[str, float]:
-    """One episode of controller ``name`` on ``env_id``: return and attitude errors (deg)."""
-    env = gym.make(env_id, plant=plant)
-    ctrl = controllers.make(name, env)
-    obs, info = env.reset(seed=seed)
-    ctrl.reset()
-    ret, errors, crashed = 0.0, [], False
-    done = False
-    while not done:
-        action, _ = ctrl.predict(obs)
-        obs, reward, term, trunc, info = env.step(action)
-        ret += float(reward)
-        errors.append(rotations.geodesic_angle(info["state"][6:10], info["reference"]["q"]))
-        crashed = info["crashed"] or info["diverged"]
-        done = term or trunc
-    err = np.degrees(np.array(errors))
-    return {
-        "return": ret,
-        "rms_deg": float(np.sqrt(np.mean(err**2))),
-        "final_deg": float(err[-1]),
-        "failed": float(crashed),
-    }
+def parse(argv: list[str] | None) -> argparse.Namespace:
+    valid_ctrl = sorted({*controllers.CONTROLLERS, *SHIPPED})
+    p = argparse.ArgumentParser(prog="quad-evaluate", description=__doc__.splitlines()[0])
+    p.add_argument(
+        "--controllers",
+        nargs="+",
+        default=None,
+        metavar="NAME",
+        help=f"controllers: {valid_ctrl} or sb3:PATH (default: {' '.join(DEFAULT_CONTROLLERS)})",
+    )
+    p.add_argument(
+        "--scenarios",
+        nargs="+",
+        default=list(SCENARIOS),
+        metavar="NAME",
+        help=f"scenarios: {list(SCENARIOS)} (default: all)",
+    )
+    p.add_argument("--plant", default="full", help=f"plant: {list(quad_env.PLANTS)}")
+    p.add_argument(
+        "--episodes",
+        type=int,
+        default=None,
+        help="episodes (seeds 0..N-1) per scenario (default: the scenario's own)",
+    )
+    p.add_argument("--workers", type=int, default=1, help="parallel processes")
+    p.add_argument("--output", default="results", help="output folder")
+    p.add_argument("--markdown", action="store_true", help="print the summary as Markdown")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG and GIF figures")
+    args = p.parse_args(argv)
+    if args.plant not in quad_env.PLANTS:
+        p.error(f"unknown plant {args.plant!r}; valid plants: {list(quad_env.PLANTS)}")
+    for s in args.scenarios:
+        if s not in SCENARIOS:
+            p.error(f"unknown scenario {s!r}; valid scenarios: {list(SCENARIOS)}")
+    if args.controllers is None:
+        args.controllers = [
+            c
+            for c in DEFAULT_CONTROLLERS
+            if c not in SHIPPED or (SHIPPED[c] / "model.zip").exists()
+        ]
+        if len(args.controllers) < len(DEFAULT_CONTROLLERS):
+            print(
+                f"note: no shipped PPO model at {SHIPPED['ppo']}; train it with the command "
+                "in README (Training). Running without it.",
+                file=sys.stderr,
+            )
+    for c in args.controllers:
+        if c.startswith("sb3:"):
+            continue
+        if c not in valid_ctrl:
+            p.error(f"unknown controller {c!r}; valid controllers: {valid_ctrl} or sb3:PATH")
+        if c in SHIPPED and not (SHIPPED[c] / "model.zip").exists():
+            p.error(
+                f"no trained model for {c!r} at {SHIPPED[c]}; train one with the command "
+                "in README (Training), or pass sb3:PATH"
+            )
+    if args.episodes is not None and args.episodes < 1:
+        p.error("--episodes must be >= 1")
+    if args.workers < 1:
+        p.error("--workers must be >= 1")
+    return args
+
+
+def summarise(results: list[Result]) -> dict[str, dict[str, dict[str, float]]]:
+    groups: dict[str, dict[str, list[dict[str, float]]]] = {}
+    for r in results:
+        groups.setdefault(r.job.scenario, {}).setdefault(r.job.controller, []).append(r.metrics)
+    return {s: {c: aggregate(rows) for c, rows in by_c.items()} for s, by_c in groups.items()}
+
+
+def print_table(summary: dict[str, dict[str, dict[str, float]]], markdown: bool) -> None:
+    head = ["scenario", "controller", *[c[0] for c in COLUMNS]]
+    rows = [
+        [s, c, *[fmt.format(agg[key]) for _, key, fmt in COLUMNS]]
+        for s, by_c in summary.items()
+        for c, agg in by_c.items()
+    ]
+    if markdown:
+        print("| " + " | ".join(head) + " |")
+        print("|" + "|".join("---" for _ in head) + "|")
+        for row in rows:
+            print("| " + " | ".join(row) + " |")
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title="controllers × scenarios (mean over episodes)")
+    for h in head:
+        table.add_column(h, justify="left" if h in ("scenario", "controller") else "right")
+    for row in rows:
+        table.add_row(*row)
+    console = Console()
+    if not console.is_terminal or console.width < 150:
+        console = Console(width=170)
+    console.print(table)
+
+
+def write_outputs(results: list[Result], summary: dict, folder: Path, config: dict) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    episodes = [
+        {
+            "controller": r.job.controller,
+            "scenario": r.job.scenario,
+            "seed": r.job.seed,
+            "plant": r.job.plant,
+            **r.metrics,
+        }
+        for r in results
+    ]
+    (folder / "metrics.json").write_text(
+        json.dumps({"config": config, "episodes": episodes, "summary": summary}, indent=1)
+    )
+    with open(folder / "metrics.csv", "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(episodes[0]))
+        writer.writeheader()
+        writer.writerows(episodes)
+
+
+def write_plots(results: list[Result], summary: dict, folder: Path) -> list[Path]:
+    from evaluate import plots
+
+    paths = [plots.comparison_chart(summary, folder)]
+    first: dict[tuple[str, str], Result] = {}
+    for r in results:
+        first.setdefault((r.job.controller, r.job.scenario), r)
+    for (name, scenario), r in first.items():
+        label = name.replace("sb3:", "").replace("/", "_")
+        if scenario == "paper-tracking":
+            paths += [
+                plots.fig5_rpy(r.trajectory, label, folder),
+                plots.fig6_e3(r.trajectory, label, folder),
+            ]
+        if scenario == "paper-flip":
+            paths += [
+                f(r.trajectory, label, folder)
+                for f in (
+                    plots.fig7_roll,
+                    plots.fig8_rotation,
+                    plots.fig9_altitude,
+                    plots.fig10_rotors,
+                    plots.fig11_inputs,
+                    plots.flip_gif,
+                )
+            ]
+    return paths
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="quad-evaluate", description=__doc__)
-    parser.add_argument("--plant", default="full", choices=quad_env.PLANTS)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument(
-        "--controllers",
-        nargs="+",
-        default=sorted(controllers.CONTROLLERS),
-        help=f"controller names (default: all of {sorted(controllers.CONTROLLERS)})",
+    args = parse(argv)
+    jobs = [
+        Job(c, s, seed, args.plant)
+        for s in args.scenarios
+        for c in args.controllers
+        for seed in range(args.episodes or SCENARIOS[s].episodes)
+    ]
+    from rich.progress import track
+
+    def progress(stream: Any, total: int) -> Any:
+        return track(stream, total=total, description="episodes", transient=True)
+
+    t0 = time.perf_counter()
+    try:
+        results = run_jobs(jobs, args.workers, progress)
+    except (FileNotFoundError, ValueError) as exc:
+        print(f"quad-evaluate: {exc}", file=sys.stderr)
+        return 2
+    summary = summarise(results)
+    folder = Path(args.output)
+    config = {
+        "controllers": args.controllers,
+        "scenarios": args.scenarios,
+        "plant": args.plant,
+        "episodes": args.episodes,
+        "command": "python -m evaluate " + " ".join(sys.argv[1:] if argv is None else argv),
+    }
+    write_outputs(results, summary, folder, config)
+    print_table(summary, args.markdown)
+    if not args.no_plots:
+        paths = write_plots(results, summary, folder)
+        print(f"{len(paths)} figures in {folder}/")
+    print(
+        f"metrics.json and metrics.csv in {folder}/ ({time.perf_counter() - t0:.0f} s, "
+        f"{len(jobs)} episodes)"
     )
-    args = parser.parse_args(argv)
-    for name in args.controllers:
-        if name not in controllers.CONTROLLERS:
-            parser.error(f"unknown controller {name!r}; valid: {sorted(controllers.CONTROLLERS)}")
-    print(f"plant={args.plant} seed={args.seed}")
-    print(f"{'task':32s} {'controller':12s} {'return':>9s} {'RMS err°':>9s} {'final°':>8s} fail")
-    for env_id in quad_env.ENV_IDS:
-        for name in args.controllers:
-            m = run_episode(env_id, name, args.plant, args.seed)
-            print(
-                f"{env_id:32s} {name:12s} {m['return']:9.1f} {m['rms_deg']:9.2f} "
-                f"{m['final_deg']:8.2f} {'yes' if m['failed'] else 'no'}"
-            )
     return 0
 
 

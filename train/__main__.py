@@ -1,4 +1,4 @@
-"""Entry point of ``python -m train`` / ``quad-train`` (Stable-Baselines3 training)."""
+"""Entry point of ``python -m train`` / ``quad-train``: train an SB3 policy on a quad_env task."""
 
 from __future__ import annotations
 
@@ -6,13 +6,14 @@ import sys
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Not available yet: training RL baselines is the work of a later issue."""
-    print(
-        "quad-train: RL training is not implemented yet in this version; "
-        "the environments are ready for Stable-Baselines3 (see README, Quick start).",
-        file=sys.stderr,
-    )
-    return 2
+    from train.config import parse_args
+    from train.run import train
+
+    argv = sys.argv[1:] if argv is None else argv
+    args = parse_args(argv)
+    folder = train(args, argv)
+    print(f"saved {folder}/model.zip, metadata.json and vecnormalize.pkl")
+    return 0
 
 
 if __name__ == "__main__":

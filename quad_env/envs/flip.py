@@ -10,6 +10,7 @@ from quad_env.core import COMMON_DOC, QuadrotorEnv
 from quad_env.dynamics import hover_state
 from quad_env.params import QuadrotorParams
 from quad_env.references import FLIP_AXES, PAPER_ALTITUDE, flip_reference
+from quad_env.rotations import body_z_axis, quat_to_matrix
 
 #: Time given after the flip to settle, s (sets the registered episode length with the defaults).
 SETTLE_TIME = 1.5
@@ -19,14 +20,43 @@ class FlipTask:
     """A smooth 2π·n rotation of the reference about one body axis, altitude held.
 
     Task parameters per episode: (axis index, n_flips, flip_start, flip_duration, altitude).
+    ``axis="random"``, a ``(low, high)`` flip_duration or a tuple of n_flips choices draw that
+    parameter per episode from the env's random generator (for training on a task mix).
     """
 
     option_keys: tuple[str, ...] = ("axis", "n_flips", "flip_start", "flip_duration")
 
     def __init__(
-        self, axis: str, n_flips: int, flip_start: float, flip_duration: float, altitude: float
+        self,
+        axis: str,
+        n_flips: int | tuple[int, ...],
+        flip_start: float,
+        flip_duration: float | tuple[float, float],
+        altitude: float,
     ) -> None:
-        self.defaults = self.check(axis, n_flips, flip_start, flip_duration, altitude)
+        self.axis_choices = sorted(FLIP_AXES) if axis == "random" else [axis]
+        self.flip_choices = list(n_flips) if isinstance(n_flips, (tuple, list)) else [n_flips]
+        if isinstance(flip_duration, (tuple, list)):
+            if len(flip_duration) != 2 or not flip_duration[0] <= flip_duration[1]:
+                raise ValueError(
+                    f"flip_duration as a range must be (low, high) with low <= high, got "
+                    f"{flip_duration!r}"
+                )
+            self.duration_range = (float(flip_duration[0]), float(flip_duration[1]))
+        else:
+            self.duration_range = (float(flip_duration), float(flip_duration))
+        if not self.flip_choices:
+            raise ValueError("n_flips needs at least one value")
+        for ax in self.axis_choices:
+            for n in self.flip_choices:
+                for d in self.duration_range:
+                    self.check(ax, n, flip_start, d, altitude)
+        self.flip_start, self.altitude = flip_start, altitude
+
+    @property
+    def longest(self) -> float:
+        """Latest end of a flip, s."""
+        return self.flip_start + self.duration_range[1]
 
     @staticmethod
     def check(
@@ -34,7 +64,10 @@ class FlipTask:
     ) -> np.ndarray:
         """Validated task parameters as a row (5,)."""
         if axis not in FLIP_AXES:
-            raise ValueError(f"axis must be one of {sorted(FLIP_AXES)}, got {axis!r}")
+            raise ValueError(
+                f"axis must be one of {sorted(FLIP_AXES)} (or 'random' at construction), "
+                f"got {axis!r}"
+            )
         if isinstance(n_flips, bool) or not isinstance(n_flips, (int, np.integer)) or n_flips < 1:
             raise ValueError(f"n_flips must be an integer >= 1, got {n_flips!r}")
         if not np.isfinite(flip_duration) or not 0.05 <= flip_duration <= 20:
@@ -50,20 +83,30 @@ class FlipTask:
     def sample(
         self, rng: np.random.Generator, n: int, params: QuadrotorParams, options: dict[str, Any]
     ) -> tuple[np.ndarray, np.ndarray]:
-        row = self.defaults
-        if options:
-            names = {v: k for k, v in FLIP_AXES.items()}
-            current = {
-                "axis": names[int(row[0])],
-                "n_flips": int(row[1]),
-                "flip_start": row[2],
-                "flip_duration": row[3],
-                "altitude": row[4],
+        rows = np.empty((n, 5))
+        random = len(self.axis_choices) > 1 or len(self.flip_choices) > 1
+        random = random or self.duration_range[0] < self.duration_range[1]
+        for i in range(n):
+            current: dict[str, Any] = {
+                "axis": self.axis_choices[int(rng.integers(len(self.axis_choices)))]
+                if len(self.axis_choices) > 1
+                else self.axis_choices[0],
+                "n_flips": self.flip_choices[int(rng.integers(len(self.flip_choices)))]
+                if len(self.flip_choices) > 1
+                else self.flip_choices[0],
+                "flip_start": self.flip_start,
+                "flip_duration": float(rng.uniform(*self.duration_range))
+                if self.duration_range[0] < self.duration_range[1]
+                else self.duration_range[0],
+                "altitude": self.altitude,
             }
             current.update(options)
-            row = self.check(**current)
-        states = np.tile(hover_state(params, row[4]), (n, 1))
-        return states, np.tile(row, (n, 1))
+            rows[i] = self.check(**current)
+            if not random and not options:
+                rows[:] = rows[0]
+                break
+        states = np.tile(hover_state(params, self.altitude), (n, 1))
+        return states, rows
 
     def reference(
         self, t: np.ndarray, task_params: np.ndarray, params: QuadrotorParams
@@ -104,9 +147,9 @@ class FlipEnv(QuadrotorEnv):
 
     | keyword | default | meaning |
     |---------|---------|---------|
-    | axis | "x" | body axis of the rotation, "x" (roll) or "y" (pitch) |
-    | n_flips | 1 | number of full turns |
-    | flip_duration | 1.0 | T, s, time for all n turns |
+    | axis | "x" | body axis of the rotation, "x" (roll), "y" (pitch) or "random" |
+    | n_flips | 1 | number of full turns (a tuple: drawn per episode from it) |
+    | flip_duration | 1.0 | T, s, time for all n turns (a (low, high) tuple: uniform) |
     | flip_start | 0.5 | t0, s |
     | altitude | 2.5 | altitude set point, m |
 
@@ -123,15 +166,45 @@ class FlipEnv(QuadrotorEnv):
         self,
         *,
         axis: str = "x",
-        n_flips: int = 1,
-        flip_duration: float = 1.0,
+        n_flips: int | tuple[int, ...] = 1,
+        flip_duration: float | tuple[float, float] = 1.0,
         flip_start: float = 0.5,
         altitude: float = PAPER_ALTITUDE,
         **kwargs: Any,
     ) -> None:
         task = FlipTask(axis, n_flips, flip_start, flip_duration, altitude)
-        self.horizon = flip_start + flip_duration + SETTLE_TIME
+        self.horizon = task.longest + SETTLE_TIME
         super().__init__(task, **kwargs)
 
 
 FlipEnv.__doc__ = (FlipEnv.__doc__ or "") + COMMON_DOC
+
+
+def flip_turns(quats: np.ndarray, axis: str = "x") -> float:
+    """Full turns made about world x (``axis="x"``) or y, from an attitude trajectory (T, 4).
+
+    The body axis perpendicular to the flip axis (body y for a roll, body x for a pitch) is
+    followed in the plane of the rotation and its angle unwrapped; a coning motion that only
+    integrates to 2π in body rates does not count.
+    """
+    rot = quat_to_matrix(np.asarray(quats, dtype=float))
+    if axis == "x":
+        ang = np.arctan2(rot[:, 2, 1], rot[:, 1, 1])
+    elif axis == "y":
+        ang = np.arctan2(-rot[:, 2, 0], rot[:, 0, 0])
+    else:
+        raise ValueError(f"axis must be 'x' or 'y', got {axis!r}")
+    turned = np.unwrap(ang)
+    return float((turned[-1] - turned[0]) / (2 * np.pi))
+
+
+def flip_completed(
+    quats: np.ndarray, axis: str = "x", n_flips: int = 1, final_tolerance_deg: float = 5.0
+) -> bool:
+    """Whether the trajectory made ``n_flips`` turns about ``axis`` (±¼), went through
+    inverted, and ended with its thrust axis within ``final_tolerance_deg`` of vertical."""
+    quats = np.asarray(quats, dtype=float)
+    inverted = body_z_axis(quats)[:, 2].min() < -0.9
+    turns = flip_turns(quats, axis)
+    tilt = np.degrees(np.arccos(np.clip(body_z_axis(quats[-1])[2], -1, 1)))
+    return bool(inverted and abs(turns - n_flips) < 0.25 and tilt <= final_tolerance_deg)

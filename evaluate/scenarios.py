@@ -1,0 +1,122 @@
+"""The named, seeded evaluation scenarios (new ones are added to :data:`SCENARIOS` only).
+
+Each episode of a scenario is fixed by its seed: the vehicle starts in level hover, nudged by
+a seeded perturbation of at most 1° of tilt and 0.05 rad/s per body rate (so seeds differ),
+and ``robust-flip`` also draws the vehicle itself. Every scenario runs on the plant chosen by
+``--plant`` (``full`` by default); the controllers always get the nominal vehicle.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from quad_env import QuadrotorParams, dynamics, rotations
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One configuration of a task, run for several seeds."""
+
+    name: str
+    description: str
+    env_id: str
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    max_episode_steps: int | None = None
+    episodes: int = 3
+    """Episodes (seeds 0 … episodes − 1) when ``--episodes`` is not given."""
+    flip_axis: str | None = None
+    n_flips: int = 0
+    flip_end: float = 0.0
+    """End time of the reference motion, s (settling time counts from here)."""
+    randomise_plant: bool = False
+
+    def plant_params(self, seed: int) -> tuple[QuadrotorParams, float]:
+        """The vehicle of episode ``seed`` and its gyro noise std (rad/s)."""
+        nominal = QuadrotorParams()
+        if not self.randomise_plant:
+            return nominal, 0.0
+        rng = np.random.default_rng([seed, 7])
+        scale = rng.uniform(0.8, 1.2, size=4)
+        params = nominal.replace(
+            mass=nominal.mass * scale[0],
+            Ix=nominal.Ix * scale[1],
+            Iy=nominal.Iy * scale[2],
+            Iz=nominal.Iz * scale[3],
+            motor_tau=float(rng.uniform(0.01, 0.04)),
+        )
+        return params, 0.01
+
+    def initial_state(self, seed: int, params: QuadrotorParams) -> np.ndarray:
+        """Level hover at 2.5 m, nudged by the seed (≤ 1° tilt, ≤ 0.05 rad/s rates)."""
+        rng = np.random.default_rng([seed, 11])
+        state = dynamics.hover_state(params, 2.5)
+        axis = rng.normal(size=3)
+        axis[2] = 0.0
+        axis /= np.linalg.norm(axis)
+        state[6:10] = rotations.quat_exp(axis * np.radians(rng.uniform(0.0, 1.0)))
+        state[10:13] = rng.uniform(-0.05, 0.05, size=3)
+        return state
+
+
+_FLIP = "quad_env/Flip-v0"
+
+SCENARIOS: dict[str, Scenario] = {
+    s.name: s
+    for s in (
+        Scenario(
+            "paper-tracking",
+            "paper test 1: roll, pitch, yaw 0.5 sin(t − i), 10 s",
+            "quad_env/AttitudeTracking-v0",
+        ),
+        Scenario(
+            "paper-flip",
+            "paper test 2: one 360° roll in 1 s at 2.5 m",
+            _FLIP,
+            flip_axis="x",
+            n_flips=1,
+            flip_end=1.5,
+        ),
+        Scenario(
+            "fast-flip",
+            "one 360° roll in 0.6 s",
+            _FLIP,
+            {"flip_duration": 0.6},
+            flip_axis="x",
+            n_flips=1,
+            flip_end=1.1,
+        ),
+        Scenario(
+            "pitch-flip",
+            "one 360° pitch in 1 s",
+            _FLIP,
+            {"axis": "y"},
+            flip_axis="y",
+            n_flips=1,
+            flip_end=1.5,
+        ),
+        Scenario(
+            "double-flip",
+            "two 360° rolls in 1.5 s",
+            _FLIP,
+            {"n_flips": 2, "flip_duration": 1.5},
+            max_episode_steps=350,
+            flip_axis="x",
+            n_flips=2,
+            flip_end=2.0,
+        ),
+        Scenario(
+            "robust-flip",
+            "the paper flip over randomised vehicles: mass and inertia "
+            "±20 %, motor time constant 0.01–0.04 s, gyro noise 0.01 rad/s",
+            _FLIP,
+            episodes=10,
+            flip_axis="x",
+            n_flips=1,
+            flip_end=1.5,
+            randomise_plant=True,
+        ),
+    )
+}

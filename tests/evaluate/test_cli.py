@@ -1,0 +1,92 @@
+"""The evaluate CLI: outputs, honesty about failing controllers, reproducibility, errors."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from evaluate.__main__ import main
+from evaluate.runner import Job, run_job
+
+SMALL = ["--controllers", "geometric", "hover", "--scenarios", "paper-flip", "--episodes", "2"]
+
+
+def test_small_run_writes_json_csv_and_every_plot(tmp_path, capsys):
+    assert main([*SMALL, "--output", str(tmp_path)]) == 0
+    data = json.loads((tmp_path / "metrics.json").read_text())
+    with open(tmp_path / "metrics.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == len(data["episodes"]) == 4
+    for row, ep in zip(rows, data["episodes"], strict=True):
+        for key, value in ep.items():
+            if isinstance(value, float):
+                assert float(row[key]) == pytest.approx(value, rel=1e-12, abs=1e-12), key
+            else:
+                assert row[key] == str(value)
+    for name in ("geometric", "hover"):
+        for fig in ("fig7_roll", "fig8_flip_axis", "fig9_altitude", "fig10_rotors", "fig11_inputs"):
+            assert (tmp_path / f"{name}_{fig}.png").stat().st_size > 5000
+        assert (tmp_path / f"{name}_paper_flip.gif").stat().st_size > 5000
+    assert (tmp_path / "comparison.png").exists()
+    out = capsys.readouterr().out
+    assert "paper-flip" in out and "geometric" in out
+
+
+def test_constant_action_controller_is_reported_failing(tmp_path):
+    main([*SMALL, "--output", str(tmp_path), "--no-plots"])
+    summary = json.loads((tmp_path / "metrics.json").read_text())["summary"]
+    assert summary["paper-flip"]["hover"]["success_rate"] == 0.0
+    assert summary["paper-flip"]["geometric"]["success_rate"] == 1.0
+
+
+def test_same_seeds_give_the_same_metrics():
+    a = run_job(Job("tabulated", "robust-flip", 3, "full")).metrics
+    b = run_job(Job("tabulated", "robust-flip", 3, "full")).metrics
+    for key in a:
+        if not key.startswith("decision"):
+            assert a[key] == b[key] or (np.isnan(a[key]) and np.isnan(b[key])), key
+
+
+def test_markdown_summary(tmp_path, capsys):
+    main([*SMALL, "--output", str(tmp_path), "--no-plots", "--markdown"])
+    out = capsys.readouterr().out
+    assert "| scenario | controller | success |" in out
+
+
+@pytest.mark.parametrize(
+    ("argv", "match"),
+    [
+        (["--controllers", "lqr"], r"unknown controller 'lqr'; valid controllers: \["),
+        (["--scenarios", "loop"], r"unknown scenario 'loop'; valid scenarios: \["),
+        (["--plant", "wet"], r"unknown plant 'wet'; valid plants: \['full', 'ideal'\]"),
+    ],
+)
+def test_bad_names_give_one_clear_error(argv, match, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    import re
+
+    assert re.search(match, capsys.readouterr().err)
+
+
+def test_missing_model_file_says_how_to_train(tmp_path, capsys):
+    assert (
+        main(
+            [
+                "--controllers",
+                f"sb3:{tmp_path}/nothing",
+                "--scenarios",
+                "paper-flip",
+                "--episodes",
+                "1",
+                "--no-plots",
+                "--output",
+                str(tmp_path),
+            ]
+        )
+        == 2
+    )
+    err = capsys.readouterr().err
+    assert "no trained model" in err and "python -m train" in err

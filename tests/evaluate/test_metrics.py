@@ -1,0 +1,69 @@
+"""Metric functions against hand-made trajectories with known answers."""
+
+import numpy as np
+import pytest
+
+from evaluate import metrics
+from evaluate.metrics import Trajectory, episode_metrics
+from quad_env import QuadrotorParams, dynamics, rotations
+
+P = QuadrotorParams()
+
+
+def hover_trajectory(n=300, tilt_deg=0.0, dip=0.0, failed=False):
+    t = np.arange(1, n + 1) * 0.01
+    state = np.tile(dynamics.hover_state(P), (n, 1))
+    q = rotations.quat_exp(np.array([np.radians(tilt_deg), 0.0, 0.0]))
+    state[:, 6:10] = q
+    state[:, 2] = 2.5 - dip * np.sin(np.pi * t / t[-1])  # dips by `dip` half way, back at the end
+    ref = np.tile([1.0, 0, 0, 0], (n, 1))
+    action = np.full((n, 4), P.hover_action)
+    return Trajectory(
+        t, state, ref, np.full(n, 2.5), action, np.full(n, 20.0), failed, 2.5, P.omega_max
+    )
+
+
+def test_constant_3_degree_error_has_rms_and_max_3():
+    m = episode_metrics(hover_trajectory(tilt_deg=3.0), None, 0, 0.0)
+    assert m["rms_error_deg"] == pytest.approx(3.0, abs=1e-9)
+    assert m["max_error_deg"] == pytest.approx(3.0, abs=1e-9)
+    assert m["final_error_deg"] == pytest.approx(3.0, abs=1e-9)
+    assert m["success"] == 1.0  # 3° < 5° at the end, altitude on the set point
+    assert m["settling_time_s"] == float("inf")  # never inside the 2° band
+
+
+def test_a_dip_of_04_m_is_an_altitude_loss_of_04_m():
+    m = episode_metrics(hover_trajectory(dip=0.4), None, 0, 0.0)
+    assert m["altitude_loss_m"] == pytest.approx(0.4, abs=1e-4)
+    assert metrics.altitude_loss(np.array([2.5, 2.7, 2.6]), 2.5) == 0.0
+
+
+def test_a_crash_is_a_failure():
+    m = episode_metrics(hover_trajectory(failed=True), None, 0, 0.0)
+    assert m["success"] == 0.0 and m["failed"] == 1.0
+
+
+def test_no_flip_is_no_success_on_a_flip_scenario():
+    m = episode_metrics(hover_trajectory(), "x", 1, 1.5)
+    assert m["success"] == 0.0
+
+
+def test_settling_time_counts_from_the_start_time():
+    t = np.arange(100) * 0.01
+    err = np.where(t < 0.42, 10.0, 0.5)
+    assert metrics.settling_time(err, t, start=0.2) == pytest.approx(0.22)
+    assert metrics.settling_time(np.zeros(100), t) == 0.0
+
+
+def test_saturation_effort_and_rms():
+    a = np.zeros((10, 4))
+    a[:3, 1] = 1.0
+    assert metrics.saturation_fraction(a) == pytest.approx(0.3)
+    assert metrics.control_effort(np.full((5, 4), 0.5)) == pytest.approx(1.0)
+    assert metrics.rms(np.array([3.0, -3.0, 3.0])) == pytest.approx(3.0)
+
+
+def test_aggregate_gives_success_rate_mean_and_std():
+    rows = [{"success": 1.0, "x": 1.0}, {"success": 0.0, "x": 3.0}]
+    agg = metrics.aggregate(rows)
+    assert agg["success_rate"] == 0.5 and agg["x_mean"] == 2.0 and agg["x_std"] == 1.0

@@ -1,0 +1,127 @@
+"""The arguments of ``python -m train``: one dataclass whose field docstrings are the --help."""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import dataclasses
+import inspect
+import itertools
+import json
+import textwrap
+from dataclasses import dataclass
+from typing import Any
+
+ALGOS = ("ppo", "sac")
+
+
+@dataclass
+class Args:
+    """Train a Stable-Baselines3 policy on a quad_env task."""
+
+    env_id: str = "quad_env/Flip-v0"
+    """task id (quad_env/AttitudeTracking-v0, quad_env/Flip-v0, quad_env/Hover-v0)"""
+    env_kwargs: str = "{}"
+    """JSON of env keyword arguments, e.g. '{"plant": "full", "axis": "random"}'"""
+    algo: str = "ppo"
+    """algorithm: ppo or sac"""
+    total_timesteps: int = 1_000_000
+    """environment steps to train for (all envs together)"""
+    n_envs: int = 16
+    """parallel envs, stepped as one batch by the native vector env"""
+    seed: int = 0
+    """seed of the envs, the policy and the optimiser"""
+    hyperparams: str = "{}"
+    """JSON overriding the defaults of train/hyperparams.py, e.g. '{"learning_rate": 1e-4}'"""
+    max_episode_steps: int = 0
+    """episode length in steps (0: the registered time limit)"""
+    normalize_reward: bool = True
+    """scale rewards by a running estimate of the return's spread (observations are always
+    normalised; the statistics are saved with the model)"""
+    output_dir: str = "runs"
+    """folder of the run's folder"""
+    run_name: str = ""
+    """run folder name (default: <task>__<algo>__s<seed>__<time>)"""
+    tensorboard_dir: str = "runs/tensorboard"
+    """TensorBoard log folder ('' to switch TensorBoard off)"""
+    eval_freq: int = 100_000
+    """evaluate every this many environment steps"""
+    eval_episodes: int = 10
+    """episodes per periodic evaluation"""
+    final_episodes: int = 20
+    """episodes of the final evaluation written to the metadata"""
+    progress: bool = True
+    """show a progress bar"""
+    torch_threads: int = 1
+    """threads PyTorch may use"""
+
+    def __post_init__(self) -> None:
+        if self.algo not in ALGOS:
+            raise ValueError(f"unknown algo {self.algo!r}; valid: {list(ALGOS)}")
+        for name in ("env_kwargs", "hyperparams"):
+            try:
+                value = json.loads(getattr(self, name))
+            except json.JSONDecodeError as exc:
+                raise ValueError(f"--{name.replace('_', '-')} must be JSON: {exc}") from exc
+            if not isinstance(value, dict):
+                raise ValueError(f"--{name.replace('_', '-')} must be a JSON object")
+        for name in ("total_timesteps", "n_envs", "eval_freq", "eval_episodes", "torch_threads"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"--{name.replace('_', '-')} must be >= 1")
+
+    def env_kwargs_dict(self) -> dict[str, Any]:
+        return json.loads(self.env_kwargs)
+
+    def hyperparams_dict(self) -> dict[str, Any]:
+        return json.loads(self.hyperparams)
+
+
+def field_docs(cls: type) -> dict[str, str]:
+    """The string literal under each field of a dataclass, read from its source."""
+    tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
+    body = tree.body[0].body  # type: ignore[attr-defined]
+    docs: dict[str, str] = {}
+    for node, nxt in itertools.pairwise(body):
+        if (
+            isinstance(node, ast.AnnAssign)
+            and isinstance(node.target, ast.Name)
+            and isinstance(nxt, ast.Expr)
+            and isinstance(nxt.value, ast.Constant)
+            and isinstance(nxt.value.value, str)
+        ):
+            docs[node.target.id] = " ".join(nxt.value.value.split())
+    return docs
+
+
+def _bool(text: str) -> bool:
+    if text.lower() in ("1", "true", "yes", "on"):
+        return True
+    if text.lower() in ("0", "false", "no", "off"):
+        return False
+    raise argparse.ArgumentTypeError(f"expected true or false, got {text!r}")
+
+
+def parse_args(argv: list[str] | None = None) -> Args:
+    """``Args`` from the command line; every field is an option --field-name."""
+    docs = field_docs(Args)
+    parser = argparse.ArgumentParser(
+        prog="quad-train",
+        description=Args.__doc__,
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    for f in dataclasses.fields(Args):
+        kind = {"int": int, "bool": _bool, "str": str, "float": float}[str(f.type)]
+        extra = {"choices": ALGOS} if f.name == "algo" else {}
+        parser.add_argument(
+            f"--{f.name.replace('_', '-')}",
+            type=kind,
+            default=f.default,
+            help=docs.get(f.name, ""),
+            **extra,
+        )
+    ns = parser.parse_args(argv)
+    try:
+        return Args(**vars(ns))
+    except ValueError as exc:
+        parser.error(str(exc))
+        raise  # unreachable: error() exits

@@ -1,0 +1,36 @@
+"""Default hyperparameters per task and algorithm (the table ``python -m train`` starts from)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+_PPO_FLIP: dict[str, Any] = {
+    "n_steps": 256,
+    "batch_size": 1024,
+    "n_epochs": 8,
+    "learning_rate": 3e-4,
+    "gamma": 0.99,
+    "gae_lambda": 0.95,
+    "clip_range": 0.2,
+    "ent_coef": 0.0,
+    "max_grad_norm": 0.5,
+    "policy_kwargs": {"net_arch": [128, 128], "log_std_init": -1.0},
+}
+_SAC_FLIP: dict[str, Any] = {
+    "buffer_size": 300_000,
+    "batch_size": 256,
+    "learning_rate": 3e-4,
+    "gamma": 0.99,
+    "tau": 0.01,
+    "train_freq": 1,
+    "gradient_steps": 1,
+    "learning_starts": 5_000,
+    "policy_kwargs": {"net_arch": [128, 128]},
+}
+
+#: task id → algorithm → keyword arguments of the SB3 algorithm.
+HYPERPARAMS: dict[str, dict[str, dict[str, Any]]] = {
+    "quad_env/Flip-v0": {"ppo": _PPO_FLIP, "sac": _SAC_FLIP},
+    "quad_env/AttitudeTracking-v0": {"ppo": _PPO_FLIP, "sac": _SAC_FLIP},
+    "quad_env/Hover-v0": {"ppo": _PPO_FLIP, "sac": _SAC_FLIP},
+}
