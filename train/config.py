@@ -110,14 +110,13 @@ def parse_args(argv: list[str] | None = None) -> Args:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     for f in dataclasses.fields(Args):
-        kind = {"int": int, "bool": _bool, "str": str, "float": float}[str(f.type)]
-        extra = {"choices": ALGOS} if f.name == "algo" else {}
+        kinds: dict[str, Any] = {"int": int, "bool": _bool, "str": str, "float": float}
         parser.add_argument(
             f"--{f.name.replace('_', '-')}",
-            type=kind,
+            type=kinds[str(f.type)],
             default=f.default,
             help=docs.get(f.name, ""),
-            **extra,
+            choices=ALGOS if f.name == "algo" else None,
         )
     ns = parser.parse_args(argv)
     try:

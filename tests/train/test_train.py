@@ -72,12 +72,12 @@ def test_loader_refuses_another_observation_layout(smoke_runs, tmp_path):
     meta = json.loads((copy / "metadata.json").read_text())
     meta["observation_layout"] = "quad_env.obs.v0"
     (copy / "metadata.json").write_text(json.dumps(meta))
-    with pytest.raises(ValueError, match="trained for observation layout 'quad_env.obs.v0'"):
+    with pytest.raises(ValueError, match=r"trained for observation layout 'quad_env\.obs\.v0'"):
         controllers.make(f"sb3:{copy}")
 
 
 def test_loader_explains_a_missing_model(tmp_path):
-    with pytest.raises(FileNotFoundError, match="no trained model.*python -m train"):
+    with pytest.raises(FileNotFoundError, match=r"no trained model.*python -m train"):
         controllers.make(f"sb3:{tmp_path}")
 
 
