@@ -196,8 +196,9 @@ def observe(
 
     ``refs`` (n, REF_DIM) physical reference vectors; ``noise`` (n, 3) gyro noise added to the
     observed Ω; ``weights`` (w_alive, w_att, w_rate, rate_scale, w_z, z_scale, w_u, w_crash);
-    ``limits`` (|Ω| max, |v| max, |p| max, ground z). Writes ``obs_out`` (n, OBS_DIM) float32,
-    ``terms_out`` (n, 6) in the order of REWARD_TERMS and ``flags_out`` (n, 2): crashed, diverged.
+    ``limits`` (|Ω| max, |v| max, |p| max, ground z, largest attitude error). Writes ``obs_out``
+    (n, OBS_DIM) float32, ``terms_out`` (n, 6) in the order of REWARD_TERMS and ``flags_out``
+    (n, 3): crashed, diverged, lost_track (attitude error above its limit).
     """
     n = states.shape[0]
     for i in range(n):
@@ -269,7 +270,9 @@ def observe(
         terms_out[i, 2] = -weights[2] * min(rate_err / weights[3], 1.0)
         terms_out[i, 3] = -weights[4] * min(z_err / weights[5], 1.0)
         terms_out[i, 4] = -weights[6] * du / 16.0
-        terms_out[i, 5] = -weights[7] if (crashed or diverged) else 0.0
+        lost = angle > limits[4]
+        flags_out[i, 2] = lost
+        terms_out[i, 5] = -weights[7] if (crashed or diverged or lost) else 0.0
 
 
 @_jit

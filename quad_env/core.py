@@ -211,6 +211,7 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
         physics_substeps: int = 4,
         gyro_noise_std: float = 0.0,
         reward_weights: RewardWeights | None = None,
+        max_attitude_error: float | None = None,
         render_mode: str | None = None,
         **unknown: Any,
     ) -> None:
@@ -241,7 +242,15 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
         p = self.config.params
         self._params = p.as_array()[None]
         self._weights = self.reward_weights.as_array()
-        self._limits = np.array([RATE_LIMIT, SPEED_LIMIT, POSITION_LIMIT, GROUND_Z])
+        if max_attitude_error is not None and not (
+            np.isfinite(max_attitude_error) and 0 < max_attitude_error <= np.pi
+        ):
+            raise ValueError(
+                f"max_attitude_error must be in (0, π] rad or None, got {max_attitude_error!r}"
+            )
+        self.max_attitude_error = max_attitude_error
+        lost = np.inf if max_attitude_error is None else float(max_attitude_error)
+        self._limits = np.array([RATE_LIMIT, SPEED_LIMIT, POSITION_LIMIT, GROUND_Z, lost])
         self._state = np.zeros((1, STATE_DIM))
         self._last_action = np.full((1, 4), p.hover_action)
         self._action = np.zeros((1, 4))
@@ -249,7 +258,7 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
         self._noise = np.zeros((1, 3))
         self._obs = np.zeros((1, OBS.dim), dtype=np.float32)
         self._terms = np.zeros((1, len(_kernel.REWARD_TERMS)))
-        self._flags = np.zeros((1, 2), dtype=np.bool_)
+        self._flags = np.zeros((1, 3), dtype=np.bool_)
         self._task_params = np.zeros((1, 0))
         self._table = np.zeros((0, REF_DIM))
         self._k = 0
@@ -330,6 +339,7 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
             "t": 0.0,
             "crashed": bool(self._flags[0, 0]),
             "diverged": bool(self._flags[0, 1]),
+            "lost_track": bool(self._flags[0, 2]),
         }
         return self._obs[0].copy(), info
 
@@ -373,16 +383,18 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
             del self._trail[:-300]
         terms = self._terms[0].tolist()
         crashed, diverged = bool(self._flags[0, 0]), bool(self._flags[0, 1])
+        lost = bool(self._flags[0, 2])
         info: dict[str, Any] = {
             "state": self._state[0].copy(),
             "reference": reference_info(ref),
             "t": self._k * TS,
             "crashed": crashed,
             "diverged": diverged,
+            "lost_track": lost,
         }
         for name, value in zip(_kernel.REWARD_TERMS, terms, strict=True):
             info["reward_" + name] = value
-        return self._obs[0].copy(), sum(terms), crashed or diverged, False, info
+        return self._obs[0].copy(), sum(terms), crashed or diverged or lost, False, info
 
     def _draw_noise(self) -> None:
         if self.config.gyro_noise_std > 0.0:
@@ -451,7 +463,8 @@ COMMON_DOC = """
     ## Episode End
 
     Termination: ``crashed`` (z ≤ 0, the ground) or ``diverged`` (a non-finite state,
-    ‖Ω‖ > 100 rad/s, ‖v‖ > 30 m/s or |p_i| > 100 m), both also in ``info``.
+    ‖Ω‖ > 100 rad/s, ‖v‖ > 30 m/s or |p_i| > 100 m), both also in ``info``; with
+    ``max_attitude_error`` set, also ``lost_track`` (θ above it, e.g. for RL training).
     Truncation: the time limit of the registration (``max_episode_steps``).
 
     ## Arguments (every task)
@@ -464,6 +477,7 @@ COMMON_DOC = """
     | physics_substeps | 4 | RK4 steps per 10 ms control step (env.dt = 0.01 s exactly) |
     | gyro_noise_std | 0.0 | std of white noise on the observed Ω, rad/s |
     | reward_weights | RewardWeights() | weights of the reward above |
+    | max_attitude_error | None | end the episode (``lost_track``) once θ exceeds it, rad |
     | render_mode | None | "rgb_array": body axes and recent path, 400×400 |
 
     ``info``: ``"state"`` (true 17-vector), ``"reference"`` (dict with ``"q"``, ``"omega"``,

@@ -73,7 +73,7 @@ class QuadrotorVectorEnv(VectorEnv):
         self._noise = np.zeros((n, 3))
         self._obs = np.zeros((n, OBS.dim), dtype=np.float32)
         self._terms = np.zeros((n, len(_kernel.REWARD_TERMS)))
-        self._flags = np.zeros((n, 2), dtype=np.bool_)
+        self._flags = np.zeros((n, 3), dtype=np.bool_)
         self._k = np.zeros(n, dtype=np.int64)
         self._task_params = np.zeros((n, 0))
         self._refs = np.zeros((n, REF_DIM))
@@ -129,7 +129,7 @@ class QuadrotorVectorEnv(VectorEnv):
         self._draw_noise()
         obs = np.zeros((idx.size, OBS.dim), dtype=np.float32)
         terms = np.zeros((idx.size, len(_kernel.REWARD_TERMS)))
-        flags = np.zeros((idx.size, 2), dtype=np.bool_)
+        flags = np.zeros((idx.size, 3), dtype=np.bool_)
         last = self._last_action[idx]
         _kernel.observe(
             self._state[idx],
@@ -247,6 +247,7 @@ class QuadrotorVectorEnv(VectorEnv):
             "t": self._k * TS,
             "crashed": self._flags[:, 0].copy(),
             "diverged": self._flags[:, 1].copy(),
+            "lost_track": self._flags[:, 2].copy(),
         }
         for j, name in enumerate(_kernel.REWARD_TERMS):
             info["reward_" + name] = self._terms[:, j].copy()
