@@ -62,11 +62,13 @@ class Measured:
 class AltitudeLoop:
     """PD on altitude, thrust along the body z axis divided by the tilt cosine, bounded.
 
-    With ``F = m (g + a_r + ω_z² (z_r − z) + 2 ζ_z ω_z (v_r − v_z))`` (or, when the task gives a
-    thrust feed-forward f_r > 0, ``f_r + m (...)``) the thrust is ``F / R33`` while the tilt
-    cosine R33 ≥ cos_min, and ``F R33 / cos_min²`` below it (continuous, and zero from 90° of
-    tilt on, where any thrust pushes the vehicle down), clipped to ``[f_min_ratio m g, f_max]``.
-    The floor keeps some thrust, so torque, while inverted.
+    With ``F = m (g + a_r + ω_z² (z_r − z) + 2 ζ_z ω_z (v_r − v_z))`` the thrust is ``F / R33``
+    while the tilt cosine R33 ≥ cos_min, and ``F R33 / cos_min²`` below it (continuous, and
+    zero from 90° of tilt on, where any thrust pushes the vehicle down), clipped to
+    ``[f_min_ratio m g, f_max]``. When the task gives a thrust feed-forward f_r > 0 (a planned
+    flip), it is used as it is, along the body axis, and only the PD part is tilted:
+    ``f_r + m (ω_z² (z_r − z) + 2 ζ_z ω_z (v_r − v_z)) · (1/R33 …)``. The floor keeps some
+    thrust, so torque, while inverted.
     """
 
     natural_frequency: float = 2.0
@@ -81,12 +83,14 @@ class AltitudeLoop:
     def thrust(self, m: Measured, params: QuadrotorParams) -> np.ndarray:
         w, zeta = self.natural_frequency, self.damping
         accel = w * w * (m.z_ref - m.z) + 2 * zeta * w * (m.vz_ref - m.vz)
-        base = np.where(m.thrust_ref > 0, m.thrust_ref, params.mass * (params.g + m.az_ref))
         cos_tilt = m.rot[:, 2, 2]
         upright = cos_tilt >= self.cos_min
         divisor = np.where(upright, np.maximum(cos_tilt, self.cos_min), 1.0)
         gain = np.where(upright, 1.0 / divisor, np.maximum(cos_tilt, 0.0) / self.cos_min**2)
-        f = (base + params.mass * accel) * gain
+        planned = m.thrust_ref > 0
+        # a planned thrust is already along the body axis; only the correction is tilted
+        vertical = params.mass * (accel + np.where(planned, 0.0, params.g + m.az_ref))
+        f = np.where(planned, m.thrust_ref, 0.0) + vertical * gain
         return np.clip(f, self.f_min_ratio * params.mass * params.g, params.max_thrust)
 
 

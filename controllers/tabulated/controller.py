@@ -12,6 +12,10 @@ Every step (one compiled call per observation, nothing integrated online):
 5. *Prediction M* (:mod:`prediction_map`): the map is read at the chosen input and kept for the
    next adaptation step.
 
+The output weights W = (1, 1, 1, 20) put Ω in rad/s and v_z in m/s on the scale of what one
+step can change: the rotors move Ω by up to about 3.5 rad/s in 10 ms but v_z by only about
+0.2 m/s, so an unweighted norm would all but ignore the vertical channel when the box binds.
+
 Defaults per plant. The ``"ideal"`` plant (rotors follow the command at once) uses the paper's
 time constants 1/30, 1/50 and 1/2 s. The ``"full"`` plant lags 0.02 s behind each command: the
 prediction models that lag (a motor table gives the mean ω² over the step from the measured
@@ -172,7 +176,7 @@ class TabulatedController:
     | search | N = 8, cap 64 | :class:`SimplexSearch` divisions and iteration cap |
     | grid | GridSpec() | prediction-map grid |
     | model_motor | plant == "full" | model the rotor lag in the prediction |
-    | output_weights | (1, 1, 1, 1) | W on (Ω_x, Ω_y, Ω_z in rad/s, v_z in m/s) |
+    | output_weights | (1, 1, 1, 20) | W on (Ω_x, Ω_y, Ω_z in rad/s, v_z in m/s) |
     | cache_dir | None | prediction-map cache folder (default ``$QUAD_CACHE_DIR``) |
     """
 
@@ -186,7 +190,7 @@ class TabulatedController:
         search: SimplexSearch | None = None,
         grid: GridSpec | None = None,
         model_motor: bool | None = None,
-        output_weights: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0),
+        output_weights: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 20.0),
         cache_dir: str | None = None,
         progress: bool = True,
     ) -> None:

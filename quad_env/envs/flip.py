@@ -9,8 +9,12 @@ import numpy as np
 from quad_env.core import COMMON_DOC, QuadrotorEnv
 from quad_env.dynamics import hover_state
 from quad_env.params import QuadrotorParams
-from quad_env.references import FLIP_AXES, PAPER_ALTITUDE, flip_reference
+from quad_env.planner import plan_flip
+from quad_env.references import FLIP_AXES, PAPER_ALTITUDE, flip_reference, pack_reference
 from quad_env.rotations import body_z_axis, quat_to_matrix
+
+#: Flip references: the paper's (altitude set point held) or planned (:mod:`quad_env.planner`).
+REFERENCES = ("paper", "planned")
 
 #: Time given after the flip to settle, s (sets the registered episode length with the defaults).
 SETTLE_TIME = 1.5
@@ -33,7 +37,11 @@ class FlipTask:
         flip_start: float,
         flip_duration: float | tuple[float, float],
         altitude: float,
+        reference: str = "paper",
     ) -> None:
+        if reference not in REFERENCES:
+            raise ValueError(f"reference must be one of {list(REFERENCES)}, got {reference!r}")
+        self.kind = reference
         self.axis_choices = sorted(FLIP_AXES) if axis == "random" else [axis]
         self.flip_choices = list(n_flips) if isinstance(n_flips, (tuple, list)) else [n_flips]
         if isinstance(flip_duration, (tuple, list)):
@@ -51,6 +59,8 @@ class FlipTask:
             for n in self.flip_choices:
                 for d in self.duration_range:
                     self.check(ax, n, flip_start, d, altitude)
+                    if reference == "planned":
+                        plan_flip(d, ax, n)  # fails early, with the shortest duration possible
         self.flip_start, self.altitude = flip_start, altitude
 
     @property
@@ -112,15 +122,51 @@ class FlipTask:
         self, t: np.ndarray, task_params: np.ndarray, params: QuadrotorParams
     ) -> np.ndarray:
         tp = task_params
-        return flip_reference(
-            t,
-            params,
-            axis=tp[:, 0].astype(int),
-            n_flips=tp[:, 1],
-            flip_start=tp[:, 2],
-            flip_duration=tp[:, 3],
-            altitude=tp[:, 4],
-        )
+        if self.kind == "paper":
+            return flip_reference(
+                t,
+                params,
+                axis=tp[:, 0].astype(int),
+                n_flips=tp[:, 1],
+                flip_start=tp[:, 2],
+                flip_duration=tp[:, 3],
+                altitude=tp[:, 4],
+            )
+        return planned_reference(t, tp, params)
+
+
+def planned_reference(
+    t: np.ndarray, task_params: np.ndarray, params: QuadrotorParams
+) -> np.ndarray:
+    """References of :func:`quad_env.planner.plan_flip`: hover, the plan, hover again.
+
+    The thrust feed-forward is m g in hover and the plan's thrust during the flip.
+    """
+    n = t.shape[0]
+    q = np.zeros((n, 4))
+    q[:, 0] = 1.0
+    omega, domega = np.zeros((n, 3)), np.zeros((n, 3))
+    z = task_params[:, 4].copy()
+    vz, az = np.zeros(n), np.zeros(n)
+    thrust = np.full(n, params.mass * params.g)
+    names = {v: k for k, v in FLIP_AXES.items()}
+    keys = task_params[:, [0, 1, 3]]
+    for key in np.unique(keys, axis=0):
+        rows = np.flatnonzero(np.all(keys == key, axis=1))
+        axis_idx, turns, duration = int(key[0]), int(key[1]), float(key[2])
+        tau = t[rows] - task_params[rows, 2]
+        during = rows[(tau >= 0.0) & (tau <= duration)]
+        if during.size == 0:
+            continue
+        plan = plan_flip(duration, names[axis_idx], turns, params)
+        p = plan.sample(t[during] - task_params[during, 2])
+        q[during, 0] = np.cos(0.5 * p["angle"])
+        q[during, 1 + axis_idx] = np.sin(0.5 * p["angle"])
+        omega[during, axis_idx] = p["rate"]
+        domega[during, axis_idx] = p["accel"]
+        z[during] += p["z"]
+        vz[during], az[during], thrust[during] = p["vz"], p["az"], p["thrust"]
+    return pack_reference(q, omega, domega, params, z, vz, az, thrust)
 
 
 class FlipEnv(QuadrotorEnv):
@@ -152,6 +198,12 @@ class FlipEnv(QuadrotorEnv):
     | flip_duration | 1.0 | T, s, time for all n turns (a (low, high) tuple: uniform) |
     | flip_start | 0.5 | t0, s |
     | altitude | 2.5 | altitude set point, m |
+    | reference | "paper" | "paper" or "planned" (below) |
+
+    ``reference="paper"`` is the angle above with the altitude set point held and no thrust
+    feed-forward. ``reference="planned"`` is the manoeuvre of ``quad_env.planner.plan_flip``
+    (boost, rotate, coast, stop, recover, rotors within 5 % of their limits) with its own
+    altitude, vertical velocity and acceleration, thrust and torque feed-forward.
 
     ``reset(options=...)`` accepts ``axis``, ``n_flips``, ``flip_start`` and ``flip_duration``
     for one episode. Registered with ``max_episode_steps=300`` (3 s: 0.5 s hover, 1 s flip,
@@ -170,9 +222,10 @@ class FlipEnv(QuadrotorEnv):
         flip_duration: float | tuple[float, float] = 1.0,
         flip_start: float = 0.5,
         altitude: float = PAPER_ALTITUDE,
+        reference: str = "paper",
         **kwargs: Any,
     ) -> None:
-        task = FlipTask(axis, n_flips, flip_start, flip_duration, altitude)
+        task = FlipTask(axis, n_flips, flip_start, flip_duration, altitude, reference)
         self.horizon = task.longest + SETTLE_TIME
         super().__init__(task, **kwargs)
 
