@@ -180,22 +180,13 @@ def _collective(
     bump = CLIMB * np.sin(np.pi * t_end / (m * dt))
     big = 1e3
     smooth = np.diff(np.eye(m), axis=0) * 0.3
-    rows = np.vstack(
-        [pos * gain, big * vel[-1] * gain, big * pos[-1] * gain, smooth, big * np.eye(m)[[0, -1]]]
-    )
-    rhs = np.r_[
-        bump - gravity_z,
-        -big * gravity_v[-1],
-        -big * gravity_z[-1],
-        np.zeros(m - 1),
-        big * 2 * hover,
-        big * 2 * hover,
-    ]
+    rows = np.vstack([pos * gain, big * vel[-1] * gain, big * pos[-1] * gain, smooth])
+    rhs = np.r_[bump - gravity_z, -big * gravity_v[-1], -big * gravity_z[-1], np.zeros(m - 1)]
     low = 2 * lo + np.abs(delta)
-    high = 2 * hi - np.abs(delta)
-    sol = lsq_linear(
-        rows, rhs, bounds=(low, np.maximum(high, low + 1e-12)), method="bvls", tol=1e-12
-    )
+    high = np.maximum(2 * hi - np.abs(delta), low + 1e-12)
+    for end in (0, m - 1):  # hover in the first and last cells: thrust joins hover exactly
+        low[end], high[end] = 2 * hover - 1e-12, 2 * hover + 1e-12
+    sol = lsq_linear(rows, rhs, bounds=(low, high), method="bvls", tol=1e-12)
     return sol.x
 
 
