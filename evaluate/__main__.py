@@ -29,6 +29,8 @@ COLUMNS = (
     ("max err°", "max_error_deg_mean", "{:.1f}"),
     ("final err°", "final_error_deg_mean", "{:.2f}"),
     ("alt. loss m", "altitude_loss_m_mean", "{:.2f}"),
+    ("flip s", "flip_duration_s_mean", "{:.2f}"),
+    ("/limit", "duration_over_limit_mean", "{:.2f}"),
     ("settle s", "settling_time_s_mean", "{:.2f}"),
     ("at limit", "saturation_fraction_mean", "{:.0%}"),
     ("effort T", "control_effort_mean", "{:.2f}"),
@@ -150,7 +152,8 @@ def write_outputs(results: list[Result], summary: dict, folder: Path, config: di
         json.dumps({"config": config, "episodes": episodes, "summary": summary}, indent=1)
     )
     with open(folder / "metrics.csv", "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(episodes[0]))
+        fields = list(dict.fromkeys(k for ep in episodes for k in ep))
+        writer = csv.DictWriter(fh, fieldnames=fields, restval="")
         writer.writeheader()
         writer.writerows(episodes)
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import multiprocessing as mp
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -16,6 +16,7 @@ import controllers
 import quad_env  # noqa: F401  (registers the ids)
 from evaluate.metrics import Trajectory, episode_metrics
 from evaluate.scenarios import SCENARIOS, Scenario
+from quad_env.planner import physical_limits, shortest_at_rest
 
 #: The shipped RL policy, available as the controller name "ppo".
 SHIPPED = {"ppo": Path(__file__).resolve().parent.parent / "models" / "ppo_flip"}
@@ -56,12 +57,21 @@ def _controller(name: str, plant: str, scenario: Scenario) -> Any:
 
 
 def run_job(job: Job) -> Result:
-    """One episode; the controller is given the nominal vehicle, the env maybe another."""
+    """One episode (or, for a duration search, the bisection's episodes)."""
     sc = SCENARIOS[job.scenario]
+    if sc.search_duration:
+        return shortest_flip(job)
+    return run_episode(job, sc)
+
+
+def run_episode(job: Job, sc: Scenario) -> Result:
+    """One episode; the controller is given the nominal vehicle, the env maybe another."""
     params, noise = sc.plant_params(job.seed)
     kwargs = dict(sc.env_kwargs)
     if sc.max_episode_steps:
         kwargs["max_episode_steps"] = sc.max_episode_steps
+    elif sc.flip_duration is not None:  # the flip, then 1.5 s to settle
+        kwargs["max_episode_steps"] = max(300, round((0.5 + sc.flip_duration + 1.5) / 0.01))
     env = gym.make(sc.env_id, plant=job.plant, params=params, gyro_noise_std=noise, **kwargs)
     ctrl = _controller(job.controller, job.plant, sc)
     obs, info = env.reset(seed=job.seed, options={"state": sc.initial_state(job.seed, params)})
@@ -93,7 +103,68 @@ def run_job(job: Job) -> Result:
         omega_max=params.omega_max,
     )
     settle_from = sc.flip_end if sc.flip_axis else 2.0
-    return Result(job, episode_metrics(tr, sc.flip_axis, sc.n_flips, settle_from), tr)
+    metrics = episode_metrics(tr, sc.flip_axis, sc.n_flips, settle_from)
+    if sc.flip_duration is not None:
+        limit = flip_limit(sc.flip_axis or "x", job.plant)
+        metrics["flip_duration_s"] = sc.flip_duration
+        metrics["limit_s"] = limit
+        metrics["duration_over_limit"] = sc.flip_duration / limit
+        metrics["limit_altitude_loss_m"] = (
+            0.0 if sc.flip_duration >= ZERO_LOSS_FROM else float("nan")
+        )
+    return Result(job, metrics, tr)
+
+
+#: Roll flips that end at rest need lose no altitude from this duration on (physical limit).
+ZERO_LOSS_FROM = physical_limits()["roll_altitude_loss_end_at_rest"][
+    "zero_loss_for_duration_at_least_s"
+]
+
+
+def flip_limit(axis: str, plant: str) -> float:
+    """Shortest physically possible flip that ends at rest, s (with motor lag if known)."""
+    limits = physical_limits()["roll_x" if axis == "x" else "pitch_y"]
+    if plant == "full" and "motor_lag_0.02s_end_at_rest_s" in limits:
+        return float(limits["motor_lag_0.02s_end_at_rest_s"])
+    return float(limits["instant_rotors_end_at_rest_s"])
+
+
+def shortest_flip(job: Job, upper: float = 1.5, iterations: int = 7) -> Result:
+    """Bisection on the planned flip's duration: the shortest one the controller completes.
+
+    Only plans that end at rest are tried (from :func:`quad_env.planner.shortest_at_rest` up),
+    like the physical limit they are compared with.
+    """
+    sc = SCENARIOS[job.scenario]
+    lower = shortest_at_rest(sc.flip_axis or "x", sc.n_flips)
+
+    def attempt(duration: float) -> Result:
+        trial = replace(
+            sc,
+            env_kwargs={**sc.env_kwargs, "flip_duration": duration},
+            flip_end=0.5 + duration,
+            search_duration=False,
+        )
+        return run_episode(job, trial)
+
+    best = attempt(upper)
+    if not best.metrics["success"]:
+        best.metrics["shortest_flip_s"] = float("inf")
+        return best
+    low, high = lower, upper
+    first = attempt(lower)
+    if first.metrics["success"]:
+        best, high = first, lower
+    else:
+        for _ in range(iterations):
+            mid = 0.5 * (low + high)
+            res = attempt(mid)
+            if res.metrics["success"]:
+                best, high = res, mid
+            else:
+                low = mid
+    best.metrics["shortest_flip_s"] = high
+    return best
 
 
 def run_jobs(

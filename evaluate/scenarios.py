@@ -32,6 +32,15 @@ class Scenario:
     flip_end: float = 0.0
     """End time of the reference motion, s (settling time counts from here)."""
     randomise_plant: bool = False
+    search_duration: bool = False
+    """Bisect the planned flip duration for the shortest one each controller completes."""
+
+    @property
+    def flip_duration(self) -> float | None:
+        """Duration of the flip, s (None for tracking)."""
+        if self.flip_axis is None:
+            return None
+        return float(self.env_kwargs.get("flip_duration", 1.0))
 
     def plant_params(self, seed: int) -> tuple[QuadrotorParams, float]:
         """The vehicle of episode ``seed`` and its gyro noise std (rad/s)."""
@@ -106,6 +115,37 @@ SCENARIOS: dict[str, Scenario] = {
             flip_axis="x",
             n_flips=2,
             flip_end=2.0,
+        ),
+        Scenario(
+            "planned-flip",
+            "one 360° roll in 1 s along the planned manoeuvre (reference='planned': boost, "
+            "rotate, coast, stop, recover)",
+            _FLIP,
+            {"reference": "planned"},
+            flip_axis="x",
+            n_flips=1,
+            flip_end=1.5,
+        ),
+        Scenario(
+            "planned-fast-flip",
+            "one 360° roll in 0.5 s along the planned manoeuvre",
+            _FLIP,
+            {"reference": "planned", "flip_duration": 0.5},
+            flip_axis="x",
+            n_flips=1,
+            flip_end=1.0,
+        ),
+        Scenario(
+            "limit-flip",
+            "the shortest planned 360° roll each controller completes (bisection on the "
+            "duration, seed 0)",
+            _FLIP,
+            {"reference": "planned"},
+            episodes=1,
+            flip_axis="x",
+            n_flips=1,
+            flip_end=1.5,
+            search_duration=True,
         ),
         Scenario(
             "robust-flip",

@@ -296,3 +296,22 @@ def plan_flip(
             f"{shortest:.3f} s (rotors within {MARGIN:.0%} of their limits), got {duration!r}"
         )
     return _plan(round(float(duration), 6), axis, int(n_flips), params)
+
+
+@functools.lru_cache(maxsize=16)
+def shortest_at_rest(axis: str = "x", n_flips: int = 1, params: QuadrotorParams | None = None,
+                     tolerance: float = 0.002) -> float:
+    """The shortest duration whose plan ends at rest where it started (|v_z| ≤ 0.05 m/s,
+    |z| ≤ 0.02 m at T): the planner's counterpart of the physical limits that end at rest."""
+    low, high = minimum_duration(axis, n_flips, params), 2.0
+
+    def at_rest(duration: float) -> bool:
+        end = plan_flip(duration, axis, n_flips, params).end_error
+        return abs(end["vz"]) <= 0.05 and abs(end["z"]) <= 0.02
+
+    if at_rest(low):
+        return low
+    while high - low > tolerance:
+        mid = 0.5 * (low + high)
+        low, high = (low, mid) if at_rest(mid) else (mid, high)
+    return high

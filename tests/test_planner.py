@@ -1,10 +1,10 @@
 """The flip planner: self-consistent with the plant, inside the rotor limits, and in closed loop."""
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
 import controllers
-import gymnasium as gym
 from quad_env import QuadrotorParams, rotations
 from quad_env.envs.flip import flip_completed
 from quad_env.planner import MARGIN, minimum_duration, physical_limits, plan_flip
@@ -13,12 +13,19 @@ P = QuadrotorParams()
 START = 0.5
 
 
-@pytest.mark.parametrize(("axis", "duration"), [("x", 0.5), ("x", 1.0), ("x", 2.0),
-                                                ("y", 0.7), ("y", 1.0), ("y", 2.0)])
+@pytest.mark.parametrize(
+    ("axis", "duration"), [("x", 0.5), ("x", 1.0), ("x", 2.0), ("y", 0.7), ("y", 1.0), ("y", 2.0)]
+)
 def test_open_loop_feed_forward_reproduces_the_plan_on_the_ideal_plant(axis, duration):
     plan = plan_flip(duration, axis)
-    env = gym.make("quad_env/Flip-v0", plant="ideal", axis=axis, flip_duration=duration,
-                   reference="planned", max_episode_steps=400)
+    env = gym.make(
+        "quad_env/Flip-v0",
+        plant="ideal",
+        axis=axis,
+        flip_duration=duration,
+        reference="planned",
+        max_episode_steps=400,
+    )
     env.reset(seed=0)
     worst_q = worst_z = 0.0
     hover = np.full(4, P.hover_omega / P.omega_max)
@@ -72,8 +79,7 @@ def test_physical_limit_table_is_the_shared_one():
 
 @pytest.mark.parametrize(("duration", "max_loss"), [(1.0, 0.15), (0.5, 0.25)])
 def test_tabulated_planned_roll_flip_loses_little_altitude_on_the_full_plant(duration, max_loss):
-    env = gym.make("quad_env/Flip-v0", plant="full", flip_duration=duration,
-                   reference="planned")
+    env = gym.make("quad_env/Flip-v0", plant="full", flip_duration=duration, reference="planned")
     ctrl = controllers.make("tabulated", env, progress=False)
     obs, _ = env.reset(seed=0)
     quats, z, failed, done = [], [], False, False
