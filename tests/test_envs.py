@@ -235,3 +235,17 @@ def test_unknown_reset_option_raises():
         env.reset(options={"speed": 1})
     _, info = env.reset(options={"flip_duration": 0.6, "axis": "y"})
     assert info["reference"]["q"][0] == 1.0
+
+
+def test_max_attitude_error_ends_the_episode_as_lost_track():
+    env = gym.make("quad_env/Flip-v0", max_attitude_error=0.3)
+    env.reset(seed=0)
+    for _ in range(300):
+        _, reward, term, _, info = env.step(np.full(4, P.hover_action))  # ignores the flip
+        if term:
+            break
+    theta = rotations.geodesic_angle(info["state"][6:10], info["reference"]["q"])
+    assert term and info["lost_track"] and not info["crashed"] and theta > 0.3
+    assert info["reward_crash"] == -100.0
+    with pytest.raises(ValueError, match="max_attitude_error must be in"):
+        gym.make("quad_env/Flip-v0", max_attitude_error=4.0)

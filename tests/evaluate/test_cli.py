@@ -90,3 +90,15 @@ def test_missing_model_file_says_how_to_train(tmp_path, capsys):
     )
     err = capsys.readouterr().err
     assert "no trained model" in err and "python -m train" in err
+
+
+def test_limit_flip_bisects_to_a_completed_planned_flip():
+    from quad_env.planner import shortest_at_rest
+
+    res = run_job(Job("geometric", "limit-flip", 0, "full"))
+    assert res.metrics["success"] == 1.0
+    assert shortest_at_rest("x") - 1e-9 <= res.metrics["shortest_flip_s"] <= 1.5
+    assert res.metrics["flip_duration_s"] == pytest.approx(res.metrics["shortest_flip_s"])
+    assert res.metrics["duration_over_limit"] == pytest.approx(
+        res.metrics["flip_duration_s"] / 0.39444
+    )
