@@ -170,6 +170,86 @@ def reference_info(ref: np.ndarray) -> dict[str, Any]:
     }
 
 
+class PlantBatch:
+    """The arrays the compiled kernel works on for n vehicles, and its two calls.
+
+    Shared by the single env (n = 1) and the vector env, so both step the same code.
+    """
+
+    def __init__(
+        self, n: int, config: PlantConfig, weights: RewardWeights, max_attitude_error: float | None
+    ) -> None:
+        p = config.params
+        lost = np.inf if max_attitude_error is None else float(max_attitude_error)
+        self.config = config
+        self.params = p.as_array()[None]
+        self.weights = weights.as_array()
+        self.limits = np.array([RATE_LIMIT, SPEED_LIMIT, POSITION_LIMIT, GROUND_Z, lost])
+        self.state = np.zeros((n, STATE_DIM))
+        self.last_action = np.full((n, 4), p.hover_action)
+        self.cmd = np.zeros((n, 4))
+        self.noise = np.zeros((n, 3))
+        self.obs = np.zeros((n, OBS.dim), dtype=np.float32)
+        self.terms = np.zeros((n, len(_kernel.REWARD_TERMS)))
+        self.flags = np.zeros((n, 3), dtype=np.bool_)
+
+    def observe(self, refs: np.ndarray, rows: np.ndarray | None = None) -> None:
+        """Observation, reward terms and flags of the rows (all when None) at ``refs``."""
+        if rows is None:
+            self._observe(
+                self.state, refs, self.noise, self.last_action, self.obs, self.terms, self.flags
+            )
+            return
+        obs, terms, flags = self.obs[rows], self.terms[rows], self.flags[rows]
+        self._observe(
+            self.state[rows], refs, self.noise[rows], self.last_action[rows], obs, terms, flags
+        )
+        self.obs[rows], self.terms[rows], self.flags[rows] = obs, terms, flags
+
+    def _observe(self, state, refs, noise, last, obs, terms, flags) -> None:
+        _kernel.observe(
+            state,
+            refs,
+            noise,
+            last,
+            last,
+            self.params,
+            self.weights,
+            self.limits,
+            _kernel.OBS_INV_SCALE,
+            _kernel.OBS_LOW,
+            _kernel.OBS_HIGH,
+            obs,
+            terms,
+            flags,
+        )
+
+    def step(self, actions: np.ndarray, refs: np.ndarray) -> bool:
+        """One control step of every vehicle; False (nothing changed) on a non-finite action."""
+        return bool(
+            _kernel.env_step(
+                actions,
+                self.last_action,
+                self.cmd,
+                self.state,
+                self.params,
+                TS,
+                self.config.physics_substeps,
+                self.config.motor,
+                refs,
+                self.noise,
+                self.weights,
+                self.limits,
+                _kernel.OBS_INV_SCALE,
+                _kernel.OBS_LOW,
+                _kernel.OBS_HIGH,
+                self.obs,
+                self.terms,
+                self.flags,
+            )
+        )
+
+
 def valid_kwargs(cls: type) -> list[str]:
     """Keyword arguments an env class takes: its own and those of every base up to the plant."""
     names: set[str] = set()
@@ -239,9 +319,6 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
         self.dt = TS
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
         self.observation_space = gym.spaces.Box(OBS.low, OBS.high, dtype=np.float32)
-        p = self.config.params
-        self._params = p.as_array()[None]
-        self._weights = self.reward_weights.as_array()
         if max_attitude_error is not None and not (
             np.isfinite(max_attitude_error) and 0 < max_attitude_error <= np.pi
         ):
@@ -249,16 +326,8 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
                 f"max_attitude_error must be in (0, π] rad or None, got {max_attitude_error!r}"
             )
         self.max_attitude_error = max_attitude_error
-        lost = np.inf if max_attitude_error is None else float(max_attitude_error)
-        self._limits = np.array([RATE_LIMIT, SPEED_LIMIT, POSITION_LIMIT, GROUND_Z, lost])
-        self._state = np.zeros((1, STATE_DIM))
-        self._last_action = np.full((1, 4), p.hover_action)
+        self._plant = PlantBatch(1, self.config, self.reward_weights, max_attitude_error)
         self._action = np.zeros((1, 4))
-        self._cmd = np.zeros((1, 4))
-        self._noise = np.zeros((1, 3))
-        self._obs = np.zeros((1, OBS.dim), dtype=np.float32)
-        self._terms = np.zeros((1, len(_kernel.REWARD_TERMS)))
-        self._flags = np.zeros((1, 3), dtype=np.bool_)
         self._task_params = np.zeros((1, 0))
         self._table = np.zeros((0, REF_DIM))
         self._k = 0
@@ -279,7 +348,7 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
     @property
     def state(self) -> np.ndarray:
         """A copy of the plant state ``[p, v, q (w first), Ω, ω_rotors]``, shape (17,)."""
-        return self._state[0].copy()
+        return self._plant.state[0].copy()
 
     @property
     def time(self) -> float:
@@ -306,42 +375,27 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
         state, self._task_params = self.task.sample(self.np_random, 1, self.params, opts)
         if user_state is not None:
             state = check_state(user_state, self.params)
-        self._state[:] = state
+        self._plant.state[:] = state
         steps = round(self.horizon / TS) + 2
         t = np.arange(steps) * TS
         self._table = self.task.reference(
             t, np.repeat(self._task_params, steps, axis=0), self.params
         )
         self._k = 0
-        self._last_action[:] = self.params.hover_action
-        self._trail = [self._state[0, :3].copy()]
+        self._plant.last_action[:] = self.params.hover_action
+        self._trail = [self._plant.state[0, :3].copy()]
         self._draw_noise()
         ref = self._table[0][None]
-        _kernel.observe(
-            self._state,
-            ref,
-            self._noise,
-            self._last_action,
-            self._last_action,
-            self._params,
-            self._weights,
-            self._limits,
-            _kernel.OBS_INV_SCALE,
-            _kernel.OBS_LOW,
-            _kernel.OBS_HIGH,
-            self._obs,
-            self._terms,
-            self._flags,
-        )
+        self._plant.observe(ref)
         info = {
-            "state": self._state[0].copy(),
+            "state": self._plant.state[0].copy(),
             "reference": reference_info(self._table[0]),
             "t": 0.0,
-            "crashed": bool(self._flags[0, 0]),
-            "diverged": bool(self._flags[0, 1]),
-            "lost_track": bool(self._flags[0, 2]),
+            "crashed": bool(self._plant.flags[0, 0]),
+            "diverged": bool(self._plant.flags[0, 1]),
+            "lost_track": bool(self._plant.flags[0, 2]),
         }
-        return self._obs[0].copy(), info
+        return self._plant.obs[0].copy(), info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         a = np.asarray(action, dtype=np.float64)
@@ -352,26 +406,7 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
         self._action[0] = a
         ref = self.reference_at(self._k + 1)
         self._draw_noise()
-        ok = _kernel.env_step(
-            self._action,
-            self._last_action,
-            self._cmd,
-            self._state,
-            self._params,
-            TS,
-            self.config.physics_substeps,
-            self.config.motor,
-            ref[None],
-            self._noise,
-            self._weights,
-            self._limits,
-            _kernel.OBS_INV_SCALE,
-            _kernel.OBS_LOW,
-            _kernel.OBS_HIGH,
-            self._obs,
-            self._terms,
-            self._flags,
-        )
+        ok = self._plant.step(self._action, ref[None])
         if not ok:
             raise ValueError(
                 f"action contains NaN or inf ({a.tolist()}); the state is unchanged. "
@@ -379,13 +414,13 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
             )
         self._k += 1
         if self.render_mode is not None:
-            self._trail.append(self._state[0, :3].copy())
+            self._trail.append(self._plant.state[0, :3].copy())
             del self._trail[:-300]
-        terms = self._terms[0].tolist()
-        crashed, diverged = bool(self._flags[0, 0]), bool(self._flags[0, 1])
-        lost = bool(self._flags[0, 2])
+        terms = self._plant.terms[0].tolist()
+        crashed, diverged = bool(self._plant.flags[0, 0]), bool(self._plant.flags[0, 1])
+        lost = bool(self._plant.flags[0, 2])
         info: dict[str, Any] = {
-            "state": self._state[0].copy(),
+            "state": self._plant.state[0].copy(),
             "reference": reference_info(ref),
             "t": self._k * TS,
             "crashed": crashed,
@@ -394,11 +429,11 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
         }
         for name, value in zip(_kernel.REWARD_TERMS, terms, strict=True):
             info["reward_" + name] = value
-        return self._obs[0].copy(), sum(terms), crashed or diverged or lost, False, info
+        return self._plant.obs[0].copy(), sum(terms), crashed or diverged or lost, False, info
 
     def _draw_noise(self) -> None:
         if self.config.gyro_noise_std > 0.0:
-            self._noise[0] = self.np_random.normal(0.0, self.config.gyro_noise_std, size=3)
+            self._plant.noise[0] = self.np_random.normal(0.0, self.config.gyro_noise_std, size=3)
 
     def render(self) -> np.ndarray | None:  # type: ignore[override]
         """An RGB frame (H, W, 3) uint8 of the body axes and the recent path (rgb_array)."""
@@ -408,7 +443,7 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
         from quad_env.render import draw_frame
 
         ref_q = self._table[min(self._k, self._table.shape[0] - 1), :4]
-        return draw_frame(self._state[0], ref_q, np.array(self._trail), self.params.L)
+        return draw_frame(self._plant.state[0], ref_q, np.array(self._trail), self.params.L)
 
 
 COMMON_DOC = """

@@ -299,8 +299,12 @@ def plan_flip(
 
 
 @functools.lru_cache(maxsize=16)
-def shortest_at_rest(axis: str = "x", n_flips: int = 1, params: QuadrotorParams | None = None,
-                     tolerance: float = 0.002) -> float:
+def shortest_at_rest(
+    axis: str = "x",
+    n_flips: int = 1,
+    params: QuadrotorParams | None = None,
+    tolerance: float = 0.002,
+) -> float:
     """The shortest duration whose plan ends at rest where it started (|v_z| ≤ 0.05 m/s,
     |z| ≤ 0.02 m at T): the planner's counterpart of the physical limits that end at rest."""
     low, high = minimum_duration(axis, n_flips, params), 2.0

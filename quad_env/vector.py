@@ -10,9 +10,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from quad_env import _kernel
-from quad_env.core import QuadrotorEnv, check_options, check_state
-from quad_env.dynamics import STATE_DIM
-from quad_env.observation import OBS, REF_DIM
+from quad_env.core import PlantBatch, QuadrotorEnv, check_options, check_state
+from quad_env.observation import REF_DIM
 from quad_env.params import TS
 
 _AUTORESET = {m.value: m for m in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)}
@@ -63,17 +62,9 @@ class QuadrotorVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         n = self.num_envs
-        p = self.config.params
-        self._params = p.as_array()[None]
-        self._weights = self.single_env.reward_weights.as_array()
-        self._limits = self.single_env._limits
-        self._state = np.zeros((n, STATE_DIM))
-        self._last_action = np.full((n, 4), p.hover_action)
-        self._cmd = np.zeros((n, 4))
-        self._noise = np.zeros((n, 3))
-        self._obs = np.zeros((n, OBS.dim), dtype=np.float32)
-        self._terms = np.zeros((n, len(_kernel.REWARD_TERMS)))
-        self._flags = np.zeros((n, 3), dtype=np.bool_)
+        self._plant = PlantBatch(
+            n, self.config, self.single_env.reward_weights, self.single_env.max_attitude_error
+        )
         self._k = np.zeros(n, dtype=np.int64)
         self._task_params = np.zeros((n, 0))
         self._refs = np.zeros((n, REF_DIM))
@@ -83,7 +74,7 @@ class QuadrotorVectorEnv(VectorEnv):
     @property
     def state(self) -> np.ndarray:
         """A copy of every plant state, (num_envs, 17)."""
-        return self._state.copy()
+        return self._plant.state.copy()
 
     # -- references -------------------------------------------------------------------------
     def _update_sharing(self) -> None:
@@ -120,34 +111,14 @@ class QuadrotorVectorEnv(VectorEnv):
             states = check_state(user_state, self.config.params, self.num_envs)[idx]
         if self._task_params.shape[1] != tp.shape[1]:
             self._task_params = np.zeros((self.num_envs, tp.shape[1]))
-        self._state[idx] = states
+        self._plant.state[idx] = states
         self._task_params[idx] = tp
         self._k[idx] = 0
-        self._last_action[idx] = self.config.params.hover_action
+        self._plant.last_action[idx] = self.config.params.hover_action
         self._update_sharing()
         refs = self._references(self._k[idx], idx)
         self._draw_noise()
-        obs = np.zeros((idx.size, OBS.dim), dtype=np.float32)
-        terms = np.zeros((idx.size, len(_kernel.REWARD_TERMS)))
-        flags = np.zeros((idx.size, 3), dtype=np.bool_)
-        last = self._last_action[idx]
-        _kernel.observe(
-            self._state[idx],
-            refs,
-            self._noise[idx],
-            last,
-            last,
-            self._params,
-            self._weights,
-            self._limits,
-            _kernel.OBS_INV_SCALE,
-            _kernel.OBS_LOW,
-            _kernel.OBS_HIGH,
-            obs,
-            terms,
-            flags,
-        )
-        self._obs[idx] = obs
+        self._plant.observe(refs, idx)
         self._refs[idx] = refs
 
     def reset(
@@ -159,8 +130,8 @@ class QuadrotorVectorEnv(VectorEnv):
         self._shared_table = None
         self._reset_rows(np.ones(self.num_envs, dtype=np.bool_), opts)
         self._autoreset[:] = False
-        self._flags[:] = False
-        return self._obs.copy(), self._info()
+        self._plant.flags[:] = False
+        return self._plant.obs.copy(), self._info()
 
     # -- stepping ---------------------------------------------------------------------------
     def step(
@@ -174,26 +145,7 @@ class QuadrotorVectorEnv(VectorEnv):
             )
         refs = self._references(self._k + 1)
         self._draw_noise()
-        ok = _kernel.env_step(
-            a,
-            self._last_action,
-            self._cmd,
-            self._state,
-            self._params,
-            TS,
-            self.config.physics_substeps,
-            self.config.motor,
-            refs,
-            self._noise,
-            self._weights,
-            self._limits,
-            _kernel.OBS_INV_SCALE,
-            _kernel.OBS_LOW,
-            _kernel.OBS_HIGH,
-            self._obs,
-            self._terms,
-            self._flags,
-        )
+        ok = self._plant.step(a, refs)
         if not ok:
             bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1)).tolist()
             raise ValueError(
@@ -202,8 +154,8 @@ class QuadrotorVectorEnv(VectorEnv):
             )
         self._k += 1
         self._refs = refs
-        rewards = np.asarray(self._terms.sum(axis=1))
-        terminated = np.asarray(self._flags.any(axis=1), dtype=np.bool_)
+        rewards = np.asarray(self._plant.terms.sum(axis=1))
+        terminated = np.asarray(self._plant.flags.any(axis=1), dtype=np.bool_)
         if self.max_episode_steps is None:
             truncated = np.zeros(self.num_envs, dtype=np.bool_)
         else:
@@ -216,41 +168,41 @@ class QuadrotorVectorEnv(VectorEnv):
                 rewards[restart] = 0.0
                 terminated[restart] = False
                 truncated[restart] = False
-                self._terms[restart] = 0.0
-                self._flags[restart] = False
+                self._plant.terms[restart] = 0.0
+                self._plant.flags[restart] = False
             info = self._info()
             self._autoreset = terminated | truncated
-            return self._obs.copy(), rewards, terminated, truncated, info
+            return self._plant.obs.copy(), rewards, terminated, truncated, info
         info = self._info()
         done = terminated | truncated
         if done.any():
             final_obs = np.empty(self.num_envs, dtype=object)
             for i in np.flatnonzero(done):
-                final_obs[i] = self._obs[i].copy()
+                final_obs[i] = self._plant.obs[i].copy()
             info["final_obs"] = final_obs
             info["_final_obs"] = done.copy()
             info["final_info"] = {k: v.copy() for k, v in info.items() if not k.startswith("_")}
             info["_final_info"] = done.copy()
             self._reset_rows(done, {})
-        return self._obs.copy(), rewards, terminated, truncated, info
+        return self._plant.obs.copy(), rewards, terminated, truncated, info
 
     def _draw_noise(self) -> None:
         if self.config.gyro_noise_std > 0.0:
-            self._noise[:] = self.np_random.normal(
+            self._plant.noise[:] = self.np_random.normal(
                 0.0, self.config.gyro_noise_std, size=(self.num_envs, 3)
             )
 
     def _info(self) -> dict[str, Any]:
         info: dict[str, Any] = {
-            "state": self._state.copy(),
+            "state": self._plant.state.copy(),
             "reference": self._refs.copy(),
             "t": self._k * TS,
-            "crashed": self._flags[:, 0].copy(),
-            "diverged": self._flags[:, 1].copy(),
-            "lost_track": self._flags[:, 2].copy(),
+            "crashed": self._plant.flags[:, 0].copy(),
+            "diverged": self._plant.flags[:, 1].copy(),
+            "lost_track": self._plant.flags[:, 2].copy(),
         }
         for j, name in enumerate(_kernel.REWARD_TERMS):
-            info["reward_" + name] = self._terms[:, j].copy()
+            info["reward_" + name] = self._plant.terms[:, j].copy()
         mask = np.ones(self.num_envs, dtype=np.bool_)
         for key in list(info):
             info["_" + key] = mask
