@@ -27,7 +27,6 @@ import controllers
 import quad_env
 from controllers.tabulated.controller import (
     TabulatedController,
-    decide,
     observe_outputs,
     reference_targets,
 )
@@ -69,6 +68,9 @@ class OnlineController:
         if self.pred is not None:
             adapt(self.eps, self.pred, xs[:4], tab.adaptation.alpha)
         target = np.empty(4)
+        tab._weights[3] = tab._vertical_weights[
+            1 if quad_env.OBS.get(obs, "thrust_ref")[0] > 0 else 0
+        ]
         reference_targets(
             obs.astype(np.float64),
             tab._idx,
@@ -142,22 +144,7 @@ def kernel_times(ctrl: TabulatedController, env, steps: int) -> tuple[float, flo
     a, diag = np.empty(4), np.empty(4)
     for o in obs_log:
         t0 = time.perf_counter_ns()
-        decide(
-            o,
-            ctrl._idx,
-            ctrl._scale,
-            ctrl._ctx[0],
-            ctrl._decays,
-            ctrl.reference.k_z,
-            ctrl.adaptation.alpha,
-            ctrl.search.divisions,
-            ctrl.search.max_iterations,
-            ctrl._u[0],
-            ctrl._pred[0],
-            ctrl._has_prev[0],
-            a,
-            diag,
-        )
+        ctrl.decide_row(0, o, a, diag)
         times.append(time.perf_counter_ns() - t0)
         iters.append(int(diag[0]))
     us = np.array(times) / 1e3

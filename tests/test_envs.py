@@ -241,7 +241,7 @@ def test_max_attitude_error_ends_the_episode_as_lost_track():
     env = gym.make("quad_env/Flip-v0", max_attitude_error=0.3)
     env.reset(seed=0)
     for _ in range(300):
-        _, reward, term, _, info = env.step(np.full(4, P.hover_action))  # ignores the flip
+        _, _, term, _, info = env.step(np.full(4, P.hover_action))  # ignores the flip
         if term:
             break
     theta = rotations.geodesic_angle(info["state"][6:10], info["reference"]["q"])

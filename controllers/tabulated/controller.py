@@ -12,9 +12,11 @@ Every step (one compiled call per observation, nothing integrated online):
 5. *Prediction M* (:mod:`prediction_map`): the map is read at the chosen input and kept for the
    next adaptation step.
 
-The output weights W = (1, 1, 1, 20) put Ω in rad/s and v_z in m/s on the scale of what one
-step can change: the rotors move Ω by up to about 3.5 rad/s in 10 ms but v_z by only about
-0.2 m/s, so an unweighted norm would all but ignore the vertical channel when the box binds.
+The output weights W weigh Ω in rad/s against v_z in m/s. With the paper's references the
+vertical target cannot be met while the vehicle is inverted, and a light v_z weight (1) lets
+the search keep the torque; when the task gives a planned manoeuvre (a thrust feed-forward),
+its vertical profile is reachable and v_z is weighed by what one step can change (20: the
+rotors move Ω by up to about 3.5 rad/s in 10 ms but v_z by only about 0.2 m/s).
 
 Defaults per plant. The ``"ideal"`` plant (rotors follow the command at once) uses the paper's
 time constants 1/30, 1/50 and 1/2 s. The ``"full"`` plant lags 0.02 s behind each command: the
@@ -61,6 +63,7 @@ _FIELDS = (
     "z_ref",
     "vz_ref",
     "az_ref",
+    "thrust_ref",
 )
 
 
@@ -136,6 +139,7 @@ def decide(
     alpha,
     n_div,
     max_iter,
+    vertical_weights,
     u_prev,
     p_prev,
     has_prev,
@@ -146,6 +150,8 @@ def decide(
     xs = ctx[STATE]
     eps = ctx[EPS]
     weight = ctx[WEIGHT]
+    # a planned manoeuvre (thrust feed-forward given) makes its vertical target reachable
+    weight[3] = vertical_weights[1] if _field(obs, idx, scale, 12, 0) > 0.0 else vertical_weights[0]
     z = observe_outputs(obs, idx, scale, xs)
     if has_prev[0]:
         adapt(eps, p_prev, xs[:4], alpha)
@@ -176,7 +182,8 @@ class TabulatedController:
     | search | N = 8, cap 64 | :class:`SimplexSearch` divisions and iteration cap |
     | grid | GridSpec() | prediction-map grid |
     | model_motor | plant == "full" | model the rotor lag in the prediction |
-    | output_weights | (1, 1, 1, 20) | W on (Ω_x, Ω_y, Ω_z in rad/s, v_z in m/s) |
+    | output_weights | (1, 1, 1, 1) | W on (Ω_x, Ω_y, Ω_z in rad/s, v_z in m/s) |
+    | planned_vertical_weight | 20 | W on v_z while the task gives a thrust feed-forward |
     | cache_dir | None | prediction-map cache folder (default ``$QUAD_CACHE_DIR``) |
     """
 
@@ -190,7 +197,8 @@ class TabulatedController:
         search: SimplexSearch | None = None,
         grid: GridSpec | None = None,
         model_motor: bool | None = None,
-        output_weights: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 20.0),
+        output_weights: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0),
+        planned_vertical_weight: float = 20.0,
         cache_dir: str | None = None,
         progress: bool = True,
     ) -> None:
@@ -207,7 +215,10 @@ class TabulatedController:
             raise ValueError("output_weights must be 4 positive numbers (Ω_x, Ω_y, Ω_z, v_z)")
         tau = self.params.motor_tau if self.model_motor and self.params.motor_tau > 0 else None
         self.map = PredictionMap.load_or_build(self.params, grid, tau, cache_dir, progress)
-        self._weights = weights
+        if not (np.isfinite(planned_vertical_weight) and planned_vertical_weight > 0):
+            raise ValueError("planned_vertical_weight must be a positive number")
+        self._weights = weights.copy()
+        self._vertical_weights = np.array([weights[3], planned_vertical_weight])
         self._idx = np.array([OBS.slices[f].start for f in _FIELDS], dtype=np.int64)
         self._scale = OBS.scale
         self._decays = self.reference.decays()
@@ -234,6 +245,26 @@ class TabulatedController:
         self._eps[rows] = 0.0
         self._has_prev[rows] = False
 
+    def decide_row(self, i: int, obs: np.ndarray, action: np.ndarray, diag: np.ndarray) -> None:
+        """The compiled Figure 3 step for row i of the batch: action (4,), diagnostics (4,)."""
+        decide(
+            obs,
+            self._idx,
+            self._scale,
+            self._ctx[i],
+            self._decays,
+            self.reference.k_z,
+            self.adaptation.alpha,
+            self.search.divisions,
+            self.search.max_iterations,
+            self._vertical_weights,
+            self._u[i],
+            self._pred[i],
+            self._has_prev[i],
+            action,
+            diag,
+        )
+
     def predict(
         self,
         obs: np.ndarray,
@@ -251,24 +282,8 @@ class TabulatedController:
         actions = np.empty((n, 4), dtype=np.float32)
         diag = np.empty(4)
         a = np.empty(4)
-        cap = self.search.max_iterations
         for i in range(n):
-            decide(
-                batch[i],
-                self._idx,
-                self._scale,
-                self._ctx[i],
-                self._decays,
-                self.reference.k_z,
-                self.adaptation.alpha,
-                self.search.divisions,
-                cap,
-                self._u[i],
-                self._pred[i],
-                self._has_prev[i],
-                a,
-                diag,
-            )
+            self.decide_row(i, batch[i], a, diag)
             actions[i] = a
         self.last_diagnostics = {
             "iterations": int(diag[0]),
