@@ -148,8 +148,9 @@ def shortest_flip(job: Job, upper: float = 1.5, iterations: int = 7) -> Result:
         return run_episode(job, trial)
 
     best = attempt(upper)
-    if not best.metrics["success"]:
-        best.metrics["shortest_flip_s"] = float("inf")
+    if not best.metrics["success"]:  # not even the longest: no shortest flip to report
+        for key in ("shortest_flip_s", "flip_duration_s", "duration_over_limit"):
+            best.metrics[key] = float("inf")
         return best
     low, high = lower, upper
     first = attempt(lower)
