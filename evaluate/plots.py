@@ -168,7 +168,7 @@ def comparison_chart(summary: dict[str, dict[str, dict[str, float]]], folder: Pa
         ax.set_ylabel(label)
         ax.grid(alpha=0.3, axis="y")
     axes[1].set_yscale("symlog", linthresh=1.0)
-    axes[0].legend(fontsize=8, ncol=len(names))
+    axes[0].legend(fontsize=8, ncol=len(names), loc="lower left", bbox_to_anchor=(0.0, 1.0))
     axes[-1].set_xticks(x, scenarios, rotation=20)
     fig.suptitle("comparison of controllers", fontsize=10)
     return _save(fig, folder / "comparison.png")

@@ -197,7 +197,7 @@ def observe(
     ``refs`` (n, REF_DIM) physical reference vectors; ``noise`` (n, 3) gyro noise added to the
     observed Ω; ``weights`` (w_alive, w_att, w_rate, rate_scale, w_z, z_scale, w_u, w_crash);
     ``limits`` (|Ω| max, |v| max, |p| max, ground z, largest attitude error). Writes ``obs_out``
-    (n, OBS_DIM) float32, ``terms_out`` (n, 6) in the order of REWARD_TERMS and ``flags_out``
+    (n, OBS_DIM) float32, ``terms_out`` (n, 7): the terms in the order of REWARD_TERMS, then their sum and ``flags_out``
     (n, 3): crashed, diverged, lost_track (attitude error above its limit).
     """
     n = states.shape[0]
@@ -273,6 +273,10 @@ def observe(
         lost = angle > limits[4]
         flags_out[i, 2] = lost
         terms_out[i, 5] = -weights[7] if (crashed or diverged or lost) else 0.0
+        total = 0.0  # the reward: the terms added in order, as sum() does
+        for j in range(6):
+            total += terms_out[i, j]
+        terms_out[i, 6] = total
 
 
 @_jit

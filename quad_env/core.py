@@ -190,7 +190,7 @@ class PlantBatch:
         self.cmd = np.zeros((n, 4))
         self.noise = np.zeros((n, 3))
         self.obs = np.zeros((n, OBS.dim), dtype=np.float32)
-        self.terms = np.zeros((n, len(_kernel.REWARD_TERMS)))
+        self.terms = np.zeros((n, len(_kernel.REWARD_TERMS) + 1))  # the terms, then the reward
         self.flags = np.zeros((n, 3), dtype=np.bool_)
 
     def observe(self, refs: np.ndarray, rows: np.ndarray | None = None) -> None:
@@ -417,6 +417,7 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
             self._trail.append(self._plant.state[0, :3].copy())
             del self._trail[:-300]
         terms = self._plant.terms[0].tolist()
+        reward = terms.pop()
         crashed, diverged = bool(self._plant.flags[0, 0]), bool(self._plant.flags[0, 1])
         lost = bool(self._plant.flags[0, 2])
         info: dict[str, Any] = {
@@ -429,7 +430,7 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
         }
         for name, value in zip(_kernel.REWARD_TERMS, terms, strict=True):
             info["reward_" + name] = value
-        return self._plant.obs[0].copy(), sum(terms), crashed or diverged or lost, False, info
+        return self._plant.obs[0].copy(), reward, crashed or diverged or lost, False, info
 
     def _draw_noise(self) -> None:
         if self.config.gyro_noise_std > 0.0:

@@ -154,7 +154,7 @@ class QuadrotorVectorEnv(VectorEnv):
             )
         self._k += 1
         self._refs = refs
-        rewards = np.asarray(self._plant.terms.sum(axis=1))
+        rewards = self._plant.terms[:, -1].copy()
         terminated = np.asarray(self._plant.flags.any(axis=1), dtype=np.bool_)
         if self.max_episode_steps is None:
             truncated = np.zeros(self.num_envs, dtype=np.bool_)
@@ -193,16 +193,18 @@ class QuadrotorVectorEnv(VectorEnv):
             )
 
     def _info(self) -> dict[str, Any]:
+        flags = self._plant.flags.copy()
+        terms = self._plant.terms.copy()
         info: dict[str, Any] = {
             "state": self._plant.state.copy(),
             "reference": self._refs.copy(),
             "t": self._k * TS,
-            "crashed": self._plant.flags[:, 0].copy(),
-            "diverged": self._plant.flags[:, 1].copy(),
-            "lost_track": self._plant.flags[:, 2].copy(),
+            "crashed": flags[:, 0],
+            "diverged": flags[:, 1],
+            "lost_track": flags[:, 2],
         }
         for j, name in enumerate(_kernel.REWARD_TERMS):
-            info["reward_" + name] = self._plant.terms[:, j].copy()
+            info["reward_" + name] = terms[:, j]
         mask = np.ones(self.num_envs, dtype=np.bool_)
         for key in list(info):
             info["_" + key] = mask
