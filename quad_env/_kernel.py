@@ -197,8 +197,9 @@ def observe(
     ``refs`` (n, REF_DIM) physical reference vectors; ``noise`` (n, 3) gyro noise added to the
     observed Ω; ``weights`` (w_alive, w_att, w_rate, rate_scale, w_z, z_scale, w_u, w_crash);
     ``limits`` (|Ω| max, |v| max, |p| max, ground z, largest attitude error). Writes ``obs_out``
-    (n, OBS_DIM) float32, ``terms_out`` (n, 7): the terms in the order of REWARD_TERMS, then their sum and ``flags_out``
-    (n, 3): crashed, diverged, lost_track (attitude error above its limit).
+    (n, OBS_DIM) float32, ``terms_out`` (n, 7): the terms in the order of REWARD_TERMS, then
+    their sum, and ``flags_out`` (n, 3): crashed, diverged, lost_track (attitude error above
+    its limit).
     """
     n = states.shape[0]
     for i in range(n):
