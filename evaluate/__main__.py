@@ -189,6 +189,9 @@ def write_plots(results: list[Result], summary: dict, folder: Path) -> list[Path
 
 def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
+    import torch
+
+    torch.set_num_threads(1)  # one decision at a time: more threads only add overhead
     jobs = [
         Job(c, s, seed, args.plant)
         for s in args.scenarios

@@ -168,6 +168,13 @@ def shortest_flip(job: Job, upper: float = 1.5, iterations: int = 7) -> Result:
     return best
 
 
+def _one_thread() -> None:
+    """A worker process computes with one thread (PyTorch would use every core in each)."""
+    import torch
+
+    torch.set_num_threads(1)
+
+
 def run_jobs(
     jobs: list[Job],
     workers: int = 1,
@@ -178,7 +185,7 @@ def run_jobs(
         stream: Iterable[Result] = (run_job(j) for j in jobs)
         results = list(progress(stream, len(jobs)) if progress else stream)
     else:
-        with mp.get_context("fork").Pool(workers) as pool:
+        with mp.get_context("fork").Pool(workers, initializer=_one_thread) as pool:
             stream = pool.imap(run_job, jobs)
             results = list(progress(stream, len(jobs)) if progress else stream)
     return results

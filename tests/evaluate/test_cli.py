@@ -48,6 +48,17 @@ def test_same_seeds_give_the_same_metrics():
             assert a[key] == b[key] or (np.isnan(a[key]) and np.isnan(b[key])), key
 
 
+def test_parallel_workers_give_the_same_metrics(tmp_path):
+    main([*SMALL, "--output", str(tmp_path / "one"), "--no-plots"])
+    main([*SMALL, "--output", str(tmp_path / "two"), "--no-plots", "--workers", "2"])
+    one = json.loads((tmp_path / "one" / "metrics.json").read_text())["episodes"]
+    two = json.loads((tmp_path / "two" / "metrics.json").read_text())["episodes"]
+    for a, b in zip(one, two, strict=True):
+        assert {k: v for k, v in a.items() if not k.startswith("decision")} == {
+            k: v for k, v in b.items() if not k.startswith("decision")
+        }
+
+
 def test_markdown_summary(tmp_path, capsys):
     main([*SMALL, "--output", str(tmp_path), "--no-plots", "--markdown"])
     out = capsys.readouterr().out
