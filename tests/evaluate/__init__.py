@@ -1,0 +1,1 @@
+"""Tests of the evaluate CLI and its metrics."""

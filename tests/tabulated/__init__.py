@@ -1,0 +1,1 @@
+"""Tests of the tabulated prediction-map controller."""

@@ -1,0 +1,1 @@
+"""Tests of the train command and the shipped policy."""
