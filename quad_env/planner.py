@@ -220,7 +220,15 @@ def _plan(duration: float, axis: str, n_flips: int, params: QuadrotorParams) -> 
     return _tabulate(duration, axis, n_flips, params, s_a, s_b, dt)
 
 
-def _tabulate(duration, axis, n_flips, params, s_a, s_b, dt) -> FlipPlan:
+def _tabulate(
+    duration: float,
+    axis: str,
+    n_flips: int,
+    params: QuadrotorParams,
+    s_a: np.ndarray,
+    s_b: np.ndarray,
+    dt: float,
+) -> FlipPlan:
     """RK4 of the planar dynamics under the cell controls, sampled every RESOLUTION."""
     m = s_a.size
     sub = max(int(np.ceil(dt / RESOLUTION)), 1)
@@ -228,7 +236,7 @@ def _tabulate(duration, axis, n_flips, params, s_a, s_b, dt) -> FlipPlan:
     k_f = params.kt * params.omega_max**2
     inertia = _inertia(params, axis)
     x = np.zeros(4)  # θ, θ̇, z, v_z
-    t_list, x_list, a_list, c_list = [0.0], [x], [s_a[0]], [s_b[0]]
+    t_list, x_list = [0.0], [x]
 
     def deriv(x, a, c):
         f = 2 * k_f * (a + c)
@@ -250,11 +258,8 @@ def _tabulate(duration, axis, n_flips, params, s_a, s_b, dt) -> FlipPlan:
             x = x + (h / 6) * (k1 + 2 * k2 + 2 * k3 + k4)
             t_list.append(t_list[-1] + h)
             x_list.append(x)
-            a_list.append(s_a[min(k + 1, m - 1)] if _ == sub - 1 else s_a[k])
-            c_list.append(s_b[min(k + 1, m - 1)] if _ == sub - 1 else s_b[k])
     t = np.array(t_list)
     xs = np.array(x_list)
-    sa, sb = np.array(a_list), np.array(c_list)
     # the control of the cell each sample starts (the last sample keeps the last cell's)
     cell = np.minimum((t / dt + 1e-9).astype(int), m - 1)
     sa, sb = s_a[cell], s_b[cell]

@@ -1,5 +1,8 @@
 """Shared test settings: a hypothesis profile without deadlines (numba compiles on first call)."""
 
+import os
+
+import pytest
 from hypothesis import HealthCheck, settings
 
 settings.register_profile(
@@ -8,14 +11,9 @@ settings.register_profile(
 settings.load_profile("project")
 
 
-import pytest  # noqa: E402
-
-
 @pytest.fixture(scope="session", autouse=True)
 def _map_cache(tmp_path_factory):
     """Prediction maps are built once per test session into a fresh folder."""
-    import os
-
     path = tmp_path_factory.mktemp("map-cache")
     old = os.environ.get("QUAD_CACHE_DIR")
     os.environ["QUAD_CACHE_DIR"] = str(path)
