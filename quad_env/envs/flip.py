@@ -93,28 +93,20 @@ class FlipTask:
     def sample(
         self, rng: np.random.Generator, n: int, params: QuadrotorParams, options: dict[str, Any]
     ) -> tuple[np.ndarray, np.ndarray]:
+        def pick(choices: list) -> Any:
+            return choices[int(rng.integers(len(choices)))] if len(choices) > 1 else choices[0]
+
+        low, high = self.duration_range
         rows = np.empty((n, 5))
-        random = len(self.axis_choices) > 1 or len(self.flip_choices) > 1
-        random = random or self.duration_range[0] < self.duration_range[1]
-        for i in range(n):
-            current: dict[str, Any] = {
-                "axis": self.axis_choices[int(rng.integers(len(self.axis_choices)))]
-                if len(self.axis_choices) > 1
-                else self.axis_choices[0],
-                "n_flips": self.flip_choices[int(rng.integers(len(self.flip_choices)))]
-                if len(self.flip_choices) > 1
-                else self.flip_choices[0],
+        for i in range(n):  # the generator is only drawn from where a parameter is random
+            drawn: dict[str, Any] = {
+                "axis": pick(self.axis_choices),
+                "n_flips": pick(self.flip_choices),
                 "flip_start": self.flip_start,
-                "flip_duration": float(rng.uniform(*self.duration_range))
-                if self.duration_range[0] < self.duration_range[1]
-                else self.duration_range[0],
+                "flip_duration": float(rng.uniform(low, high)) if low < high else low,
                 "altitude": self.altitude,
             }
-            current.update(options)
-            rows[i] = self.check(**current)
-            if not random and not options:
-                rows[:] = rows[0]
-                break
+            rows[i] = self.check(**{**drawn, **options})
         states = np.tile(hover_state(params, self.altitude), (n, 1))
         return states, rows
 
