@@ -29,6 +29,7 @@ COLUMNS = (
     ("max err°", "max_error_deg_mean", "{:.1f}"),
     ("final err°", "final_error_deg_mean", "{:.2f}"),
     ("alt. loss m", "altitude_loss_m_mean", "{:.2f}"),
+    ("limit loss m", "limit_altitude_loss_m_mean", "{:.2f}"),
     ("flip s", "flip_duration_s_mean", "{:.2f}"),
     ("/limit", "duration_over_limit_mean", "{:.2f}"),
     ("settle s", "settling_time_s_mean", "{:.2f}"),

@@ -109,9 +109,9 @@ def run_episode(job: Job, sc: Scenario) -> Result:
         metrics["flip_duration_s"] = sc.flip_duration
         metrics["limit_s"] = limit
         metrics["duration_over_limit"] = sc.flip_duration / limit
-        metrics["limit_altitude_loss_m"] = (
-            0.0 if sc.flip_duration >= ZERO_LOSS_FROM else float("nan")
-        )
+        # a roll that ends at rest need lose nothing from 0.3607 s on; below, no number is known
+        rolls_at_rest = sc.flip_axis == "x" and sc.flip_duration >= ZERO_LOSS_FROM
+        metrics["limit_altitude_loss_m"] = 0.0 if rolls_at_rest else float("nan")
     return Result(job, metrics, tr)
 
 
