@@ -113,7 +113,14 @@ def summarise(results: list[Result]) -> dict[str, dict[str, dict[str, float]]]:
 def print_table(summary: dict[str, dict[str, dict[str, float]]], markdown: bool) -> None:
     head = ["scenario", "controller", *[c[0] for c in COLUMNS]]
     rows = [
-        [s, c, *[fmt.format(agg[key]) if key in agg else "–" for _, key, fmt in COLUMNS]]
+        [
+            s,
+            c,
+            *[
+                fmt.format(agg[key]) if key in agg and agg[key] == agg[key] else "–"
+                for _, key, fmt in COLUMNS
+            ],
+        ]
         for s, by_c in summary.items()
         for c, agg in by_c.items()
     ]

@@ -117,6 +117,10 @@ def aggregate(rows: list[dict[str, float]]) -> dict[str, float]:
         if key == "success":
             out["success_rate"] = float(values.mean())
             continue
-        out[f"{key}_mean"] = float(finite.mean()) if finite.size == values.size else float("inf")
-        out[f"{key}_std"] = float(finite.std()) if finite.size == values.size else float("nan")
+        if np.all(np.isnan(values)):  # not defined for this scenario (e.g. no known limit)
+            out[f"{key}_mean"] = out[f"{key}_std"] = float("nan")
+        elif finite.size < values.size:  # e.g. an episode that never settled
+            out[f"{key}_mean"], out[f"{key}_std"] = float("inf"), float("nan")
+        else:
+            out[f"{key}_mean"], out[f"{key}_std"] = float(finite.mean()), float(finite.std())
     return out
