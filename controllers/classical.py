@@ -7,13 +7,12 @@ from its attitude law, and turns both into rotor speeds with :class:`controllers
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
-from controllers.base import as_batch
+from controllers.base import BatchController
 from controllers.mixer import Mixer
-from quad_env import OBS, OBS_DIM, QuadrotorParams
+from quad_env import OBS, QuadrotorParams
 from quad_env.rotations import quat_to_matrix
 
 
@@ -94,7 +93,7 @@ class AltitudeLoop:
         return np.clip(f, self.f_min_ratio * params.mass * params.g, params.max_thrust)
 
 
-class ClassicalController:
+class ClassicalController(BatchController):
     """Base: altitude loop + an attitude law (:meth:`torque`) + the shared mixer."""
 
     def __init__(
@@ -113,23 +112,11 @@ class ClassicalController:
         """Body torque Γ (n, 3) of the attitude law."""
         raise NotImplementedError
 
-    def predict(
-        self,
-        obs: np.ndarray,
-        state: Any = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
-    ) -> tuple[np.ndarray, Any]:
-        batch, single = as_batch(obs, OBS_DIM)
-        if episode_start is not None:
-            self._reset_rows(np.asarray(episode_start, dtype=bool).reshape(batch.shape[0]))
+    def act(self, batch: np.ndarray, deterministic: bool) -> np.ndarray:
         m = Measured.read(batch)
         wrench = np.concatenate([self.altitude.thrust(m, self.params)[:, None], self.torque(m)], 1)
         actions, self.saturated = self.mixer.actions(wrench)
-        return (actions[0] if single else actions), state
-
-    def _reset_rows(self, rows: np.ndarray) -> None:
-        """Forget the episode of the rows flagged (stateful laws override this)."""
+        return actions
 
 
 def relative_rates(m: Measured) -> tuple[np.ndarray, np.ndarray]:

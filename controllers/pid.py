@@ -12,7 +12,6 @@ first order with bandwidth k_p, so the cascade ``s² + k_p s + k_p k_q`` has
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
@@ -73,22 +72,14 @@ class PIDController(ClassicalController):
         super().reset()
         self._allocate(self._integral.shape[0])
 
-    def _reset_rows(self, rows: np.ndarray) -> None:
+    def reset_rows(self, rows: np.ndarray) -> None:
         if rows.shape[0] == self._integral.shape[0]:
             self._integral[rows] = 0.0
             self._last_rate[rows] = np.nan
 
-    def predict(
-        self,
-        obs: np.ndarray,
-        state: Any = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
-    ) -> tuple[np.ndarray, Any]:
-        n = 1 if np.ndim(obs) == 1 else np.shape(obs)[0]
+    def prepare(self, n: int) -> None:
         if n != self._integral.shape[0]:
             self._allocate(n)
-        return super().predict(obs, state, episode_start, deterministic)
 
     def torque(self, m: Measured) -> np.ndarray:
         g = self.gains

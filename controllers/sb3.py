@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from controllers.base import as_batch
+from controllers.base import BatchController
 from quad_env import LAYOUT_VERSION, OBS_DIM
 
 TRAIN_HINT = (
@@ -23,7 +23,7 @@ TRAIN_HINT = (
 )
 
 
-class SB3Controller:
+class SB3Controller(BatchController):
     """A saved SB3 model (PPO or SAC) with its observation normalisation."""
 
     def __init__(self, path: str | Path, deterministic: bool = True) -> None:
@@ -61,21 +61,10 @@ class SB3Controller:
                 self.clip = norm.clip_obs
         self.deterministic = deterministic
 
-    def reset(self) -> None:
-        pass
-
     def normalise(self, batch: np.ndarray) -> np.ndarray:
         """The observation as the policy saw it in training."""
         return np.clip((batch - self.mean) / self.std, -self.clip, self.clip).astype(np.float32)
 
-    def predict(
-        self,
-        obs: np.ndarray,
-        state: Any = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
-    ) -> tuple[np.ndarray, Any]:
-        batch, single = as_batch(obs, OBS_DIM)
+    def act(self, batch: np.ndarray, deterministic: bool) -> np.ndarray:
         action, _ = self.model.predict(self.normalise(batch), deterministic=deterministic)
-        action = np.clip(action, -1.0, 1.0).astype(np.float32)
-        return (action[0] if single else action), state
+        return np.clip(action, -1.0, 1.0)

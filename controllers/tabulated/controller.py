@@ -34,13 +34,13 @@ from typing import Any
 import numba as nb
 import numpy as np
 
-from controllers.base import as_batch
+from controllers.base import BatchController
 from controllers.tabulated.error_adaptation import ErrorAdaptation, adapt
 from controllers.tabulated.internal_reference import InternalReference, reference_step
 from controllers.tabulated.outputs import EPS, STATE, WEIGHT, evaluate, map_context
 from controllers.tabulated.prediction_map import GridSpec, PredictionMap
 from controllers.tabulated.simplex_search import SimplexSearch, search
-from quad_env import OBS, OBS_DIM, PLANTS, TS, QuadrotorParams
+from quad_env import OBS, PLANTS, TS, QuadrotorParams
 
 _jit = nb.njit(cache=True, nogil=True, error_model="numpy")
 
@@ -168,7 +168,7 @@ def decide(
     has_prev[0] = True
 
 
-class TabulatedController:
+class TabulatedController(BatchController):
     """The paper's tabulated one-step prediction-map controller (protocol: reset/predict).
 
     Arguments (all keyword):
@@ -239,7 +239,7 @@ class TabulatedController:
         """Start of an episode: forget the previous input, prediction and adaptation."""
         self._allocate(max(self._n, 1))
 
-    def _reset_rows(self, rows: np.ndarray) -> None:
+    def reset_rows(self, rows: np.ndarray) -> None:
         hover = (self.params.hover_omega / self.params.omega_max) ** 2
         self._u[rows] = hover
         self._eps[rows] = 0.0
@@ -265,24 +265,15 @@ class TabulatedController:
             diag,
         )
 
-    def predict(
-        self,
-        obs: np.ndarray,
-        state: Any = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
-    ) -> tuple[np.ndarray, Any]:
-        """Rotor actions in [-1, 1]⁴ for one observation (37,) or a batch (n, 37)."""
-        batch, single = as_batch(obs, OBS_DIM)
-        n = batch.shape[0]
+    def prepare(self, n: int) -> None:
         if n != self._n:
             self._allocate(n)
-        if episode_start is not None:
-            self._reset_rows(np.asarray(episode_start, dtype=bool).reshape(n))
-        actions = np.empty((n, 4), dtype=np.float32)
+
+    def act(self, batch: np.ndarray, deterministic: bool) -> np.ndarray:
+        actions = np.empty((batch.shape[0], 4), dtype=np.float32)
         diag = np.empty(4)
         a = np.empty(4)
-        for i in range(n):
+        for i in range(batch.shape[0]):
             self.decide_row(i, batch[i], a, diag)
             actions[i] = a
         self.last_diagnostics = {
@@ -291,7 +282,7 @@ class TabulatedController:
             "distance": float(diag[2]),
             "capped": bool(diag[3]),
         }
-        return (actions[0] if single else actions), state
+        return actions
 
 
 def make_tabulated(env: Any = None, **kwargs: Any) -> TabulatedController:
