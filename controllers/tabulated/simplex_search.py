@@ -189,27 +189,14 @@ def _sort_by(order, count, weight):  # pragma: no cover - compiled
 
 
 @_jit
-def _move(
-    ctx,
-    order,
-    n_cand,
-    base,
-    perm,
-    verts,
-    y,
-    u,
-    n_div,
-    visited,
-    n_visited,
-    new_base,
-    new_perm,
-    new_verts,
-):  # pragma: no cover - compiled
+def _move(ctx, order, n_cand, walk, n_div, n_visited):  # pragma: no cover - compiled
     """Pivot across the first candidate facet that stays in the box and is new; True if done.
 
-    The new simplex's key goes into visited[n_visited]; the outputs are shifted with the
+    ``walk`` holds the walk's arrays: (base, perm, verts, y, u, visited, new_base, new_perm,
+    new_verts). The new simplex's key goes into visited[n_visited]; the outputs are shifted with the
     vertices and only the new vertex is evaluated.
     """
+    base, perm, verts, y, u, visited, new_base, new_perm, new_verts = walk
     d = base.shape[0]
     nv = d + 1
     m = y.shape[1]
@@ -390,6 +377,7 @@ def search(ctx, u_start, target, n_div, max_iter, u_out, diag):  # pragma: no co
     order = np.empty(nv, dtype=np.int64)
     gain = np.empty((m, d))
     offset = np.empty(m)
+    walk = (base, perm, verts, y, u, visited, new_base, new_perm, new_verts)
     while iters < max_iter:
         iters += 1
         ok = affine_weights(y, members, nv, target, lam, mat, rhs)
@@ -415,22 +403,7 @@ def search(ctx, u_start, target, n_div, max_iter, u_out, diag):  # pragma: no co
                     order[n_cand] = j
                     n_cand += 1
             _sort_by(order, n_cand, lam)
-        moved = _move(
-            ctx,
-            order,
-            n_cand,
-            base,
-            perm,
-            verts,
-            y,
-            u,
-            n_div,
-            visited,
-            n_visited,
-            new_base,
-            new_perm,
-            new_verts,
-        )
+        moved = _move(ctx, order, n_cand, walk, n_div, n_visited)
         if not moved:
             capped = False
             break
