@@ -140,7 +140,7 @@ def print_table(summary: dict[str, dict[str, dict[str, float]]], markdown: bool)
         table.add_row(*row)
     console = Console()
     if not console.is_terminal or console.width < 150:
-        console = Console(width=170)
+        console = Console(width=200)
     console.print(table)
 
 
