@@ -146,13 +146,9 @@ class PredictionMap:
             leave=False,
         )
 
-        # rotation table over (Ω, Γ)
-        g_max = np.abs(mixer_matrix(params)[1:] * params.omega_max**2).sum(axis=1) / 2
-        r = spec.rate_limit
-        lo = np.r_[[-r] * 3, -g_max]
-        hi = np.r_[[r] * 3, g_max]
-        npts = [spec.rate_points] * 3 + [spec.torque_points] * 3
+        pmap = cls.build_empty(params, spec, motor_tau)  # the grids; the values come next
 
+        # rotation table over (Ω, Γ)
         def rotate(points: np.ndarray) -> np.ndarray:
             n = points.shape[0]
             body = np.zeros((n, 13))
@@ -168,7 +164,7 @@ class PredictionMap:
             e_r = np.stack([skew[:, 2, 1], skew[:, 0, 2], skew[:, 1, 0]], axis=1)
             return np.concatenate([body[:, 10:13], e_r], axis=1)
 
-        rotation = KuhnGrid.from_function(rotate, lo, hi, npts)
+        pmap.rotation.values[:] = rotate(pmap.rotation.points())
         bar.update()
 
         # vertical table over (R(9), f)
@@ -184,13 +180,10 @@ class PredictionMap:
                 body = rk4(lambda x: body_derivative(x, wrench, params), body, h)
             return body[:, 5:6]
 
-        vertical = KuhnGrid.from_function(
-            climb, [-1.0, 0.0], [1.0, params.max_thrust], [spec.tilt_points, spec.thrust_points]
-        )
+        pmap.vertical.values[:] = climb(pmap.vertical.points())
         bar.update()
 
-        motor = None
-        if motor_tau:
+        if pmap.motor is not None and motor_tau:
 
             def lag(points: np.ndarray) -> np.ndarray:
                 omega = points[:, 0].copy()
@@ -206,11 +199,11 @@ class PredictionMap:
                     x = rk4(f, x, h)
                 return x[:, 1:2]
 
-            m = spec.motor_points
-            motor = KuhnGrid.from_function(lag, [0.0, 0.0], [1.0, 1.0], [m, m])
+            pmap.motor.values[:] = lag(pmap.motor.points())
             bar.update()
         bar.close()
-        return cls(params, spec, motor_tau, rotation, vertical, motor, time.perf_counter() - t0)
+        pmap.build_seconds = time.perf_counter() - t0
+        return pmap
 
     # -- cache -----------------------------------------------------------------------------
     @staticmethod
@@ -293,7 +286,7 @@ class PredictionMap:
     def build_empty(
         cls, params: QuadrotorParams, spec: GridSpec, motor_tau: float | None
     ) -> PredictionMap:
-        """A map with the right grids and zero tables (filled by the cache loader)."""
+        """A map with the right grids and zero tables (filled by :meth:`build` or the cache)."""
         g_max = np.abs(mixer_matrix(params)[1:] * params.omega_max**2).sum(axis=1) / 2
         r = spec.rate_limit
         npts = [spec.rate_points] * 3 + [spec.torque_points] * 3

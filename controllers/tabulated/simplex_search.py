@@ -170,6 +170,15 @@ def _key(base, perm, n_div):  # pragma: no cover - compiled
 
 
 @_jit
+def _seen(keys, count, key):  # pragma: no cover - compiled
+    """Whether key is among keys[:count]."""
+    for v in range(count):
+        if keys[v] == key:
+            return True
+    return False
+
+
+@_jit
 def _evaluate_vertex(ctx, vertex, n_div, u, out):  # pragma: no cover - compiled
     for i in range(vertex.shape[0]):
         u[i] = vertex[i] / n_div
@@ -215,11 +224,7 @@ def _move(ctx, order, n_cand, walk, n_div, n_visited):  # pragma: no cover - com
         if not inside:
             continue
         key = _key(new_base, new_perm, n_div)
-        seen = False
-        for v in range(n_visited):
-            if visited[v] == key:
-                seen = True
-        if seen:
+        if _seen(visited, n_visited, key):
             continue
         visited[n_visited] = key
         if j == 0:
@@ -437,11 +442,7 @@ def search(ctx, u_start, target, n_div, max_iter, u_out, diag):  # pragma: no co
                 capped = True
                 break
             key = _key(new_base, new_perm, n_div)
-            seen = False
-            for v in range(n_jumps):
-                if jumped[v] == key:
-                    seen = True
-            if seen:  # the local models send the walk back and forth: keep the best
+            if _seen(jumped, n_jumps, key):  # the local models send the walk back and forth
                 break
             jumped[n_jumps] = key
             n_jumps += 1
