@@ -26,7 +26,7 @@ from scipy.integrate import solve_ivp
 import quad_env
 from quad_env import QuadrotorParams, dynamics, rotations
 
-ENV_ID = "quad_env/Flip-v0"
+ENV_ID = "quad_env/Flip-v1"
 P = QuadrotorParams()
 
 #: Quoted in issue 2 (measured by its author on this kind of machine), not measured here.

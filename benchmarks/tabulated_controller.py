@@ -160,7 +160,7 @@ def main() -> None:
     args = parser.parse_args()
     plant = args.plant
 
-    flip = gym.make("quad_env/Flip-v0", plant=plant)
+    flip = gym.make("quad_env/Flip-v1", plant=plant)
     tab = controllers.make("tabulated", flip, progress=False)
     tau = tab.map.motor_tau
     builds = []
@@ -191,7 +191,7 @@ def main() -> None:
         ("online RK4 + minimize", online, args.online_steps),
     ):
         f = run(flip, ctrl, steps)
-        track_env = gym.make("quad_env/AttitudeTracking-v0", plant=plant)
+        track_env = gym.make("quad_env/AttitudeTracking-v1", plant=plant)
         t = run(track_env, ctrl, 1000)
         rows.append((name, f, t))
     print(

@@ -1,6 +1,6 @@
 """Training throughput: the native batched VecEnv against SB3's DummyVecEnv, side by side.
 
-Run: ``.venv/bin/python benchmarks/train_throughput.py``. For 16 envs of quad_env/Flip-v0
+Run: ``.venv/bin/python benchmarks/train_throughput.py``. For 16 envs of quad_env/Flip-v1
 (full plant) it prints env-steps/s of stepping alone (random actions) and of PPO training
 (the shipped hyperparameters), median of ``--repeats`` runs, for both vector envs.
 """
@@ -21,7 +21,7 @@ import quad_env  # noqa: F401
 from train.hyperparams import HYPERPARAMS
 from train.vec_env import QuadVecEnv
 
-ENV_ID = "quad_env/Flip-v0"
+ENV_ID = "quad_env/Flip-v1"
 
 
 def batched(n: int):

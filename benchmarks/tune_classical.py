@@ -1,4 +1,4 @@
-"""The tuning procedure of the classical baselines, on quad_env/AttitudeTracking-v0 only.
+"""The tuning procedure of the classical baselines, on quad_env/AttitudeTracking-v1 only.
 
 For each controller (geometric, pid) and each natural frequency ω_n of a grid (damping fixed
 at ζ = 0.9), one 10 s episode of the paper's tracking test is run on each plant; the score is
@@ -27,7 +27,7 @@ GAINS = {"geometric": GeometricGains, "pid": PIDGains}
 
 def score(name: str, plant: str, omega_n: float) -> tuple[float, bool, float]:
     """(RMS error after 2 s in degrees, crashed, fraction of steps with a rotor at a limit)."""
-    env = gym.make("quad_env/AttitudeTracking-v0", plant=plant)
+    env = gym.make("quad_env/AttitudeTracking-v1", plant=plant)
     ctrl = controllers.make(name, env, gains=GAINS[name](natural_frequency=omega_n, damping=0.9))
     obs, _ = env.reset(seed=0)
     ctrl.reset()

@@ -24,7 +24,7 @@ from quad_env.rotations import vee
 class GeometricGains:
     """Closed-loop natural frequency and damping of the attitude error (every axis).
 
-    Defaults from ``benchmarks/tune_classical.py`` on ``AttitudeTracking-v0`` (full plant).
+    Defaults from ``benchmarks/tune_classical.py`` on ``AttitudeTracking-v1`` (full plant).
     """
 
     natural_frequency: float = 30.0

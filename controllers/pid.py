@@ -24,7 +24,7 @@ from quad_env.rotations import quat_conj, quat_mul
 class PIDGains:
     """Cascade natural frequency and damping, integral and derivative terms (every axis).
 
-    Defaults from ``benchmarks/tune_classical.py`` on ``AttitudeTracking-v0`` (full plant).
+    Defaults from ``benchmarks/tune_classical.py`` on ``AttitudeTracking-v1`` (full plant).
     """
 
     natural_frequency: float = 30.0

@@ -18,7 +18,7 @@ from controllers.base import BatchController
 from quad_env import LAYOUT_VERSION, OBS_DIM
 
 TRAIN_HINT = (
-    "train one with `python -m train --env-id quad_env/Flip-v0 --total-timesteps 200000` "
+    "train one with `python -m train --env-id quad_env/Flip-v1 --total-timesteps 200000` "
     "(see README, Training)"
 )
 

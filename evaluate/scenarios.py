@@ -70,7 +70,7 @@ class Scenario:
         return state
 
 
-_FLIP = "quad_env/Flip-v0"
+_FLIP = "quad_env/Flip-v1"
 
 SCENARIOS: dict[str, Scenario] = {
     s.name: s
@@ -78,7 +78,7 @@ SCENARIOS: dict[str, Scenario] = {
         Scenario(
             "paper-tracking",
             "paper test 1: roll, pitch, yaw 0.5 sin(t − i), 10 s",
-            "quad_env/AttitudeTracking-v0",
+            "quad_env/AttitudeTracking-v1",
         ),
         Scenario(
             "paper-flip",

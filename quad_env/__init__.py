@@ -1,41 +1,54 @@
 """Quadrotor attitude-control Gymnasium environments: the plant of the paper, eq. (1)-(2).
 
-``import quad_env`` registers ``quad_env/AttitudeTracking-v0``, ``quad_env/Flip-v0`` and
-``quad_env/Hover-v0`` (single envs through ``gym.make``, batched ones through
+``import quad_env`` registers ``quad_env/AttitudeTracking-v1``, ``quad_env/Flip-v1`` and
+``quad_env/Hover-v1`` (single envs through ``gym.make``, batched ones through
 ``gym.make_vec(..., vectorization_mode="vector_entry_point")``).
 """
 
 from __future__ import annotations
 
-import gymnasium as gym
+from pathlib import Path
 
-from quad_env.core import PLANTS, PlantConfig, QuadrotorEnv, RewardWeights
-from quad_env.envs.attitude_tracking import AttitudeTrackingEnv
-from quad_env.envs.flip import FlipEnv
-from quad_env.envs.hover import HoverEnv
-from quad_env.observation import LAYOUT_VERSION, OBS, OBS_DIM, REF_DIM, REF_LAYOUT
-from quad_env.params import TS, QuadrotorParams
-from quad_env.vector import QuadrotorVectorEnv, VectorEntryPoint
+from quad_env.jit import drop_stale_cache
 
-__version__ = "0.1.0"
+drop_stale_cache(Path(__file__).parent)  # before the kernel is compiled or loaded
+
+import gymnasium as gym  # noqa: E402
+
+from quad_env.env import QuadrotorEnv  # noqa: E402
+from quad_env.envs.attitude_tracking import AttitudeTrackingEnv  # noqa: E402
+from quad_env.envs.flip import FlipEnv  # noqa: E402
+from quad_env.envs.hover import HoverEnv  # noqa: E402
+from quad_env.observation import LAYOUT_VERSION, OBS, OBS_DIM, REF_DIM, REF_LAYOUT  # noqa: E402
+from quad_env.params import TS, QuadrotorParams  # noqa: E402
+from quad_env.plant import PLANTS, PlantConfig  # noqa: E402
+from quad_env.randomization import VehicleRandomization  # noqa: E402
+from quad_env.reward import REWARD_TERMS, RewardWeights  # noqa: E402
+from quad_env.vector import QuadrotorVectorEnv, VectorEntryPoint  # noqa: E402
+
+__version__ = "0.2.0"
 
 #: id → (env class, max_episode_steps)
 ENV_IDS: dict[str, tuple[type[QuadrotorEnv], int]] = {
-    "quad_env/AttitudeTracking-v0": (AttitudeTrackingEnv, 1000),
-    "quad_env/Flip-v0": (FlipEnv, 300),
-    "quad_env/Hover-v0": (HoverEnv, 300),
+    "quad_env/AttitudeTracking-v1": (AttitudeTrackingEnv, 1000),
+    "quad_env/Flip-v1": (FlipEnv, 300),
+    "quad_env/Hover-v1": (HoverEnv, 300),
 }
 
 
 def register_envs() -> None:
-    """Register every id (idempotent); also the ``gymnasium.envs`` entry point."""
+    """Register every id (idempotent); also the ``gymnasium.envs`` entry point.
+
+    Entry points are ``"module:name"`` strings, so every spec serialises
+    (``gym.spec(id).to_json()``).
+    """
     for env_id, (cls, steps) in ENV_IDS.items():
         if env_id in gym.registry:
             continue
         gym.register(
             id=env_id,
             entry_point=f"{cls.__module__}:{cls.__name__}",
-            vector_entry_point=VectorEntryPoint(cls),
+            vector_entry_point=f"{cls.__module__}:make_vector",
             max_episode_steps=steps,
         )
 
@@ -50,6 +63,7 @@ __all__ = [
     "PLANTS",
     "REF_DIM",
     "REF_LAYOUT",
+    "REWARD_TERMS",
     "TS",
     "AttitudeTrackingEnv",
     "FlipEnv",
@@ -60,5 +74,6 @@ __all__ = [
     "QuadrotorVectorEnv",
     "RewardWeights",
     "VectorEntryPoint",
+    "VehicleRandomization",
     "register_envs",
 ]

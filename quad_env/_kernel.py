@@ -9,52 +9,90 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
 
-from quad_env.observation import OBS, REF_DIM
+from quad_env.dynamics import POS, QUAT, RATE, ROTORS, STATE_DIM, VEL
+from quad_env.jit import njit as _jit
+from quad_env.jit import njit_inline as _jit_inline
+from quad_env.observation import OBS, REF_DIM, REF_LAYOUT
+from quad_env.params import PARAM_FIELDS
+from quad_env.reward import (
+    REWARD_TERMS,
+    W_ALIVE,
+    W_ALTITUDE,
+    W_ALTITUDE_SCALE,
+    W_ATTITUDE,
+    W_CRASH,
+    W_RATE,
+    W_RATE_SCALE,
+    W_SMOOTH,
+)
 
-# The observation blocks observe() writes, in order: the plant part, then the reference as is.
-_PLANT_ORDER = ("q", "omega", "pos", "vel", "rotor", "rot_err")
-assert OBS.names[: len(_PLANT_ORDER)] == _PLANT_ORDER
-assert OBS.slices["q_ref"].start == 20 and OBS.dim == 20 + REF_DIM
+# -- the contracts at the compiled boundary, named once and asserted here ------------------
+# plant state (n, 17): p, v, q (w first), Ω, rotor speeds
+S_P, S_V, S_Q, S_W, S_ROTOR = POS.start, VEL.start, QUAT.start, RATE.start, ROTORS.start
+assert STATE_DIM == S_ROTOR + 4
+# parameter rows (n, 12) in the order of PARAM_FIELDS
+P_MASS, P_IX, P_IY, P_IZ, P_L, P_KT, P_KC, P_OMEGA_MAX, P_G, P_TAU, P_DRAG_XY, P_DRAG_Z = (
+    PARAM_FIELDS.index(name)
+    for name in (
+        "mass", "Ix", "Iy", "Iz", "L", "kt", "kc", "omega_max", "g", "motor_tau", "drag_xy",
+        "drag_z",
+    )
+)
+# reference vectors (n, REF_DIM)
+R_Q = REF_LAYOUT.slices["q_ref"].start
+R_OMEGA = REF_LAYOUT.slices["omega_ref"].start
+R_Z = REF_LAYOUT.slices["z_ref"].start
+# observation blocks written by observe(): the plant part, then the reference as it is
+O_Q, O_OMEGA, O_POS, O_VEL, O_ROTOR, O_ROT_ERR, O_REF = (
+    OBS.slices[name].start for name in ("q", "omega", "pos", "vel", "rotor", "rot_err", "q_ref")
+)
+assert OBS.dim == O_REF + REF_DIM and OBS.names.index("q_ref") == 6
+# limits (5,): |Ω| max, |v| max, |p_i| max, ground z, largest attitude error
+L_RATE, L_SPEED, L_POSITION, L_GROUND, L_ATTITUDE = range(5)
+N_LIMITS = 5
+# failure flags (n, 3)
+F_CRASHED, F_DIVERGED, F_LOST = range(3)
+N_FLAGS = 3
+# reward terms (n, 7): the terms in the order of REWARD_TERMS, then their sum
+T_ALIVE, T_ATTITUDE, T_RATE, T_ALTITUDE, T_SMOOTH, T_CRASH = range(len(REWARD_TERMS))
+T_TOTAL = len(REWARD_TERMS)
+# rows of the per-chunk coefficient block C of integrate()
+C_INV_M, C_IX, C_IY, C_IZ, C_INV_IX, C_INV_IY, C_INV_IZ, C_KTL, C_KT, C_KC, C_G = range(11)
+C_INV_TAU, C_DRAG_XY, C_DRAG_Z = 11, 12, 13
+N_C = 14
 
-# Reward terms in the order of observe()'s output; the env names them reward_<name>.
-REWARD_TERMS = ("alive", "attitude", "rate", "altitude", "smoothness", "crash")
-
-_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
-_jit_inline = nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
-
-
+#: Envs integrated together, laid out component-major so the loops over envs vectorise.
 CHUNK = 64
 
 
 @_jit_inline
 def _rhs(X, U, C, m, out):  # pragma: no cover - compiled
-    # C rows: 1/m, Ix, Iy, Iz, 1/Ix, 1/Iy, 1/Iz, kt L, kt, kc, g, 1/τ (0: no lag), drag_xy, drag_z
+    """d/dt of the chunk X (17, m) under rotor commands U (4, m): eq. (1)-(2), motor lag."""
     for i in range(m):
-        w1 = X[13, i]
-        w2 = X[14, i]
-        w3 = X[15, i]
-        w4 = X[16, i]
+        w1 = X[S_ROTOR, i]
+        w2 = X[S_ROTOR + 1, i]
+        w3 = X[S_ROTOR + 2, i]
+        w4 = X[S_ROTOR + 3, i]
         s1 = w1 * w1
         s2 = w2 * w2
         s3 = w3 * w3
         s4 = w4 * w4
-        f = C[8, i] * (s1 + s2 + s3 + s4)
-        gx = C[7, i] * (s1 + s2 - s3 - s4)
-        gy = C[7, i] * (-s1 + s2 + s3 - s4)
-        gz = C[9, i] * (-s1 + s2 - s3 + s4)
-        qw = X[6, i]
-        qx = X[7, i]
-        qy = X[8, i]
-        qz = X[9, i]
-        wx = X[10, i]
-        wy = X[11, i]
-        wz = X[12, i]
-        vx = X[3, i]
-        vy = X[4, i]
-        vz = X[5, i]
+        f = C[C_KT, i] * (s1 + s2 + s3 + s4)
+        gx = C[C_KTL, i] * (s1 + s2 - s3 - s4)
+        gy = C[C_KTL, i] * (-s1 + s2 + s3 - s4)
+        gz = C[C_KC, i] * (-s1 + s2 - s3 + s4)
+        qw = X[S_Q, i]
+        qx = X[S_Q + 1, i]
+        qy = X[S_Q + 2, i]
+        qz = X[S_Q + 3, i]
+        wx = X[S_W, i]
+        wy = X[S_W + 1, i]
+        wz = X[S_W + 2, i]
+        vx = X[S_V, i]
+        vy = X[S_V + 1, i]
+        vz = X[S_V + 2, i]
         r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
         r01 = 2.0 * (qx * qy - qw * qz)
         r02 = 2.0 * (qx * qz + qw * qy)
@@ -64,29 +102,29 @@ def _rhs(X, U, C, m, out):  # pragma: no cover - compiled
         r20 = 2.0 * (qx * qz - qw * qy)
         r21 = 2.0 * (qy * qz + qw * qx)
         r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
-        bx = C[12, i] * (r00 * vx + r10 * vy + r20 * vz)
-        by = C[12, i] * (r01 * vx + r11 * vy + r21 * vz)
-        bz = C[13, i] * (r02 * vx + r12 * vy + r22 * vz)
-        out[0, i] = vx
-        out[1, i] = vy
-        out[2, i] = vz
-        out[3, i] = (f * r02 - (r00 * bx + r01 * by + r02 * bz)) * C[0, i]
-        out[4, i] = (f * r12 - (r10 * bx + r11 * by + r12 * bz)) * C[0, i]
-        out[5, i] = (f * r22 - (r20 * bx + r21 * by + r22 * bz)) * C[0, i] - C[10, i]
-        out[6, i] = 0.5 * (-qx * wx - qy * wy - qz * wz)
-        out[7, i] = 0.5 * (qw * wx + qy * wz - qz * wy)
-        out[8, i] = 0.5 * (qw * wy - qx * wz + qz * wx)
-        out[9, i] = 0.5 * (qw * wz + qx * wy - qy * wx)
-        hx = C[1, i] * wx
-        hy = C[2, i] * wy
-        hz = C[3, i] * wz
-        out[10, i] = ((hy * wz - hz * wy) + gx) * C[4, i]
-        out[11, i] = ((hz * wx - hx * wz) + gy) * C[5, i]
-        out[12, i] = ((hx * wy - hy * wx) + gz) * C[6, i]
-        out[13, i] = (U[0, i] - w1) * C[11, i]
-        out[14, i] = (U[1, i] - w2) * C[11, i]
-        out[15, i] = (U[2, i] - w3) * C[11, i]
-        out[16, i] = (U[3, i] - w4) * C[11, i]
+        bx = C[C_DRAG_XY, i] * (r00 * vx + r10 * vy + r20 * vz)
+        by = C[C_DRAG_XY, i] * (r01 * vx + r11 * vy + r21 * vz)
+        bz = C[C_DRAG_Z, i] * (r02 * vx + r12 * vy + r22 * vz)
+        out[S_P, i] = vx
+        out[S_P + 1, i] = vy
+        out[S_P + 2, i] = vz
+        out[S_V, i] = (f * r02 - (r00 * bx + r01 * by + r02 * bz)) * C[C_INV_M, i]
+        out[S_V + 1, i] = (f * r12 - (r10 * bx + r11 * by + r12 * bz)) * C[C_INV_M, i]
+        out[S_V + 2, i] = (f * r22 - (r20 * bx + r21 * by + r22 * bz)) * C[C_INV_M, i] - C[
+            C_G, i
+        ]
+        out[S_Q, i] = 0.5 * (-qx * wx - qy * wy - qz * wz)
+        out[S_Q + 1, i] = 0.5 * (qw * wx + qy * wz - qz * wy)
+        out[S_Q + 2, i] = 0.5 * (qw * wy - qx * wz + qz * wx)
+        out[S_Q + 3, i] = 0.5 * (qw * wz + qx * wy - qy * wx)
+        hx = C[C_IX, i] * wx
+        hy = C[C_IY, i] * wy
+        hz = C[C_IZ, i] * wz
+        out[S_W, i] = ((hy * wz - hz * wy) + gx) * C[C_INV_IX, i]
+        out[S_W + 1, i] = ((hz * wx - hx * wz) + gy) * C[C_INV_IY, i]
+        out[S_W + 2, i] = ((hx * wy - hy * wx) + gz) * C[C_INV_IZ, i]
+        for j in range(4):
+            out[S_ROTOR + j, i] = (U[j, i] - X[S_ROTOR + j, i]) * C[C_INV_TAU, i]
 
 
 @_jit
@@ -94,76 +132,77 @@ def integrate(states, cmds, params, dt, substeps, motor):  # pragma: no cover - 
     """In place: advance every state (n, 17) by dt with ``substeps`` RK4 steps.
 
     ``cmds`` (n, 4) rotor-speed commands in rad/s; ``params`` (n, 12) or (1, 12). Envs are
-    processed in chunks of CHUNKUNK laid out component-major, so the loops over envs vectorise.
+    processed in chunks of CHUNK laid out component-major, so the loops over envs vectorise.
     Rotors without lag (ideal plant or τ = 0) are set to the command and get a zero derivative,
     so the thrust always comes from the rotor entries of the state.
     """
     n = states.shape[0]
     h = dt / substeps
-    X = np.empty((17, CHUNK))
-    T = np.empty((17, CHUNK))
-    K = np.empty((17, CHUNK))
-    A = np.empty((17, CHUNK))
+    X = np.empty((STATE_DIM, CHUNK))
+    T = np.empty((STATE_DIM, CHUNK))
+    K = np.empty((STATE_DIM, CHUNK))
+    A = np.empty((STATE_DIM, CHUNK))
     U = np.empty((4, CHUNK))
-    C = np.empty((14, CHUNK))
+    C = np.empty((N_C, CHUNK))
     shared = params.shape[0] == 1
     for start in range(0, n, CHUNK):
         m = min(CHUNK, n - start)
         for i in range(m):
             g = start + i
             r = 0 if shared else g
-            tau = params[r, 9]
+            tau = params[r, P_TAU]
             lagged = motor and tau > 0.0
-            C[0, i] = 1.0 / params[r, 0]
-            C[1, i] = params[r, 1]
-            C[2, i] = params[r, 2]
-            C[3, i] = params[r, 3]
-            C[4, i] = 1.0 / params[r, 1]
-            C[5, i] = 1.0 / params[r, 2]
-            C[6, i] = 1.0 / params[r, 3]
-            C[7, i] = params[r, 5] * params[r, 4]
-            C[8, i] = params[r, 5]
-            C[9, i] = params[r, 6]
-            C[10, i] = params[r, 8]
-            C[11, i] = 1.0 / tau if lagged else 0.0
-            C[12, i] = params[r, 10]
-            C[13, i] = params[r, 11]
-            for j in range(17):
+            C[C_INV_M, i] = 1.0 / params[r, P_MASS]
+            C[C_IX, i] = params[r, P_IX]
+            C[C_IY, i] = params[r, P_IY]
+            C[C_IZ, i] = params[r, P_IZ]
+            C[C_INV_IX, i] = 1.0 / params[r, P_IX]
+            C[C_INV_IY, i] = 1.0 / params[r, P_IY]
+            C[C_INV_IZ, i] = 1.0 / params[r, P_IZ]
+            C[C_KTL, i] = params[r, P_KT] * params[r, P_L]
+            C[C_KT, i] = params[r, P_KT]
+            C[C_KC, i] = params[r, P_KC]
+            C[C_G, i] = params[r, P_G]
+            C[C_INV_TAU, i] = 1.0 / tau if lagged else 0.0
+            C[C_DRAG_XY, i] = params[r, P_DRAG_XY]
+            C[C_DRAG_Z, i] = params[r, P_DRAG_Z]
+            for j in range(STATE_DIM):
                 X[j, i] = states[g, j]
             for j in range(4):
                 U[j, i] = cmds[g, j]
                 if not lagged:
-                    X[13 + j, i] = cmds[g, j]
+                    X[S_ROTOR + j, i] = cmds[g, j]
         for _ in range(substeps):
             _rhs(X, U, C, m, K)  # k1
-            for j in range(17):
+            for j in range(STATE_DIM):
                 for i in range(m):
                     A[j, i] = K[j, i]
                     T[j, i] = X[j, i] + 0.5 * h * K[j, i]
             _rhs(T, U, C, m, K)  # k2
-            for j in range(17):
+            for j in range(STATE_DIM):
                 for i in range(m):
                     A[j, i] += 2.0 * K[j, i]
                     T[j, i] = X[j, i] + 0.5 * h * K[j, i]
             _rhs(T, U, C, m, K)  # k3
-            for j in range(17):
+            for j in range(STATE_DIM):
                 for i in range(m):
                     A[j, i] += 2.0 * K[j, i]
                     T[j, i] = X[j, i] + h * K[j, i]
             _rhs(T, U, C, m, K)  # k4
-            for j in range(17):
+            for j in range(STATE_DIM):
                 for i in range(m):
                     X[j, i] = X[j, i] + (h / 6.0) * (A[j, i] + K[j, i])
             for i in range(m):
                 norm = math.sqrt(
-                    X[6, i] * X[6, i] + X[7, i] * X[7, i] + X[8, i] * X[8, i] + X[9, i] * X[9, i]
+                    X[S_Q, i] * X[S_Q, i]
+                    + X[S_Q + 1, i] * X[S_Q + 1, i]
+                    + X[S_Q + 2, i] * X[S_Q + 2, i]
+                    + X[S_Q + 3, i] * X[S_Q + 3, i]
                 )
-                X[6, i] /= norm
-                X[7, i] /= norm
-                X[8, i] /= norm
-                X[9, i] /= norm
+                for j in range(4):
+                    X[S_Q + j, i] /= norm
         for i in range(m):
-            for j in range(17):
+            for j in range(STATE_DIM):
                 states[start + i, j] = X[j, i]
 
 
@@ -195,11 +234,10 @@ def observe(
     """Observation, reward terms and failure flags of every env after a step.
 
     ``refs`` (n, REF_DIM) physical reference vectors; ``noise`` (n, 3) gyro noise added to the
-    observed Ω; ``weights`` (w_alive, w_att, w_rate, rate_scale, w_z, z_scale, w_u, w_crash);
-    ``limits`` (|Ω| max, |v| max, |p| max, ground z, largest attitude error). Writes ``obs_out``
-    (n, OBS_DIM) float32, ``terms_out`` (n, 7): the terms in the order of REWARD_TERMS, then
-    their sum, and ``flags_out`` (n, 3): crashed, diverged, lost_track (attitude error above
-    its limit).
+    observed Ω; ``weights`` indexed by ``W_*`` (:mod:`quad_env.reward`); ``limits`` by
+    ``L_*``. Writes ``obs_out`` (n, OBS_DIM) float32 in the layout of ``OBS``, ``terms_out``
+    (n, 7) indexed by ``T_*`` (the terms of REWARD_TERMS, then their sum), ``flags_out``
+    (n, 3) indexed by ``F_*``.
     """
     n = states.shape[0]
     for i in range(n):
@@ -207,35 +245,34 @@ def observe(
         r = refs[i]
         o = obs_out[i]
         finite = True
-        for j in range(17):
+        for j in range(STATE_DIM):
             if not math.isfinite(s[j]):
                 finite = False
-        rate_sq = s[10] * s[10] + s[11] * s[11] + s[12] * s[12]
-        vel_sq = s[3] * s[3] + s[4] * s[4] + s[5] * s[5]
+        rate_sq = s[S_W] * s[S_W] + s[S_W + 1] * s[S_W + 1] + s[S_W + 2] * s[S_W + 2]
+        vel_sq = s[S_V] * s[S_V] + s[S_V + 1] * s[S_V + 1] + s[S_V + 2] * s[S_V + 2]
+        p_max = limits[L_POSITION]
         diverged = (
             (not finite)
-            or rate_sq > limits[0] * limits[0]
-            or vel_sq > limits[1] * limits[1]
-            or abs(s[0]) > limits[2]
-            or abs(s[1]) > limits[2]
-            or abs(s[2]) > limits[2]
+            or rate_sq > limits[L_RATE] * limits[L_RATE]
+            or vel_sq > limits[L_SPEED] * limits[L_SPEED]
+            or abs(s[S_P]) > p_max
+            or abs(s[S_P + 1]) > p_max
+            or abs(s[S_P + 2]) > p_max
         )
-        crashed = finite and s[2] <= limits[3]
-        flags_out[i, 0] = crashed
-        flags_out[i, 1] = diverged
-        omega_max = params[0, 7] if params.shape[0] == 1 else params[i, 7]
-        # plant part: q, omega (+ noise), pos, vel, rotor ratios
+        crashed = finite and s[S_P + 2] <= limits[L_GROUND]
+        flags_out[i, F_CRASHED] = crashed
+        flags_out[i, F_DIVERGED] = diverged
+        omega_max = params[0, P_OMEGA_MAX] if params.shape[0] == 1 else params[i, P_OMEGA_MAX]
         for j in range(4):
-            _put(o, j, s[6 + j], inv_scale, low, high)
+            _put(o, O_Q + j, s[S_Q + j], inv_scale, low, high)
+            _put(o, O_ROTOR + j, s[S_ROTOR + j] / omega_max, inv_scale, low, high)
         for j in range(3):
-            _put(o, 4 + j, s[10 + j] + noise[i, j], inv_scale, low, high)
-            _put(o, 7 + j, s[j], inv_scale, low, high)
-            _put(o, 10 + j, s[3 + j], inv_scale, low, high)
-        for j in range(4):
-            _put(o, 13 + j, s[13 + j] / omega_max, inv_scale, low, high)
+            _put(o, O_OMEGA + j, s[S_W + j] + noise[i, j], inv_scale, low, high)
+            _put(o, O_POS + j, s[S_P + j], inv_scale, low, high)
+            _put(o, O_VEL + j, s[S_V + j], inv_scale, low, high)
         # attitude error d = q_ref* ⊗ q and its rotation vector (short way round)
-        aw, ax, ay, az = r[0], -r[1], -r[2], -r[3]
-        bw, bx, by, bz = s[6], s[7], s[8], s[9]
+        aw, ax, ay, az = r[R_Q], -r[R_Q + 1], -r[R_Q + 2], -r[R_Q + 3]
+        bw, bx, by, bz = s[S_Q], s[S_Q + 1], s[S_Q + 2], s[S_Q + 3]
         dw = aw * bw - ax * bx - ay * by - az * bz
         dx = aw * bx + ax * bw + ay * bz - az * by
         dy = aw * by - ax * bz + ay * bw + az * bx
@@ -245,39 +282,41 @@ def observe(
         vn = math.sqrt(dx * dx + dy * dy + dz * dz)
         angle = 2.0 * math.atan2(vn, dw)
         k = angle / vn if vn > 1e-12 else 2.0
-        _put(o, 17, k * dx, inv_scale, low, high)
-        _put(o, 18, k * dy, inv_scale, low, high)
-        _put(o, 19, k * dz, inv_scale, low, high)
+        _put(o, O_ROT_ERR, k * dx, inv_scale, low, high)
+        _put(o, O_ROT_ERR + 1, k * dy, inv_scale, low, high)
+        _put(o, O_ROT_ERR + 2, k * dz, inv_scale, low, high)
         for j in range(r.shape[0]):
-            _put(o, 20 + j, r[j], inv_scale, low, high)
+            _put(o, O_REF + j, r[j], inv_scale, low, high)
         # reward terms
         if not finite:
             angle = math.pi
-        ex = s[10] - r[4]
-        ey = s[11] - r[5]
-        ez = s[12] - r[6]
+        ex = s[S_W] - r[R_OMEGA]
+        ey = s[S_W + 1] - r[R_OMEGA + 1]
+        ez = s[S_W + 2] - r[R_OMEGA + 2]
         rate_err = math.sqrt(ex * ex + ey * ey + ez * ez)
         if not math.isfinite(rate_err):
             rate_err = math.inf
-        z_err = abs(s[2] - r[13])
+        z_err = abs(s[S_P + 2] - r[R_Z])
         if not math.isfinite(z_err):
             z_err = math.inf
         du = 0.0
         for j in range(4):
             d = action[i, j] - prev_action[i, j]
             du += d * d
-        terms_out[i, 0] = weights[0]
-        terms_out[i, 1] = -weights[1] * angle / math.pi
-        terms_out[i, 2] = -weights[2] * min(rate_err / weights[3], 1.0)
-        terms_out[i, 3] = -weights[4] * min(z_err / weights[5], 1.0)
-        terms_out[i, 4] = -weights[6] * du / 16.0
-        lost = angle > limits[4]
-        flags_out[i, 2] = lost
-        terms_out[i, 5] = -weights[7] if (crashed or diverged or lost) else 0.0
+        terms_out[i, T_ALIVE] = weights[W_ALIVE]
+        terms_out[i, T_ATTITUDE] = -weights[W_ATTITUDE] * math.sqrt(angle / math.pi)
+        terms_out[i, T_RATE] = -weights[W_RATE] * min(rate_err / weights[W_RATE_SCALE], 1.0)
+        terms_out[i, T_ALTITUDE] = -weights[W_ALTITUDE] * min(
+            z_err / weights[W_ALTITUDE_SCALE], 1.0
+        )
+        terms_out[i, T_SMOOTH] = -weights[W_SMOOTH] * du / 16.0
+        lost = angle > limits[L_ATTITUDE]
+        flags_out[i, F_LOST] = lost
+        terms_out[i, T_CRASH] = -weights[W_CRASH] if (crashed or diverged or lost) else 0.0
         total = 0.0  # the reward: the terms added in order, as sum() does
-        for j in range(6):
+        for j in range(T_TOTAL):
             total += terms_out[i, j]
-        terms_out[i, 6] = total
+        terms_out[i, T_TOTAL] = total
 
 
 @_jit
@@ -315,7 +354,7 @@ def env_step(
     clipped = np.empty((n, 4))
     shared = params.shape[0] == 1
     for i in range(n):
-        omega_max = params[0, 7] if shared else params[i, 7]
+        omega_max = params[0, P_OMEGA_MAX] if shared else params[i, P_OMEGA_MAX]
         for j in range(4):
             a = min(max(actions[i, j], -1.0), 1.0)
             clipped[i, j] = a

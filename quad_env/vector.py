@@ -1,4 +1,11 @@
-"""A native batched vector env: N quadrotors stepped by one compiled kernel call per step."""
+"""A native batched vector env: N quadrotors stepped by one compiled kernel call per step.
+
+It returns what ``gym.make_vec(id, N, vectorization_mode="sync")`` returns for the same seeds,
+options and actions — observations, rewards, flags and the info dicts with their ``_key``
+masks — in every autoreset mode of Gymnasium 1.x, because each sub-env keeps its own random
+generator (seeded as Gymnasium seeds sub-envs) and draws its episodes and noise through the
+same code as the single env (:func:`quad_env.env.draw_episode`, :class:`GyroNoise`).
+"""
 
 from __future__ import annotations
 
@@ -6,28 +13,48 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from gymnasium.error import ResetNeeded
+from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from quad_env import _kernel
-from quad_env.core import PlantBatch, QuadrotorEnv, check_options, check_state
-from quad_env.observation import REF_DIM
+from quad_env.env import Episode, QuadrotorEnv, draw_episode
+from quad_env.observation import REF_DIM, REF_LAYOUT
 from quad_env.params import TS
+from quad_env.plant import PlantBatch
+from quad_env.reward import REWARD_TERMS
+from quad_env.sensors import GyroNoise
+from quad_env.task import check_options, check_state
 
-_AUTORESET = {m.value: m for m in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)}
+_MODES = {m.value: m for m in AutoresetMode}
+_REF = REF_LAYOUT.slices
+#: Attributes get_attr reads per sub-env (the rest are the same for all).
+_ROW_ATTRS = ("state", "vehicle", "time", "np_random", "np_random_seed")
+
+
+def check_max_episode_steps(value: Any) -> int | None:
+    """``None`` or -1 (no limit, as in ``gym.make``) or an integer ≥ 1; else ``ValueError``."""
+    if value is None or (isinstance(value, (int, np.integer)) and value == -1):
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(
+            f"max_episode_steps must be an integer >= 1, or -1/None for no time limit, "
+            f"got {value!r}"
+        )
+    return int(value)
 
 
 class QuadrotorVectorEnv(VectorEnv):
     """``num_envs`` copies of a task env on the same dynamics, stepped as one batch.
 
     Made by ``gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point", **kwargs)``
-    with the same keyword arguments as the single env (``render_mode`` excepted). Episodes end
-    per env (termination as in the single env, truncation at ``max_episode_steps``) and restart
-    by themselves: ``autoreset_mode="NextStep"`` (Gymnasium's default: the step after the end
-    returns the reset observation, reward 0, and ignores that env's action) or ``"SameStep"``
-    (the reset observation is returned at once, the last one in ``info["final_obs"]``).
-    ``info`` holds arrays over envs: ``state`` (N, 17), ``reference`` (N, REF_DIM), ``t``,
-    ``crashed``, ``diverged`` and the ``reward_*`` terms.
+    with the keyword arguments of the single env, ``max_episode_steps`` (-1 or None: no
+    limit) and ``autoreset_mode`` (``"NextStep"``, Gymnasium's default, ``"SameStep"`` or
+    ``"Disabled"``). ``reset(seed=...)`` takes an int (sub-env i gets seed + i), a list of
+    seeds or None, and ``options={"reset_mask": mask}`` resets some sub-envs only;
+    ``options["state"]`` may also be one state per sub-env (N, 17). With ``randomize`` each
+    sub-env draws its own true vehicle. ``render_mode="rgb_array"`` renders every sub-env.
     """
 
     def __init__(
@@ -37,6 +64,7 @@ class QuadrotorVectorEnv(VectorEnv):
         *,
         max_episode_steps: int | None = None,
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+        render_mode: str | None = None,
         **kwargs: Any,
     ) -> None:
         if (
@@ -45,36 +73,106 @@ class QuadrotorVectorEnv(VectorEnv):
             or num_envs < 1
         ):
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
-        if kwargs.get("render_mode") is not None:
-            raise ValueError("the vector env does not render; use the single env (gym.make)")
         mode = autoreset_mode.value if isinstance(autoreset_mode, AutoresetMode) else autoreset_mode
-        if mode not in _AUTORESET:
-            raise ValueError(f"autoreset_mode must be one of {sorted(_AUTORESET)}, got {mode!r}")
-        self.single_env = env_class(**kwargs)  # validates every keyword argument
+        if mode not in _MODES:
+            raise ValueError(f"autoreset_mode must be one of {sorted(_MODES)}, got {mode!r}")
+        self.max_episode_steps = check_max_episode_steps(max_episode_steps)
+        self.single_env = env_class(render_mode=render_mode, **kwargs)  # validates the kwargs
+        self.single_env.check_time_limit(self.max_episode_steps)
         self.task = self.single_env.task
         self.config = self.single_env.config
-        self.num_envs = int(num_envs)
-        self.max_episode_steps = max_episode_steps
-        self.metadata = {"autoreset_mode": _AUTORESET[mode]}
-        self.render_mode = None
+        self.num_envs = n = int(num_envs)
+        self.autoreset_mode = _MODES[mode]
+        self.metadata = {**self.single_env.metadata, "autoreset_mode": self.autoreset_mode}
+        self.render_mode = render_mode
         self.single_action_space = self.single_env.action_space
         self.single_observation_space = self.single_env.observation_space
-        self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-        n = self.num_envs
+        self.action_space = batch_space(self.single_action_space, n)
+        self.observation_space = batch_space(self.single_observation_space, n)
         self._plant = PlantBatch(
             n, self.config, self.single_env.reward_weights, self.single_env.max_attitude_error
         )
+        self._noise = GyroNoise(n)
+        self._rngs: list[np.random.Generator | None] = [None] * n
+        self._seeds: list[int | None] = [None] * n
+        self._vehicles = [self.config.params] * n
         self._k = np.zeros(n, dtype=np.int64)
         self._task_params = np.zeros((n, 0))
         self._refs = np.zeros((n, REF_DIM))
         self._shared_table: np.ndarray | None = None
         self._autoreset = np.zeros(n, dtype=np.bool_)
+        self._started = False
+        self._user_attrs: dict[str, list[Any]] = {}
+        self._trails: list[list[np.ndarray]] = [[] for _ in range(n)]
 
+    # -- per-sub-env attributes ---------------------------------------------------------------
     @property
     def state(self) -> np.ndarray:
         """A copy of every plant state, (num_envs, 17)."""
         return self._plant.state.copy()
+
+    @property
+    def vehicles(self) -> tuple:
+        """The true vehicle of each sub-env's episode."""
+        return tuple(self._vehicles)
+
+    def _rng(self, i: int) -> np.random.Generator:
+        if self._rngs[i] is None:  # as gym.Env.np_random: seeded from entropy on first use
+            self._rngs[i], self._seeds[i] = seeding.np_random()
+        return self._rngs[i]  # type: ignore[return-value]
+
+    @property
+    def np_random(self) -> tuple[np.random.Generator, ...]:  # type: ignore[override]
+        """The random generator of each sub-env."""
+        return tuple(self._rng(i) for i in range(self.num_envs))
+
+    @property
+    def np_random_seed(self) -> tuple[int | None, ...]:  # type: ignore[override]
+        """The seed of each sub-env's generator."""
+        self.np_random  # noqa: B018 - creates unseeded generators as gym.Env does
+        return tuple(self._seeds)
+
+    def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
+        """``name`` of every sub-env (called with the arguments when it is a method)."""
+        values = self.get_attr(name)
+        return tuple(v(*args, **kwargs) if callable(v) else v for v in values)
+
+    def get_attr(self, name: str) -> tuple[Any, ...]:
+        """Attribute ``name`` of every sub-env, as ``SyncVectorEnv.get_attr``."""
+        n = self.num_envs
+        if name in self._user_attrs:
+            return tuple(self._user_attrs[name])
+        if name == "state":
+            return tuple(self._plant.state.copy())
+        if name == "vehicle":
+            return tuple(self._vehicles)
+        if name == "time":
+            return tuple(float(k * TS) for k in self._k)
+        if name in ("np_random", "np_random_seed"):
+            return getattr(self, name)
+        if not hasattr(self.single_env, name):
+            raise AttributeError(f"the sub-envs have no attribute {name!r}")
+        return tuple(getattr(self.single_env, name) for _ in range(n))
+
+    def set_attr(self, name: str, values: Any) -> None:
+        """Set a user attribute on every sub-env (one value, or a list/tuple of num_envs).
+
+        The envs' own attributes are fixed at construction (the batch is compiled from them):
+        make a new env with the keyword argument instead.
+        """
+        if hasattr(self.single_env, name) or name in _ROW_ATTRS:
+            raise ValueError(
+                f"{name!r} is an attribute of the env, fixed when the batch was built; "
+                "make a new vector env with the keyword argument you want"
+            )
+        if not isinstance(values, (list, tuple)):
+            values = [values] * self.num_envs
+        if len(values) != self.num_envs:
+            raise ValueError(
+                f"set_attr({name!r}, ...) needs one value or {self.num_envs} values, "
+                f"got {len(values)}"
+            )
+        self._user_attrs[name] = list(values)
 
     # -- references -------------------------------------------------------------------------
     def _update_sharing(self) -> None:
@@ -100,120 +198,255 @@ class QuadrotorVectorEnv(VectorEnv):
         return self.task.reference(k * TS, tp, self.config.params)
 
     # -- resets -----------------------------------------------------------------------------
-    def _reset_rows(self, rows: np.ndarray, options: dict[str, Any]) -> None:
-        """Fresh episodes for the envs in ``rows`` (bool mask), observation written."""
-        idx = np.flatnonzero(rows)
-        if idx.size == 0:
-            return
-        user_state = options.pop("state", None)
-        states, tp = self.task.sample(self.np_random, idx.size, self.config.params, options)
-        if user_state is not None:
-            states = check_state(user_state, self.config.params, self.num_envs)[idx]
+    def _reset_rows(
+        self, idx: np.ndarray, seeds: list[int | None] | None, options: dict[str, Any]
+    ) -> list[Episode]:
+        """Fresh episodes for the sub-envs ``idx``, observation written; their draws."""
+        opts = check_options(options, self.task.option_keys)
+        states = None
+        if "state" in opts:
+            states = check_state(opts.pop("state"), self.config.params, self.num_envs)
+        episodes = []
+        for i in idx:
+            if seeds is not None and seeds[i] is not None:
+                self._rngs[i], self._seeds[i] = seeding.np_random(seeds[i])
+            row_opts = opts if states is None else {**opts, "state": states[i]}
+            episodes.append(draw_episode(self._rng(i), self.task, self.config, row_opts))
+        tp = np.array([ep.task_params for ep in episodes])
         if self._task_params.shape[1] != tp.shape[1]:
             self._task_params = np.zeros((self.num_envs, tp.shape[1]))
-        self._plant.state[idx] = states
+        self._plant.state[idx] = [ep.state for ep in episodes]
         self._task_params[idx] = tp
+        if self.config.randomize is not None:
+            self._plant.set_vehicle(idx, [ep.vehicle for ep in episodes])
+        for i, ep in zip(idx, episodes, strict=True):
+            self._vehicles[i] = ep.vehicle
         self._k[idx] = 0
         self._plant.last_action[idx] = self.config.params.hover_action
         self._update_sharing()
         refs = self._references(self._k[idx], idx)
-        self._draw_noise()
+        self._noise.restart(idx, np.array([ep.gyro_noise_std for ep in episodes]))
+        self._noise.draw(self._rngs, self._plant.noise, idx)  # type: ignore[arg-type]
         self._plant.observe(refs, idx)
         self._refs[idx] = refs
+        if self.render_mode is not None:
+            for i in idx:
+                self._trails[i] = [self._plant.state[i, :3].copy()]
+        return episodes
 
     def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+        self,
+        *,
+        seed: int | list[int | None] | None = None,
+        options: dict[str, Any] | None = None,
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        super().reset(seed=seed)
-        opts = check_options(options, self.task.option_keys)
-        self._task_params = np.zeros((self.num_envs, 0))
-        self._shared_table = None
-        self._reset_rows(np.ones(self.num_envs, dtype=np.bool_), opts)
-        self._autoreset[:] = False
-        self._plant.flags[:] = False
-        return self._plant.obs.copy(), self._info()
+        n = self.num_envs
+        if seed is None:
+            seeds: list[int | None] = [None] * n
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(n)]
+        elif isinstance(seed, (list, tuple)):
+            if len(seed) != n:
+                raise ValueError(
+                    f"If seeds are passed as a list the length must match num_envs={n} but got "
+                    f"length={len(seed)}."
+                )
+            seeds = list(seed)
+        else:
+            raise ValueError(f"seed must be an int, a list of {n} ints/None, or None; got {seed!r}")
+        opts = dict(options or {})
+        mask = opts.pop("reset_mask", None)
+        if mask is None:
+            rows = np.ones(n, dtype=np.bool_)
+            self._shared_table = None
+            self._task_params = np.zeros((n, 0))
+            self._plant.flags[:] = False
+        else:
+            rows = self._check_mask(mask)
+        idx = np.flatnonzero(rows)
+        episodes = self._reset_rows(idx, seeds, opts)
+        self._autoreset[idx] = False
+        self._started = True
+        info: dict[str, Any] = {}
+        self._add_reset_info(info, rows, episodes)
+        return self._plant.obs.copy(), info
+
+    def _check_mask(self, mask: Any) -> np.ndarray:
+        n = self.num_envs
+        if not isinstance(mask, np.ndarray):
+            raise TypeError(f"`options['reset_mask']` must be a numpy array, got {type(mask)}")
+        if mask.shape != (n,):
+            raise ValueError(
+                f"`options['reset_mask']` must have shape `({n},)`, got {mask.shape}"
+            )
+        if mask.dtype != np.bool_:
+            raise TypeError(f"`options['reset_mask']` must have `dtype=np.bool_`, got {mask.dtype}")
+        if not mask.any():
+            raise ValueError(
+                "`options['reset_mask']` must contain a boolean array with at least one True "
+                f"value, got reset_mask={mask}"
+            )
+        if not self._started and not mask.all():
+            raise ResetNeeded("reset every sub-env once (reset() without reset_mask) first")
+        return mask.copy()
 
     # -- stepping ---------------------------------------------------------------------------
     def step(
         self, actions: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        n = self.num_envs
+        if not self._started:
+            raise ResetNeeded("call reset() before step(): no episode has started")
         a = np.asarray(actions, dtype=np.float64)
-        if a.shape != (self.num_envs, 4):
+        if a.shape != (n, 4):
             raise ValueError(
-                f"actions must have shape ({self.num_envs}, 4) (one row per env, one value in "
+                f"actions must have shape ({n}, 4) (one row per env, one value in "
                 f"[-1, 1] per rotor), got shape {a.shape}"
             )
-        refs = self._references(self._k + 1)
-        self._draw_noise()
-        ok = self._plant.step(a, refs)
-        if not ok:
+        mode = self.autoreset_mode
+        restart = self._autoreset if mode is AutoresetMode.NEXT_STEP else None
+        if mode is AutoresetMode.DISABLED and self._autoreset.any():
+            raise ResetNeeded(
+                f"sub-env(s) {np.flatnonzero(self._autoreset).tolist()} have ended; reset them "
+                "with reset(options={'reset_mask': mask}) before stepping (autoreset is disabled)"
+            )
+        stepping = np.ones(n, dtype=np.bool_) if restart is None else ~restart
+        if restart is not None and restart.any():
+            a = a.copy()
+            a[restart] = 0.0  # their actions are ignored, as SyncVectorEnv ignores them
+        k_next = self._k + 1
+        refs = self._references(k_next)
+        if self._noise.active:
+            self._noise.draw(self._rngs, self._plant.noise, np.flatnonzero(stepping))  # type: ignore[arg-type]
+        if not self._plant.step(a, refs):
             bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1)).tolist()
             raise ValueError(
                 f"actions of env(s) {bad} contain NaN or inf; no state changed. "
                 "Pass finite values in [-1, 1]."
             )
-        self._k += 1
+        self._k = k_next
         self._refs = refs
-        rewards = self._plant.terms[:, -1].copy()
-        terminated = np.asarray(self._plant.flags.any(axis=1), dtype=np.bool_)
+        if self.render_mode is not None:
+            for i in np.flatnonzero(stepping):
+                self._trails[i].append(self._plant.state[i, :3].copy())
+                del self._trails[i][:-300]
+        rewards = self._plant.terms[:, _kernel.T_TOTAL].copy()
+        terminated = self._plant.flags.any(axis=1)
         if self.max_episode_steps is None:
-            truncated = np.zeros(self.num_envs, dtype=np.bool_)
+            truncated = np.zeros(n, dtype=np.bool_)
         else:
-            truncated = (self._k >= self.max_episode_steps) & ~terminated
-        mode = self.metadata["autoreset_mode"]
-        if mode is AutoresetMode.NEXT_STEP:
-            restart = self._autoreset
-            if restart.any():
-                self._reset_rows(restart, {})
-                rewards[restart] = 0.0
-                terminated[restart] = False
-                truncated[restart] = False
-                self._plant.terms[restart] = 0.0
-                self._plant.flags[restart] = False
-            info = self._info()
-            self._autoreset = terminated | truncated
-            return self._plant.obs.copy(), rewards, terminated, truncated, info
-        info = self._info()
-        done = terminated | truncated
-        if done.any():
-            final_obs = np.empty(self.num_envs, dtype=object)
+            truncated = self._k >= self.max_episode_steps
+        info: dict[str, Any] = {}
+        if restart is not None and restart.any():
+            rewards[restart] = 0.0
+            terminated[restart] = False
+            truncated[restart] = False
+            idx = np.flatnonzero(restart)
+            episodes = self._reset_rows(idx, None, {})
+            self._add_step_info(info, stepping)
+            self._add_reset_info(info, restart, episodes)
+        elif mode is AutoresetMode.SAME_STEP and (terminated | truncated).any():
+            done = terminated | truncated
+            final_obs = np.full(n, None, dtype=object)
             for i in np.flatnonzero(done):
                 final_obs[i] = self._plant.obs[i].copy()
-            info["final_obs"] = final_obs
-            info["_final_obs"] = done.copy()
-            info["final_info"] = {k: v.copy() for k, v in info.items() if not k.startswith("_")}
-            info["_final_info"] = done.copy()
-            self._reset_rows(done, {})
+            final_info: dict[str, Any] = {}
+            self._add_step_info(final_info, done)
+            info["final_obs"], info["_final_obs"] = final_obs, done.copy()
+            info["final_info"], info["_final_info"] = final_info, done.copy()
+            self._add_step_info(info, ~done)
+            episodes = self._reset_rows(np.flatnonzero(done), None, {})
+            self._add_reset_info(info, done, episodes)
+        else:
+            self._add_step_info(info, stepping)
+        self._autoreset = terminated | truncated
         return self._plant.obs.copy(), rewards, terminated, truncated, info
 
-    def _draw_noise(self) -> None:
-        if self.config.gyro_noise_std > 0.0:
-            self._plant.noise[:] = self.np_random.normal(
-                0.0, self.config.gyro_noise_std, size=(self.num_envs, 3)
-            )
-
-    def _info(self) -> dict[str, Any]:
-        flags = self._plant.flags.copy()
-        terms = self._plant.terms.copy()
-        info: dict[str, Any] = {
-            "state": self._plant.state.copy(),
-            "reference": self._refs.copy(),
+    # -- info, as SyncVectorEnv builds it from the sub-envs' info dicts ------------------------
+    def _common(self, rows: np.ndarray) -> dict[str, Any]:
+        flags, refs = self._plant.flags, self._refs
+        return {
+            "state": self._plant.state,
+            "reference": {
+                "q": refs[:, _REF["q_ref"]],
+                "omega": refs[:, _REF["omega_ref"]],
+                "domega": refs[:, _REF["domega_ref"]],
+                "z": refs[:, _REF["z_ref"].start],
+                "vz": refs[:, _REF["vz_ref"].start],
+                "vector": refs,
+            },
             "t": self._k * TS,
-            "crashed": flags[:, 0],
-            "diverged": flags[:, 1],
-            "lost_track": flags[:, 2],
+            "crashed": flags[:, _kernel.F_CRASHED],
+            "diverged": flags[:, _kernel.F_DIVERGED],
+            "lost_track": flags[:, _kernel.F_LOST],
         }
-        for j, name in enumerate(_kernel.REWARD_TERMS):
-            info["reward_" + name] = terms[:, j]
-        mask = np.ones(self.num_envs, dtype=np.bool_)
-        for key in list(info):
-            info["_" + key] = mask
-        return info
+
+    def _add_step_info(self, info: dict[str, Any], rows: np.ndarray) -> None:
+        if not rows.any():
+            return
+        part = self._common(rows)
+        terms = self._plant.terms
+        for j, name in enumerate(REWARD_TERMS):
+            part["reward_" + name] = terms[:, j]
+        _merge(info, part, rows)
+
+    def _add_reset_info(
+        self, info: dict[str, Any], rows: np.ndarray, episodes: list[Episode]
+    ) -> None:
+        part = self._common(rows)
+        vehicle = [ep.info() for ep in episodes]
+        idx = np.flatnonzero(rows)
+        columns = {}
+        for key in vehicle[0]:
+            col = np.zeros(self.num_envs)
+            col[idx] = [v[key] for v in vehicle]
+            columns[key] = col
+        part["vehicle"] = columns
+        _merge(info, part, rows)
+
+    def render(self) -> tuple[np.ndarray, ...] | None:  # type: ignore[override]
+        """One RGB frame per sub-env (``render_mode="rgb_array"``)."""
+        if self.render_mode is None:
+            return None
+        from quad_env.render import draw_frame
+
+        return tuple(
+            draw_frame(
+                self._plant.state[i],
+                self._refs[i, _REF["q_ref"]],
+                np.array(self._trails[i]),
+                self.config.params.L,
+            )
+            for i in range(self.num_envs)
+        )
+
+
+def _merge(info: dict[str, Any], part: dict[str, Any], rows: np.ndarray) -> None:
+    """``VectorEnv._add_info`` for a batch: write ``part``'s rows ``rows`` into ``info``.
+
+    ``part`` maps keys to arrays over all sub-envs (or nested dicts of them); like Gymnasium,
+    a key new to ``info`` gets a zero array of its dtype and a ``_key`` mask.
+    """
+    for key, value in part.items():
+        if isinstance(value, dict):
+            _merge(info.setdefault(key, {}), value, rows)
+        else:
+            value = np.asarray(value)
+            array = info.get(key)
+            if array is None:
+                array = np.zeros(value.shape, dtype=value.dtype)
+            array[rows] = value[rows]
+            info[key] = array
+        mask = info.get("_" + key)
+        if mask is None:
+            mask = np.zeros(rows.shape[0], dtype=np.bool_)
+        mask |= rows
+        info["_" + key] = mask
 
 
 @dataclass(frozen=True)
 class VectorEntryPoint:
-    """The ``vector_entry_point`` of a registration (a picklable callable)."""
+    """A callable that builds the vector env of one env class (importable by name)."""
 
     env_class: type[QuadrotorEnv]
 

@@ -72,7 +72,7 @@ def settle_time(env, ctrl, tol_deg=1.0):
 @pytest.mark.parametrize("plant", ["ideal", "full"])
 @pytest.mark.parametrize("name", ["geometric", "pid"])
 def test_hover_from_30_degrees_settles_within_1_degree_in_under_1s(name, plant):
-    env = gym.make("quad_env/Hover-v0", plant=plant)
+    env = gym.make("quad_env/Hover-v1", plant=plant)
     t = settle_time(env, controllers.make(name, env))
     print(f"{name} {plant}: settled within 1 deg after {t:.2f} s")
     assert t < 1.0
@@ -81,7 +81,7 @@ def test_hover_from_30_degrees_settles_within_1_degree_in_under_1s(name, plant):
 @pytest.mark.parametrize("plant", ["ideal", "full"])
 @pytest.mark.parametrize("name", ["geometric", "pid"])
 def test_attitude_tracking_rms_after_2s_is_at_most_3_degrees(name, plant):
-    env = gym.make("quad_env/AttitudeTracking-v0", plant=plant)
+    env = gym.make("quad_env/AttitudeTracking-v1", plant=plant)
     ctrl = controllers.make(name, env)
     obs, _ = env.reset(seed=0)
     errs = []
@@ -100,7 +100,7 @@ def test_attitude_tracking_rms_after_2s_is_at_most_3_degrees(name, plant):
 @pytest.mark.parametrize("name", ["geometric", "pid"])
 def test_flip_outcome_is_recorded(name, plant, record_property):
     """Whether each baseline completes the 1 s roll flip is measured, not asserted."""
-    env = gym.make("quad_env/Flip-v0", plant=plant)
+    env = gym.make("quad_env/Flip-v1", plant=plant)
     ctrl = controllers.make(name, env)
     obs, _ = env.reset(seed=0)
     lowest_z_axis, failed = 1.0, False

@@ -43,7 +43,7 @@ def rotor_sequence(n_steps, seed=3):
 
 
 def test_ideal_plant_matches_solve_ivp_over_2s():
-    env = gym.make("quad_env/Hover-v0", plant="ideal", max_episode_steps=1000)
+    env = gym.make("quad_env/Hover-v1", plant="ideal", max_episode_steps=1000)
     x0 = dynamics.hover_state(P)
     x0[10:13] = [0.4, -0.3, 0.2]
     env.reset(seed=0, options={"state": x0})
@@ -67,7 +67,7 @@ def test_ideal_plant_matches_solve_ivp_over_2s():
 
 def test_hover_speed_holds_hover_exactly():
     for plant in quad_env.PLANTS:
-        env = gym.make("quad_env/Flip-v0", plant=plant, flip_start=10.0)
+        env = gym.make("quad_env/Flip-v1", plant=plant, flip_start=10.0)
         env.reset(seed=0)
         x0 = env.unwrapped.state
         a = np.full(4, P.hover_action)
@@ -77,7 +77,7 @@ def test_hover_speed_holds_hover_exactly():
 
 
 def test_zero_torque_tumbling_conserves_angular_momentum_and_energy():
-    env = gym.make("quad_env/Hover-v0", plant="ideal")
+    env = gym.make("quad_env/Hover-v1", plant="ideal")
     x0 = dynamics.hover_state(P, altitude=50.0)
     x0[10:13] = [3.0, -1.5, 2.0]  # about no principal axis
     env.reset(seed=0, options={"state": x0})
@@ -107,14 +107,14 @@ def test_pure_roll_command_gives_gamma_x_over_ix():
     assert deriv[10] == pytest.approx(gamma_x / P.Ix, rel=1e-12)
     assert abs(deriv[11]) < 1e-12 and abs(deriv[12]) < 1e-12
     # through the env: Ω_x(Ts) = Γx/Ix · Ts exactly, as (JΩ) × Ω = 0 for a pure roll
-    env = gym.make("quad_env/Hover-v0", plant="ideal")
+    env = gym.make("quad_env/Hover-v1", plant="ideal")
     env.reset(seed=0, options={"state": x0})
     env.step(2 * omega / P.omega_max - 1)
     assert env.unwrapped.state[10] == pytest.approx(gamma_x / P.Ix * 0.01, rel=1e-12)
 
 
 def test_motor_reaches_63_percent_at_one_time_constant():
-    env = gym.make("quad_env/Hover-v0", plant="full", max_tilt=0.0, max_rate=0.0)
+    env = gym.make("quad_env/Hover-v1", plant="full", max_tilt=0.0, max_rate=0.0)
     x0 = dynamics.hover_state(P)
     w0 = x0[13]
     env.reset(seed=0, options={"state": x0})

@@ -41,15 +41,15 @@ def rollout(env_id, seed, actions, **kwargs):
 def test_same_seed_and_actions_give_bit_identical_trajectories():
     actions = np.random.default_rng(0).uniform(-0.2, 0.6, size=(120, 4))
     kw = {"gyro_noise_std": 0.01}
-    a = rollout("quad_env/Hover-v0", 7, actions, **kw)
-    b = rollout("quad_env/Hover-v0", 7, actions, **kw)
-    c = rollout("quad_env/Hover-v0", 8, actions, **kw)
+    a = rollout("quad_env/Hover-v1", 7, actions, **kw)
+    b = rollout("quad_env/Hover-v1", 7, actions, **kw)
+    c = rollout("quad_env/Hover-v1", 8, actions, **kw)
     assert a.tobytes() == b.tobytes()
     assert a.tobytes() != c.tobytes()
 
 
 def test_env_pickles_and_continues_identically():
-    env = gym.make("quad_env/Flip-v0", gyro_noise_std=0.02)
+    env = gym.make("quad_env/Flip-v1", gyro_noise_std=0.02)
     env.reset(seed=3)
     for _ in range(60):
         env.step(np.full(4, 0.4))
@@ -75,7 +75,7 @@ def test_reward_is_the_sum_of_its_info_terms(env_id):
 
 
 def test_reward_terms_match_their_equation():
-    env = gym.make("quad_env/AttitudeTracking-v0")
+    env = gym.make("quad_env/AttitudeTracking-v1")
     env.reset(seed=0)
     a0 = np.full(4, P.hover_action)
     env.step(a0)
@@ -93,7 +93,7 @@ def test_reward_terms_match_their_equation():
 
 
 def test_observation_fields_read_by_name_are_the_state():
-    env = gym.make("quad_env/Hover-v0")
+    env = gym.make("quad_env/Hover-v1")
     obs, info = env.reset(seed=5)
     s = info["state"]
     np.testing.assert_allclose(OBS.get(obs, "q"), s[6:10], atol=1e-7)
@@ -107,7 +107,7 @@ def test_observation_fields_read_by_name_are_the_state():
 
 
 def test_crash_on_the_ground_terminates_with_penalty():
-    env = gym.make("quad_env/Flip-v0")
+    env = gym.make("quad_env/Flip-v1")
     env.reset(seed=0)
     for _ in range(300):
         _, _reward, term, _trunc, info = env.step(-np.ones(4))  # rotors off: free fall from 2.5 m
@@ -119,7 +119,7 @@ def test_crash_on_the_ground_terminates_with_penalty():
 
 
 def test_divergence_flag_on_excessive_rate():
-    env = gym.make("quad_env/Hover-v0")
+    env = gym.make("quad_env/Hover-v1")
     x0 = dynamics.hover_state(P)
     x0[10] = 99.9
     env.reset(seed=0, options={"state": x0})
@@ -129,7 +129,7 @@ def test_divergence_flag_on_excessive_rate():
 
 
 def test_state_round_trips_through_reset_option_and_is_a_copy():
-    env = gym.make("quad_env/Hover-v0")
+    env = gym.make("quad_env/Hover-v1")
     x0 = dynamics.hover_state(P)
     x0[:3] = [1.0, -2.0, 3.0]
     env.reset(options={"state": x0})
@@ -140,7 +140,7 @@ def test_state_round_trips_through_reset_option_and_is_a_copy():
 
 
 def test_time_limits_come_from_registration():
-    env = gym.make("quad_env/Flip-v0")
+    env = gym.make("quad_env/Flip-v1")
     env.reset(seed=0)
     a = np.full(4, P.hover_action)
     for k in range(300):
@@ -151,7 +151,7 @@ def test_time_limits_come_from_registration():
 
 
 def test_render_rgb_array_draws_a_frame():
-    env = gym.make("quad_env/Flip-v0", render_mode="rgb_array")
+    env = gym.make("quad_env/Flip-v1", render_mode="rgb_array")
     env.reset(seed=0)
     for _ in range(80):
         env.step(np.array([0.6, 0.6, 0.2, 0.2]))
@@ -164,7 +164,7 @@ def test_render_rgb_array_draws_a_frame():
 
 # -- bad input: one clear error each ----------------------------------------------------
 def test_nan_action_raises_and_leaves_state_unchanged():
-    env = gym.make("quad_env/Hover-v0")
+    env = gym.make("quad_env/Hover-v1")
     env.reset(seed=0)
     before = env.unwrapped.state
     with pytest.raises(ValueError, match=r"NaN or inf.*state is unchanged"):
@@ -175,7 +175,7 @@ def test_nan_action_raises_and_leaves_state_unchanged():
 
 
 def test_wrong_action_shape_raises():
-    env = gym.make("quad_env/Hover-v0").unwrapped
+    env = gym.make("quad_env/Hover-v1").unwrapped
     env.reset(seed=0)
     with pytest.raises(ValueError, match=r"action must have shape \(4,\)"):
         env.step(np.zeros(3))
@@ -183,11 +183,11 @@ def test_wrong_action_shape_raises():
 
 def test_unknown_keyword_and_plant_name_raise():
     with pytest.raises(TypeError, match=r"unknown keyword argument\(s\) \['colour'\].*plant"):
-        gym.make("quad_env/Flip-v0", colour="red")
+        gym.make("quad_env/Flip-v1", colour="red")
     with pytest.raises(
         ValueError, match=r"unknown plant 'real'; valid plants: \['full', 'ideal'\]"
     ):
-        gym.make("quad_env/Flip-v0", plant="real")
+        gym.make("quad_env/Flip-v1", plant="real")
 
 
 @pytest.mark.parametrize(
@@ -206,12 +206,12 @@ def test_unknown_keyword_and_plant_name_raise():
 @pytest.mark.filterwarnings("ignore:.*render_mode")
 def test_invalid_env_arguments_raise(kwargs, match):
     with pytest.raises(ValueError, match=match):
-        gym.make("quad_env/Flip-v0", **kwargs)
+        gym.make("quad_env/Flip-v1", **kwargs)
 
 
 def test_invalid_parameters_through_the_env():
     with pytest.raises(ValueError, match=r"QuadrotorParams\.kt="):
-        gym.make("quad_env/Hover-v0", params=QuadrotorParams(kt=-1.0))
+        gym.make("quad_env/Hover-v1", params=QuadrotorParams(kt=-1.0))
 
 
 @pytest.mark.parametrize(
@@ -224,13 +224,13 @@ def test_invalid_parameters_through_the_env():
     ],
 )
 def test_bad_state_option_raises(state, match):
-    env = gym.make("quad_env/Hover-v0")
+    env = gym.make("quad_env/Hover-v1")
     with pytest.raises(ValueError, match=match):
         env.reset(options={"state": state})
 
 
 def test_unknown_reset_option_raises():
-    env = gym.make("quad_env/Flip-v0")
+    env = gym.make("quad_env/Flip-v1")
     with pytest.raises(ValueError, match=r"unknown reset option\(s\) \['speed'\]"):
         env.reset(options={"speed": 1})
     _, info = env.reset(options={"flip_duration": 0.6, "axis": "y"})
@@ -238,7 +238,7 @@ def test_unknown_reset_option_raises():
 
 
 def test_max_attitude_error_ends_the_episode_as_lost_track():
-    env = gym.make("quad_env/Flip-v0", max_attitude_error=0.3)
+    env = gym.make("quad_env/Flip-v1", max_attitude_error=0.3)
     env.reset(seed=0)
     for _ in range(300):
         _, _, term, _, info = env.step(np.full(4, P.hover_action))  # ignores the flip
@@ -248,4 +248,4 @@ def test_max_attitude_error_ends_the_episode_as_lost_track():
     assert term and info["lost_track"] and not info["crashed"] and theta > 0.3
     assert info["reward_crash"] == -100.0
     with pytest.raises(ValueError, match="max_attitude_error must be in"):
-        gym.make("quad_env/Flip-v0", max_attitude_error=4.0)
+        gym.make("quad_env/Flip-v1", max_attitude_error=4.0)

@@ -19,7 +19,7 @@ START = 0.5
 def test_open_loop_feed_forward_reproduces_the_plan_on_the_ideal_plant(axis, duration):
     plan = plan_flip(duration, axis)
     env = gym.make(
-        "quad_env/Flip-v0",
+        "quad_env/Flip-v1",
         plant="ideal",
         axis=axis,
         flip_duration=duration,
@@ -63,9 +63,9 @@ def test_too_short_a_flip_is_refused_with_the_shortest_duration():
     with pytest.raises(ValueError, match=r"needs flip_duration >= 0\.\d+ s"):
         plan_flip(0.2, "x")
     with pytest.raises(ValueError, match="needs flip_duration"):
-        gym.make("quad_env/Flip-v0", reference="planned", flip_duration=0.2)
+        gym.make("quad_env/Flip-v1", reference="planned", flip_duration=0.2)
     with pytest.raises(ValueError, match=r"reference must be one of \['paper', 'planned'\]"):
-        gym.make("quad_env/Flip-v0", reference="optimal")
+        gym.make("quad_env/Flip-v1", reference="optimal")
 
 
 def test_physical_limit_table_is_the_shared_one():
@@ -79,7 +79,7 @@ def test_physical_limit_table_is_the_shared_one():
 
 @pytest.mark.parametrize(("duration", "max_loss"), [(1.0, 0.15), (0.5, 0.25)])
 def test_tabulated_planned_roll_flip_loses_little_altitude_on_the_full_plant(duration, max_loss):
-    env = gym.make("quad_env/Flip-v0", plant="full", flip_duration=duration, reference="planned")
+    env = gym.make("quad_env/Flip-v1", plant="full", flip_duration=duration, reference="planned")
     ctrl = controllers.make("tabulated", env, progress=False)
     obs, _ = env.reset(seed=0)
     quats, z, failed, done = [], [], False, False

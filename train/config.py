@@ -19,8 +19,8 @@ ALGOS = ("ppo", "sac")
 class Args:
     """Train a Stable-Baselines3 policy on a quad_env task."""
 
-    env_id: str = "quad_env/Flip-v0"
-    """task id (quad_env/AttitudeTracking-v0, quad_env/Flip-v0, quad_env/Hover-v0)"""
+    env_id: str = "quad_env/Flip-v1"
+    """task id (quad_env/AttitudeTracking-v1, quad_env/Flip-v1, quad_env/Hover-v1)"""
     env_kwargs: str = "{}"
     """JSON of env keyword arguments, e.g. '{"plant": "full", "axis": "random"}'"""
     algo: str = "ppo"

@@ -30,7 +30,7 @@ _SAC_FLIP: dict[str, Any] = {
 
 #: task id → algorithm → keyword arguments of the SB3 algorithm.
 HYPERPARAMS: dict[str, dict[str, dict[str, Any]]] = {
-    "quad_env/Flip-v0": {"ppo": _PPO_FLIP, "sac": _SAC_FLIP},
-    "quad_env/AttitudeTracking-v0": {"ppo": _PPO_FLIP, "sac": _SAC_FLIP},
-    "quad_env/Hover-v0": {"ppo": _PPO_FLIP, "sac": _SAC_FLIP},
+    "quad_env/Flip-v1": {"ppo": _PPO_FLIP, "sac": _SAC_FLIP},
+    "quad_env/AttitudeTracking-v1": {"ppo": _PPO_FLIP, "sac": _SAC_FLIP},
+    "quad_env/Hover-v1": {"ppo": _PPO_FLIP, "sac": _SAC_FLIP},
 }

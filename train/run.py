@@ -82,7 +82,7 @@ def evaluate_success(model_dir: Path, args: Args, episodes: int, seed: int) -> d
             failed = failed or info["crashed"] or info["diverged"]
             done = term or trunc
         returns.append(total)
-        if args.env_id.endswith("Flip-v0"):
+        if args.env_id.endswith("Flip-v1"):
             task_params = env.unwrapped._task_params  # type: ignore[attr-defined]
             axis = "xy"[int(task_params[0, 0])]
             n = int(task_params[0, 1])

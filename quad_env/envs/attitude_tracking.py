@@ -1,4 +1,4 @@
-"""quad_env/AttitudeTracking-v0: the paper's test 1, tracking roll, pitch, yaw 0.5 sin(t − i)."""
+"""quad_env/AttitudeTracking-v1: the paper's test 1, tracking roll, pitch, yaw 0.5 sin(t − i)."""
 
 from __future__ import annotations
 
@@ -6,10 +6,12 @@ from typing import Any
 
 import numpy as np
 
-from quad_env.core import COMMON_DOC, QuadrotorEnv
 from quad_env.dynamics import hover_state
+from quad_env.env import QuadrotorEnv, env_doc
 from quad_env.params import QuadrotorParams
 from quad_env.references import PAPER_ALTITUDE, tracking_reference
+from quad_env.task import check_number
+from quad_env.vector import VectorEntryPoint
 
 
 class TrackingTask:
@@ -18,12 +20,9 @@ class TrackingTask:
     option_keys: tuple[str, ...] = ()
 
     def __init__(self, amplitude: float, frequency: float, altitude: float) -> None:
-        for name, value in (("amplitude", amplitude), ("frequency", frequency)):
-            if not np.isfinite(value) or value < 0:
-                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-        if not np.isfinite(altitude) or not 0 < altitude <= 50:
-            raise ValueError(f"altitude must be in (0, 50] m, got {altitude!r}")
-        self.amplitude, self.frequency, self.altitude = amplitude, frequency, altitude
+        self.amplitude = check_number("amplitude", amplitude, 0, np.pi, unit="rad")
+        self.frequency = check_number("frequency", frequency, 0, 100, unit="rad/s")
+        self.altitude = check_number("altitude", altitude, 0, 50, low_open=True, unit="m")
 
     def sample(
         self, rng: np.random.Generator, n: int, params: QuadrotorParams, options: dict[str, Any]
@@ -39,35 +38,7 @@ class TrackingTask:
 
 
 class AttitudeTrackingEnv(QuadrotorEnv):
-    """Track the paper's roll-pitch-yaw reference while holding altitude (paper test 1).
-
-    ## Description
-
-    Section 4 of "A numerical approach for attitude control of a quadrotor": the attitude
-    reference is built from Z-Y-X Euler angles ``roll = A sin(w t − 1)``,
-    ``pitch = A sin(w t − 2)``, ``yaw = A sin(w t − 3)`` (A = 0.5 rad, w = 1 rad/s), with the
-    exact body rates and angular accelerations of that motion as feed-forward; the altitude
-    set point is held at 2.5 m.
-
-    ## Starting State
-
-    Level hover at rest at the set-point altitude, rotors at the hover speed. The reference
-    starts at roll −0.42, pitch −0.45, yaw −0.07 rad, so the first second is a transient.
-
-    ## Arguments (this task)
-
-    | keyword | default | meaning |
-    |---------|---------|---------|
-    | amplitude | 0.5 | A, rad |
-    | frequency | 1.0 | w, rad/s |
-    | altitude | 2.5 | altitude set point, m |
-
-    Registered with ``max_episode_steps=1000`` (10 s).
-
-    ## Version History
-
-    * v0: initial version.
-    """
+    """Track the paper's roll-pitch-yaw reference while holding altitude (paper test 1)."""
 
     horizon = 10.0
 
@@ -82,4 +53,35 @@ class AttitudeTrackingEnv(QuadrotorEnv):
         super().__init__(TrackingTask(amplitude, frequency, altitude), **kwargs)
 
 
-AttitudeTrackingEnv.__doc__ = (AttitudeTrackingEnv.__doc__ or "") + COMMON_DOC
+AttitudeTrackingEnv.__doc__ = env_doc(
+    AttitudeTrackingEnv.__doc__ or "",
+    description="""
+    Section 4 of "A numerical approach for attitude control of a quadrotor": the attitude
+    reference is built from Z-Y-X Euler angles ``roll = A sin(w t − 1)``,
+    ``pitch = A sin(w t − 2)``, ``yaw = A sin(w t − 3)`` (A = 0.5 rad, w = 1 rad/s), with the
+    exact body rates and angular accelerations of that motion as feed-forward; the altitude
+    set point is held at 2.5 m.
+""",
+    starting_state="""
+    Level hover at rest at the set-point altitude, rotors at the nominal hover speed. The
+    reference starts at roll −0.42, pitch −0.45, yaw −0.07 rad, so the first second is a
+    transient.
+""",
+    arguments="""
+    | keyword | default | meaning |
+    |---------|---------|---------|
+    | amplitude | 0.5 | A, rad |
+    | frequency | 1.0 | w, rad/s |
+    | altitude | 2.5 | altitude set point, m |
+
+    Registered with ``max_episode_steps=1000`` (10 s).
+""",
+    history="""
+    * v1: reward re-weighted (see Rewards); nominal vs true vehicle (``randomize``);
+      ``info["vehicle"]``; the vector env returns what ``SyncVectorEnv`` returns.
+    * v0: initial version.
+""",
+)
+
+#: ``vector_entry_point`` of the registration.
+make_vector = VectorEntryPoint(AttitudeTrackingEnv)

@@ -1,4 +1,4 @@
-"""quad_env/Flip-v0: the paper's test 2, hover at 2.5 m and n full turns about body x or y."""
+"""quad_env/Flip-v1: the paper's test 2, hover at 2.5 m and n full turns about body x or y."""
 
 from __future__ import annotations
 
@@ -6,18 +6,24 @@ from typing import Any
 
 import numpy as np
 
-from quad_env.core import COMMON_DOC, QuadrotorEnv
 from quad_env.dynamics import hover_state
-from quad_env.params import QuadrotorParams
+from quad_env.env import QuadrotorEnv, env_doc
+from quad_env.params import TS, QuadrotorParams
 from quad_env.planner import plan_flip
+from quad_env.plant import RATE_LIMIT
 from quad_env.references import FLIP_AXES, PAPER_ALTITUDE, flip_reference, pack_reference
 from quad_env.rotations import body_z_axis, quat_to_matrix
+from quad_env.task import check_number
+from quad_env.vector import VectorEntryPoint
 
 #: Flip references: the paper's (altitude set point held) or planned (:mod:`quad_env.planner`).
 REFERENCES = ("paper", "planned")
 
 #: Time given after the flip to settle, s (sets the registered episode length with the defaults).
 SETTLE_TIME = 1.5
+
+#: Peak of the minimum-jerk rate profile over its mean: max s'(τ) = 15/8.
+PEAK_RATE_FACTOR = 1.875
 
 
 class FlipTask:
@@ -45,14 +51,17 @@ class FlipTask:
         self.axis_choices = sorted(FLIP_AXES) if axis == "random" else [axis]
         self.flip_choices = list(n_flips) if isinstance(n_flips, (tuple, list)) else [n_flips]
         if isinstance(flip_duration, (tuple, list)):
-            if len(flip_duration) != 2 or not flip_duration[0] <= flip_duration[1]:
+            if len(flip_duration) != 2:
                 raise ValueError(
-                    f"flip_duration as a range must be (low, high) with low <= high, got "
-                    f"{flip_duration!r}"
+                    f"flip_duration as a range must be (low, high), got {flip_duration!r}"
                 )
-            self.duration_range = (float(flip_duration[0]), float(flip_duration[1]))
+            low, high = (check_number("flip_duration", d, 0.05, 20, unit="s") for d in flip_duration)
+            if low > high:
+                raise ValueError(f"flip_duration range needs low <= high, got {flip_duration!r}")
+            self.duration_range = (low, high)
         else:
-            self.duration_range = (float(flip_duration), float(flip_duration))
+            d = check_number("flip_duration", flip_duration, 0.05, 20, unit="s")
+            self.duration_range = (d, d)
         if not self.flip_choices:
             raise ValueError("n_flips needs at least one value")
         for ax in self.axis_choices:
@@ -80,12 +89,18 @@ class FlipTask:
             )
         if isinstance(n_flips, bool) or not isinstance(n_flips, (int, np.integer)) or n_flips < 1:
             raise ValueError(f"n_flips must be an integer >= 1, got {n_flips!r}")
-        if not np.isfinite(flip_duration) or not 0.05 <= flip_duration <= 20:
-            raise ValueError(f"flip_duration must be in [0.05, 20] s, got {flip_duration!r}")
-        if not np.isfinite(flip_start) or not 0 <= flip_start <= 60:
-            raise ValueError(f"flip_start must be in [0, 60] s, got {flip_start!r}")
-        if not np.isfinite(altitude) or not 0 < altitude <= 50:
-            raise ValueError(f"altitude must be in (0, 50] m, got {altitude!r}")
+        flip_duration = check_number("flip_duration", flip_duration, 0.05, 20, unit="s")
+        flip_start = check_number("flip_start", flip_start, 0, 60, unit="s")
+        altitude = check_number("altitude", altitude, 0, 50, low_open=True, unit="m")
+        peak = PEAK_RATE_FACTOR * 2 * np.pi * n_flips / flip_duration
+        if peak >= RATE_LIMIT:
+            most = int(RATE_LIMIT * flip_duration / (PEAK_RATE_FACTOR * 2 * np.pi))
+            raise ValueError(
+                f"n_flips={n_flips} in flip_duration={flip_duration:g} s asks for a peak rate of "
+                f"{peak:.4g} rad/s, at or above the {RATE_LIMIT:g} rad/s at which an episode ends "
+                f"as diverged; use at most {most} turns in {flip_duration:g} s or a longer "
+                "flip_duration"
+            )
         return np.array(
             [FLIP_AXES[axis], n_flips, flip_start, flip_duration, altitude], dtype=float
         )
@@ -162,49 +177,7 @@ def planned_reference(
 
 
 class FlipEnv(QuadrotorEnv):
-    """Hover, then flip: ``n_flips`` full turns of the reference about body x or y (paper test 2).
-
-    ## Description
-
-    The paper's second test: "a single flip about the x-axis. The pitch and yaw angle are
-    driven to zeros while the roll angle was tracking a rotating trajectory", with the
-    altitude held at 2.5 m. The reference angle is ``θ(t) = 2π n s((t − t0)/T)`` with the
-    minimum-jerk profile ``s(τ) = 10τ³ − 15τ⁴ + 6τ⁵``, so the desired rate and angular
-    acceleration (in the observation as feed-forward) start and end at zero. The peak desired
-    rate is 1.875 · 2π n / T (11.8 rad/s for the default 1 s flip). The altitude set point
-    stays fixed (the paper's reference); no thrust feed-forward is given.
-
-    A flip is complete when the body z axis has passed through inverted and come back level:
-    the integrated rate alone can be fooled by coning.
-
-    ## Starting State
-
-    Level hover at rest at the altitude set point, rotors at the hover speed.
-
-    ## Arguments (this task)
-
-    | keyword | default | meaning |
-    |---------|---------|---------|
-    | axis | "x" | body axis of the rotation, "x" (roll), "y" (pitch) or "random" |
-    | n_flips | 1 | number of full turns (a tuple: drawn per episode from it) |
-    | flip_duration | 1.0 | T, s, time for all n turns (a (low, high) tuple: uniform) |
-    | flip_start | 0.5 | t0, s |
-    | altitude | 2.5 | altitude set point, m |
-    | reference | "paper" | "paper" or "planned" (below) |
-
-    ``reference="paper"`` is the angle above with the altitude set point held and no thrust
-    feed-forward. ``reference="planned"`` is the manoeuvre of ``quad_env.planner.plan_flip``
-    (boost, rotate, coast, stop, recover, rotors within 5 % of their limits) with its own
-    altitude, vertical velocity and acceleration, thrust and torque feed-forward.
-
-    ``reset(options=...)`` accepts ``axis``, ``n_flips``, ``flip_start`` and ``flip_duration``
-    for one episode. Registered with ``max_episode_steps=300`` (3 s: 0.5 s hover, 1 s flip,
-    1.5 s to settle); a longer flip needs a longer limit (``gym.make(..., max_episode_steps=N)``).
-
-    ## Version History
-
-    * v0: initial version.
-    """
+    """Hover, then flip: ``n_flips`` full turns of the reference about body x or y (paper test 2)."""
 
     def __init__(
         self,
@@ -221,8 +194,66 @@ class FlipEnv(QuadrotorEnv):
         self.horizon = task.longest + SETTLE_TIME
         super().__init__(task, **kwargs)
 
+    def check_time_limit(self, max_episode_steps: int | None) -> None:
+        task: FlipTask = self.task  # type: ignore[assignment]
+        if max_episode_steps is not None and task.longest > max_episode_steps * TS + 1e-9:
+            need = int(np.ceil((task.longest + SETTLE_TIME) / TS))
+            raise ValueError(
+                f"the flip ends at flip_start + flip_duration = {task.longest:g} s, after the "
+                f"episode's time limit of {max_episode_steps * TS:g} s (max_episode_steps="
+                f"{max_episode_steps}); pass max_episode_steps >= {need} (the flip and "
+                f"{SETTLE_TIME:g} s to settle)"
+            )
 
-FlipEnv.__doc__ = (FlipEnv.__doc__ or "") + COMMON_DOC
+
+FlipEnv.__doc__ = env_doc(
+    FlipEnv.__doc__ or "",
+    description="""
+    The paper's second test: "a single flip about the x-axis. The pitch and yaw angle are
+    driven to zeros while the roll angle was tracking a rotating trajectory", with the
+    altitude held at 2.5 m. The reference angle is ``θ(t) = 2π n s((t − t0)/T)`` with the
+    minimum-jerk profile ``s(τ) = 10τ³ − 15τ⁴ + 6τ⁵``, so the desired rate and angular
+    acceleration (in the observation as feed-forward) start and end at zero. The peak desired
+    rate is 1.875 · 2π n / T (11.8 rad/s for the default 1 s flip) and must stay below the
+    100 rad/s at which an episode ends as diverged. The altitude set point stays fixed (the
+    paper's reference), so following the flip costs altitude; no thrust feed-forward is given.
+
+    ``reference="planned"`` follows instead the manoeuvre of ``quad_env.planner.plan_flip``
+    (boost, rotate, coast, stop, recover, rotors within 5 % of their limits) with its own
+    altitude, vertical velocity and acceleration, thrust and torque feed-forward, planned for
+    the nominal vehicle.
+
+    A flip is complete when the body z axis has passed through inverted and come back level
+    (``quad_env.envs.flip.flip_completed``): the integrated rate alone can be fooled by coning.
+""",
+    starting_state="""
+    Level hover at rest at the altitude set point, rotors at the nominal vehicle's hover speed.
+""",
+    arguments="""
+    | keyword | default | meaning |
+    |---------|---------|---------|
+    | axis | "x" | body axis of the rotation, "x" (roll), "y" (pitch) or "random" |
+    | n_flips | 1 | number of full turns (a tuple: drawn per episode from it) |
+    | flip_duration | 1.0 | T, s, time for all n turns (a (low, high) tuple: uniform) |
+    | flip_start | 0.5 | t0, s |
+    | altitude | 2.5 | altitude set point, m |
+    | reference | "paper" | "paper" or "planned" (see Description) |
+
+    ``reset(options=...)`` accepts ``axis``, ``n_flips``, ``flip_start`` and ``flip_duration``
+    for one episode. Registered with ``max_episode_steps=300`` (3 s: 0.5 s hover, 1 s flip,
+    1.5 s to settle); a longer flip needs a longer limit (``gym.make(..., max_episode_steps=N)``;
+    the vector env refuses a limit that cuts the flip off).
+""",
+    history="""
+    * v1: reward re-weighted so flipping beats hovering (√(θ/π) attitude term, see Rewards);
+      ``params`` is the nominal vehicle and ``randomize`` draws the true one; ``info["vehicle"]``;
+      the vector env returns what ``SyncVectorEnv`` returns.
+    * v0: initial version.
+""",
+)
+
+#: ``vector_entry_point`` of the registration.
+make_vector = VectorEntryPoint(FlipEnv)
 
 
 def flip_turns(quats: np.ndarray, axis: str = "x") -> float:

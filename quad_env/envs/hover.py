@@ -1,4 +1,4 @@
-"""quad_env/Hover-v0: recover level hover from a random attitude and body rates."""
+"""quad_env/Hover-v1: recover level hover from a random attitude and body rates."""
 
 from __future__ import annotations
 
@@ -6,11 +6,13 @@ from typing import Any
 
 import numpy as np
 
-from quad_env.core import COMMON_DOC, QuadrotorEnv
 from quad_env.dynamics import QUAT, RATE, hover_state
+from quad_env.env import QuadrotorEnv, env_doc
 from quad_env.params import QuadrotorParams
 from quad_env.references import PAPER_ALTITUDE, hover_reference
 from quad_env.rotations import quat_exp, quat_mul
+from quad_env.task import check_number
+from quad_env.vector import VectorEntryPoint
 
 
 class HoverTask:
@@ -23,13 +25,9 @@ class HoverTask:
     option_keys: tuple[str, ...] = ()
 
     def __init__(self, max_tilt: float, max_rate: float, altitude: float) -> None:
-        if not np.isfinite(max_tilt) or not 0 <= max_tilt <= np.pi:
-            raise ValueError(f"max_tilt must be in [0, π] rad, got {max_tilt!r}")
-        if not np.isfinite(max_rate) or not 0 <= max_rate <= 50:
-            raise ValueError(f"max_rate must be in [0, 50] rad/s, got {max_rate!r}")
-        if not np.isfinite(altitude) or not 0 < altitude <= 50:
-            raise ValueError(f"altitude must be in (0, 50] m, got {altitude!r}")
-        self.max_tilt, self.max_rate, self.altitude = max_tilt, max_rate, altitude
+        self.max_tilt = check_number("max_tilt", max_tilt, 0, np.pi, unit="rad")
+        self.max_rate = check_number("max_rate", max_rate, 0, 50, unit="rad/s")
+        self.altitude = check_number("altitude", altitude, 0, 50, low_open=True, unit="m")
 
     def sample(
         self, rng: np.random.Generator, n: int, params: QuadrotorParams, options: dict[str, Any]
@@ -52,34 +50,7 @@ class HoverTask:
 
 
 class HoverEnv(QuadrotorEnv):
-    """Recover level hover at the set-point altitude from a random attitude and body rates.
-
-    ## Description
-
-    Each episode starts tilted by up to ``max_tilt`` (uniform over the disc of tilt vectors)
-    about a random horizontal axis, at a random heading, spinning at up to ``max_rate`` about
-    each body axis. The reference is level at the initial heading with zero rates, the
-    altitude set point at 2.5 m.
-
-    ## Starting State
-
-    Position (0, 0, altitude), velocity zero, rotors at hover speed, attitude and rates random
-    as above (drawn from ``env.np_random``).
-
-    ## Arguments (this task)
-
-    | keyword | default | meaning |
-    |---------|---------|---------|
-    | max_tilt | π/6 | largest initial tilt, rad (30°) |
-    | max_rate | 1.0 | largest initial |Ω_i|, rad/s |
-    | altitude | 2.5 | altitude set point, m |
-
-    Registered with ``max_episode_steps=300`` (3 s).
-
-    ## Version History
-
-    * v0: initial version.
-    """
+    """Recover level hover at the set-point altitude from a random attitude and body rates."""
 
     horizon = 3.0
 
@@ -94,4 +65,33 @@ class HoverEnv(QuadrotorEnv):
         super().__init__(HoverTask(max_tilt, max_rate, altitude), **kwargs)
 
 
-HoverEnv.__doc__ = (HoverEnv.__doc__ or "") + COMMON_DOC
+HoverEnv.__doc__ = env_doc(
+    HoverEnv.__doc__ or "",
+    description="""
+    Each episode starts tilted by up to ``max_tilt`` (uniform over the disc of tilt vectors)
+    about a random horizontal axis, at a random heading, spinning at up to ``max_rate`` about
+    each body axis. The reference is level at the initial heading with zero rates, the
+    altitude set point at 2.5 m: the task is tilt and rate recovery.
+""",
+    starting_state="""
+    Position (0, 0, altitude), velocity zero, rotors at the nominal hover speed, attitude and
+    rates random as above (drawn from ``env.np_random``).
+""",
+    arguments="""
+    | keyword | default | meaning |
+    |---------|---------|---------|
+    | max_tilt | π/6 | largest initial tilt, rad (30°) |
+    | max_rate | 1.0 | largest initial magnitude of each Ω_i, rad/s |
+    | altitude | 2.5 | altitude set point, m |
+
+    Registered with ``max_episode_steps=300`` (3 s).
+""",
+    history="""
+    * v1: reward re-weighted (see Rewards); nominal vs true vehicle (``randomize``);
+      ``info["vehicle"]``; the vector env returns what ``SyncVectorEnv`` returns.
+    * v0: initial version.
+""",
+)
+
+#: ``vector_entry_point`` of the registration.
+make_vector = VectorEntryPoint(HoverEnv)

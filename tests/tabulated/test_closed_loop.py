@@ -27,7 +27,7 @@ def episode(env, ctrl, seed=0):
 
 @pytest.mark.parametrize(("plant", "bound_deg"), [("ideal", 1.0), ("full", 2.0)])
 def test_attitude_tracking_rms_after_2s(plant, bound_deg):
-    env = gym.make("quad_env/AttitudeTracking-v0", plant=plant)
+    env = gym.make("quad_env/AttitudeTracking-v1", plant=plant)
     states, refs, infos = episode(env, controllers.make("tabulated", env, progress=False))
     assert len(states) == 1000 and not infos[-1]["crashed"]
     err = np.degrees(rotations.geodesic_angle(states[200:, 6:10], refs[200:]))
@@ -38,7 +38,7 @@ def test_attitude_tracking_rms_after_2s(plant, bound_deg):
 
 @pytest.mark.parametrize("plant", ["ideal", "full"])
 def test_flip_completes_and_ends_level(plant):
-    env = gym.make("quad_env/Flip-v0", plant=plant)
+    env = gym.make("quad_env/Flip-v1", plant=plant)
     states, _, infos = episode(env, controllers.make("tabulated", env, progress=False))
     assert not any(i["crashed"] or i["diverged"] for i in infos)
     z_axis = rotations.body_z_axis(states[:, 6:10])
@@ -59,7 +59,7 @@ def test_adaptation_cuts_altitude_error_of_a_heavier_vehicle(plant):
     errors = {}
     for alpha in (0.0, 0.1):
         env = gym.make(
-            "quad_env/Flip-v0", plant=plant, params=heavy, flip_start=50.0, max_episode_steps=600
+            "quad_env/Flip-v1", plant=plant, params=heavy, flip_start=50.0, max_episode_steps=600
         )
         ctrl = controllers.make(
             "tabulated",
@@ -75,7 +75,7 @@ def test_adaptation_cuts_altitude_error_of_a_heavier_vehicle(plant):
 
 
 def test_batched_observations_give_the_same_actions_as_single_ones():
-    env = gym.make("quad_env/Hover-v0", plant="full")
+    env = gym.make("quad_env/Hover-v1", plant="full")
     single = [controllers.make("tabulated", env, progress=False) for _ in range(3)]
     batched = controllers.make("tabulated", env, progress=False)
     obs = np.stack([env.reset(seed=s)[0] for s in range(3)])
@@ -88,7 +88,7 @@ def test_batched_observations_give_the_same_actions_as_single_ones():
 
 
 def test_reset_forgets_the_episode():
-    env = gym.make("quad_env/Hover-v0")
+    env = gym.make("quad_env/Hover-v1")
     ctrl = controllers.make("tabulated", env, progress=False)
     obs, _ = env.reset(seed=1)
     first, _ = ctrl.predict(obs)

@@ -15,7 +15,7 @@ SEEDS = range(9000, 9020)
 
 
 def test_shipped_ppo_completes_the_1s_roll_flip_on_the_full_plant():
-    env = gym.make("quad_env/Flip-v0", plant="full")
+    env = gym.make("quad_env/Flip-v1", plant="full")
     ctrl = controllers.make(f"sb3:{MODEL}", env)
     scenario = SCENARIOS["paper-flip"]
     completed = 0

@@ -40,7 +40,7 @@ def smoke_runs(tmp_path_factory):
 
 
 def first_action(folder):
-    env = gym.make("quad_env/Flip-v0")
+    env = gym.make("quad_env/Flip-v1")
     ctrl = controllers.make(f"sb3:{folder}", env)
     obs, _ = env.reset(seed=0)
     action, _ = ctrl.predict(obs)
@@ -90,7 +90,7 @@ def test_bad_arguments_exit_with_a_message(capsys):
 
 
 def test_vec_env_restarts_in_the_same_step_with_terminal_observation():
-    venv = QuadVecEnv("quad_env/Flip-v0", 2, seed=0)
+    venv = QuadVecEnv("quad_env/Flip-v1", 2, seed=0)
     venv.reset()
     actions = np.array([[-1.0] * 4, [0.3] * 4])  # env 0 falls
     for _ in range(200):

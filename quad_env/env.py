@@ -1,0 +1,361 @@
+"""The single-env base of every task (plant, step, observation, reward, rendering) and its docs."""
+
+from __future__ import annotations
+
+import inspect
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.error import ResetNeeded
+
+from quad_env import _kernel
+from quad_env.observation import OBS, REF_DIM
+from quad_env.params import TS, QuadrotorParams
+from quad_env.plant import PlantBatch, PlantConfig
+from quad_env.randomization import VehicleRandomization, vehicle_info
+from quad_env.reward import REWARD_DOC, REWARD_TERMS, RewardWeights
+from quad_env.sensors import GyroNoise
+from quad_env.task import Task, check_number, check_options, check_state, reference_info
+
+#: Steps of reference computed at a time past the pre-tabulated horizon (bounded memory).
+REFERENCE_CHUNK = 1000
+
+
+@dataclass(frozen=True)
+class Episode:
+    """The draws that start one episode of one env (identical in the single and vector env)."""
+
+    state: np.ndarray
+    """Initial plant state (17,)."""
+    task_params: np.ndarray
+    """The task's parameters of the episode (k,)."""
+    vehicle: QuadrotorParams
+    """The true vehicle simulated (the nominal one without ``randomize``)."""
+    gyro_noise_std: float
+    """Std of the gyro noise, rad/s."""
+
+    def info(self) -> dict[str, float]:
+        """``info["vehicle"]`` of the reset."""
+        return vehicle_info(self.vehicle, self.gyro_noise_std)
+
+
+def draw_episode(
+    rng: np.random.Generator, task: Task, config: PlantConfig, options: dict[str, Any]
+) -> Episode:
+    """One episode's draws, in a fixed order: the task's sample, then the true vehicle.
+
+    ``options`` are checked reset options (``"state"`` replaces the sampled state).
+    """
+    opts = dict(options)
+    user_state = opts.pop("state", None)
+    states, task_params = task.sample(rng, 1, config.params, opts)
+    vehicle, std = config.params, config.gyro_noise_std
+    if config.randomize is not None:
+        vehicle, std = config.randomize.draw(rng, config.params, std)
+    state = states[0] if user_state is None else check_state(user_state, config.params)[0]
+    return Episode(state, task_params[0], vehicle, std)
+
+
+def valid_kwargs(cls: type) -> list[str]:
+    """Keyword arguments an env class takes: its own and those of every base up to the plant."""
+    names: set[str] = set()
+    for klass in cls.__mro__:
+        init = klass.__dict__.get("__init__")
+        if init is not None and klass is not object and klass.__module__.startswith("quad_env"):
+            sig = inspect.signature(init)
+            names |= {
+                n
+                for n, p in sig.parameters.items()
+                if p.kind == p.KEYWORD_ONLY and n not in ("self", "task")
+            }
+    return sorted(names)
+
+
+class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
+    """Base of the quadrotor envs: the plant, the step, the observation, reward and rendering.
+
+    Subclasses supply a :class:`quad_env.task.Task`; the documentation page of each env is
+    assembled by :func:`env_doc`.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 100}  # noqa: RUF012
+
+    #: Episode length used to pre-tabulate the reference, s (registration sets the time limit).
+    horizon: float = 10.0
+
+    def __init__(
+        self,
+        task: Task,
+        *,
+        plant: str = "full",
+        params: QuadrotorParams | dict[str, float] | None = None,
+        randomize: VehicleRandomization | dict[str, Any] | None = None,
+        physics_substeps: int = 4,
+        gyro_noise_std: float = 0.0,
+        reward_weights: RewardWeights | dict[str, float] | None = None,
+        max_attitude_error: float | None = None,
+        render_mode: str | None = None,
+        **unknown: Any,
+    ) -> None:
+        if unknown:
+            raise TypeError(
+                f"{type(self).__name__} got unknown keyword argument(s) {sorted(unknown)}; "
+                f"valid keyword arguments: {valid_kwargs(type(self))}"
+            )
+        self.config = PlantConfig(plant, params, physics_substeps, gyro_noise_std, randomize)  # type: ignore[arg-type]
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"unknown render_mode {render_mode!r}; valid: {self.metadata['render_modes']} "
+                "or None"
+            )
+        self.reward_weights = RewardWeights.coerce(reward_weights)
+        self.render_mode = render_mode
+        self.task = task
+        self.dt = TS
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
+        self.observation_space = gym.spaces.Box(OBS.low, OBS.high, dtype=np.float32)
+        if max_attitude_error is not None:
+            max_attitude_error = check_number(
+                "max_attitude_error", max_attitude_error, 0.0, np.pi, low_open=True, unit="rad"
+            )
+        self.max_attitude_error = max_attitude_error
+        self._plant = PlantBatch(1, self.config, self.reward_weights, max_attitude_error)
+        self._noise = GyroNoise(1)
+        self._row = np.zeros(1, dtype=np.int64)
+        self._action = np.zeros((1, 4))
+        self._task_params = np.zeros((1, 0))
+        self._table = np.zeros((0, REF_DIM))
+        self._extra: tuple[int, np.ndarray] | None = None
+        self._k = 0
+        self._started = False
+        self._ended = ""
+        self._vehicle = self.config.params
+        self._trail: list[np.ndarray] = []
+        self._renderer: Any = None
+
+    # -- plant access ---------------------------------------------------------------------
+    @property
+    def params(self) -> QuadrotorParams:
+        """The nominal vehicle (references, feed-forward and controllers use it)."""
+        return self.config.params
+
+    @property
+    def vehicle(self) -> QuadrotorParams:
+        """The true vehicle of this episode (``params`` unless ``randomize`` is set)."""
+        return self._vehicle
+
+    @property
+    def plant(self) -> str:
+        """``"full"`` or ``"ideal"``."""
+        return self.config.plant
+
+    @property
+    def state(self) -> np.ndarray:
+        """A copy of the plant state ``[p, v, q (w first), Ω, ω_rotors]``, shape (17,)."""
+        return self._plant.state[0].copy()
+
+    @property
+    def time(self) -> float:
+        """Time since the reset, s."""
+        return self._k * TS
+
+    def reference_at(self, k: int) -> np.ndarray:
+        """The task's reference vector at step k of this episode, shape (REF_DIM,).
+
+        Steps past the pre-tabulated horizon are computed a chunk at a time and only the
+        latest chunk is kept, so memory stays bounded however long an episode runs.
+        """
+        if k < self._table.shape[0]:
+            return self._table[k]
+        start = k - (k - self._table.shape[0]) % REFERENCE_CHUNK
+        if self._extra is None or self._extra[0] != start:
+            t = np.arange(start, start + REFERENCE_CHUNK) * TS
+            tp = np.repeat(self._task_params, REFERENCE_CHUNK, axis=0)
+            self._extra = (start, self.task.reference(t, tp, self.params))
+        return self._extra[1][k - start]
+
+    # -- Gymnasium API --------------------------------------------------------------------
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        opts = check_options(options, self.task.option_keys)
+        ep = draw_episode(self.np_random, self.task, self.config, opts)
+        self._task_params = ep.task_params[None]
+        self._plant.state[0] = ep.state
+        self._vehicle = ep.vehicle
+        if self.config.randomize is not None:
+            self._plant.set_vehicle(self._row, [ep.vehicle])
+        steps = round(self.horizon / TS) + 2
+        t = np.arange(steps) * TS
+        self._table = self.task.reference(
+            t, np.repeat(self._task_params, steps, axis=0), self.params
+        )
+        self._extra = None
+        self._k = 0
+        self._started, self._ended = True, ""
+        self._plant.last_action[:] = self.params.hover_action
+        self._trail = [self._plant.state[0, :3].copy()]
+        self._noise.restart(self._row, np.array([ep.gyro_noise_std]))
+        self._noise.draw([self.np_random], self._plant.noise, self._row)
+        self._plant.observe(self._table[0][None])
+        flags = self._plant.flags[0]
+        info = {
+            "state": self._plant.state[0].copy(),
+            "reference": reference_info(self._table[0]),
+            "t": 0.0,
+            "crashed": bool(flags[_kernel.F_CRASHED]),
+            "diverged": bool(flags[_kernel.F_DIVERGED]),
+            "lost_track": bool(flags[_kernel.F_LOST]),
+            "vehicle": ep.info(),
+        }
+        return self._plant.obs[0].copy(), info
+
+    def check_time_limit(self, max_episode_steps: int | None) -> None:
+        """``ValueError`` if the task cannot be done within ``max_episode_steps`` (None: none).
+
+        The vector env calls it with its limit; ``gym.make`` applies the limit in a wrapper
+        the env cannot see, so there it is the caller's to respect (see the task's page).
+        """
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if not self._started:
+            raise ResetNeeded("call env.reset() before env.step(): no episode has started")
+        if self._ended:
+            raise ResetNeeded(
+                f"the episode has ended ({self._ended}); call env.reset() before stepping again"
+            )
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (4,):
+            raise ValueError(
+                f"action must have shape (4,) (one value in [-1, 1] per rotor), got shape {a.shape}"
+            )
+        self._action[0] = a
+        ref = self.reference_at(self._k + 1)
+        if self._noise.active:
+            self._noise.draw([self.np_random], self._plant.noise, self._row)
+        ok = self._plant.step(self._action, ref[None])
+        if not ok:
+            raise ValueError(
+                f"action contains NaN or inf ({a.tolist()}); the state is unchanged. "
+                "Pass finite values in [-1, 1]."
+            )
+        self._k += 1
+        if self.render_mode is not None:
+            self._trail.append(self._plant.state[0, :3].copy())
+            del self._trail[:-300]
+        terms = self._plant.terms[0].tolist()
+        reward = terms.pop()
+        flags = self._plant.flags[0]
+        crashed, diverged = bool(flags[_kernel.F_CRASHED]), bool(flags[_kernel.F_DIVERGED])
+        lost = bool(flags[_kernel.F_LOST])
+        info: dict[str, Any] = {
+            "state": self._plant.state[0].copy(),
+            "reference": reference_info(ref),
+            "t": self._k * TS,
+            "crashed": crashed,
+            "diverged": diverged,
+            "lost_track": lost,
+        }
+        for name, value in zip(REWARD_TERMS, terms, strict=True):
+            info["reward_" + name] = value
+        terminated = crashed or diverged or lost
+        if terminated:
+            self._ended = "crashed" if crashed else "diverged" if diverged else "lost_track"
+        return self._plant.obs[0].copy(), reward, terminated, False, info
+
+    def render(self) -> np.ndarray | None:  # type: ignore[override]
+        """An RGB frame (H, W, 3) uint8 of the body axes and the recent path (rgb_array)."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called with render_mode=None; pass render_mode='rgb_array'")
+            return None
+        from quad_env.render import draw_frame
+
+        ref_q = self.reference_at(self._k)[:4]
+        return draw_frame(self._plant.state[0], ref_q, np.array(self._trail), self.params.L)
+
+
+# -- the documentation page of each env ------------------------------------------------------
+_ACTION_DOC = """
+    ``Box(-1, 1, (4,), float32)``: one value per rotor, mapped linearly to the rotor speed
+    command ``ω_i = ω_max (a_i + 1)/2`` (the paper's nominal speed ω/ω_max = (a + 1)/2).
+
+    | index | rotor | position (body) | spin (seen from above) | unit |
+    |-------|-------|-----------------|------------------------|------|
+    | 0 | 1 front-left  | (+L, +L) | counter-clockwise | - |
+    | 1 | 2 rear-left   | (−L, +L) | clockwise         | - |
+    | 2 | 3 rear-right  | (−L, −L) | counter-clockwise | - |
+    | 3 | 4 front-right | (+L, −L) | clockwise         | - |
+
+    Out-of-range actions are clipped; a NaN or infinite action raises ``ValueError`` and leaves
+    the state unchanged; a shape other than (4,) raises ``ValueError``.
+"""
+
+_EPISODE_END_DOC = """
+    Termination: ``crashed`` (z ≤ 0, the ground) or ``diverged`` (a non-finite state,
+    ‖Ω‖ > 100 rad/s, ‖v‖ > 30 m/s or |p_i| > 100 m), both also in ``info``; with
+    ``max_attitude_error`` set, also ``lost_track`` (θ above it, e.g. for RL training).
+    Stepping after termination without ``reset()`` raises ``gymnasium.error.ResetNeeded``.
+    Truncation: the time limit of the registration (``max_episode_steps``).
+"""
+
+_ARGUMENTS_DOC = """
+    | keyword | default | meaning |
+    |---------|---------|---------|
+    | plant | "full" | "full": first-order motors (``params.motor_tau``), measured rotor speeds; "ideal": eq. (1) exactly, rotors follow commands at once |
+    | params | QuadrotorParams() | the **nominal** vehicle (paper Table 2): a ``QuadrotorParams`` or a dict of its fields |
+    | randomize | None | draw the **true** vehicle per episode: a ``VehicleRandomization`` (ranges of mass, Ix, Iy, Iz, L, kt, kc, motor_tau as factors, gyro_noise_std in rad/s) or a dict of them |
+    | physics_substeps | 4 | RK4 steps per 10 ms control step (env.dt = 0.01 s exactly) |
+    | gyro_noise_std | 0.0 | std of white noise on the observed Ω, rad/s |
+    | reward_weights | RewardWeights() | weights of the reward above (or a dict of them) |
+    | max_attitude_error | None | end the episode (``lost_track``) once θ exceeds it, rad |
+    | render_mode | None | "rgb_array": body axes and recent path, 400×400 |
+
+    ``info``: ``"state"`` (the true 17-vector), ``"reference"`` (dict with ``"q"``,
+    ``"omega"``, ``"domega"``, ``"z"``, ``"vz"``, ``"vector"``), ``"t"``, ``"crashed"``,
+    ``"diverged"``, ``"lost_track"``, after a step the reward terms ``"reward_<name>"``, and
+    after a reset ``"vehicle"`` (every field of the true vehicle and its gyro noise std).
+    ``env.unwrapped.state`` is a copy of the plant state; ``reset(options={"state": s})``
+    sets it (17 numbers, unit quaternion).
+"""
+
+
+def observation_table() -> str:
+    """The observation space as a Markdown table, generated from :data:`quad_env.OBS`."""
+    lines = [
+        "    | field | entries | scale | physical bounds | unit | meaning |",
+        "    |-------|---------|-------|-----------------|------|---------|",
+    ]
+    for f in OBS.fields:
+        s = OBS.slices[f.name]
+        lines.append(
+            f"    | {f.name} | {s.start}:{s.stop} | {f.scale:g} | "
+            f"[{f.bound[0]:g}, {f.bound[1]:g}] | {f.unit} | {f.doc} |"
+        )
+    return "\n".join(lines)
+
+
+def env_doc(
+    summary: str, description: str, starting_state: str, arguments: str, history: str
+) -> str:
+    """An env's documentation page in Gymnasium's section order."""
+    obs = (
+        f"\n    A flat float32 ``Box`` with finite bounds, {OBS.dim} entries, laid out by "
+        "``quad_env.OBS`` (read\n    fields by name: ``quad_env.OBS.get(obs, \"omega\")`` "
+        "gives rad/s). Entry = value/scale, clipped\n    to the bounds. The reference part "
+        "(``q_ref`` on) comes from the **nominal** vehicle.\n\n" + observation_table() + "\n"
+    )
+    sections = [
+        ("Description", description),
+        ("Action Space", _ACTION_DOC),
+        ("Observation Space", obs),
+        ("Rewards", REWARD_DOC),
+        ("Starting State", starting_state),
+        ("Episode End", _EPISODE_END_DOC),
+        ("Arguments", arguments + "\n    Every task also takes:\n" + _ARGUMENTS_DOC),
+        ("Version History", history),
+    ]
+    body = "".join(f"\n    ## {title}\n{text.rstrip()}\n" for title, text in sections)
+    return summary + "\n" + body

@@ -1,0 +1,135 @@
+"""Domain randomisation: the ranges the true vehicle of each episode is drawn from.
+
+The env's ``params`` is the **nominal** vehicle: references, feed-forward, the planner and
+every controller built by ``controllers.make`` use it. With ``randomize=`` the env draws the
+**true** vehicle it simulates at every reset from ``env.np_random`` (uniformly within each
+range), reports it in ``info["vehicle"]`` of the reset, and shows nothing of it in the
+observation except the motion it causes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+
+from quad_env.params import PARAM_FIELDS, QuadrotorParams
+
+#: Fields drawn as factors of the nominal value, in the order they are drawn.
+FACTOR_FIELDS = ("mass", "Ix", "Iy", "Iz", "L", "kt", "kc", "motor_tau")
+
+Range = tuple[float, float] | None
+
+
+@dataclass(frozen=True)
+class VehicleRandomization:
+    """Uniform ranges of the true vehicle; ``None`` keeps a field at its nominal value.
+
+    Physical fields are ``(low, high)`` **factors** of the nominal value
+    (``mass=(0.8, 1.2)`` is ±20 %); ``gyro_noise_std`` is an absolute range in rad/s that
+    replaces the env's ``gyro_noise_std``. Fields are drawn in the order of the class, only
+    those with ``low < high`` consume random numbers.
+    """
+
+    mass: Range = None
+    """Factor on the mass m."""
+    Ix: Range = None
+    """Factor on Ix."""
+    Iy: Range = None
+    """Factor on Iy."""
+    Iz: Range = None
+    """Factor on Iz."""
+    L: Range = None
+    """Factor on the arm length L."""
+    kt: Range = None
+    """Factor on the thrust coefficient kt."""
+    kc: Range = None
+    """Factor on the drag-torque coefficient kc."""
+    motor_tau: Range = None
+    """Factor on the motor time constant."""
+    gyro_noise_std: Range = None
+    """Std of the white gyro noise, rad/s (absolute, not a factor)."""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if value is None:
+                continue
+            ok = isinstance(value, (tuple, list)) and len(value) == 2
+            if ok:
+                try:
+                    lo, hi = float(value[0]), float(value[1])
+                except (TypeError, ValueError):
+                    ok = False
+            if ok:
+                positive = f.name in ("mass", "Ix", "Iy", "Iz", "L", "kt")
+                ok = bool(np.isfinite([lo, hi]).all()) and (lo > 0 if positive else lo >= 0)
+                ok = ok and lo <= hi
+            if not ok:
+                what = "rad/s" if f.name == "gyro_noise_std" else "factors of the nominal value"
+                raise ValueError(
+                    f"randomize.{f.name}={value!r} is invalid: give (low, high) with "
+                    f"0 {'<' if f.name in ('mass', 'Ix', 'Iy', 'Iz', 'L', 'kt') else '<='} "
+                    f"low <= high, finite ({what}), or None"
+                )
+            object.__setattr__(self, f.name, (lo, hi))
+
+    @classmethod
+    def coerce(cls, value: Any) -> VehicleRandomization | None:
+        """``None``, a :class:`VehicleRandomization`, or a dict of its fields."""
+        if value is None or isinstance(value, cls):
+            return value
+        if isinstance(value, dict):
+            valid = [f.name for f in fields(cls)]
+            unknown = sorted(set(value) - set(valid))
+            if unknown:
+                raise ValueError(
+                    f"randomize: unknown field(s) {unknown}; valid fields: {valid}"
+                )
+            return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in value.items()})
+        raise ValueError(
+            "randomize must be a quad_env.VehicleRandomization, a dict of its fields "
+            f"(e.g. {{'mass': (0.8, 1.2)}}) or None, got {type(value).__name__}"
+        )
+
+    def check(self, nominal: QuadrotorParams) -> None:
+        """Every vehicle of the ranges must be valid and able to hover; else ``ValueError``."""
+        for name in FACTOR_FIELDS:  # every extreme must be a valid parameter
+            r = getattr(self, name)
+            for factor in r or ():
+                try:
+                    nominal.replace(**{name: getattr(nominal, name) * factor})
+                except ValueError as exc:
+                    raise ValueError(f"randomize.{name}={r} reaches {exc}") from None
+        mass = nominal.mass * (self.mass or (1.0, 1.0))[1]
+        kt = nominal.kt * (self.kt or (1.0, 1.0))[0]
+        thrust = 4.0 * kt * nominal.omega_max**2
+        if thrust <= mass * nominal.g:
+            raise ValueError(
+                f"randomize: the heaviest, weakest vehicle of the ranges (mass {mass:.4g} kg, "
+                f"kt {kt:.4g}) cannot hover: its full thrust {thrust:.4g} N is not above its "
+                f"weight {mass * nominal.g:.4g} N; narrow the mass or kt range"
+            )
+
+    def draw(
+        self, rng: np.random.Generator, nominal: QuadrotorParams, gyro_noise_std: float
+    ) -> tuple[QuadrotorParams, float]:
+        """The true vehicle and gyro noise std of one episode."""
+        changes: dict[str, float] = {}
+        for name in FACTOR_FIELDS:
+            r = getattr(self, name)
+            if r is not None:
+                factor = float(rng.uniform(r[0], r[1])) if r[0] < r[1] else r[0]
+                changes[name] = getattr(nominal, name) * factor
+        if self.gyro_noise_std is not None:
+            lo, hi = self.gyro_noise_std
+            gyro_noise_std = float(rng.uniform(lo, hi)) if lo < hi else lo
+        return (nominal.replace(**changes) if changes else nominal), gyro_noise_std
+
+
+def vehicle_info(params: QuadrotorParams, gyro_noise_std: float) -> dict[str, float]:
+    """``info["vehicle"]``: every field of the true vehicle and its gyro noise std."""
+    info = {name: float(getattr(params, name)) for name in PARAM_FIELDS}
+    info["gyro_noise_std"] = float(gyro_noise_std)
+    return info

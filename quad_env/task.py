@@ -1,0 +1,118 @@
+"""What a task adds to the plant (initial states, references) and the checks of user input."""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Protocol
+
+import numpy as np
+
+from quad_env.dynamics import QUAT, ROTORS, STATE_DIM
+from quad_env.observation import REF_LAYOUT
+from quad_env.params import QuadrotorParams
+
+
+class Task(Protocol):
+    """What a task adds to the plant: its initial states and its reference over time."""
+
+    #: Option keys ``reset(options=...)`` accepts besides ``"state"``.
+    option_keys: tuple[str, ...]
+
+    def sample(
+        self, rng: np.random.Generator, n: int, params: QuadrotorParams, options: dict[str, Any]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Initial states (n, 17) and per-episode task parameters (n, k)."""
+        ...
+
+    def reference(
+        self, t: np.ndarray, task_params: np.ndarray, params: QuadrotorParams
+    ) -> np.ndarray:
+        """Reference vectors (n, REF_DIM) at times t (n,) for task parameters (n, k)."""
+        ...
+
+
+def check_number(
+    name: str,
+    value: Any,
+    low: float = -math.inf,
+    high: float = math.inf,
+    *,
+    low_open: bool = False,
+    unit: str = "",
+) -> float:
+    """``value`` as a float if it is a real number in [low, high] (or (low, high]).
+
+    Anything else (None, a string, NaN, out of range) raises one ``ValueError`` that names
+    the argument and the allowed range.
+    """
+    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+    x = float(value) if ok else math.nan
+    inside = math.isfinite(x) and x <= high and (x > low if low_open else x >= low)
+    if not inside:
+        bracket = "(" if low_open else "["
+        units = f" {unit}" if unit else ""
+        raise ValueError(
+            f"{name} must be a finite number in {bracket}{low:g}, {high:g}]{units}, "
+            f"got {value!r}"
+        )
+    return x
+
+
+def check_options(options: dict[str, Any] | None, allowed: tuple[str, ...]) -> dict[str, Any]:
+    """A copy of ``options`` after checking its keys against ``allowed`` and ``"state"``."""
+    if options is not None and not isinstance(options, dict):
+        raise ValueError(f"options must be a dict or None, got {type(options).__name__}")
+    options = dict(options or {})
+    unknown = sorted(set(options) - {"state", *allowed})
+    if unknown:
+        raise ValueError(
+            f"unknown reset option(s) {unknown}; valid options: {sorted({'state', *allowed})}"
+        )
+    return options
+
+
+def check_state(state: Any, params: QuadrotorParams, n: int | None = None) -> np.ndarray:
+    """Validate a user-given plant state (17,) or (n, 17); returns a float64 (n, 17) copy."""
+    try:
+        arr = np.array(state, dtype=np.float64)
+    except (TypeError, ValueError):
+        arr = np.zeros(0)
+    if arr.ndim == 1:
+        arr = arr[None]
+    want = f"({STATE_DIM},)" if n is None else f"({STATE_DIM},) or ({n}, {STATE_DIM})"
+    if arr.ndim != 2 or arr.shape[1] != STATE_DIM or (n is not None and arr.shape[0] not in (1, n)):
+        raise ValueError(
+            f"options['state'] must have shape {want} "
+            f"[p(3), v(3), q(4, w first), Ω(3), ω_rotors(4)], got shape {np.shape(state)}"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise ValueError("options['state'] must be finite (it contains NaN or inf)")
+    norm = np.linalg.norm(arr[:, QUAT], axis=1)
+    if np.any(np.abs(norm - 1.0) > 1e-6):
+        raise ValueError(
+            f"options['state'] quaternion (entries 6:10) must have unit norm, got norm "
+            f"{norm.tolist()}; normalise it first (q / np.linalg.norm(q))"
+        )
+    rotors = arr[:, ROTORS]
+    if np.any(rotors < 0) or np.any(rotors > params.omega_max):
+        raise ValueError(
+            f"options['state'] rotor speeds (entries 13:17) must lie in [0, {params.omega_max}] "
+            f"rad/s, got {rotors.tolist()}"
+        )
+    arr[:, QUAT] /= norm[:, None]
+    if n is not None and arr.shape[0] == 1:
+        arr = np.repeat(arr, n, axis=0)
+    return arr
+
+
+def reference_info(ref: np.ndarray) -> dict[str, Any]:
+    """``info["reference"]``: the named parts of one reference vector plus the vector itself."""
+    s = REF_LAYOUT.slices
+    return {
+        "q": ref[s["q_ref"]].copy(),
+        "omega": ref[s["omega_ref"]].copy(),
+        "domega": ref[s["domega_ref"]].copy(),
+        "z": float(ref[s["z_ref"].start]),
+        "vz": float(ref[s["vz_ref"].start]),
+        "vector": ref.copy(),
+    }
