@@ -44,7 +44,7 @@ def rotor_sequence(n_steps, seed=3):
 
 def test_ideal_plant_matches_solve_ivp_over_2s():
     env = gym.make("quad_env/Hover-v1", plant="ideal", max_episode_steps=1000)
-    x0 = dynamics.hover_state(P)
+    x0 = dynamics.hover_state(P, 50.0)  # high enough not to reach the ground in 2 s
     x0[10:13] = [0.4, -0.3, 0.2]
     env.reset(seed=0, options={"state": x0})
     actions = rotor_sequence(200)

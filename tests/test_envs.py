@@ -31,10 +31,13 @@ def rollout(env_id, seed, actions, **kwargs):
     obs, _ = env.reset(seed=seed)
     traj = [obs]
     for a in actions:
-        obs, reward, _term, _trunc, info = env.step(a)
+        obs, reward, term, _trunc, info = env.step(a)
         traj.append(obs)
         traj.append(np.array([reward]))
         traj.append(info["state"])
+        if term:
+            obs, _ = env.reset()
+            traj.append(obs)
     return np.concatenate([np.ravel(x) for x in traj])
 
 
@@ -68,7 +71,7 @@ def test_reward_is_the_sum_of_its_info_terms(env_id):
     rng = np.random.default_rng(2)
     for _ in range(50):
         _, reward, term, _, info = env.step(rng.uniform(-1, 1, 4))
-        terms = [info[f"reward_{n}"] for n in quad_env._kernel.REWARD_TERMS]
+        terms = [info[f"reward_{n}"] for n in quad_env.REWARD_TERMS]
         assert reward == sum(terms)
         if term:
             break
@@ -84,10 +87,13 @@ def test_reward_terms_match_their_equation():
     s, ref = info["state"], info["reference"]
     theta = rotations.geodesic_angle(s[6:10], ref["q"])
     w = quad_env.RewardWeights()
-    assert info["reward_attitude"] == pytest.approx(-w.attitude * theta / np.pi, abs=1e-12)
+    assert info["reward_attitude"] == pytest.approx(
+        -w.attitude * np.sqrt(theta / np.pi), abs=1e-12
+    )
     rate_err = np.linalg.norm(s[10:13] - ref["omega"])
-    assert info["reward_rate"] == pytest.approx(-w.rate * min(rate_err / 10, 1), abs=1e-12)
-    assert info["reward_altitude"] == pytest.approx(-w.altitude * abs(s[2] - ref["z"]), abs=1e-12)
+    assert info["reward_rate"] == pytest.approx(-w.rate * min(rate_err / 5, 1), abs=1e-12)
+    z_err = abs(s[2] - ref["z"])
+    assert info["reward_altitude"] == pytest.approx(-w.altitude * z_err / 2, abs=1e-12)
     assert info["reward_smoothness"] == pytest.approx(-w.smoothness * 0.06 / 16, rel=1e-9)
     assert info["reward_alive"] == 1.0 and info["reward_crash"] == 0.0
 
@@ -123,9 +129,9 @@ def test_divergence_flag_on_excessive_rate():
     x0 = dynamics.hover_state(P)
     x0[10] = 99.9
     env.reset(seed=0, options={"state": x0})
-    _, _, term, _, info = env.step(np.array([1.0, 1.0, -1.0, -1.0]))
+    obs, _, term, _, info = env.step(np.array([1.0, 1.0, -1.0, -1.0]))
     assert term and info["diverged"]
-    assert env.observation_space.contains(env.step(np.zeros(4))[0])
+    assert env.observation_space.contains(obs)
 
 
 def test_state_round_trips_through_reset_option_and_is_a_copy():
@@ -195,11 +201,23 @@ def test_unknown_keyword_and_plant_name_raise():
     [
         ({"physics_substeps": 0}, "physics_substeps must be in"),
         ({"physics_substeps": 2.5}, "physics_substeps must be an integer"),
-        ({"gyro_noise_std": -1.0}, "gyro_noise_std must be >= 0"),
-        ({"params": {"mass": 1.0}}, "params must be a quad_env.QuadrotorParams"),
+        ({"gyro_noise_std": -1.0}, r"gyro_noise_std must be a finite number in \[0, 10\]"),
+        ({"gyro_noise_std": None}, "gyro_noise_std must be a finite number.*got None"),
+        ({"flip_start": "soon"}, "flip_start must be a finite number.*got 'soon'"),
+        ({"altitude": None}, "altitude must be a finite number"),
+        ({"max_attitude_error": "1"}, "max_attitude_error must be a finite number"),
+        ({"params": "crazyflie"}, "params must be a quad_env.QuadrotorParams.*a dict of its fields"),
+        ({"params": {"mass": 2.0}}, "cannot hover: its full thrust .* is not above its weight"),
+        ({"params": {"size": 2.0}}, r"unknown QuadrotorParams field\(s\) \['size'\]"),
+        ({"randomize": {"mass": (1.0, 4.0)}}, "randomize: the heaviest, weakest vehicle"),
+        ({"randomize": {"mass": (1.2, 0.8)}}, r"randomize.mass=\(1.2, 0.8\) is invalid"),
+        ({"randomize": {"wind": (0, 1)}}, r"randomize: unknown field\(s\) \['wind'\]"),
+        ({"reward_weights": {"alive": -1.0}}, "RewardWeights.alive=-1.0"),
         ({"axis": "z"}, r"axis must be one of \['x', 'y'\]"),
         ({"n_flips": 0}, "n_flips must be an integer >= 1"),
-        ({"flip_duration": -1.0}, "flip_duration must be in"),
+        ({"n_flips": 10**6}, "peak rate of .* use at most 8 turns in 1 s"),
+        ({"flip_duration": -1.0}, r"flip_duration must be a finite number in \[0.05, 20\] s"),
+        ({"flip_duration": (1.0, "x")}, "flip_duration must be a finite number"),
         ({"render_mode": "rgb"}, "unknown render_mode"),
     ],
 )
@@ -247,5 +265,82 @@ def test_max_attitude_error_ends_the_episode_as_lost_track():
     theta = rotations.geodesic_angle(info["state"][6:10], info["reference"]["q"])
     assert term and info["lost_track"] and not info["crashed"] and theta > 0.3
     assert info["reward_crash"] == -100.0
-    with pytest.raises(ValueError, match="max_attitude_error must be in"):
+    with pytest.raises(ValueError, match=r"max_attitude_error must be a finite number in \(0,"):
         gym.make("quad_env/Flip-v1", max_attitude_error=4.0)
+
+
+def test_step_before_reset_and_after_termination_raise():
+    env = quad_env.HoverEnv()
+    with pytest.raises(gym.error.ResetNeeded, match="call env.reset"):
+        env.step(np.zeros(4))
+    env.reset(seed=0, options={"state": dynamics.hover_state(P, 0.05)})
+    for _ in range(50):
+        _, _, term, _, info = env.step(-np.ones(4))
+        if term:
+            break
+    assert term and info["crashed"]
+    with pytest.raises(gym.error.ResetNeeded, match=r"episode has ended \(crashed\)"):
+        env.step(np.zeros(4))
+    env.reset(seed=0)
+    env.step(np.zeros(4))
+
+
+def test_reference_memory_stays_bounded_without_a_reset():
+    env = quad_env.FlipEnv()  # no time limit: the episode goes on past its tabulated horizon
+    env.reset(seed=0, options={"state": dynamics.hover_state(P, 90.0)})
+    tabulated = env._table.shape[0]
+    a = np.full(4, P.hover_action)
+    for _ in range(3 * 1000 + tabulated):
+        _, _, term, _, info = env.step(a)
+    assert not term
+    assert env._table.shape[0] == tabulated and env._extra[1].shape[0] == 1000
+    # past the table the reference is the task's reference, computed for that step
+    t = env.time
+    ref = env.task.reference(np.array([t]), env._task_params, P)[0]
+    np.testing.assert_array_equal(info["reference"]["vector"], ref)
+
+
+def test_params_and_weights_as_dicts_and_vehicle_info():
+    env = gym.make("quad_env/Hover-v1", params={"mass": 0.6}, reward_weights={"crash": 50.0})
+    _, info = env.reset(seed=0)
+    assert env.unwrapped.params.mass == 0.6 and info["vehicle"]["mass"] == 0.6
+    assert env.unwrapped.reward_weights.crash == 50.0
+    assert info["vehicle"]["gyro_noise_std"] == 0.0
+
+
+def test_randomised_vehicle_is_drawn_per_episode_and_reaches_only_the_motion():
+    kw = {"randomize": quad_env.VehicleRandomization(mass=(0.8, 1.2), Ix=(0.8, 1.2), kt=(0.9, 1.1))}
+    env = gym.make("quad_env/Flip-v1", **kw)
+    nominal = gym.make("quad_env/Flip-v1")
+    obs0, _ = nominal.reset(seed=0)
+    vehicles = []
+    for seed in range(4):
+        obs, info = env.reset(seed=seed)
+        np.testing.assert_array_equal(obs, obs0)  # references and start are the nominal ones
+        vehicles.append(info["vehicle"])
+        assert env.unwrapped.vehicle.mass == info["vehicle"]["mass"]
+    assert len({v["mass"] for v in vehicles}) == 4
+    assert all(0.8 * P.mass <= v["mass"] <= 1.2 * P.mass for v in vehicles)
+    again = gym.make("quad_env/Flip-v1", **kw)
+    assert again.reset(seed=2)[1]["vehicle"] == vehicles[2]  # seeded
+    # the torque feed-forward of the flip uses the nominal inertia, whatever the true one
+    a = np.full(4, P.hover_action)
+    env.reset(seed=1)
+    nominal.reset(seed=1)
+    for _ in range(80):
+        o1, *_ = env.step(a)
+        o2, *_ = nominal.step(a)
+    np.testing.assert_array_equal(OBS.get(o1, "torque_ref"), OBS.get(o2, "torque_ref"))
+    assert np.abs(OBS.get(o1, "torque_ref")).max() > 0
+
+
+def test_env_pages_follow_gymnasium_section_order():
+    order = ["Description", "Action Space", "Observation Space", "Rewards", "Starting State",
+             "Episode End", "Arguments", "Version History"]
+    for cls in (quad_env.FlipEnv, quad_env.HoverEnv, quad_env.AttitudeTrackingEnv):
+        doc = cls.__doc__
+        positions = [doc.index(f"## {title}") for title in order]
+        assert positions == sorted(positions)
+        for name in OBS.names:
+            assert f"| {name} |" in doc
+        assert "lost_track" in doc and "√(θ/π)" in doc

@@ -1,0 +1,75 @@
+"""The default rewards train the right thing: doing the task beats hovering, crashing, tumbling."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import controllers
+import quad_env
+from quad_env import QuadrotorParams
+
+P = QuadrotorParams()
+SEEDS = 16
+
+
+class Constant:
+    """A constant action: the hover thrust (never flips), rotors off (crash), a roll torque (tumble)."""
+
+    def __init__(self, action):
+        self.action = np.asarray(action, dtype=np.float32)
+
+    def predict(self, obs, **_):
+        return np.broadcast_to(self.action, (obs.shape[0], 4)), None
+
+
+def returns(env_id, ctrl):
+    """Undiscounted returns of SEEDS episodes of env_id with its default kwargs."""
+    venv = gym.make_vec(
+        env_id, num_envs=SEEDS, vectorization_mode="vector_entry_point", autoreset_mode="Disabled"
+    )
+    obs, _ = venv.reset(seed=0)
+    total, alive = np.zeros(SEEDS), np.ones(SEEDS, dtype=bool)
+    while alive.any():
+        action, _ = ctrl.predict(obs)
+        action = np.where(alive[:, None], action, P.hover_action)
+        obs, reward, term, trunc, _ = venv.step(action)
+        total += np.where(alive, reward, 0.0)
+        alive &= ~(term | trunc)
+        ended = term | trunc
+        if ended.any() and alive.any():  # restart the ended ones; their steps are not counted
+            venv.reset(options={"reset_mask": ended})
+    return total
+
+
+@pytest.mark.parametrize("env_id", list(quad_env.ENV_IDS))
+def test_doing_the_task_earns_clearly_more_than_not_doing_it(env_id):
+    steps = quad_env.ENV_IDS[env_id][1]
+    env = gym.make(env_id)
+    doers = {
+        name: controllers.make(name, env, **({"progress": False} if name == "tabulated" else {}))
+        for name in ("geometric", "pid", "tabulated")
+    }
+    h = P.hover_action
+    others = {
+        "hover": controllers.make("hover", env),
+        "crash": Constant(np.full(4, -1.0)),
+        "tumble": Constant([h + 0.3, h + 0.3, h - 0.3, h - 0.3]),
+    }
+    worst_doer = min(returns(env_id, c).min() for c in doers.values())
+    best_other = max(returns(env_id, c).max() for c in others.values())
+    # Flip-v1 (the tightest): tabulated 282.6 and geometric 287.2 against hovering 253.4 of
+    # 300, a margin of 29 (0.097 per step); the bound sits ~3x below it
+    assert worst_doer - best_other > 0.03 * steps, (worst_doer, best_other)
+
+
+def test_reward_of_a_step_that_does_not_end_the_episode_lies_in_0_1():
+    rng = np.random.default_rng(0)
+    for env_id in quad_env.ENV_IDS:
+        venv = gym.make_vec(env_id, num_envs=64, vectorization_mode="vector_entry_point")
+        venv.reset(seed=1)
+        for k in range(150):
+            actions = rng.uniform(-1, 1, size=(64, 4)) if k % 3 else np.full((64, 4), P.hover_action)
+            _, reward, term, trunc, info = venv.step(actions)
+            live = ~term & info.get("_reward_alive", np.ones(64, bool))
+            assert np.all(reward[live] >= 0.0) and np.all(reward[live] <= 1.0)
+            assert np.all(reward[term] < -90.0)  # the crash penalty
