@@ -66,15 +66,14 @@ def run_job(job: Job) -> Result:
 
 def run_episode(job: Job, sc: Scenario) -> Result:
     """One episode; the controller is given the nominal vehicle, the env maybe another."""
-    params, noise = sc.plant_params(job.seed)
     kwargs = dict(sc.env_kwargs)
     if sc.max_episode_steps:
         kwargs["max_episode_steps"] = sc.max_episode_steps
     elif sc.flip_duration is not None:  # the flip, then 1.5 s to settle
         kwargs["max_episode_steps"] = max(300, round((0.5 + sc.flip_duration + 1.5) / 0.01))
-    env = gym.make(sc.env_id, plant=job.plant, params=params, gyro_noise_std=noise, **kwargs)
+    env = gym.make(sc.env_id, plant=job.plant, **kwargs)
     ctrl = _controller(job.controller, job.plant, sc)
-    obs, info = env.reset(seed=job.seed, options={"state": sc.initial_state(job.seed, params)})
+    obs, info = env.reset(seed=job.seed, options={"state": sc.initial_state(job.seed)})
     ctrl.reset()
     z_start = float(info["state"][2])
     log: dict[str, list] = {k: [] for k in ("t", "state", "q_ref", "z_ref", "action", "us")}
@@ -100,7 +99,7 @@ def run_episode(job: Job, sc: Scenario) -> Result:
         decision_us=np.array(log["us"]),
         failed=failed,
         z_start=z_start,
-        omega_max=params.omega_max,
+        omega_max=env.unwrapped.params.omega_max,
     )
     settle_from = sc.flip_end if sc.flip_axis else 2.0
     metrics = episode_metrics(tr, sc.flip_axis, sc.n_flips, settle_from)

@@ -2,8 +2,9 @@
 
 Each episode of a scenario is fixed by its seed: the vehicle starts in level hover, nudged by
 a seeded perturbation of at most 1° of tilt and 0.05 rad/s per body rate (so seeds differ),
-and ``robust-flip`` also draws the vehicle itself. Every scenario runs on the plant chosen by
-``--plant`` (``full`` by default); the controllers always get the nominal vehicle.
+and ``robust-flip`` has the env draw the true vehicle itself (``randomize=``, from the seed):
+references and controllers see the nominal vehicle only. Every scenario runs on the plant
+chosen by ``--plant`` (``full`` by default).
 """
 
 from __future__ import annotations
@@ -13,7 +14,18 @@ from typing import Any
 
 import numpy as np
 
-from quad_env import QuadrotorParams, dynamics, rotations
+from quad_env import QuadrotorParams, VehicleRandomization, dynamics, rotations
+
+#: The vehicles of the robust scenarios: mass and inertia ±20 %, motor time constant
+#: 0.01–0.04 s (factors 0.5–2 of the nominal 0.02 s), gyro noise 0.01 rad/s.
+ROBUST = VehicleRandomization(
+    mass=(0.8, 1.2),
+    Ix=(0.8, 1.2),
+    Iy=(0.8, 1.2),
+    Iz=(0.8, 1.2),
+    motor_tau=(0.5, 2.0),
+    gyro_noise_std=(0.01, 0.01),
+)
 
 
 @dataclass(frozen=True)
@@ -31,7 +43,6 @@ class Scenario:
     n_flips: int = 0
     flip_end: float = 0.0
     """End time of the reference motion, s (settling time counts from here)."""
-    randomise_plant: bool = False
     search_duration: bool = False
     """Bisect the planned flip duration for the shortest one each controller completes."""
 
@@ -42,26 +53,10 @@ class Scenario:
             return None
         return float(self.env_kwargs.get("flip_duration", 1.0))
 
-    def plant_params(self, seed: int) -> tuple[QuadrotorParams, float]:
-        """The vehicle of episode ``seed`` and its gyro noise std (rad/s)."""
-        nominal = QuadrotorParams()
-        if not self.randomise_plant:
-            return nominal, 0.0
-        rng = np.random.default_rng([seed, 7])
-        scale = rng.uniform(0.8, 1.2, size=4)
-        params = nominal.replace(
-            mass=nominal.mass * scale[0],
-            Ix=nominal.Ix * scale[1],
-            Iy=nominal.Iy * scale[2],
-            Iz=nominal.Iz * scale[3],
-            motor_tau=float(rng.uniform(0.01, 0.04)),
-        )
-        return params, 0.01
-
-    def initial_state(self, seed: int, params: QuadrotorParams) -> np.ndarray:
-        """Level hover at 2.5 m, nudged by the seed (≤ 1° tilt, ≤ 0.05 rad/s rates)."""
+    def initial_state(self, seed: int) -> np.ndarray:
+        """Nominal level hover at 2.5 m, nudged by the seed (≤ 1° tilt, ≤ 0.05 rad/s rates)."""
         rng = np.random.default_rng([seed, 11])
-        state = dynamics.hover_state(params, 2.5)
+        state = dynamics.hover_state(QuadrotorParams(), 2.5)
         axis = rng.normal(size=3)
         axis[2] = 0.0
         axis /= np.linalg.norm(axis)
@@ -152,11 +147,11 @@ SCENARIOS: dict[str, Scenario] = {
             "the paper flip over randomised vehicles: mass and inertia "
             "±20 %, motor time constant 0.01–0.04 s, gyro noise 0.01 rad/s",
             _FLIP,
+            {"randomize": ROBUST},
             episodes=10,
             flip_axis="x",
             n_flips=1,
             flip_end=1.5,
-            randomise_plant=True,
         ),
     )
 }

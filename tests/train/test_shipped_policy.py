@@ -20,7 +20,7 @@ def test_shipped_ppo_completes_the_1s_roll_flip_on_the_full_plant():
     scenario = SCENARIOS["paper-flip"]
     completed = 0
     for seed in SEEDS:
-        start = scenario.initial_state(seed, env.unwrapped.params)  # ≤ 1°, ≤ 0.05 rad/s
+        start = scenario.initial_state(seed)  # ≤ 1°, ≤ 0.05 rad/s
         obs, _ = env.reset(seed=seed, options={"state": start})
         ctrl.reset()
         quats, failed, done = [], False, False
