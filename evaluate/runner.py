@@ -99,7 +99,7 @@ def run_episode(job: Job, sc: Scenario) -> Result:
         decision_us=np.array(log["us"]),
         failed=failed,
         z_start=z_start,
-        omega_max=env.unwrapped.params.omega_max,
+        omega_max=env.unwrapped.params.omega_max,  # type: ignore[attr-defined]
     )
     settle_from = sc.flip_end if sc.flip_axis else 2.0
     metrics = episode_metrics(tr, sc.flip_axis, sc.n_flips, settle_from)

@@ -36,7 +36,17 @@ assert STATE_DIM == S_ROTOR + 4
 P_MASS, P_IX, P_IY, P_IZ, P_L, P_KT, P_KC, P_OMEGA_MAX, P_G, P_TAU, P_DRAG_XY, P_DRAG_Z = (
     PARAM_FIELDS.index(name)
     for name in (
-        "mass", "Ix", "Iy", "Iz", "L", "kt", "kc", "omega_max", "g", "motor_tau", "drag_xy",
+        "mass",
+        "Ix",
+        "Iy",
+        "Iz",
+        "L",
+        "kt",
+        "kc",
+        "omega_max",
+        "g",
+        "motor_tau",
+        "drag_xy",
         "drag_z",
     )
 )
@@ -110,9 +120,7 @@ def _rhs(X, U, C, m, out):  # pragma: no cover - compiled
         out[S_P + 2, i] = vz
         out[S_V, i] = (f * r02 - (r00 * bx + r01 * by + r02 * bz)) * C[C_INV_M, i]
         out[S_V + 1, i] = (f * r12 - (r10 * bx + r11 * by + r12 * bz)) * C[C_INV_M, i]
-        out[S_V + 2, i] = (f * r22 - (r20 * bx + r21 * by + r22 * bz)) * C[C_INV_M, i] - C[
-            C_G, i
-        ]
+        out[S_V + 2, i] = (f * r22 - (r20 * bx + r21 * by + r22 * bz)) * C[C_INV_M, i] - C[C_G, i]
         out[S_Q, i] = 0.5 * (-qx * wx - qy * wy - qz * wz)
         out[S_Q + 1, i] = 0.5 * (qw * wx + qy * wz - qz * wy)
         out[S_Q + 2, i] = 0.5 * (qw * wy - qx * wz + qz * wx)

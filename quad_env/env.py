@@ -304,9 +304,13 @@ _EPISODE_END_DOC = """
 _ARGUMENTS_DOC = """
     | keyword | default | meaning |
     |---------|---------|---------|
-    | plant | "full" | "full": first-order motors (``params.motor_tau``), measured rotor speeds; "ideal": eq. (1) exactly, rotors follow commands at once |
-    | params | QuadrotorParams() | the **nominal** vehicle (paper Table 2): a ``QuadrotorParams`` or a dict of its fields |
-    | randomize | None | draw the **true** vehicle per episode: a ``VehicleRandomization`` (ranges of mass, Ix, Iy, Iz, L, kt, kc, motor_tau as factors, gyro_noise_std in rad/s) or a dict of them |
+    | plant | "full" | "full": first-order motors (``params.motor_tau``), measured rotors; |
+    |       |        | "ideal": eq. (1) exactly, rotors follow commands at once |
+    | params | QuadrotorParams() | the **nominal** vehicle (paper Table 2), or a dict of its |
+    |        |                   | fields |
+    | randomize | None | draw the **true** vehicle per episode: ``VehicleRandomization`` |
+    |           |      | (or a dict): ranges of mass, Ix, Iy, Iz, L, kt, kc, motor_tau as |
+    |           |      | factors of the nominal value, gyro_noise_std in rad/s |
     | physics_substeps | 4 | RK4 steps per 10 ms control step (env.dt = 0.01 s exactly) |
     | gyro_noise_std | 0.0 | std of white noise on the observed Ω, rad/s |
     | reward_weights | RewardWeights() | weights of the reward above (or a dict of them) |
@@ -343,7 +347,7 @@ def env_doc(
     """An env's documentation page in Gymnasium's section order."""
     obs = (
         f"\n    A flat float32 ``Box`` with finite bounds, {OBS.dim} entries, laid out by "
-        "``quad_env.OBS`` (read\n    fields by name: ``quad_env.OBS.get(obs, \"omega\")`` "
+        '``quad_env.OBS`` (read\n    fields by name: ``quad_env.OBS.get(obs, "omega")`` '
         "gives rad/s). Entry = value/scale, clipped\n    to the bounds. The reference part "
         "(``q_ref`` on) comes from the **nominal** vehicle.\n\n" + observation_table() + "\n"
     )

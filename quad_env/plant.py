@@ -135,7 +135,13 @@ class PlantBatch:
         params = self.params if self.params.shape[0] == 1 else self.params[rows]
         obs, terms, flags = self.obs[rows], self.terms[rows], self.flags[rows]
         self._observe(
-            self.state[rows], refs, self.noise[rows], self.last_action[rows], params, obs, terms,
+            self.state[rows],
+            refs,
+            self.noise[rows],
+            self.last_action[rows],
+            params,
+            obs,
+            terms,
             flags,
         )
         self.obs[rows], self.terms[rows], self.flags[rows] = obs, terms, flags

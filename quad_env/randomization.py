@@ -84,9 +84,7 @@ class VehicleRandomization:
             valid = [f.name for f in fields(cls)]
             unknown = sorted(set(value) - set(valid))
             if unknown:
-                raise ValueError(
-                    f"randomize: unknown field(s) {unknown}; valid fields: {valid}"
-                )
+                raise ValueError(f"randomize: unknown field(s) {unknown}; valid fields: {valid}")
             return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in value.items()})
         raise ValueError(
             "randomize must be a quad_env.VehicleRandomization, a dict of its fields "

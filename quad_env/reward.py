@@ -11,7 +11,9 @@ import numpy as np
 REWARD_TERMS = ("alive", "attitude", "rate", "altitude", "smoothness", "crash")
 
 #: Index of each weight in :meth:`RewardWeights.as_array` (the layout the kernel reads).
-W_ALIVE, W_ATTITUDE, W_RATE, W_RATE_SCALE, W_ALTITUDE, W_ALTITUDE_SCALE, W_SMOOTH, W_CRASH = range(8)
+W_ALIVE, W_ATTITUDE, W_RATE, W_RATE_SCALE, W_ALTITUDE, W_ALTITUDE_SCALE, W_SMOOTH, W_CRASH = range(
+    8
+)
 
 
 @dataclass(frozen=True)

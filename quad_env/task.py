@@ -52,8 +52,7 @@ def check_number(
         bracket = "(" if low_open else "["
         units = f" {unit}" if unit else ""
         raise ValueError(
-            f"{name} must be a finite number in {bracket}{low:g}, {high:g}]{units}, "
-            f"got {value!r}"
+            f"{name} must be a finite number in {bracket}{low:g}, {high:g}]{units}, got {value!r}"
         )
     return x
 

@@ -121,7 +121,7 @@ class QuadrotorVectorEnv(VectorEnv):
             self._rngs[i], self._seeds[i] = seeding.np_random()
         return self._rngs[i]  # type: ignore[return-value]
 
-    @property
+    @property  # type: ignore[misc]
     def np_random(self) -> tuple[np.random.Generator, ...]:  # type: ignore[override]
         """The random generator of each sub-env."""
         return tuple(self._rng(i) for i in range(self.num_envs))
@@ -276,9 +276,7 @@ class QuadrotorVectorEnv(VectorEnv):
         if not isinstance(mask, np.ndarray):
             raise TypeError(f"`options['reset_mask']` must be a numpy array, got {type(mask)}")
         if mask.shape != (n,):
-            raise ValueError(
-                f"`options['reset_mask']` must have shape `({n},)`, got {mask.shape}"
-            )
+            raise ValueError(f"`options['reset_mask']` must have shape `({n},)`, got {mask.shape}")
         if mask.dtype != np.bool_:
             raise TypeError(f"`options['reset_mask']` must have `dtype=np.bool_`, got {mask.dtype}")
         if not mask.any():
@@ -331,7 +329,7 @@ class QuadrotorVectorEnv(VectorEnv):
                 self._trails[i].append(self._plant.state[i, :3].copy())
                 del self._trails[i][:-300]
         rewards = self._plant.terms[:, _kernel.T_TOTAL].copy()
-        terminated = self._plant.flags.any(axis=1)
+        terminated = np.asarray(self._plant.flags.any(axis=1), dtype=np.bool_)
         if self.max_episode_steps is None:
             truncated = np.zeros(n, dtype=np.bool_)
         else:

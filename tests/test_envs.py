@@ -87,9 +87,7 @@ def test_reward_terms_match_their_equation():
     s, ref = info["state"], info["reference"]
     theta = rotations.geodesic_angle(s[6:10], ref["q"])
     w = quad_env.RewardWeights()
-    assert info["reward_attitude"] == pytest.approx(
-        -w.attitude * np.sqrt(theta / np.pi), abs=1e-12
-    )
+    assert info["reward_attitude"] == pytest.approx(-w.attitude * np.sqrt(theta / np.pi), abs=1e-12)
     rate_err = np.linalg.norm(s[10:13] - ref["omega"])
     assert info["reward_rate"] == pytest.approx(-w.rate * min(rate_err / 5, 1), abs=1e-12)
     z_err = abs(s[2] - ref["z"])
@@ -206,7 +204,10 @@ def test_unknown_keyword_and_plant_name_raise():
         ({"flip_start": "soon"}, "flip_start must be a finite number.*got 'soon'"),
         ({"altitude": None}, "altitude must be a finite number"),
         ({"max_attitude_error": "1"}, "max_attitude_error must be a finite number"),
-        ({"params": "crazyflie"}, "params must be a quad_env.QuadrotorParams.*a dict of its fields"),
+        (
+            {"params": "crazyflie"},
+            "params must be a quad_env.QuadrotorParams.*a dict of its fields",
+        ),
         ({"params": {"mass": 2.0}}, "cannot hover: its full thrust .* is not above its weight"),
         ({"params": {"size": 2.0}}, r"unknown QuadrotorParams field\(s\) \['size'\]"),
         ({"randomize": {"mass": (1.0, 4.0)}}, "randomize: the heaviest, weakest vehicle"),
@@ -271,7 +272,7 @@ def test_max_attitude_error_ends_the_episode_as_lost_track():
 
 def test_step_before_reset_and_after_termination_raise():
     env = quad_env.HoverEnv()
-    with pytest.raises(gym.error.ResetNeeded, match="call env.reset"):
+    with pytest.raises(gym.error.ResetNeeded, match=r"call env\.reset"):
         env.step(np.zeros(4))
     env.reset(seed=0, options={"state": dynamics.hover_state(P, 0.05)})
     for _ in range(50):
@@ -335,8 +336,16 @@ def test_randomised_vehicle_is_drawn_per_episode_and_reaches_only_the_motion():
 
 
 def test_env_pages_follow_gymnasium_section_order():
-    order = ["Description", "Action Space", "Observation Space", "Rewards", "Starting State",
-             "Episode End", "Arguments", "Version History"]
+    order = [
+        "Description",
+        "Action Space",
+        "Observation Space",
+        "Rewards",
+        "Starting State",
+        "Episode End",
+        "Arguments",
+        "Version History",
+    ]
     for cls in (quad_env.FlipEnv, quad_env.HoverEnv, quad_env.AttitudeTrackingEnv):
         doc = cls.__doc__
         positions = [doc.index(f"## {title}") for title in order]

@@ -13,7 +13,7 @@ SEEDS = 16
 
 
 class Constant:
-    """A constant action: the hover thrust (never flips), rotors off (crash), a roll torque (tumble)."""
+    """A constant action: hover thrust (never flips), rotors off (crash), roll torque (tumble)."""
 
     def __init__(self, action):
         self.action = np.asarray(action, dtype=np.float32)
@@ -68,8 +68,10 @@ def test_reward_of_a_step_that_does_not_end_the_episode_lies_in_0_1():
         venv = gym.make_vec(env_id, num_envs=64, vectorization_mode="vector_entry_point")
         venv.reset(seed=1)
         for k in range(150):
-            actions = rng.uniform(-1, 1, size=(64, 4)) if k % 3 else np.full((64, 4), P.hover_action)
-            _, reward, term, trunc, info = venv.step(actions)
+            actions = (
+                rng.uniform(-1, 1, size=(64, 4)) if k % 3 else np.full((64, 4), P.hover_action)
+            )
+            _, reward, term, _, info = venv.step(actions)
             live = ~term & info.get("_reward_alive", np.ones(64, bool))
             assert np.all(reward[live] >= 0.0) and np.all(reward[live] <= 1.0)
             assert np.all(reward[term] < -90.0)  # the crash penalty

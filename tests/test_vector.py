@@ -10,7 +10,12 @@ import quad_env
 from quad_env import QuadrotorParams
 
 P = QuadrotorParams()
-RANDOMIZE = {"mass": (0.8, 1.2), "Ix": (0.8, 1.2), "motor_tau": (0.5, 2.0), "gyro_noise_std": (0.0, 0.03)}
+RANDOMIZE = {
+    "mass": (0.8, 1.2),
+    "Ix": (0.8, 1.2),
+    "motor_tau": (0.5, 2.0),
+    "gyro_noise_std": (0.0, 0.03),
+}
 
 
 def make_vec(env_id, n, **kwargs):
@@ -31,7 +36,9 @@ def assert_same(a, b, where="info"):
             assert_same(x, y, f"{where}[{i}]")
         return
     a, b = np.asarray(a), np.asarray(b)
-    assert a.dtype == b.dtype and a.shape == b.shape, f"{where}: {a.dtype}{a.shape} != {b.dtype}{b.shape}"
+    assert a.dtype == b.dtype and a.shape == b.shape, (
+        f"{where}: {a.dtype}{a.shape} != {b.dtype}{b.shape}"
+    )
     if a.dtype == object:
         for x, y in zip(a, b, strict=True):
             assert (x is None) == (y is None), where
@@ -46,9 +53,17 @@ CASES = [
     ("quad_env/Hover-v1", {"randomize": RANDOMIZE, "max_attitude_error": 1.0}),
     (
         "quad_env/Flip-v1",
-        {"axis": "random", "flip_duration": (0.6, 1.2), "randomize": RANDOMIZE, "max_episode_steps": 180},
+        {
+            "axis": "random",
+            "flip_duration": (0.6, 1.2),
+            "randomize": RANDOMIZE,
+            "max_episode_steps": 180,
+        },
     ),
-    ("quad_env/AttitudeTracking-v1", {"plant": "ideal", "gyro_noise_std": 0.01, "max_episode_steps": 70}),
+    (
+        "quad_env/AttitudeTracking-v1",
+        {"plant": "ideal", "gyro_noise_std": 0.01, "max_episode_steps": 70},
+    ),
 ]
 
 
@@ -58,7 +73,9 @@ def test_native_vector_env_returns_what_sync_vector_env_returns(env_id, kwargs, 
     n, steps = 5, 400
     common = {"max_episode_steps": 70, **kwargs}
     native = make_vec(env_id, n, autoreset_mode=mode, **common)
-    sync = gym.make_vec(env_id, n, vectorization_mode="sync", vector_kwargs={"autoreset_mode": mode}, **common)
+    sync = gym.make_vec(
+        env_id, n, vectorization_mode="sync", vector_kwargs={"autoreset_mode": mode}, **common
+    )
     assert native.metadata == sync.metadata
     assert native.observation_space == sync.observation_space
     for out_n, out_s in zip(native.reset(seed=3), sync.reset(seed=3), strict=True):
@@ -69,30 +86,43 @@ def test_native_vector_env_returns_what_sync_vector_env_returns(env_id, kwargs, 
         # mostly near hover, with bursts that crash, tumble or lose track
         actions = P.hover_action + rng.normal(0, 0.05 if k % 50 < 35 else 0.9, size=(n, 4))
         out_n, out_s = native.step(actions), sync.step(actions)
-        for name, x, y in zip(("obs", "reward", "terminated", "truncated", "info"), out_n, out_s, strict=True):
+        for name, x, y in zip(
+            ("obs", "reward", "terminated", "truncated", "info"), out_n, out_s, strict=True
+        ):
             assert_same(x, y, f"step {k} {name}")
         done = out_n[2] | out_n[3]
         ends += int(done.sum())
         if mode is AutoresetMode.DISABLED and done.any():
             opts = {"reset_mask": done}
             seeds = [100 + k + i if d else None for i, d in enumerate(done)]
-            assert_same(native.reset(seed=seeds, options=opts), sync.reset(seed=seeds, options=dict(opts)), "reset_mask")
+            assert_same(
+                native.reset(seed=seeds, options=opts),
+                sync.reset(seed=seeds, options=dict(opts)),
+                "reset_mask",
+            )
     assert ends >= 2 * n  # terminations and truncations happened
     assert_same(native.np_random_seed, sync.np_random_seed, "seeds")
     assert native.get_attr("dt") == sync.get_attr("dt")
-    np.testing.assert_array_equal(np.array(native.get_attr("state")), np.array(sync.call("get_wrapper_attr", "state")))
+    np.testing.assert_array_equal(
+        np.array(native.get_attr("state")), np.array(sync.call("get_wrapper_attr", "state"))
+    )
 
 
 def test_seeds_lists_and_partial_resets_match_sync():
     kw = {"gyro_noise_std": 0.01}
     native = make_vec("quad_env/Hover-v1", 3, **kw)
     sync = gym.make_vec("quad_env/Hover-v1", 3, vectorization_mode="sync", **kw)
-    assert_same(native.reset(seed=[5, None, 9])[0][[0, 2]], sync.reset(seed=[5, None, 9])[0][[0, 2]])
+    assert_same(
+        native.reset(seed=[5, None, 9])[0][[0, 2]], sync.reset(seed=[5, None, 9])[0][[0, 2]]
+    )
     mask = np.array([False, True, False])
-    assert_same(native.reset(seed=[0, 1, 2], options={"reset_mask": mask}), sync.reset(seed=[0, 1, 2], options={"reset_mask": mask.copy()}))
+    assert_same(
+        native.reset(seed=[0, 1, 2], options={"reset_mask": mask}),
+        sync.reset(seed=[0, 1, 2], options={"reset_mask": mask.copy()}),
+    )
     with pytest.raises(ValueError, match="length must match num_envs=3"):
         native.reset(seed=[1, 2])
-    with pytest.raises(TypeError, match="reset_mask.*numpy array"):
+    with pytest.raises(TypeError, match=r"reset_mask.*numpy array"):
         native.reset(options={"reset_mask": [True, False, True]})
 
 

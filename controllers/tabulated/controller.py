@@ -31,7 +31,6 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import numba as nb
 import numpy as np
 
 from controllers.base import BatchController
@@ -41,8 +40,7 @@ from controllers.tabulated.outputs import EPS, STATE, WEIGHT, evaluate, map_cont
 from controllers.tabulated.prediction_map import GridSpec, PredictionMap
 from controllers.tabulated.simplex_search import SimplexSearch, search
 from quad_env import OBS, PLANTS, TS, QuadrotorParams
-
-_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+from quad_env.jit import njit as _jit
 
 #: Reference time constants per plant (see the module docstring).
 DEFAULT_REFERENCE = {

@@ -11,12 +11,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
 
 from quad_env import TS
-
-_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+from quad_env.jit import njit as _jit
 
 
 @_jit

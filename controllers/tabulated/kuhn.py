@@ -11,10 +11,9 @@ with the Freudenthal pivot rule (:func:`pivot`), are the search space of the sim
 
 from __future__ import annotations
 
-import numba as nb
 import numpy as np
 
-_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+from quad_env.jit import njit as _jit
 
 
 @_jit

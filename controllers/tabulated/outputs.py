@@ -8,12 +8,10 @@ the quadrotor, with its error correction and output weights, see :func:`map_cont
 
 from __future__ import annotations
 
-import numba as nb
 import numpy as np
 
 from controllers.tabulated.kuhn import interp_point
-
-_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+from quad_env.jit import njit as _jit
 
 AFFINE, MAP = 0, 1
 

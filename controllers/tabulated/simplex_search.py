@@ -25,13 +25,11 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
 
 from controllers.tabulated.kuhn import locate, pivot, simplex_vertices
 from controllers.tabulated.outputs import affine_context, evaluate
-
-_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+from quad_env.jit import njit as _jit
 
 #: Barycentric weights above −TOL count as non-negative.
 TOL = 1e-10

@@ -55,7 +55,9 @@ class FlipTask:
                 raise ValueError(
                     f"flip_duration as a range must be (low, high), got {flip_duration!r}"
                 )
-            low, high = (check_number("flip_duration", d, 0.05, 20, unit="s") for d in flip_duration)
+            low, high = (
+                check_number("flip_duration", d, 0.05, 20, unit="s") for d in flip_duration
+            )
             if low > high:
                 raise ValueError(f"flip_duration range needs low <= high, got {flip_duration!r}")
             self.duration_range = (low, high)
@@ -177,7 +179,7 @@ def planned_reference(
 
 
 class FlipEnv(QuadrotorEnv):
-    """Hover, then flip: ``n_flips`` full turns of the reference about body x or y (paper test 2)."""
+    """Hover, then ``n_flips`` full turns of the reference about body x or y (paper test 2)."""
 
     def __init__(
         self,
