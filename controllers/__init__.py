@@ -6,6 +6,8 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from importlib import resources
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -48,20 +50,42 @@ def _make_pid(env: gym.Env | None, **kwargs: Any) -> Controller:
     return PIDController(**kwargs)
 
 
+#: Policies shipped in ``models/`` (installed as ``controllers.models``): name → run folder.
+SHIPPED = {"ppo": "ppo_flip"}
+
+
+def shipped_path(name: str) -> Path:
+    """The run folder of the shipped policy ``name`` (found in an editable or a plain install)."""
+    if name not in SHIPPED:
+        raise ValueError(f"no shipped policy {name!r}; shipped: {sorted(SHIPPED)}")
+    return Path(str(resources.files("controllers.models") / SHIPPED[name]))
+
+
+def _make_shipped(name: str) -> Callable[..., Controller]:
+    def make_it(env: gym.Env | None, **kwargs: Any) -> Controller:
+        from controllers.sb3 import SB3Controller
+
+        return SB3Controller(shipped_path(name), **kwargs)
+
+    return make_it
+
+
 #: name → factory(env, **kwargs)
 CONTROLLERS: dict[str, Callable[..., Controller]] = {
     "geometric": _make_geometric,
     "hover": _make_hover,
     "pid": _make_pid,
     "tabulated": _make_tabulated,
+    **{name: _make_shipped(name) for name in SHIPPED},
 }
 
 
 def make(name: str, env: gym.Env | None = None, **kwargs: Any) -> Controller:
     """The controller called ``name`` for ``env`` (its parameters and plant are read from it).
 
-    Names: those of :data:`CONTROLLERS`, and ``"sb3:PATH"`` for a policy trained by
-    ``python -m train`` (PATH its run folder or model ``.zip``).
+    Names: those of :data:`CONTROLLERS` (``"ppo"`` is the shipped policy, see
+    :data:`SHIPPED`), and ``"sb3:PATH"`` for a policy trained by ``python -m train`` (PATH its
+    run folder or model ``.zip``). The ``sb3:`` and shipped policies need the ``train`` extra.
     """
     if name.startswith("sb3:"):
         from controllers.sb3 import SB3Controller
@@ -74,4 +98,4 @@ def make(name: str, env: gym.Env | None = None, **kwargs: Any) -> Controller:
     return CONTROLLERS[name](env, **kwargs)
 
 
-__all__ = ["CONTROLLERS", "Controller", "HoverController", "make"]
+__all__ = ["CONTROLLERS", "SHIPPED", "Controller", "HoverController", "make", "shipped_path"]

@@ -23,6 +23,22 @@ TRAIN_HINT = (
 )
 
 
+#: What to do when the RL extra is missing.
+EXTRA_HINT = (
+    "Stable-Baselines3 and PyTorch are not installed; they come with the project's train extra: "
+    "pip install 'quad-attitude[train]' (make setup installs it, with the CPU torch wheel)"
+)
+
+
+def import_sb3() -> tuple[Any, Any]:
+    """``(PPO, SAC)`` from Stable-Baselines3, or ``ImportError`` naming the extra to install."""
+    try:
+        from stable_baselines3 import PPO, SAC
+    except ImportError as exc:
+        raise ImportError(f"{EXTRA_HINT} ({exc})") from exc
+    return PPO, SAC
+
+
 class SB3Controller(BatchController):
     """A saved SB3 model (PPO or SAC) with its observation normalisation."""
 
@@ -44,8 +60,7 @@ class SB3Controller(BatchController):
                 f"(obs_dim {self.metadata.get('obs_dim')}), but this quad_env has "
                 f"{LAYOUT_VERSION!r} (obs_dim {OBS_DIM}); retrain it: {TRAIN_HINT}"
             )
-        from stable_baselines3 import PPO, SAC
-
+        PPO, SAC = import_sb3()
         algo: Any = {"ppo": PPO, "sac": SAC}[self.metadata["algo"]]
         self.model = algo.load(model_file, device="cpu")
         self.mean = np.zeros(OBS_DIM)

@@ -18,7 +18,7 @@ from typing import Any
 import controllers
 import quad_env
 from evaluate.metrics import aggregate
-from evaluate.runner import SHIPPED, Job, Result, run_jobs
+from evaluate.runner import SHIPPED, Job, Result, one_torch_thread, run_jobs
 from evaluate.scenarios import SCENARIOS
 
 DEFAULT_CONTROLLERS = ("tabulated", "geometric", "pid", "ppo")
@@ -197,9 +197,7 @@ def write_plots(results: list[Result], summary: dict, folder: Path) -> list[Path
 
 def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
-    import torch
-
-    torch.set_num_threads(1)  # one decision at a time: more threads only add overhead
+    one_torch_thread()  # one decision at a time: more torch threads only add overhead
     jobs = [
         Job(c, s, seed, args.plant)
         for s in args.scenarios

@@ -18,13 +18,8 @@ from evaluate.metrics import Trajectory, episode_metrics
 from evaluate.scenarios import SCENARIOS, Scenario
 from quad_env.planner import physical_limits, shortest_at_rest
 
-#: The shipped RL policy, available as the controller name "ppo".
-SHIPPED = {"ppo": Path(__file__).resolve().parent.parent / "models" / "ppo_flip"}
-
-
-def controller_spec(name: str) -> str:
-    """The ``controllers.make`` name of an evaluation name ("ppo" → "sb3:models/ppo_flip")."""
-    return f"sb3:{SHIPPED[name]}" if name in SHIPPED else name
+#: The shipped RL policies (controller name → run folder), found wherever the package is.
+SHIPPED = {name: controllers.shipped_path(name) for name in controllers.SHIPPED}
 
 
 @dataclass(frozen=True)
@@ -50,7 +45,7 @@ def _controller(name: str, plant: str, scenario: Scenario) -> Any:
     if key not in _CACHE:
         nominal = gym.make(scenario.env_id, plant=plant)
         kwargs: dict[str, Any] = {"progress": False} if name == "tabulated" else {}
-        ctrl = controllers.make(controller_spec(name), nominal, **kwargs)
+        ctrl = controllers.make(name, nominal, **kwargs)
         ctrl.predict(nominal.reset(seed=0)[0])  # compile / warm up outside the timed steps
         _CACHE[key] = ctrl
     return _CACHE[key]
@@ -167,10 +162,13 @@ def shortest_flip(job: Job, upper: float = 1.5, iterations: int = 7) -> Result:
     return best
 
 
-def _one_thread() -> None:
-    """A worker process computes with one thread (PyTorch would use every core in each)."""
-    import torch
-
+def one_torch_thread() -> None:
+    """Compute with one torch thread (PyTorch would use every core in each worker), if torch
+    is installed at all: classical and tabulated runs do not need it."""
+    try:
+        import torch
+    except ImportError:
+        return
     torch.set_num_threads(1)
 
 
@@ -184,7 +182,7 @@ def run_jobs(
         stream: Iterable[Result] = (run_job(j) for j in jobs)
         results = list(progress(stream, len(jobs)) if progress else stream)
     else:
-        with mp.get_context("fork").Pool(workers, initializer=_one_thread) as pool:
+        with mp.get_context("fork").Pool(workers, initializer=one_torch_thread) as pool:
             stream = pool.imap(run_job, jobs)
             results = list(progress(stream, len(jobs)) if progress else stream)
     return results

@@ -6,9 +6,15 @@ import sys
 
 
 def main(argv: list[str] | None = None) -> int:
+    from controllers.sb3 import import_sb3
     from train.config import parse_args
     from train.run import train
 
+    try:
+        import_sb3()
+    except ImportError as exc:  # one clear line naming the extra, no traceback
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     argv = sys.argv[1:] if argv is None else argv
     args = parse_args(argv)
     folder = train(args, argv)

@@ -43,7 +43,7 @@ from quad_env.dynamics import body_derivative, mixer_matrix, motor_derivative, r
 from quad_env.rotations import quat_to_matrix
 
 #: Bump when the way tables are built changes: old cache files are then rebuilt.
-CODE_VERSION = "prediction-map-1"
+CODE_VERSION = "prediction-map-2"
 
 
 @dataclass(frozen=True)
@@ -241,6 +241,7 @@ class PredictionMap:
         return pmap
 
     def _save(self, path: Path, key: str) -> None:
+        """Write the tables atomically, with a checksum of their contents, mode per umask."""
         path.parent.mkdir(parents=True, exist_ok=True)
         arrays: dict[str, np.ndarray] = {
             "key": np.array(key),
@@ -250,10 +251,18 @@ class PredictionMap:
         }
         if self.motor is not None:
             arrays["motor"] = self.motor.values
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz")
-        os.close(fd)
-        np.savez(tmp, **arrays)  # type: ignore[arg-type]
-        os.replace(tmp, path)  # atomic: readers never see half a file
+        arrays["checksum"] = np.array(_checksum(arrays))
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz.tmp")
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                np.savez(fh, **arrays)  # type: ignore[arg-type]
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a cache is shared like any file
+            os.replace(tmp, path)  # atomic: readers never see half a file
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)  # a failed write leaves nothing behind
+            raise
 
     @classmethod
     def _load(
@@ -262,6 +271,9 @@ class PredictionMap:
         with np.load(path, allow_pickle=False) as data:
             if str(data["key"]) != key:
                 raise ValueError("stale cache: its key differs")
+            stored = {name: data[name] for name in data.files if name != "checksum"}
+            if "checksum" not in data.files or str(data["checksum"]) != _checksum(stored):
+                raise ValueError("its contents do not match their checksum (tampered or damaged)")
             empty = cls.build_empty(params, spec, motor_tau)
             rot = data["rotation"]
             vert = data["vertical"]
@@ -341,3 +353,13 @@ class PredictionMap:
         rot = self.rotation(np.concatenate([np.atleast_2d(rate), wrench[:, 1:]], axis=1))
         dvz = self.vertical(np.stack([np.ravel(tilt_cos), wrench[:, 0]], axis=1))[:, 0]
         return np.concatenate([(np.ravel(vz) + dvz)[:, None], rot[:, 3:], rot[:, :3]], axis=1)
+
+
+def _checksum(arrays: dict[str, np.ndarray]) -> str:
+    """SHA-256 over the names, dtypes, shapes and bytes of the arrays of a cache file."""
+    digest = hashlib.sha256()
+    for name in sorted(arrays):
+        value = np.ascontiguousarray(arrays[name])
+        digest.update(f"{name}:{value.dtype.str}:{value.shape}".encode())
+        digest.update(value.tobytes())
+    return digest.hexdigest()

@@ -65,6 +65,35 @@ def test_map_is_read_from_the_cache_and_rebuilt_when_corrupt_or_stale(tmp_path, 
     assert heavier != PredictionMap.key(P, spec, None)
 
 
+def test_cache_catches_tampering_keeps_the_umask_and_cleans_up_failed_writes(tmp_path, monkeypatch):
+    import os
+
+    spec = GridSpec(rate_points=5, tilt_points=5, thrust_points=5, rk4_substeps=2)
+    old = os.umask(0o027)
+    try:
+        first = PredictionMap.load_or_build(P, spec, cache_dir=tmp_path, progress=False)
+    finally:
+        os.umask(old)
+    (path,) = tmp_path.glob("prediction-map-*.npz")
+    assert path.stat().st_mode & 0o777 == 0o640  # 0o666 less the umask, not mkstemp's 0o600
+    data = dict(np.load(path))
+    data["rotation"] = data["rotation"] + 1e-3  # values changed, checksum left as it was
+    np.savez(path, **data)
+    with pytest.warns(UserWarning, match="do not match their checksum"):
+        rebuilt = PredictionMap.load_or_build(P, spec, cache_dir=tmp_path, progress=False)
+    np.testing.assert_array_equal(rebuilt.rotation.values, first.rotation.values)
+
+    path.unlink()
+
+    def full_disk(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(np, "savez", full_disk)
+    with pytest.warns(UserWarning, match="could not write the prediction-map cache"):
+        PredictionMap.load_or_build(P, spec, cache_dir=tmp_path, progress=False)
+    assert list(tmp_path.iterdir()) == []  # no temporary file left behind
+
+
 def test_bad_grid_spec_raises():
     with pytest.raises(ValueError, match=r"GridSpec\.rate_points"):
         GridSpec(rate_points=1)
