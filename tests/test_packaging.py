@@ -1,6 +1,7 @@
 """Packaging: read-only installs, the base install without torch, shipped policies, entry points."""
 
 import os
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -98,10 +99,12 @@ def test_train_without_sb3_names_the_extra(tmp_path):
 
 
 def test_plain_install_finds_the_shipped_policy(tmp_path):
-    target = tmp_path / "site"
+    source, target = tmp_path / "src", tmp_path / "site"
+    skip = (".venv", ".git", "build", "results", "runs", "*.egg-info", "*cache*", "tests")
+    shutil.copytree(ROOT, source, ignore=shutil.ignore_patterns(*skip))  # builds leave build/
     build = subprocess.run(
         [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
-         "--target", str(target), str(ROOT)],
+         "--target", str(target), str(source)],
         capture_output=True, text=True, timeout=600,
     )  # fmt: skip
     if build.returncode != 0 and "setuptools" in build.stderr:

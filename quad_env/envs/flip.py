@@ -26,6 +26,11 @@ SETTLE_TIME = 1.5
 PEAK_RATE_FACTOR = 1.875
 
 
+#: Columns of a flip episode's task parameters, in order.
+TASK_PARAMS = ("axis", "n_flips", "flip_start", "flip_duration", "altitude")
+AXIS, N_FLIPS, FLIP_START, FLIP_DURATION, ALTITUDE = range(len(TASK_PARAMS))
+
+
 class FlipTask:
     """A smooth 2π·n rotation of the reference about one body axis, altitude held.
 
@@ -114,7 +119,7 @@ class FlipTask:
             return choices[int(rng.integers(len(choices)))] if len(choices) > 1 else choices[0]
 
         low, high = self.duration_range
-        rows = np.empty((n, 5))
+        rows = np.empty((n, len(TASK_PARAMS)))
         for i in range(n):  # the generator is only drawn from where a parameter is random
             drawn: dict[str, Any] = {
                 "axis": pick(self.axis_choices),
@@ -135,11 +140,11 @@ class FlipTask:
             return flip_reference(
                 t,
                 params,
-                axis=tp[:, 0].astype(int),
-                n_flips=tp[:, 1],
-                flip_start=tp[:, 2],
-                flip_duration=tp[:, 3],
-                altitude=tp[:, 4],
+                axis=tp[:, AXIS].astype(int),
+                n_flips=tp[:, N_FLIPS],
+                flip_start=tp[:, FLIP_START],
+                flip_duration=tp[:, FLIP_DURATION],
+                altitude=tp[:, ALTITUDE],
             )
         return planned_reference(t, tp, params)
 
@@ -155,20 +160,20 @@ def planned_reference(
     q = np.zeros((n, 4))
     q[:, 0] = 1.0
     omega, domega = np.zeros((n, 3)), np.zeros((n, 3))
-    z = task_params[:, 4].copy()
+    z = task_params[:, ALTITUDE].copy()
     vz, az = np.zeros(n), np.zeros(n)
     thrust = np.full(n, params.mass * params.g)
     names = {v: k for k, v in FLIP_AXES.items()}
-    keys = task_params[:, [0, 1, 3]]
+    keys = task_params[:, [AXIS, N_FLIPS, FLIP_DURATION]]
     for key in np.unique(keys, axis=0):
         rows = np.flatnonzero(np.all(keys == key, axis=1))
         axis_idx, turns, duration = int(key[0]), int(key[1]), float(key[2])
-        tau = t[rows] - task_params[rows, 2]
+        tau = t[rows] - task_params[rows, FLIP_START]
         during = rows[(tau >= 0.0) & (tau <= duration)]
         if during.size == 0:
             continue
         plan = plan_flip(duration, names[axis_idx], turns, params)
-        p = plan.sample(t[during] - task_params[during, 2])
+        p = plan.sample(t[during] - task_params[during, FLIP_START])
         q[during, 0] = np.cos(0.5 * p["angle"])
         q[during, 1 + axis_idx] = np.sin(0.5 * p["angle"])
         omega[during, axis_idx] = p["rate"]

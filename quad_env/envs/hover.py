@@ -15,6 +15,10 @@ from quad_env.task import check_number
 from quad_env.vector import VectorEntryPoint
 
 
+#: Columns of a hover episode's task parameters: the altitude set point and heading.
+ALTITUDE, YAW = range(2)
+
+
 class HoverTask:
     """Random initial tilt (≤ max_tilt about a random horizontal axis), heading and rates.
 
@@ -46,7 +50,7 @@ class HoverTask:
     def reference(
         self, t: np.ndarray, task_params: np.ndarray, params: QuadrotorParams
     ) -> np.ndarray:
-        return hover_reference(t, params, task_params[:, 0], task_params[:, 1])
+        return hover_reference(t, params, task_params[:, ALTITUDE], task_params[:, YAW])
 
 
 class HoverEnv(QuadrotorEnv):
