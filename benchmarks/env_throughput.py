@@ -11,13 +11,24 @@ default physics sub-stepping (4 RK4 steps per 10 ms) and for one RK4 step per co
   (DOP853, rtol 1e-10) of the same model.
 
 Each number is the median of ``--repeats`` runs (5 by default).
+
+``--baseline REV`` measures the throughput of the git revision REV side by side with the
+working tree: a temporary worktree of REV, then ``--repeats`` rounds that each run one fresh
+process per tree in turn (so drift of the machine hits both alike); it prints the medians and
+their ratio.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -140,20 +151,65 @@ def integration_error(plant: str, substeps: int) -> tuple[float, float, float]:
     return worst_p, worst_q, peak
 
 
+RATE_ROWS = ["one env via gym.make"] + [f"vector env, {n} envs" for n in (1, 64, 1024)]
+
+
+def rates(steps: int, repeats: int) -> dict[str, list[float]]:
+    """Every throughput row, for 4 and 1 RK4 substeps."""
+    out = {RATE_ROWS[0]: [single_env_rate(s, steps, repeats) for s in (4, 1)]}
+    for n, row in zip((1, 64, 1024), RATE_ROWS[1:], strict=True):
+        n_steps = max(200, 200_000 // n) if n > 1 else steps
+        out[row] = [vector_env_rate(n, s, n_steps, repeats) for s in (4, 1)]
+    return out
+
+
+def compare(baseline: str, steps: int, repeats: int) -> None:
+    """Throughput of revision ``baseline`` and of the working tree, interleaved, with ratios."""
+    root = Path(__file__).resolve().parent.parent
+    with tempfile.TemporaryDirectory() as tmp:
+        base = Path(tmp) / "baseline"
+        subprocess.run(
+            ["git", "-C", str(root), "worktree", "add", "--detach", str(base), baseline],
+            check=True,
+            capture_output=True,
+        )
+        try:
+            runs: dict[str, list[dict[str, list[float]]]] = {"baseline": [], "this tree": []}
+            for _ in range(repeats):
+                for name, tree in (("baseline", base), ("this tree", root)):
+                    env = {**os.environ, "PYTHONPATH": str(tree)}
+                    cmd = [sys.executable, __file__, "--worker", "--steps", str(steps)]
+                    out = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True)
+                    runs[name].append(json.loads(out.stdout.splitlines()[-1]))
+        finally:
+            subprocess.run(["git", "-C", str(root), "worktree", "remove", "--force", str(base)])
+    print(f"throughput, median of {repeats} interleaved runs: baseline {baseline} vs this tree\n")
+    print(f"{'what':30s} {'substeps':>8s} {'baseline':>12s} {'this tree':>12s} {'ratio':>6s}")
+    for row in RATE_ROWS:
+        for j, sub in enumerate((4, 1)):
+            b = statistics.median(r[row][j] for r in runs["baseline"])
+            c = statistics.median(r[row][j] for r in runs["this tree"])
+            print(f"{row:30s} {sub:8d} {b:12,.0f} {c:12,.0f} {c / b:6.2f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--steps", type=int, default=20_000, help="single-env steps per run")
+    parser.add_argument("--baseline", metavar="REV", help="compare with this git revision")
+    parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.worker:  # one measurement round of the quad_env on PYTHONPATH, as JSON
+        print(json.dumps(rates(args.steps, 1)))
+        return
+    if args.baseline:
+        compare(args.baseline, args.steps, args.repeats)
+        return
 
     print(f"env {ENV_ID}, median of {args.repeats} runs\n")
     print(f"{'what':42s} {'4 RK4 substeps':>16s} {'1 RK4 substep':>16s}")
-    row = [single_env_rate(s, args.steps, args.repeats) for s in (4, 1)]
-    print(f"{'one env via gym.make (steps/s)':42s} {row[0]:16,.0f} {row[1]:16,.0f}")
-    for n in (1, 64, 1024):
-        steps = max(200, 200_000 // n) if n > 1 else args.steps
-        row = [vector_env_rate(n, s, steps, args.repeats) for s in (4, 1)]
-        print(f"{f'vector env, {n} envs (env-steps/s)':42s} {row[0]:16,.0f} {row[1]:16,.0f}")
+    for name, row in rates(args.steps, args.repeats).items():
+        print(f"{name + ' (steps/s)':42s} {row[0]:16,.0f} {row[1]:16,.0f}")
     row = [numpy_twin_rate(1024, s, 50, args.repeats) for s in (4, 1)]
     print(f"{'NumPy twin, 1024 envs, dynamics only':42s} {row[0]:16,.0f} {row[1]:16,.0f}")
 

@@ -76,6 +76,11 @@ N_C = 14
 #: Envs integrated together, laid out component-major so the loops over envs vectorise.
 CHUNK = 64
 
+# Per-entry observation scale and bounds: globals, so numba compiles them in as constants.
+OBS_INV_SCALE = 1.0 / OBS.scale
+OBS_LOW = OBS.low.astype(np.float64)
+OBS_HIGH = OBS.high.astype(np.float64)
+
 
 @_jit_inline
 def _rhs(X, U, C, m, out):  # pragma: no cover - compiled
@@ -215,11 +220,11 @@ def integrate(states, cmds, params, dt, substeps, motor):  # pragma: no cover - 
 
 
 @_jit_inline
-def _put(obs, j, value, inv_scale, low, high):  # pragma: no cover - compiled
-    x = value * inv_scale[j]
+def _put(obs, j, value):  # pragma: no cover - compiled
+    x = value * OBS_INV_SCALE[j]
     if not math.isfinite(x):
         x = 0.0
-    obs[j] = min(max(x, low[j]), high[j])
+    obs[j] = min(max(x, OBS_LOW[j]), OBS_HIGH[j])
 
 
 @_jit
@@ -232,9 +237,6 @@ def observe(
     params,
     weights,
     limits,
-    inv_scale,
-    low,
-    high,
     obs_out,
     terms_out,
     flags_out,
@@ -272,12 +274,12 @@ def observe(
         flags_out[i, F_DIVERGED] = diverged
         omega_max = params[0, P_OMEGA_MAX] if params.shape[0] == 1 else params[i, P_OMEGA_MAX]
         for j in range(4):
-            _put(o, O_Q + j, s[S_Q + j], inv_scale, low, high)
-            _put(o, O_ROTOR + j, s[S_ROTOR + j] / omega_max, inv_scale, low, high)
+            _put(o, O_Q + j, s[S_Q + j])
+            _put(o, O_ROTOR + j, s[S_ROTOR + j] / omega_max)
         for j in range(3):
-            _put(o, O_OMEGA + j, s[S_W + j] + noise[i, j], inv_scale, low, high)
-            _put(o, O_POS + j, s[S_P + j], inv_scale, low, high)
-            _put(o, O_VEL + j, s[S_V + j], inv_scale, low, high)
+            _put(o, O_OMEGA + j, s[S_W + j] + noise[i, j])
+            _put(o, O_POS + j, s[S_P + j])
+            _put(o, O_VEL + j, s[S_V + j])
         # attitude error d = q_ref* ⊗ q and its rotation vector (short way round)
         aw, ax, ay, az = r[R_Q], -r[R_Q + 1], -r[R_Q + 2], -r[R_Q + 3]
         bw, bx, by, bz = s[S_Q], s[S_Q + 1], s[S_Q + 2], s[S_Q + 3]
@@ -290,11 +292,11 @@ def observe(
         vn = math.sqrt(dx * dx + dy * dy + dz * dz)
         angle = 2.0 * math.atan2(vn, dw)
         k = angle / vn if vn > 1e-12 else 2.0
-        _put(o, O_ROT_ERR, k * dx, inv_scale, low, high)
-        _put(o, O_ROT_ERR + 1, k * dy, inv_scale, low, high)
-        _put(o, O_ROT_ERR + 2, k * dz, inv_scale, low, high)
+        _put(o, O_ROT_ERR, k * dx)
+        _put(o, O_ROT_ERR + 1, k * dy)
+        _put(o, O_ROT_ERR + 2, k * dz)
         for j in range(r.shape[0]):
-            _put(o, O_REF + j, r[j], inv_scale, low, high)
+            _put(o, O_REF + j, r[j])
         # reward terms
         if not finite:
             angle = math.pi
@@ -341,9 +343,6 @@ def env_step(
     noise,
     weights,
     limits,
-    inv_scale,
-    low,
-    high,
     obs_out,
     terms_out,
     flags_out,
@@ -377,9 +376,6 @@ def env_step(
         params,
         weights,
         limits,
-        inv_scale,
-        low,
-        high,
         obs_out,
         terms_out,
         flags_out,
@@ -390,6 +386,3 @@ def env_step(
     return True
 
 
-OBS_INV_SCALE = 1.0 / OBS.scale
-OBS_LOW = OBS.low.astype(np.float64)
-OBS_HIGH = OBS.high.astype(np.float64)

@@ -23,15 +23,14 @@ class GyroNoise:
         self._pos = np.full(n, BLOCK)
         self._rows = np.arange(n)
 
-    @property
-    def active(self) -> bool:
-        """Whether any env has noise."""
-        return bool(self.std.any())
+        self.active = False
+        """Whether any env has noise (checked before drawing on every step)."""
 
     def restart(self, rows: np.ndarray, std: np.ndarray) -> None:
         """New episodes in ``rows`` (indices) with noise std ``std``; their old block is dropped."""
         self.std[rows] = std
         self._pos[rows] = BLOCK
+        self.active = bool(self.std.any())
 
     def draw(self, rngs: list[np.random.Generator], out: np.ndarray, rows: np.ndarray) -> None:
         """Write the next noise sample of each env in ``rows`` (indices) into ``out[rows]``."""

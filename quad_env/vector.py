@@ -228,6 +228,7 @@ class QuadrotorVectorEnv(VectorEnv):
         self._noise.restart(idx, np.array([ep.gyro_noise_std for ep in episodes]))
         self._noise.draw(self._rngs, self._plant.noise, idx)  # type: ignore[arg-type]
         self._plant.observe(refs, idx)
+        self._refs = self._refs.copy()  # the last info may hold the old array: never mutate it
         self._refs[idx] = refs
         if self.render_mode is not None:
             for i in idx:
@@ -267,8 +268,7 @@ class QuadrotorVectorEnv(VectorEnv):
         episodes = self._reset_rows(idx, seeds, opts)
         self._autoreset[idx] = False
         self._started = True
-        info: dict[str, Any] = {}
-        self._add_reset_info(info, rows, episodes)
+        info = self._info(rows, np.zeros(n, dtype=np.bool_), rows, episodes)
         return self._plant.obs.copy(), info
 
     def _check_mask(self, mask: Any) -> np.ndarray:
@@ -329,78 +329,84 @@ class QuadrotorVectorEnv(VectorEnv):
                 self._trails[i].append(self._plant.state[i, :3].copy())
                 del self._trails[i][:-300]
         rewards = self._plant.terms[:, _kernel.T_TOTAL].copy()
-        terminated = np.asarray(self._plant.flags.any(axis=1), dtype=np.bool_)
+        flags = self._plant.flags
+        terminated = flags[:, _kernel.F_CRASHED] | flags[:, _kernel.F_DIVERGED]
+        terminated |= flags[:, _kernel.F_LOST]
         if self.max_episode_steps is None:
             truncated = np.zeros(n, dtype=np.bool_)
         else:
             truncated = self._k >= self.max_episode_steps
-        info: dict[str, Any] = {}
+        every = np.ones(n, dtype=np.bool_)
         if restart is not None and restart.any():
             rewards[restart] = 0.0
             terminated[restart] = False
             truncated[restart] = False
-            idx = np.flatnonzero(restart)
-            episodes = self._reset_rows(idx, None, {})
-            self._add_step_info(info, stepping)
-            self._add_reset_info(info, restart, episodes)
+            episodes = self._reset_rows(np.flatnonzero(restart), None, {})
+            info = self._info(every, stepping, restart.copy(), episodes)
         elif mode is AutoresetMode.SAME_STEP and (terminated | truncated).any():
             done = terminated | truncated
             final_obs = np.full(n, None, dtype=object)
             for i in np.flatnonzero(done):
                 final_obs[i] = self._plant.obs[i].copy()
-            final_info: dict[str, Any] = {}
-            self._add_step_info(final_info, done)
+            final_info = self._info(done, done)
+            episodes = self._reset_rows(np.flatnonzero(done), None, {})
+            info = self._info(every, ~done, done, episodes)
             info["final_obs"], info["_final_obs"] = final_obs, done.copy()
             info["final_info"], info["_final_info"] = final_info, done.copy()
-            self._add_step_info(info, ~done)
-            episodes = self._reset_rows(np.flatnonzero(done), None, {})
-            self._add_reset_info(info, done, episodes)
         else:
-            self._add_step_info(info, stepping)
+            info = self._info(every, stepping)
         self._autoreset = terminated | truncated
         return self._plant.obs.copy(), rewards, terminated, truncated, info
 
     # -- info, as SyncVectorEnv builds it from the sub-envs' info dicts ------------------------
-    def _common(self, rows: np.ndarray) -> dict[str, Any]:
-        flags, refs = self._plant.flags, self._refs
+    def _common(self) -> dict[str, Any]:
+        """The info entries every step and reset has, as fresh arrays over all sub-envs."""
+        flags, refs = self._plant.flags, self._refs  # refs is never written in place
+        cols = refs.T.copy()  # one transposing copy, then a disjoint block of it per field
+        flag_rows = flags.T.copy()
         return {
-            "state": self._plant.state,
+            "state": self._plant.state.copy(),
             "reference": {
-                "q": refs[:, _REF["q_ref"]],
-                "omega": refs[:, _REF["omega_ref"]],
-                "domega": refs[:, _REF["domega_ref"]],
-                "z": refs[:, _REF["z_ref"].start],
-                "vz": refs[:, _REF["vz_ref"].start],
+                "q": cols[_REF["q_ref"]].T,
+                "omega": cols[_REF["omega_ref"]].T,
+                "domega": cols[_REF["domega_ref"]].T,
+                "z": cols[_REF["z_ref"].start],
+                "vz": cols[_REF["vz_ref"].start],
                 "vector": refs,
             },
             "t": self._k * TS,
-            "crashed": flags[:, _kernel.F_CRASHED],
-            "diverged": flags[:, _kernel.F_DIVERGED],
-            "lost_track": flags[:, _kernel.F_LOST],
+            "crashed": flag_rows[_kernel.F_CRASHED],
+            "diverged": flag_rows[_kernel.F_DIVERGED],
+            "lost_track": flag_rows[_kernel.F_LOST],
         }
 
-    def _add_step_info(self, info: dict[str, Any], rows: np.ndarray) -> None:
-        if not rows.any():
-            return
-        part = self._common(rows)
-        terms = self._plant.terms
-        for j, name in enumerate(REWARD_TERMS):
-            part["reward_" + name] = terms[:, j]
-        _merge(info, part, rows)
-
-    def _add_reset_info(
-        self, info: dict[str, Any], rows: np.ndarray, episodes: list[Episode]
-    ) -> None:
-        part = self._common(rows)
-        vehicle = [ep.info() for ep in episodes]
-        idx = np.flatnonzero(rows)
-        columns = {}
-        for key in vehicle[0]:
-            col = np.zeros(self.num_envs)
-            col[idx] = [v[key] for v in vehicle]
-            columns[key] = col
-        part["vehicle"] = columns
-        _merge(info, part, rows)
+    def _info(
+        self,
+        rows: np.ndarray,
+        stepped: np.ndarray,
+        reset: np.ndarray | None = None,
+        episodes: list[Episode] | None = None,
+    ) -> dict[str, Any]:
+        """The info SyncVectorEnv would return: the sub-envs ``rows`` report the common
+        entries (a step's and a reset's alike, read after any reset), those ``stepped`` the
+        reward terms of their step, those ``reset`` the vehicle of their new episode."""
+        info: dict[str, Any] = {}
+        _merge(info, self._common(), rows)
+        if stepped.any():
+            terms = self._plant.terms.T.copy()
+            terms[:, ~stepped] = 0.0
+            part = {"reward_" + name: terms[j] for j, name in enumerate(REWARD_TERMS)}
+            _merge(info, part, stepped, zeroed=True)
+        if reset is not None and episodes:
+            vehicle = [ep.info() for ep in episodes]
+            idx = np.flatnonzero(reset)
+            columns = {}
+            for key in vehicle[0]:
+                col = np.zeros(self.num_envs)
+                col[idx] = [v[key] for v in vehicle]
+                columns[key] = col
+            _merge(info, {"vehicle": columns}, reset, zeroed=True)
+        return info
 
     def render(self) -> tuple[np.ndarray, ...] | None:  # type: ignore[override]
         """One RGB frame per sub-env (``render_mode="rgb_array"``)."""
@@ -419,27 +425,32 @@ class QuadrotorVectorEnv(VectorEnv):
         )
 
 
-def _merge(info: dict[str, Any], part: dict[str, Any], rows: np.ndarray) -> None:
+def _merge(
+    info: dict[str, Any], part: dict[str, Any], rows: np.ndarray, zeroed: bool = False
+) -> None:
     """``VectorEnv._add_info`` for a batch: write ``part``'s rows ``rows`` into ``info``.
 
-    ``part`` maps keys to arrays over all sub-envs (or nested dicts of them); like Gymnasium,
-    a key new to ``info`` gets a zero array of its dtype and a ``_key`` mask.
+    ``part`` maps keys to fresh arrays over all sub-envs (or nested dicts of them), which
+    ``info`` may keep when they hold all its sub-envs or (``zeroed``) are zero outside
+    ``rows``; like Gymnasium, a key new to ``info`` gets a zero array of its dtype and a
+    ``_key`` mask. The new keys of one call share ``rows`` as their mask.
     """
+    zeroed = zeroed or bool(rows.all())
     for key, value in part.items():
         if isinstance(value, dict):
-            _merge(info.setdefault(key, {}), value, rows)
+            _merge(info.setdefault(key, {}), value, rows, zeroed)
         else:
-            value = np.asarray(value)
             array = info.get(key)
-            if array is None:
-                array = np.zeros(value.shape, dtype=value.dtype)
-            array[rows] = value[rows]
+            if array is None and zeroed:
+                array = value
+            else:
+                if array is None:
+                    array = np.zeros_like(value)
+                where = rows.reshape(rows.shape + (1,) * (value.ndim - 1))
+                np.copyto(array, value, where=where)
             info[key] = array
         mask = info.get("_" + key)
-        if mask is None:
-            mask = np.zeros(rows.shape[0], dtype=np.bool_)
-        mask |= rows
-        info["_" + key] = mask
+        info["_" + key] = rows if mask is None else mask | rows
 
 
 @dataclass(frozen=True)
