@@ -37,7 +37,8 @@ from scipy.integrate import solve_ivp
 import quad_env
 from quad_env import QuadrotorParams, dynamics, rotations
 
-ENV_ID = "quad_env/Flip-v1"
+# the newest Flip id this quad_env has (a baseline revision may only know an older one)
+ENV_ID = max(i for i in gym.registry if i.startswith("quad_env/Flip-v"))
 P = QuadrotorParams()
 
 #: Quoted in issue 2 (measured by its author on this kind of machine), not measured here.

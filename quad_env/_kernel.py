@@ -384,5 +384,3 @@ def env_step(
         for j in range(4):
             last_action[i, j] = clipped[i, j]
     return True
-
-

@@ -202,7 +202,7 @@ class QuadrotorVectorEnv(VectorEnv):
         self, idx: np.ndarray, seeds: list[int | None] | None, options: dict[str, Any]
     ) -> list[Episode]:
         """Fresh episodes for the sub-envs ``idx``, observation written; their draws."""
-        opts = check_options(options, self.task.option_keys)
+        opts = check_options(options, self.task.option_keys) if options else {}
         states = None
         if "state" in opts:
             states = check_state(opts.pop("state"), self.config.params, self.num_envs)
@@ -215,7 +215,7 @@ class QuadrotorVectorEnv(VectorEnv):
         tp = np.array([ep.task_params for ep in episodes])
         if self._task_params.shape[1] != tp.shape[1]:
             self._task_params = np.zeros((self.num_envs, tp.shape[1]))
-        self._plant.state[idx] = [ep.state for ep in episodes]
+        self._plant.state[idx] = np.array([ep.state for ep in episodes])
         self._task_params[idx] = tp
         if self.config.randomize is not None:
             self._plant.set_vehicle(idx, [ep.vehicle for ep in episodes])
@@ -226,9 +226,11 @@ class QuadrotorVectorEnv(VectorEnv):
         self._update_sharing()
         refs = self._references(self._k[idx], idx)
         self._noise.restart(idx, np.array([ep.gyro_noise_std for ep in episodes]))
-        self._noise.draw(self._rngs, self._plant.noise, idx)  # type: ignore[arg-type]
+        if self._noise.active:
+            self._noise.draw(self._rngs, self._plant.noise, idx)  # type: ignore[arg-type]
+        else:
+            self._plant.noise[idx] = 0.0
         self._plant.observe(refs, idx)
-        self._refs = self._refs.copy()  # the last info may hold the old array: never mutate it
         self._refs[idx] = refs
         if self.render_mode is not None:
             for i in idx:
@@ -361,7 +363,7 @@ class QuadrotorVectorEnv(VectorEnv):
     # -- info, as SyncVectorEnv builds it from the sub-envs' info dicts ------------------------
     def _common(self) -> dict[str, Any]:
         """The info entries every step and reset has, as fresh arrays over all sub-envs."""
-        flags, refs = self._plant.flags, self._refs  # refs is never written in place
+        flags, refs = self._plant.flags, self._refs.copy()
         cols = refs.T.copy()  # one transposing copy, then a disjoint block of it per field
         flag_rows = flags.T.copy()
         return {
@@ -390,22 +392,17 @@ class QuadrotorVectorEnv(VectorEnv):
         """The info SyncVectorEnv would return: the sub-envs ``rows`` report the common
         entries (a step's and a reset's alike, read after any reset), those ``stepped`` the
         reward terms of their step, those ``reset`` the vehicle of their new episode."""
-        info: dict[str, Any] = {}
-        _merge(info, self._common(), rows)
+        info = _batch(self._common(), rows, bool(rows.all()))
         if stepped.any():
             terms = self._plant.terms.T.copy()
-            terms[:, ~stepped] = 0.0
             part = {"reward_" + name: terms[j] for j, name in enumerate(REWARD_TERMS)}
-            _merge(info, part, stepped, zeroed=True)
+            info.update(_batch(part, stepped, bool(stepped.all())))
         if reset is not None and episodes:
             vehicle = [ep.info() for ep in episodes]
-            idx = np.flatnonzero(reset)
-            columns = {}
-            for key in vehicle[0]:
-                col = np.zeros(self.num_envs)
-                col[idx] = [v[key] for v in vehicle]
-                columns[key] = col
-            _merge(info, {"vehicle": columns}, reset, zeroed=True)
+            keys = list(vehicle[0])
+            table = np.zeros((len(keys), self.num_envs))
+            table[:, np.flatnonzero(reset)] = np.array([list(v.values()) for v in vehicle]).T
+            info.update(_batch({"vehicle": dict(zip(keys, table, strict=True))}, reset, True))
         return info
 
     def render(self) -> tuple[np.ndarray, ...] | None:  # type: ignore[override]
@@ -425,32 +422,24 @@ class QuadrotorVectorEnv(VectorEnv):
         )
 
 
-def _merge(
-    info: dict[str, Any], part: dict[str, Any], rows: np.ndarray, zeroed: bool = False
-) -> None:
-    """``VectorEnv._add_info`` for a batch: write ``part``'s rows ``rows`` into ``info``.
+def _batch(part: dict[str, Any], rows: np.ndarray, zeroed: bool) -> dict[str, Any]:
+    """What ``VectorEnv._add_info`` makes of the sub-envs ``rows`` reporting ``part``.
 
-    ``part`` maps keys to fresh arrays over all sub-envs (or nested dicts of them), which
-    ``info`` may keep when they hold all its sub-envs or (``zeroed``) are zero outside
-    ``rows``; like Gymnasium, a key new to ``info`` gets a zero array of its dtype and a
-    ``_key`` mask. The new keys of one call share ``rows`` as their mask.
+    ``part`` maps keys to fresh arrays over all sub-envs (or nested dicts of them), which the
+    result keeps: entries outside ``rows`` are set to zero unless ``zeroed`` says they are,
+    and every key gets ``rows`` as its ``_key`` mask (one array shared by the keys).
     """
-    zeroed = zeroed or bool(rows.all())
+    out: dict[str, Any] = {}
+    outside = None if zeroed else ~rows
     for key, value in part.items():
         if isinstance(value, dict):
-            _merge(info.setdefault(key, {}), value, rows, zeroed)
+            out[key] = _batch(value, rows, zeroed)
         else:
-            array = info.get(key)
-            if array is None and zeroed:
-                array = value
-            else:
-                if array is None:
-                    array = np.zeros_like(value)
-                where = rows.reshape(rows.shape + (1,) * (value.ndim - 1))
-                np.copyto(array, value, where=where)
-            info[key] = array
-        mask = info.get("_" + key)
-        info["_" + key] = rows if mask is None else mask | rows
+            if outside is not None:
+                value[outside] = 0
+            out[key] = value
+        out["_" + key] = rows
+    return out
 
 
 @dataclass(frozen=True)

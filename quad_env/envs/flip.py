@@ -78,6 +78,14 @@ class FlipTask:
                     if reference == "planned":
                         plan_flip(d, ax, n)  # fails early, with the shortest duration possible
         self.flip_start, self.altitude = flip_start, altitude
+        self._starts: dict[QuadrotorParams, np.ndarray] = {}
+        fixed = len(self.axis_choices) == len(self.flip_choices) == 1
+        low, high = self.duration_range
+        self._fixed = (
+            self.check(self.axis_choices[0], self.flip_choices[0], flip_start, low, altitude)
+            if fixed and low == high
+            else None
+        )
 
     @property
     def longest(self) -> float:
@@ -119,6 +127,17 @@ class FlipTask:
             return choices[int(rng.integers(len(choices)))] if len(choices) > 1 else choices[0]
 
         low, high = self.duration_range
+        fixed = len(self.axis_choices) == len(self.flip_choices) == 1 and low == high
+        if fixed and not options:  # nothing to draw: the row validated at construction
+            row = (
+                self.check(
+                    self.axis_choices[0], self.flip_choices[0], self.flip_start, low, self.altitude
+                )
+                if self._fixed is None
+                else self._fixed
+            )
+            self._fixed = row
+            return np.tile(self._start(params), (n, 1)), np.tile(row, (n, 1))
         rows = np.empty((n, len(TASK_PARAMS)))
         for i in range(n):  # the generator is only drawn from where a parameter is random
             drawn: dict[str, Any] = {
@@ -129,8 +148,14 @@ class FlipTask:
                 "altitude": self.altitude,
             }
             rows[i] = self.check(**{**drawn, **options})
-        states = np.tile(hover_state(params, self.altitude), (n, 1))
-        return states, rows
+        return np.tile(self._start(params), (n, 1)), rows
+
+    def _start(self, params: QuadrotorParams) -> np.ndarray:
+        """Level hover at the set point of the vehicle ``params`` (cached: params are frozen)."""
+        state = self._starts.get(params)
+        if state is None:
+            state = self._starts[params] = hover_state(params, self.altitude)
+        return state
 
     def reference(
         self, t: np.ndarray, task_params: np.ndarray, params: QuadrotorParams
