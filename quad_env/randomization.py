@@ -9,6 +9,7 @@ observation except the motion it causes.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -128,6 +129,10 @@ class VehicleRandomization:
 
 def vehicle_info(params: QuadrotorParams, gyro_noise_std: float) -> dict[str, float]:
     """``info["vehicle"]``: every field of the true vehicle and its gyro noise std."""
-    info = {name: float(getattr(params, name)) for name in PARAM_FIELDS}
-    info["gyro_noise_std"] = float(gyro_noise_std)
-    return info
+    return dict(_vehicle_items(params, float(gyro_noise_std)))
+
+
+@functools.lru_cache(maxsize=4096)
+def _vehicle_items(params: QuadrotorParams, gyro_noise_std: float) -> tuple:
+    items = [(name, float(getattr(params, name))) for name in PARAM_FIELDS]
+    return (*items, ("gyro_noise_std", gyro_noise_std))

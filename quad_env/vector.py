@@ -231,6 +231,7 @@ class QuadrotorVectorEnv(VectorEnv):
         else:
             self._plant.noise[idx] = 0.0
         self._plant.observe(refs, idx)
+        self._refs = self._refs.copy()  # the last info may hold the old array
         self._refs[idx] = refs
         if self.render_mode is not None:
             for i in idx:
@@ -270,7 +271,7 @@ class QuadrotorVectorEnv(VectorEnv):
         episodes = self._reset_rows(idx, seeds, opts)
         self._autoreset[idx] = False
         self._started = True
-        info = self._info(rows, np.zeros(n, dtype=np.bool_), rows, episodes)
+        info = self._info(rows, mask is None, None, rows, episodes)
         return self._plant.obs.copy(), info
 
     def _check_mask(self, mask: Any) -> np.ndarray:
@@ -304,16 +305,19 @@ class QuadrotorVectorEnv(VectorEnv):
                 f"[-1, 1] per rotor), got shape {a.shape}"
             )
         mode = self.autoreset_mode
-        restart = self._autoreset if mode is AutoresetMode.NEXT_STEP else None
-        if mode is AutoresetMode.DISABLED and self._autoreset.any():
+        ended = self._autoreset
+        any_ended = bool(ended.any())
+        if any_ended and mode is AutoresetMode.DISABLED:
             raise ResetNeeded(
-                f"sub-env(s) {np.flatnonzero(self._autoreset).tolist()} have ended; reset them "
+                f"sub-env(s) {np.flatnonzero(ended).tolist()} have ended; reset them "
                 "with reset(options={'reset_mask': mask}) before stepping (autoreset is disabled)"
             )
-        stepping = np.ones(n, dtype=np.bool_) if restart is None else ~restart
-        if restart is not None and restart.any():
+        restart = any_ended and mode is AutoresetMode.NEXT_STEP
+        every = np.ones(n, dtype=np.bool_)
+        stepping = ~ended if restart else every
+        if restart:
             a = a.copy()
-            a[restart] = 0.0  # their actions are ignored, as SyncVectorEnv ignores them
+            a[ended] = 0.0  # their actions are ignored, as SyncVectorEnv ignores them
         k_next = self._k + 1
         refs = self._references(k_next)
         if self._noise.active:
@@ -338,32 +342,36 @@ class QuadrotorVectorEnv(VectorEnv):
             truncated = np.zeros(n, dtype=np.bool_)
         else:
             truncated = self._k >= self.max_episode_steps
-        every = np.ones(n, dtype=np.bool_)
-        if restart is not None and restart.any():
-            rewards[restart] = 0.0
-            terminated[restart] = False
-            truncated[restart] = False
-            episodes = self._reset_rows(np.flatnonzero(restart), None, {})
-            info = self._info(every, stepping, restart.copy(), episodes)
-        elif mode is AutoresetMode.SAME_STEP and (terminated | truncated).any():
-            done = terminated | truncated
+        done = terminated | truncated
+        if restart:
+            rewards[ended] = 0.0
+            terminated[ended] = False
+            truncated[ended] = False
+            done[ended] = False
+            episodes = self._reset_rows(np.flatnonzero(ended), None, {})
+            info = self._info(every, True, stepping, ended.copy(), episodes)
+        elif mode is AutoresetMode.SAME_STEP and done.any():
             final_obs = np.full(n, None, dtype=object)
             for i in np.flatnonzero(done):
                 final_obs[i] = self._plant.obs[i].copy()
-            final_info = self._info(done, done)
+            final_info = self._info(done, False, done)
             episodes = self._reset_rows(np.flatnonzero(done), None, {})
-            info = self._info(every, ~done, done, episodes)
+            info = self._info(every, True, ~done, done, episodes)
             info["final_obs"], info["_final_obs"] = final_obs, done.copy()
             info["final_info"], info["_final_info"] = final_info, done.copy()
         else:
-            info = self._info(every, stepping)
-        self._autoreset = terminated | truncated
+            info = self._info(every, True, every)
+        self._autoreset = done
         return self._plant.obs.copy(), rewards, terminated, truncated, info
 
     # -- info, as SyncVectorEnv builds it from the sub-envs' info dicts ------------------------
-    def _common(self) -> dict[str, Any]:
-        """The info entries every step and reset has, as fresh arrays over all sub-envs."""
-        flags, refs = self._plant.flags, self._refs.copy()
+    def _common(self, every: bool) -> dict[str, Any]:
+        """The info entries every step and reset has, as fresh arrays over all sub-envs.
+
+        ``self._refs`` is replaced, never written in place, after it went into an info (see
+        :meth:`_reset_rows`), so it is copied only for an info that zeroes some rows of it.
+        """
+        flags, refs = self._plant.flags, (self._refs if every else self._refs.copy())
         cols = refs.T.copy()  # one transposing copy, then a disjoint block of it per field
         flag_rows = flags.T.copy()
         return {
@@ -385,18 +393,21 @@ class QuadrotorVectorEnv(VectorEnv):
     def _info(
         self,
         rows: np.ndarray,
-        stepped: np.ndarray,
+        every: bool,
+        stepped: np.ndarray | None,
         reset: np.ndarray | None = None,
         episodes: list[Episode] | None = None,
     ) -> dict[str, Any]:
-        """The info SyncVectorEnv would return: the sub-envs ``rows`` report the common
-        entries (a step's and a reset's alike, read after any reset), those ``stepped`` the
-        reward terms of their step, those ``reset`` the vehicle of their new episode."""
-        info = _batch(self._common(), rows, bool(rows.all()))
-        if stepped.any():
+        """The info SyncVectorEnv would return: the sub-envs ``rows`` (all if ``every``)
+        report the common entries (a step's and a reset's alike, read after any reset), those
+        ``stepped`` the reward terms of their step, those ``reset`` the vehicle of their new
+        episode."""
+        info = _batch(self._common(every), rows, every)
+        whole = every and stepped is rows
+        if stepped is not None and (whole or stepped.any()):
             terms = self._plant.terms.T.copy()
             part = {"reward_" + name: terms[j] for j, name in enumerate(REWARD_TERMS)}
-            info.update(_batch(part, stepped, bool(stepped.all())))
+            info.update(_batch(part, stepped, whole))
         if reset is not None and episodes:
             vehicle = [ep.info() for ep in episodes]
             keys = list(vehicle[0])

@@ -14,7 +14,6 @@ from quad_env.rotations import quat_exp, quat_mul
 from quad_env.task import check_number
 from quad_env.vector import VectorEntryPoint
 
-
 #: Columns of a hover episode's task parameters: the altitude set point and heading.
 ALTITUDE, YAW = range(2)
 
