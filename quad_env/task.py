@@ -18,6 +18,10 @@ class Task(Protocol):
     #: Option keys ``reset(options=...)`` accepts besides ``"state"``.
     option_keys: tuple[str, ...]
 
+    #: Whether :meth:`sample` draws from the generator when given no options (if not, every
+    #: episode starts alike and a batch of them is drawn once).
+    random: bool
+
     def sample(
         self, rng: np.random.Generator, n: int, params: QuadrotorParams, options: dict[str, Any]
     ) -> tuple[np.ndarray, np.ndarray]:

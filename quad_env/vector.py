@@ -207,9 +207,14 @@ class QuadrotorVectorEnv(VectorEnv):
         if "state" in opts:
             states = check_state(opts.pop("state"), self.config.params, self.num_envs)
         episodes = []
+        alike = not (opts or states is not None or self.task.random or self.config.randomize)
         for i in idx:
             if seeds is not None and seeds[i] is not None:
                 self._rngs[i], self._seeds[i] = seeding.np_random(seeds[i])
+            if alike and episodes:  # nothing is drawn: every new episode is the first one
+                self._rng(i)
+                episodes.append(episodes[0])
+                continue
             row_opts = opts if states is None else {**opts, "state": states[i]}
             episodes.append(draw_episode(self._rng(i), self.task, self.config, row_opts))
         tp = np.array([ep.task_params for ep in episodes])

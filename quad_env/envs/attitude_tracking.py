@@ -18,6 +18,7 @@ class TrackingTask:
     """Attitude references ``y_di = A sin(w t − i)`` (i = 1, 2, 3), altitude held."""
 
     option_keys: tuple[str, ...] = ()
+    random = False
 
     def __init__(self, amplitude: float, frequency: float, altitude: float) -> None:
         self.amplitude = check_number("amplitude", amplitude, 0, np.pi, unit="rad")

@@ -86,6 +86,7 @@ class FlipTask:
             if fixed and low == high
             else None
         )
+        self.random = self._fixed is None
 
     @property
     def longest(self) -> float:

@@ -26,6 +26,7 @@ class HoverTask:
     """
 
     option_keys: tuple[str, ...] = ()
+    random = True
 
     def __init__(self, max_tilt: float, max_rate: float, altitude: float) -> None:
         self.max_tilt = check_number("max_tilt", max_tilt, 0, np.pi, unit="rad")
