@@ -206,7 +206,7 @@ class QuadrotorVectorEnv(VectorEnv):
         states = None
         if "state" in opts:
             states = check_state(opts.pop("state"), self.config.params, self.num_envs)
-        episodes = []
+        episodes: list[Episode] = []
         alike = not (opts or states is not None or self.task.random or self.config.randomize)
         for i in idx:
             if seeds is not None and seeds[i] is not None:
