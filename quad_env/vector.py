@@ -100,6 +100,7 @@ class QuadrotorVectorEnv(VectorEnv):
         self._task_params = np.zeros((n, 0))
         self._refs = np.zeros((n, REF_DIM))
         self._shared_table: np.ndarray | None = None
+        self._shared_row = np.zeros(0)
         self._autoreset = np.zeros(n, dtype=np.bool_)
         self._started = False
         self._user_attrs: dict[str, list[Any]] = {}
@@ -175,19 +176,28 @@ class QuadrotorVectorEnv(VectorEnv):
         self._user_attrs[name] = list(values)
 
     # -- references -------------------------------------------------------------------------
-    def _update_sharing(self) -> None:
+    def _update_sharing(self, idx: np.ndarray) -> None:
+        """Keep one reference table for all sub-envs while their task parameters agree.
+
+        ``idx`` are the sub-envs whose parameters just changed: while a table is shared only
+        they need comparing with it.
+        """
         tp = self._task_params
-        same = tp.shape[1] == 0 or bool(np.all(tp == tp[:1]))
-        if not same:
+        if self._shared_table is not None:
+            if tp.shape[1] == 0 or bool(np.all(tp[idx] == self._shared_row)):
+                return
             self._shared_table = None
-        elif self._shared_table is None:
-            steps = round(self.single_env.horizon / TS) + 2
-            if self.max_episode_steps is not None:
-                steps = max(steps, self.max_episode_steps + 2)
-            t = np.arange(steps) * TS
-            self._shared_table = self.task.reference(
-                t, np.repeat(tp[:1], steps, axis=0), self.config.params
-            )
+            return
+        if not (tp.shape[1] == 0 or bool(np.all(tp == tp[:1]))):
+            return
+        steps = round(self.single_env.horizon / TS) + 2
+        if self.max_episode_steps is not None:
+            steps = max(steps, self.max_episode_steps + 2)
+        t = np.arange(steps) * TS
+        self._shared_row = tp[0].copy()
+        self._shared_table = self.task.reference(
+            t, np.repeat(tp[:1], steps, axis=0), self.config.params
+        )
 
     def _references(self, k: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
         """Reference vectors at steps k of the envs idx (all envs when None)."""
@@ -228,7 +238,7 @@ class QuadrotorVectorEnv(VectorEnv):
             self._vehicles[i] = ep.vehicle
         self._k[idx] = 0
         self._plant.last_action[idx] = self.config.params.hover_action
-        self._update_sharing()
+        self._update_sharing(idx)
         refs = self._references(self._k[idx], idx)
         self._noise.restart(idx, np.array([ep.gyro_noise_std for ep in episodes]))
         if self._noise.active:
@@ -411,8 +421,10 @@ class QuadrotorVectorEnv(VectorEnv):
         whole = every and stepped is rows
         if stepped is not None and (whole or stepped.any()):
             terms = self._plant.terms.T.copy()
+            if not whole:
+                terms[:, ~stepped] = 0.0  # all terms at once, not key by key
             part = {"reward_" + name: terms[j] for j, name in enumerate(REWARD_TERMS)}
-            info.update(_batch(part, stepped, whole))
+            info.update(_batch(part, stepped, True))
         if reset is not None and episodes:
             vehicle = [ep.info() for ep in episodes]
             keys = list(vehicle[0])
