@@ -9,6 +9,7 @@ same code as the single env (:func:`quad_env.env.draw_episode`, :class:`GyroNois
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Any
 
@@ -380,31 +381,6 @@ class QuadrotorVectorEnv(VectorEnv):
         return self._plant.obs.copy(), rewards, terminated, truncated, info
 
     # -- info, as SyncVectorEnv builds it from the sub-envs' info dicts ------------------------
-    def _common(self, every: bool) -> dict[str, Any]:
-        """The info entries every step and reset has, as fresh arrays over all sub-envs.
-
-        ``self._refs`` is replaced, never written in place, after it went into an info (see
-        :meth:`_reset_rows`), so it is copied only for an info that zeroes some rows of it.
-        """
-        flags, refs = self._plant.flags, (self._refs if every else self._refs.copy())
-        cols = refs.T.copy()  # one transposing copy, then a disjoint block of it per field
-        flag_rows = flags.T.copy()
-        return {
-            "state": self._plant.state.copy(),
-            "reference": {
-                "q": cols[_REF["q_ref"]].T,
-                "omega": cols[_REF["omega_ref"]].T,
-                "domega": cols[_REF["domega_ref"]].T,
-                "z": cols[_REF["z_ref"].start],
-                "vz": cols[_REF["vz_ref"].start],
-                "vector": refs,
-            },
-            "t": self._k * TS,
-            "crashed": flag_rows[_kernel.F_CRASHED],
-            "diverged": flag_rows[_kernel.F_DIVERGED],
-            "lost_track": flag_rows[_kernel.F_LOST],
-        }
-
     def _info(
         self,
         rows: np.ndarray,
@@ -416,21 +392,32 @@ class QuadrotorVectorEnv(VectorEnv):
         """The info SyncVectorEnv would return: the sub-envs ``rows`` (all if ``every``)
         report the common entries (a step's and a reset's alike, read after any reset), those
         ``stepped`` the reward terms of their step, those ``reset`` the vehicle of their new
-        episode."""
-        info = _batch(self._common(every), rows, every)
+        episode.
+
+        Every array is fresh (the info may keep it; ``self._refs`` is replaced, never written
+        in place, once it went into an info), and the keys of one group share one mask.
+        """
+        refs = self._refs if every else self._refs.copy()
+        cols = refs.T.copy()  # one transposing copy, then a disjoint block of it per field
+        flags = self._plant.flags.T.copy()
+        ref = [cols[_REF_Q].T, cols[_REF_OMEGA].T, cols[_REF_DOMEGA].T, cols[_REF_Z], cols[_REF_VZ]]
+        common = [self._plant.state.copy(), self._k * TS, flags[_F0], flags[_F1], flags[_F2]]
+        if not every:
+            _zero_outside(rows, [*ref, refs, *common])
+        info = _with_masks(_TOP_KEYS, [common[0], None, *common[1:]], rows)
+        info["reference"] = _with_masks(_REF_KEYS, [*ref, refs], rows)
         whole = every and stepped is rows
         if stepped is not None and (whole or stepped.any()):
             terms = self._plant.terms.T.copy()
             if not whole:
                 terms[:, ~stepped] = 0.0  # all terms at once, not key by key
-            part = {"reward_" + name: terms[j] for j, name in enumerate(REWARD_TERMS)}
-            info.update(_batch(part, stepped, True))
+            info.update(_with_masks(_REWARD_KEYS, terms[: len(REWARD_TERMS)], stepped))
         if reset is not None and episodes:
             vehicle = [ep.info() for ep in episodes]
-            keys = list(vehicle[0])
+            keys = tuple(vehicle[0])
             table = np.zeros((len(keys), self.num_envs))
             table[:, np.flatnonzero(reset)] = np.array([list(v.values()) for v in vehicle]).T
-            info.update(_batch({"vehicle": dict(zip(keys, table, strict=True))}, reset, True))
+            info.update(_with_masks(("vehicle",), [_with_masks(keys, table, reset)], reset))
         return info
 
     def render(self) -> tuple[np.ndarray, ...] | None:  # type: ignore[override]
@@ -450,24 +437,33 @@ class QuadrotorVectorEnv(VectorEnv):
         )
 
 
-def _batch(part: dict[str, Any], rows: np.ndarray, zeroed: bool) -> dict[str, Any]:
-    """What ``VectorEnv._add_info`` makes of the sub-envs ``rows`` reporting ``part``.
+#: The info keys SyncVectorEnv gets from the sub-envs, in the order they report them.
+_TOP_KEYS = ("state", "reference", "t", "crashed", "diverged", "lost_track")
+_REF_KEYS = ("q", "omega", "domega", "z", "vz", "vector")
+_REWARD_KEYS = tuple("reward_" + name for name in REWARD_TERMS)
+_F0, _F1, _F2 = _kernel.F_CRASHED, _kernel.F_DIVERGED, _kernel.F_LOST
+_REF_Q, _REF_OMEGA, _REF_DOMEGA = _REF["q_ref"], _REF["omega_ref"], _REF["domega_ref"]
+_REF_Z, _REF_VZ = _REF["z_ref"].start, _REF["vz_ref"].start
 
-    ``part`` maps keys to fresh arrays over all sub-envs (or nested dicts of them), which the
-    result keeps: entries outside ``rows`` are set to zero unless ``zeroed`` says they are,
-    and every key gets ``rows`` as its ``_key`` mask (one array shared by the keys).
-    """
-    out: dict[str, Any] = {}
-    outside = None if zeroed else ~rows
-    for key, value in part.items():
-        if isinstance(value, dict):
-            out[key] = _batch(value, rows, zeroed)
-        else:
-            if outside is not None:
-                value[outside] = 0
-            out[key] = value
-        out["_" + key] = rows
-    return out
+
+def _with_masks(keys: tuple[str, ...], values: Any, mask: np.ndarray) -> dict[str, Any]:
+    """``{key: value, "_key": mask}`` for every key, as ``VectorEnv._add_info`` builds them
+    (a value of None is left for the caller to fill)."""
+    info = dict(zip(keys, values, strict=True))
+    info.update(dict.fromkeys(_mask_keys(keys), mask))
+    return info
+
+
+@functools.lru_cache(maxsize=64)
+def _mask_keys(keys: tuple[str, ...]) -> tuple[str, ...]:
+    return tuple("_" + key for key in keys)
+
+
+def _zero_outside(rows: np.ndarray, arrays: list[np.ndarray]) -> None:
+    """Zero the sub-envs outside ``rows`` in fresh arrays (absent keys read 0 in Gymnasium)."""
+    outside = ~rows
+    for array in arrays:
+        array[outside] = 0
 
 
 @dataclass(frozen=True)
