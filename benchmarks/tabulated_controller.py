@@ -78,7 +78,7 @@ class OnlineController:
             xs,
             z,
             tab._decays,
-            tab.reference.k_z,
+            tab._altitude_gains,
             tab._weights,
             target,
         )

@@ -86,12 +86,12 @@ def observe_outputs(obs, idx, scale, xs):  # pragma: no cover - compiled
 
 
 @_jit
-def reference_targets(obs, idx, scale, xs, z, decays, k_z, weight, target):  # pragma: no cover
+def reference_targets(obs, idx, scale, xs, z, decays, alt, weight, target):  # pragma: no cover
     """Trajectory: target ← W y^g_{k+1} = W [Ω^g, v_z^g] of the internal references (eq. 7).
 
     With e = log(q_r* ⊗ q) and δR = R(exp e), the reference rates seen from the body are
     δRᵀ Ω_r; the rate set point is Ω_c = δRᵀ Ω_r − (1 − e^{−Ts/τ_R}) e / Ts and the vertical
-    one v_c = v_{z,r} + k_z (z_r − z). Eq. (7) holds for the error x − x_c, so a moving set
+    one v_c = v_{z,r} + k_z (z_r − z) + k_v (v_{z,r} − v_z), ``alt = (k_z, k_v)``. Eq. (7) holds for the error x − x_c, so a moving set
     point enters as x^g_{k+1} = e^{A Ts} (x_k − x_c,k) + x_c,k+1, with x_c,k+1 − x_c,k taken
     from the reference's acceleration (δRᵀ Ω̇_r, a_{z,r}) over the step.
     """
@@ -121,7 +121,8 @@ def reference_targets(obs, idx, scale, xs, z, decays, k_z, weight, target):  # p
             accel_r += rot[i, j] * _field(obs, idx, scale, 8, i)
         rate_c = rate_r - gain * err[j]
         target[j] = weight[j] * (reference_step(xs[j], rate_c, decays[1]) + TS * accel_r)
-    v_c = _field(obs, idx, scale, 10, 0) + k_z * (_field(obs, idx, scale, 9, 0) - z)
+    vz_r = _field(obs, idx, scale, 10, 0)
+    v_c = vz_r + alt[0] * (_field(obs, idx, scale, 9, 0) - z) + alt[1] * (vz_r - xs[3])
     accel_z = _field(obs, idx, scale, 11, 0)
     target[3] = weight[3] * (reference_step(xs[3], v_c, decays[2]) + TS * accel_z)
 
@@ -133,7 +134,7 @@ def decide(
     scale,
     ctx,
     decays,
-    k_z,
+    alt,
     alpha,
     n_div,
     max_iter,
@@ -154,7 +155,7 @@ def decide(
     if has_prev[0]:
         adapt(eps, p_prev, xs[:4], alpha)
     target = np.empty(4)
-    reference_targets(obs, idx, scale, xs, z, decays, k_z, weight, target)
+    reference_targets(obs, idx, scale, xs, z, decays, alt, weight, target)
     u = np.empty(4)
     search(ctx, u_prev, target, n_div, max_iter, u, diag)
     pred = np.empty(4)
@@ -220,6 +221,7 @@ class TabulatedController(BatchController):
         self._idx = np.array([OBS.slices[f].start for f in _FIELDS], dtype=np.int64)
         self._scale = OBS.scale
         self._decays = self.reference.decays()
+        self._altitude_gains = self.reference.altitude_gains()
         self._n = 0
         self.last_diagnostics: dict[str, Any] = {}
         self.reset()
@@ -251,7 +253,7 @@ class TabulatedController(BatchController):
             self._scale,
             self._ctx[i],
             self._decays,
-            self.reference.k_z,
+            self._altitude_gains,
             self.adaptation.alpha,
             self.search.divisions,
             self.search.max_iterations,

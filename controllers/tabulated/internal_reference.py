@@ -31,14 +31,23 @@ class InternalReference:
     the rotation it needs over the step is the body-rate set point
     ``Ω_c = Ω_r − (1 − e^{−Ts/τ_R}) e_k / Ts`` (eq. 15, e_R ≈ −Ts Ω). The rate reference then
     gives ``Ω^g_{k+1}`` toward ``Ω_c`` (plus the reference's acceleration over the step), and the
-    vertical reference ``v^g_{k+1}`` toward ``v_c = v_{z,r} + k_z (z_r − z)``; k_z defaults to
-    1/(4 τ_v), which makes the altitude loop critically damped.
+    vertical reference ``v^g_{k+1}`` (the paper's first order with τ_v) toward
+
+    ``v_c = v_{z,r} + k_z (z_r − z) + k_v (v_{z,r} − v_z)``,  ``k_v = k_z τ_v``.
+
+    The altitude-to-v_z law is ours (the paper gives none): the lead term k_v cancels the pole
+    of the v_z reference, so that altitude follows with the poles −1/τ_v and −k_z,
+    ``(τ_v s + 1)(s + k_z) = 0``, instead of the double pole −1/(2 τ_v) of the plain
+    proportional law with k_z = 1/(4 τ_v) (a 1 s time constant that left the vehicle 1.4 m
+    low 1.5 s after the paper's flip). k_z defaults to 2/τ_v (4 1/s for τ_v = 1/2 s).
+    ``altitude_lead=False`` gives the plain law ``k_v = 0``.
     """
 
     attitude: float = 1.0 / 30.0
     rate: float = 1.0 / 50.0
     vertical: float = 1.0 / 2.0
     altitude_gain: float | None = None
+    altitude_lead: bool = True
 
     def __post_init__(self) -> None:
         for name in ("attitude", "rate", "vertical"):
@@ -55,7 +64,18 @@ class InternalReference:
     @property
     def k_z(self) -> float:
         """Gain from altitude error to vertical-velocity set point, 1/s."""
-        return 1.0 / (4.0 * self.vertical) if self.altitude_gain is None else self.altitude_gain
+        if self.altitude_gain is not None:
+            return self.altitude_gain
+        return 2.0 / self.vertical if self.altitude_lead else 1.0 / (4.0 * self.vertical)
+
+    @property
+    def k_v(self) -> float:
+        """Gain of the vertical-velocity error in v_c (the lead), dimensionless."""
+        return self.k_z * self.vertical if self.altitude_lead else 0.0
+
+    def altitude_gains(self) -> np.ndarray:
+        """(k_z, k_v) as the compiled step reads them."""
+        return np.array([self.k_z, self.k_v])
 
     def decays(self) -> np.ndarray:
         """e^{A Ts} for attitude, rate and vertical velocity."""

@@ -103,7 +103,9 @@ def test_internal_reference_is_eq_7():
     ref = InternalReference(attitude=0.1, rate=0.05, vertical=0.5)
     x, x_c = np.array([1.0, -2.0]), np.array([0.5, 0.5])
     np.testing.assert_allclose(ref.step(x, x_c, "rate"), np.exp(-0.01 / 0.05) * (x - x_c) + x_c)
-    assert ref.k_z == pytest.approx(0.5)
+    assert ref.k_z == pytest.approx(4.0) and ref.k_v == pytest.approx(2.0)
+    plain = InternalReference(vertical=0.5, altitude_lead=False)
+    assert plain.k_z == pytest.approx(0.5) and plain.k_v == 0.0
     with pytest.raises(ValueError, match="time constant must be > 0"):
         InternalReference(attitude=0.0)
 
