@@ -16,14 +16,44 @@ from controllers.base import Controller
 from controllers.hover import HoverController
 
 
-def _env_params(env: gym.Env | None):
-    from quad_env import QuadrotorEnv
+def env_model(env: Any) -> tuple[Any, str | None]:
+    """The nominal vehicle and plant (``"full"``/``"ideal"``) of ``env``: (None, None) for None.
 
-    base = getattr(env, "unwrapped", None)
+    Reads a single quad_env env (through any wrappers), the native vector env, and any vector
+    env with ``get_attr`` (Gymnasium's ``SyncVectorEnv``/``AsyncVectorEnv``, SB3's VecEnvs)
+    whose sub-envs agree; anything else raises ``ValueError`` rather than letting a
+    controller silently assume the paper's vehicle.
+    """
+    from quad_env import QuadrotorEnv, QuadrotorVectorEnv
+
+    if env is None:
+        return None, None
+    base = getattr(env, "unwrapped", env)
+    if isinstance(base, QuadrotorVectorEnv):
+        base = base.single_env
     if isinstance(base, QuadrotorEnv):
-        return base.params
-    single = getattr(base, "single_env", None)
-    return single.params if single is not None else None
+        return base.params, base.plant
+    get_attr = getattr(env, "get_attr", None)
+    if callable(get_attr):
+        try:
+            params, plants = list(get_attr("params")), list(get_attr("plant"))
+        except (AttributeError, TypeError):
+            params, plants = [], []
+        if params and all(p == params[0] for p in params) and len(set(plants)) == 1:
+            return params[0], plants[0]
+        if params:
+            raise ValueError(
+                "the sub-envs of this vector env simulate different nominal vehicles or plants; "
+                "build one controller per vehicle (pass params=... explicitly)"
+            )
+    raise ValueError(
+        f"cannot read the nominal vehicle from {type(base).__name__}: pass a quad_env env "
+        "(single or vector), or None and params=... explicitly"
+    )
+
+
+def _env_params(env: Any) -> Any:
+    return env_model(env)[0]
 
 
 def _make_hover(env: gym.Env | None, **kwargs: Any) -> Controller:
@@ -98,4 +128,12 @@ def make(name: str, env: gym.Env | None = None, **kwargs: Any) -> Controller:
     return CONTROLLERS[name](env, **kwargs)
 
 
-__all__ = ["CONTROLLERS", "SHIPPED", "Controller", "HoverController", "make", "shipped_path"]
+__all__ = [
+    "CONTROLLERS",
+    "SHIPPED",
+    "Controller",
+    "HoverController",
+    "env_model",
+    "make",
+    "shipped_path",
+]

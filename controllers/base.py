@@ -6,7 +6,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from quad_env import OBS_DIM
+from quad_env import OBS, OBS_DIM
 
 
 @runtime_checkable
@@ -36,8 +36,14 @@ class BatchController:
     :meth:`reset_rows` (rows where ``episode_start`` is set).
     """
 
+    #: Whether the controller keeps per-row state between decisions (then a batch of another
+    #: size is refused while episodes are under way: it would silently restart them).
+    stateful: bool = False
+    _rows: int | None = None
+
     def reset(self) -> None:
-        """Start of an episode (stateless by default)."""
+        """Start of an episode: forget every row (subclasses call this from theirs)."""
+        self._rows = None
 
     def prepare(self, n: int) -> None:
         """Called with the batch size before every decision."""
@@ -56,11 +62,39 @@ class BatchController:
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
     ) -> tuple[np.ndarray, Any]:
-        """Action(s) in [-1, 1]⁴ for one observation (obs_dim,) or a batch (n, obs_dim)."""
+        """Action(s) in [-1, 1]⁴ for one observation (obs_dim,) or a batch (n, obs_dim).
+
+        ``episode_start`` (n,) flags the rows whose episode starts now. Non-finite
+        observations, a malformed ``episode_start`` and (for a stateful controller) a batch
+        size that changes while episodes are under way raise ``ValueError`` and change
+        nothing.
+        """
         batch, single = as_batch(obs, OBS_DIM)
-        self.prepare(batch.shape[0])
+        n = batch.shape[0]
+        starts = None
         if episode_start is not None:
-            self.reset_rows(np.asarray(episode_start, dtype=bool).reshape(batch.shape[0]))
+            starts = np.asarray(episode_start, dtype=bool)
+            if starts.size != n:
+                raise ValueError(
+                    f"episode_start must have one flag per observation ({n}), got shape "
+                    f"{starts.shape}"
+                )
+            starts = starts.reshape(n)
+        if (
+            self.stateful
+            and self._rows is not None
+            and n != self._rows
+            and not (starts is not None and starts.all())
+        ):
+            raise ValueError(
+                f"{type(self).__name__} holds the state of {self._rows} running episode(s); a "
+                f"batch of {n} would silently restart them. Call reset() first, or pass "
+                "episode_start with every row True when a new batch of episodes begins."
+            )
+        self.prepare(n)
+        self._rows = n
+        if starts is not None:
+            self.reset_rows(starts)
         actions = np.asarray(self.act(batch, deterministic), dtype=np.float32)
         return (actions[0] if single else actions), state
 
@@ -73,5 +107,14 @@ def as_batch(obs: np.ndarray, obs_dim: int) -> tuple[np.ndarray, bool]:
     if batch.ndim != 2 or batch.shape[1] != obs_dim:
         raise ValueError(
             f"observation must have shape ({obs_dim},) or (n, {obs_dim}), got {arr.shape}"
+        )
+    bad = ~np.isfinite(batch)
+    if bad.any():
+        rows = np.flatnonzero(bad.any(axis=1)).tolist()
+        fields = [name for name in OBS.names if bad[:, OBS.slices[name]].any()]
+        raise ValueError(
+            f"observation row(s) {rows} contain NaN or inf in field(s) {fields}; the "
+            "controller's state is unchanged. Pass finite observations (the quad_env envs "
+            "never return others)."
         )
     return batch, single

@@ -106,7 +106,12 @@ class ClassicalController(BatchController):
         self.saturated = np.zeros(1, dtype=bool)
 
     def reset(self) -> None:
+        super().reset()
         self.saturated = np.zeros(1, dtype=bool)
+
+    def prepare(self, n: int) -> None:
+        if self.saturated.shape[0] not in (1, n):  # a new batch size: no saturation history
+            self.saturated = np.zeros(1, dtype=bool)
 
     def torque(self, m: Measured) -> np.ndarray:
         """Body torque Γ (n, 3) of the attitude law."""

@@ -54,6 +54,8 @@ class PIDGains:
 class PIDController(ClassicalController):
     """Quaternion-P / rate-PID cascade + altitude loop + air-mode mixer."""
 
+    stateful = True
+
     def __init__(
         self,
         params: QuadrotorParams | None = None,
@@ -73,11 +75,13 @@ class PIDController(ClassicalController):
         self._allocate(self._integral.shape[0])
 
     def reset_rows(self, rows: np.ndarray) -> None:
-        if rows.shape[0] == self._integral.shape[0]:
-            self._integral[rows] = 0.0
-            self._last_rate[rows] = np.nan
+        self._integral[rows] = 0.0
+        self._last_rate[rows] = np.nan
+        if self.saturated.shape[0] == rows.shape[0]:
+            self.saturated = np.where(rows, False, self.saturated)
 
     def prepare(self, n: int) -> None:
+        super().prepare(n)
         if n != self._integral.shape[0]:
             self._allocate(n)
 

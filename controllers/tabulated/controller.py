@@ -186,6 +186,8 @@ class TabulatedController(BatchController):
     | cache_dir | None | prediction-map cache folder (default ``$QUAD_CACHE_DIR``) |
     """
 
+    stateful = True
+
     def __init__(
         self,
         *,
@@ -237,6 +239,7 @@ class TabulatedController(BatchController):
 
     def reset(self) -> None:
         """Start of an episode: forget the previous input, prediction and adaptation."""
+        super().reset()
         self._allocate(max(self._n, 1))
 
     def reset_rows(self, rows: np.ndarray) -> None:
@@ -287,11 +290,12 @@ class TabulatedController(BatchController):
 
 def make_tabulated(env: Any = None, **kwargs: Any) -> TabulatedController:
     """``controllers.make("tabulated", env)``: model and plant defaults read from the env."""
-    base = getattr(env, "unwrapped", None)
-    base = getattr(base, "single_env", base)
-    if base is not None and hasattr(base, "params"):
-        kwargs.setdefault("params", base.params)
-        kwargs.setdefault("plant", base.plant)
+    from controllers import env_model
+
+    params, plant = env_model(env)
+    if params is not None:
+        kwargs.setdefault("params", params)
+        kwargs.setdefault("plant", plant)
     return TabulatedController(**kwargs)
 
 
