@@ -92,8 +92,9 @@ def reference_targets(obs, idx, scale, xs, z, decays, alt, weight, target):  # p
     With e = log(q_r* ⊗ q) and δR = R(exp e), the reference rates seen from the body are
     δRᵀ Ω_r; the rate set point is Ω_c = δRᵀ Ω_r − (1 − e^{−Ts/τ_R}) e / Ts and the vertical
     one v_c = v_{z,r} + k_z (z_r − z) + k_v (v_{z,r} − v_z), ``alt = (k_z, k_v)``. Eq. (7)
-    holds for the error x − x_c, so a moving set point enters as x^g_{k+1} = e^{A Ts} (x_k − x_c,k) + x_c,k+1, with x_c,k+1 − x_c,k taken
-    from the reference's acceleration (δRᵀ Ω̇_r, a_{z,r}) over the step.
+    holds for the error x − x_c, so a moving set point enters as
+    x^g_{k+1} = e^{A Ts} (x_k − x_c,k) + x_c,k+1, with x_c,k+1 − x_c,k taken from the
+    reference's acceleration (δRᵀ Ω̇_r, a_{z,r}) over the step.
     """
     e0 = _field(obs, idx, scale, 5, 0)
     e1 = _field(obs, idx, scale, 5, 1)
