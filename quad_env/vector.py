@@ -9,7 +9,6 @@ same code as the single env (:func:`quad_env.env.draw_episode`, :class:`GyroNois
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 from typing import Any
 
@@ -395,29 +394,62 @@ class QuadrotorVectorEnv(VectorEnv):
         episode.
 
         Every array is fresh (the info may keep it; ``self._refs`` is replaced, never written
-        in place, once it went into an info), and the keys of one group share one mask.
+        in place, once it went into an info), and the keys of one group share one mask. The
+        whole layout is written once below; partial groups then zero what is outside them.
         """
+        plant = self._plant
         refs = self._refs if every else self._refs.copy()
         cols = refs.T.copy()  # one transposing copy, then a disjoint block of it per field
-        flags = self._plant.flags.T.copy()
-        ref = [cols[_REF_Q].T, cols[_REF_OMEGA].T, cols[_REF_DOMEGA].T, cols[_REF_Z], cols[_REF_VZ]]
-        common = [self._plant.state.copy(), self._k * TS, flags[_F0], flags[_F1], flags[_F2]]
-        if not every:
-            _zero_outside(rows, [*ref, refs, *common])
-        info = _with_masks(_TOP_KEYS, [common[0], None, *common[1:]], rows)
-        info["reference"] = _with_masks(_REF_KEYS, [*ref, refs], rows)
+        flags = plant.flags.T.copy()
+        terms = plant.terms.T.copy()
+        state, t = plant.state.copy(), self._k * TS
+        m, r = rows, (rows if stepped is None else stepped)
+        info: dict[str, Any] = {
+            "state": state,
+            "_state": m,
+            "reference": {
+                "q": cols[_REF_Q].T,
+                "_q": m,
+                "omega": cols[_REF_OMEGA].T,
+                "_omega": m,
+                "domega": cols[_REF_DOMEGA].T,
+                "_domega": m,
+                "z": cols[_REF_Z],
+                "_z": m,
+                "vz": cols[_REF_VZ],
+                "_vz": m,
+                "vector": refs,
+                "_vector": m,
+            },
+            "_reference": m,
+            "t": t,
+            "_t": m,
+            "crashed": flags[_F0],
+            "_crashed": m,
+            "diverged": flags[_F1],
+            "_diverged": m,
+            "lost_track": flags[_F2],
+            "_lost_track": m,
+        }
+        for j, key in enumerate(_REWARD_KEYS):
+            info[key], info["_" + key] = terms[j], r
+        if not every:  # absent entries read 0 in Gymnasium's batched info
+            outside = ~rows
+            state[outside], t[outside], refs[outside] = 0.0, 0.0, 0.0
+            cols[:, outside], flags[:, outside] = 0.0, False
         whole = every and stepped is rows
-        if stepped is not None and (whole or stepped.any()):
-            terms = self._plant.terms.T.copy()
-            if not whole:
-                terms[:, ~stepped] = 0.0  # all terms at once, not key by key
-            info.update(_with_masks(_REWARD_KEYS, terms[: len(REWARD_TERMS)], stepped))
+        if stepped is None or not (whole or stepped.any()):
+            for key in _REWARD_KEYS:
+                del info[key], info["_" + key]
+        elif not whole:
+            terms[:, ~stepped] = 0.0
         if reset is not None and episodes:
             vehicle = [ep.info() for ep in episodes]
-            keys = tuple(vehicle[0])
-            table = np.zeros((len(keys), self.num_envs))
+            table = np.zeros((len(vehicle[0]), self.num_envs))
             table[:, np.flatnonzero(reset)] = np.array([list(v.values()) for v in vehicle]).T
-            info.update(_with_masks(("vehicle",), [_with_masks(keys, table, reset)], reset))
+            group = dict(zip(vehicle[0], table, strict=True))
+            group.update({"_" + key: reset for key in vehicle[0]})
+            info["vehicle"], info["_vehicle"] = group, reset
         return info
 
     def render(self) -> tuple[np.ndarray, ...] | None:  # type: ignore[override]
@@ -437,33 +469,10 @@ class QuadrotorVectorEnv(VectorEnv):
         )
 
 
-#: The info keys SyncVectorEnv gets from the sub-envs, in the order they report them.
-_TOP_KEYS = ("state", "reference", "t", "crashed", "diverged", "lost_track")
-_REF_KEYS = ("q", "omega", "domega", "z", "vz", "vector")
 _REWARD_KEYS = tuple("reward_" + name for name in REWARD_TERMS)
 _F0, _F1, _F2 = _kernel.F_CRASHED, _kernel.F_DIVERGED, _kernel.F_LOST
 _REF_Q, _REF_OMEGA, _REF_DOMEGA = _REF["q_ref"], _REF["omega_ref"], _REF["domega_ref"]
 _REF_Z, _REF_VZ = _REF["z_ref"].start, _REF["vz_ref"].start
-
-
-def _with_masks(keys: tuple[str, ...], values: Any, mask: np.ndarray) -> dict[str, Any]:
-    """``{key: value, "_key": mask}`` for every key, as ``VectorEnv._add_info`` builds them
-    (a value of None is left for the caller to fill)."""
-    info = dict(zip(keys, values, strict=True))
-    info.update(dict.fromkeys(_mask_keys(keys), mask))
-    return info
-
-
-@functools.lru_cache(maxsize=64)
-def _mask_keys(keys: tuple[str, ...]) -> tuple[str, ...]:
-    return tuple("_" + key for key in keys)
-
-
-def _zero_outside(rows: np.ndarray, arrays: list[np.ndarray]) -> None:
-    """Zero the sub-envs outside ``rows`` in fresh arrays (absent keys read 0 in Gymnasium)."""
-    outside = ~rows
-    for array in arrays:
-        array[outside] = 0
 
 
 @dataclass(frozen=True)
