@@ -14,7 +14,7 @@ from quad_env import _kernel
 from quad_env.observation import OBS, REF_DIM
 from quad_env.params import TS, QuadrotorParams
 from quad_env.plant import PlantBatch, PlantConfig
-from quad_env.randomization import VehicleRandomization, vehicle_info
+from quad_env.randomization import VehicleRandomization, vehicle_info, vehicle_row
 from quad_env.reward import REWARD_DOC, REWARD_TERMS, RewardWeights
 from quad_env.sensors import GyroNoise
 from quad_env.task import Task, check_number, check_options, check_state, reference_info
@@ -39,6 +39,10 @@ class Episode:
     def info(self) -> dict[str, float]:
         """``info["vehicle"]`` of the reset."""
         return vehicle_info(self.vehicle, self.gyro_noise_std)
+
+    def info_row(self) -> np.ndarray:
+        """The values of :meth:`info` in the order of ``VEHICLE_KEYS`` (read-only)."""
+        return vehicle_row(self.vehicle, self.gyro_noise_std)
 
 
 def draw_episode(

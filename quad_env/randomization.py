@@ -127,12 +127,18 @@ class VehicleRandomization:
         return (nominal.replace(**changes) if changes else nominal), gyro_noise_std
 
 
+#: The keys of ``info["vehicle"]``: every field of the vehicle, then its gyro noise std.
+VEHICLE_KEYS = (*PARAM_FIELDS, "gyro_noise_std")
+
+
 def vehicle_info(params: QuadrotorParams, gyro_noise_std: float) -> dict[str, float]:
     """``info["vehicle"]``: every field of the true vehicle and its gyro noise std."""
-    return dict(_vehicle_items(params, float(gyro_noise_std)))
+    return dict(zip(VEHICLE_KEYS, vehicle_row(params, gyro_noise_std).tolist(), strict=True))
 
 
 @functools.lru_cache(maxsize=4096)
-def _vehicle_items(params: QuadrotorParams, gyro_noise_std: float) -> tuple:
-    items = [(name, float(getattr(params, name))) for name in PARAM_FIELDS]
-    return (*items, ("gyro_noise_std", gyro_noise_std))
+def vehicle_row(params: QuadrotorParams, gyro_noise_std: float) -> np.ndarray:
+    """The values of :func:`vehicle_info` in the order of :data:`VEHICLE_KEYS` (read-only)."""
+    row = np.append(params.as_array(), float(gyro_noise_std))
+    row.flags.writeable = False
+    return row

@@ -23,6 +23,7 @@ from quad_env.env import Episode, QuadrotorEnv, draw_episode
 from quad_env.observation import REF_DIM, REF_LAYOUT
 from quad_env.params import TS
 from quad_env.plant import PlantBatch
+from quad_env.randomization import VEHICLE_KEYS
 from quad_env.reward import REWARD_TERMS
 from quad_env.sensors import GyroNoise
 from quad_env.task import check_options, check_state
@@ -444,11 +445,10 @@ class QuadrotorVectorEnv(VectorEnv):
         elif not whole:
             terms[:, ~stepped] = 0.0
         if reset is not None and episodes:
-            vehicle = [ep.info() for ep in episodes]
-            table = np.zeros((len(vehicle[0]), self.num_envs))
-            table[:, np.flatnonzero(reset)] = np.array([list(v.values()) for v in vehicle]).T
-            group = dict(zip(vehicle[0], table, strict=True))
-            group.update({"_" + key: reset for key in vehicle[0]})
+            table = np.zeros((len(VEHICLE_KEYS), self.num_envs))
+            table[:, np.flatnonzero(reset)] = np.array([ep.info_row() for ep in episodes]).T
+            group = dict(zip(VEHICLE_KEYS, table, strict=True))
+            group.update(dict.fromkeys(_VEHICLE_MASKS, reset))
             info["vehicle"], info["_vehicle"] = group, reset
         return info
 
@@ -470,6 +470,7 @@ class QuadrotorVectorEnv(VectorEnv):
 
 
 _REWARD_KEYS = tuple("reward_" + name for name in REWARD_TERMS)
+_VEHICLE_MASKS = tuple("_" + key for key in VEHICLE_KEYS)
 _F0, _F1, _F2 = _kernel.F_CRASHED, _kernel.F_DIVERGED, _kernel.F_LOST
 _REF_Q, _REF_OMEGA, _REF_DOMEGA = _REF["q_ref"], _REF["omega_ref"], _REF["domega_ref"]
 _REF_Z, _REF_VZ = _REF["z_ref"].start, _REF["vz_ref"].start
