@@ -221,6 +221,7 @@ def integrate(states, cmds, params, dt, substeps, motor):  # pragma: no cover - 
 
 @_jit_inline
 def _put(obs, j, value):  # pragma: no cover - compiled
+    """obs[j] = value / scale, clipped to the bounds; a non-finite value is written as 0."""
     x = value * OBS_INV_SCALE[j]
     if not math.isfinite(x):
         x = 0.0
@@ -254,10 +255,10 @@ def observe(
         s = states[i]
         r = refs[i]
         o = obs_out[i]
-        finite = True
+        total = 0.0  # finite iff every entry is (inf − inf and NaN propagate)
         for j in range(STATE_DIM):
-            if not math.isfinite(s[j]):
-                finite = False
+            total += s[j] * 0.0
+        finite = total == 0.0
         rate_sq = s[S_W] * s[S_W] + s[S_W + 1] * s[S_W + 1] + s[S_W + 2] * s[S_W + 2]
         vel_sq = s[S_V] * s[S_V] + s[S_V + 1] * s[S_V + 1] + s[S_V + 2] * s[S_V + 2]
         p_max = limits[L_POSITION]
@@ -295,7 +296,7 @@ def observe(
         _put(o, O_ROT_ERR, k * dx)
         _put(o, O_ROT_ERR + 1, k * dy)
         _put(o, O_ROT_ERR + 2, k * dz)
-        for j in range(r.shape[0]):
+        for j in range(REF_DIM):
             _put(o, O_REF + j, r[j])
         # reward terms
         if not finite:
