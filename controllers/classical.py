@@ -12,7 +12,7 @@ import numpy as np
 
 from controllers.base import BatchController
 from controllers.mixer import Mixer
-from quad_env import OBS, QuadrotorParams
+from quad_env import OBS, TS, QuadrotorParams
 from quad_env.rotations import quat_to_matrix
 
 
@@ -59,15 +59,21 @@ class Measured:
 
 @dataclass(frozen=True)
 class AltitudeLoop:
-    """PD on altitude, thrust along the body z axis divided by the tilt cosine, bounded.
+    """PID on altitude, thrust along the body z axis divided by the tilt cosine, bounded.
 
-    With ``F = m (g + a_r + ω_z² (z_r − z) + 2 ζ_z ω_z (v_r − v_z))`` the thrust is ``F / R33``
+    With ``F = m (g + a_r + ω_z² e + 2 ζ_z ω_z ė + k_i ∫e)``, ``e = z_r − z``, the thrust is
+    ``F / R33``
     while the tilt cosine R33 ≥ cos_min, and ``F R33 / cos_min²`` below it (continuous, and
     zero from 90° of tilt on, where any thrust pushes the vehicle down), clipped to
     ``[f_min_ratio m g, f_max]``. When the task gives a thrust feed-forward f_r > 0 (a planned
     flip), it is used as it is, along the body axis, and only the PD part is tilted:
-    ``f_r + m (ω_z² (z_r − z) + 2 ζ_z ω_z (v_r − v_z)) · (1/R33 …)``. The floor keeps some
-    thrust, so torque, while inverted.
+    ``f_r + m (ω_z² e + 2 ζ_z ω_z ė + k_i ∫e) · (1/R33 …)``. The floor keeps some thrust, so
+    torque, while inverted.
+
+    The integral removes the steady altitude error of a vehicle heavier or weaker than the
+    nominal one (a PD alone leaves ``Δ(m g)/(m ω_z²)``: 0.49 m for 20 % extra mass). It
+    integrates only while upright (R33 ≥ cos_min) and the mixer did not saturate, and is
+    clamped to ``integral_limit`` (anti-windup), so a flip does not wind it up.
     """
 
     natural_frequency: float = 2.0
@@ -78,11 +84,26 @@ class AltitudeLoop:
     """Smallest tilt cosine divided by (beyond 60° of tilt the thrust stops growing)."""
     f_min_ratio: float = 0.1
     """Thrust floor as a fraction of the weight m g."""
+    integral: float = 0.5
+    """k_i / ω_z³: the integral's pole −integral·ω_z next to the PD pair (0 = PD only)."""
+    integral_limit: float = 1.5
+    """|∫e| clamp, m s (with the defaults k_i ∫e reaches ±6 m/s², 60 % of the weight)."""
 
-    def thrust(self, m: Measured, params: QuadrotorParams) -> np.ndarray:
+    def thrust(
+        self, m: Measured, params: QuadrotorParams, integral: np.ndarray, hold: np.ndarray
+    ) -> np.ndarray:
+        """Collective thrust (n,); ``integral`` (n,) ∫e is advanced in place unless ``hold``."""
         w, zeta = self.natural_frequency, self.damping
-        accel = w * w * (m.z_ref - m.z) + 2 * zeta * w * (m.vz_ref - m.vz)
+        err = m.z_ref - m.z
         cos_tilt = m.rot[:, 2, 2]
+        advance = ~hold & (cos_tilt >= self.cos_min)
+        integral[:] = np.clip(
+            np.where(advance, integral + err * TS, integral),
+            -self.integral_limit,
+            self.integral_limit,
+        )
+        k_i = self.integral * w**3
+        accel = w * w * err + 2 * zeta * w * (m.vz_ref - m.vz) + k_i * integral
         upright = cos_tilt >= self.cos_min
         divisor = np.where(upright, np.maximum(cos_tilt, self.cos_min), 1.0)
         gain = np.where(upright, 1.0 / divisor, np.maximum(cos_tilt, 0.0) / self.cos_min**2)
@@ -96,6 +117,8 @@ class AltitudeLoop:
 class ClassicalController(BatchController):
     """Base: altitude loop + an attitude law (:meth:`torque`) + the shared mixer."""
 
+    stateful = True  # the altitude integral
+
     def __init__(
         self, params: QuadrotorParams | None = None, altitude: AltitudeLoop | None = None
     ) -> None:
@@ -104,14 +127,23 @@ class ClassicalController(BatchController):
         self.mixer = Mixer(self.params)
         self.inertia = self.params.inertia
         self.saturated = np.zeros(1, dtype=bool)
+        self._z_integral = np.zeros(1)
 
     def reset(self) -> None:
         super().reset()
         self.saturated = np.zeros(1, dtype=bool)
+        self._z_integral = np.zeros(self._z_integral.shape[0])
 
     def prepare(self, n: int) -> None:
         if self.saturated.shape[0] not in (1, n):  # a new batch size: no saturation history
             self.saturated = np.zeros(1, dtype=bool)
+        if self._z_integral.shape[0] != n:
+            self._z_integral = np.zeros(n)
+
+    def reset_rows(self, rows: np.ndarray) -> None:
+        self._z_integral[rows] = 0.0
+        if self.saturated.shape[0] == rows.shape[0]:
+            self.saturated = np.where(rows, False, self.saturated)
 
     def torque(self, m: Measured) -> np.ndarray:
         """Body torque Γ (n, 3) of the attitude law."""
@@ -119,7 +151,9 @@ class ClassicalController(BatchController):
 
     def act(self, batch: np.ndarray, deterministic: bool) -> np.ndarray:
         m = Measured.read(batch)
-        wrench = np.concatenate([self.altitude.thrust(m, self.params)[:, None], self.torque(m)], 1)
+        hold = np.broadcast_to(self.saturated, (batch.shape[0],))
+        thrust = self.altitude.thrust(m, self.params, self._z_integral, hold)
+        wrench = np.concatenate([thrust[:, None], self.torque(m)], 1)
         actions, self.saturated = self.mixer.actions(wrench)
         return actions
 

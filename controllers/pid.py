@@ -54,8 +54,6 @@ class PIDGains:
 class PIDController(ClassicalController):
     """Quaternion-P / rate-PID cascade + altitude loop + air-mode mixer."""
 
-    stateful = True
-
     def __init__(
         self,
         params: QuadrotorParams | None = None,
@@ -75,10 +73,9 @@ class PIDController(ClassicalController):
         self._allocate(self._integral.shape[0])
 
     def reset_rows(self, rows: np.ndarray) -> None:
+        super().reset_rows(rows)
         self._integral[rows] = 0.0
         self._last_rate[rows] = np.nan
-        if self.saturated.shape[0] == rows.shape[0]:
-            self.saturated = np.where(rows, False, self.saturated)
 
     def prepare(self, n: int) -> None:
         super().prepare(n)

@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 import controllers
-from controllers.classical import Measured
+from controllers.classical import AltitudeLoop, Measured
 from controllers.geometric import GeometricController, GeometricGains
 from controllers.mixer import Mixer
 from quad_env import OBS, QuadrotorParams, dynamics, rotations
@@ -142,3 +142,21 @@ def test_geometric_torque_matches_the_linearised_law_for_small_errors():
         linear = -j * (gains.k_r * err_vec + gains.k_omega * rate)
         # e_R = θ + O(θ³) and Ω × JΩ = O(Ω²): the residual is second order
         assert np.linalg.norm(torque - linear) < 5 * scale**2 * np.linalg.norm(j) * gains.k_r
+
+
+@pytest.mark.parametrize("name", ["geometric", "pid"])
+def test_altitude_integral_removes_the_offset_of_a_heavier_true_vehicle(name):
+    # nominal vehicle for the controller, 20 % heavier true one in the plant
+    env = gym.make("quad_env/Hover-v1", max_episode_steps=1000, max_tilt=0.0, max_rate=0.0,
+                   randomize={"mass": (1.2, 1.2)})  # fmt: skip
+    ends = {}
+    for label, altitude in (("PD", AltitudeLoop(integral=0.0)), ("PID", AltitudeLoop())):
+        ctrl = controllers.make(name, env, altitude=altitude)
+        obs, _ = env.reset(seed=0)
+        for _ in range(1000):
+            obs, _, term, _, info = env.step(ctrl.predict(obs)[0])
+            assert not term
+        ends[label] = 2.5 - info["state"][2]
+    # a PD loop settles where m_nom ω_z² e = Δm g: e = 0.2 · 9.81 / 2² = 0.49 m (closed form)
+    assert ends["PD"] == pytest.approx(0.2 * 9.81 / 2.0**2, rel=0.05)
+    assert abs(ends["PID"]) < 0.02  # 10 s after the start the integral has removed it
