@@ -1,12 +1,21 @@
 """The geometric attitude controller on SO(3) of Lee, Leok and McClamroch (CDC 2010).
 
-``e_R = ½ (R_dᵀ R − Rᵀ R_d)^∨``, ``e_Ω = Ω − Rᵀ R_d Ω_d`` and
+``e_Ω = Ω − Rᵀ R_d Ω_d`` and
 
 ``Γ = J (−k_R e_R − k_Ω e_Ω) + Ω × J Ω − J (Ω × Rᵀ R_d Ω_d − Rᵀ R_d Ω̇_d)``
 
 (their eq. 11 with the gains written per unit inertia), so that for small errors every axis
 obeys ``ë + k_Ω ė + k_R e = 0``: ``k_R = ω_n²``, ``k_Ω = 2 ζ ω_n``. Thrust from the shared
 altitude loop, rotor speeds from the shared mixer (:mod:`controllers.classical`).
+
+Attitude error. Lee 2010's ``e_R = ½ (R_dᵀ R − Rᵀ R_d)^∨ = sin θ n`` vanishes at θ = 180°:
+exactly inverted there is no torque at all, and near it only a weak one (the error function
+``½ tr(I − R_dᵀ R)`` has a critical point there). By default the error is the rotation vector
+``e_R = θ n = log(R_dᵀ R)^∨`` (θ ≤ π, the short way; exponential coordinates, Bullo & Murray,
+"Proportional derivative (PD) control on the Euclidean group", 1995; the quaternion form of
+Brescianini, Hehn & D'Andrea, "Nonlinear quadrocopter attitude control", ETH 2013), which
+equals Lee's to first order (same gains) and has magnitude π, with a definite axis, when
+inverted. ``error_function="lee2010"`` gives the original for comparison.
 """
 
 from __future__ import annotations
@@ -17,7 +26,10 @@ import numpy as np
 
 from controllers.classical import AltitudeLoop, ClassicalController, Measured, relative_rates
 from quad_env import QuadrotorParams
-from quad_env.rotations import vee
+from quad_env.rotations import quat_conj, quat_log, quat_mul, vee
+
+#: Attitude error functions: the rotation vector (default) or Lee 2010's sin θ n.
+ERROR_FUNCTIONS = ("log", "lee2010")
 
 
 @dataclass(frozen=True)
@@ -49,15 +61,24 @@ class GeometricController(ClassicalController):
         params: QuadrotorParams | None = None,
         gains: GeometricGains | None = None,
         altitude: AltitudeLoop | None = None,
+        error_function: str = "log",
     ) -> None:
         super().__init__(params, altitude)
         self.gains = gains or GeometricGains()
+        if error_function not in ERROR_FUNCTIONS:
+            raise ValueError(
+                f"error_function must be one of {list(ERROR_FUNCTIONS)}, got {error_function!r}"
+            )
+        self.error_function = error_function
 
     def errors(self, m: Measured) -> tuple[np.ndarray, np.ndarray]:
-        """(e_R, e_Ω), each (n, 3)."""
-        rt = np.swapaxes(m.rot, 1, 2)
-        rdt = np.swapaxes(m.rot_ref, 1, 2)
-        e_r = 0.5 * vee(rdt @ m.rot - rt @ m.rot_ref)
+        """(e_R, e_Ω), each (n, 3), body frame."""
+        if self.error_function == "log":
+            e_r = quat_log(quat_mul(quat_conj(m.q_ref), m.q))  # R_dᵀ R = R(q_d* ⊗ q)
+        else:
+            rt = np.swapaxes(m.rot, 1, 2)
+            rdt = np.swapaxes(m.rot_ref, 1, 2)
+            e_r = 0.5 * vee(rdt @ m.rot - rt @ m.rot_ref)
         rate_d, _ = relative_rates(m)
         return e_r, m.rate - rate_d
 

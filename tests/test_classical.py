@@ -160,3 +160,37 @@ def test_altitude_integral_removes_the_offset_of_a_heavier_true_vehicle(name):
     # a PD loop settles where m_nom ω_z² e = Δm g: e = 0.2 · 9.81 / 2² = 0.49 m (closed form)
     assert ends["PD"] == pytest.approx(0.2 * 9.81 / 2.0**2, rel=0.05)
     assert abs(ends["PID"]) < 0.02  # 10 s after the start the integral has removed it
+
+
+@pytest.mark.parametrize(
+    ("rotvec", "rates"),
+    [
+        ((np.pi, 0.0, 0.0), (0.0, 0.0, 0.0)),  # exactly inverted, at rest: Lee 2010's e_R = 0
+        ((0.0, np.pi, 0.0), (0.0, 0.0, 0.0)),
+        ((np.radians(179.0), 0.0, 0.0), (0.0, 0.0, 0.0)),
+        ((np.pi, 0.0, 0.0), (6.0, -6.0, 5.0)),  # inverted and spinning at 10 rad/s
+    ],
+)
+def test_geometric_recovers_from_inverted_where_lee_2010_cannot(rotvec, rates):
+    env = gym.make("quad_env/Hover-v1", max_episode_steps=300, altitude=10.0)
+    x0 = dynamics.hover_state(P, 10.0)
+    x0[6:10] = rotations.quat_exp(np.array(rotvec))
+    x0[10:13] = rates
+
+    def fly(ctrl):
+        obs, _ = env.reset(seed=0, options={"state": x0})
+        ctrl.reset()
+        for _ in range(300):
+            obs, _, term, _, info = env.step(ctrl.predict(obs)[0])
+            if term:
+                break
+        return term, np.degrees(
+            rotations.geodesic_angle(info["state"][6:10], info["reference"]["q"])
+        )
+
+    term, err = fly(controllers.make("geometric", env))
+    assert not term and err < 1.0  # recovered (measured 0.00° after 3 s)
+    lee = GeometricController(P, error_function="lee2010")
+    if np.allclose(rates, 0.0) and np.isclose(np.linalg.norm(rotvec), np.pi):
+        term, err = fly(lee)
+        assert term and err > 170.0  # no torque at all: it falls 10 m still inverted
