@@ -6,6 +6,7 @@ from its attitude law, and turns both into rotor speeds with :class:`controllers
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,6 +56,46 @@ class Measured:
             az_ref=OBS.get(batch, "az_ref")[:, 0],
             thrust_ref=OBS.get(batch, "thrust_ref")[:, 0],
         )
+
+
+#: ω_n of the attitude laws tuned on the paper's vehicle (``benchmarks/tune_classical.py``).
+TUNED_NATURAL_FREQUENCY = 30.0
+#: ω_n τ_motor of those gains (motor τ = 0.02 s): the attitude loop stays this fraction of
+#: the motors' bandwidth on a vehicle with slower motors.
+MOTOR_BANDWIDTH_RATIO = 0.6
+
+
+def attitude_natural_frequency(params: QuadrotorParams) -> float:
+    """ω_n for ``params``: the tuned 30 rad/s, lowered to 0.6/τ_motor for slower motors.
+
+    A Crazyflie (τ = 0.072 s) gets 8.3 rad/s; at 30 rad/s its motor lag makes the loop unstable.
+    """
+    tau = params.motor_tau
+    if tau <= 0.0:
+        return TUNED_NATURAL_FREQUENCY
+    return min(TUNED_NATURAL_FREQUENCY, MOTOR_BANDWIDTH_RATIO / tau)
+
+
+@dataclass(frozen=True)
+class VehicleGains:
+    """Attitude gains written from (ω_n, ζ); ω_n None means "scaled to the vehicle"."""
+
+    natural_frequency: float | None = None
+    """ω_n, rad/s (None: :func:`attitude_natural_frequency` of the controller's vehicle)."""
+    damping: float = 0.9
+    """ζ."""
+
+    @property
+    def omega_n(self) -> float:
+        if self.natural_frequency is None:
+            raise ValueError("natural_frequency is not set: call for_vehicle(params) first")
+        return self.natural_frequency
+
+    def for_vehicle(self, params: QuadrotorParams):  # -> same type
+        """These gains with ω_n resolved for the vehicle ``params`` (if it was None)."""
+        if self.natural_frequency is not None:
+            return self
+        return dataclasses.replace(self, natural_frequency=attitude_natural_frequency(params))
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.classical import AltitudeLoop, ClassicalController, Measured, relative_rates
+from controllers.classical import (
+    AltitudeLoop,
+    ClassicalController,
+    Measured,
+    VehicleGains,
+    relative_rates,
+)
 from quad_env import QuadrotorParams
 from quad_env.rotations import quat_conj, quat_log, quat_mul, vee
 
@@ -33,24 +39,21 @@ ERROR_FUNCTIONS = ("log", "lee2010")
 
 
 @dataclass(frozen=True)
-class GeometricGains:
+class GeometricGains(VehicleGains):
     """Closed-loop natural frequency and damping of the attitude error (every axis).
 
-    Defaults from ``benchmarks/tune_classical.py`` on ``AttitudeTracking-v1`` (full plant).
+    Defaults from ``benchmarks/tune_classical.py`` on ``AttitudeTracking-v1`` (full plant):
+    ω_n = 30 rad/s on the paper's vehicle, scaled to slower motors (see
+    :func:`controllers.classical.attitude_natural_frequency`), ζ = 0.9.
     """
-
-    natural_frequency: float = 30.0
-    """ω_n, rad/s."""
-    damping: float = 0.9
-    """ζ."""
 
     @property
     def k_r(self) -> float:
-        return self.natural_frequency**2
+        return self.omega_n**2
 
     @property
     def k_omega(self) -> float:
-        return 2.0 * self.damping * self.natural_frequency
+        return 2.0 * self.damping * self.omega_n
 
 
 class GeometricController(ClassicalController):
@@ -64,7 +67,7 @@ class GeometricController(ClassicalController):
         error_function: str = "log",
     ) -> None:
         super().__init__(params, altitude)
-        self.gains = gains or GeometricGains()
+        self.gains = (gains or GeometricGains()).for_vehicle(self.params)
         if error_function not in ERROR_FUNCTIONS:
             raise ValueError(
                 f"error_function must be one of {list(ERROR_FUNCTIONS)}, got {error_function!r}"

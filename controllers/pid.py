@@ -15,22 +15,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.classical import AltitudeLoop, ClassicalController, Measured, relative_rates
+from controllers.classical import (
+    AltitudeLoop,
+    ClassicalController,
+    Measured,
+    VehicleGains,
+    relative_rates,
+)
 from quad_env import TS, QuadrotorParams
 from quad_env.rotations import quat_conj, quat_mul
 
 
 @dataclass(frozen=True)
-class PIDGains:
+class PIDGains(VehicleGains):
     """Cascade natural frequency and damping, integral and derivative terms (every axis).
 
-    Defaults from ``benchmarks/tune_classical.py`` on ``AttitudeTracking-v1`` (full plant).
+    Defaults from ``benchmarks/tune_classical.py`` on ``AttitudeTracking-v1`` (full plant):
+    ω_n = 30 rad/s on the paper's vehicle, scaled to slower motors (see
+    :func:`controllers.classical.attitude_natural_frequency`), ζ = 0.9.
     """
 
-    natural_frequency: float = 30.0
-    """ω_n of the attitude cascade, rad/s."""
-    damping: float = 0.9
-    """ζ of the cascade."""
     integral: float = 0.2
     """k_i / k_p, 1/s: integral time constant's inverse relative to ω_n is small."""
     derivative: float = 0.01
@@ -40,15 +44,15 @@ class PIDGains:
 
     @property
     def k_p(self) -> float:
-        return 2.0 * self.damping * self.natural_frequency
+        return 2.0 * self.damping * self.omega_n
 
     @property
     def k_q(self) -> float:
-        return self.natural_frequency / (2.0 * self.damping)
+        return self.omega_n / (2.0 * self.damping)
 
     @property
     def k_i(self) -> float:
-        return self.integral * self.natural_frequency * self.k_p
+        return self.integral * self.omega_n * self.k_p
 
 
 class PIDController(ClassicalController):
@@ -61,7 +65,7 @@ class PIDController(ClassicalController):
         altitude: AltitudeLoop | None = None,
     ) -> None:
         super().__init__(params, altitude)
-        self.gains = gains or PIDGains()
+        self.gains = (gains or PIDGains()).for_vehicle(self.params)
         self._allocate(1)
 
     def _allocate(self, n: int) -> None:

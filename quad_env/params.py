@@ -96,6 +96,14 @@ class QuadrotorParams:
                 )
             object.__setattr__(self, name, value)
 
+    @classmethod
+    def preset(cls, name: str) -> QuadrotorParams:
+        """A named vehicle of :data:`PRESETS`: ``"paper"`` (Table 2, the default) or
+        ``"crazyflie"`` (Bitcraze Crazyflie 2.x); ``ValueError`` lists the names."""
+        if name not in PRESETS:
+            raise ValueError(f"unknown vehicle preset {name!r}; presets: {sorted(PRESETS)}")
+        return cls(**PRESETS[name])
+
     def replace(self, **changes: float) -> QuadrotorParams:
         """A copy with some fields changed (validated again)."""
         unknown = sorted(set(changes) - set(PARAM_FIELDS))
@@ -128,3 +136,27 @@ class QuadrotorParams:
     def max_thrust(self) -> float:
         """Collective thrust with every rotor at ω_max, N."""
         return 4.0 * self.kt * self.omega_max**2
+
+
+#: Named vehicles (fields not given keep the defaults: g, no body drag).
+PRESETS: dict[str, dict[str, float]] = {
+    # The paper's Table 2 (the defaults of QuadrotorParams).
+    "paper": {},
+    # Bitcraze Crazyflie 2.x. Thrust and drag-torque coefficients and the rotor limit from
+    # J. Förster, "System Identification of the Crazyflie 2.0 Nano Quadrocopter", BSc thesis,
+    # ETH Zurich, 2015; mass, inertia, arm (0.043 m from the centre to each rotor, so
+    # L = 0.043/√2 in the (±L, ±L) layout) and motor time constant as in RotorPy's
+    # crazyflie_params.py (S. Folk et al., "RotorPy: A Python-based multirotor simulator with
+    # aerodynamics for education and research", 2023), which quotes those coefficients.
+    "crazyflie": {
+        "mass": 0.03,
+        "Ix": 1.43e-5,
+        "Iy": 1.43e-5,
+        "Iz": 2.89e-5,
+        "L": 0.043 / math.sqrt(2.0),
+        "kt": 2.3e-8,
+        "kc": 7.8e-10,
+        "omega_max": 2500.0,
+        "motor_tau": 0.072,
+    },
+}

@@ -10,7 +10,7 @@ import numpy as np
 from quad_env import _kernel
 from quad_env.dynamics import STATE_DIM
 from quad_env.observation import OBS
-from quad_env.params import TS, QuadrotorParams
+from quad_env.params import PRESETS, TS, QuadrotorParams
 from quad_env.randomization import VehicleRandomization
 from quad_env.reward import REWARD_TERMS, RewardWeights
 from quad_env.task import check_number
@@ -24,16 +24,20 @@ GROUND_Z = 0.0
 
 
 def coerce_params(value: Any) -> QuadrotorParams:
-    """``None`` (paper Table 2), a :class:`QuadrotorParams`, or a dict of its fields."""
+    """``None`` (paper Table 2), a :class:`QuadrotorParams`, a dict of its fields, or the
+    name of a preset (``QuadrotorParams.preset``)."""
     if value is None:
         return QuadrotorParams()
     if isinstance(value, QuadrotorParams):
         return value
     if isinstance(value, dict):
         return QuadrotorParams().replace(**value)
+    if isinstance(value, str):
+        return QuadrotorParams.preset(value)
     raise ValueError(
         "params must be a quad_env.QuadrotorParams (e.g. QuadrotorParams().replace(mass=0.6)), "
-        f"a dict of its fields (e.g. {{'mass': 0.6}}) or None, got {type(value).__name__}"
+        f"a dict of its fields (e.g. {{'mass': 0.6}}), a preset name ({sorted(PRESETS)}) or "
+        f"None, got {type(value).__name__}"
     )
 
 
