@@ -127,7 +127,7 @@ def integration_error(plant: str, substeps: int) -> tuple[float, float, float]:
     """(max position error m, max attitude error deg, peak body rate rad/s) over 2 s."""
     motor = plant == "full"
     env = gym.make(ENV_ID, plant=plant, physics_substeps=substeps, max_episode_steps=1000)
-    x0 = dynamics.hover_state(P)
+    x0 = dynamics.hover_state(P, 50.0)  # 2 s of manoeuvre stay clear of the ground
     env.reset(seed=0, options={"state": x0})
 
     def rhs(_t, x, cmd):

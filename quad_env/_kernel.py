@@ -33,23 +33,10 @@ from quad_env.reward import (
 S_P, S_V, S_Q, S_W, S_ROTOR = POS.start, VEL.start, QUAT.start, RATE.start, ROTORS.start
 assert STATE_DIM == S_ROTOR + 4
 # parameter rows (n, 12) in the order of PARAM_FIELDS
-P_MASS, P_IX, P_IY, P_IZ, P_L, P_KT, P_KC, P_OMEGA_MAX, P_G, P_TAU, P_DRAG_XY, P_DRAG_Z = (
-    PARAM_FIELDS.index(name)
-    for name in (
-        "mass",
-        "Ix",
-        "Iy",
-        "Iz",
-        "L",
-        "kt",
-        "kc",
-        "omega_max",
-        "g",
-        "motor_tau",
-        "drag_xy",
-        "drag_z",
-    )
-)
+_P = {name: i for i, name in enumerate(PARAM_FIELDS)}
+P_MASS, P_IX, P_IY, P_IZ, P_L = _P["mass"], _P["Ix"], _P["Iy"], _P["Iz"], _P["L"]
+P_KT, P_KC, P_OMEGA_MAX, P_G = _P["kt"], _P["kc"], _P["omega_max"], _P["g"]
+P_TAU, P_DRAG_XY, P_DRAG_Z = _P["motor_tau"], _P["drag_xy"], _P["drag_z"]
 # reference vectors (n, REF_DIM)
 R_Q = REF_LAYOUT.slices["q_ref"].start
 R_OMEGA = REF_LAYOUT.slices["omega_ref"].start

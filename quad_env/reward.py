@@ -7,6 +7,8 @@ from typing import Any
 
 import numpy as np
 
+from quad_env.task import check_number
+
 #: Reward terms in the order the kernel writes them; the env names them ``reward_<name>``.
 REWARD_TERMS = ("alive", "attitude", "rate", "altitude", "smoothness", "crash")
 
@@ -47,14 +49,9 @@ class RewardWeights:
 
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():
-            ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
-                value, bool
-            )
-            if not ok or not np.isfinite(value) or value < 0:
-                raise ValueError(f"RewardWeights.{name}={value!r}: must be a finite number >= 0")
-            object.__setattr__(self, name, float(value))
-        if self.rate_scale == 0 or self.altitude_scale == 0:
-            raise ValueError("RewardWeights.rate_scale and altitude_scale must be > 0")
+            low_open = name in ("rate_scale", "altitude_scale")
+            value = check_number(f"RewardWeights.{name}", value, 0.0, low_open=low_open)
+            object.__setattr__(self, name, value)
 
     @classmethod
     def coerce(cls, value: Any) -> RewardWeights:

@@ -211,7 +211,10 @@ def test_unknown_keyword_and_plant_name_raise():
         ({"randomize": {"mass": (1.0, 4.0)}}, "randomize: the heaviest, weakest vehicle"),
         ({"randomize": {"mass": (1.2, 0.8)}}, r"randomize.mass=\(1.2, 0.8\) is invalid"),
         ({"randomize": {"wind": (0, 1)}}, r"randomize: unknown field\(s\) \['wind'\]"),
-        ({"reward_weights": {"alive": -1.0}}, "RewardWeights.alive=-1.0"),
+        (
+            {"reward_weights": {"alive": -1.0}},
+            r"RewardWeights.alive must be a finite number in \[0, inf\], got -1.0",
+        ),
         ({"axis": "z"}, r"axis must be one of \['x', 'y'\]"),
         ({"n_flips": 0}, "n_flips must be an integer >= 1"),
         ({"n_flips": 10**6}, "peak rate of .* use at most 8 turns in 1 s"),
