@@ -57,8 +57,8 @@ def test_doing_the_task_earns_clearly_more_than_not_doing_it(env_id):
     }
     worst_doer = min(returns(env_id, c).min() for c in doers.values())
     best_other = max(returns(env_id, c).max() for c in others.values())
-    # Flip-v1 (the tightest): tabulated 282.6 and geometric 287.2 against hovering 253.4 of
-    # 300, a margin of 29 (0.097 per step); the bound sits ~3x below it
+    # Flip-v1 (the tightest): PID 288.2, geometric 288.6, tabulated 290.6 against hovering
+    # 253.4 of 300, a margin of 34.8 (0.116 per step); the bound sits ~4x below it
     assert worst_doer - best_other > 0.03 * steps, (worst_doer, best_other)
 
 
