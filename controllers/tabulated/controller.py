@@ -63,26 +63,30 @@ _FIELDS = (
     "az_ref",
     "thrust_ref",
 )
+# The fields the compiled step reads, by their number in _FIELDS (numba compiles globals in)
+F_Q, F_OMEGA, F_VEL, F_POS, F_ROTOR, F_ROT_ERR = range(6)
+F_Q_REF, F_OMEGA_REF, F_DOMEGA_REF, F_Z_REF, F_VZ_REF, F_AZ_REF, F_THRUST_REF = range(6, 13)
+assert len(_FIELDS) == 13 and _FIELDS[F_ROT_ERR] == "rot_err" and _FIELDS[F_Z_REF] == "z_ref"
 
 
 @_jit
 def _field(obs, idx, scale, f, j):  # pragma: no cover - compiled
-    """Entry j of observation field number f (in the order of _FIELDS), physical units."""
+    """Entry j of observation field f (an ``F_*`` number of _FIELDS), physical units."""
     return obs[idx[f] + j] * scale[idx[f] + j]
 
 
 @_jit
 def observe_outputs(obs, idx, scale, xs):  # pragma: no cover - compiled
     """Observer/Sensors: xs ← (Ω_k, v_z, R_k(9), ω_k/ω_max) from the observation; returns z."""
-    qx = _field(obs, idx, scale, 0, 1)
-    qy = _field(obs, idx, scale, 0, 2)
+    qx = _field(obs, idx, scale, F_Q, 1)
+    qy = _field(obs, idx, scale, F_Q, 2)
     for j in range(3):
-        xs[j] = _field(obs, idx, scale, 1, j)
-    xs[3] = _field(obs, idx, scale, 2, 2)
+        xs[j] = _field(obs, idx, scale, F_OMEGA, j)
+    xs[3] = _field(obs, idx, scale, F_VEL, 2)
     xs[4] = 1.0 - 2.0 * (qx * qx + qy * qy)
     for j in range(4):
-        xs[5 + j] = _field(obs, idx, scale, 4, j)
-    return _field(obs, idx, scale, 3, 2)
+        xs[5 + j] = _field(obs, idx, scale, F_ROTOR, j)
+    return _field(obs, idx, scale, F_POS, 2)
 
 
 @_jit
@@ -96,9 +100,9 @@ def reference_targets(obs, idx, scale, xs, z, decays, alt, weight, target):  # p
     x^g_{k+1} = e^{A Ts} (x_k − x_c,k) + x_c,k+1, with x_c,k+1 − x_c,k taken from the
     reference's acceleration (δRᵀ Ω̇_r, a_{z,r}) over the step.
     """
-    e0 = _field(obs, idx, scale, 5, 0)
-    e1 = _field(obs, idx, scale, 5, 1)
-    e2 = _field(obs, idx, scale, 5, 2)
+    e0 = _field(obs, idx, scale, F_ROT_ERR, 0)
+    e1 = _field(obs, idx, scale, F_ROT_ERR, 1)
+    e2 = _field(obs, idx, scale, F_ROT_ERR, 2)
     ang = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
     k = 0.5 if ang < 1e-9 else math.sin(0.5 * ang) / ang
     dw, dx, dy, dz = math.cos(0.5 * ang), k * e0, k * e1, k * e2
@@ -118,13 +122,13 @@ def reference_targets(obs, idx, scale, xs, z, decays, alt, weight, target):  # p
         rate_r = 0.0
         accel_r = 0.0
         for i in range(3):
-            rate_r += rot[i, j] * _field(obs, idx, scale, 7, i)
-            accel_r += rot[i, j] * _field(obs, idx, scale, 8, i)
+            rate_r += rot[i, j] * _field(obs, idx, scale, F_OMEGA_REF, i)
+            accel_r += rot[i, j] * _field(obs, idx, scale, F_DOMEGA_REF, i)
         rate_c = rate_r - gain * err[j]
         target[j] = weight[j] * (reference_step(xs[j], rate_c, decays[1]) + TS * accel_r)
-    vz_r = _field(obs, idx, scale, 10, 0)
-    v_c = vz_r + alt[0] * (_field(obs, idx, scale, 9, 0) - z) + alt[1] * (vz_r - xs[3])
-    accel_z = _field(obs, idx, scale, 11, 0)
+    vz_r = _field(obs, idx, scale, F_VZ_REF, 0)
+    v_c = vz_r + alt[0] * (_field(obs, idx, scale, F_Z_REF, 0) - z) + alt[1] * (vz_r - xs[3])
+    accel_z = _field(obs, idx, scale, F_AZ_REF, 0)
     target[3] = weight[3] * (reference_step(xs[3], v_c, decays[2]) + TS * accel_z)
 
 
@@ -151,7 +155,11 @@ def decide(
     eps = ctx[EPS]
     weight = ctx[WEIGHT]
     # a planned manoeuvre (thrust feed-forward given) makes its vertical target reachable
-    weight[3] = vertical_weights[1] if _field(obs, idx, scale, 12, 0) > 0.0 else vertical_weights[0]
+    weight[3] = (
+        vertical_weights[1]
+        if _field(obs, idx, scale, F_THRUST_REF, 0) > 0.0
+        else vertical_weights[0]
+    )
     z = observe_outputs(obs, idx, scale, xs)
     if has_prev[0]:
         adapt(eps, p_prev, xs[:4], alpha)
