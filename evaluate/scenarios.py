@@ -2,7 +2,7 @@
 
 Each episode of a scenario is fixed by its seed: the vehicle starts in level hover, nudged by
 a seeded perturbation of at most 1° of tilt and 0.05 rad/s per body rate (so seeds differ),
-and ``robust-flip`` has the env draw the true vehicle itself (``randomize=``, from the seed):
+and the robust scenarios have the env draw the true vehicle itself (``randomize=``, from the seed):
 references and controllers see the nominal vehicle only. Every scenario runs on the plant
 chosen by ``--plant`` (``full`` by default).
 """
@@ -148,6 +148,16 @@ SCENARIOS: dict[str, Scenario] = {
             "±20 %, motor time constant 0.01–0.04 s, gyro noise 0.01 rad/s",
             _FLIP,
             {"randomize": ROBUST},
+            episodes=10,
+            flip_axis="x",
+            n_flips=1,
+            flip_end=1.5,
+        ),
+        Scenario(
+            "robust-planned-flip",
+            "the planned 1 s roll over the same randomised vehicles (plan for the nominal one)",
+            _FLIP,
+            {"randomize": ROBUST, "reference": "planned"},
             episodes=10,
             flip_axis="x",
             n_flips=1,
