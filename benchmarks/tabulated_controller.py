@@ -10,6 +10,9 @@ Run: ``.venv/bin/python benchmarks/tabulated_controller.py [--plant full|ideal]`
   ``scipy.optimize.minimize`` (L-BFGS-B, bounds = the rotor box), with the same observer,
   internal references and adaptation (the compiled blocks of the tabulated controller);
 * both controllers' tracking errors on the paper's two tests.
+
+``--tail 100000`` prints instead the p50/p99/p99.9/max of the decision time over that many
+decisions of flips of every kind (the paper's "completely bounded" execution time).
 """
 
 from __future__ import annotations
@@ -151,14 +154,61 @@ def kernel_times(ctrl: TabulatedController, env, steps: int) -> tuple[float, flo
     return float(np.median(us)), float(us.max()), iters
 
 
+def tail_latency(plant: str, decisions: int) -> None:
+    """Percentiles of the decision time over ``decisions`` decisions after a warm-up.
+
+    Flips of every kind evaluate runs (paper and planned, roll and pitch, 0.5–1.5 s) one after
+    another through ``predict`` (one observation, as on a vehicle), the compiled step alone
+    timed too. Prints p50, p99, p99.9 and the maximum, µs.
+    """
+    env = gym.make(
+        "quad_env/Flip-v1", plant=plant, axis="random", flip_duration=(0.5, 1.5),
+        reference="planned",
+    )  # fmt: skip
+    paper = gym.make("quad_env/Flip-v1", plant=plant, axis="random", flip_duration=(0.5, 1.5))
+    tab = controllers.make("tabulated", env, progress=False)
+    through, alone = np.empty(decisions), np.empty(decisions)
+    a, diag = np.empty(4), np.empty(4)
+    k, episode = -2000, 0  # the first 2000 decisions warm up
+    while k < decisions:
+        e = (env, paper)[episode % 2]
+        obs, _ = e.reset(seed=episode)
+        tab.reset()
+        episode += 1
+        done = False
+        while not done and k < decisions:
+            o = obs.astype(np.float64)
+            t0 = time.perf_counter_ns()
+            action, _ = tab.predict(obs)
+            t1 = time.perf_counter_ns()
+            tab.decide_row(0, o, a, diag)  # the same decision again, compiled step only
+            t2 = time.perf_counter_ns()
+            if k >= 0:
+                through[k], alone[k] = (t1 - t0) / 1e3, (t2 - t1) / 1e3
+            obs, _, term, trunc, _ = e.step(action)
+            done, k = term or trunc, k + 1
+    print(f"decision time over {decisions:,} decisions ({episode} flips, plant={plant}), µs:")
+    print(f"{'':22s} {'p50':>8s} {'p99':>8s} {'p99.9':>8s} {'max':>8s}")
+    for name, t in (("through predict", through), ("compiled step alone", alone)):
+        p = np.percentile(t, [50, 99, 99.9])
+        print(f"{name:22s} {p[0]:8.1f} {p[1]:8.1f} {p[2]:8.1f} {t.max():8.1f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--plant", default="full", choices=quad_env.PLANTS)
     parser.add_argument("--repeats", type=int, default=3, help="fresh map builds to time")
     parser.add_argument("--steps", type=int, default=2000, help="decisions to time")
     parser.add_argument("--online-steps", type=int, default=2000)
+    parser.add_argument(
+        "--tail", type=int, default=0, metavar="N",
+        help="only the decision-time percentiles over N decisions (e.g. 100000)",
+    )  # fmt: skip
     args = parser.parse_args()
     plant = args.plant
+    if args.tail:
+        tail_latency(plant, args.tail)
+        return
 
     flip = gym.make("quad_env/Flip-v1", plant=plant)
     tab = controllers.make("tabulated", flip, progress=False)
