@@ -14,6 +14,7 @@ import numpy as np
 from controllers.base import BatchController
 from controllers.mixer import Mixer
 from quad_env import OBS, TS, QuadrotorParams
+from quad_env.dynamics import mixer_matrix
 from quad_env.rotations import quat_to_matrix
 
 
@@ -98,6 +99,40 @@ class VehicleGains:
         return dataclasses.replace(self, natural_frequency=attitude_natural_frequency(params))
 
 
+#: Share of the vehicle's largest angular acceleration the attitude laws plan to brake with.
+BRAKING_SHARE = 0.5
+
+
+class BrakingLimit:
+    """The fastest approach to the attitude set point that can still stop on it.
+
+    A large attitude error θ makes a linear attitude law command a rate its torque cannot
+    brake in time: the vehicle overshoots (by ~100° from inverted with the tuned gains and
+    20 ms motors). The error-driven rate command is therefore capped by the braking curve
+    ``ω ≤ √(2 α θ + (α τ)²) − α τ`` — the speed from which a deceleration α stops within θ
+    after a delay τ (the motor time constant) — with α = BRAKING_SHARE of the angular
+    acceleration the rotors can give about the command's axis (``min_i α_i / |n_i|``,
+    α_i = Γ_i,max / J_i from eq. 2). Below ~70° of error (paper vehicle) the cap is above the
+    linear command, so tracking and flips are unchanged.
+    """
+
+    def __init__(self, params: QuadrotorParams) -> None:
+        torque_max = np.abs(mixer_matrix(params)[1:]).sum(axis=1) * params.omega_max**2 / 2
+        self.alpha = BRAKING_SHARE * torque_max / params.inertia
+        self.delay = params.motor_tau
+
+    def limit(self, rate: np.ndarray, angle: np.ndarray) -> np.ndarray:
+        """``rate`` (n, 3), the error-driven rate command, scaled to the braking curve of
+        the error angle (n,) along its own axis."""
+        speed = np.linalg.norm(rate, axis=1)
+        axis = rate / np.maximum(speed, 1e-12)[:, None]
+        reach = np.max(np.abs(axis) / self.alpha, axis=1)  # 0 for a zero command
+        alpha = 1.0 / np.where(reach > 0.0, reach, 1.0 / self.alpha.min())
+        lag = alpha * self.delay
+        cap = np.sqrt(2.0 * alpha * angle + lag * lag) - lag
+        return rate * np.minimum(1.0, cap / np.maximum(speed, 1e-12))[:, None]
+
+
 @dataclass(frozen=True)
 class AltitudeLoop:
     """PID on altitude, thrust along the body z axis divided by the tilt cosine, bounded.
@@ -166,6 +201,7 @@ class ClassicalController(BatchController):
         self.params = params or QuadrotorParams()
         self.altitude = altitude or AltitudeLoop()
         self.mixer = Mixer(self.params)
+        self.braking = BrakingLimit(self.params)
         self.inertia = self.params.inertia
         self.saturated = np.zeros(1, dtype=bool)
         self._z_integral = np.zeros(1)

@@ -89,7 +89,12 @@ class GeometricController(ClassicalController):
         e_r, e_w = self.errors(m)
         rate_d, accel_d = relative_rates(m)
         j = self.inertia
-        feedback = j * (-self.gains.k_r * e_r - self.gains.k_omega * e_w)
+        # −k_R e_R − k_Ω e_Ω = k_Ω (ω_c − e_Ω) with ω_c = −(k_R/k_Ω) e_R, capped by the
+        # braking curve of the error angle |e_R| (log error; the same cap for Lee 2010's)
+        k_r, k_w = self.gains.k_r, self.gains.k_omega
+        angle = np.linalg.norm(e_r, axis=1)
+        rate_c = self.braking.limit(-(k_r / k_w) * e_r, angle)
+        feedback = j * (k_w * (rate_c - e_w))
         gyro = np.cross(m.rate, j * m.rate)
         feed_forward = -j * (np.cross(m.rate, rate_d) - accel_d)
         return feedback + gyro + feed_forward

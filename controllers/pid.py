@@ -91,7 +91,9 @@ class PIDController(ClassicalController):
         q_e = quat_mul(quat_conj(m.q), m.q_ref)
         sign = np.where(q_e[:, :1] < 0, -1.0, 1.0)
         rate_d, accel_d = relative_rates(m)
-        setpoint = rate_d + g.k_q * 2.0 * sign * q_e[:, 1:]
+        vec = sign * q_e[:, 1:]
+        angle = 2.0 * np.arctan2(np.linalg.norm(vec, axis=1), np.abs(q_e[:, 0]))
+        setpoint = rate_d + self.braking.limit(g.k_q * 2.0 * vec, angle)
         err = setpoint - m.rate
         derivative = np.where(np.isnan(self._last_rate), 0.0, (m.rate - self._last_rate) / TS)
         self._last_rate = m.rate.copy()

@@ -194,3 +194,25 @@ def test_geometric_recovers_from_inverted_where_lee_2010_cannot(rotvec, rates):
     if np.allclose(rates, 0.0) and np.isclose(np.linalg.norm(rotvec), np.pi):
         term, err = fly(lee)
         assert term and err > 170.0  # no torque at all: it falls 10 m still inverted
+
+
+@pytest.mark.parametrize("name", ["geometric", "pid"])
+@pytest.mark.parametrize("rotvec", [(np.pi, 0.0, 0.0), (0.0, np.pi, 0.0)])
+def test_recovery_from_inverted_brakes_in_time(name, rotvec):
+    # Without the braking curve the saturated linear law overshot by ~100° and the vehicle
+    # dropped 2.8–4.6 m; with it: geometric 2.06 / 1.51 m, PID 2.23 / 1.74 m (roll / pitch).
+    env = gym.make("quad_env/Hover-v1", max_episode_steps=300, altitude=10.0)
+    x0 = dynamics.hover_state(P, 10.0)
+    x0[6:10] = rotations.quat_exp(np.array(rotvec))
+    ctrl = controllers.make(name, env)
+    obs, _ = env.reset(seed=0, options={"state": x0})
+    lowest, errors = 10.0, []
+    for _ in range(300):
+        obs, _, term, _, info = env.step(ctrl.predict(obs)[0])
+        lowest = min(lowest, info["state"][2])
+        errors.append(rotations.geodesic_angle(info["state"][6:10], info["reference"]["q"]))
+    assert not term and np.degrees(errors[-1]) < 0.5
+    assert 10.0 - lowest < 2.6
+    # it never swings back past 90° once it came within 30° of level
+    first = np.argmax(np.degrees(errors) < 30.0)
+    assert np.degrees(max(errors[first:])) < 90.0
