@@ -62,8 +62,8 @@ class QuadVecEnv(VecEnv):
         self.venv.close()
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        value = getattr(self.venv.unwrapped, attr_name)
-        return [value] * len(self._get_indices(indices))
+        values = self.venv.unwrapped.get_attr(attr_name)  # per sub-env, as Gymnasium's
+        return [values[i] for i in self._get_indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
         setattr(self.venv.unwrapped, attr_name, value)
