@@ -160,3 +160,14 @@ PRESETS: dict[str, dict[str, float]] = {
         "motor_tau": 0.072,
     },
 }
+
+
+def check_can_hover(params: QuadrotorParams, what: str = "params") -> None:
+    """``ValueError`` unless full thrust exceeds the weight (thrust-to-weight > 1)."""
+    weight = params.mass * params.g
+    if params.max_thrust <= weight:
+        raise ValueError(
+            f"{what}: this vehicle cannot hover: its full thrust 4 kt ω_max² = "
+            f"{params.max_thrust:.4g} N is not above its weight m g = {weight:.4g} N "
+            "(thrust-to-weight must exceed 1); raise kt or omega_max, or lower mass"
+        )

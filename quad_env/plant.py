@@ -10,7 +10,7 @@ import numpy as np
 from quad_env import _kernel
 from quad_env.dynamics import STATE_DIM
 from quad_env.observation import OBS
-from quad_env.params import PRESETS, TS, QuadrotorParams
+from quad_env.params import PRESETS, TS, QuadrotorParams, check_can_hover
 from quad_env.randomization import VehicleRandomization
 from quad_env.reward import REWARD_TERMS, RewardWeights
 from quad_env.task import check_number
@@ -39,17 +39,6 @@ def coerce_params(value: Any) -> QuadrotorParams:
         f"a dict of its fields (e.g. {{'mass': 0.6}}), a preset name ({sorted(PRESETS)}) or "
         f"None, got {type(value).__name__}"
     )
-
-
-def check_can_hover(params: QuadrotorParams, what: str = "params") -> None:
-    """``ValueError`` unless full thrust exceeds the weight (thrust-to-weight > 1)."""
-    weight = params.mass * params.g
-    if params.max_thrust <= weight:
-        raise ValueError(
-            f"{what}: this vehicle cannot hover: its full thrust 4 kt ω_max² = "
-            f"{params.max_thrust:.4g} N is not above its weight m g = {weight:.4g} N "
-            "(thrust-to-weight must exceed 1); raise kt or omega_max, or lower mass"
-        )
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from quad_env.params import PARAM_FIELDS, QuadrotorParams
+from quad_env.params import PARAM_FIELDS, QuadrotorParams, check_can_hover
 
 #: Fields drawn as factors of the nominal value, in the order they are drawn.
 FACTOR_FIELDS = ("mass", "Ix", "Iy", "Iz", "L", "kt", "kc", "motor_tau")
@@ -101,15 +101,11 @@ class VehicleRandomization:
                     nominal.replace(**{name: getattr(nominal, name) * factor})
                 except ValueError as exc:
                     raise ValueError(f"randomize.{name}={r} reaches {exc}") from None
-        mass = nominal.mass * (self.mass or (1.0, 1.0))[1]
-        kt = nominal.kt * (self.kt or (1.0, 1.0))[0]
-        thrust = 4.0 * kt * nominal.omega_max**2
-        if thrust <= mass * nominal.g:
-            raise ValueError(
-                f"randomize: the heaviest, weakest vehicle of the ranges (mass {mass:.4g} kg, "
-                f"kt {kt:.4g}) cannot hover: its full thrust {thrust:.4g} N is not above its "
-                f"weight {mass * nominal.g:.4g} N; narrow the mass or kt range"
-            )
+        heaviest = nominal.replace(
+            mass=nominal.mass * (self.mass or (1.0, 1.0))[1],
+            kt=nominal.kt * (self.kt or (1.0, 1.0))[0],
+        )
+        check_can_hover(heaviest, "randomize: the heaviest, weakest vehicle of the ranges")
 
     def draw(
         self, rng: np.random.Generator, nominal: QuadrotorParams, gyro_noise_std: float

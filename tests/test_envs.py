@@ -208,7 +208,10 @@ def test_unknown_keyword_and_plant_name_raise():
         ({"params": "hummingbird"}, r"unknown vehicle preset 'hummingbird'; presets: \["),
         ({"params": {"mass": 2.0}}, "cannot hover: its full thrust .* is not above its weight"),
         ({"params": {"size": 2.0}}, r"unknown QuadrotorParams field\(s\) \['size'\]"),
-        ({"randomize": {"mass": (1.0, 4.0)}}, "randomize: the heaviest, weakest vehicle"),
+        (
+            {"randomize": {"mass": (1.0, 4.0)}},
+            "randomize: the heaviest, weakest vehicle of the ranges: this vehicle cannot hover",
+        ),
         ({"randomize": {"mass": (1.2, 0.8)}}, r"randomize.mass=\(1.2, 0.8\) is invalid"),
         ({"randomize": {"wind": (0, 1)}}, r"randomize: unknown field\(s\) \['wind'\]"),
         (
