@@ -15,6 +15,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 import controllers
 import quad_env
 from evaluate.metrics import aggregate
@@ -98,9 +100,47 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
             )
     if args.episodes is not None and args.episodes < 1:
         p.error("--episodes must be >= 1")
+    if not args.output.strip():
+        p.error("--output must name a folder (it would write into the current one)")
+    problem = check_output(Path(args.output))
+    if problem:
+        p.error(problem)
     if args.workers < 1:
         p.error("--workers must be >= 1")
     return args
+
+
+def check_output(folder: Path) -> str | None:
+    """Why ``folder`` cannot take the run's files (checked before any episode runs), or None."""
+    if folder.exists() and not folder.is_dir():
+        return f"--output {folder} is a file, not a folder"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / ".quad-evaluate-write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        return f"--output {folder} is not writable ({exc.strerror}); pass another folder"
+    return None
+
+
+def strict(value: Any) -> Any:
+    """``value`` with every NaN or infinite float replaced by None, for strict JSON."""
+    if isinstance(value, dict):
+        return {k: strict(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [strict(v) for v in value]
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value
+
+
+#: How metrics.json writes what is not a finite number (strict JSON has no NaN or Infinity).
+NULL_MEANS = (
+    "null: the metric does not apply to the scenario (e.g. flip metrics of a tracking test) "
+    "or is unbounded (settling_time_s of an episode that never settled or ended early, "
+    "shortest_flip_s when no duration was completed)"
+)
 
 
 def summarise(results: list[Result]) -> dict[str, dict[str, dict[str, float]]]:
@@ -153,12 +193,13 @@ def write_outputs(results: list[Result], summary: dict, folder: Path, config: di
             "seed": r.job.seed,
             "plant": r.job.plant,
             **r.metrics,
+            "success": bool(r.metrics["success"]),
         }
         for r in results
     ]
-    (folder / "metrics.json").write_text(
-        json.dumps({"config": config, "episodes": episodes, "summary": summary}, indent=1)
-    )
+    episodes = strict(episodes)  # CSV and JSON alike: an empty cell / null where no number
+    document = {"config": config, "null": NULL_MEANS, "episodes": episodes, "summary": summary}
+    (folder / "metrics.json").write_text(json.dumps(strict(document), indent=1, allow_nan=False))
     with open(folder / "metrics.csv", "w", newline="") as fh:
         fields = list(dict.fromkeys(k for ep in episodes for k in ep))
         writer = csv.DictWriter(fh, fieldnames=fields, restval="")

@@ -42,8 +42,12 @@ def settling_time(
 ) -> float:
     """Time from ``start`` after which the error stays below ``tolerance_deg``, s.
 
-    0 if it never left the band after ``start``; inf if it is outside at the end.
+    0 if it never left the band after ``start``; inf ("never settled") if it is outside at
+    the end, or if the episode ended (a crash) before ``start``.
     """
+    t = np.asarray(t)
+    if t.size == 0 or t[-1] < start - 1e-9:
+        return float("inf")
     after = t >= start - 1e-9
     outside = np.flatnonzero(after & (np.asarray(errors_deg) >= tolerance_deg))
     if outside.size == 0:

@@ -62,7 +62,7 @@ class QuadVecEnv(VecEnv):
         self.venv.close()
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        values = self.venv.unwrapped.get_attr(attr_name)  # per sub-env, as Gymnasium's
+        values = self.venv.unwrapped.get_attr(attr_name)  # type: ignore[attr-defined]
         return [values[i] for i in self._get_indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:

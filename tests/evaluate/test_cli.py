@@ -22,8 +22,14 @@ def test_small_run_writes_json_csv_and_every_plot(tmp_path, capsys):
         for key, value in ep.items():
             if isinstance(value, float):
                 assert float(row[key]) == pytest.approx(value, rel=1e-12, abs=1e-12), key
+            elif value is None:  # not a number (see data["null"]): an empty CSV cell
+                assert row[key] == "", key
             else:
                 assert row[key] == str(value)
+    assert {ep["success"] for ep in data["episodes"]} == {True, False}  # booleans
+    hover = [ep for ep in data["episodes"] if ep["controller"] == "hover"]
+    assert all(ep["settling_time_s"] is None for ep in hover)  # never settled: null, not 0
+    assert "unbounded" in data["null"]
     for name in ("geometric", "hover"):
         for fig in ("fig7_roll", "fig8_flip_axis", "fig9_altitude", "fig10_rotors", "fig11_inputs"):
             assert (tmp_path / f"{name}_{fig}.png").stat().st_size > 5000
@@ -113,3 +119,18 @@ def test_limit_flip_bisects_to_a_completed_planned_flip():
     assert res.metrics["duration_over_limit"] == pytest.approx(
         res.metrics["flip_duration_s"] / 0.39444
     )
+
+
+def test_strict_json_and_output_checked_before_any_episode(tmp_path, capsys):
+    import math
+
+    assert main([*SMALL, "--output", str(tmp_path / "ok"), "--no-plots"]) == 0
+    text = (tmp_path / "ok" / "metrics.json").read_text()
+    assert "NaN" not in text and "Infinity" not in text
+    json.loads(text, parse_constant=lambda c: math.nan)  # parses without NaN/Infinity
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    for bad, message in (("", "--output must name a folder"), (str(blocker), "is a file")):
+        with pytest.raises(SystemExit):
+            main([*SMALL, "--output", bad])
+        assert message in capsys.readouterr().err

@@ -53,6 +53,8 @@ def test_settling_time_counts_from_the_start_time():
     err = np.where(t < 0.42, 10.0, 0.5)
     assert metrics.settling_time(err, t, start=0.2) == pytest.approx(0.22)
     assert metrics.settling_time(np.zeros(100), t) == 0.0
+    # an episode that ended (crashed) before the reference stopped never settled
+    assert metrics.settling_time(np.zeros(30), t[:30], start=0.5) == float("inf")
 
 
 def test_saturation_effort_and_rms():
