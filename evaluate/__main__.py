@@ -19,7 +19,7 @@ import numpy as np
 
 import controllers
 import quad_env
-from evaluate.metrics import aggregate
+from evaluate.metrics import aggregate, verdict
 from evaluate.runner import SHIPPED, Job, Result, one_torch_thread, run_jobs
 from evaluate.scenarios import SCENARIOS
 
@@ -151,24 +151,34 @@ def summarise(results: list[Result]) -> dict[str, dict[str, dict[str, float]]]:
 
 
 def print_table(summary: dict[str, dict[str, dict[str, float]]], markdown: bool) -> None:
-    head = ["scenario", "controller", *[c[0] for c in COLUMNS]]
+    head = ["scenario", "controller", "success [95 % CI]", *[c[0] for c in COLUMNS[1:]]]
+
+    def success(agg: dict[str, float]) -> str:
+        lo, hi = agg["success_ci_low"], agg["success_ci_high"]
+        return f"{agg['success_rate']:.0%} [{lo:.0%}–{hi:.0%}]"
+
     rows = [
         [
             s,
             c,
+            success(agg),
             *[
                 fmt.format(agg[key]) if key in agg and agg[key] == agg[key] else "–"
-                for _, key, fmt in COLUMNS
+                for _, key, fmt in COLUMNS[1:]
             ],
         ]
         for s, by_c in summary.items()
         for c, agg in by_c.items()
     ]
+    verdicts = [f"{s}: {verdict(by_c)}" for s, by_c in summary.items() if len(by_c) > 1]
     if markdown:
         print("| " + " | ".join(head) + " |")
         print("|" + "|".join("---" for _ in head) + "|")
         for row in rows:
             print("| " + " | ".join(row) + " |")
+        print()
+        for line in verdicts:
+            print(f"- {line}")
         return
     from rich.console import Console
     from rich.table import Table
@@ -182,6 +192,8 @@ def print_table(summary: dict[str, dict[str, dict[str, float]]], markdown: bool)
     if not console.is_terminal or console.width < 150:
         console = Console(width=200)
     console.print(table)
+    for line in verdicts:
+        console.print(line)
 
 
 def write_outputs(results: list[Result], summary: dict, folder: Path, config: dict) -> None:

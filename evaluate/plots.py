@@ -150,21 +150,29 @@ def fig11_inputs(tr: Trajectory, name: str, folder: Path) -> Path:
 
 
 def comparison_chart(summary: dict[str, dict[str, dict[str, float]]], folder: Path) -> Path:
-    """Success rate, RMS attitude error and altitude loss per scenario and controller."""
+    """Success rate, RMS attitude error and altitude loss per scenario and controller, each
+    bar with its 95 % interval (Wilson for the success rate, bootstrap for the means)."""
     scenarios = list(summary)
     names = sorted({c for s in summary.values() for c in s})
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
     width = 0.8 / max(len(names), 1)
     x = np.arange(len(scenarios))
     panels = (
-        ("success_rate", "success rate", 1.0),
-        ("rms_error_deg_mean", "RMS error (deg)", 1.0),
-        ("altitude_loss_m_mean", "altitude loss (m)", 1.0),
+        ("success_rate", "success", "success rate"),
+        ("rms_error_deg_mean", "rms_error_deg", "RMS error (deg)"),
+        ("altitude_loss_m_mean", "altitude_loss_m", "altitude loss (m)"),
     )
-    for ax, (key, label, _) in zip(axes, panels, strict=True):
+    for ax, (key, stem, label) in zip(axes, panels, strict=True):
         for i, name in enumerate(names):
-            vals = [summary[s].get(name, {}).get(key, np.nan) for s in scenarios]
-            ax.bar(x + (i - (len(names) - 1) / 2) * width, vals, width, label=name)
+            cells = [summary[s].get(name, {}) for s in scenarios]
+            vals = np.array([c.get(key, np.nan) for c in cells])
+            low = np.array([c.get(f"{stem}_ci_low", np.nan) for c in cells])
+            high = np.array([c.get(f"{stem}_ci_high", np.nan) for c in cells])
+            err = np.nan_to_num(np.stack([vals - low, high - vals]), nan=0.0).clip(min=0.0)
+            ax.bar(
+                x + (i - (len(names) - 1) / 2) * width, vals, width, label=name, yerr=err,
+                capsize=2, error_kw={"elinewidth": 0.8},
+            )  # fmt: skip
         ax.set_ylabel(label)
         ax.grid(alpha=0.3, axis="y")
     axes[1].set_yscale("symlog", linthresh=1.0)

@@ -68,7 +68,9 @@ def test_parallel_workers_give_the_same_metrics(tmp_path):
 def test_markdown_summary(tmp_path, capsys):
     main([*SMALL, "--output", str(tmp_path), "--no-plots", "--markdown"])
     out = capsys.readouterr().out
-    assert "| scenario | controller | success |" in out
+    assert "| scenario | controller | success [95 % CI] |" in out
+    assert "| paper-flip | geometric | 100% [34%–100%] |" in out  # Wilson, 2 of 2
+    assert "- paper-flip: best geometric (100% [34%–100%]); not separable from hover" in out
 
 
 @pytest.mark.parametrize(

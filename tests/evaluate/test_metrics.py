@@ -69,3 +69,38 @@ def test_aggregate_gives_success_rate_mean_and_std():
     rows = [{"success": 1.0, "x": 1.0}, {"success": 0.0, "x": 3.0}]
     agg = metrics.aggregate(rows)
     assert agg["success_rate"] == 0.5 and agg["x_mean"] == 2.0 and agg["x_std"] == 1.0
+
+
+def test_wilson_interval_matches_its_published_values():
+    # Wilson (1927) score interval, 95 %: 5/10 → [0.2366, 0.7634], 0/10 → [0, 0.2775]
+    # (the values tabulated by Newcombe 1998, method 3)
+    lo, hi = metrics.wilson_interval(5, 10)
+    assert lo == pytest.approx(0.2366, abs=5e-5) and hi == pytest.approx(0.7634, abs=5e-5)
+    lo, hi = metrics.wilson_interval(0, 10)
+    assert lo == 0.0 and hi == pytest.approx(0.2775, abs=5e-5)
+    lo, hi = metrics.wilson_interval(10, 10)
+    assert hi == 1.0 and lo == pytest.approx(0.7225, abs=5e-5)
+
+
+def test_bootstrap_interval_of_a_mean_is_about_1_96_standard_errors_wide():
+    x = np.random.default_rng(0).normal(3.0, 2.0, size=400)
+    lo, hi = metrics.bootstrap_interval(x)
+    half = 1.959964 * x.std() / np.sqrt(x.size)  # the normal-theory interval
+    assert lo < x.mean() < hi
+    assert (hi - lo) / 2 == pytest.approx(half, rel=0.1)
+    assert metrics.bootstrap_interval(x) == (lo, hi)  # seeded
+
+
+def test_verdict_names_the_best_and_what_is_significant():
+    def cell(k, n, rms):
+        lo, hi = metrics.wilson_interval(k, n)
+        return {"success_rate": k / n, "success_ci_low": lo, "success_ci_high": hi,
+                "rms_error_deg_mean": rms}  # fmt: skip
+
+    line = metrics.verdict(
+        {"a": cell(100, 100, 1.0), "b": cell(90, 100, 0.5), "c": cell(10, 100, 0.1)}
+    )
+    assert line.startswith("best a (100% [96%–100%])")
+    assert "significantly above b, c" in line
+    line = metrics.verdict({"a": cell(9, 10, 1.0), "b": cell(8, 10, 0.5)})
+    assert "not separable from b" in line
