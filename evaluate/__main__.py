@@ -8,10 +8,15 @@ shipped PPO policy, on the full plant; a table in the terminal, ``metrics.json``
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import json
+import os
+import shutil
 import sys
+import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +25,7 @@ import numpy as np
 import controllers
 import quad_env
 from evaluate.metrics import aggregate, verdict
-from evaluate.runner import SHIPPED, Job, Result, one_torch_thread, run_jobs
+from evaluate.runner import SHIPPED, Interrupted, Job, Result, one_torch_thread, run_jobs
 from evaluate.scenarios import SCENARIOS
 
 DEFAULT_CONTROLLERS = ("tabulated", "geometric", "pid", "ppo")
@@ -114,6 +119,14 @@ def check_output(folder: Path) -> str | None:
     """Why ``folder`` cannot take the run's files (checked before any episode runs), or None."""
     if folder.exists() and not folder.is_dir():
         return f"--output {folder} is a file, not a folder"
+    here = Path.cwd().resolve()
+    if folder.resolve() in (here, *here.parents):
+        return f"--output {folder} is the folder you are in (a run replaces its folder)"
+    if folder.is_dir() and any(folder.iterdir()) and not (folder / "metrics.json").exists():
+        return (
+            f"--output {folder} holds files that are not an earlier run of quad-evaluate "
+            "(a run replaces its folder); pass a new or empty folder"
+        )
     try:
         folder.mkdir(parents=True, exist_ok=True)
         probe = folder / ".quad-evaluate-write-test"
@@ -263,12 +276,16 @@ def main(argv: list[str] | None = None) -> int:
         return track(stream, total=total, description="episodes", transient=True)
 
     t0 = time.perf_counter()
+    complete = True
     try:
         results = run_jobs(jobs, args.workers, progress)
     except (FileNotFoundError, ValueError) as exc:
         print(f"quad-evaluate: {exc}", file=sys.stderr)
         return 2
-    summary = summarise(results)
+    except Interrupted as stop:  # keep the cells whose every episode finished
+        results, complete = finished_cells(stop.results, jobs), False
+        print(f"quad-evaluate: interrupted; writing the {len(results)} episodes of the "
+              "finished cells as an incomplete run", file=sys.stderr)  # fmt: skip
     folder = Path(args.output)
     config = {
         "controllers": args.controllers,
@@ -276,17 +293,52 @@ def main(argv: list[str] | None = None) -> int:
         "plant": args.plant,
         "episodes": args.episodes,
         "command": "python -m evaluate " + " ".join(sys.argv[1:] if argv is None else argv),
+        "complete": complete,
     }
-    write_outputs(results, summary, folder, config)
-    print_table(summary, args.markdown)
-    if not args.no_plots:
-        paths = write_plots(results, summary, folder)
+    summary = summarise(results)
+    with staging(folder) as tmp:  # one complete run replaces the folder, or nothing does
+        write_outputs(results, summary, tmp, config)
+        paths = [] if args.no_plots or not results else write_plots(results, summary, tmp)
+    if results:
+        print_table(summary, args.markdown)
+    if paths:
         print(f"{len(paths)} figures in {folder}/")
     print(
         f"metrics.json and metrics.csv in {folder}/ ({time.perf_counter() - t0:.0f} s, "
-        f"{len(jobs)} episodes)"
+        f"{len(results)} of {len(jobs)} episodes{'' if complete else ', INCOMPLETE'})"
     )
-    return 0
+    return 0 if complete else 130
+
+
+def finished_cells(results: list[Result], jobs: list[Job]) -> list[Result]:
+    """The results of the (scenario, controller) cells all of whose jobs finished."""
+    wanted: dict[tuple[str, str], int] = {}
+    for j in jobs:
+        wanted[(j.scenario, j.controller)] = wanted.get((j.scenario, j.controller), 0) + 1
+    done: dict[tuple[str, str], int] = {}
+    for r in results:
+        key = (r.job.scenario, r.job.controller)
+        done[key] = done.get(key, 0) + 1
+    return [r for r in results if done[(r.job.scenario, r.job.controller)] == wanted[
+        (r.job.scenario, r.job.controller)]]  # fmt: skip
+
+
+@contextlib.contextmanager
+def staging(folder: Path) -> Iterator[Path]:
+    """A fresh sibling folder to write the run into; on success it replaces ``folder``
+    (whose files from an earlier run are dropped, never mixed in); on failure or Ctrl-C it
+    is removed and ``folder`` is left as it was."""
+    folder.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
+    try:
+        yield tmp
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    old = folder.with_name(f".{folder.name}.old-{os.getpid()}")
+    os.replace(folder, old)
+    os.replace(tmp, folder)
+    shutil.rmtree(old, ignore_errors=True)
 
 
 if __name__ == "__main__":

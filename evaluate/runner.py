@@ -171,17 +171,32 @@ def one_torch_thread() -> None:
     torch.set_num_threads(1)
 
 
+class Interrupted(Exception):
+    """Ctrl-C during the episodes; ``results`` holds those that finished, in order."""
+
+    def __init__(self, results: list[Result]) -> None:
+        super().__init__(f"interrupted after {len(results)} episodes")
+        self.results = results
+
+
 def run_jobs(
     jobs: list[Job],
     workers: int = 1,
     progress: Callable[[Iterable[Result], int], Iterable[Result]] | None = None,
 ) -> list[Result]:
-    """Every job, in order; ``workers`` > 1 runs them in as many processes."""
-    if workers <= 1:
-        stream: Iterable[Result] = (run_job(j) for j in jobs)
-        results = list(progress(stream, len(jobs)) if progress else stream)
-    else:
-        with mp.get_context("fork").Pool(workers, initializer=one_torch_thread) as pool:
-            stream = pool.imap(run_job, jobs)
-            results = list(progress(stream, len(jobs)) if progress else stream)
+    """Every job, in order; ``workers`` > 1 runs them in as many processes.
+
+    A KeyboardInterrupt becomes :class:`Interrupted` with the results finished so far.
+    """
+    results: list[Result] = []
+    try:
+        if workers <= 1:
+            stream: Iterable[Result] = (run_job(j) for j in jobs)
+            results.extend(progress(stream, len(jobs)) if progress else stream)
+        else:
+            with mp.get_context("fork").Pool(workers, initializer=one_torch_thread) as pool:
+                stream = pool.imap(run_job, jobs)
+                results.extend(progress(stream, len(jobs)) if progress else stream)
+    except KeyboardInterrupt:
+        raise Interrupted(results) from None
     return results

@@ -136,3 +136,39 @@ def test_strict_json_and_output_checked_before_any_episode(tmp_path, capsys):
         with pytest.raises(SystemExit):
             main([*SMALL, "--output", bad])
         assert message in capsys.readouterr().err
+
+
+def test_a_second_run_replaces_the_first_whole_and_an_interrupt_keeps_finished_cells(
+    tmp_path, monkeypatch, capsys
+):
+    import evaluate.__main__ as cli
+    from evaluate import runner
+
+    out = tmp_path / "run"
+    assert main([*SMALL, "--output", str(out)]) == 0
+    assert (out / "geometric_fig7_roll.png").exists()
+    assert main([*SMALL, "--output", str(out), "--no-plots"]) == 0
+    assert not (out / "geometric_fig7_roll.png").exists()  # no figure of the old run left
+    assert sorted(p.name for p in out.iterdir()) == ["metrics.csv", "metrics.json"]
+
+    real = runner.run_job
+    calls = []
+
+    def stop_at_third(job):
+        calls.append(job)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(job)
+
+    monkeypatch.setattr(runner, "run_job", stop_at_third)
+    assert cli.main([*SMALL, "--output", str(out), "--no-plots"]) == 130
+    data = json.loads((out / "metrics.json").read_text())
+    assert data["config"]["complete"] is False
+    assert {ep["controller"] for ep in data["episodes"]} == {"geometric"}  # hover unfinished
+    assert "INCOMPLETE" in capsys.readouterr().out
+    other = tmp_path / "mine"
+    other.mkdir()
+    (other / "notes.txt").write_text("keep me")
+    with pytest.raises(SystemExit):
+        main([*SMALL, "--output", str(other)])
+    assert "not an earlier run" in capsys.readouterr().err and (other / "notes.txt").exists()
