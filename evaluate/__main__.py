@@ -25,6 +25,7 @@ import numpy as np
 import controllers
 import quad_env
 from evaluate.metrics import aggregate, verdict
+from evaluate.report import write_report
 from evaluate.runner import SHIPPED, Interrupted, Job, Result, one_torch_thread, run_jobs
 from evaluate.scenarios import SCENARIOS
 
@@ -163,7 +164,8 @@ def summarise(results: list[Result]) -> dict[str, dict[str, dict[str, float]]]:
     return {s: {c: aggregate(rows) for c, rows in by_c.items()} for s, by_c in groups.items()}
 
 
-def print_table(summary: dict[str, dict[str, dict[str, float]]], markdown: bool) -> None:
+def table_rows(summary: dict[str, dict[str, dict[str, float]]]):
+    """The comparison table: its header, its rows of text, and one verdict per scenario."""
     head = ["scenario", "controller", "success [95 % CI]", *[c[0] for c in COLUMNS[1:]]]
 
     def success(agg: dict[str, float]) -> str:
@@ -184,6 +186,11 @@ def print_table(summary: dict[str, dict[str, dict[str, float]]], markdown: bool)
         for c, agg in by_c.items()
     ]
     verdicts = [f"{s}: {verdict(by_c)}" for s, by_c in summary.items() if len(by_c) > 1]
+    return head, rows, verdicts
+
+
+def print_table(summary: dict[str, dict[str, dict[str, float]]], markdown: bool) -> None:
+    head, rows, verdicts = table_rows(summary)
     if markdown:
         print("| " + " | ".join(head) + " |")
         print("|" + "|".join("---" for _ in head) + "|")
@@ -299,13 +306,17 @@ def main(argv: list[str] | None = None) -> int:
     with staging(folder) as tmp:  # one complete run replaces the folder, or nothing does
         write_outputs(results, summary, tmp, config)
         paths = [] if args.no_plots or not results else write_plots(results, summary, tmp)
+        if results:
+            head, rows, verdicts = table_rows(summary)
+            write_report(head, rows, verdicts, paths, tmp, config)
     if results:
         print_table(summary, args.markdown)
     if paths:
         print(f"{len(paths)} figures in {folder}/")
+    mark = "" if complete else ", INCOMPLETE"
     print(
-        f"metrics.json and metrics.csv in {folder}/ ({time.perf_counter() - t0:.0f} s, "
-        f"{len(results)} of {len(jobs)} episodes{'' if complete else ', INCOMPLETE'})"
+        f"report.html, metrics.json and metrics.csv in {folder}/ "
+        f"({time.perf_counter() - t0:.0f} s, {len(results)} of {len(jobs)} episodes{mark})"
     )
     return 0 if complete else 130
 

@@ -35,6 +35,21 @@ def test_small_run_writes_json_csv_and_every_plot(tmp_path, capsys):
             assert (tmp_path / f"{name}_{fig}.png").stat().st_size > 5000
         assert (tmp_path / f"{name}_paper_flip.gif").stat().st_size > 5000
     assert (tmp_path / "comparison.png").exists()
+    # report.html: offline, and every file it links is in the folder
+    from html.parser import HTMLParser
+
+    class Links(HTMLParser):
+        found: list[str] = []  # noqa: RUF012
+
+        def handle_starttag(self, tag, attrs):
+            self.found += [v for k, v in attrs if k in ("src", "href")]
+
+    page = (tmp_path / "report.html").read_text()
+    links = Links()
+    links.feed(page)
+    assert len(links.found) >= 14 and "comparison.png" in links.found
+    assert all("://" not in link and (tmp_path / link).exists() for link in links.found)
+    assert "<script" not in page and "100% [34%–100%]" in page
     out = capsys.readouterr().out
     assert "paper-flip" in out and "geometric" in out
 
@@ -149,7 +164,7 @@ def test_a_second_run_replaces_the_first_whole_and_an_interrupt_keeps_finished_c
     assert (out / "geometric_fig7_roll.png").exists()
     assert main([*SMALL, "--output", str(out), "--no-plots"]) == 0
     assert not (out / "geometric_fig7_roll.png").exists()  # no figure of the old run left
-    assert sorted(p.name for p in out.iterdir()) == ["metrics.csv", "metrics.json"]
+    assert sorted(p.name for p in out.iterdir()) == ["metrics.csv", "metrics.json", "report.html"]
 
     real = runner.run_job
     calls = []
