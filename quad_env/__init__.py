@@ -24,6 +24,7 @@ from quad_env.params import TS, QuadrotorParams  # noqa: E402
 from quad_env.plant import PLANTS, PlantConfig  # noqa: E402
 from quad_env.randomization import VehicleRandomization  # noqa: E402
 from quad_env.reward import REWARD_TERMS, RewardWeights  # noqa: E402
+from quad_env.sensors import SensorModel  # noqa: E402
 from quad_env.vector import QuadrotorVectorEnv, VectorEntryPoint  # noqa: E402
 
 __version__ = "0.2.0"
@@ -73,6 +74,7 @@ __all__ = [
     "QuadrotorParams",
     "QuadrotorVectorEnv",
     "RewardWeights",
+    "SensorModel",
     "VectorEntryPoint",
     "VehicleRandomization",
     "register_envs",

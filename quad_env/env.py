@@ -16,7 +16,7 @@ from quad_env.params import TS, QuadrotorParams
 from quad_env.plant import PlantBatch, PlantConfig
 from quad_env.randomization import VehicleRandomization, vehicle_info, vehicle_row
 from quad_env.reward import REWARD_DOC, REWARD_TERMS, RewardWeights
-from quad_env.sensors import GyroNoise
+from quad_env.sensors import SensorModel, Sensors
 from quad_env.task import Task, check_number, check_options, check_state, reference_info
 
 #: Steps of reference computed at a time past the pre-tabulated horizon (bounded memory).
@@ -98,6 +98,7 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
         randomize: VehicleRandomization | dict[str, Any] | None = None,
         physics_substeps: int = 4,
         gyro_noise_std: float = 0.0,
+        sensors: SensorModel | dict[str, Any] | None = None,
         reward_weights: RewardWeights | dict[str, float] | None = None,
         max_attitude_error: float | None = None,
         render_mode: str | None = None,
@@ -126,7 +127,8 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
             )
         self.max_attitude_error = max_attitude_error
         self._plant = PlantBatch(1, self.config, self.reward_weights, max_attitude_error)
-        self._noise = GyroNoise(1)
+        self.sensor_model = SensorModel.coerce(sensors)
+        self._sensors = Sensors(1, self.sensor_model, self.params.hover_action)
         self._row = np.zeros(1, dtype=np.int64)
         self._action = np.zeros((1, 4))
         self._task_params = np.zeros((1, 0))
@@ -202,9 +204,12 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
         self._started, self._ended = True, ""
         self._plant.last_action[:] = self.params.hover_action
         self._trail = [self._plant.state[0, :3].copy()]
-        self._noise.restart(self._row, np.array([ep.gyro_noise_std]))
-        self._noise.draw([self.np_random], self._plant.noise, self._row)
+        rngs = [self.np_random]
+        self._sensors.restart(self._row, np.array([ep.gyro_noise_std]))
+        self._plant.noise[:] = 0.0
+        self._sensors.rate_noise(rngs, self._plant.noise, self._row, walk=False)
         self._plant.observe(self._table[0][None])
+        self._sensors.observe(rngs, self._plant.obs, self._row, reset=True)
         flags = self._plant.flags[0]
         info = {
             "state": self._plant.state[0].copy(),
@@ -236,16 +241,17 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(
                 f"action must have shape (4,) (one value in [-1, 1] per rotor), got shape {a.shape}"
             )
-        self._action[0] = a
-        ref = self.reference_at(self._k + 1)
-        if self._noise.active:
-            self._noise.draw([self.np_random], self._plant.noise, self._row)
-        ok = self._plant.step(self._action, ref[None])
-        if not ok:
+        if not np.all(np.isfinite(a)):
             raise ValueError(
                 f"action contains NaN or inf ({a.tolist()}); the state is unchanged. "
                 "Pass finite values in [-1, 1]."
             )
+        self._action[0] = a
+        ref = self.reference_at(self._k + 1)
+        rngs = [self.np_random]
+        self._sensors.rate_noise(rngs, self._plant.noise, self._row, walk=True)
+        self._plant.step(self._sensors.delayed_actions(self._action, self._row), ref[None])
+        self._sensors.observe(rngs, self._plant.obs, self._row, reset=False)
         self._k += 1
         if self.render_mode is not None:
             self._trail.append(self._plant.state[0, :3].copy())
@@ -317,6 +323,8 @@ _ARGUMENTS_DOC = """
     |           |      | factors of the nominal value, gyro_noise_std in rad/s |
     | physics_substeps | 4 | RK4 steps per 10 ms control step (env.dt = 0.01 s exactly) |
     | gyro_noise_std | 0.0 | std of white noise on the observed Ω, rad/s |
+    | sensors | None | ``SensorModel`` (or dict): gyro bias walk, attitude, position, |
+    |         |      | velocity, rotor-speed noise, observation and action delay |
     | reward_weights | RewardWeights() | weights of the reward above (or a dict of them) |
     | max_attitude_error | None | end the episode (``lost_track``) once θ exceeds it, rad |
     | render_mode | None | "rgb_array": body axes and recent path, 400×400 |

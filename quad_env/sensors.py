@@ -1,46 +1,201 @@
-"""Sensor imperfections drawn per env from its own generator: white gyro noise.
+"""Sensor and actuator imperfections, drawn per env from its own generator.
 
-Noise is drawn in blocks of :data:`BLOCK` steps (``normal(0, σ, (BLOCK, 3))``) so a batch of
+White gyro noise (``gyro_noise_std``) and a :class:`SensorModel`: gyro bias random walk,
+attitude, position, velocity and rotor-speed measurement noise, and measurement and action
+latencies of whole control steps. The observation keeps its layout; ``info["state"]`` and the
+reward stay the truth.
+
+Noise is drawn in blocks of :data:`BLOCK` steps (``normal(0, 1, (BLOCK, d))``) so a batch of
 envs with a generator each draws a few times per second rather than once per env and step.
-The single env and the vector env share this class, so the same seed gives the same noise
-in both; a new episode starts a new block.
+The single env and the vector env share these classes, so the same seed gives the same
+noise in both; a new episode starts new blocks.
 """
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass, fields
+from typing import Any
+
 import numpy as np
+
+from quad_env.observation import OBS
+from quad_env.params import TS
+from quad_env.rotations import quat_exp, quat_log, quat_mul
+from quad_env.task import check_number
 
 #: Steps of noise drawn at a time (1 s at the control rate).
 BLOCK = 100
 
+#: The measured part of the observation (what latency delays): everything before q_ref.
+MEASURED = slice(0, OBS.slices["q_ref"].start)
+_Q, _OMEGA, _POS, _VEL = (OBS.slices[f] for f in ("q", "omega", "pos", "vel"))
+_ROTOR, _ROT_ERR, _Q_REF = OBS.slices["rotor"], OBS.slices["rot_err"], OBS.slices["q_ref"]
 
-class GyroNoise:
-    """White noise on the observed body rates of n envs, σ per env (0 = off, draws nothing)."""
 
-    def __init__(self, n: int) -> None:
+@dataclass(frozen=True)
+class SensorModel:
+    """Imperfect measurements and a late actuator (every field 0 = perfect)."""
+
+    gyro_bias_walk: float = 0.0
+    """Gyro bias random walk, rad/s/√s: b_{k+1} = b_k + σ √Ts n_k, b_0 = 0 each episode."""
+    attitude_noise: float = 0.0
+    """Std of each component of a small rotation applied to the observed attitude, rad."""
+    position_noise: float = 0.0
+    """Std of white noise on the observed position, m."""
+    velocity_noise: float = 0.0
+    """Std of white noise on the observed velocity, m/s."""
+    rotor_noise: float = 0.0
+    """Std of white noise on the observed rotor speeds ω/ω_max (a fraction of ω_max)."""
+    observation_delay: int = 0
+    """Steps by which the measurements reach the observation late (the reference does not)."""
+    action_delay: int = 0
+    """Steps by which a command reaches the rotors late (before: the hover command)."""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name.endswith("delay"):
+                if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+                    raise ValueError(f"sensors.{f.name} must be an integer >= 0, got {value!r}")
+                if not 0 <= value <= 100:
+                    raise ValueError(f"sensors.{f.name} must be in [0, 100] steps, got {value}")
+                object.__setattr__(self, f.name, int(value))
+            else:
+                object.__setattr__(self, f.name, check_number(f"sensors.{f.name}", value, 0, 10))
+
+    @classmethod
+    def coerce(cls, value: Any) -> SensorModel | None:
+        """``None``, a :class:`SensorModel`, or a dict of its fields."""
+        if value is None or isinstance(value, cls):
+            return value
+        if isinstance(value, dict):
+            valid = [f.name for f in fields(cls)]
+            unknown = sorted(set(value) - set(valid))
+            if unknown:
+                raise ValueError(f"sensors: unknown field(s) {unknown}; valid fields: {valid}")
+            return cls(**value)
+        raise ValueError(
+            "sensors must be a quad_env.SensorModel, a dict of its fields "
+            f"(e.g. {{'attitude_noise': 0.01}}) or None, got {type(value).__name__}"
+        )
+
+
+class NoiseStream:
+    """Gaussian noise of ``dim`` components for n envs, σ per env (0 = off, draws nothing)."""
+
+    def __init__(self, n: int, dim: int) -> None:
         self.std = np.zeros(n)
-        self._buf = np.zeros((n, BLOCK, 3))
+        self._buf = np.zeros((n, BLOCK, dim))
         self._pos = np.full(n, BLOCK)
-        self._rows = np.arange(n)
-
         self.active = False
-        """Whether any env has noise (checked before drawing on every step)."""
+        """Whether any env has noise."""
 
-    def restart(self, rows: np.ndarray, std: np.ndarray) -> None:
-        """New episodes in ``rows`` (indices) with noise std ``std``; their old block is dropped."""
+    def restart(self, rows: np.ndarray, std: np.ndarray | float) -> None:
+        """New episodes in ``rows`` (indices) with std ``std``; their old block is dropped."""
         self.std[rows] = std
         self._pos[rows] = BLOCK
         self.active = bool(self.std.any())
 
-    def draw(self, rngs: list[np.random.Generator], out: np.ndarray, rows: np.ndarray) -> None:
-        """Write the next noise sample of each env in ``rows`` (indices) into ``out[rows]``."""
+    def draw(self, rngs: list[np.random.Generator], rows: np.ndarray) -> np.ndarray:
+        """The next sample (len(rows), dim) of each env in ``rows`` (zeros where σ = 0)."""
+        out = np.zeros((rows.size, self._buf.shape[2]))
         on = self.std[rows] > 0.0
-        out[rows[~on]] = 0.0
-        rows = rows[on]
-        if rows.size == 0:
+        live = rows[on]
+        if live.size:
+            for i in live[self._pos[live] >= BLOCK]:
+                self._buf[i] = rngs[i].normal(0.0, self.std[i], size=self._buf.shape[1:])
+                self._pos[i] = 0
+            out[on] = self._buf[live, self._pos[live]]
+            self._pos[live] += 1
+        return out
+
+
+class Sensors:
+    """Everything between the true plant and the observation/actuators of n envs."""
+
+    def __init__(self, n: int, model: SensorModel | None, hover_action: float) -> None:
+        self.model = model or SensorModel()
+        m = self.model
+        self.gyro = NoiseStream(n, 3)  # white; σ per episode (gyro_noise_std, randomisable)
+        self.bias_walk = NoiseStream(n, 3)
+        self.attitude = NoiseStream(n, 3)
+        self.position = NoiseStream(n, 3)
+        self.velocity = NoiseStream(n, 3)
+        self.rotor = NoiseStream(n, 4)
+        self.bias = np.zeros((n, 3))
+        self._hover = hover_action
+        self._measured = np.zeros((n, m.observation_delay + 1, MEASURED.stop), dtype=np.float32)
+        self._actions = np.full((n, max(m.action_delay, 1), 4), hover_action)
+        self.shapes_observation = (
+            bool(m.attitude_noise or m.position_noise or m.velocity_noise or m.rotor_noise)
+            or m.observation_delay > 0
+        )
+
+    def restart(self, rows: np.ndarray, gyro_std: np.ndarray) -> None:
+        """New episodes in ``rows`` (indices): fresh noise blocks, zero bias, hover commands."""
+        m = self.model
+        self.gyro.restart(rows, gyro_std)
+        self.bias_walk.restart(rows, m.gyro_bias_walk * math.sqrt(TS))
+        self.attitude.restart(rows, m.attitude_noise)
+        self.position.restart(rows, m.position_noise)
+        self.velocity.restart(rows, m.velocity_noise)
+        self.rotor.restart(rows, m.rotor_noise)
+        self.bias[rows] = 0.0
+        self._actions[rows] = self._hover
+
+    def rate_noise(self, rngs: list, out: np.ndarray, rows: np.ndarray, walk: bool) -> None:
+        """``out[rows]`` ← the gyro's error this step: white noise plus the bias (which
+        first takes its random-walk step when ``walk``, i.e. on a step, not a reset)."""
+        if walk and self.bias_walk.active:
+            self.bias[rows] += self.bias_walk.draw(rngs, rows)
+        if self.gyro.active or self.bias_walk.active:
+            out[rows] = self.gyro.draw(rngs, rows) + self.bias[rows]
+
+    def delayed_actions(self, actions: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """The commands reaching the rotors of ``rows`` now, given the new ``actions``."""
+        d = self.model.action_delay
+        if d == 0:
+            return actions
+        applied = actions.copy()
+        applied[rows] = self._actions[rows, 0]
+        self._actions[rows] = np.concatenate([self._actions[rows, 1:], actions[rows, None]], axis=1)
+        return applied
+
+    def observe(self, rngs: list, obs: np.ndarray, rows: np.ndarray, reset: bool) -> None:
+        """Measurement noise and latency applied in place to the observations ``obs[rows]``.
+
+        The rotation error is recomputed from the observed attitude and the current
+        reference, so the two stay consistent.
+        """
+        if not self.shapes_observation or rows.size == 0:
             return
-        for i in rows[self._pos[rows] >= BLOCK]:
-            self._buf[i] = rngs[i].normal(0.0, self.std[i], size=(BLOCK, 3))
-            self._pos[i] = 0
-        out[rows] = self._buf[rows, self._pos[rows]]
-        self._pos[rows] += 1
+        o = obs[rows].astype(np.float64)
+        if self.attitude.active:
+            q = quat_mul(o[:, _Q], quat_exp(self.attitude.draw(rngs, rows)))
+            o[:, _Q] = q * np.where(q[:, :1] < 0, -1.0, 1.0)
+        scale = OBS.scale
+        for stream, block in (
+            (self.position, _POS),
+            (self.velocity, _VEL),
+            (self.rotor, _ROTOR),
+        ):
+            if stream.active:
+                o[:, block] += stream.draw(rngs, rows) / scale[block]
+        measured = o[:, MEASURED].astype(np.float32)
+        d = self.model.observation_delay
+        if d:
+            if reset:  # before the episode the sensors read its first state
+                self._measured[rows] = measured[:, None]
+            else:
+                self._measured[rows] = np.concatenate(
+                    [self._measured[rows, 1:], measured[:, None]], axis=1
+                )
+            measured = self._measured[rows, 0]
+        o[:, MEASURED] = measured
+        q_obs = o[:, _Q] / np.linalg.norm(o[:, _Q], axis=1, keepdims=True)
+        q_ref = o[:, _Q_REF]
+        conj = q_ref * np.array([1.0, -1.0, -1.0, -1.0])
+        o[:, _ROT_ERR] = quat_log(quat_mul(conj, q_obs)) / scale[_ROT_ERR]
+        low, high = OBS.low, OBS.high
+        obs[rows] = np.clip(o, low, high).astype(np.float32)

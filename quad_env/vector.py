@@ -25,7 +25,7 @@ from quad_env.params import TS
 from quad_env.plant import PlantBatch
 from quad_env.randomization import VEHICLE_KEYS
 from quad_env.reward import REWARD_TERMS
-from quad_env.sensors import GyroNoise
+from quad_env.sensors import Sensors
 from quad_env.task import check_options, check_state
 
 _MODES = {m.value: m for m in AutoresetMode}
@@ -93,7 +93,7 @@ class QuadrotorVectorEnv(VectorEnv):
         self._plant = PlantBatch(
             n, self.config, self.single_env.reward_weights, self.single_env.max_attitude_error
         )
-        self._noise = GyroNoise(n)
+        self._sensors = Sensors(n, self.single_env.sensor_model, self.config.params.hover_action)
         self._rngs: list[np.random.Generator | None] = [None] * n
         self._seeds: list[int | None] = [None] * n
         self._vehicles = [self.config.params] * n
@@ -241,12 +241,11 @@ class QuadrotorVectorEnv(VectorEnv):
         self._plant.last_action[idx] = self.config.params.hover_action
         self._update_sharing(idx)
         refs = self._references(self._k[idx], idx)
-        self._noise.restart(idx, np.array([ep.gyro_noise_std for ep in episodes]))
-        if self._noise.active:
-            self._noise.draw(self._rngs, self._plant.noise, idx)  # type: ignore[arg-type]
-        else:
-            self._plant.noise[idx] = 0.0
+        self._sensors.restart(idx, np.array([ep.gyro_noise_std for ep in episodes]))
+        self._plant.noise[idx] = 0.0
+        self._sensors.rate_noise(self._rngs, self._plant.noise, idx, walk=False)
         self._plant.observe(refs, idx)
+        self._sensors.observe(self._rngs, self._plant.obs, idx, reset=True)
         self._refs = self._refs.copy()  # the last info may hold the old array
         self._refs[idx] = refs
         if self.render_mode is not None:
@@ -334,16 +333,20 @@ class QuadrotorVectorEnv(VectorEnv):
         if restart:
             a = a.copy()
             a[ended] = 0.0  # their actions are ignored, as SyncVectorEnv ignores them
-        k_next = self._k + 1
-        refs = self._references(k_next)
-        if self._noise.active:
-            self._noise.draw(self._rngs, self._plant.noise, np.flatnonzero(stepping))  # type: ignore[arg-type]
-        if not self._plant.step(a, refs):
-            bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1)).tolist()
+        finite = np.isfinite(a).all(axis=1)
+        if not finite.all():
+            bad = np.flatnonzero(~finite).tolist()
             raise ValueError(
                 f"actions of env(s) {bad} contain NaN or inf; no state changed. "
                 "Pass finite values in [-1, 1]."
             )
+        k_next = self._k + 1
+        refs = self._references(k_next)
+        rows = np.flatnonzero(stepping)
+        sensors = self._sensors
+        sensors.rate_noise(self._rngs, self._plant.noise, rows, walk=True)
+        self._plant.step(sensors.delayed_actions(a, rows), refs)
+        sensors.observe(self._rngs, self._plant.obs, rows, reset=False)
         self._k = k_next
         self._refs = refs
         if self.render_mode is not None:
