@@ -61,7 +61,7 @@ def test_measurement_noise_has_its_standard_deviations_and_leaves_the_truth():
     )
     noisy = run(2000, spread=0.0, sensors=model)  # hovering: the truth holds still
     plain = run(2000, spread=0.0)
-    for (o, s, r), (_, s0, r0) in zip(noisy, plain, strict=True):
+    for (_, s, r), (_, s0, r0) in zip(noisy, plain, strict=True):
         np.testing.assert_array_equal(s, s0)  # info["state"] is the truth
         assert r == r0  # and so is the reward
     obs = np.array([o for o, _, _ in noisy])
