@@ -241,17 +241,26 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(
                 f"action must have shape (4,) (one value in [-1, 1] per rotor), got shape {a.shape}"
             )
-        if not np.all(np.isfinite(a)):
+        sensors = self._sensors
+        if not (sensors.idle or np.all(np.isfinite(a))):  # else the kernel refuses it
             raise ValueError(
                 f"action contains NaN or inf ({a.tolist()}); the state is unchanged. "
                 "Pass finite values in [-1, 1]."
             )
         self._action[0] = a
         ref = self.reference_at(self._k + 1)
-        rngs = [self.np_random]
-        self._sensors.rate_noise(rngs, self._plant.noise, self._row, walk=True)
-        self._plant.step(self._sensors.delayed_actions(self._action, self._row), ref[None])
-        self._sensors.observe(rngs, self._plant.obs, self._row, reset=False)
+        applied = self._action
+        if not sensors.idle:
+            rngs = [self.np_random]
+            sensors.rate_noise(rngs, self._plant.noise, self._row, walk=True)
+            applied = sensors.delayed_actions(self._action, self._row)
+        if not self._plant.step(applied, ref[None]):
+            raise ValueError(
+                f"action contains NaN or inf ({a.tolist()}); the state is unchanged. "
+                "Pass finite values in [-1, 1]."
+            )
+        if not sensors.idle:
+            sensors.observe(rngs, self._plant.obs, self._row, reset=False)
         self._k += 1
         if self.render_mode is not None:
             self._trail.append(self._plant.state[0, :3].copy())

@@ -143,6 +143,12 @@ class Sensors:
         self.rotor.restart(rows, m.rotor_noise)
         self.bias[rows] = 0.0
         self._actions[rows] = self._hover
+        self.idle = not (
+            self.gyro.active
+            or self.bias_walk.active
+            or self.shapes_observation
+            or m.action_delay > 0
+        )
 
     def rate_noise(self, rngs: list, out: np.ndarray, rows: np.ndarray, walk: bool) -> None:
         """``out[rows]`` ← the gyro's error this step: white noise plus the bias (which

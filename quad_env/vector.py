@@ -333,20 +333,20 @@ class QuadrotorVectorEnv(VectorEnv):
         if restart:
             a = a.copy()
             a[ended] = 0.0  # their actions are ignored, as SyncVectorEnv ignores them
-        finite = np.isfinite(a).all(axis=1)
-        if not finite.all():
-            bad = np.flatnonzero(~finite).tolist()
-            raise ValueError(
-                f"actions of env(s) {bad} contain NaN or inf; no state changed. "
-                "Pass finite values in [-1, 1]."
-            )
+        sensors = self._sensors
+        if not (sensors.idle or np.isfinite(a).all()):  # else the kernel refuses them
+            self._refuse(a)
         k_next = self._k + 1
         refs = self._references(k_next)
-        rows = np.flatnonzero(stepping)
-        sensors = self._sensors
-        sensors.rate_noise(self._rngs, self._plant.noise, rows, walk=True)
-        self._plant.step(sensors.delayed_actions(a, rows), refs)
-        sensors.observe(self._rngs, self._plant.obs, rows, reset=False)
+        applied = a
+        if not sensors.idle:
+            rows = np.flatnonzero(stepping)
+            sensors.rate_noise(self._rngs, self._plant.noise, rows, walk=True)
+            applied = sensors.delayed_actions(a, rows)
+        if not self._plant.step(applied, refs):
+            self._refuse(a)
+        if not sensors.idle:
+            sensors.observe(self._rngs, self._plant.obs, rows, reset=False)
         self._k = k_next
         self._refs = refs
         if self.render_mode is not None:
@@ -382,6 +382,14 @@ class QuadrotorVectorEnv(VectorEnv):
             info = self._info(every, True, every)
         self._autoreset = done
         return self._plant.obs.copy(), rewards, terminated, truncated, info
+
+    @staticmethod
+    def _refuse(actions: np.ndarray) -> None:
+        bad = np.flatnonzero(~np.all(np.isfinite(actions), axis=1)).tolist()
+        raise ValueError(
+            f"actions of env(s) {bad} contain NaN or inf; no state changed. "
+            "Pass finite values in [-1, 1]."
+        )
 
     # -- info, as SyncVectorEnv builds it from the sub-envs' info dicts ------------------------
     def _info(
