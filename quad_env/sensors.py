@@ -131,18 +131,31 @@ class Sensors:
             bool(m.attitude_noise or m.position_noise or m.velocity_noise or m.rotor_noise)
             or m.observation_delay > 0
         )
+        self.idle = True
+        """Nothing to do on a step (no noise, no latency): the envs skip every call."""
+        self._model_streams = [
+            (stream, std)
+            for stream, std in (
+                (self.bias_walk, m.gyro_bias_walk * math.sqrt(TS)),
+                (self.attitude, m.attitude_noise),
+                (self.position, m.position_noise),
+                (self.velocity, m.velocity_noise),
+                (self.rotor, m.rotor_noise),
+            )
+            if std > 0.0
+        ]
 
     def restart(self, rows: np.ndarray, gyro_std: np.ndarray) -> None:
         """New episodes in ``rows`` (indices): fresh noise blocks, zero bias, hover commands."""
         m = self.model
-        self.gyro.restart(rows, gyro_std)
-        self.bias_walk.restart(rows, m.gyro_bias_walk * math.sqrt(TS))
-        self.attitude.restart(rows, m.attitude_noise)
-        self.position.restart(rows, m.position_noise)
-        self.velocity.restart(rows, m.velocity_noise)
-        self.rotor.restart(rows, m.rotor_noise)
-        self.bias[rows] = 0.0
-        self._actions[rows] = self._hover
+        if self.gyro.active or gyro_std.any():
+            self.gyro.restart(rows, gyro_std)
+        for stream, std in self._model_streams:  # those the model switches on
+            stream.restart(rows, std)
+        if m.gyro_bias_walk:
+            self.bias[rows] = 0.0
+        if m.action_delay:
+            self._actions[rows] = self._hover
         self.idle = not (
             self.gyro.active
             or self.bias_walk.active
