@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from quad_env.params import PARAM_FIELDS, QuadrotorParams, check_can_hover
+from quad_env.task import coerce_config
 
 #: Fields drawn as factors of the nominal value, in the order they are drawn.
 FACTOR_FIELDS = ("mass", "Ix", "Iy", "Iz", "L", "kt", "kc", "motor_tau")
@@ -79,18 +80,7 @@ class VehicleRandomization:
     @classmethod
     def coerce(cls, value: Any) -> VehicleRandomization | None:
         """``None``, a :class:`VehicleRandomization`, or a dict of its fields."""
-        if value is None or isinstance(value, cls):
-            return value
-        if isinstance(value, dict):
-            valid = [f.name for f in fields(cls)]
-            unknown = sorted(set(value) - set(valid))
-            if unknown:
-                raise ValueError(f"randomize: unknown field(s) {unknown}; valid fields: {valid}")
-            return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in value.items()})
-        raise ValueError(
-            "randomize must be a quad_env.VehicleRandomization, a dict of its fields "
-            f"(e.g. {{'mass': (0.8, 1.2)}}) or None, got {type(value).__name__}"
-        )
+        return coerce_config(cls, value, "randomize", "{'mass': (0.8, 1.2)}")
 
     def check(self, nominal: QuadrotorParams) -> None:
         """Every vehicle of the ranges must be valid and able to hover; else ``ValueError``."""

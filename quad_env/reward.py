@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from quad_env.task import check_number
+from quad_env.task import check_number, coerce_config
 
 #: Reward terms in the order the kernel writes them; the env names them ``reward_<name>``.
 REWARD_TERMS = ("alive", "attitude", "rate", "altitude", "smoothness", "crash")
@@ -56,22 +56,7 @@ class RewardWeights:
     @classmethod
     def coerce(cls, value: Any) -> RewardWeights:
         """``None`` (the defaults), a :class:`RewardWeights`, or a dict of its fields."""
-        if value is None:
-            return cls()
-        if isinstance(value, cls):
-            return value
-        if isinstance(value, dict):
-            unknown = sorted(set(value) - set(cls.__dataclass_fields__))
-            if unknown:
-                raise ValueError(
-                    f"reward_weights: unknown field(s) {unknown}; valid fields: "
-                    f"{list(cls.__dataclass_fields__)}"
-                )
-            return cls(**value)
-        raise ValueError(
-            f"reward_weights must be a quad_env.RewardWeights, a dict of its fields or None, "
-            f"got {type(value).__name__}"
-        )
+        return coerce_config(cls, value, "reward_weights", "{'crash': 50.0}") or cls()
 
     def as_array(self) -> np.ndarray:
         """The weights in the order of the ``W_*`` indices."""

@@ -22,7 +22,7 @@ import numpy as np
 from quad_env.observation import OBS
 from quad_env.params import TS
 from quad_env.rotations import quat_exp, quat_log, quat_mul
-from quad_env.task import check_number
+from quad_env.task import check_number, coerce_config
 
 #: Steps of noise drawn at a time (1 s at the control rate).
 BLOCK = 100
@@ -67,18 +67,7 @@ class SensorModel:
     @classmethod
     def coerce(cls, value: Any) -> SensorModel | None:
         """``None``, a :class:`SensorModel`, or a dict of its fields."""
-        if value is None or isinstance(value, cls):
-            return value
-        if isinstance(value, dict):
-            valid = [f.name for f in fields(cls)]
-            unknown = sorted(set(value) - set(valid))
-            if unknown:
-                raise ValueError(f"sensors: unknown field(s) {unknown}; valid fields: {valid}")
-            return cls(**value)
-        raise ValueError(
-            "sensors must be a quad_env.SensorModel, a dict of its fields "
-            f"(e.g. {{'attitude_noise': 0.01}}) or None, got {type(value).__name__}"
-        )
+        return coerce_config(cls, value, "sensors", "{'attitude_noise': 0.01}")
 
 
 class NoiseStream:

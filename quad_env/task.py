@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import math
-from typing import Any, Protocol
+from dataclasses import fields
+from typing import Any, Protocol, TypeVar
 
 import numpy as np
 
@@ -59,6 +60,26 @@ def check_number(
             f"{name} must be a finite number in {bracket}{low:g}, {high:g}]{units}, got {value!r}"
         )
     return x
+
+
+C = TypeVar("C")
+
+
+def coerce_config(cls: type[C], value: Any, name: str, example: str) -> C | None:
+    """``None``, a ``cls``, or a dict of its fields (checked); else one ``ValueError`` that
+    names the keyword ``name`` and shows ``example``."""
+    if value is None or isinstance(value, cls):
+        return value
+    if isinstance(value, dict):
+        valid = [f.name for f in fields(cls)]  # type: ignore[arg-type]
+        unknown = sorted(set(value) - set(valid))
+        if unknown:
+            raise ValueError(f"{name}: unknown field(s) {unknown}; valid fields: {valid}")
+        return cls(**value)
+    raise ValueError(
+        f"{name} must be a quad_env.{cls.__name__}, a dict of its fields (e.g. {example}) or "
+        f"None, got {type(value).__name__}"
+    )
 
 
 def check_options(options: dict[str, Any] | None, allowed: tuple[str, ...]) -> dict[str, Any]:
