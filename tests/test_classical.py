@@ -80,7 +80,7 @@ def test_hover_from_30_degrees_settles_within_1_degree_in_under_1s(name, plant):
 
 @pytest.mark.parametrize("plant", ["ideal", "full"])
 @pytest.mark.parametrize("name", ["geometric", "pid"])
-def test_attitude_tracking_rms_after_2s_is_at_most_3_degrees(name, plant):
+def test_attitude_tracking_rms_after_2s(name, plant):
     env = gym.make("quad_env/AttitudeTracking-v1", plant=plant)
     ctrl = controllers.make(name, env)
     obs, _ = env.reset(seed=0)
@@ -93,7 +93,8 @@ def test_attitude_tracking_rms_after_2s_is_at_most_3_degrees(name, plant):
             errs.append(rotations.geodesic_angle(info["state"][6:10], info["reference"]["q"]))
     rms = np.degrees(np.sqrt(np.mean(np.square(errs))))
     print(f"{name} {plant}: RMS attitude error after 2 s = {rms:.4f} deg")
-    assert rms <= 3.0
+    # measured 0.0001–0.0002° (ideal) and 0.0004–0.0011° (full)
+    assert rms <= {"ideal": 0.001, "full": 0.005}[plant]
 
 
 @pytest.mark.parametrize("plant", ["ideal", "full"])

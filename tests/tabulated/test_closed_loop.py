@@ -25,7 +25,8 @@ def episode(env, ctrl, seed=0):
     return np.array(states), np.array(refs), infos
 
 
-@pytest.mark.parametrize(("plant", "bound_deg"), [("ideal", 1.0), ("full", 2.0)])
+# measured 0.007° (ideal) and 0.023° (full): bounds about 4× above
+@pytest.mark.parametrize(("plant", "bound_deg"), [("ideal", 0.03), ("full", 0.1)])
 def test_attitude_tracking_rms_after_2s(plant, bound_deg):
     env = gym.make("quad_env/AttitudeTracking-v1", plant=plant)
     states, refs, infos = episode(env, controllers.make("tabulated", env, progress=False))
@@ -50,7 +51,10 @@ def test_flip_completes_and_ends_level(plant):
     level = np.array([1.0, 0, 0, 0])
     final = np.degrees(rotations.geodesic_angle(states[-1, 6:10], level))
     print(f"{plant}: final error {final:.3f} deg, lowest z {states[:, 2].min():.2f} m")
-    assert final <= 2.0
+    assert final <= 0.05  # measured 0.000°
+    # the altitude law with its lead: lowest 1.21 m (ideal) / 1.10 m (full), back within the
+    # 0.5 m success band by the end (the plain law bottomed out at 0.58 m and ended 1.4 m low)
+    assert states[:, 2].min() > 0.8 and abs(states[-1, 2] - 2.5) < 0.5
 
 
 @pytest.mark.parametrize("plant", ["ideal", "full"])
@@ -71,7 +75,9 @@ def test_adaptation_cuts_altitude_error_of_a_heavier_vehicle(plant):
         states, _, _ = episode(env, ctrl)
         errors[alpha] = float(np.abs(states[-100:, 2] - 2.5).mean())
     print(f"{plant}: steady altitude error {errors}")
-    assert errors[0.1] < errors[0.0] / 3
+    # without adaptation 0.248 m (both plants); with α = 0.1: 3e-6 m (ideal), 5e-4 m (full)
+    assert errors[0.0] > 0.2
+    assert errors[0.1] < {"ideal": 2e-5, "full": 2.5e-3}[plant]
 
 
 def test_batched_observations_give_the_same_actions_as_single_ones():
