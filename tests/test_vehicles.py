@@ -62,9 +62,9 @@ def test_every_controller_flies_the_crazyflie_end_to_end(name, tmp_path):
                 break
         assert not term, (env_id, info)
         results[env_id] = (np.degrees(errors[-1]), abs(info["state"][2] - 2.5))
-    # measured: final errors ≤ 1.3°, altitude within 0.1 m of the set point
+    # measured: final errors ≤ 1.21° (PID's planned flip), altitude within 0.099 m
     for final_deg, dz in results.values():
-        assert final_deg < 5.0 and dz < 0.5
+        assert final_deg < 4.0 and dz < 0.3
     plan = plan_flip(1.0, "x", 1, cf)  # planned for that vehicle: within its rotor limits
     assert plan.duration == pytest.approx(1.0)
     assert quad_env  # ids registered
