@@ -15,6 +15,7 @@ drop_stale_cache(Path(__file__).parent)  # before the kernel is compiled or load
 
 import gymnasium as gym  # noqa: E402
 
+from quad_env.disturbances import KickModel  # noqa: E402
 from quad_env.env import QuadrotorEnv  # noqa: E402
 from quad_env.envs.attitude_tracking import AttitudeTrackingEnv  # noqa: E402
 from quad_env.envs.flip import FlipEnv  # noqa: E402
@@ -26,6 +27,7 @@ from quad_env.randomization import VehicleRandomization  # noqa: E402
 from quad_env.reward import REWARD_TERMS, RewardWeights  # noqa: E402
 from quad_env.sensors import SensorModel  # noqa: E402
 from quad_env.vector import QuadrotorVectorEnv, VectorEntryPoint  # noqa: E402
+from quad_env.wind import WindModel  # noqa: E402
 
 __version__ = "0.2.0"
 
@@ -69,6 +71,7 @@ __all__ = [
     "AttitudeTrackingEnv",
     "FlipEnv",
     "HoverEnv",
+    "KickModel",
     "PlantConfig",
     "QuadrotorEnv",
     "QuadrotorParams",
@@ -77,5 +80,6 @@ __all__ = [
     "SensorModel",
     "VectorEntryPoint",
     "VehicleRandomization",
+    "WindModel",
     "register_envs",
 ]

@@ -37,6 +37,7 @@ _P = {name: i for i, name in enumerate(PARAM_FIELDS)}
 P_MASS, P_IX, P_IY, P_IZ, P_L = _P["mass"], _P["Ix"], _P["Iy"], _P["Iz"], _P["L"]
 P_KT, P_KC, P_OMEGA_MAX, P_G = _P["kt"], _P["kc"], _P["omega_max"], _P["g"]
 P_TAU, P_DRAG_XY, P_DRAG_Z = _P["motor_tau"], _P["drag_xy"], _P["drag_z"]
+P_ROTOR_DRAG_XY, P_ROTOR_DRAG_Z = _P["rotor_drag_xy"], _P["rotor_drag_z"]
 # reference vectors (n, REF_DIM)
 R_Q = REF_LAYOUT.slices["q_ref"].start
 R_OMEGA = REF_LAYOUT.slices["omega_ref"].start
@@ -57,8 +58,14 @@ T_ALIVE, T_ATTITUDE, T_RATE, T_ALTITUDE, T_SMOOTH, T_CRASH = range(len(REWARD_TE
 T_TOTAL = len(REWARD_TERMS)
 # rows of the per-chunk coefficient block C of integrate()
 C_INV_M, C_IX, C_IY, C_IZ, C_INV_IX, C_INV_IY, C_INV_IZ, C_KTL, C_KT, C_KC, C_G = range(11)
-C_INV_TAU, C_DRAG_XY, C_DRAG_Z = 11, 12, 13
-N_C = 14
+C_INV_TAU, C_DRAG_XY, C_DRAG_Z, C_ROTOR_DRAG_XY, C_ROTOR_DRAG_Z = 11, 12, 13, 14, 15
+N_C = 16
+# external wrench rows (n, 6): a world force, then a body torque
+E_FORCE, E_TORQUE = 0, 3
+N_E = 6
+
+#: ``wind, ext, arm`` of :func:`integrate` for still air and no external wrench.
+STILL_AIR = (np.zeros((0, 1, 3)), np.zeros((0, N_E)), 0.0)
 
 #: Envs integrated together, laid out component-major so the loops over envs vectorise.
 CHUNK = 64
@@ -70,8 +77,14 @@ OBS_HIGH = OBS.high.astype(np.float64)
 
 
 @_jit_inline
-def _rhs(X, U, C, m, out):  # pragma: no cover - compiled
-    """d/dt of the chunk X (17, m) under rotor commands U (4, m): eq. (1)-(2), motor lag."""
+def _rhs(X, U, C, W, E, arm, m, out, disturbed):  # pragma: no cover - compiled
+    """d/dt of the chunk X (17, m) under rotor commands U (4, m): eq. (1)-(2), motor lag.
+
+    Drag acts on the body-frame air velocity with D = diag(d_xy, d_xy, d_z) + (Σ ω_i)
+    diag(k_d, k_d, k_z). Only when ``disturbed`` (a literal at every call, so the other
+    variant compiles without it) the air moves with W (3, m) (world wind), the external
+    wrench E (6, m) is added and the drag acts at (0, 0, ``arm``) in the body frame.
+    """
     for i in range(m):
         w1 = X[S_ROTOR, i]
         w2 = X[S_ROTOR + 1, i]
@@ -85,6 +98,9 @@ def _rhs(X, U, C, m, out):  # pragma: no cover - compiled
         gx = C[C_KTL, i] * (s1 + s2 - s3 - s4)
         gy = C[C_KTL, i] * (-s1 + s2 + s3 - s4)
         gz = C[C_KC, i] * (-s1 + s2 - s3 + s4)
+        spin = w1 + w2 + w3 + w4
+        d_xy = C[C_DRAG_XY, i] + C[C_ROTOR_DRAG_XY, i] * spin
+        d_z = C[C_DRAG_Z, i] + C[C_ROTOR_DRAG_Z, i] * spin
         qw = X[S_Q, i]
         qx = X[S_Q + 1, i]
         qy = X[S_Q + 2, i]
@@ -95,6 +111,13 @@ def _rhs(X, U, C, m, out):  # pragma: no cover - compiled
         vx = X[S_V, i]
         vy = X[S_V + 1, i]
         vz = X[S_V + 2, i]
+        ax = vx
+        ay = vy
+        az = vz
+        if disturbed:
+            ax -= W[0, i]
+            ay -= W[1, i]
+            az -= W[2, i]
         r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
         r01 = 2.0 * (qx * qy - qw * qz)
         r02 = 2.0 * (qx * qz + qw * qy)
@@ -104,22 +127,32 @@ def _rhs(X, U, C, m, out):  # pragma: no cover - compiled
         r20 = 2.0 * (qx * qz - qw * qy)
         r21 = 2.0 * (qy * qz + qw * qx)
         r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
-        bx = C[C_DRAG_XY, i] * (r00 * vx + r10 * vy + r20 * vz)
-        by = C[C_DRAG_XY, i] * (r01 * vx + r11 * vy + r21 * vz)
-        bz = C[C_DRAG_Z, i] * (r02 * vx + r12 * vy + r22 * vz)
+        bx = d_xy * (r00 * ax + r10 * ay + r20 * az)
+        by = d_xy * (r01 * ax + r11 * ay + r21 * az)
+        bz = d_z * (r02 * ax + r12 * ay + r22 * az)
+        fx = f * r02 - (r00 * bx + r01 * by + r02 * bz)
+        fy = f * r12 - (r10 * bx + r11 * by + r12 * bz)
+        fz = f * r22 - (r20 * bx + r21 * by + r22 * bz)
+        hx = C[C_IX, i] * wx
+        hy = C[C_IY, i] * wy
+        hz = C[C_IZ, i] * wz
+        if disturbed:
+            fx += E[E_FORCE, i]
+            fy += E[E_FORCE + 1, i]
+            fz += E[E_FORCE + 2, i]
+            gx += E[E_TORQUE, i] + arm * by  # r_cp × F_drag, F_drag = −b
+            gy += E[E_TORQUE + 1, i] - arm * bx
+            gz += E[E_TORQUE + 2, i]
         out[S_P, i] = vx
         out[S_P + 1, i] = vy
         out[S_P + 2, i] = vz
-        out[S_V, i] = (f * r02 - (r00 * bx + r01 * by + r02 * bz)) * C[C_INV_M, i]
-        out[S_V + 1, i] = (f * r12 - (r10 * bx + r11 * by + r12 * bz)) * C[C_INV_M, i]
-        out[S_V + 2, i] = (f * r22 - (r20 * bx + r21 * by + r22 * bz)) * C[C_INV_M, i] - C[C_G, i]
+        out[S_V, i] = fx * C[C_INV_M, i]
+        out[S_V + 1, i] = fy * C[C_INV_M, i]
+        out[S_V + 2, i] = fz * C[C_INV_M, i] - C[C_G, i]
         out[S_Q, i] = 0.5 * (-qx * wx - qy * wy - qz * wz)
         out[S_Q + 1, i] = 0.5 * (qw * wx + qy * wz - qz * wy)
         out[S_Q + 2, i] = 0.5 * (qw * wy - qx * wz + qz * wx)
         out[S_Q + 3, i] = 0.5 * (qw * wz + qx * wy - qy * wx)
-        hx = C[C_IX, i] * wx
-        hy = C[C_IY, i] * wy
-        hz = C[C_IZ, i] * wz
         out[S_W, i] = ((hy * wz - hz * wy) + gx) * C[C_INV_IX, i]
         out[S_W + 1, i] = ((hz * wx - hx * wz) + gy) * C[C_INV_IY, i]
         out[S_W + 2, i] = ((hx * wy - hy * wx) + gz) * C[C_INV_IZ, i]
@@ -127,23 +160,62 @@ def _rhs(X, U, C, m, out):  # pragma: no cover - compiled
             out[S_ROTOR + j, i] = (U[j, i] - X[S_ROTOR + j, i]) * C[C_INV_TAU, i]
 
 
+@_jit_inline
+def _rk4_step(X, T, K, A, U, C, W, E, arm, m, h, disturbed):  # pragma: no cover - compiled
+    """One RK4 step of length h of the chunk X in place, then q renormalised."""
+    _rhs(X, U, C, W, E, arm, m, K, disturbed)  # k1
+    for j in range(STATE_DIM):
+        for i in range(m):
+            A[j, i] = K[j, i]
+            T[j, i] = X[j, i] + 0.5 * h * K[j, i]
+    _rhs(T, U, C, W, E, arm, m, K, disturbed)  # k2
+    for j in range(STATE_DIM):
+        for i in range(m):
+            A[j, i] += 2.0 * K[j, i]
+            T[j, i] = X[j, i] + 0.5 * h * K[j, i]
+    _rhs(T, U, C, W, E, arm, m, K, disturbed)  # k3
+    for j in range(STATE_DIM):
+        for i in range(m):
+            A[j, i] += 2.0 * K[j, i]
+            T[j, i] = X[j, i] + h * K[j, i]
+    _rhs(T, U, C, W, E, arm, m, K, disturbed)  # k4
+    for j in range(STATE_DIM):
+        for i in range(m):
+            X[j, i] = X[j, i] + (h / 6.0) * (A[j, i] + K[j, i])
+    for i in range(m):
+        norm = math.sqrt(
+            X[S_Q, i] * X[S_Q, i]
+            + X[S_Q + 1, i] * X[S_Q + 1, i]
+            + X[S_Q + 2, i] * X[S_Q + 2, i]
+            + X[S_Q + 3, i] * X[S_Q + 3, i]
+        )
+        for j in range(4):
+            X[S_Q + j, i] /= norm
+
+
 @_jit
-def integrate(states, cmds, params, dt, substeps, motor):  # pragma: no cover - compiled
+def integrate(states, cmds, params, dt, substeps, motor, wind, ext, arm):  # pragma: no cover
     """In place: advance every state (n, 17) by dt with ``substeps`` RK4 steps.
 
-    ``cmds`` (n, 4) rotor-speed commands in rad/s; ``params`` (n, 12) or (1, 12). Envs are
+    ``cmds`` (n, 4) rotor-speed commands in rad/s; ``params`` (n, P) or (1, P). Envs are
     processed in chunks of CHUNK laid out component-major, so the loops over envs vectorise.
     Rotors without lag (ideal plant or τ = 0) are set to the command and get a zero derivative,
-    so the thrust always comes from the rotor entries of the state.
+    so the thrust always comes from the rotor entries of the state. ``wind`` (n, substeps, 3)
+    world air velocity held over each RK4 step and ``ext`` (n, 6) world force and body torque
+    (rows ``E_*``) held over dt, or both with 0 rows: still air, no wrench (the plain kernel);
+    the drag then acts at (0, 0, ``arm``) m in the body frame.
     """
     n = states.shape[0]
     h = dt / substeps
+    disturbed = wind.shape[0] > 0
     X = np.empty((STATE_DIM, CHUNK))
     T = np.empty((STATE_DIM, CHUNK))
     K = np.empty((STATE_DIM, CHUNK))
     A = np.empty((STATE_DIM, CHUNK))
     U = np.empty((4, CHUNK))
     C = np.empty((N_C, CHUNK))
+    W = np.zeros((3, CHUNK))
+    E = np.zeros((N_E, CHUNK))
     shared = params.shape[0] == 1
     for start in range(0, n, CHUNK):
         m = min(CHUNK, n - start)
@@ -166,41 +238,26 @@ def integrate(states, cmds, params, dt, substeps, motor):  # pragma: no cover - 
             C[C_INV_TAU, i] = 1.0 / tau if lagged else 0.0
             C[C_DRAG_XY, i] = params[r, P_DRAG_XY]
             C[C_DRAG_Z, i] = params[r, P_DRAG_Z]
+            C[C_ROTOR_DRAG_XY, i] = params[r, P_ROTOR_DRAG_XY]
+            C[C_ROTOR_DRAG_Z, i] = params[r, P_ROTOR_DRAG_Z]
             for j in range(STATE_DIM):
                 X[j, i] = states[g, j]
             for j in range(4):
                 U[j, i] = cmds[g, j]
                 if not lagged:
                     X[S_ROTOR + j, i] = cmds[g, j]
-        for _ in range(substeps):
-            _rhs(X, U, C, m, K)  # k1
-            for j in range(STATE_DIM):
+            if disturbed:
+                for j in range(N_E):
+                    E[j, i] = ext[g, j]
+        if disturbed:
+            for k in range(substeps):
                 for i in range(m):
-                    A[j, i] = K[j, i]
-                    T[j, i] = X[j, i] + 0.5 * h * K[j, i]
-            _rhs(T, U, C, m, K)  # k2
-            for j in range(STATE_DIM):
-                for i in range(m):
-                    A[j, i] += 2.0 * K[j, i]
-                    T[j, i] = X[j, i] + 0.5 * h * K[j, i]
-            _rhs(T, U, C, m, K)  # k3
-            for j in range(STATE_DIM):
-                for i in range(m):
-                    A[j, i] += 2.0 * K[j, i]
-                    T[j, i] = X[j, i] + h * K[j, i]
-            _rhs(T, U, C, m, K)  # k4
-            for j in range(STATE_DIM):
-                for i in range(m):
-                    X[j, i] = X[j, i] + (h / 6.0) * (A[j, i] + K[j, i])
-            for i in range(m):
-                norm = math.sqrt(
-                    X[S_Q, i] * X[S_Q, i]
-                    + X[S_Q + 1, i] * X[S_Q + 1, i]
-                    + X[S_Q + 2, i] * X[S_Q + 2, i]
-                    + X[S_Q + 3, i] * X[S_Q + 3, i]
-                )
-                for j in range(4):
-                    X[S_Q + j, i] /= norm
+                    for j in range(3):
+                        W[j, i] = wind[start + i, k, j]
+                _rk4_step(X, T, K, A, U, C, W, E, arm, m, h, True)
+        else:
+            for _ in range(substeps):
+                _rk4_step(X, T, K, A, U, C, W, E, arm, m, h, False)
         for i in range(m):
             for j in range(STATE_DIM):
                 states[start + i, j] = X[j, i]
@@ -317,6 +374,66 @@ def observe(
         terms_out[i, T_TOTAL] = total
 
 
+@_jit_inline
+def _env_step(
+    actions,
+    last_action,
+    cmds,
+    states,
+    params,
+    dt,
+    substeps,
+    motor,
+    wind,
+    ext,
+    arm,
+    refs,
+    noise,
+    weights,
+    limits,
+    obs_out,
+    terms_out,
+    flags_out,
+):  # pragma: no cover - compiled
+    """One control step of n envs: check, clip and map the actions, integrate, observe.
+
+    ``wind``, ``ext`` and ``arm`` as in :func:`integrate`. Returns False, changing nothing, if any action entry is NaN or infinite. Otherwise
+    ``last_action`` (n, 4) holds the clipped actions afterwards (the smoothness term compares
+    against its previous content) and ``cmds`` the rotor-speed commands ω_max (a + 1)/2.
+    """
+    n = actions.shape[0]
+    for i in range(n):
+        for j in range(4):
+            if not math.isfinite(actions[i, j]):
+                return False
+    clipped = np.empty((n, 4))
+    shared = params.shape[0] == 1
+    for i in range(n):
+        omega_max = params[0, P_OMEGA_MAX] if shared else params[i, P_OMEGA_MAX]
+        for j in range(4):
+            a = min(max(actions[i, j], -1.0), 1.0)
+            clipped[i, j] = a
+            cmds[i, j] = omega_max * (a + 1.0) * 0.5
+    integrate(states, cmds, params, dt, substeps, motor, wind, ext, arm)
+    observe(
+        states,
+        refs,
+        noise,
+        clipped,
+        last_action,
+        params,
+        weights,
+        limits,
+        obs_out,
+        terms_out,
+        flags_out,
+    )
+    for i in range(n):
+        for j in range(4):
+            last_action[i, j] = clipped[i, j]
+    return True
+
+
 @_jit
 def env_step(
     actions,
@@ -335,40 +452,68 @@ def env_step(
     terms_out,
     flags_out,
 ):  # pragma: no cover - compiled
-    """One control step of n envs: check, clip and map the actions, integrate, observe.
-
-    Returns False, changing nothing, if any action entry is NaN or infinite. Otherwise
-    ``last_action`` (n, 4) holds the clipped actions afterwards (the smoothness term compares
-    against its previous content) and ``cmds`` the rotor-speed commands ω_max (a + 1)/2.
-    """
-    n = actions.shape[0]
-    for i in range(n):
-        for j in range(4):
-            if not math.isfinite(actions[i, j]):
-                return False
-    clipped = np.empty((n, 4))
-    shared = params.shape[0] == 1
-    for i in range(n):
-        omega_max = params[0, P_OMEGA_MAX] if shared else params[i, P_OMEGA_MAX]
-        for j in range(4):
-            a = min(max(actions[i, j], -1.0), 1.0)
-            clipped[i, j] = a
-            cmds[i, j] = omega_max * (a + 1.0) * 0.5
-    integrate(states, cmds, params, dt, substeps, motor)
-    observe(
+    """:func:`_env_step` in still air without an external wrench (the common, plain call)."""
+    return _env_step(
+        actions,
+        last_action,
+        cmds,
         states,
+        params,
+        dt,
+        substeps,
+        motor,
+        np.zeros((0, 1, 3)),
+        np.zeros((0, N_E)),
+        0.0,
         refs,
         noise,
-        clipped,
-        last_action,
-        params,
         weights,
         limits,
         obs_out,
         terms_out,
         flags_out,
     )
-    for i in range(n):
-        for j in range(4):
-            last_action[i, j] = clipped[i, j]
-    return True
+
+
+@_jit
+def env_step_disturbed(
+    actions,
+    last_action,
+    cmds,
+    states,
+    params,
+    dt,
+    substeps,
+    motor,
+    wind,
+    ext,
+    arm,
+    refs,
+    noise,
+    weights,
+    limits,
+    obs_out,
+    terms_out,
+    flags_out,
+):  # pragma: no cover - compiled
+    """:func:`_env_step` with wind (n, substeps, 3), an external wrench (n, 6) and ``arm``."""
+    return _env_step(
+        actions,
+        last_action,
+        cmds,
+        states,
+        params,
+        dt,
+        substeps,
+        motor,
+        wind,
+        ext,
+        arm,
+        refs,
+        noise,
+        weights,
+        limits,
+        obs_out,
+        terms_out,
+        flags_out,
+    )

@@ -70,11 +70,22 @@ def mix(omega: np.ndarray, params: QuadrotorParams | np.ndarray) -> np.ndarray:
 
 
 def body_derivative(
-    body: np.ndarray, wrench: np.ndarray, params: QuadrotorParams | np.ndarray
+    body: np.ndarray,
+    wrench: np.ndarray,
+    params: QuadrotorParams | np.ndarray,
+    rotor_sum: np.ndarray | None = None,
+    wind: np.ndarray | None = None,
+    external: np.ndarray | None = None,
+    torque_arm: float = 0.0,
 ) -> np.ndarray:
     """Rigid-body part of eq. (1): d/dt of ``[p, v, q, Ω]`` (..., 13) under ``[f, Γ]`` (..., 4).
 
-    ``m v̇ = f R e3 − m g e3 − R D Rᵀ v``, ``q̇ = ½ q ⊗ (0, Ω)``, ``J Ω̇ = (J Ω) × Ω + Γ``.
+    ``m v̇ = f R e3 − m g e3 − R D Rᵀ (v − v_wind) + F_ext``, ``q̇ = ½ q ⊗ (0, Ω)``,
+    ``J Ω̇ = (J Ω) × Ω + Γ + r_cp × F_drag + Γ_ext``. D = diag(d_xy, d_xy, d_z) +
+    (ω1+ω2+ω3+ω4) diag(k_d, k_d, k_z): linear frame drag plus rotor drag (H-force), which
+    needs ``rotor_sum`` (..., 1) (None: rotor drag left out). ``wind`` (..., 3) is the world
+    air velocity; ``external`` (..., 6) a world force and a body torque; the drag acts at
+    ``r_cp = (0, 0, torque_arm)`` in the body frame.
     """
     p = params_array(params)
     body = np.asarray(body, dtype=float)
@@ -85,18 +96,34 @@ def body_derivative(
     mass = _col(p, "mass")
 
     thrust_world = wrench[..., :1] * rot[..., :, 2]
-    v_body = np.einsum("...ji,...j->...i", rot, body[..., VEL])
+    air = body[..., VEL] if wind is None else body[..., VEL] - wind
+    v_body = np.einsum("...ji,...j->...i", rot, air)
     drag_xy = _col(p, "drag_xy")[..., 0]
-    drag = np.stack([drag_xy, drag_xy, _col(p, "drag_z")[..., 0]], axis=-1)
-    drag_world = np.einsum("...ij,...j->...i", rot, drag * v_body)
-    accel = (thrust_world - drag_world) / mass
+    drag_z = _col(p, "drag_z")[..., 0]
+    if rotor_sum is not None:
+        drag_xy = drag_xy + _col(p, "rotor_drag_xy")[..., 0] * rotor_sum[..., 0]
+        drag_z = drag_z + _col(p, "rotor_drag_z")[..., 0] * rotor_sum[..., 0]
+    drag_body = np.stack([drag_xy, drag_xy, drag_z], axis=-1) * v_body
+    drag_world = np.einsum("...ij,...j->...i", rot, drag_body)
+    accel = thrust_world - drag_world
+    if external is not None:
+        accel = accel + external[..., :3]
+    accel = accel / mass
     accel[..., 2] -= _col(p, "g")[..., 0]
 
     zeros = np.zeros_like(rate[..., :1])
     q_dot = 0.5 * quat_mul(q, np.concatenate([zeros, rate], axis=-1))
 
     inertia = np.stack([_col(p, n)[..., 0] for n in ("Ix", "Iy", "Iz")], axis=-1)
-    rate_dot = (np.cross(inertia * rate, rate) + wrench[..., 1:]) / inertia
+    torque = wrench[..., 1:]
+    if torque_arm:  # r_cp × F with F = −drag_body
+        arm = np.stack(
+            [torque_arm * drag_body[..., 1], -torque_arm * drag_body[..., 0], zeros[..., 0]], -1
+        )
+        torque = torque + arm
+    if external is not None:
+        torque = torque + external[..., 3:]
+    rate_dot = (np.cross(inertia * rate, rate) + torque) / inertia
     return np.concatenate([body[..., VEL], accel, q_dot, rate_dot], axis=-1)
 
 
@@ -112,13 +139,17 @@ def derivative(
     omega_cmd: np.ndarray,
     params: QuadrotorParams | np.ndarray,
     motor: bool = True,
+    wind: np.ndarray | None = None,
+    external: np.ndarray | None = None,
+    torque_arm: float = 0.0,
 ) -> np.ndarray:
     """Time derivative of the plant state (..., 17), eq. (1) corrected as in DESIGN.md.
 
     The rigid body follows :func:`body_derivative` under the wrench of eq. (2) from the rotor
     speeds; with ``motor`` the rotors follow :func:`motor_derivative` (τ = ``motor_tau``);
     without it (or with τ = 0) they turn at the commanded speed and their derivative is zero.
-    ``omega_cmd`` (..., 4) in rad/s.
+    ``omega_cmd`` (..., 4) in rad/s; ``wind``, ``external`` and ``torque_arm`` as in
+    :func:`body_derivative`.
     """
     p = params_array(params)
     state = np.asarray(state, dtype=float)
@@ -126,7 +157,10 @@ def derivative(
     tau = _col(p, "motor_tau")
     lagged = motor & (tau > 0.0)
     rotors = np.where(lagged, state[..., ROTORS], omega_cmd)
-    body_dot = body_derivative(state[..., :13], mix(rotors, p), p)
+    rotor_sum = rotors.sum(axis=-1, keepdims=True)
+    body_dot = body_derivative(
+        state[..., :13], mix(rotors, p), p, rotor_sum, wind, external, torque_arm
+    )
     safe_tau = np.where(lagged, tau, 1.0)
     rotor_dot = np.where(lagged, motor_derivative(state[..., ROTORS], omega_cmd, safe_tau), 0.0)
     return np.concatenate([body_dot, rotor_dot], axis=-1)
@@ -147,13 +181,17 @@ def rk4_step(
     h: float,
     params: QuadrotorParams | np.ndarray,
     motor: bool = True,
+    wind: np.ndarray | None = None,
+    external: np.ndarray | None = None,
+    torque_arm: float = 0.0,
 ) -> np.ndarray:
-    """One classical Runge–Kutta step of length h with the command held, then q renormalised."""
+    """One classical Runge–Kutta step of length h with the command, the wind and the external
+    wrench held, then q renormalised."""
     p = params_array(params)
     lagged = motor & (_col(p, "motor_tau") > 0.0)
     state = np.array(state, dtype=float)
     state[..., ROTORS] = np.where(lagged, state[..., ROTORS], omega_cmd)
-    out = rk4(lambda x: derivative(x, omega_cmd, p, motor), state, h)
+    out = rk4(lambda x: derivative(x, omega_cmd, p, motor, wind, external, torque_arm), state, h)
     out[..., QUAT] /= np.linalg.norm(out[..., QUAT], axis=-1, keepdims=True)
     return out
 
@@ -165,11 +203,19 @@ def integrate(
     dt: float = TS,
     substeps: int = 4,
     motor: bool = True,
+    wind: np.ndarray | None = None,
+    external: np.ndarray | None = None,
+    torque_arm: float = 0.0,
 ) -> np.ndarray:
-    """Advance the state by one control period dt with ``substeps`` fixed RK4 steps (ZOH input)."""
+    """Advance the state by one control period dt with ``substeps`` fixed RK4 steps (ZOH input).
+
+    ``wind`` (..., substeps, 3): the world air velocity held over each RK4 step (the physics
+    rate); ``external`` (..., 6): a world force and body torque held over the period.
+    """
     h = dt / substeps
-    for _ in range(substeps):
-        state = rk4_step(state, omega_cmd, h, params, motor)
+    for k in range(substeps):
+        w = None if wind is None else wind[..., k, :]
+        state = rk4_step(state, omega_cmd, h, params, motor, w, external, torque_arm)
     return state
 
 

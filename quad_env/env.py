@@ -11,6 +11,7 @@ import numpy as np
 from gymnasium.error import ResetNeeded
 
 from quad_env import _kernel
+from quad_env.disturbances import Disturbances, KickModel
 from quad_env.observation import OBS, REF_DIM
 from quad_env.params import TS, QuadrotorParams
 from quad_env.plant import PlantBatch, PlantConfig
@@ -18,6 +19,7 @@ from quad_env.randomization import VehicleRandomization, vehicle_info, vehicle_r
 from quad_env.reward import REWARD_DOC, REWARD_TERMS, RewardWeights
 from quad_env.sensors import SensorModel, Sensors
 from quad_env.task import Task, check_number, check_options, check_state, reference_info
+from quad_env.wind import WindModel
 
 #: Steps of reference computed at a time past the pre-tabulated horizon (bounded memory).
 REFERENCE_CHUNK = 1000
@@ -99,6 +101,8 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
         physics_substeps: int = 4,
         gyro_noise_std: float = 0.0,
         sensors: SensorModel | dict[str, Any] | None = None,
+        wind: WindModel | dict[str, Any] | None = None,
+        kicks: KickModel | dict[str, Any] | None = None,
         reward_weights: RewardWeights | dict[str, float] | None = None,
         max_attitude_error: float | None = None,
         render_mode: str | None = None,
@@ -129,6 +133,14 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
         self._plant = PlantBatch(1, self.config, self.reward_weights, max_attitude_error)
         self.sensor_model = SensorModel.coerce(sensors)
         self._sensors = Sensors(1, self.sensor_model, self.params.hover_action)
+        self.wind_model = WindModel.coerce(wind)
+        if self.wind_model is not None:
+            self.wind_model.check(self.params)
+        self.kick_model = KickModel.coerce(kicks)
+        self._disturb = Disturbances(
+            1, self.wind_model, self.kick_model, self.config.physics_substeps
+        )
+        self._disturb.attach(self._plant)
         self._row = np.zeros(1, dtype=np.int64)
         self._action = np.zeros((1, 4))
         self._task_params = np.zeros((1, 0))
@@ -146,6 +158,11 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
     def params(self) -> QuadrotorParams:
         """The nominal vehicle (references, feed-forward and controllers use it)."""
         return self.config.params
+
+    @property
+    def wind(self) -> np.ndarray:
+        """The world air velocity the vehicle flies in now (the last RK4 step's), m/s, (3,)."""
+        return self._disturb.air_velocity()[0]
 
     @property
     def vehicle(self) -> QuadrotorParams:
@@ -205,11 +222,12 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
         self._plant.last_action[:] = self.params.hover_action
         self._trail = [self._plant.state[0, :3].copy()]
         rngs = [self.np_random]
-        self._sensors.restart(self._row, np.array([ep.gyro_noise_std]))
+        self._sensors.restart(self._row, np.array([ep.gyro_noise_std]), rngs)
         self._plant.noise[:] = 0.0
         self._sensors.rate_noise(rngs, self._plant.noise, self._row, walk=False)
         self._plant.observe(self._table[0][None])
         self._sensors.observe(rngs, self._plant.obs, self._row, reset=True)
+        self._disturb.restart(rngs, self._row)
         flags = self._plant.flags[0]
         info = {
             "state": self._plant.state[0].copy(),
@@ -254,6 +272,8 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
             rngs = [self.np_random]
             sensors.rate_noise(rngs, self._plant.noise, self._row, walk=True)
             applied = sensors.delayed_actions(self._action, self._row)
+        if self._disturb.active:
+            self._disturb.step([self.np_random], self._row)
         if not self._plant.step(applied, ref[None]):
             raise ValueError(
                 f"action contains NaN or inf ({a.tolist()}); the state is unchanged. "

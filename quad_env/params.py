@@ -25,6 +25,8 @@ PARAM_FIELDS = (
     "motor_tau",
     "drag_xy",
     "drag_z",
+    "rotor_drag_xy",
+    "rotor_drag_z",
 )
 
 # (lower bound, upper bound, lower inclusive) for every field; the message of ValueError quotes it.
@@ -41,6 +43,8 @@ _RANGES: dict[str, tuple[float, float, bool]] = {
     "motor_tau": (0.0, 10.0, True),
     "drag_xy": (0.0, 1e3, True),
     "drag_z": (0.0, 1e3, True),
+    "rotor_drag_xy": (0.0, 1.0, True),
+    "rotor_drag_z": (0.0, 1.0, True),
 }
 
 
@@ -76,6 +80,11 @@ class QuadrotorParams:
     """Linear body-frame translational (rotor) drag in body x and y, N s/m (0 = off)."""
     drag_z: float = 0.0
     """Linear body-frame translational drag along body z, N s/m (0 = off)."""
+    rotor_drag_xy: float = 0.0
+    """Rotor drag (H-force) k_d in body x and y per unit of rotor speed, N s/m per rad/s:
+    the body drag is ``−(drag + (ω1+ω2+ω3+ω4) k) ⊙ v_air`` (0 = off)."""
+    rotor_drag_z: float = 0.0
+    """Rotor drag (induced inflow) k_z along body z per unit of rotor speed, N s/m per rad/s."""
 
     def __post_init__(self) -> None:
         for name in PARAM_FIELDS:
@@ -133,12 +142,17 @@ class QuadrotorParams:
         return 2.0 * self.hover_omega / self.omega_max - 1.0
 
     @property
+    def has_drag(self) -> bool:
+        """Whether any drag coefficient is set (the wind acts through drag only)."""
+        return bool(self.drag_xy or self.drag_z or self.rotor_drag_xy or self.rotor_drag_z)
+
+    @property
     def max_thrust(self) -> float:
         """Collective thrust with every rotor at ω_max, N."""
         return 4.0 * self.kt * self.omega_max**2
 
 
-#: Named vehicles (fields not given keep the defaults: g, no body drag).
+#: Named vehicles (fields not given keep the defaults: g, no drag).
 PRESETS: dict[str, dict[str, float]] = {
     # The paper's Table 2 (the defaults of QuadrotorParams).
     "paper": {},
@@ -148,6 +162,8 @@ PRESETS: dict[str, dict[str, float]] = {
     # L = 0.043/√2 in the (±L, ±L) layout) and motor time constant as in RotorPy's
     # crazyflie_params.py (S. Folk et al., "RotorPy: A Python-based multirotor simulator with
     # aerodynamics for education and research", 2023), which quotes those coefficients.
+    # Rotor drag: the diagonal of Förster's identified K_aero (per sum of rotor speeds),
+    # k_d = 10.2506e-7, k_z = 7.5530e-7 N s/m per rad/s (RotorPy's k_d and k_z).
     "crazyflie": {
         "mass": 0.03,
         "Ix": 1.43e-5,
@@ -158,6 +174,8 @@ PRESETS: dict[str, dict[str, float]] = {
         "kc": 7.8e-10,
         "omega_max": 2500.0,
         "motor_tau": 0.072,
+        "rotor_drag_xy": 10.2506e-7,
+        "rotor_drag_z": 7.553e-7,
     },
 }
 

@@ -103,6 +103,11 @@ class PlantBatch:
         self.obs = np.zeros((n, OBS.dim), dtype=np.float32)
         self.terms = np.zeros((n, len(REWARD_TERMS) + 1))  # the terms, then the reward
         self.flags = np.zeros((n, _kernel.N_FLAGS), dtype=np.bool_)
+        # wind (n, substeps, 3), external wrench (n, 6) and centre-of-pressure height, set by
+        # quad_env.disturbances.Disturbances; 0 rows: still air, no wrench (the plain kernel)
+        self.wind = np.zeros((0, config.physics_substeps, 3))
+        self.ext = np.zeros((0, _kernel.N_E))
+        self.arm = 0.0
 
     def set_vehicle(self, rows: np.ndarray, params: list[QuadrotorParams]) -> None:
         """Simulate the vehicles ``params`` in ``rows`` (indices) from now on."""
@@ -156,22 +161,17 @@ class PlantBatch:
 
     def step(self, actions: np.ndarray, refs: np.ndarray) -> bool:
         """One control step of every vehicle; False (nothing changed) on a non-finite action."""
-        return bool(
-            _kernel.env_step(
-                actions,
-                self.last_action,
-                self.cmd,
-                self.state,
-                self.params,
-                TS,
-                self.config.physics_substeps,
-                self.config.motor,
-                refs,
-                self.noise,
-                self.weights,
-                self.limits,
-                self.obs,
-                self.terms,
-                self.flags,
-            )
+        head = (
+            actions,
+            self.last_action,
+            self.cmd,
+            self.state,
+            self.params,
+            TS,
+            self.config.physics_substeps,
+            self.config.motor,
         )
+        tail = (refs, self.noise, self.weights, self.limits, self.obs, self.terms, self.flags)
+        if self.wind.shape[0]:
+            return bool(_kernel.env_step_disturbed(*head, self.wind, self.ext, self.arm, *tail))
+        return bool(_kernel.env_step(*head, *tail))

@@ -47,20 +47,18 @@ class SensorModel:
     """Std of white noise on the observed velocity, m/s."""
     rotor_noise: float = 0.0
     """Std of white noise on the observed rotor speeds ω/ω_max (a fraction of ω_max)."""
-    observation_delay: int = 0
-    """Steps by which the measurements reach the observation late (the reference does not)."""
-    action_delay: int = 0
-    """Steps by which a command reaches the rotors late (before: the hover command)."""
+    observation_delay: int | tuple[int, int] = 0
+    """Steps by which the measurements reach the observation late (the reference does not);
+    ``(low, high)``: drawn per episode, uniform over the integers low..high."""
+    action_delay: int | tuple[int, int] = 0
+    """Steps by which a command reaches the rotors late (before: the hover command);
+    ``(low, high)`` as for ``observation_delay``."""
 
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
             if f.name.endswith("delay"):
-                if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-                    raise ValueError(f"sensors.{f.name} must be an integer >= 0, got {value!r}")
-                if not 0 <= value <= 100:
-                    raise ValueError(f"sensors.{f.name} must be in [0, 100] steps, got {value}")
-                object.__setattr__(self, f.name, int(value))
+                object.__setattr__(self, f.name, _steps(f.name, value))
             else:
                 object.__setattr__(self, f.name, check_number(f"sensors.{f.name}", value, 0, 10))
 
@@ -68,6 +66,26 @@ class SensorModel:
     def coerce(cls, value: Any) -> SensorModel | None:
         """``None``, a :class:`SensorModel`, or a dict of its fields."""
         return coerce_config(cls, value, "sensors", "{'attitude_noise': 0.01}")
+
+
+def _steps(name: str, value: Any) -> int | tuple[int, int]:
+    """A delay: an integer in [0, 100] steps or a (low, high) pair of them."""
+    pair = isinstance(value, (tuple, list))
+    items = list(value) if pair else [value]
+    ok = (len(items) == 2 or not pair) and all(
+        isinstance(v, (int, np.integer)) and not isinstance(v, bool) and 0 <= v <= 100
+        for v in items
+    )
+    if not ok or (pair and items[0] > items[1]):
+        raise ValueError(
+            f"sensors.{name} must be an integer in [0, 100] steps or a (low, high) pair of "
+            f"them with low <= high, got {value!r}"
+        )
+    return (int(items[0]), int(items[1])) if pair else int(value)
+
+
+def _largest(delay: int | tuple[int, int]) -> int:
+    return delay[1] if isinstance(delay, tuple) else delay
 
 
 class NoiseStream:
@@ -114,11 +132,17 @@ class Sensors:
         self.rotor = NoiseStream(n, 4)
         self.bias = np.zeros((n, 3))
         self._hover = hover_action
-        self._measured = np.zeros((n, m.observation_delay + 1, MEASURED.stop), dtype=np.float32)
-        self._actions = np.full((n, max(m.action_delay, 1), 4), hover_action)
+        self._max_obs_delay = _largest(m.observation_delay)
+        self._max_act_delay = _largest(m.action_delay)
+        self.obs_delay = np.full(n, self._max_obs_delay)
+        """Each env's observation delay this episode, steps."""
+        self.act_delay = np.full(n, self._max_act_delay)
+        """Each env's action delay this episode, steps."""
+        self._measured = np.zeros((n, self._max_obs_delay + 1, MEASURED.stop), dtype=np.float32)
+        self._actions = np.full((n, max(self._max_act_delay, 1), 4), hover_action)
         self.shapes_observation = (
             bool(m.attitude_noise or m.position_noise or m.velocity_noise or m.rotor_noise)
-            or m.observation_delay > 0
+            or self._max_obs_delay > 0
         )
         self.idle = True
         """Nothing to do on a step (no noise, no latency): the envs skip every call."""
@@ -134,22 +158,34 @@ class Sensors:
             if std > 0.0
         ]
 
-    def restart(self, rows: np.ndarray, gyro_std: np.ndarray) -> None:
-        """New episodes in ``rows`` (indices): fresh noise blocks, zero bias, hover commands."""
+    def restart(self, rows: np.ndarray, gyro_std: np.ndarray, rngs: list) -> None:
+        """New episodes in ``rows`` (indices): their delays (drawn first, where ranged), fresh
+        noise blocks, zero bias, hover commands."""
         m = self.model
+        ranged = [
+            (out, delay)
+            for out, delay in (
+                (self.obs_delay, m.observation_delay),
+                (self.act_delay, m.action_delay),
+            )
+            if isinstance(delay, tuple)
+        ]
+        for i in rows if ranged else ():
+            for out, (lo, hi) in ranged:
+                out[i] = rngs[i].integers(lo, hi + 1) if lo < hi else lo
         if self.gyro.active or gyro_std.any():
             self.gyro.restart(rows, gyro_std)
         for stream, std in self._model_streams:  # those the model switches on
             stream.restart(rows, std)
         if m.gyro_bias_walk:
             self.bias[rows] = 0.0
-        if m.action_delay:
+        if self._max_act_delay:
             self._actions[rows] = self._hover
         self.idle = not (
             self.gyro.active
             or self.bias_walk.active
             or self.shapes_observation
-            or m.action_delay > 0
+            or self._max_act_delay > 0
         )
 
     def rate_noise(self, rngs: list, out: np.ndarray, rows: np.ndarray, walk: bool) -> None:
@@ -162,11 +198,15 @@ class Sensors:
 
     def delayed_actions(self, actions: np.ndarray, rows: np.ndarray) -> np.ndarray:
         """The commands reaching the rotors of ``rows`` now, given the new ``actions``."""
-        d = self.model.action_delay
+        d = self._max_act_delay
         if d == 0:
             return actions
         applied = actions.copy()
-        applied[rows] = self._actions[rows, 0]
+        # the buffer holds the last d commands, oldest first: k steps ago is entry d − k
+        late = self.act_delay[rows]
+        applied[rows] = np.where(
+            (late > 0)[:, None], self._actions[rows, np.minimum(d - late, d - 1)], actions[rows]
+        )
         self._actions[rows] = np.concatenate([self._actions[rows, 1:], actions[rows, None]], axis=1)
         return applied
 
@@ -191,7 +231,7 @@ class Sensors:
             if stream.active:
                 o[:, block] += stream.draw(rngs, rows) / scale[block]
         measured = o[:, MEASURED].astype(np.float32)
-        d = self.model.observation_delay
+        d = self._max_obs_delay
         if d:
             if reset:  # before the episode the sensors read its first state
                 self._measured[rows] = measured[:, None]
@@ -199,7 +239,7 @@ class Sensors:
                 self._measured[rows] = np.concatenate(
                     [self._measured[rows, 1:], measured[:, None]], axis=1
                 )
-            measured = self._measured[rows, 0]
+            measured = self._measured[rows, d - self.obs_delay[rows]]
         o[:, MEASURED] = measured
         q_obs = o[:, _Q] / np.linalg.norm(o[:, _Q], axis=1, keepdims=True)
         q_ref = o[:, _Q_REF]

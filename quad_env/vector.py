@@ -19,6 +19,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from quad_env import _kernel
+from quad_env.disturbances import Disturbances
 from quad_env.env import Episode, QuadrotorEnv, draw_episode
 from quad_env.observation import REF_DIM, REF_LAYOUT
 from quad_env.params import TS
@@ -31,7 +32,7 @@ from quad_env.task import check_options, check_state
 _MODES = {m.value: m for m in AutoresetMode}
 _REF = REF_LAYOUT.slices
 #: Attributes get_attr reads per sub-env (the rest are the same for all).
-_ROW_ATTRS = ("state", "vehicle", "time", "np_random", "np_random_seed")
+_ROW_ATTRS = ("state", "vehicle", "wind", "time", "np_random", "np_random_seed")
 
 
 def check_max_episode_steps(value: Any) -> int | None:
@@ -94,6 +95,10 @@ class QuadrotorVectorEnv(VectorEnv):
             n, self.config, self.single_env.reward_weights, self.single_env.max_attitude_error
         )
         self._sensors = Sensors(n, self.single_env.sensor_model, self.config.params.hover_action)
+        self._disturb = Disturbances(
+            n, self.single_env.wind_model, self.single_env.kick_model, self.config.physics_substeps
+        )
+        self._disturb.attach(self._plant)
         self._rngs: list[np.random.Generator | None] = [None] * n
         self._seeds: list[int | None] = [None] * n
         self._vehicles = [self.config.params] * n
@@ -112,6 +117,11 @@ class QuadrotorVectorEnv(VectorEnv):
     def state(self) -> np.ndarray:
         """A copy of every plant state, (num_envs, 17)."""
         return self._plant.state.copy()
+
+    @property
+    def wind(self) -> np.ndarray:
+        """Each sub-env's world air velocity now (the last RK4 step's), m/s, (N, 3)."""
+        return self._disturb.air_velocity()
 
     @property
     def vehicles(self) -> tuple:
@@ -148,6 +158,8 @@ class QuadrotorVectorEnv(VectorEnv):
             return tuple(self._plant.state.copy())
         if name == "vehicle":
             return tuple(self._vehicles)
+        if name == "wind":
+            return tuple(self._disturb.air_velocity())
         if name == "time":
             return tuple(float(k * TS) for k in self._k)
         if name in ("np_random", "np_random_seed"):
@@ -241,11 +253,12 @@ class QuadrotorVectorEnv(VectorEnv):
         self._plant.last_action[idx] = self.config.params.hover_action
         self._update_sharing(idx)
         refs = self._references(self._k[idx], idx)
-        self._sensors.restart(idx, np.array([ep.gyro_noise_std for ep in episodes]))
+        self._sensors.restart(idx, np.array([ep.gyro_noise_std for ep in episodes]), self._rngs)
         self._plant.noise[idx] = 0.0
         self._sensors.rate_noise(self._rngs, self._plant.noise, idx, walk=False)
         self._plant.observe(refs, idx)
         self._sensors.observe(self._rngs, self._plant.obs, idx, reset=True)
+        self._disturb.restart(self._rngs, idx)
         self._refs = self._refs.copy()  # the last info may hold the old array
         self._refs[idx] = refs
         if self.render_mode is not None:
@@ -343,6 +356,8 @@ class QuadrotorVectorEnv(VectorEnv):
             rows = np.flatnonzero(stepping)
             sensors.rate_noise(self._rngs, self._plant.noise, rows, walk=True)
             applied = sensors.delayed_actions(a, rows)
+        if self._disturb.active:
+            self._disturb.step(self._rngs, np.flatnonzero(stepping))
         if not self._plant.step(applied, refs):
             self._refuse(a)
         if not sensors.idle:

@@ -92,7 +92,8 @@ def test_gyro_bias_walks_with_variance_sigma_squared_t():
 @pytest.mark.parametrize(
     ("sensors", "match"),
     [
-        ({"observation_delay": -1}, r"sensors.observation_delay must be in \[0, 100\]"),
+        ({"observation_delay": -1}, r"sensors.observation_delay must be an integer in \[0, 100\]"),
+        ({"observation_delay": (3, 1)}, "low <= high"),
         ({"action_delay": 1.5}, "sensors.action_delay must be an integer"),
         ({"attitude_noise": "high"}, "sensors.attitude_noise must be a finite number"),
         ({"wind": 3}, r"sensors: unknown field\(s\) \['wind'\]"),
@@ -102,3 +103,29 @@ def test_gyro_bias_walks_with_variance_sigma_squared_t():
 def test_bad_sensor_models_raise(sensors, match):
     with pytest.raises(ValueError, match=match):
         gym.make("quad_env/Hover-v1", sensors=sensors)
+
+
+def test_drawn_delays_are_uniform_per_episode_and_each_delays_by_its_draw():
+    """observation_delay=(0, 3): each sub-env's episode draws its delay; the observed
+    position equals the true one of exactly that many steps before."""
+    n, steps = 64, 12
+    venv = gym.make_vec(
+        "quad_env/Hover-v1",
+        num_envs=n,
+        vectorization_mode="vector_entry_point",
+        sensors={"observation_delay": (0, 3), "action_delay": (1, 2)},
+    )
+    venv.reset(seed=1)
+    sensors = venv.unwrapped._sensors
+    delays = sensors.obs_delay.copy()
+    assert set(delays.tolist()) == {0, 1, 2, 3}
+    assert set(sensors.act_delay.tolist()) == {1, 2}
+    truth, seen = [], []
+    for k in range(steps):
+        obs, _, _, _, info = venv.step(actions(n, seed=k, spread=0.3))
+        truth.append(info["state"][:, 0:3].copy())
+        seen.append(OBS.get(obs, "pos").astype(float))
+    truth, seen = np.array(truth), np.array(seen)
+    for i in range(n):
+        d = delays[i]
+        np.testing.assert_allclose(seen[-1, i], truth[-1 - d, i], atol=1e-6)

@@ -64,6 +64,20 @@ CASES = [
         "quad_env/AttitudeTracking-v1",
         {"plant": "ideal", "gyro_noise_std": 0.01, "max_episode_steps": 70},
     ),
+    (
+        "quad_env/Hover-v1",
+        {
+            "params": "crazyflie",
+            "wind": {"speed": (0.0, 4.0), "turbulence": "moderate", "torque_arm": 0.01},
+            "kicks": {"rate": 3.0, "force": 0.05, "torque": 2e-5, "duration": 0.03},
+            "sensors": {
+                "attitude_noise": 0.01,
+                "observation_delay": (0, 2),
+                "action_delay": (0, 1),
+            },
+            "randomize": {"mass": (0.9, 1.1)},
+        },
+    ),
 ]
 
 

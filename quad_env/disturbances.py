@@ -1,0 +1,155 @@
+"""Disturbance kicks and the per-env runtime of wind and kicks shared by the single and vector env.
+
+Kicks are force and torque impulses in the spirit of Learning-to-Fly's random disturbances
+(Eschmann et al., 2024): they arrive as a Poisson process of ``rate`` per second (resolved to
+control steps), each a force of magnitude ``force`` in a uniformly random world direction and a
+torque of magnitude ``torque`` in a uniformly random body direction, held for ``duration``
+(whole control steps). Everything is drawn from each env's own generator, so a sub-env of the
+vector env sees what a single env with the same seed sees.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from quad_env import _kernel
+from quad_env.params import TS
+from quad_env.sensors import NoiseStream
+from quad_env.task import check_number, coerce_config
+from quad_env.wind import N_COEF, WindModel, turbulence_step
+
+
+@dataclass(frozen=True)
+class KickModel:
+    """Random force/torque impulses (``kicks=``); rate 0 = off."""
+
+    rate: float = 0.0
+    """Mean number of kicks per second (Poisson arrivals)."""
+    force: float = 0.0
+    """Magnitude of each kick's force, N (direction uniform on the sphere, world frame)."""
+    torque: float = 0.0
+    """Magnitude of each kick's torque, N m (direction uniform on the sphere, body frame)."""
+    duration: float = TS
+    """How long each kick lasts, s (rounded to whole control steps, at least one)."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "rate", check_number("kicks.rate", self.rate, 0, 100, unit="/s"))
+        object.__setattr__(self, "force", check_number("kicks.force", self.force, 0, 1e3, unit="N"))
+        object.__setattr__(
+            self, "torque", check_number("kicks.torque", self.torque, 0, 1e2, unit="N m")
+        )
+        d = check_number("kicks.duration", self.duration, 0, 10, low_open=True, unit="s")
+        object.__setattr__(self, "duration", d)
+
+    @classmethod
+    def coerce(cls, value: Any) -> KickModel | None:
+        """``None``, a :class:`KickModel`, or a dict of its fields."""
+        return coerce_config(cls, value, "kicks", "{'rate': 1.0, 'force': 2.0}")
+
+    @property
+    def steps(self) -> int:
+        """Control steps each kick lasts."""
+        return max(1, round(self.duration / TS))
+
+    @property
+    def on(self) -> bool:
+        """Whether any kick ever happens."""
+        return self.rate > 0 and (self.force > 0 or self.torque > 0)
+
+
+def _direction(rng: np.random.Generator) -> np.ndarray:
+    v = rng.standard_normal(3)
+    return v / max(float(np.linalg.norm(v)), 1e-300)
+
+
+class Disturbances:
+    """Wind and kicks of n envs: the arrays the kernel reads and their updates per step."""
+
+    def __init__(
+        self, n: int, wind: WindModel | None, kicks: KickModel | None, substeps: int
+    ) -> None:
+        self._n = n
+        self.wind_model = wind
+        self.kick_model = kicks if kicks is not None and kicks.on else None
+        self.active = wind is not None or self.kick_model is not None
+        """Whether the kernel integrates with wind and an external wrench."""
+        rows = n if self.active else 0
+        self.wind = np.zeros((rows, substeps, 3))
+        """World air velocity over each RK4 step of the last (or coming) control step, m/s."""
+        self.ext = np.zeros((rows, _kernel.N_E))
+        """World force (N) and body torque (N m) of the current kicks (rows ``E_*``)."""
+        self.arm = wind.torque_arm if wind is not None else 0.0
+        self._h = TS / substeps
+        self._turbulent = wind is not None and wind.turbulent
+        if self._turbulent:
+            self._z = np.zeros((n, 6))
+            self._coef = np.zeros((n, N_COEF))
+            self._stream = NoiseStream(n, 3 * substeps)
+        if wind is not None:
+            self._mean = np.zeros((n, 3))
+        if self.kick_model is not None:
+            self._p = 1.0 - math.exp(-self.kick_model.rate * TS)
+            self._next = np.zeros(n, dtype=np.int64)
+            self._left = np.zeros(n, dtype=np.int64)
+
+    def restart(self, rngs: list, rows: np.ndarray) -> None:
+        """New episodes in ``rows`` (indices): their mean wind, turbulence and kick clock."""
+        if not self.active or rows.size == 0:
+            return
+        w, kick = self.wind_model, self.kick_model
+        for i in rows:
+            rng = rngs[i]
+            if w is not None:
+                mean = w.draw_mean(rng)
+                self._mean[i] = mean
+                self.wind[i] = mean
+                if self._turbulent:
+                    self._coef[i] = w.coefficients(mean, self._h)
+                    self._z[i] = w.initial_state(mean, rng)
+            if kick is not None:
+                self._next[i] = rng.geometric(self._p) - 1
+        if self._turbulent:
+            self._stream.restart(rows, 1.0)
+        if kick is not None:
+            self.ext[rows] = 0.0
+            self._left[rows] = 0
+
+    def step(self, rngs: list, rows: np.ndarray) -> None:
+        """Before the kernel steps ``rows``: this step's kicks and wind."""
+        kick = self.kick_model
+        if kick is not None:
+            left = self._left[rows] - 1
+            self._left[rows] = np.maximum(left, 0)
+            self.ext[rows[left <= 0]] = 0.0
+            nxt = self._next[rows]
+            self._next[rows] = nxt - 1
+            for i in rows[nxt == 0]:
+                rng = rngs[i]
+                if kick.force > 0:
+                    self.ext[i, _kernel.E_FORCE : _kernel.E_FORCE + 3] = kick.force * _direction(
+                        rng
+                    )
+                if kick.torque > 0:
+                    self.ext[i, _kernel.E_TORQUE : _kernel.E_TORQUE + 3] = kick.torque * _direction(
+                        rng
+                    )
+                self._left[i] = kick.steps
+                self._next[i] = rng.geometric(self._p) - 1
+        if self._turbulent and rows.size:
+            normals = self._stream.draw(rngs, rows)
+            turbulence_step(self._z, self._coef, normals, self._mean, rows, self.wind)
+
+    def attach(self, plant: Any) -> None:
+        """Let ``plant`` (a :class:`quad_env.plant.PlantBatch`) integrate with these arrays."""
+        if self.active:
+            plant.wind, plant.ext, plant.arm = self.wind, self.ext, self.arm
+
+    def air_velocity(self) -> np.ndarray:
+        """Each env's air velocity over the last RK4 step (n, 3), m/s (a copy)."""
+        if self.wind_model is None:
+            return np.zeros((self._n, 3))
+        return self.wind[:, -1].copy()
