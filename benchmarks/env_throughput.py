@@ -12,6 +12,11 @@ default physics sub-stepping (4 RK4 steps per 10 ms) and for one RK4 step per co
 
 Each number is the median of ``--repeats`` runs (5 by default).
 
+``--wind`` measures what the disturbances cost: the vector env at 1, 64 and 1024 envs with
+every option off, with wind (5 m/s mean, moderate Dryden turbulence at the physics rate), and
+with wind, kicks and one step of latency each way, interleaved in one process; the ratios are
+the slowdowns (the issue's goal: wind under 1.5× at 1024 envs).
+
 ``--baseline REV`` measures the throughput of the git revision REV side by side with the
 working tree: a temporary worktree of REV, then ``--repeats`` rounds that each run one fresh
 process per tree in turn (so drift of the machine hits both alike); it prints the medians and
@@ -77,12 +82,15 @@ def single_env_rate(substeps: int, steps: int, repeats: int) -> float:
     return statistics.median(rates)
 
 
-def vector_env_rate(n_envs: int, substeps: int, steps: int, repeats: int) -> float:
+def vector_env_rate(
+    n_envs: int, substeps: int, steps: int, repeats: int, **kwargs: object
+) -> float:
     venv = gym.make_vec(
         ENV_ID,
         num_envs=n_envs,
         vectorization_mode="vector_entry_point",
         physics_substeps=substeps,
+        **kwargs,
     )
     actions = _actions(steps, n_envs)
     venv.reset(seed=0)
@@ -164,6 +172,35 @@ def rates(steps: int, repeats: int) -> dict[str, list[float]]:
     return out
 
 
+#: The vehicle of the wind rows: the paper's with rotor drag (wind acts through drag only).
+DRAGGY = {"params": {"rotor_drag_xy": 1.33e-4, "rotor_drag_z": 9.8e-5}}
+WIND_CASES = {
+    "off": DRAGGY,
+    "wind": {**DRAGGY, "wind": {"speed": (5.0, 5.0), "turbulence": "moderate"}},
+    "wind+kicks+latency": {
+        **DRAGGY,
+        "wind": {"speed": (5.0, 5.0), "turbulence": "moderate", "torque_arm": 0.02},
+        "kicks": {"rate": 1.0, "force": 1.0, "torque": 0.01},
+        "sensors": {"observation_delay": 1, "action_delay": 1},
+    },
+}
+
+
+def wind_cost(repeats: int, substeps: int = 4) -> None:
+    """Vector-env throughput with the disturbances off and on, interleaved, and the ratios."""
+    print(f"env {ENV_ID}, {substeps} RK4 substeps, median of {repeats} interleaved runs\n")
+    print(f"{'envs':>6s} " + " ".join(f"{c:>20s}" for c in WIND_CASES) + "   slowdown")
+    for n in (1, 64, 1024):
+        steps = max(200, 200_000 // n) if n > 1 else 20_000
+        got: dict[str, list[float]] = {c: [] for c in WIND_CASES}
+        for _ in range(repeats):
+            for case, kwargs in WIND_CASES.items():
+                got[case].append(vector_env_rate(n, substeps, steps, 1, **kwargs))
+        med = {c: statistics.median(v) for c, v in got.items()}
+        slow = " ".join(f"{med['off'] / med[c]:.2f}×" for c in list(WIND_CASES)[1:])
+        print(f"{n:6d} " + " ".join(f"{med[c]:20,.0f}" for c in WIND_CASES) + f"   {slow}")
+
+
 def compare(baseline: str, steps: int, repeats: int) -> None:
     """Throughput of revision ``baseline`` and of the working tree, interleaved, with ratios."""
     root = Path(__file__).resolve().parent.parent
@@ -198,8 +235,12 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--steps", type=int, default=20_000, help="single-env steps per run")
     parser.add_argument("--baseline", metavar="REV", help="compare with this git revision")
+    parser.add_argument("--wind", action="store_true", help="cost of wind, kicks, latency")
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.wind:
+        wind_cost(args.repeats)
+        return
     if args.worker:  # one measurement round of the quad_env on PYTHONPATH, as JSON
         print(json.dumps(rates(args.steps, 1)))
         return

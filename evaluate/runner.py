@@ -15,6 +15,7 @@ import controllers
 import quad_env  # noqa: F401  (registers the ids)
 from evaluate.metrics import Trajectory, episode_metrics
 from evaluate.scenarios import SCENARIOS, Scenario
+from quad_env import QuadrotorParams
 from quad_env.planner import physical_limits, shortest_at_rest
 
 #: The shipped RL policies (controller name → run folder), found wherever the package is.
@@ -36,13 +37,14 @@ class Result:
     trajectory: Trajectory
 
 
-_CACHE: dict[tuple[str, str], Any] = {}
+_CACHE: dict[tuple[str, str, Any], Any] = {}
 
 
 def _controller(name: str, plant: str, scenario: Scenario) -> Any:
-    key = (name, plant)
+    vehicle = scenario.vehicle
+    key = (name, plant, vehicle)
     if key not in _CACHE:
-        nominal = gym.make(scenario.env_id, plant=plant)
+        nominal = gym.make(scenario.env_id, plant=plant, params=vehicle)
         kwargs: dict[str, Any] = {"progress": False} if name == "tabulated" else {}
         ctrl = controllers.make(name, nominal, **kwargs)
         ctrl.predict(nominal.reset(seed=0)[0])  # compile / warm up outside the timed steps
@@ -98,12 +100,14 @@ def run_episode(job: Job, sc: Scenario) -> Result:
     settle_from = sc.flip_end if sc.flip_axis else 2.0
     metrics = episode_metrics(tr, sc.flip_axis, sc.n_flips, settle_from)
     if sc.flip_duration is not None:
-        limit = flip_limit(sc.flip_axis or "x", job.plant)
+        # the limits are known for the paper's vehicle in still air only
+        paper = sc.vehicle == QuadrotorParams() and "wind" not in sc.env_kwargs
+        limit = flip_limit(sc.flip_axis or "x", job.plant) if paper else float("nan")
         metrics["flip_duration_s"] = sc.flip_duration
         metrics["limit_s"] = limit
         metrics["duration_over_limit"] = sc.flip_duration / limit
         # a roll that ends at rest need lose nothing from 0.3607 s on; below, no number is known
-        rolls_at_rest = sc.flip_axis == "x" and sc.flip_duration >= ZERO_LOSS_FROM
+        rolls_at_rest = paper and sc.flip_axis == "x" and sc.flip_duration >= ZERO_LOSS_FROM
         metrics["limit_altitude_loss_m"] = 0.0 if rolls_at_rest else float("nan")
     return Result(job, metrics, tr)
 

@@ -397,9 +397,10 @@ def _env_step(
 ):  # pragma: no cover - compiled
     """One control step of n envs: check, clip and map the actions, integrate, observe.
 
-    ``wind``, ``ext`` and ``arm`` as in :func:`integrate`. Returns False, changing nothing, if any action entry is NaN or infinite. Otherwise
-    ``last_action`` (n, 4) holds the clipped actions afterwards (the smoothness term compares
-    against its previous content) and ``cmds`` the rotor-speed commands ω_max (a + 1)/2.
+    ``wind``, ``ext`` and ``arm`` as in :func:`integrate`. Returns False, changing nothing,
+    if any action entry is NaN or infinite. Otherwise ``last_action`` (n, 4) holds the
+    clipped actions afterwards (the smoothness term compares against its previous content)
+    and ``cmds`` the rotor-speed commands ω_max (a + 1)/2.
     """
     n = actions.shape[0]
     for i in range(n):

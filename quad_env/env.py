@@ -353,7 +353,14 @@ _ARGUMENTS_DOC = """
     | physics_substeps | 4 | RK4 steps per 10 ms control step (env.dt = 0.01 s exactly) |
     | gyro_noise_std | 0.0 | std of white noise on the observed Ω, rad/s |
     | sensors | None | ``SensorModel`` (or dict): gyro bias walk, attitude, position, |
-    |         |      | velocity, rotor-speed noise, observation and action delay |
+    |         |      | velocity, rotor-speed noise, observation and action delay (steps, |
+    |         |      | or a (low, high) range drawn per episode) |
+    | wind | None | ``WindModel`` (or dict): mean wind (fixed, or a speed range in a |
+    |      |      | random heading per episode) plus MIL-F-8785C Dryden turbulence at the |
+    |      |      | physics rate, acting through the drag on v − v_wind (needs a vehicle |
+    |      |      | with drag) and optionally as a centre-of-pressure torque |
+    | kicks | None | ``KickModel`` (or dict): Poisson force/torque impulses (rate /s, |
+    |       |      | force N, torque N m, duration s) |
     | reward_weights | RewardWeights() | weights of the reward above (or a dict of them) |
     | max_attitude_error | None | end the episode (``lost_track``) once θ exceeds it, rad |
     | render_mode | None | "rgb_array": body axes and recent path, 400×400 |
@@ -363,7 +370,8 @@ _ARGUMENTS_DOC = """
     ``"diverged"``, ``"lost_track"``, after a step the reward terms ``"reward_<name>"``, and
     after a reset ``"vehicle"`` (every field of the true vehicle and its gyro noise std).
     ``env.unwrapped.state`` is a copy of the plant state; ``reset(options={"state": s})``
-    sets it (17 numbers, unit quaternion).
+    sets it (17 numbers, unit quaternion). ``env.unwrapped.wind`` is the world air velocity
+    the vehicle flies in (m/s).
 """
 
 

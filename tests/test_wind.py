@@ -1,5 +1,6 @@
-"""Wind, drag and kicks: closed forms, the Dryden spectrum, RotorPy's number, kernel vs reference."""
+"""Wind, drag, kicks: closed forms, the Dryden spectrum, RotorPy's number, kernel vs reference."""
 
+import itertools
 import math
 
 import gymnasium as gym
@@ -48,7 +49,7 @@ def test_drag_and_wind_force_match_rotorpy():
     wind = np.array([-2.0, 3.0, 0.5])
     acc = dynamics.derivative(x, x[13:], CF, wind=wind)[3:6]
     thrust = CF.kt * (x[13:] ** 2).sum() * quat_to_matrix(q)[:, 2]
-    ours = CF.mass * (acc + [0, 0, CF.g]) - thrust
+    ours = CF.mass * (acc + np.array([0.0, 0.0, CF.g])) - thrust
     np.testing.assert_allclose(ours, rotorpy_world_drag, rtol=1e-9)
 
 
@@ -113,7 +114,7 @@ def test_turbulence_has_the_dryden_power_spectral_density():
         # up to 60/τ, and below ω h = 0.25 (h the RK4 step), where the sampled spectrum is
         # within 1 % of the continuous one (it aliases above)
         edges = np.geomspace(2.0 / tau, min(60.0 / tau, 0.25 * fs), 8)
-        for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+        for lo, hi in itertools.pairwise(edges):
             band = (omega >= lo) & (omega < hi)
             ratio = est[band].sum() / exact[band].sum()
             # Hann, 50 % overlap: about 1/√(0.95 K) per bin, and one independent bin per
