@@ -12,10 +12,11 @@ default physics sub-stepping (4 RK4 steps per 10 ms) and for one RK4 step per co
 
 Each number is the median of ``--repeats`` runs (5 by default).
 
-``--wind`` measures what the disturbances cost: the vector env at 1, 64 and 1024 envs with
-every option off, with wind (5 m/s mean, moderate Dryden turbulence at the physics rate), and
-with wind, kicks and one step of latency each way, interleaved in one process; the ratios are
-the slowdowns (the issue's goal: wind under 1.5× at 1024 envs).
+``--wind`` measures what the disturbances cost to step: the vector env at 1, 64 and 1024
+envs with every option off, with wind (5 m/s mean, moderate Dryden turbulence at the physics
+rate), and with wind, kicks and one step of latency each way, interleaved in one process,
+every sub-env started at 60 m so that no episode ends (and resets) in the timed steps; the
+ratios are the slowdowns (the issue's goal: wind under 1.5× at 1024 envs).
 
 ``--baseline REV`` measures the throughput of the git revision REV side by side with the
 working tree: a temporary worktree of REV, then ``--repeats`` rounds that each run one fresh
@@ -82,15 +83,12 @@ def single_env_rate(substeps: int, steps: int, repeats: int) -> float:
     return statistics.median(rates)
 
 
-def vector_env_rate(
-    n_envs: int, substeps: int, steps: int, repeats: int, **kwargs: object
-) -> float:
+def vector_env_rate(n_envs: int, substeps: int, steps: int, repeats: int) -> float:
     venv = gym.make_vec(
         ENV_ID,
         num_envs=n_envs,
         vectorization_mode="vector_entry_point",
         physics_substeps=substeps,
-        **kwargs,
     )
     actions = _actions(steps, n_envs)
     venv.reset(seed=0)
@@ -186,16 +184,42 @@ WIND_CASES = {
 }
 
 
+def _stepping_rate(n: int, substeps: int, rounds: int, **kwargs: object) -> float:
+    """Env-steps/s of stepping alone: every sub-env starts at 60 m and none ends in the
+    200 timed steps (so wind that blows vehicles down does not add resets to its cost)."""
+    venv = gym.make_vec(
+        ENV_ID,
+        num_envs=n,
+        vectorization_mode="vector_entry_point",
+        physics_substeps=substeps,
+        **kwargs,
+    )
+    params = venv.unwrapped.single_env.params  # type: ignore[attr-defined]
+    start = np.tile(dynamics.hover_state(params, 60.0), (n, 1))
+    actions = _actions(220, n)
+    rates = []
+    for _ in range(rounds):
+        venv.reset(seed=0, options={"state": start})
+        for a in actions[:20]:
+            venv.step(a)
+        t0 = time.perf_counter()
+        for a in actions[20:]:
+            _, _, term, trunc, _ = venv.step(a)
+            assert not (term.any() or trunc.any()), "a sub-env ended: the rate would count resets"
+        rates.append(200 * n / (time.perf_counter() - t0))
+    return statistics.median(rates)
+
+
 def wind_cost(repeats: int, substeps: int = 4) -> None:
     """Vector-env throughput with the disturbances off and on, interleaved, and the ratios."""
     print(f"env {ENV_ID}, {substeps} RK4 substeps, median of {repeats} interleaved runs\n")
     print(f"{'envs':>6s} " + " ".join(f"{c:>20s}" for c in WIND_CASES) + "   slowdown")
     for n in (1, 64, 1024):
-        steps = max(200, 200_000 // n) if n > 1 else 20_000
+        rounds = max(3, 512 // n)
         got: dict[str, list[float]] = {c: [] for c in WIND_CASES}
         for _ in range(repeats):
             for case, kwargs in WIND_CASES.items():
-                got[case].append(vector_env_rate(n, substeps, steps, 1, **kwargs))
+                got[case].append(_stepping_rate(n, substeps, rounds, **kwargs))
         med = {c: statistics.median(v) for c, v in got.items()}
         slow = " ".join(f"{med['off'] / med[c]:.2f}×" for c in list(WIND_CASES)[1:])
         print(f"{n:6d} " + " ".join(f"{med[c]:20,.0f}" for c in WIND_CASES) + f"   {slow}")

@@ -18,7 +18,6 @@ import numpy as np
 
 from quad_env import _kernel
 from quad_env.params import TS
-from quad_env.sensors import NoiseStream
 from quad_env.task import check_number, coerce_config
 from quad_env.wind import N_COEF, WindModel, turbulence_step
 
@@ -88,7 +87,7 @@ class Disturbances:
         if self._turbulent:
             self._z = np.zeros((n, 6))
             self._coef = np.zeros((n, N_COEF))
-            self._stream = NoiseStream(n, 3 * substeps)
+            self._streams = np.zeros(n, dtype=np.uint64)
         if wind is not None:
             self._mean = np.zeros((n, 3))
         if self.kick_model is not None:
@@ -110,10 +109,9 @@ class Disturbances:
                 if self._turbulent:
                     self._coef[i] = w.coefficients(mean, self._h)
                     self._z[i] = w.initial_state(mean, rng)
+                    self._streams[i] = rng.integers(0, 2**64, dtype=np.uint64)
             if kick is not None:
                 self._next[i] = rng.geometric(self._p) - 1
-        if self._turbulent:
-            self._stream.restart(rows, 1.0)
         if kick is not None:
             self.ext[rows] = 0.0
             self._left[rows] = 0
@@ -140,8 +138,7 @@ class Disturbances:
                 self._left[i] = kick.steps
                 self._next[i] = rng.geometric(self._p) - 1
         if self._turbulent and rows.size:
-            normals = self._stream.draw(rngs, rows)
-            turbulence_step(self._z, self._coef, normals, self._mean, rows, self.wind)
+            turbulence_step(self._z, self._coef, self._streams, self._mean, rows, self.wind)
 
     def attach(self, plant: Any) -> None:
         """Let ``plant`` (a :class:`quad_env.plant.PlantBatch`) integrate with these arrays."""

@@ -24,7 +24,8 @@ densities over ω in rad/s (each integrates to σ²)
 Each component is white noise through the Dryden forming filter
 ``H_u = σ √(2τ) / (1 + τ s)``, ``H_v = σ √τ (1 + √3 τ s) / (1 + τ s)²`` (τ = L / V), realised
 as two first-order lags in series and discretised exactly for noise held over each RK4 step
-of length h_s (one standard normal per component and step): the spectrum is the Dryden one
+of length h_s (one standard normal per component and step, from the env's own stream of
+:mod:`quad_env.prng`, seeded from ``env.np_random`` at every reset): the spectrum is the Dryden one
 to O((h_s ω)²) (within 1 % for ω h_s < 0.25, i.e. below 16 Hz at the default 400 Hz physics
 rate; the sampled process aliases above) and the variance σ² to O((h_s/τ)²). Episodes start
 from the stationary distribution.
@@ -39,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from quad_env.jit import njit
+from quad_env.prng import normal
 from quad_env.params import QuadrotorParams
 from quad_env.task import check_number, coerce_config
 
@@ -233,11 +235,12 @@ def _pair(name: str, value: Any, lo: float, hi: float) -> tuple[float, float]:
 
 
 @njit
-def turbulence_step(z, coef, normals, mean, rows, wind):  # pragma: no cover - compiled
+def turbulence_step(z, coef, streams, mean, rows, wind):  # pragma: no cover - compiled
     """Advance the lags ``z`` (n, 6) of the envs ``rows`` by one control step and write the
     air velocity of each RK4 step into ``wind`` (n, substeps, 3), world frame.
 
-    ``normals`` (len(rows), 3 substeps) standard normals, component-minor per RK4 step.
+    Each env draws one standard normal per component and RK4 step from its own stream
+    ``streams[i]`` (:mod:`quad_env.prng`).
     """
     substeps = wind.shape[1]
     for r in range(rows.shape[0]):
@@ -249,7 +252,7 @@ def turbulence_step(z, coef, normals, mean, rows, wind):  # pragma: no cover - c
             y2 = 0.0
             for axis in range(3):
                 o = _K * axis
-                x = normals[r, 3 * k + axis]
+                x = normal(streams, i)
                 z1 = z[i, 2 * axis]
                 z2 = z[i, 2 * axis + 1]
                 n1 = c[o] * z1 + c[o + 2] * x
