@@ -77,12 +77,13 @@ OBS_HIGH = OBS.high.astype(np.float64)
 
 
 @_jit_inline
-def _rhs(X, U, C, W, E, arm, m, out, disturbed):  # pragma: no cover - compiled
+def _rhs(X, U, C, W, E, arm, m, out, disturbed, rotor_drag):  # pragma: no cover - compiled
     """d/dt of the chunk X (17, m) under rotor commands U (4, m): eq. (1)-(2), motor lag.
 
     Drag acts on the body-frame air velocity with D = diag(d_xy, d_xy, d_z) + (Σ ω_i)
-    diag(k_d, k_d, k_z). Only when ``disturbed`` (a literal at every call, so the other
-    variant compiles without it) the air moves with W (3, m) (world wind), the external
+    diag(k_d, k_d, k_z) (the rotor part only when ``rotor_drag``). Only when ``disturbed``
+    (``disturbed`` and ``rotor_drag`` are literals at every call, so each variant compiles
+    without what it does not use) the air moves with W (3, m) (world wind), the external
     wrench E (6, m) is added and the drag acts at (0, 0, ``arm``) in the body frame.
     """
     for i in range(m):
@@ -98,9 +99,12 @@ def _rhs(X, U, C, W, E, arm, m, out, disturbed):  # pragma: no cover - compiled
         gx = C[C_KTL, i] * (s1 + s2 - s3 - s4)
         gy = C[C_KTL, i] * (-s1 + s2 + s3 - s4)
         gz = C[C_KC, i] * (-s1 + s2 - s3 + s4)
-        spin = w1 + w2 + w3 + w4
-        d_xy = C[C_DRAG_XY, i] + C[C_ROTOR_DRAG_XY, i] * spin
-        d_z = C[C_DRAG_Z, i] + C[C_ROTOR_DRAG_Z, i] * spin
+        d_xy = C[C_DRAG_XY, i]
+        d_z = C[C_DRAG_Z, i]
+        if rotor_drag:
+            spin = w1 + w2 + w3 + w4
+            d_xy += C[C_ROTOR_DRAG_XY, i] * spin
+            d_z += C[C_ROTOR_DRAG_Z, i] * spin
         qw = X[S_Q, i]
         qx = X[S_Q + 1, i]
         qy = X[S_Q + 2, i]
@@ -161,24 +165,24 @@ def _rhs(X, U, C, W, E, arm, m, out, disturbed):  # pragma: no cover - compiled
 
 
 @_jit_inline
-def _rk4_step(X, T, K, A, U, C, W, E, arm, m, h, disturbed):  # pragma: no cover - compiled
+def _rk4_step(X, T, K, A, U, C, W, E, arm, m, h, disturbed, rotor_drag):  # pragma: no cover
     """One RK4 step of length h of the chunk X in place, then q renormalised."""
-    _rhs(X, U, C, W, E, arm, m, K, disturbed)  # k1
+    _rhs(X, U, C, W, E, arm, m, K, disturbed, rotor_drag)  # k1
     for j in range(STATE_DIM):
         for i in range(m):
             A[j, i] = K[j, i]
             T[j, i] = X[j, i] + 0.5 * h * K[j, i]
-    _rhs(T, U, C, W, E, arm, m, K, disturbed)  # k2
+    _rhs(T, U, C, W, E, arm, m, K, disturbed, rotor_drag)  # k2
     for j in range(STATE_DIM):
         for i in range(m):
             A[j, i] += 2.0 * K[j, i]
             T[j, i] = X[j, i] + 0.5 * h * K[j, i]
-    _rhs(T, U, C, W, E, arm, m, K, disturbed)  # k3
+    _rhs(T, U, C, W, E, arm, m, K, disturbed, rotor_drag)  # k3
     for j in range(STATE_DIM):
         for i in range(m):
             A[j, i] += 2.0 * K[j, i]
             T[j, i] = X[j, i] + h * K[j, i]
-    _rhs(T, U, C, W, E, arm, m, K, disturbed)  # k4
+    _rhs(T, U, C, W, E, arm, m, K, disturbed, rotor_drag)  # k4
     for j in range(STATE_DIM):
         for i in range(m):
             X[j, i] = X[j, i] + (h / 6.0) * (A[j, i] + K[j, i])
@@ -214,8 +218,8 @@ def integrate(states, cmds, params, dt, substeps, motor, wind, ext, arm):  # pra
     A = np.empty((STATE_DIM, CHUNK))
     U = np.empty((4, CHUNK))
     C = np.empty((N_C, CHUNK))
-    W = np.zeros((3, CHUNK))
-    E = np.zeros((N_E, CHUNK))
+    W = np.zeros((3, CHUNK if disturbed else 1))
+    E = np.zeros((N_E, CHUNK if disturbed else 1))
     shared = params.shape[0] == 1
     for start in range(0, n, CHUNK):
         m = min(CHUNK, n - start)
@@ -246,18 +250,25 @@ def integrate(states, cmds, params, dt, substeps, motor, wind, ext, arm):  # pra
                 U[j, i] = cmds[g, j]
                 if not lagged:
                     X[S_ROTOR + j, i] = cmds[g, j]
-            if disturbed:
-                for j in range(N_E):
-                    E[j, i] = ext[g, j]
+        rotor_drag = False
+        for i in range(m):
+            if C[C_ROTOR_DRAG_XY, i] != 0.0 or C[C_ROTOR_DRAG_Z, i] != 0.0:
+                rotor_drag = True
         if disturbed:
+            for i in range(m):
+                for j in range(N_E):
+                    E[j, i] = ext[start + i, j]
             for k in range(substeps):
                 for i in range(m):
                     for j in range(3):
                         W[j, i] = wind[start + i, k, j]
-                _rk4_step(X, T, K, A, U, C, W, E, arm, m, h, True)
-        else:
+                _rk4_step(X, T, K, A, U, C, W, E, arm, m, h, True, True)
+        elif rotor_drag:
             for _ in range(substeps):
-                _rk4_step(X, T, K, A, U, C, W, E, arm, m, h, False)
+                _rk4_step(X, T, K, A, U, C, W, E, arm, m, h, False, True)
+        else:  # the paper's vehicle in still air
+            for _ in range(substeps):
+                _rk4_step(X, T, K, A, U, C, W, E, arm, m, h, False, False)
         for i in range(m):
             for j in range(STATE_DIM):
                 states[start + i, j] = X[j, i]
@@ -486,9 +497,6 @@ def env_step_disturbed(
     dt,
     substeps,
     motor,
-    wind,
-    ext,
-    arm,
     refs,
     noise,
     weights,
@@ -496,8 +504,12 @@ def env_step_disturbed(
     obs_out,
     terms_out,
     flags_out,
+    wind,
+    ext,
+    arm,
 ):  # pragma: no cover - compiled
-    """:func:`_env_step` with wind (n, substeps, 3), an external wrench (n, 6) and ``arm``."""
+    """:func:`env_step` with wind (n, substeps, 3), an external wrench (n, 6) and ``arm``
+    (as in :func:`integrate`) appended to its arguments."""
     return _env_step(
         actions,
         last_action,

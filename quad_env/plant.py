@@ -161,7 +161,7 @@ class PlantBatch:
 
     def step(self, actions: np.ndarray, refs: np.ndarray) -> bool:
         """One control step of every vehicle; False (nothing changed) on a non-finite action."""
-        head = (
+        args = (
             actions,
             self.last_action,
             self.cmd,
@@ -170,8 +170,14 @@ class PlantBatch:
             TS,
             self.config.physics_substeps,
             self.config.motor,
+            refs,
+            self.noise,
+            self.weights,
+            self.limits,
+            self.obs,
+            self.terms,
+            self.flags,
         )
-        tail = (refs, self.noise, self.weights, self.limits, self.obs, self.terms, self.flags)
         if self.wind.shape[0]:
-            return bool(_kernel.env_step_disturbed(*head, self.wind, self.ext, self.arm, *tail))
-        return bool(_kernel.env_step(*head, *tail))
+            return bool(_kernel.env_step_disturbed(*args, self.wind, self.ext, self.arm))
+        return bool(_kernel.env_step(*args))

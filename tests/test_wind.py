@@ -209,3 +209,13 @@ def test_still_air_and_no_kicks_leave_the_plant_untouched():
         oa, *_ = a.step(act)
         ob, *_ = b.step(act)
     np.testing.assert_array_equal(oa, ob)
+
+
+def test_drag_at_the_centre_of_pressure_pitches_the_vehicle_downwind():
+    """Level, at rest, wind w along +x, drag acting a above the centre of mass: the drag
+    F = d w pushes +x at (0, 0, a), so Iy Ω̇_y = a d w (r × F), and nothing about x or z."""
+    p, a, w = DRAGGY, 0.03, 4.0
+    x = dynamics.hover_state(p)
+    rate_dot = dynamics.derivative(x, x[13:], p, wind=np.array([w, 0, 0]), torque_arm=a)[10:13]
+    d = p.drag_xy + p.rotor_drag_xy * 4 * p.hover_omega
+    np.testing.assert_allclose(rate_dot, [0.0, a * d * w / p.Iy, 0.0], atol=1e-12)
