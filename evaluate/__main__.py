@@ -26,7 +26,15 @@ import controllers
 import quad_env
 from evaluate.metrics import aggregate, verdict
 from evaluate.report import write_report
-from evaluate.runner import SHIPPED, Interrupted, Job, Result, one_torch_thread, run_jobs
+from evaluate.runner import (
+    SHIPPED,
+    Cell,
+    Interrupted,
+    Result,
+    make_cells,
+    one_torch_thread,
+    run_cells,
+)
 from evaluate.scenarios import SCENARIOS
 
 DEFAULT_CONTROLLERS = ("tabulated", "geometric", "pid", "ppo")
@@ -72,7 +80,20 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
         default=None,
         help="episodes (seeds 0..N-1) per scenario (default: the scenario's own)",
     )
-    p.add_argument("--workers", type=int, default=1, help="parallel processes")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="parallel processes of the local backend (default: one per core)",
+    )
+    p.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="local: this machine (--workers processes); ray: one Ray task per (scenario, "
+        "controller, seed range), on --ray-address / $RAY_ADDRESS or a local Ray",
+    )
+    p.add_argument("--ray-address", default=None, help="Ray cluster address (with --backend ray)")
     p.add_argument("--output", default="results", help="output folder")
     p.add_argument("--markdown", action="store_true", help="print the summary as Markdown")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG and GIF figures")
@@ -113,6 +134,15 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
         p.error(problem)
     if args.workers < 1:
         p.error("--workers must be >= 1")
+    if args.ray_address and args.backend != "ray":
+        p.error("--ray-address needs --backend ray")
+    if args.backend == "ray":
+        try:
+            from evaluate.distributed import import_ray
+
+            import_ray()
+        except ImportError as exc:
+            p.error(str(exc))
     return args
 
 
@@ -239,44 +269,50 @@ def write_outputs(results: list[Result], summary: dict, folder: Path, config: di
         writer.writerows(episodes)
 
 
-def write_plots(results: list[Result], summary: dict, folder: Path) -> list[Path]:
+def write_plots(results: list[Result], summary: dict, folder: Path, workers: int = 1) -> list[Path]:
+    """The comparison chart, and the paper's figures of the first episode of each controller
+    (``workers`` processes draw them)."""
     from evaluate import plots
 
-    paths = [plots.comparison_chart(summary, folder)]
+    tasks: list[tuple[Any, Any, str, Path]] = []
     first: dict[tuple[str, str], Result] = {}
     for r in results:
-        first.setdefault((r.job.controller, r.job.scenario), r)
+        if r.trajectory is not None:
+            first.setdefault((r.job.controller, r.job.scenario), r)
     for (name, scenario), r in first.items():
         label = name.replace("sb3:", "").replace("/", "_")
+        figures: tuple = ()
         if scenario == "paper-tracking":
-            paths += [
-                plots.fig5_rpy(r.trajectory, label, folder),
-                plots.fig6_e3(r.trajectory, label, folder),
-            ]
+            figures = (plots.fig5_rpy, plots.fig6_e3)
         if scenario == "paper-flip":
-            paths += [
-                f(r.trajectory, label, folder)
-                for f in (
-                    plots.fig7_roll,
-                    plots.fig8_rotation,
-                    plots.fig9_altitude,
-                    plots.fig10_rotors,
-                    plots.fig11_inputs,
-                    plots.flip_gif,
-                )
-            ]
-    return paths
+            figures = (
+                plots.fig7_roll,
+                plots.fig8_rotation,
+                plots.fig9_altitude,
+                plots.fig10_rotors,
+                plots.fig11_inputs,
+                plots.flip_gif,
+            )
+        tasks += [(f, r.trajectory, label, folder) for f in figures]
+    paths = [plots.comparison_chart(summary, folder)]
+    if workers > 1 and len(tasks) > 1:
+        import multiprocessing as mp
+
+        with mp.get_context("fork").Pool(workers) as pool:
+            return paths + pool.map(_draw, tasks)
+    return paths + [_draw(t) for t in tasks]
+
+
+def _draw(task: tuple[Any, Any, str, Path]) -> Path:
+    figure, trajectory, label, folder = task
+    return figure(trajectory, label, folder)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
     one_torch_thread()  # one decision at a time: more torch threads only add overhead
-    jobs = [
-        Job(c, s, seed, args.plant)
-        for s in args.scenarios
-        for c in args.controllers
-        for seed in range(args.episodes or SCENARIOS[s].episodes)
-    ]
+    cells = make_cells(args.controllers, args.scenarios, args.plant, args.episodes)
+    total = sum(len(c.seeds) for c in cells)
     from rich.progress import track
 
     def progress(stream: Any, total: int) -> Any:
@@ -285,12 +321,12 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     complete = True
     try:
-        results = run_jobs(jobs, args.workers, progress)
+        results = run_cells(cells, args.workers, progress, args.backend, args.ray_address)
     except (FileNotFoundError, ValueError) as exc:
         print(f"quad-evaluate: {exc}", file=sys.stderr)
         return 2
     except Interrupted as stop:  # keep the cells whose every episode finished
-        results, complete = finished_cells(stop.results, jobs), False
+        results, complete = finished_cells(stop.results, cells), False
         print(f"quad-evaluate: interrupted; writing the {len(results)} episodes of the "
               "finished cells as an incomplete run", file=sys.stderr)  # fmt: skip
     folder = Path(args.output)
@@ -299,13 +335,16 @@ def main(argv: list[str] | None = None) -> int:
         "scenarios": args.scenarios,
         "plant": args.plant,
         "episodes": args.episodes,
+        "backend": args.backend,
         "command": "python -m evaluate " + " ".join(sys.argv[1:] if argv is None else argv),
         "complete": complete,
     }
     summary = summarise(results)
     with staging(folder) as tmp:  # one complete run replaces the folder, or nothing does
         write_outputs(results, summary, tmp, config)
-        paths = [] if args.no_plots or not results else write_plots(results, summary, tmp)
+        paths = (
+            [] if args.no_plots or not results else write_plots(results, summary, tmp, args.workers)
+        )
         if results:
             head, rows, verdicts = table_rows(summary)
             write_report(head, rows, verdicts, paths, tmp, config)
@@ -316,16 +355,17 @@ def main(argv: list[str] | None = None) -> int:
     mark = "" if complete else ", INCOMPLETE"
     print(
         f"report.html, metrics.json and metrics.csv in {folder}/ "
-        f"({time.perf_counter() - t0:.0f} s, {len(results)} of {len(jobs)} episodes{mark})"
+        f"({time.perf_counter() - t0:.0f} s, {len(results)} of {total} episodes{mark})"
     )
     return 0 if complete else 130
 
 
-def finished_cells(results: list[Result], jobs: list[Job]) -> list[Result]:
-    """The results of the (scenario, controller) cells all of whose jobs finished."""
+def finished_cells(results: list[Result], cells: list[Cell]) -> list[Result]:
+    """The results of the (scenario, controller) cells all of whose episodes finished."""
     wanted: dict[tuple[str, str], int] = {}
-    for j in jobs:
-        wanted[(j.scenario, j.controller)] = wanted.get((j.scenario, j.controller), 0) + 1
+    for c in cells:
+        key = (c.scenario, c.controller)
+        wanted[key] = wanted.get(key, 0) + len(c.seeds)
     done: dict[tuple[str, str], int] = {}
     for r in results:
         key = (r.job.scenario, r.job.controller)

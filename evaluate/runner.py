@@ -1,9 +1,8 @@
-"""Running controllers on scenarios: one seeded episode at a time, in parallel if asked."""
+"""Running controllers on scenarios: each cell's seeded episodes flown together, in parallel if asked."""
 
 from __future__ import annotations
 
 import multiprocessing as mp
-import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, replace
 from typing import Any
@@ -14,6 +13,7 @@ import numpy as np
 import controllers
 import quad_env  # noqa: F401  (registers the ids)
 from evaluate.metrics import Trajectory, episode_metrics
+from evaluate.rollout import rollout
 from evaluate.scenarios import SCENARIOS, Scenario
 from quad_env import QuadrotorParams
 from quad_env.planner import physical_limits, shortest_at_rest
@@ -24,17 +24,53 @@ SHIPPED = {name: controllers.shipped_path(name) for name in controllers.SHIPPED}
 
 @dataclass(frozen=True)
 class Job:
+    """One episode: which controller, scenario, seed and plant."""
+
     controller: str
     scenario: str
     seed: int
     plant: str
 
 
+@dataclass(frozen=True)
+class Cell:
+    """Episodes of one (scenario, controller) flown together in one vector env."""
+
+    controller: str
+    scenario: str
+    seeds: tuple[int, ...]
+    plant: str
+
+    def jobs(self) -> list[Job]:
+        """Its episodes, in the order of ``seeds``."""
+        return [Job(self.controller, self.scenario, s, self.plant) for s in self.seeds]
+
+
 @dataclass
 class Result:
     job: Job
     metrics: dict[str, float]
-    trajectory: Trajectory
+    trajectory: Trajectory | None
+    """Kept for the first episode of each cell only (the figures use it); None otherwise."""
+
+
+#: Most episodes flown in one batch (a cell of more is split; the duration search is not).
+BATCH = 250
+
+
+def make_cells(
+    controllers: list[str], scenarios: list[str], plant: str, episodes: int | None
+) -> list[Cell]:
+    """The cells of a run: every (scenario, controller), its seeds 0 … N − 1 in batches."""
+    out = []
+    for s in scenarios:
+        sc = SCENARIOS[s]
+        n = episodes or sc.episodes
+        size = n if sc.search_duration else BATCH
+        for c in controllers:
+            for lo in range(0, n, size):
+                out.append(Cell(c, s, tuple(range(lo, min(n, lo + size))), plant))
+    return out
 
 
 _CACHE: dict[tuple[str, str, Any], Any] = {}
@@ -52,64 +88,48 @@ def _controller(name: str, plant: str, scenario: Scenario) -> Any:
     return _CACHE[key]
 
 
-def run_job(job: Job) -> Result:
-    """One episode (or, for a duration search, the bisection's episodes)."""
-    sc = SCENARIOS[job.scenario]
+def run_cell(cell: Cell) -> list[Result]:
+    """The cell's episodes (for a duration search, those of the shortest completed duration)."""
+    sc = SCENARIOS[cell.scenario]
     if sc.search_duration:
-        return shortest_flip(job)
-    return run_episode(job, sc)
+        return shortest_flip(cell, sc)
+    return fly(cell, sc)
 
 
-def run_episode(job: Job, sc: Scenario) -> Result:
-    """One episode; the controller is given the nominal vehicle, the env maybe another."""
-    kwargs = dict(sc.env_kwargs)
-    if sc.max_episode_steps:
-        kwargs["max_episode_steps"] = sc.max_episode_steps
-    elif sc.flip_duration is not None:  # the flip, then 1.5 s to settle
-        kwargs["max_episode_steps"] = max(300, round((0.5 + sc.flip_duration + 1.5) / 0.01))
-    env = gym.make(sc.env_id, plant=job.plant, **kwargs)
-    ctrl = _controller(job.controller, job.plant, sc)
-    obs, info = env.reset(seed=job.seed, options={"state": sc.initial_state(job.seed)})
-    ctrl.reset()
-    z_start = float(info["state"][2])
-    log: dict[str, list] = {k: [] for k in ("t", "state", "q_ref", "z_ref", "action", "us")}
-    failed, done = False, False
-    while not done:
-        t0 = time.perf_counter_ns()
-        action, _ = ctrl.predict(obs)
-        log["us"].append((time.perf_counter_ns() - t0) / 1e3)
-        obs, _, term, trunc, info = env.step(action)
-        log["t"].append(info["t"])
-        log["state"].append(info["state"])
-        log["q_ref"].append(info["reference"]["q"])
-        log["z_ref"].append(info["reference"]["z"])
-        log["action"].append(np.asarray(action, dtype=float))
-        failed = failed or bool(info["crashed"] or info["diverged"])
-        done = term or trunc
-    tr = Trajectory(
-        t=np.array(log["t"]),
-        state=np.array(log["state"]),
-        q_ref=np.array(log["q_ref"]),
-        z_ref=np.array(log["z_ref"]),
-        action=np.array(log["action"]),
-        decision_us=np.array(log["us"]),
-        failed=failed,
-        z_start=z_start,
-        omega_max=env.unwrapped.params.omega_max,  # type: ignore[attr-defined]
+def fly(cell: Cell, sc: Scenario) -> list[Result]:
+    """Every episode of the cell at once; the controller is given the nominal vehicle, the
+    env maybe others."""
+    env = gym.make_vec(
+        sc.env_id,
+        num_envs=len(cell.seeds),
+        vectorization_mode="vector_entry_point",
+        plant=cell.plant,
+        max_episode_steps=sc.episode_steps,
+        **sc.env_kwargs,
     )
-    settle_from = sc.flip_end if sc.flip_axis else 2.0
-    metrics = episode_metrics(tr, sc.flip_axis, sc.n_flips, settle_from)
+    ctrl = _controller(cell.controller, cell.plant, sc)
+    states = [sc.initial_state(seed) for seed in cell.seeds]
+    trajectories = rollout(env, ctrl, cell.seeds, states)
+    return [
+        Result(job, episode_result(sc, cell.plant, tr), tr if i == 0 else None)
+        for i, (job, tr) in enumerate(zip(cell.jobs(), trajectories, strict=True))
+    ]
+
+
+def episode_result(sc: Scenario, plant: str, tr: Trajectory) -> dict[str, float]:
+    """The metrics of one episode of scenario ``sc``."""
+    metrics = episode_metrics(tr, sc.flip_axis, sc.n_flips, sc.flip_end)
     if sc.flip_duration is not None:
         # the limits are known for the paper's vehicle in still air only
         paper = sc.vehicle == QuadrotorParams() and "wind" not in sc.env_kwargs
-        limit = flip_limit(sc.flip_axis or "x", job.plant) if paper else float("nan")
+        limit = flip_limit(sc.flip_axis or "x", plant) if paper else float("nan")
         metrics["flip_duration_s"] = sc.flip_duration
         metrics["limit_s"] = limit
         metrics["duration_over_limit"] = sc.flip_duration / limit
         # a roll that ends at rest need lose nothing from 0.3607 s on; below, no number is known
         rolls_at_rest = paper and sc.flip_axis == "x" and sc.flip_duration >= ZERO_LOSS_FROM
         metrics["limit_altitude_loss_m"] = 0.0 if rolls_at_rest else float("nan")
-    return Result(job, metrics, tr)
+    return metrics
 
 
 #: Roll flips that end at rest need lose no altitude from this duration on (physical limit).
@@ -126,42 +146,44 @@ def flip_limit(axis: str, plant: str) -> float:
     return float(limits["instant_rotors_end_at_rest_s"])
 
 
-def shortest_flip(job: Job, upper: float = 1.5, iterations: int = 7) -> Result:
-    """Bisection on the planned flip's duration: the shortest one the controller completes.
+def shortest_flip(cell: Cell, sc: Scenario, upper: float = 1.5, iterations: int = 7):
+    """Bisection on the planned flip's duration: the shortest one the controller completes
+    on every seed of the cell (the episodes of that duration are returned).
 
     Only plans that end at rest are tried (from :func:`quad_env.planner.shortest_at_rest` up),
     like the physical limit they are compared with.
     """
-    sc = SCENARIOS[job.scenario]
     lower = shortest_at_rest(sc.flip_axis or "x", sc.n_flips)
 
-    def attempt(duration: float) -> Result:
+    def attempt(duration: float) -> list[Result]:
         trial = replace(
-            sc,
-            env_kwargs={**sc.env_kwargs, "flip_duration": duration},
-            flip_end=0.5 + duration,
-            search_duration=False,
+            sc, env_kwargs={**sc.env_kwargs, "flip_duration": duration}, search_duration=False
         )
-        return run_episode(job, trial)
+        return fly(cell, trial)
+
+    def completed(results: list[Result]) -> bool:
+        return all(r.metrics["success"] for r in results)
 
     best = attempt(upper)
-    if not best.metrics["success"]:  # not even the longest: no shortest flip to report
-        for key in ("shortest_flip_s", "flip_duration_s", "duration_over_limit"):
-            best.metrics[key] = float("inf")
+    if not completed(best):  # not even the longest: no shortest flip to report
+        for r in best:
+            for key in ("shortest_flip_s", "flip_duration_s", "duration_over_limit"):
+                r.metrics[key] = float("inf")
         return best
     low, high = lower, upper
     first = attempt(lower)
-    if first.metrics["success"]:
+    if completed(first):
         best, high = first, lower
     else:
         for _ in range(iterations):
             mid = 0.5 * (low + high)
             res = attempt(mid)
-            if res.metrics["success"]:
+            if completed(res):
                 best, high = res, mid
             else:
                 low = mid
-    best.metrics["shortest_flip_s"] = high
+    for r in best:
+        r.metrics["shortest_flip_s"] = high
     return best
 
 
@@ -183,24 +205,57 @@ class Interrupted(Exception):
         self.results = results
 
 
-def run_jobs(
-    jobs: list[Job],
+#: Relative cost of one decision, for ordering the cells (the rest count 1).
+DECISION_COST = {"tabulated": 10.0}
+
+
+def cost(cell: Cell) -> float:
+    """A rough cost of flying the cell: decisions × the controller's relative cost."""
+    sc = SCENARIOS[cell.scenario]
+    search = 8 if sc.search_duration else 1
+    return len(cell.seeds) * sc.episode_steps * search * DECISION_COST.get(cell.controller, 1.0)
+
+
+def run_cells(
+    cells: list[Cell],
     workers: int = 1,
     progress: Callable[[Iterable[Result], int], Iterable[Result]] | None = None,
+    backend: str = "local",
+    ray_address: str | None = None,
 ) -> list[Result]:
-    """Every job, in order; ``workers`` > 1 runs them in as many processes.
+    """Every cell's episodes, in the order of the cells; ``workers`` > 1 runs the cells in as
+    many processes (the costliest first, so the workers finish together),
+    ``backend="ray"`` as Ray tasks (see :mod:`evaluate.distributed`).
 
     A KeyboardInterrupt becomes :class:`Interrupted` with the results finished so far.
     """
-    results: list[Result] = []
-    try:
-        if workers <= 1:
-            stream: Iterable[Result] = (run_job(j) for j in jobs)
-            results.extend(progress(stream, len(jobs)) if progress else stream)
+    total = sum(len(c.seeds) for c in cells)
+    done: dict[int, list[Result]] = {}
+
+    def batches() -> Iterable[tuple[int, list[Result]]]:
+        if backend == "ray":
+            from evaluate.distributed import ray_map
+
+            yield from enumerate(ray_map(run_cell, cells, ray_address))
+        elif workers <= 1:
+            yield from ((i, run_cell(c)) for i, c in enumerate(cells))
         else:
+            order = sorted(range(len(cells)), key=lambda i: -cost(cells[i]))
             with mp.get_context("fork").Pool(workers, initializer=one_torch_thread) as pool:
-                stream = pool.imap(run_job, jobs)
-                results.extend(progress(stream, len(jobs)) if progress else stream)
+                yield from pool.imap_unordered(_indexed, [(i, cells[i]) for i in order])
+
+    def stream() -> Iterable[Result]:
+        for i, batch in batches():
+            done[i] = batch
+            yield from batch
+
+    try:
+        for _ in progress(stream(), total) if progress else stream():
+            pass
     except KeyboardInterrupt:
-        raise Interrupted(results) from None
-    return results
+        raise Interrupted([r for i in sorted(done) for r in done[i]]) from None
+    return [r for i in sorted(done) for r in done[i]]
+
+
+def _indexed(item: tuple[int, Cell]) -> tuple[int, list[Result]]:
+    return item[0], run_cell(item[1])

@@ -10,12 +10,15 @@ chosen by ``--plant`` (``full`` by default).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
-from quad_env import QuadrotorParams, VehicleRandomization, dynamics, rotations
+from quad_env import TS, QuadrotorParams, VehicleRandomization, dynamics, rotations
+from quad_env.envs.flip import FlipTask
 from quad_env.plant import coerce_params
 
 
@@ -62,28 +65,60 @@ ROBUST_ENV = {
 
 @dataclass(frozen=True)
 class Scenario:
-    """One configuration of a task, run for several seeds."""
+    """One configuration of a task, run for many seeds.
+
+    The flip's axis, turns, duration and end, and the episode length, are read from the task
+    the env builds from ``env_kwargs`` (never restated here).
+    """
 
     name: str
     description: str
     env_id: str
     env_kwargs: dict[str, Any] = field(default_factory=dict)
-    max_episode_steps: int | None = None
-    episodes: int = 3
+    episodes: int = 100
     """Episodes (seeds 0 … episodes − 1) when ``--episodes`` is not given."""
-    flip_axis: str | None = None
-    n_flips: int = 0
-    flip_end: float = 0.0
-    """End time of the reference motion, s (settling time counts from here)."""
     search_duration: bool = False
-    """Bisect the planned flip duration for the shortest one each controller completes."""
+    """Bisect the planned flip duration for the shortest one every seed completes."""
+
+    @functools.cached_property
+    def _task(self) -> tuple[Any, int]:
+        env = gym.make(self.env_id, **self.env_kwargs)
+        return env.unwrapped.task, int(env.spec.max_episode_steps)  # type: ignore[union-attr]
+
+    @property
+    def flip_axis(self) -> str | None:
+        """The flip's body axis ("x" or "y"), None for a task without a flip."""
+        task = self._task[0]
+        return task.axis_choices[0] if isinstance(task, FlipTask) else None
+
+    @property
+    def n_flips(self) -> int:
+        """Full turns of the flip (0 without one)."""
+        task = self._task[0]
+        return int(task.flip_choices[0]) if isinstance(task, FlipTask) else 0
 
     @property
     def flip_duration(self) -> float | None:
         """Duration of the flip, s (None for tracking)."""
+        task = self._task[0]
+        return float(task.duration_range[0]) if isinstance(task, FlipTask) else None
+
+    @property
+    def flip_end(self) -> float:
+        """End time of the reference motion, s (settling time counts from here; 2 s when
+        there is no flip, the tracking's start-up)."""
+        task = self._task[0]
+        if not isinstance(task, FlipTask):
+            return 2.0
+        return float(task.flip_start + task.duration_range[0])
+
+    @property
+    def episode_steps(self) -> int:
+        """Steps per episode: the id's time limit, or the flip and then 1.5 s to settle."""
+        steps = self._task[1]
         if self.flip_axis is None:
-            return None
-        return float(self.env_kwargs.get("flip_duration", 1.0))
+            return steps
+        return max(steps, round((self.flip_end + SETTLE_AFTER_FLIP) / TS))
 
     @property
     def vehicle(self) -> QuadrotorParams:
@@ -103,6 +138,8 @@ class Scenario:
 
 
 _FLIP = "quad_env/Flip-v1"
+#: Seconds an episode goes on after the flip (to settle).
+SETTLE_AFTER_FLIP = 1.5
 
 SCENARIOS: dict[str, Scenario] = {
     s.name: s
@@ -116,37 +153,24 @@ SCENARIOS: dict[str, Scenario] = {
             "paper-flip",
             "paper test 2: one 360° roll in 1 s at 2.5 m",
             _FLIP,
-            flip_axis="x",
-            n_flips=1,
-            flip_end=1.5,
         ),
         Scenario(
             "fast-flip",
             "one 360° roll in 0.6 s",
             _FLIP,
             {"flip_duration": 0.6},
-            flip_axis="x",
-            n_flips=1,
-            flip_end=1.1,
         ),
         Scenario(
             "pitch-flip",
             "one 360° pitch in 1 s",
             _FLIP,
             {"axis": "y"},
-            flip_axis="y",
-            n_flips=1,
-            flip_end=1.5,
         ),
         Scenario(
             "double-flip",
             "two 360° rolls in 1.5 s",
             _FLIP,
             {"n_flips": 2, "flip_duration": 1.5},
-            max_episode_steps=350,
-            flip_axis="x",
-            n_flips=2,
-            flip_end=2.0,
         ),
         Scenario(
             "planned-flip",
@@ -154,29 +178,19 @@ SCENARIOS: dict[str, Scenario] = {
             "rotate, coast, stop, recover)",
             _FLIP,
             {"reference": "planned"},
-            flip_axis="x",
-            n_flips=1,
-            flip_end=1.5,
         ),
         Scenario(
             "planned-fast-flip",
             "one 360° roll in 0.5 s along the planned manoeuvre",
             _FLIP,
             {"reference": "planned", "flip_duration": 0.5},
-            flip_axis="x",
-            n_flips=1,
-            flip_end=1.0,
         ),
         Scenario(
             "limit-flip",
-            "the shortest planned 360° roll each controller completes (bisection on the "
-            "duration, seed 0)",
+            "the shortest planned 360° roll each controller completes on every seed "
+            "(bisection on the duration)",
             _FLIP,
             {"reference": "planned"},
-            episodes=1,
-            flip_axis="x",
-            n_flips=1,
-            flip_end=1.5,
             search_duration=True,
         ),
         Scenario(
@@ -191,18 +205,12 @@ SCENARIOS: dict[str, Scenario] = {
             "the planned 1 s roll in a 5 m/s wind with moderate Dryden turbulence",
             _FLIP,
             {"params": DRAG_VEHICLE, "wind": GUSTS, "reference": "planned"},
-            flip_axis="x",
-            n_flips=1,
-            flip_end=1.5,
         ),
         Scenario(
             "crazyflie-planned-flip",
             "the planned 1 s roll on a Crazyflie 2.x (Förster 2015; motor τ 0.072 s)",
             _FLIP,
             {"params": "crazyflie", "reference": "planned"},
-            flip_axis="x",
-            n_flips=1,
-            flip_end=1.5,
         ),
         Scenario(
             "robust-flip",
@@ -211,10 +219,7 @@ SCENARIOS: dict[str, Scenario] = {
             "with light turbulence, 0–1 step of sensor and of actuator latency",
             _FLIP,
             dict(ROBUST_ENV),
-            episodes=10,
-            flip_axis="x",
-            n_flips=1,
-            flip_end=1.5,
+            episodes=1000,
         ),
         Scenario(
             "robust-planned-flip",
@@ -222,10 +227,7 @@ SCENARIOS: dict[str, Scenario] = {
             "for the nominal vehicle)",
             _FLIP,
             {**ROBUST_ENV, "reference": "planned"},
-            episodes=10,
-            flip_axis="x",
-            n_flips=1,
-            flip_end=1.5,
+            episodes=1000,
         ),
     )
 }

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from evaluate.__main__ import main
-from evaluate.runner import Job, run_job
+from evaluate.runner import Cell, run_cell
 
 SMALL = ["--controllers", "geometric", "hover", "--scenarios", "paper-flip", "--episodes", "2"]
 
@@ -62,15 +62,15 @@ def test_constant_action_controller_is_reported_failing(tmp_path):
 
 
 def test_same_seeds_give_the_same_metrics():
-    a = run_job(Job("tabulated", "robust-flip", 3, "full")).metrics
-    b = run_job(Job("tabulated", "robust-flip", 3, "full")).metrics
+    a = run_cell(Cell("tabulated", "robust-flip", (3,), "full"))[0].metrics
+    b = run_cell(Cell("tabulated", "robust-flip", (3,), "full"))[0].metrics
     for key in a:
         if not key.startswith("decision"):
             assert a[key] == b[key] or (np.isnan(a[key]) and np.isnan(b[key])), key
 
 
 def test_parallel_workers_give_the_same_metrics(tmp_path):
-    main([*SMALL, "--output", str(tmp_path / "one"), "--no-plots"])
+    main([*SMALL, "--output", str(tmp_path / "one"), "--no-plots", "--workers", "1"])
     main([*SMALL, "--output", str(tmp_path / "two"), "--no-plots", "--workers", "2"])
     one = json.loads((tmp_path / "one" / "metrics.json").read_text())["episodes"]
     two = json.loads((tmp_path / "two" / "metrics.json").read_text())["episodes"]
@@ -129,13 +129,15 @@ def test_missing_model_file_says_how_to_train(tmp_path, capsys):
 def test_limit_flip_bisects_to_a_completed_planned_flip():
     from quad_env.planner import shortest_at_rest
 
-    res = run_job(Job("geometric", "limit-flip", 0, "full"))
-    assert res.metrics["success"] == 1.0
-    assert shortest_at_rest("x") - 1e-9 <= res.metrics["shortest_flip_s"] <= 1.5
-    assert res.metrics["flip_duration_s"] == pytest.approx(res.metrics["shortest_flip_s"])
-    assert res.metrics["duration_over_limit"] == pytest.approx(
-        res.metrics["flip_duration_s"] / 0.39444
-    )
+    results = run_cell(Cell("geometric", "limit-flip", (0, 1, 2), "full"))
+    assert len(results) == 3
+    for res in results:  # every seed completes the shortest duration found
+        assert res.metrics["success"] == 1.0
+        assert shortest_at_rest("x") - 1e-9 <= res.metrics["shortest_flip_s"] <= 1.5
+        assert res.metrics["flip_duration_s"] == pytest.approx(res.metrics["shortest_flip_s"])
+        assert res.metrics["duration_over_limit"] == pytest.approx(
+            res.metrics["flip_duration_s"] / 0.39444
+        )
 
 
 def test_strict_json_and_output_checked_before_any_episode(tmp_path, capsys):
@@ -166,17 +168,17 @@ def test_a_second_run_replaces_the_first_whole_and_an_interrupt_keeps_finished_c
     assert not (out / "geometric_fig7_roll.png").exists()  # no figure of the old run left
     assert sorted(p.name for p in out.iterdir()) == ["metrics.csv", "metrics.json", "report.html"]
 
-    real = runner.run_job
+    real = runner.run_cell
     calls = []
 
-    def stop_at_third(job):
-        calls.append(job)
-        if len(calls) == 3:
+    def stop_at_second(cell):  # the geometric cell finishes, the hover cell is interrupted
+        calls.append(cell)
+        if len(calls) == 2:
             raise KeyboardInterrupt
-        return real(job)
+        return real(cell)
 
-    monkeypatch.setattr(runner, "run_job", stop_at_third)
-    assert cli.main([*SMALL, "--output", str(out), "--no-plots"]) == 130
+    monkeypatch.setattr(runner, "run_cell", stop_at_second)
+    assert cli.main([*SMALL, "--output", str(out), "--no-plots", "--workers", "1"]) == 130
     data = json.loads((out / "metrics.json").read_text())
     assert data["config"]["complete"] is False
     assert {ep["controller"] for ep in data["episodes"]} == {"geometric"}  # hover unfinished
@@ -187,3 +189,53 @@ def test_a_second_run_replaces_the_first_whole_and_an_interrupt_keeps_finished_c
     with pytest.raises(SystemExit):
         main([*SMALL, "--output", str(other)])
     assert "not an earlier run" in capsys.readouterr().err and (other / "notes.txt").exists()
+
+
+@pytest.mark.parametrize("controller", ["tabulated", "geometric", "pid", "ppo"])
+def test_batched_episodes_are_the_episodes_flown_one_by_one(controller):
+    """A cell's episodes flown together in one vector env, the controller deciding for the
+    batch, equal the same seeds flown one at a time in a single env: every logged array
+    and every metric but the decision time, bit for bit. The policy network is the one
+    exception: torch's matrix products round differently for a batch than for one row, so
+    PPO's episodes agree to that rounding (success identical, metrics to 1e-4)."""
+    import gymnasium as gym
+
+    from evaluate.rollout import rollout
+    from evaluate.runner import _controller, episode_result
+    from evaluate.scenarios import SCENARIOS
+
+    sc = SCENARIOS["robust-planned-flip"]
+    seeds = (4, 5, 6)
+    batched = run_cell(Cell(controller, sc.name, seeds, "full"))
+    env = gym.make(sc.env_id, max_episode_steps=sc.episode_steps, **sc.env_kwargs)
+    ctrl = _controller(controller, "full", sc)
+    alone = rollout(env, ctrl, seeds, [sc.initial_state(s) for s in seeds])
+    assert batched[0].trajectory is not None
+    exact = controller != "ppo"
+    if exact:
+        np.testing.assert_array_equal(batched[0].trajectory.state, alone[0].state)
+    for res, tr in zip(batched, alone, strict=True):
+        m = episode_result(sc, "full", tr)
+        assert res.metrics["success"] == m["success"]
+        for key, value in res.metrics.items():
+            if key.startswith("decision") or (np.isnan(value) and np.isnan(m[key])):
+                continue
+            if exact:
+                assert value == m[key], key
+            else:
+                assert value == pytest.approx(m[key], rel=1e-4, abs=1e-6), key
+
+
+def test_ray_backend_gives_the_local_results(tmp_path):
+    """--backend ray (a local Ray on the loopback) returns what the local run returns."""
+    pytest.importorskip("ray")
+    argv = ["--controllers", "pid", "--scenarios", "paper-flip", "fast-flip", "--episodes", "3"]
+    assert main([*argv, "--output", str(tmp_path / "local"), "--no-plots"]) == 0
+    assert main([*argv, "--output", str(tmp_path / "ray"), "--no-plots", "--backend", "ray"]) == 0
+    local = json.loads((tmp_path / "local" / "metrics.json").read_text())["episodes"]
+    remote = json.loads((tmp_path / "ray" / "metrics.json").read_text())["episodes"]
+    assert len(local) == len(remote) == 6
+    for a, b in zip(local, remote, strict=True):
+        assert {k: v for k, v in a.items() if not k.startswith("decision")} == {
+            k: v for k, v in b.items() if not k.startswith("decision")
+        }

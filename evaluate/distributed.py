@@ -1,0 +1,63 @@
+"""The Ray backend of evaluate: each (scenario, controller, seed range) cell as one Ray task.
+
+``--backend ray`` connects to the cluster at ``--ray-address`` (or ``$RAY_ADDRESS``); without
+either it starts a local Ray instance on this machine's loopback. Every task flies its cell
+exactly as a local run would (same seeds, same code), so the results are identical; they
+come back in the order of the cells. Every node needs this project installed (``pip install
+-e .`` in the same environment, or a Ray ``runtime_env``), as the tasks import it.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterator
+from typing import Any
+
+
+def import_ray() -> Any:
+    """The ``ray`` module, or one ``ImportError`` that says how to install it."""
+    try:
+        import ray
+    except ImportError:
+        raise ImportError(
+            "--backend ray needs Ray: `make setup` installs it (or pip install -e '.[ray]')"
+        ) from None
+    return ray
+
+
+def connect(address: str | None) -> Any:
+    """Ray, initialised: the cluster at ``address`` / ``$RAY_ADDRESS``, else a local one."""
+    ray = import_ray()
+    if not ray.is_initialized():
+        address = address or os.environ.get("RAY_ADDRESS") or None
+        if address is None:  # a local instance, reachable from this machine only
+            ray.init(
+                include_dashboard=False,
+                log_to_driver=False,
+                configure_logging=False,
+                _node_ip_address="127.0.0.1",
+            )
+        else:
+            ray.init(address=address, log_to_driver=False, configure_logging=False)
+    return ray
+
+
+def ray_map(fn: Callable[[Any], Any], items: list[Any], address: str | None) -> Iterator[Any]:
+    """``fn(item)`` for every item as Ray tasks (one CPU each), yielded in order."""
+    ray = connect(address)
+    task = ray.remote(num_cpus=1)(_call)
+    futures = [task.remote(fn, item) for item in items]
+    try:
+        for f in futures:
+            yield ray.get(f)
+    except BaseException:
+        for f in futures:
+            ray.cancel(f, force=True)
+        raise
+
+
+def _call(fn: Callable[[Any], Any], item: Any) -> Any:
+    from evaluate.runner import one_torch_thread
+
+    one_torch_thread()
+    return fn(item)
