@@ -1,4 +1,4 @@
-"""Running controllers on scenarios: each cell's seeded episodes flown together, in parallel if asked."""
+"""Running controllers on scenarios: each cell's seeded episodes flown together, in parallel."""
 
 from __future__ import annotations
 
@@ -8,7 +8,6 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import gymnasium as gym
-import numpy as np
 
 import controllers
 import quad_env  # noqa: F401  (registers the ids)

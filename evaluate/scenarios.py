@@ -83,7 +83,8 @@ class Scenario:
     @functools.cached_property
     def _task(self) -> tuple[Any, int]:
         env = gym.make(self.env_id, **self.env_kwargs)
-        return env.unwrapped.task, int(env.spec.max_episode_steps)  # type: ignore[union-attr]
+        steps = env.spec.max_episode_steps if env.spec is not None else None
+        return env.unwrapped.task, int(steps or 0)  # type: ignore[attr-defined]
 
     @property
     def flip_axis(self) -> str | None:

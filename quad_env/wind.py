@@ -40,8 +40,8 @@ from typing import Any
 import numpy as np
 
 from quad_env.jit import njit
-from quad_env.prng import normal
 from quad_env.params import QuadrotorParams
+from quad_env.prng import normal
 from quad_env.task import check_number, coerce_config
 
 #: W20 (wind speed at 20 ft) of the MIL-F-8785C intensity levels, m/s (15, 30, 45 knots).
