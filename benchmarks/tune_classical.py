@@ -19,6 +19,7 @@ import numpy as np
 import controllers
 from controllers.geometric import GeometricGains
 from controllers.pid import PIDGains
+from evaluate.rollout import rollout
 from quad_env import rotations
 
 FREQUENCIES = (4.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0, 25.0, 30.0, 40.0)
@@ -29,18 +30,10 @@ def score(name: str, plant: str, omega_n: float) -> tuple[float, bool, float]:
     """(RMS error after 2 s in degrees, crashed, fraction of steps with a rotor at a limit)."""
     env = gym.make("quad_env/AttitudeTracking-v1", plant=plant)
     ctrl = controllers.make(name, env, gains=GAINS[name](natural_frequency=omega_n, damping=0.9))
-    obs, _ = env.reset(seed=0)
-    ctrl.reset()
-    errors, at_limit, crashed = [], 0, False
-    for k in range(1000):
-        action, _ = ctrl.predict(obs)
-        at_limit += bool(np.any(np.abs(action) >= 0.999))
-        obs, _, term, _, info = env.step(action)
-        if k >= 200:
-            errors.append(rotations.geodesic_angle(info["state"][6:10], info["reference"]["q"]))
-        if term:
-            crashed = True
-            break
+    (tr,) = rollout(env, ctrl, [0])
+    crashed = len(tr.t) < 1000  # the episode ended (crashed or diverged) before its 10 s
+    at_limit = int(np.sum(np.any(np.abs(tr.action) >= 0.999, axis=1)))
+    errors = list(rotations.geodesic_angle(tr.state[200:, 6:10], tr.q_ref[200:]))
     rms = float(np.degrees(np.sqrt(np.mean(np.square(errors))))) if errors else float("inf")
     return rms, crashed, at_limit / 1000
 

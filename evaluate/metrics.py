@@ -81,6 +81,8 @@ class Trajectory:
     failed: bool  # crashed or diverged
     z_start: float
     omega_max: float
+    reward: np.ndarray | None = None  # (T,) the env's reward of each step
+    task_params: np.ndarray | None = None  # the episode's task parameters (e.g. flip axis)
 
 
 def episode_metrics(

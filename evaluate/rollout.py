@@ -88,20 +88,24 @@ def _batch_rollout(env: Any, controller: Any, seeds: list[int], states: Any) -> 
     n = len(seeds)
     options = None if states is None else {"state": np.asarray(states, dtype=float)}
     obs, info = env.reset(seed=seeds, options=options)
-    controller.reset()
+    if hasattr(controller, "reset"):  # an SB3 model has none (and keeps no state)
+        controller.reset()
     z_start = np.array(info["state"][:, 2], dtype=float)
     omega_max = _omega_max(env)
     live = np.ones(n, dtype=bool)
     length = np.zeros(n, dtype=np.int64)
     failed = np.zeros(n, dtype=bool)
-    log: dict[str, list[np.ndarray]] = {k: [] for k in ("t", "state", "q_ref", "z_ref", "action")}
+    task_params = np.array(env.unwrapped._task_params, dtype=float)
+    keys = ("t", "state", "q_ref", "z_ref", "action", "reward")
+    log: dict[str, list[np.ndarray]] = {k: [] for k in keys}
     us: list[float] = []
     while live.any():
         t0 = time.perf_counter_ns()
         action, _ = controller.predict(obs)
         us.append((time.perf_counter_ns() - t0) / 1e3 / n)
         action = np.asarray(action, dtype=float).reshape(n, 4)
-        obs, _, term, trunc, info = env.step(action)
+        obs, reward, term, trunc, info = env.step(action)
+        log["reward"].append(np.asarray(reward, dtype=float))
         log["t"].append(np.asarray(info["t"], dtype=float))
         log["state"].append(np.asarray(info["state"], dtype=float))
         log["q_ref"].append(np.asarray(info["reference"]["q"], dtype=float))
@@ -123,6 +127,8 @@ def _batch_rollout(env: Any, controller: Any, seeds: list[int], states: Any) -> 
             failed=bool(failed[i]),
             z_start=float(z_start[i]),
             omega_max=omega_max,
+            reward=stacked["reward"][i, : length[i]],
+            task_params=task_params[i],
         )
         for i in range(n)
     ]

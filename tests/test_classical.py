@@ -11,6 +11,7 @@ import controllers
 from controllers.classical import AltitudeLoop, Measured
 from controllers.geometric import GeometricController, GeometricGains
 from controllers.mixer import Mixer
+from evaluate.rollout import rollout
 from quad_env import OBS, QuadrotorParams, dynamics, rotations
 
 P = QuadrotorParams()
@@ -54,17 +55,9 @@ def settle_time(env, ctrl, tol_deg=1.0):
     x0 = dynamics.hover_state(P)
     tilt = np.radians(30.0) / np.sqrt(2)
     x0[6:10] = rotations.quat_exp(np.array([tilt, tilt, 0.0]))  # 30° about a diagonal axis
-    obs, _ = env.reset(seed=0, options={"state": x0})
-    ctrl.reset()
-    errors = []
-    for _ in range(300):
-        action, _ = ctrl.predict(obs)
-        obs, _, term, _, info = env.step(action)
-        assert not term
-        errors.append(
-            np.degrees(rotations.geodesic_angle(info["state"][6:10], info["reference"]["q"]))
-        )
-    errors = np.array(errors)
+    (tr,) = rollout(env, ctrl, [0], [x0])
+    assert len(tr.t) == 300 and not tr.failed
+    errors = np.degrees(rotations.geodesic_angle(tr.state[:, 6:10], tr.q_ref))
     outside = np.flatnonzero(errors >= tol_deg)
     return (outside[-1] + 1) * 0.01 if outside.size else 0.0
 
@@ -83,14 +76,9 @@ def test_hover_from_30_degrees_settles_within_1_degree_in_under_1s(name, plant):
 def test_attitude_tracking_rms_after_2s(name, plant):
     env = gym.make("quad_env/AttitudeTracking-v1", plant=plant)
     ctrl = controllers.make(name, env)
-    obs, _ = env.reset(seed=0)
-    errs = []
-    for k in range(1000):
-        action, _ = ctrl.predict(obs)
-        obs, _, term, _, info = env.step(action)
-        assert not term
-        if k >= 200:
-            errs.append(rotations.geodesic_angle(info["state"][6:10], info["reference"]["q"]))
+    (tr,) = rollout(env, ctrl, [0])
+    assert len(tr.t) == 1000 and not tr.failed
+    errs = rotations.geodesic_angle(tr.state[200:, 6:10], tr.q_ref[200:])
     rms = np.degrees(np.sqrt(np.mean(np.square(errs))))
     print(f"{name} {plant}: RMS attitude error after 2 s = {rms:.4f} deg")
     # measured 0.0001–0.0002° (ideal) and 0.0004–0.0011° (full)
@@ -103,24 +91,17 @@ def test_flip_outcome_is_recorded(name, plant, record_property):
     """Whether each baseline completes the 1 s roll flip is measured, not asserted."""
     env = gym.make("quad_env/Flip-v1", plant=plant)
     ctrl = controllers.make(name, env)
-    obs, _ = env.reset(seed=0)
-    lowest_z_axis, failed = 1.0, False
-    done = False
-    while not done:
-        action, _ = ctrl.predict(obs)
-        assert np.all(np.isfinite(action)) and np.all(np.abs(action) <= 1)
-        obs, _, term, trunc, info = env.step(action)
-        lowest_z_axis = min(lowest_z_axis, rotations.body_z_axis(info["state"][6:10])[2])
-        failed = failed or info["crashed"] or info["diverged"]
-        done = term or trunc
-    final = np.degrees(rotations.geodesic_angle(info["state"][6:10], np.array([1.0, 0, 0, 0])))
-    completed = (not failed) and lowest_z_axis < -0.99 and final < 5.0
+    (tr,) = rollout(env, ctrl, [0])
+    assert np.all(np.isfinite(tr.action)) and np.all(np.abs(tr.action) <= 1)
+    lowest_z_axis = rotations.body_z_axis(tr.state[:, 6:10])[:, 2].min()
+    final = np.degrees(rotations.geodesic_angle(tr.state[-1, 6:10], np.array([1.0, 0, 0, 0])))
+    completed = (not tr.failed) and lowest_z_axis < -0.99 and final < 5.0
     record_property("flip_completed", completed)
     print(
         f"{name} {plant}: flip completed={completed}, final error {final:.2f} deg, "
-        f"final z {OBS.get(obs, 'pos')[2]:.2f} m"
+        f"final z {tr.state[-1, 2]:.2f} m"
     )
-    assert failed == (term and not trunc)  # a failure always ends the episode
+    assert tr.failed == (len(tr.t) < 300)  # a failure always ends the episode, early
 
 
 def test_geometric_torque_matches_the_linearised_law_for_small_errors():
@@ -153,11 +134,9 @@ def test_altitude_integral_removes_the_offset_of_a_heavier_true_vehicle(name):
     ends = {}
     for label, altitude in (("PD", AltitudeLoop(integral=0.0)), ("PID", AltitudeLoop())):
         ctrl = controllers.make(name, env, altitude=altitude)
-        obs, _ = env.reset(seed=0)
-        for _ in range(1000):
-            obs, _, term, _, info = env.step(ctrl.predict(obs)[0])
-            assert not term
-        ends[label] = 2.5 - info["state"][2]
+        (tr,) = rollout(env, ctrl, [0])
+        assert len(tr.t) == 1000
+        ends[label] = 2.5 - tr.state[-1, 2]
     # a PD loop settles where m_nom ω_z² e = Δm g: e = 0.2 · 9.81 / 2² = 0.49 m (closed form)
     assert ends["PD"] == pytest.approx(0.2 * 9.81 / 2.0**2, rel=0.05)
     assert abs(ends["PID"]) < 0.02  # 10 s after the start the integral has removed it
@@ -179,15 +158,9 @@ def test_geometric_recovers_from_inverted_where_lee_2010_cannot(rotvec, rates):
     x0[10:13] = rates
 
     def fly(ctrl):
-        obs, _ = env.reset(seed=0, options={"state": x0})
-        ctrl.reset()
-        for _ in range(300):
-            obs, _, term, _, info = env.step(ctrl.predict(obs)[0])
-            if term:
-                break
-        return term, np.degrees(
-            rotations.geodesic_angle(info["state"][6:10], info["reference"]["q"])
-        )
+        (tr,) = rollout(env, ctrl, [0], [x0])
+        ended = len(tr.t) < 300
+        return ended, np.degrees(rotations.geodesic_angle(tr.state[-1, 6:10], tr.q_ref[-1]))
 
     term, err = fly(controllers.make("geometric", env))
     assert not term and err < 1.0  # recovered (measured 0.00° after 3 s)
@@ -206,13 +179,10 @@ def test_recovery_from_inverted_brakes_in_time(name, rotvec):
     x0 = dynamics.hover_state(P, 10.0)
     x0[6:10] = rotations.quat_exp(np.array(rotvec))
     ctrl = controllers.make(name, env)
-    obs, _ = env.reset(seed=0, options={"state": x0})
-    lowest, errors = 10.0, []
-    for _ in range(300):
-        obs, _, term, _, info = env.step(ctrl.predict(obs)[0])
-        lowest = min(lowest, info["state"][2])
-        errors.append(rotations.geodesic_angle(info["state"][6:10], info["reference"]["q"]))
-    assert not term and np.degrees(errors[-1]) < 0.5
+    (tr,) = rollout(env, ctrl, [0], [x0])
+    lowest = tr.state[:, 2].min()
+    errors = rotations.geodesic_angle(tr.state[:, 6:10], tr.q_ref)
+    assert len(tr.t) == 300 and np.degrees(errors[-1]) < 0.5
     assert 10.0 - lowest < 2.6
     # it never swings back past 90° once it came within 30° of level
     first = np.argmax(np.degrees(errors) < 30.0)

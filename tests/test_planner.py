@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 import controllers
+from evaluate.rollout import rollout
 from quad_env import QuadrotorParams, rotations
 from quad_env.envs.flip import flip_completed
 from quad_env.planner import MARGIN, minimum_duration, physical_limits, plan_flip
@@ -81,16 +82,8 @@ def test_physical_limit_table_is_the_shared_one():
 def test_tabulated_planned_roll_flip_loses_little_altitude_on_the_full_plant(duration, max_loss):
     env = gym.make("quad_env/Flip-v1", plant="full", flip_duration=duration, reference="planned")
     ctrl = controllers.make("tabulated", env, progress=False)
-    obs, _ = env.reset(seed=0)
-    quats, z, failed, done = [], [], False, False
-    while not done:
-        action, _ = ctrl.predict(obs)
-        obs, _, term, trunc, info = env.step(action)
-        quats.append(info["state"][6:10])
-        z.append(info["state"][2])
-        failed = failed or info["crashed"] or info["diverged"]
-        done = term or trunc
-    loss = 2.5 - min(z)
+    (tr,) = rollout(env, ctrl, [0])
+    loss = 2.5 - tr.state[:, 2].min()
     print(f"planned {duration} s roll flip, tabulated, full plant: altitude loss {loss:.3f} m")
-    assert not failed and flip_completed(np.array(quats), "x", 1)
+    assert not tr.failed and flip_completed(tr.state[:, 6:10], "x", 1)
     assert loss <= max_loss

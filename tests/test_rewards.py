@@ -6,6 +6,7 @@ import pytest
 
 import controllers
 import quad_env
+from evaluate.rollout import rollout
 from quad_env import QuadrotorParams
 
 P = QuadrotorParams()
@@ -23,22 +24,9 @@ class Constant:
 
 
 def returns(env_id, ctrl):
-    """Undiscounted returns of SEEDS episodes of env_id with its default kwargs."""
-    venv = gym.make_vec(
-        env_id, num_envs=SEEDS, vectorization_mode="vector_entry_point", autoreset_mode="Disabled"
-    )
-    obs, _ = venv.reset(seed=0)
-    total, alive = np.zeros(SEEDS), np.ones(SEEDS, dtype=bool)
-    while alive.any():
-        action, _ = ctrl.predict(obs)
-        action = np.where(alive[:, None], action, P.hover_action)
-        obs, reward, term, trunc, _ = venv.step(action)
-        total += np.where(alive, reward, 0.0)
-        alive &= ~(term | trunc)
-        ended = term | trunc
-        if ended.any() and alive.any():  # restart the ended ones; their steps are not counted
-            venv.reset(options={"reset_mask": ended})
-    return total
+    """Undiscounted returns of SEEDS episodes (seeds 0 …) of env_id with its default kwargs."""
+    venv = gym.make_vec(env_id, num_envs=SEEDS, vectorization_mode="vector_entry_point")
+    return np.array([tr.reward.sum() for tr in rollout(venv, ctrl, range(SEEDS))])
 
 
 @pytest.mark.parametrize("env_id", list(quad_env.ENV_IDS))

@@ -6,6 +6,7 @@ import pytest
 
 import controllers
 import quad_env
+from evaluate.rollout import rollout
 from quad_env import QuadrotorParams, rotations
 from quad_env.planner import plan_flip
 
@@ -53,15 +54,10 @@ def test_every_controller_flies_the_crazyflie_end_to_end(name, tmp_path):
         extra = {"progress": False, "cache_dir": tmp_path} if name == "tabulated" else {}
         ctrl = controllers.make(name, env, **extra)
         assert ctrl.params == cf
-        obs, _ = env.reset(seed=0)
-        errors = []
-        while True:
-            obs, _, term, trunc, info = env.step(ctrl.predict(obs)[0])
-            errors.append(rotations.geodesic_angle(info["state"][6:10], info["reference"]["q"]))
-            if term or trunc:
-                break
-        assert not term, (env_id, info)
-        results[env_id] = (np.degrees(errors[-1]), abs(info["state"][2] - 2.5))
+        (tr,) = rollout(env, ctrl, [0])
+        assert len(tr.t) == env.spec.max_episode_steps and not tr.failed, env_id  # no early end
+        final = rotations.geodesic_angle(tr.state[-1, 6:10], tr.q_ref[-1])
+        results[env_id] = (np.degrees(final), abs(tr.state[-1, 2] - 2.5))
     # measured: final errors ≤ 1.21° (PID's planned flip), altitude within 0.099 m
     for final_deg, dz in results.values():
         assert final_deg < 4.0 and dz < 0.3

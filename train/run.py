@@ -62,6 +62,7 @@ def evaluate_success(model_dir: Path, args: Args, episodes: int, seed: int) -> d
     import gymnasium as gym
 
     import controllers
+    from evaluate.rollout import rollout
     from quad_env.envs.flip import flip_completed
 
     kwargs = args.env_kwargs_dict()
@@ -70,25 +71,14 @@ def evaluate_success(model_dir: Path, args: Args, episodes: int, seed: int) -> d
     env = gym.make(args.env_id, **kwargs)
     ctrl = controllers.make(f"sb3:{model_dir}", env)
     returns, successes = [], []
-    for ep in range(episodes):
-        obs, _ = env.reset(seed=seed + ep)
-        ctrl.reset()
-        quats, total, done, failed = [], 0.0, False, False
-        while not done:
-            action, _ = ctrl.predict(obs)
-            obs, reward, term, trunc, info = env.step(action)
-            quats.append(info["state"][6:10])
-            total += float(reward)
-            failed = failed or info["crashed"] or info["diverged"]
-            done = term or trunc
-        returns.append(total)
+    for tr in rollout(env, ctrl, range(seed, seed + episodes)):
+        assert tr.reward is not None and tr.task_params is not None
+        returns.append(float(tr.reward.sum()))
         if args.env_id.endswith("Flip-v1"):
-            task_params = env.unwrapped._task_params  # type: ignore[attr-defined]
-            axis = "xy"[int(task_params[0, 0])]
-            n = int(task_params[0, 1])
-            successes.append((not failed) and flip_completed(np.array(quats), axis, n))
+            axis, n = "xy"[int(tr.task_params[0])], int(tr.task_params[1])
+            successes.append((not tr.failed) and flip_completed(tr.state[:, 6:10], axis, n))
         else:
-            successes.append(not failed)
+            successes.append(not tr.failed)
     return {
         "mean_return": float(np.mean(returns)),
         "success_rate": float(np.mean(successes)),

@@ -7,30 +7,21 @@ import pytest
 import controllers
 from controllers.tabulated.error_adaptation import ErrorAdaptation
 from controllers.tabulated.internal_reference import InternalReference
+from evaluate.rollout import rollout
 from quad_env import QuadrotorParams, rotations
 
 
 def episode(env, ctrl, seed=0):
-    obs, _ = env.reset(seed=seed)
-    ctrl.reset()
-    states, refs, infos = [], [], []
-    done = False
-    while not done:
-        action, _ = ctrl.predict(obs)
-        obs, _, term, trunc, info = env.step(action)
-        states.append(info["state"])
-        refs.append(info["reference"]["q"])
-        infos.append(info)
-        done = term or trunc
-    return np.array(states), np.array(refs), infos
+    (tr,) = rollout(env, ctrl, [seed])
+    return tr.state, tr.q_ref, tr
 
 
 # measured 0.007° (ideal) and 0.023° (full): bounds about 4× above
 @pytest.mark.parametrize(("plant", "bound_deg"), [("ideal", 0.03), ("full", 0.1)])
 def test_attitude_tracking_rms_after_2s(plant, bound_deg):
     env = gym.make("quad_env/AttitudeTracking-v1", plant=plant)
-    states, refs, infos = episode(env, controllers.make("tabulated", env, progress=False))
-    assert len(states) == 1000 and not infos[-1]["crashed"]
+    states, refs, tr = episode(env, controllers.make("tabulated", env, progress=False))
+    assert len(states) == 1000 and not tr.failed
     err = np.degrees(rotations.geodesic_angle(states[200:, 6:10], refs[200:]))
     rms = float(np.sqrt(np.mean(err**2)))
     print(f"{plant}: RMS attitude error after 2 s = {rms:.3f} deg")
@@ -40,8 +31,8 @@ def test_attitude_tracking_rms_after_2s(plant, bound_deg):
 @pytest.mark.parametrize("plant", ["ideal", "full"])
 def test_flip_completes_and_ends_level(plant):
     env = gym.make("quad_env/Flip-v1", plant=plant)
-    states, _, infos = episode(env, controllers.make("tabulated", env, progress=False))
-    assert not any(i["crashed"] or i["diverged"] for i in infos)
+    states, _, tr = episode(env, controllers.make("tabulated", env, progress=False))
+    assert not tr.failed
     z_axis = rotations.body_z_axis(states[:, 6:10])
     assert z_axis[:, 2].min() < -0.99  # the body z axis went through inverted
     # and it turned about x, once, the right way: the roll angle of the body y axis unwraps to 2π

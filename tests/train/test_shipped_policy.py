@@ -3,9 +3,9 @@
 from pathlib import Path
 
 import gymnasium as gym
-import numpy as np
 
 import controllers
+from evaluate.rollout import rollout
 from evaluate.scenarios import SCENARIOS
 from quad_env.envs.flip import flip_completed
 
@@ -18,18 +18,10 @@ def test_shipped_ppo_completes_the_1s_roll_flip_on_the_full_plant():
     env = gym.make("quad_env/Flip-v1", plant="full")
     ctrl = controllers.make(f"sb3:{MODEL}", env)
     scenario = SCENARIOS["paper-flip"]
-    completed = 0
-    for seed in SEEDS:
-        start = scenario.initial_state(seed)  # ≤ 1°, ≤ 0.05 rad/s
-        obs, _ = env.reset(seed=seed, options={"state": start})
-        ctrl.reset()
-        quats, failed, done = [], False, False
-        while not done:
-            action, _ = ctrl.predict(obs)
-            obs, _, term, trunc, info = env.step(action)
-            quats.append(info["state"][6:10])
-            failed = failed or info["crashed"] or info["diverged"]
-            done = term or trunc
-        completed += (not failed) and flip_completed(np.array(quats), "x", 1)
+    starts = [scenario.initial_state(seed) for seed in SEEDS]  # ≤ 1°, ≤ 0.05 rad/s
+    completed = sum(
+        (not tr.failed) and flip_completed(tr.state[:, 6:10], "x", 1)
+        for tr in rollout(env, ctrl, SEEDS, starts)
+    )
     print(f"shipped PPO: {completed}/20 flips completed")
     assert completed >= 18
