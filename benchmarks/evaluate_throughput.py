@@ -4,7 +4,8 @@ Run: ``.venv/bin/python benchmarks/evaluate_throughput.py --baseline REV``. For 
 it runs the same command (``--scenarios paper-tracking paper-flip planned-flip --episodes N
 --workers 1 --no-plots``) in a temporary worktree of REV and in this tree, in turn, ``--repeats``
 times, and prints the median episodes per second (wall time of the whole command, start-up
-included) and their ratio. One worker in both, so the ratio is what batching buys per core.
+included, after one warm-up run per tree and controller that fills the compile caches) and
+their ratio. One worker in both, so the ratio is what batching buys per core.
 """
 
 from __future__ import annotations
@@ -67,6 +68,9 @@ def main() -> None:
                 "tree\n"
             )
             print(f"{'controller':12s} {'baseline':>10s} {'this tree':>10s} {'ratio':>7s}")
+            for c in CONTROLLERS:  # warm up: numba's cache of each tree, the map caches
+                for name, tree in (("base", base), ("new", root)):
+                    timed_run(tree, c, 1, Path(tmp) / f"warm-{name}-{c}")
             for c in CONTROLLERS:
                 rates: dict[str, list[float]] = {"base": [], "new": []}
                 for k in range(args.repeats):
