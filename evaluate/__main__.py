@@ -56,6 +56,10 @@ COLUMNS = (
 )
 
 
+#: Columns shown with their bootstrap 95 % interval of the mean.
+WITH_INTERVAL = ("rms_error_deg_mean", "altitude_loss_m_mean")
+
+
 def parse(argv: list[str] | None) -> argparse.Namespace:
     valid_ctrl = sorted({*controllers.CONTROLLERS, *SHIPPED})
     p = argparse.ArgumentParser(prog="quad-evaluate", description=__doc__.splitlines()[0])
@@ -196,22 +200,29 @@ def summarise(results: list[Result]) -> dict[str, dict[str, dict[str, float]]]:
 
 def table_rows(summary: dict[str, dict[str, dict[str, float]]]):
     """The comparison table: its header, its rows of text, and one verdict per scenario."""
-    head = ["scenario", "controller", "success [95 % CI]", *[c[0] for c in COLUMNS[1:]]]
+    head = [
+        "scenario",
+        "controller",
+        "success [95 % CI]",
+        *[c[0] + (" [95 % CI]" if c[1] in WITH_INTERVAL else "") for c in COLUMNS[1:]],
+    ]
 
     def success(agg: dict[str, float]) -> str:
         lo, hi = agg["success_ci_low"], agg["success_ci_high"]
         return f"{agg['success_rate']:.0%} [{lo:.0%}–{hi:.0%}]"
 
+    def cell(key: str, fmt: str, agg: dict[str, float]) -> str:
+        if key not in agg or agg[key] != agg[key]:
+            return "–"
+        text = fmt.format(agg[key])
+        base = key.removesuffix("_mean")
+        lo, hi = agg.get(f"{base}_ci_low", np.nan), agg.get(f"{base}_ci_high", np.nan)
+        if key in WITH_INTERVAL and np.isfinite(lo) and np.isfinite(hi):
+            text += f" [{fmt.format(lo)}–{fmt.format(hi)}]"
+        return text
+
     rows = [
-        [
-            s,
-            c,
-            success(agg),
-            *[
-                fmt.format(agg[key]) if key in agg and agg[key] == agg[key] else "–"
-                for _, key, fmt in COLUMNS[1:]
-            ],
-        ]
+        [s, c, success(agg), *[cell(key, fmt, agg) for _, key, fmt in COLUMNS[1:]]]
         for s, by_c in summary.items()
         for c, agg in by_c.items()
     ]

@@ -175,7 +175,9 @@ def aggregate(rows: list[dict[str, float]]) -> dict[str, float]:
 
 def verdict(by_controller: dict[str, dict[str, float]]) -> str:
     """One line naming the scenario's best controller (success, then RMS error) and whether
-    its success rate is significantly above the others' (non-overlapping Wilson intervals)."""
+    its success rate is significantly above the others' (non-overlapping Wilson intervals);
+    among those it is not separable from by success, which have a significantly larger RMS
+    attitude error (non-overlapping bootstrap intervals of the mean)."""
 
     def rank(item: tuple[str, dict[str, float]]) -> tuple[float, float]:
         rms = item[1].get("rms_error_deg_mean", np.inf)
@@ -185,10 +187,22 @@ def verdict(by_controller: dict[str, dict[str, float]]) -> str:
     best, b = ordered[0]
     above = [c for c, a in ordered[1:] if a["success_ci_high"] < b["success_ci_low"]]
     level = [c for c, a in ordered[1:] if c not in above]
+    b_high = b.get("rms_error_deg_ci_high", np.nan)
+    finer = [
+        c
+        for c in level
+        if np.isfinite(b_high) and by_controller[c].get("rms_error_deg_ci_low", np.nan) > b_high
+    ]
     low, high = b["success_ci_low"], b["success_ci_high"]
     text = f"best {best} ({b['success_rate']:.0%} [{low:.0%}–{high:.0%}])"
     if above:
         text += f"; significantly above {', '.join(above)}"
-    if level:
-        text += f"; not separable from {', '.join(level)}"
+    if finer:
+        text += (
+            f"; not separable in success from {', '.join(finer)}, but with a significantly "
+            "lower RMS error"
+        )
+    rest = [c for c in level if c not in finer]
+    if rest:
+        text += f"; not separable from {', '.join(rest)}"
     return text

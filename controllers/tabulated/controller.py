@@ -176,6 +176,65 @@ def decide(
     has_prev[0] = True
 
 
+@_jit
+def decide_batch(
+    batch,
+    idx,
+    scale,
+    ctx,
+    xs_rows,
+    eps_rows,
+    weight_rows,
+    decays,
+    alt,
+    alpha,
+    n_div,
+    max_iter,
+    vertical_weights,
+    u_prev,
+    p_prev,
+    has_prev,
+    actions,
+    diag,
+):  # pragma: no cover - compiled
+    """:func:`decide` for every row of ``batch`` (n, obs_dim) in one compiled loop.
+
+    The rows share ``ctx`` (the map's tables and scratch); each row's own part of it (the
+    outputs ``xs``, the adaptation ``eps``, the weights) lives in ``*_rows`` (n, ·) and is
+    swapped in for its decision.
+    """
+    xs = ctx[STATE]
+    eps = ctx[EPS]
+    weight = ctx[WEIGHT]
+    a = np.empty(4)
+    for i in range(batch.shape[0]):
+        xs[:] = xs_rows[i]
+        eps[:] = eps_rows[i]
+        weight[:] = weight_rows[i]
+        decide(
+            batch[i],
+            idx,
+            scale,
+            ctx,
+            decays,
+            alt,
+            alpha,
+            n_div,
+            max_iter,
+            vertical_weights,
+            u_prev[i],
+            p_prev[i],
+            has_prev[i],
+            a,
+            diag,
+        )
+        xs_rows[i] = xs
+        eps_rows[i] = eps
+        weight_rows[i] = weight
+        for j in range(4):
+            actions[i, j] = a[j]
+
+
 class TabulatedController(BatchController):
     """The paper's tabulated one-step prediction-map controller (protocol: reset/predict).
 
@@ -244,7 +303,9 @@ class TabulatedController(BatchController):
         self._eps = np.zeros((n, 4))
         self._pred = np.zeros((n, 4))
         self._has_prev = np.zeros((n, 1), dtype=np.bool_)
-        self._ctx = [map_context(self.map, self._eps[i], self._weights) for i in range(n)]
+        self._ctx = map_context(self.map, np.zeros(4), self._weights)  # shared by the rows
+        self._xs = np.tile(self._ctx[STATE], (n, 1))
+        self._w = np.tile(self._ctx[WEIGHT], (n, 1))
 
     def reset(self) -> None:
         """Start of an episode: forget the previous input, prediction and adaptation."""
@@ -259,21 +320,29 @@ class TabulatedController(BatchController):
 
     def decide_row(self, i: int, obs: np.ndarray, action: np.ndarray, diag: np.ndarray) -> None:
         """The compiled Figure 3 step for row i of the batch: action (4,), diagnostics (4,)."""
-        decide(
-            obs,
+        out = np.empty((1, 4))
+        self._decide(np.asarray(obs, dtype=float)[None], slice(i, i + 1), out, diag)
+        action[:] = out[0]
+
+    def _decide(self, batch: np.ndarray, rows: slice, actions: np.ndarray, diag: np.ndarray):
+        decide_batch(
+            batch,
             self._idx,
             self._scale,
-            self._ctx[i],
+            self._ctx,
+            self._xs[rows],
+            self._eps[rows],
+            self._w[rows],
             self._decays,
             self._altitude_gains,
             self.adaptation.alpha,
             self.search.divisions,
             self.search.max_iterations,
             self._vertical_weights,
-            self._u[i],
-            self._pred[i],
-            self._has_prev[i],
-            action,
+            self._u[rows],
+            self._pred[rows],
+            self._has_prev[rows],
+            actions,
             diag,
         )
 
@@ -282,19 +351,16 @@ class TabulatedController(BatchController):
             self._allocate(n)
 
     def act(self, batch: np.ndarray, deterministic: bool) -> np.ndarray:
-        actions = np.empty((batch.shape[0], 4), dtype=np.float32)
+        actions = np.empty((batch.shape[0], 4))
         diag = np.empty(4)
-        a = np.empty(4)
-        for i in range(batch.shape[0]):
-            self.decide_row(i, batch[i], a, diag)
-            actions[i] = a
+        self._decide(batch, slice(None), actions, diag)
         self.last_diagnostics = {
             "iterations": int(diag[0]),
             "reachable": bool(diag[1]),
             "distance": float(diag[2]),
             "capped": bool(diag[3]),
         }
-        return actions
+        return actions.astype(np.float32)
 
 
 def make_tabulated(env: Any = None, **kwargs: Any) -> TabulatedController:

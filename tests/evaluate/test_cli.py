@@ -85,7 +85,8 @@ def test_markdown_summary(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "| scenario | controller | success [95 % CI] |" in out
     assert "| paper-flip | geometric | 100% [34%–100%] |" in out  # Wilson, 2 of 2
-    assert "- paper-flip: best geometric (100% [34%–100%]); not separable from hover" in out
+    assert "- paper-flip: best geometric (100% [34%–100%]); not separable in success from " in out
+    assert "hover, but with a significantly lower RMS error" in out
 
 
 @pytest.mark.parametrize(

@@ -104,3 +104,10 @@ def test_verdict_names_the_best_and_what_is_significant():
     assert "significantly above b, c" in line
     line = metrics.verdict({"a": cell(9, 10, 1.0), "b": cell(8, 10, 0.5)})
     assert "not separable from b" in line
+    # equal success: a lower RMS error whose interval clears the other's is named
+    tight = {**cell(100, 100, 1.0), "rms_error_deg_ci_low": 0.9, "rms_error_deg_ci_high": 1.1}
+    wide = {**cell(100, 100, 2.0), "rms_error_deg_ci_low": 1.5, "rms_error_deg_ci_high": 2.5}
+    near = {**cell(100, 100, 1.05), "rms_error_deg_ci_low": 1.0, "rms_error_deg_ci_high": 1.2}
+    line = metrics.verdict({"a": tight, "b": wide, "c": near})
+    assert "not separable in success from b, but with a significantly lower RMS error" in line
+    assert "not separable from c" in line
