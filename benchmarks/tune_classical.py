@@ -19,7 +19,7 @@ import numpy as np
 import controllers
 from controllers.geometric import GeometricGains
 from controllers.pid import PIDGains
-from evaluate.rollout import rollout
+from controllers.rollout import rollout
 from quad_env import rotations
 
 FREQUENCIES = (4.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0, 25.0, 30.0, 40.0)

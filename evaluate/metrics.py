@@ -7,10 +7,9 @@ effort and the controller's decision time. Every function takes plain arrays.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from controllers.rollout import Trajectory
 from quad_env.envs.flip import flip_completed
 from quad_env.rotations import geodesic_angle
 
@@ -66,23 +65,6 @@ def saturation_fraction(actions: np.ndarray, threshold: float = 0.999) -> float:
 def control_effort(rotor_ratio: np.ndarray) -> float:
     """Mean nominal collective thrust T = Σ (ω_i/ω_max)² (paper Fig. 11), per step."""
     return float(np.mean(np.sum(np.asarray(rotor_ratio) ** 2, axis=1)))
-
-
-@dataclass
-class Trajectory:
-    """What one episode logged, step by step (T rows)."""
-
-    t: np.ndarray
-    state: np.ndarray  # (T, 17) true plant state after each step
-    q_ref: np.ndarray  # (T, 4)
-    z_ref: np.ndarray  # (T,)
-    action: np.ndarray  # (T, 4)
-    decision_us: np.ndarray  # (T,)
-    failed: bool  # crashed or diverged
-    z_start: float
-    omega_max: float
-    reward: np.ndarray | None = None  # (T,) the env's reward of each step
-    task_params: np.ndarray | None = None  # the episode's task parameters (e.g. flip axis)
 
 
 def episode_metrics(

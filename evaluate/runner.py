@@ -11,8 +11,8 @@ import gymnasium as gym
 
 import controllers
 import quad_env  # noqa: F401  (registers the ids)
+from controllers.rollout import rollout
 from evaluate.metrics import Trajectory, episode_metrics
-from evaluate.rollout import rollout
 from evaluate.scenarios import SCENARIOS, Scenario
 from quad_env import QuadrotorParams
 from quad_env.planner import physical_limits, shortest_at_rest

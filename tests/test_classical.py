@@ -11,7 +11,7 @@ import controllers
 from controllers.classical import AltitudeLoop, Measured
 from controllers.geometric import GeometricController, GeometricGains
 from controllers.mixer import Mixer
-from evaluate.rollout import rollout
+from controllers.rollout import rollout
 from quad_env import OBS, QuadrotorParams, dynamics, rotations
 
 P = QuadrotorParams()

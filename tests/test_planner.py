@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import controllers
-from evaluate.rollout import rollout
+from controllers.rollout import rollout
 from quad_env import QuadrotorParams, rotations
 from quad_env.envs.flip import flip_completed
 from quad_env.planner import MARGIN, minimum_duration, physical_limits, plan_flip

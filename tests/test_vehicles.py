@@ -6,7 +6,7 @@ import pytest
 
 import controllers
 import quad_env
-from evaluate.rollout import rollout
+from controllers.rollout import rollout
 from quad_env import QuadrotorParams, rotations
 from quad_env.planner import plan_flip
 

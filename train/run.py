@@ -62,7 +62,7 @@ def evaluate_success(model_dir: Path, args: Args, episodes: int, seed: int) -> d
     import gymnasium as gym
 
     import controllers
-    from evaluate.rollout import rollout
+    from controllers.rollout import rollout
     from quad_env.envs.flip import flip_completed
 
     kwargs = args.env_kwargs_dict()

@@ -201,7 +201,7 @@ def test_batched_episodes_are_the_episodes_flown_one_by_one(controller):
     PPO's episodes agree to that rounding (success identical, metrics to 1e-4)."""
     import gymnasium as gym
 
-    from evaluate.rollout import rollout
+    from controllers.rollout import rollout
     from evaluate.runner import _controller, episode_result
     from evaluate.scenarios import SCENARIOS
 

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 import controllers
+from controllers.rollout import rollout
 from controllers.tabulated.error_adaptation import ErrorAdaptation
 from controllers.tabulated.internal_reference import InternalReference
-from evaluate.rollout import rollout
 from quad_env import QuadrotorParams, rotations
 
 

@@ -5,7 +5,7 @@ from pathlib import Path
 import gymnasium as gym
 
 import controllers
-from evaluate.rollout import rollout
+from controllers.rollout import rollout
 from evaluate.scenarios import SCENARIOS
 from quad_env.envs.flip import flip_completed
 

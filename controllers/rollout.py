@@ -1,22 +1,39 @@
 """The closed-loop episode loop: a controller flies one episode per seed, batched in a vector env.
 
 ``rollout(env, controller, seeds)`` is the one place an episode is flown (evaluate, train,
-benchmarks and tests use it). With the native vector env (``num_envs == len(seeds)``) the
-controller decides for the whole batch at each step; with a single env the seeds run one
-after the other. Either way episode i is exactly the episode of a single env reset with
-``seeds[i]`` (the vector env returns what Gymnasium's ``SyncVectorEnv`` returns), so the
-trajectories, and every metric computed from them, do not depend on the batching.
+benchmarks and tests use it); :class:`Trajectory` is what it logs. With the native vector env
+(``num_envs == len(seeds)``) the controller decides for the whole batch at each step; with a
+single env the seeds run one after the other. Either way episode i is exactly the episode of
+a single env reset with ``seeds[i]`` (the vector env returns what Gymnasium's
+``SyncVectorEnv`` returns), so the trajectories, and every metric computed from them, do not
+depend on the batching.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from evaluate.metrics import Trajectory
+
+@dataclass
+class Trajectory:
+    """What one episode logged, step by step (T rows)."""
+
+    t: np.ndarray
+    state: np.ndarray  # (T, 17) true plant state after each step
+    q_ref: np.ndarray  # (T, 4)
+    z_ref: np.ndarray  # (T,)
+    action: np.ndarray  # (T, 4)
+    decision_us: np.ndarray  # (T,)
+    failed: bool  # crashed or diverged
+    z_start: float
+    omega_max: float
+    reward: np.ndarray | None = None  # (T,) the env's reward of each step
+    task_params: np.ndarray | None = None  # the episode's task parameters (e.g. flip axis)
 
 
 class _OneEnvBatch:
