@@ -62,7 +62,7 @@ class KickModel:
 
 def _direction(rng: np.random.Generator) -> np.ndarray:
     v = rng.standard_normal(3)
-    return v / max(float(np.linalg.norm(v)), 1e-300)
+    return v / max(math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]), 1e-300)
 
 
 class Disturbances:

@@ -19,9 +19,10 @@ from typing import Any
 
 import numpy as np
 
+from quad_env.jit import njit
 from quad_env.observation import OBS
 from quad_env.params import TS
-from quad_env.rotations import quat_exp, quat_log, quat_mul
+from quad_env.rotations import quat_exp, quat_mul
 from quad_env.task import check_number, coerce_config
 
 #: Steps of noise drawn at a time (1 s at the control rate).
@@ -31,6 +32,72 @@ BLOCK = 100
 MEASURED = slice(0, OBS.slices["q_ref"].start)
 _Q, _OMEGA, _POS, _VEL = (OBS.slices[f] for f in ("q", "omega", "pos", "vel"))
 _ROTOR, _ROT_ERR, _Q_REF = OBS.slices["rotor"], OBS.slices["rot_err"], OBS.slices["q_ref"]
+# what the compiled finish() reads, as globals (numba compiles them in as constants)
+_M, _IQ, _IQR, _IRE = MEASURED.stop, _Q.start, _Q_REF.start, _ROT_ERR.start
+_INV_SCALE = 1.0 / OBS.scale
+_LOW, _HIGH = OBS.low.astype(np.float64), OBS.high.astype(np.float64)
+
+
+@njit
+def _finish(o, buf, rows, delays, reset, obs):  # pragma: no cover - compiled
+    """The measurements of ``o`` (len(rows), OBS.dim) through the latency buffer ``buf``
+    (n, D + 1, M) float32, the rotation error recomputed from the observed attitude and the
+    reference, clipped to the bounds, into ``obs[rows]`` (float32)."""
+    depth = buf.shape[1] - 1
+    for r in range(rows.shape[0]):
+        i = rows[r]
+        if depth > 0:
+            if reset:  # before the episode the sensors read its first state
+                for k in range(depth + 1):
+                    for j in range(_M):
+                        buf[i, k, j] = o[r, j]
+            else:
+                for k in range(depth):
+                    for j in range(_M):
+                        buf[i, k, j] = buf[i, k + 1, j]
+                for j in range(_M):
+                    buf[i, depth, j] = o[r, j]
+            late = depth - delays[i]
+            for j in range(_M):
+                o[r, j] = buf[i, late, j]
+        else:
+            for j in range(_M):
+                o[r, j] = np.float32(o[r, j])
+        bw, bx, by, bz = o[r, _IQ], o[r, _IQ + 1], o[r, _IQ + 2], o[r, _IQ + 3]
+        norm = math.sqrt(bw * bw + bx * bx + by * by + bz * bz)
+        bw, bx, by, bz = bw / norm, bx / norm, by / norm, bz / norm
+        aw, ax, ay, az = o[r, _IQR], -o[r, _IQR + 1], -o[r, _IQR + 2], -o[r, _IQR + 3]
+        dw = aw * bw - ax * bx - ay * by - az * bz
+        dx = aw * bx + ax * bw + ay * bz - az * by
+        dy = aw * by - ax * bz + ay * bw + az * bx
+        dz = aw * bz + ax * by - ay * bx + az * bw
+        if dw < 0.0:
+            dw, dx, dy, dz = -dw, -dx, -dy, -dz
+        sv = math.sqrt(dx * dx + dy * dy + dz * dz)
+        k = 2.0 / dw if sv < 1e-12 else 2.0 * math.atan2(sv, dw) / sv
+        o[r, _IRE] = k * dx * _INV_SCALE[_IRE]
+        o[r, _IRE + 1] = k * dy * _INV_SCALE[_IRE + 1]
+        o[r, _IRE + 2] = k * dz * _INV_SCALE[_IRE + 2]
+        for j in range(o.shape[1]):
+            obs[i, j] = min(max(o[r, j], _LOW[j]), _HIGH[j])
+
+
+@njit
+def _late_commands(actions, buf, rows, delays, applied):  # pragma: no cover - compiled
+    """``applied[rows]`` ← each row's command ``delays[i]`` steps old (the buffer ``buf``
+    (n, D, 4) holds the last D, oldest first; 0 steps: the new one), then the new
+    ``actions`` enter the buffer."""
+    depth = buf.shape[1]
+    for r in range(rows.shape[0]):
+        i = rows[r]
+        late = delays[i]
+        for j in range(4):
+            applied[i, j] = buf[i, depth - late, j] if late > 0 else actions[i, j]
+        for k in range(depth - 1):
+            for j in range(4):
+                buf[i, k, j] = buf[i, k + 1, j]
+        for j in range(4):
+            buf[i, depth - 1, j] = actions[i, j]
 
 
 @dataclass(frozen=True)
@@ -198,16 +265,10 @@ class Sensors:
 
     def delayed_actions(self, actions: np.ndarray, rows: np.ndarray) -> np.ndarray:
         """The commands reaching the rotors of ``rows`` now, given the new ``actions``."""
-        d = self._max_act_delay
-        if d == 0:
+        if self._max_act_delay == 0:
             return actions
         applied = actions.copy()
-        # the buffer holds the last d commands, oldest first: k steps ago is entry d − k
-        late = self.act_delay[rows]
-        applied[rows] = np.where(
-            (late > 0)[:, None], self._actions[rows, np.minimum(d - late, d - 1)], actions[rows]
-        )
-        self._actions[rows] = np.concatenate([self._actions[rows, 1:], actions[rows, None]], axis=1)
+        _late_commands(actions, self._actions, rows, self.act_delay, applied)
         return applied
 
     def observe(self, rngs: list, obs: np.ndarray, rows: np.ndarray, reset: bool) -> None:
@@ -230,20 +291,4 @@ class Sensors:
         ):
             if stream.active:
                 o[:, block] += stream.draw(rngs, rows) / scale[block]
-        measured = o[:, MEASURED].astype(np.float32)
-        d = self._max_obs_delay
-        if d:
-            if reset:  # before the episode the sensors read its first state
-                self._measured[rows] = measured[:, None]
-            else:
-                self._measured[rows] = np.concatenate(
-                    [self._measured[rows, 1:], measured[:, None]], axis=1
-                )
-            measured = self._measured[rows, d - self.obs_delay[rows]]
-        o[:, MEASURED] = measured
-        q_obs = o[:, _Q] / np.linalg.norm(o[:, _Q], axis=1, keepdims=True)
-        q_ref = o[:, _Q_REF]
-        conj = q_ref * np.array([1.0, -1.0, -1.0, -1.0])
-        o[:, _ROT_ERR] = quat_log(quat_mul(conj, q_obs)) / scale[_ROT_ERR]
-        low, high = OBS.low, OBS.high
-        obs[rows] = np.clip(o, low, high).astype(np.float32)
+        _finish(o, self._measured, rows, self.obs_delay, reset, obs)
