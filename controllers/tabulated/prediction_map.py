@@ -44,6 +44,9 @@ from quad_env.rotations import quat_to_matrix
 
 #: Bump when the way tables are built changes: old cache files are then rebuilt.
 CODE_VERSION = "prediction-map-2"
+#: Parameters the tables do not depend on (the prediction integrates the rigid body without
+#: the rotor speeds' drag, :func:`quad_env.dynamics.body_derivative` with ``rotor_sum=None``).
+NOT_IN_MAP = ("rotor_drag_xy", "rotor_drag_z")
 
 
 @dataclass(frozen=True)
@@ -113,10 +116,12 @@ class PredictionMap:
     # -- building ------------------------------------------------------------------------
     @staticmethod
     def key(params: QuadrotorParams, spec: GridSpec, motor_tau: float | None) -> str:
-        """Hash of everything the tables depend on."""
+        """Hash of everything the tables depend on (not the rotor drag, which the one-step
+        prediction leaves out: vehicles that differ only in it share a map)."""
+        fields = {k: v for k, v in asdict(params).items() if k not in NOT_IN_MAP}
         blob = json.dumps(
             {
-                "params": asdict(params),
+                "params": fields,
                 "spec": asdict(spec),
                 "motor_tau": motor_tau,
                 "code": CODE_VERSION,

@@ -63,6 +63,17 @@ def test_map_is_read_from_the_cache_and_rebuilt_when_corrupt_or_stale(tmp_path, 
 
     heavier = PredictionMap.key(P.replace(mass=0.6), spec, None)
     assert heavier != PredictionMap.key(P, spec, None)
+    # rotor drag is not in the tables (the prediction integrates without it), so a vehicle
+    # differing only in it shares the map: same key, and the derivative the tables are
+    # integrated from is the same
+    draggy = P.replace(rotor_drag_xy=1e-4, rotor_drag_z=1e-4)
+    assert PredictionMap.key(draggy, spec, None) == PredictionMap.key(P, spec, None)
+    body = dynamics.hover_state(P)[:13]
+    body[3:6] = [2.0, -1.0, 0.5]
+    wrench = np.array([5.0, 0.01, -0.02, 0.003])
+    np.testing.assert_array_equal(
+        dynamics.body_derivative(body, wrench, draggy), dynamics.body_derivative(body, wrench, P)
+    )
 
 
 def test_cache_catches_tampering_keeps_the_umask_and_cleans_up_failed_writes(tmp_path, monkeypatch):
