@@ -6,6 +6,7 @@ import json
 import numpy as np
 import pytest
 
+import controllers
 from evaluate.__main__ import main
 from evaluate.runner import Cell, run_cell
 
@@ -240,3 +241,29 @@ def test_ray_backend_gives_the_local_results(tmp_path):
         assert {k: v for k, v in a.items() if not k.startswith("decision")} == {
             k: v for k, v in b.items() if not k.startswith("decision")
         }
+
+
+def test_cells_split_seeds_into_batches_but_never_a_duration_search():
+    from evaluate.runner import BATCH, make_cells
+
+    cells = make_cells(["pid", "tabulated"], ["robust-flip", "limit-flip"], "full", None)
+    robust = [c for c in cells if c.scenario == "robust-flip"]
+    assert {len(c.seeds) for c in robust} == {BATCH}
+    assert sorted(s for c in robust if c.controller == "pid" for s in c.seeds) == list(range(1000))
+    search = [c for c in cells if c.scenario == "limit-flip"]
+    assert [len(c.seeds) for c in search] == [100, 100]  # all seeds judged together
+
+
+def test_rollout_refuses_a_mismatched_batch():
+    import gymnasium as gym
+
+    from controllers.rollout import rollout
+
+    venv = gym.make_vec("quad_env/Hover-v1", num_envs=3, vectorization_mode="vector_entry_point")
+    ctrl = controllers.make("pid", venv)
+    with pytest.raises(ValueError, match="3 sub-envs for 2 seeds"):
+        rollout(venv, ctrl, [0, 1])
+    with pytest.raises(ValueError, match="one initial state per seed"):
+        rollout(venv, ctrl, [0, 1, 2], states=[np.zeros(17)])
+    with pytest.raises(ValueError, match="at least one seed"):
+        rollout(gym.make("quad_env/Hover-v1"), ctrl, [])
