@@ -275,6 +275,23 @@ def integrate(states, cmds, params, dt, substeps, motor, wind, ext, arm):  # pra
 
 
 @_jit_inline
+def rotation_error(rw, rx, ry, rz, qw, qx, qy, qz):  # pragma: no cover - compiled
+    """The rotation vector of d = r* ⊗ q (the short way round) and its angle, rad:
+    the attitude error of q from the reference r."""
+    ax, ay, az = -rx, -ry, -rz
+    dw = rw * qw - ax * qx - ay * qy - az * qz
+    dx = rw * qx + ax * qw + ay * qz - az * qy
+    dy = rw * qy - ax * qz + ay * qw + az * qx
+    dz = rw * qz + ax * qy - ay * qx + az * qw
+    if dw < 0.0:
+        dw, dx, dy, dz = -dw, -dx, -dy, -dz
+    vn = math.sqrt(dx * dx + dy * dy + dz * dz)
+    angle = 2.0 * math.atan2(vn, dw)
+    k = angle / vn if vn > 1e-12 else 2.0
+    return k * dx, k * dy, k * dz, angle
+
+
+@_jit_inline
 def _put(obs, j, value):  # pragma: no cover - compiled
     """obs[j] = value / scale, clipped to the bounds; a non-finite value is written as 0."""
     x = value * OBS_INV_SCALE[j]
@@ -336,21 +353,12 @@ def observe(
             _put(o, O_OMEGA + j, s[S_W + j] + noise[i, j])
             _put(o, O_POS + j, s[S_P + j])
             _put(o, O_VEL + j, s[S_V + j])
-        # attitude error d = q_ref* ⊗ q and its rotation vector (short way round)
-        aw, ax, ay, az = r[R_Q], -r[R_Q + 1], -r[R_Q + 2], -r[R_Q + 3]
-        bw, bx, by, bz = s[S_Q], s[S_Q + 1], s[S_Q + 2], s[S_Q + 3]
-        dw = aw * bw - ax * bx - ay * by - az * bz
-        dx = aw * bx + ax * bw + ay * bz - az * by
-        dy = aw * by - ax * bz + ay * bw + az * bx
-        dz = aw * bz + ax * by - ay * bx + az * bw
-        if dw < 0.0:
-            dw, dx, dy, dz = -dw, -dx, -dy, -dz
-        vn = math.sqrt(dx * dx + dy * dy + dz * dz)
-        angle = 2.0 * math.atan2(vn, dw)
-        k = angle / vn if vn > 1e-12 else 2.0
-        _put(o, O_ROT_ERR, k * dx)
-        _put(o, O_ROT_ERR + 1, k * dy)
-        _put(o, O_ROT_ERR + 2, k * dz)
+        ex, ey, ez, angle = rotation_error(
+            r[R_Q], r[R_Q + 1], r[R_Q + 2], r[R_Q + 3], s[S_Q], s[S_Q + 1], s[S_Q + 2], s[S_Q + 3]
+        )
+        _put(o, O_ROT_ERR, ex)
+        _put(o, O_ROT_ERR + 1, ey)
+        _put(o, O_ROT_ERR + 2, ez)
         for j in range(REF_DIM):
             _put(o, O_REF + j, r[j])
         # reward terms
@@ -385,8 +393,8 @@ def observe(
         terms_out[i, T_TOTAL] = total
 
 
-@_jit_inline
-def _env_step(
+@_jit
+def env_step(
     actions,
     last_action,
     cmds,
@@ -444,89 +452,3 @@ def _env_step(
         for j in range(4):
             last_action[i, j] = clipped[i, j]
     return True
-
-
-@_jit
-def env_step(
-    actions,
-    last_action,
-    cmds,
-    states,
-    params,
-    dt,
-    substeps,
-    motor,
-    refs,
-    noise,
-    weights,
-    limits,
-    obs_out,
-    terms_out,
-    flags_out,
-):  # pragma: no cover - compiled
-    """:func:`_env_step` in still air without an external wrench (the common, plain call)."""
-    return _env_step(
-        actions,
-        last_action,
-        cmds,
-        states,
-        params,
-        dt,
-        substeps,
-        motor,
-        np.zeros((0, 1, 3)),
-        np.zeros((0, N_E)),
-        0.0,
-        refs,
-        noise,
-        weights,
-        limits,
-        obs_out,
-        terms_out,
-        flags_out,
-    )
-
-
-@_jit
-def env_step_disturbed(
-    actions,
-    last_action,
-    cmds,
-    states,
-    params,
-    dt,
-    substeps,
-    motor,
-    refs,
-    noise,
-    weights,
-    limits,
-    obs_out,
-    terms_out,
-    flags_out,
-    wind,
-    ext,
-    arm,
-):  # pragma: no cover - compiled
-    """:func:`env_step` with wind (n, substeps, 3), an external wrench (n, 6) and ``arm``
-    (as in :func:`integrate`) appended to its arguments."""
-    return _env_step(
-        actions,
-        last_action,
-        cmds,
-        states,
-        params,
-        dt,
-        substeps,
-        motor,
-        wind,
-        ext,
-        arm,
-        refs,
-        noise,
-        weights,
-        limits,
-        obs_out,
-        terms_out,
-        flags_out,
-    )

@@ -161,23 +161,25 @@ class PlantBatch:
 
     def step(self, actions: np.ndarray, refs: np.ndarray) -> bool:
         """One control step of every vehicle; False (nothing changed) on a non-finite action."""
-        args = (
-            actions,
-            self.last_action,
-            self.cmd,
-            self.state,
-            self.params,
-            TS,
-            self.config.physics_substeps,
-            self.config.motor,
-            refs,
-            self.noise,
-            self.weights,
-            self.limits,
-            self.obs,
-            self.terms,
-            self.flags,
+        return bool(
+            _kernel.env_step(
+                actions,
+                self.last_action,
+                self.cmd,
+                self.state,
+                self.params,
+                TS,
+                self.config.physics_substeps,
+                self.config.motor,
+                self.wind,
+                self.ext,
+                self.arm,
+                refs,
+                self.noise,
+                self.weights,
+                self.limits,
+                self.obs,
+                self.terms,
+                self.flags,
+            )
         )
-        if self.wind.shape[0]:
-            return bool(_kernel.env_step_disturbed(*args, self.wind, self.ext, self.arm))
-        return bool(_kernel.env_step(*args))

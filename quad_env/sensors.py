@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from quad_env._kernel import rotation_error
 from quad_env.jit import njit
 from quad_env.observation import OBS
 from quad_env.params import TS
@@ -63,21 +64,21 @@ def _finish(o, buf, rows, delays, reset, obs):  # pragma: no cover - compiled
         else:
             for j in range(_M):
                 o[r, j] = np.float32(o[r, j])
-        bw, bx, by, bz = o[r, _IQ], o[r, _IQ + 1], o[r, _IQ + 2], o[r, _IQ + 3]
-        norm = math.sqrt(bw * bw + bx * bx + by * by + bz * bz)
-        bw, bx, by, bz = bw / norm, bx / norm, by / norm, bz / norm
-        aw, ax, ay, az = o[r, _IQR], -o[r, _IQR + 1], -o[r, _IQR + 2], -o[r, _IQR + 3]
-        dw = aw * bw - ax * bx - ay * by - az * bz
-        dx = aw * bx + ax * bw + ay * bz - az * by
-        dy = aw * by - ax * bz + ay * bw + az * bx
-        dz = aw * bz + ax * by - ay * bx + az * bw
-        if dw < 0.0:
-            dw, dx, dy, dz = -dw, -dx, -dy, -dz
-        sv = math.sqrt(dx * dx + dy * dy + dz * dz)
-        k = 2.0 / dw if sv < 1e-12 else 2.0 * math.atan2(sv, dw) / sv
-        o[r, _IRE] = k * dx * _INV_SCALE[_IRE]
-        o[r, _IRE + 1] = k * dy * _INV_SCALE[_IRE + 1]
-        o[r, _IRE + 2] = k * dz * _INV_SCALE[_IRE + 2]
+        qw, qx, qy, qz = o[r, _IQ], o[r, _IQ + 1], o[r, _IQ + 2], o[r, _IQ + 3]
+        norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        ex, ey, ez, _ = rotation_error(
+            o[r, _IQR],
+            o[r, _IQR + 1],
+            o[r, _IQR + 2],
+            o[r, _IQR + 3],
+            qw / norm,
+            qx / norm,
+            qy / norm,
+            qz / norm,
+        )
+        o[r, _IRE] = ex * _INV_SCALE[_IRE]
+        o[r, _IRE + 1] = ey * _INV_SCALE[_IRE + 1]
+        o[r, _IRE + 2] = ez * _INV_SCALE[_IRE + 2]
         for j in range(o.shape[1]):
             obs[i, j] = min(max(o[r, j], _LOW[j]), _HIGH[j])
 

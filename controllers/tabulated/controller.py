@@ -133,50 +133,6 @@ def reference_targets(obs, idx, scale, xs, z, decays, alt, weight, target):  # p
 
 
 @_jit
-def decide(
-    obs,
-    idx,
-    scale,
-    ctx,
-    decays,
-    alt,
-    alpha,
-    n_div,
-    max_iter,
-    vertical_weights,
-    u_prev,
-    p_prev,
-    has_prev,
-    action,
-    diag,
-):  # pragma: no cover - compiled
-    """One step of Figure 3 for one observation; controller state updated in place."""
-    xs = ctx[STATE]
-    eps = ctx[EPS]
-    weight = ctx[WEIGHT]
-    # a planned manoeuvre (thrust feed-forward given) makes its vertical target reachable
-    weight[3] = (
-        vertical_weights[1]
-        if _field(obs, idx, scale, F_THRUST_REF, 0) > 0.0
-        else vertical_weights[0]
-    )
-    z = observe_outputs(obs, idx, scale, xs)
-    if has_prev[0]:
-        adapt(eps, p_prev, xs[:4], alpha)
-    target = np.empty(4)
-    reference_targets(obs, idx, scale, xs, z, decays, alt, weight, target)
-    u = np.empty(4)
-    search(ctx, u_prev, target, n_div, max_iter, u, diag)
-    pred = np.empty(4)
-    evaluate(ctx, u, pred)  # Prediction M at the chosen input, kept for the adaptation
-    for j in range(4):
-        p_prev[j] = pred[j] / weight[j] + eps[j]
-        u_prev[j] = u[j]
-        action[j] = 2.0 * math.sqrt(max(u[j], 0.0)) - 1.0
-    has_prev[0] = True
-
-
-@_jit
 def decide_batch(
     batch,
     idx,
@@ -197,7 +153,8 @@ def decide_batch(
     actions,
     diag,
 ):  # pragma: no cover - compiled
-    """:func:`decide` for every row of ``batch`` (n, obs_dim) in one compiled loop.
+    """One step of Figure 3 for every row of ``batch`` (n, obs_dim), in one compiled loop;
+    each row's controller state (``u_prev``, ``p_prev``, ``has_prev``) updated in place.
 
     The rows share ``ctx`` (the map's tables and scratch); each row's own part of it (the
     outputs ``xs``, the adaptation ``eps``, the weights) lives in ``*_rows`` (n, ·) and is
@@ -206,33 +163,34 @@ def decide_batch(
     xs = ctx[STATE]
     eps = ctx[EPS]
     weight = ctx[WEIGHT]
-    a = np.empty(4)
+    target = np.empty(4)
+    u = np.empty(4)
+    pred = np.empty(4)
     for i in range(batch.shape[0]):
+        obs = batch[i]
         xs[:] = xs_rows[i]
         eps[:] = eps_rows[i]
         weight[:] = weight_rows[i]
-        decide(
-            batch[i],
-            idx,
-            scale,
-            ctx,
-            decays,
-            alt,
-            alpha,
-            n_div,
-            max_iter,
-            vertical_weights,
-            u_prev[i],
-            p_prev[i],
-            has_prev[i],
-            a,
-            diag,
+        # a planned manoeuvre (thrust feed-forward given) makes its vertical target reachable
+        weight[3] = (
+            vertical_weights[1]
+            if _field(obs, idx, scale, F_THRUST_REF, 0) > 0.0
+            else vertical_weights[0]
         )
+        z = observe_outputs(obs, idx, scale, xs)
+        if has_prev[i, 0]:
+            adapt(eps, p_prev[i], xs[:4], alpha)
+        reference_targets(obs, idx, scale, xs, z, decays, alt, weight, target)
+        search(ctx, u_prev[i], target, n_div, max_iter, u, diag)
+        evaluate(ctx, u, pred)  # Prediction M at the chosen input, kept for the adaptation
+        for j in range(4):
+            p_prev[i, j] = pred[j] / weight[j] + eps[j]
+            u_prev[i, j] = u[j]
+            actions[i, j] = 2.0 * math.sqrt(max(u[j], 0.0)) - 1.0
+        has_prev[i, 0] = True
         xs_rows[i] = xs
         eps_rows[i] = eps
         weight_rows[i] = weight
-        for j in range(4):
-            actions[i, j] = a[j]
 
 
 class TabulatedController(BatchController):
