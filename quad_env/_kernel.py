@@ -165,36 +165,42 @@ def _rhs(X, U, C, W, E, arm, m, out, disturbed, rotor_drag):  # pragma: no cover
 
 
 @_jit_inline
-def _rk4_step(X, T, K, A, U, C, W, E, arm, m, h, disturbed, rotor_drag):  # pragma: no cover
-    """One RK4 step of length h of the chunk X in place, then q renormalised."""
-    _rhs(X, U, C, W, E, arm, m, K, disturbed, rotor_drag)  # k1
-    for j in range(STATE_DIM):
+def _rk4(X, T, K, A, U, C, W, E, arm, m, h, n_steps, wind, start, disturbed, rotor_drag):
+    """``n_steps`` RK4 steps of length h of the chunk X in place, q renormalised after each;
+    when ``disturbed``, the air of step k is ``wind[start + i, k]``."""
+    for k in range(n_steps):
+        if disturbed:
+            for i in range(m):
+                for j in range(3):
+                    W[j, i] = wind[start + i, k, j]
+        _rhs(X, U, C, W, E, arm, m, K, disturbed, rotor_drag)  # k1
+        for j in range(STATE_DIM):
+            for i in range(m):
+                A[j, i] = K[j, i]
+                T[j, i] = X[j, i] + 0.5 * h * K[j, i]
+        _rhs(T, U, C, W, E, arm, m, K, disturbed, rotor_drag)  # k2
+        for j in range(STATE_DIM):
+            for i in range(m):
+                A[j, i] += 2.0 * K[j, i]
+                T[j, i] = X[j, i] + 0.5 * h * K[j, i]
+        _rhs(T, U, C, W, E, arm, m, K, disturbed, rotor_drag)  # k3
+        for j in range(STATE_DIM):
+            for i in range(m):
+                A[j, i] += 2.0 * K[j, i]
+                T[j, i] = X[j, i] + h * K[j, i]
+        _rhs(T, U, C, W, E, arm, m, K, disturbed, rotor_drag)  # k4
+        for j in range(STATE_DIM):
+            for i in range(m):
+                X[j, i] = X[j, i] + (h / 6.0) * (A[j, i] + K[j, i])
         for i in range(m):
-            A[j, i] = K[j, i]
-            T[j, i] = X[j, i] + 0.5 * h * K[j, i]
-    _rhs(T, U, C, W, E, arm, m, K, disturbed, rotor_drag)  # k2
-    for j in range(STATE_DIM):
-        for i in range(m):
-            A[j, i] += 2.0 * K[j, i]
-            T[j, i] = X[j, i] + 0.5 * h * K[j, i]
-    _rhs(T, U, C, W, E, arm, m, K, disturbed, rotor_drag)  # k3
-    for j in range(STATE_DIM):
-        for i in range(m):
-            A[j, i] += 2.0 * K[j, i]
-            T[j, i] = X[j, i] + h * K[j, i]
-    _rhs(T, U, C, W, E, arm, m, K, disturbed, rotor_drag)  # k4
-    for j in range(STATE_DIM):
-        for i in range(m):
-            X[j, i] = X[j, i] + (h / 6.0) * (A[j, i] + K[j, i])
-    for i in range(m):
-        norm = math.sqrt(
-            X[S_Q, i] * X[S_Q, i]
-            + X[S_Q + 1, i] * X[S_Q + 1, i]
-            + X[S_Q + 2, i] * X[S_Q + 2, i]
-            + X[S_Q + 3, i] * X[S_Q + 3, i]
-        )
-        for j in range(4):
-            X[S_Q + j, i] /= norm
+            norm = math.sqrt(
+                X[S_Q, i] * X[S_Q, i]
+                + X[S_Q + 1, i] * X[S_Q + 1, i]
+                + X[S_Q + 2, i] * X[S_Q + 2, i]
+                + X[S_Q + 3, i] * X[S_Q + 3, i]
+            )
+            for j in range(4):
+                X[S_Q + j, i] /= norm
 
 
 @_jit
@@ -218,8 +224,9 @@ def integrate(states, cmds, params, dt, substeps, motor, wind, ext, arm):  # pra
     A = np.empty((STATE_DIM, CHUNK))
     U = np.empty((4, CHUNK))
     C = np.empty((N_C, CHUNK))
-    W = np.zeros((3, CHUNK if disturbed else 1))
-    E = np.zeros((N_E, CHUNK if disturbed else 1))
+    # the air and wrench of a chunk; in still air never read (ext stands in, unallocated)
+    W = np.zeros((3, CHUNK)) if disturbed else ext
+    E = np.zeros((N_E, CHUNK)) if disturbed else ext
     shared = params.shape[0] == 1
     for start in range(0, n, CHUNK):
         m = min(CHUNK, n - start)
@@ -258,17 +265,11 @@ def integrate(states, cmds, params, dt, substeps, motor, wind, ext, arm):  # pra
             for i in range(m):
                 for j in range(N_E):
                     E[j, i] = ext[start + i, j]
-            for k in range(substeps):
-                for i in range(m):
-                    for j in range(3):
-                        W[j, i] = wind[start + i, k, j]
-                _rk4_step(X, T, K, A, U, C, W, E, arm, m, h, True, True)
+            _rk4(X, T, K, A, U, C, W, E, arm, m, h, substeps, wind, start, True, True)
         elif rotor_drag:
-            for _ in range(substeps):
-                _rk4_step(X, T, K, A, U, C, W, E, arm, m, h, False, True)
+            _rk4(X, T, K, A, U, C, W, E, arm, m, h, substeps, wind, start, False, True)
         else:  # the paper's vehicle in still air
-            for _ in range(substeps):
-                _rk4_step(X, T, K, A, U, C, W, E, arm, m, h, False, False)
+            _rk4(X, T, K, A, U, C, W, E, arm, m, h, substeps, wind, start, False, False)
         for i in range(m):
             for j in range(STATE_DIM):
                 states[start + i, j] = X[j, i]
