@@ -15,7 +15,8 @@ from controllers.rollout import rollout
 from evaluate.metrics import Trajectory, episode_metrics
 from evaluate.scenarios import SCENARIOS, Scenario
 from quad_env import QuadrotorParams
-from quad_env.planner import physical_limits, shortest_at_rest
+from quad_env import TS
+from quad_env.planner import physical_limits, shortest_duration
 
 #: The shipped RL policies (controller name → run folder), found wherever the package is.
 SHIPPED = {name: controllers.shipped_path(name) for name in controllers.SHIPPED}
@@ -121,14 +122,39 @@ def episode_result(sc: Scenario, plant: str, tr: Trajectory) -> dict[str, float]
     if sc.flip_duration is not None:
         # the limits are known for the paper's vehicle in still air only
         paper = sc.vehicle == QuadrotorParams() and "wind" not in sc.env_kwargs
-        limit = flip_limit(sc.flip_axis or "x", plant) if paper else float("nan")
+        axis, turns = sc.flip_axis or "x", sc.n_flips
+        limit = flip_limit(axis, plant, turns) if paper else float("nan")
         metrics["flip_duration_s"] = sc.flip_duration
         metrics["limit_s"] = limit
         metrics["duration_over_limit"] = sc.flip_duration / limit
-        # a roll that ends at rest need lose nothing from 0.3607 s on; below, no number is known
-        rolls_at_rest = paper and sc.flip_axis == "x" and sc.flip_duration >= ZERO_LOSS_FROM
-        metrics["limit_altitude_loss_m"] = 0.0 if rolls_at_rest else float("nan")
+        metrics["limit_altitude_loss_m"] = (
+            zero_loss_limit(axis, turns, sc.flip_duration) if paper else float("nan")
+        )
     return metrics
+
+
+def _limits_row(axis: str, n_flips: int) -> dict:
+    name = ("roll_x" if axis == "x" else "pitch_y") + ("" if n_flips == 1 else f"_{360 * n_flips}")
+    return physical_limits().get(name, {})
+
+
+def flip_limit(axis: str, plant: str, n_flips: int = 1) -> float:
+    """Shortest physically possible flip of ``n_flips`` turns that ends at rest, s, for the
+    paper's vehicle on ``plant`` (NaN where the shared table has no number)."""
+    row = _limits_row(axis, n_flips)
+    key = "motor_lag_0.02s_end_at_rest_s" if plant == "full" else "instant_rotors_end_at_rest_s"
+    return float(row.get(key, float("nan")))
+
+
+def zero_loss_limit(axis: str, n_flips: int, duration: float) -> float:
+    """The least altitude loss physics needs for the flip, m: 0 where the shared table shows
+    that no altitude need be lost (360° rolls from 0.3607 s on, 720° flips from their
+    minimum time on), NaN where it gives no number."""
+    if axis == "x" and n_flips == 1:
+        return 0.0 if duration >= ZERO_LOSS_FROM else float("nan")
+    if _limits_row(axis, n_flips).get("zero_loss_reachable_at_minimum_time"):
+        return 0.0
+    return float("nan")
 
 
 #: Roll flips that end at rest need lose no altitude from this duration on (physical limit).
@@ -137,52 +163,46 @@ ZERO_LOSS_FROM = physical_limits()["roll_altitude_loss_end_at_rest"][
 ]
 
 
-def flip_limit(axis: str, plant: str) -> float:
-    """Shortest physically possible flip that ends at rest, s (with motor lag if known)."""
-    limits = physical_limits()["roll_x" if axis == "x" else "pitch_y"]
-    if plant == "full" and "motor_lag_0.02s_end_at_rest_s" in limits:
-        return float(limits["motor_lag_0.02s_end_at_rest_s"])
-    return float(limits["instant_rotors_end_at_rest_s"])
-
-
-def shortest_flip(cell: Cell, sc: Scenario, upper: float = 1.5, iterations: int = 7):
-    """Bisection on the planned flip's duration: the shortest one the controller completes
-    on every seed of the cell (the episodes of that duration are returned).
-
-    Only plans that end at rest are tried (from :func:`quad_env.planner.shortest_at_rest` up),
-    like the physical limit they are compared with.
+def shortest_flip(cell: Cell, sc: Scenario, upper: float = 1.5):
+    """Bisection on the planned flip's duration, in whole control periods: the shortest one
+    the controller completes on every seed of the cell (the episodes of that duration are
+    returned), from the planner's shortest plan (:func:`quad_env.planner.shortest_duration`,
+    which ends at rest like the physical limit it is compared with) up to ``upper``.
     """
-    lower = shortest_at_rest(sc.flip_axis or "x", sc.n_flips)
+    axis, turns = sc.flip_axis or "x", sc.n_flips
+    low = round(shortest_duration(axis, turns, sc.vehicle, cell.plant) / TS)
+    high = max(round(upper / TS), low)
 
-    def attempt(duration: float) -> list[Result]:
+    def attempt(steps: int) -> list[Result]:
         trial = replace(
-            sc, env_kwargs={**sc.env_kwargs, "flip_duration": duration}, search_duration=False
+            sc,
+            env_kwargs={**sc.env_kwargs, "flip_duration": round(steps * TS, 6)},
+            search_duration=False,
         )
         return fly(cell, trial)
 
     def completed(results: list[Result]) -> bool:
         return all(r.metrics["success"] for r in results)
 
-    best = attempt(upper)
+    best = attempt(high)
     if not completed(best):  # not even the longest: no shortest flip to report
         for r in best:
             for key in ("shortest_flip_s", "flip_duration_s", "duration_over_limit"):
                 r.metrics[key] = float("inf")
         return best
-    low, high = lower, upper
-    first = attempt(lower)
+    first = attempt(low)
     if completed(first):
-        best, high = first, lower
+        best, high = first, low
     else:
-        for _ in range(iterations):
-            mid = 0.5 * (low + high)
+        while high - low > 1:  # low fails, high completes
+            mid = (low + high) // 2
             res = attempt(mid)
             if completed(res):
                 best, high = res, mid
             else:
                 low = mid
     for r in best:
-        r.metrics["shortest_flip_s"] = high
+        r.metrics["shortest_flip_s"] = round(high * TS, 6)
     return best
 
 
@@ -211,7 +231,7 @@ DECISION_COST = {"tabulated": 10.0}
 def cost(cell: Cell) -> float:
     """A rough cost of flying the cell: decisions × the controller's relative cost."""
     sc = SCENARIOS[cell.scenario]
-    search = 8 if sc.search_duration else 1
+    search = 9 if sc.search_duration else 1
     return len(cell.seeds) * sc.episode_steps * search * DECISION_COST.get(cell.controller, 1.0)
 
 

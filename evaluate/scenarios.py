@@ -187,11 +187,31 @@ SCENARIOS: dict[str, Scenario] = {
             {"reference": "planned", "flip_duration": 0.5},
         ),
         Scenario(
+            "planned-double-flip",
+            "two 360° rolls in 1.5 s along the planned manoeuvre",
+            _FLIP,
+            {"reference": "planned", "n_flips": 2, "flip_duration": 1.5},
+        ),
+        Scenario(
             "limit-flip",
             "the shortest planned 360° roll each controller completes on every seed "
             "(bisection on the duration)",
             _FLIP,
             {"reference": "planned"},
+            search_duration=True,
+        ),
+        Scenario(
+            "limit-pitch-flip",
+            "the shortest planned 360° pitch each controller completes on every seed",
+            _FLIP,
+            {"reference": "planned", "axis": "y"},
+            search_duration=True,
+        ),
+        Scenario(
+            "limit-double-flip",
+            "the shortest planned 720° roll each controller completes on every seed",
+            _FLIP,
+            {"reference": "planned", "n_flips": 2, "flip_duration": 1.5},
             search_duration=True,
         ),
         Scenario(

@@ -1,50 +1,61 @@
-"""Planned flip references near the physical limit: a manoeuvre optimised offline, tabulated.
+"""Planned flips: optimal-control plans of n turns about a body axis, cached, tabulated.
 
-For a flip of duration T about body x (roll) or y (pitch), n turns, the planner chooses the
-nominal rotor speeds of a planar manoeuvre: the two rotors on one side of the axis at speed²
-``s_a``, the two opposite at ``s_b`` (eq. 2 then gives no torque on the other axes), with the
-torque part ``Δ = s_a − s_b`` and the collective part ``Σ = s_a + s_b`` (normalised by ω_max²,
-piecewise constant on cells of about Ts). Both are found by box-constrained least squares
-(``scipy.optimize.lsq_linear``), so every rotor stays within ``[MARGIN, 1 − MARGIN] ω_max``:
+A plan is the solution of the flip's optimal-control problem (:mod:`quad_env.flip_ocp`:
+direct multiple shooting with CasADi + IPOPT on the nominal vehicle, motor lag included for
+the full plant): rotor commands for every control period of the flip, from hover at rest to
+rest, level, at the start altitude, rotors within ``MARGIN`` of 0 and ω_max, the body
+passing through inverted. The objective is the smallest altitude band max |z − z0|
+(``"band"``, the default), the smallest depth below z0 (``"loss"``), or the shortest
+duration (``"time"``: :func:`shortest_duration`).
 
-1. *rotate*: over a window T_r ≤ T centred in the flip (as short as the torque allows when
-   T is short, half of T otherwise, at most ``ROTATION_CAP``), Δ turns the vehicle by 2πn
-   and stops it, as smoothly as possible, using at most ``TORQUE_SHARE`` of the torque
-   range so thrust keeps some room;
-2. *boost, coast, recover*: with the attitude known, the vertical motion is linear in Σ:
-   ``z̈ = k Σ cos θ / m − g``. Σ brings the vehicle back to its starting altitude at rest at T,
-   joins hover at both ends, and keeps z close to a small climb-first bump (``CLIMB`` m),
-   which is what the optimal flips of ``quad_env/data/flip_limits.json`` do.
+A duration shorter than the default margin allows is still planned, with the largest margin
+it leaves (``FlipPlan.margin``), down to the physical limit with rotors back at hover speed;
+shorter requests are refused with the shortest feasible duration. Durations are whole numbers
+of control periods (the plan's commands are the env's actions, held over each period).
 
-The result is integrated by RK4 and tabulated at 1 ms: attitude, body rate and acceleration,
-altitude, vertical velocity and acceleration, thrust and torque feed-forward, rotor speeds —
-consistent with the ideal plant (a test integrates the plan's own rotor speeds open loop).
-When T is too short for the vertical part, the end conditions are met as nearly as the rotors
-allow and ``FlipPlan.end_error`` says by how much. Plans are cached per process.
+The commands are re-simulated by the env's own physics (:func:`quad_env.dynamics.rk4_step`,
+4 RK4 steps per period) and tabulated at every RK4 step: attitude, body rate and angular
+acceleration, altitude, vertical velocity and acceleration, thrust and torque, rotor speeds.
+So the plan is what the nominal plant does under its commands, open loop.
+
+Plans are cached on disk (``$QUAD_CACHE_DIR`` or ``~/.cache/quad_attitude``, ``plans/``)
+under a hash of (vehicle, plant, axis, turns, duration, objective, margin, ``PLAN_VERSION``),
+and per process. A cached plan is re-simulated and re-checked on load; one that fails is
+solved again. :func:`plan_bank` precomputes the plans of a range of durations (RL training
+with random durations then never solves one per episode); no plan is ever interpolated
+between durations. ``python -m quad_env.planner --help`` plans from the command line.
 """
 
 from __future__ import annotations
 
+import argparse
 import functools
+import hashlib
 import json
-from dataclasses import dataclass
+import sys
+import warnings
+from collections.abc import Iterable
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
-from quad_env.params import QuadrotorParams
+from quad_env import dynamics
+from quad_env.cache import cache_dir, write_npz
+from quad_env.params import TS, QuadrotorParams
 
-#: Rotor speeds stay within [MARGIN, 1 − MARGIN] ω_max.
+#: Rotor commands and speeds stay within [MARGIN, 1 − MARGIN] ω_max when the duration allows.
 MARGIN = 0.05
-#: Share of the torque range the rotation may use (the rest is room for thrust).
-TORQUE_SHARE = 0.8
-#: Longest rotation window, s (a slower turn only spends longer inverted).
-ROTATION_CAP = 0.5
-#: Height of the climb-first bump the altitude is pulled toward, m.
-CLIMB = 0.05
-#: Time resolution of the tabulated plan, s.
-RESOLUTION = 0.001
-_CELL = 0.01  # control cells of about Ts
+#: The default objective of a plan of given duration.
+OBJECTIVE = "band"
+#: Bumped whenever a change makes cached plans differ.
+PLAN_VERSION = 1
+#: RK4 steps per control period of the re-simulation (the env's default).
+RESIMULATION_SUBSTEPS = 4
+#: A re-simulated plan must end this close to its goal (turns, rad/s, m, m/s).
+END_TOLERANCE = {"turns": 1e-4, "rate": 2e-3, "z": 2e-3, "vz": 2e-3, "vh": 1e-2}
+PLANTS = ("full", "ideal")
+NAMED_AXES = {"x": 0.0, "y": 90.0}
 
 LIMITS_FILE = Path(__file__).parent / "data" / "flip_limits.json"
 
@@ -54,273 +65,467 @@ def physical_limits() -> dict:
     return json.loads(LIMITS_FILE.read_text())
 
 
+def axis_degrees(axis: str | float) -> float:
+    """The flip axis as degrees from body x toward body y: "x" (roll) 0, "y" (pitch) 90, or
+    any angle in the body x–y plane."""
+    if isinstance(axis, str):
+        if axis not in NAMED_AXES:
+            raise ValueError(
+                f"axis must be 'x', 'y' or an angle in degrees from body x toward body y "
+                f"(e.g. 45.0), got {axis!r}"
+            )
+        return NAMED_AXES[axis]
+    angle = float(axis)
+    if not np.isfinite(angle):
+        raise ValueError(f"axis angle must be finite (degrees), got {axis!r}")
+    return angle
+
+
 @dataclass(frozen=True)
 class FlipPlan:
     """A planned flip, tabulated on ``t`` ∈ [0, T] (relative to the flip start)."""
 
     duration: float
-    axis: str
+    axis: float
+    """Degrees from body x toward body y."""
     n_flips: int
+    plant: str
+    objective: str
+    margin: float
+    """The rotors' distance from 0 and ω_max kept by the plan (fraction of ω_max)."""
+    commands: np.ndarray
+    """(N, 4) rotor commands ω_cmd/ω_max, one per control period: the env's action is
+    ``2 commands − 1``."""
     t: np.ndarray
+    q: np.ndarray
+    omega: np.ndarray
+    domega: np.ndarray
     angle: np.ndarray
+    """Unwrapped rotation angle about the axis, rad."""
     rate: np.ndarray
     accel: np.ndarray
     z: np.ndarray
     """Altitude relative to the start, m."""
     vz: np.ndarray
     az: np.ndarray
+    vh: np.ndarray
+    """Horizontal speed, m/s."""
     thrust: np.ndarray
     torque: np.ndarray
+    """(K, 3) body torque of the rotors, N m."""
     rotor: np.ndarray
-    """Nominal rotor speeds ω_i/ω_max (K, 4), rotor order of eq. (2)."""
-    cell: float
-    """Duration of one control cell, s."""
-    s_a: np.ndarray
-    """(ω/ω_max)² of the pair that turns the vehicle positively, per cell."""
-    s_b: np.ndarray
-    """(ω/ω_max)² of the opposite pair, per cell."""
+    """(K, 4) rotor speeds ω_i/ω_max, rotor order of eq. (2)."""
+    solve_time: float
+    """Seconds IPOPT took (0 when the plan came from the cache... as it was first solved)."""
 
     @property
     def end_error(self) -> dict[str, float]:
         """How far the plan ends from its goal (turns, rad/s, m, m/s)."""
         return {
             "turns": float(self.angle[-1] / (2 * np.pi) - self.n_flips),
-            "rate": float(self.rate[-1]),
+            "rate": float(np.linalg.norm(self.omega[-1])),
             "z": float(self.z[-1]),
             "vz": float(self.vz[-1]),
+            "vh": float(self.vh[-1]),
         }
-
-    def mean_rotor(self, t0: float, t1: float) -> np.ndarray:
-        """Rotor speed ratios whose squares average the plan's over [t0, t1] ⊂ [0, T].
-
-        That is the constant command with the same thrust and torque impulse over a ZOH step.
-        """
-        mids = t0 + (np.arange(20) + 0.5) * (t1 - t0) / 20
-        cells = np.clip((mids / self.cell).astype(int), 0, self.s_a.size - 1)
-        sa, sb = self.s_a[cells].mean(), self.s_b[cells].mean()
-        side_a = (0, 1) if self.axis == "x" else (1, 2)
-        return np.array([np.sqrt(sa if i in side_a else sb) for i in range(4)])
-
-    def sample(self, tau: np.ndarray) -> dict[str, np.ndarray]:
-        """Every profile at times ``tau`` (n,) after the flip start (clamped to [0, T])."""
-        tau = np.clip(tau, 0.0, self.duration)
-        out = {
-            name: np.interp(tau, self.t, getattr(self, name))
-            for name in ("angle", "rate", "accel", "z", "vz", "az", "thrust", "torque")
-        }
-        out["rotor"] = np.stack([np.interp(tau, self.t, self.rotor[:, i]) for i in range(4)], 1)
-        return out
 
     @property
     def altitude_loss(self) -> float:
         """Deepest point of the plan below the start, m."""
         return float(max(0.0, -self.z.min()))
 
+    @property
+    def altitude_band(self) -> float:
+        """max |z − z0| over the plan, m."""
+        return float(np.abs(self.z).max())
 
-def _inertia(params: QuadrotorParams, axis: str) -> float:
-    return params.Ix if axis == "x" else params.Iy
+    @property
+    def off_plane(self) -> float:
+        """Largest angle between the body's rotation and the planar one about the axis, rad
+        (rounding for the principal axes)."""
+        n = _unit(self.axis)
+        half = 0.5 * self.angle
+        planar = np.concatenate([np.cos(half)[:, None], np.sin(half)[:, None] * n], 1)
+        dot = np.abs(np.sum(planar * self.q, axis=1))
+        return float(2 * np.arccos(np.clip(dot, -1.0, 1.0)).max())
 
+    @property
+    def passes_inverted(self) -> bool:
+        """Whether the body z axis points down (within 1°) where the angle crosses π."""
+        k = int(np.searchsorted(self.angle, np.pi))
+        if not 0 < k < self.angle.size:
+            return False
+        tau = np.interp(np.pi, self.angle[k - 1 : k + 1], self.t[k - 1 : k + 1])
+        q = self.sample(np.array([tau]))["q"][0]
+        return bool(1 - 2 * (q[1] ** 2 + q[2] ** 2) < -np.cos(np.radians(1.0)))
 
-def _double_integral(dt: float, m: int) -> tuple[np.ndarray, np.ndarray]:
-    """Velocity and position at the cell ends of piecewise-constant accelerations (m cells)."""
-    i = np.arange(m)[:, None]
-    j = np.arange(m)[None, :]
-    vel = np.where(j <= i, dt, 0.0)
-    pos = np.where(j < i, dt * dt * (i - j + 0.5), np.where(j == i, 0.5 * dt * dt, 0.0))
-    return vel, pos
-
-
-def _rotation(duration: float, window: float, n_flips: int, k_g: float, span: float):
-    """Δ per cell (m,) turning by 2πn within the centred window, smooth, |Δ| ≤ span."""
-    from scipy.optimize import lsq_linear
-
-    m = max(round(duration / _CELL), 8)
-    dt = duration / m
-    centre = 0.5 * duration
-    t_mid = (np.arange(m) + 0.5) * dt
-    inside = np.flatnonzero(np.abs(t_mid - centre) < 0.5 * window)
-    k = inside.size
-    vel, pos = _double_integral(dt, k)
-    smooth = np.diff(np.eye(k), axis=0) * 3.0
-    big = 1e4
-    rows = np.vstack(
-        [
-            big * k_g * pos[-1] / (2 * np.pi * n_flips),
-            big * k_g * vel[-1] / (2 * np.pi * n_flips),
-            smooth,
-            1e-3 * np.eye(k),
-        ]
-    )
-    rhs = np.r_[big, 0.0, np.zeros(k - 1), np.zeros(k)]
-    sol = lsq_linear(rows, rhs, bounds=(-span, span), method="bvls", tol=1e-12)
-    delta = np.zeros(m)
-    delta[inside] = sol.x
-    return delta, dt
-
-
-def _collective(
-    delta: np.ndarray,
-    dt: float,
-    theta: np.ndarray,
-    params: QuadrotorParams,
-    lo: float,
-    hi: float,
-    hover: float,
-):
-    """Σ per cell: back at the start altitude at rest, joining hover, near the climb bump."""
-    from scipy.optimize import lsq_linear
-
-    m = delta.size
-    k_f = params.kt * params.omega_max**2 / params.mass  # accel per unit Σ (Σ = s_a + s_b)
-    gain = 2.0 * k_f * np.cos(theta)  # each pair is two rotors
-    vel, pos = _double_integral(dt, m)
-    t_end = (np.arange(m) + 1) * dt
-    gravity_z = -0.5 * params.g * t_end**2
-    gravity_v = -params.g * t_end
-    bump = CLIMB * np.sin(np.pi * t_end / (m * dt))
-    big = 1e3
-    smooth = np.diff(np.eye(m), axis=0) * 0.3
-    rows = np.vstack([pos * gain, big * vel[-1] * gain, big * pos[-1] * gain, smooth])
-    rhs = np.r_[bump - gravity_z, -big * gravity_v[-1], -big * gravity_z[-1], np.zeros(m - 1)]
-    low = 2 * lo + np.abs(delta)
-    high = np.maximum(2 * hi - np.abs(delta), low + 1e-12)
-    for end in (0, m - 1):  # hover in the first and last cells: thrust joins hover exactly
-        low[end], high[end] = 2 * hover - 1e-12, 2 * hover + 1e-12
-    sol = lsq_linear(rows, rhs, bounds=(low, high), method="bvls", tol=1e-12)
-    return sol.x
+    def sample(self, tau: np.ndarray) -> dict[str, np.ndarray]:
+        """Every profile at times ``tau`` (n,) after the flip start (clamped to [0, T])."""
+        tau = np.clip(np.asarray(tau, dtype=float), 0.0, self.duration)
+        out = {
+            name: np.interp(tau, self.t, getattr(self, name))
+            for name in ("angle", "rate", "accel", "z", "vz", "az", "thrust")
+        }
+        for name in ("q", "omega", "domega", "torque", "rotor"):
+            table = getattr(self, name)
+            out[name] = np.stack(
+                [np.interp(tau, self.t, table[:, i]) for i in range(table.shape[1])], 1
+            )
+        out["q"] /= np.linalg.norm(out["q"], axis=1, keepdims=True)
+        return out
 
 
-def minimum_duration(
-    axis: str = "x", n_flips: int = 1, params: QuadrotorParams | None = None
-) -> float:
-    """The shortest T the rotation part fits in: the bang-bang time with TORQUE_SHARE of the
-    margin-limited torque, stretched by 10 % for the smooth start and stop."""
-    params = params or QuadrotorParams()
-    span = TORQUE_SHARE * ((1 - MARGIN) ** 2 - MARGIN**2)
-    torque = 2 * params.kt * params.L * params.omega_max**2 * span
-    return 1.1 * 2.0 * float(np.sqrt(2 * np.pi * n_flips * _inertia(params, axis) / torque))
+def _unit(axis_deg: float) -> np.ndarray:
+    a = np.radians(axis_deg)
+    return np.array([np.cos(a), np.sin(a), 0.0])
 
 
-@functools.lru_cache(maxsize=512)
-def _plan(duration: float, axis: str, n_flips: int, params: QuadrotorParams) -> FlipPlan:
-    lo, hi = MARGIN**2, (1 - MARGIN) ** 2
-    hover = (params.hover_omega / params.omega_max) ** 2
-    span = TORQUE_SHARE * (hi - lo)
-    k_g = 2 * params.kt * params.L * params.omega_max**2 / _inertia(params, axis)
-    shortest = minimum_duration(axis, n_flips, params)
-    window = min(duration, max(shortest, min(0.5 * duration, ROTATION_CAP)))
-    delta, dt = _rotation(duration, window, n_flips, k_g, span)
-    # attitude at the cell middles, from the piecewise-constant angular acceleration
-    vel, pos = _double_integral(dt, delta.size)
-    rate_end = vel @ (k_g * delta)
-    angle_end = pos @ (k_g * delta)
-    angle_mid = angle_end - rate_end * 0.5 * dt + 0.125 * dt * dt * k_g * delta
-    sigma = _collective(delta, dt, angle_mid, params, lo, hi, hover)
-    s_a, s_b = 0.5 * (sigma + delta), 0.5 * (sigma - delta)
-    return _tabulate(duration, axis, n_flips, params, s_a, s_b, dt)
+def simulate(commands: np.ndarray, params: QuadrotorParams, plant: str) -> dict[str, np.ndarray]:
+    """The nominal plant from hover at rest under ``commands`` (N, 4) held for a control
+    period each: states and the acting rotor speeds at every RK4 step."""
+    motor = plant == "full"
+    h = TS / RESIMULATION_SUBSTEPS
+    state = dynamics.hover_state(params, 0.0)
+    states, acting, derivs = [state], [], []
+    for cmd in commands:
+        omega_cmd = cmd * params.omega_max
+        for _ in range(RESIMULATION_SUBSTEPS):
+            now = state.copy()
+            if not motor:
+                now[13:17] = omega_cmd
+            acting.append(now[13:17] / params.omega_max)
+            derivs.append(dynamics.derivative(now, omega_cmd, params, motor))
+            state = dynamics.rk4_step(state, omega_cmd, h, params, motor)
+            states.append(state)
+    # the last sample keeps the last period's command (after T the controller takes over)
+    last = state.copy()
+    if not motor:
+        last[13:17] = commands[-1] * params.omega_max
+    acting.append(last[13:17] / params.omega_max)
+    derivs.append(dynamics.derivative(last, commands[-1] * params.omega_max, params, motor))
+    t = np.arange(len(states)) * h
+    return {
+        "t": t,
+        "state": np.array(states),
+        "rotor": np.array(acting),
+        "deriv": np.array(derivs),
+    }
 
 
 def _tabulate(
-    duration: float,
-    axis: str,
-    n_flips: int,
+    commands: np.ndarray,
     params: QuadrotorParams,
-    s_a: np.ndarray,
-    s_b: np.ndarray,
-    dt: float,
+    plant: str,
+    axis: float,
+    n_flips: int,
+    objective: str,
+    margin: float,
+    solve_time: float,
 ) -> FlipPlan:
-    """RK4 of the planar dynamics under the cell controls, sampled every RESOLUTION."""
-    m = s_a.size
-    sub = max(int(np.ceil(dt / RESOLUTION)), 1)
-    h = dt / sub
-    k_f = params.kt * params.omega_max**2
-    inertia = _inertia(params, axis)
-    x = np.zeros(4)  # θ, θ̇, z, v_z
-    t_list, x_list = [0.0], [x]
-
-    def deriv(x, a, c):
-        f = 2 * k_f * (a + c)
-        return np.array(
-            [
-                x[1],
-                2 * k_f * params.L * (a - c) / inertia,
-                x[3],
-                f * np.cos(x[0]) / params.mass - params.g,
-            ]
-        )
-
-    for k in range(m):
-        for _ in range(sub):
-            k1 = deriv(x, s_a[k], s_b[k])
-            k2 = deriv(x + 0.5 * h * k1, s_a[k], s_b[k])
-            k3 = deriv(x + 0.5 * h * k2, s_a[k], s_b[k])
-            k4 = deriv(x + h * k3, s_a[k], s_b[k])
-            x = x + (h / 6) * (k1 + 2 * k2 + 2 * k3 + k4)
-            t_list.append(t_list[-1] + h)
-            x_list.append(x)
-    t = np.array(t_list)
-    xs = np.array(x_list)
-    # the control of the cell each sample starts (the last sample keeps the last cell's)
-    cell = np.minimum((t / dt + 1e-9).astype(int), m - 1)
-    sa, sb = s_a[cell], s_b[cell]
-    thrust = 2 * k_f * (sa + sb)
-    torque = 2 * k_f * params.L * (sa - sb)
-    side_a = (0, 1) if axis == "x" else (1, 2)
-    rotor = np.stack([np.sqrt(sa if i in side_a else sb) for i in range(4)], 1)
+    sim = simulate(commands, params, plant)
+    s, rotor, d = sim["state"], sim["rotor"], sim["deriv"]
+    n = _unit(axis)
+    q = s[:, 6:10]
+    angle = np.unwrap(2 * np.arctan2(q[:, 1:4] @ n, q[:, 0]))
+    sq = (rotor * params.omega_max) ** 2
+    wrench = sq @ dynamics.mixer_matrix(params).T
     return FlipPlan(
-        duration=duration,
+        duration=commands.shape[0] * TS,
         axis=axis,
         n_flips=n_flips,
-        t=t,
-        angle=xs[:, 0],
-        rate=xs[:, 1],
-        accel=torque / inertia,
-        z=xs[:, 2],
-        vz=xs[:, 3],
-        az=thrust * np.cos(xs[:, 0]) / params.mass - params.g,
-        thrust=thrust,
-        torque=torque,
+        plant=plant,
+        objective=objective,
+        margin=margin,
+        commands=commands,
+        t=sim["t"],
+        q=q,
+        omega=s[:, 10:13],
+        domega=d[:, 10:13],
+        angle=angle,
+        rate=s[:, 10:13] @ n,
+        accel=d[:, 10:13] @ n,
+        z=s[:, 2],
+        vz=s[:, 5],
+        az=d[:, 5],
+        vh=np.linalg.norm(s[:, 3:5], axis=1),
+        thrust=wrench[:, 0],
+        torque=wrench[:, 1:],
         rotor=rotor,
-        cell=dt,
-        s_a=s_a,
-        s_b=s_b,
+        solve_time=solve_time,
+    )
+
+
+def _ends_well(plan: FlipPlan) -> bool:
+    err = plan.end_error
+    return all(abs(err[k]) <= tol for k, tol in END_TOLERANCE.items())
+
+
+def _key(**fields) -> str:
+    text = json.dumps({"version": PLAN_VERSION, **fields}, sort_keys=True, default=float)
+    return hashlib.sha256(text.encode()).hexdigest()[:24]
+
+
+def _vehicle(params: QuadrotorParams) -> dict:
+    return {k: float(v) for k, v in asdict(params).items()}
+
+
+class InfeasiblePlan(ValueError):
+    """No plan meets the request (IPOPT's status in the message)."""
+
+
+def _solve_commands(
+    steps: int,
+    axis: float,
+    n_flips: int,
+    params: QuadrotorParams,
+    plant: str,
+    objective: str,
+    margin: float,
+    use_cache: bool = True,
+) -> tuple[np.ndarray, float, float]:
+    """Commands of the plan, the margin they keep and the solve time (cached on disk)."""
+    from quad_env import flip_ocp
+
+    key = _key(
+        kind="plan",
+        vehicle=_vehicle(params),
+        plant=plant,
+        axis=round(axis, 9),
+        n_flips=n_flips,
+        steps=steps,
+        objective=objective,
+        margin=margin,
+    )
+    path = cache_dir() / "plans" / f"flip-{key}.npz"
+    if use_cache and path.exists():
+        try:
+            with np.load(path) as f:
+                if str(f["key"]) == key:
+                    return np.array(f["commands"]), float(f["margin"]), float(f["solve_time"])
+        except Exception as exc:  # corrupt: solved again below
+            warnings.warn(f"re-planning: cached plan {path} unusable ({exc})", stacklevel=3)
+    motor = plant == "full"
+    angle = np.radians(axis)
+    duration = steps * TS
+    sol = flip_ocp.solve(params, motor, angle, n_flips, objective, margin, duration)
+    solve_time = sol.solve_time
+    used = margin
+    if not sol.success:  # too short for the margin: keep the largest margin the duration has
+        reserve = flip_ocp.solve(params, motor, angle, n_flips, "reserve", margin, duration)
+        solve_time += reserve.solve_time
+        found = -reserve.objective
+        if not reserve.success or found < 0.0:
+            raise InfeasiblePlan(f"no {duration:g} s plan: IPOPT {reserve.status}")
+        used = max(0.0, 0.999 * found)
+        sol = flip_ocp.solve(params, motor, angle, n_flips, objective, used, duration)
+        solve_time += sol.solve_time
+        if not sol.success:
+            raise InfeasiblePlan(f"no {duration:g} s plan at margin {used:.4f}: {sol.status}")
+    try:
+        write_npz(
+            path,
+            {
+                "key": np.array(key),
+                "commands": sol.commands,
+                "margin": np.array(used),
+                "solve_time": np.array(solve_time),
+            },
+        )
+    except OSError as exc:
+        warnings.warn(f"could not write the plan cache {path}: {exc}", stacklevel=3)
+    return sol.commands, used, solve_time
+
+
+def _check(axis: str | float, n_flips: int, plant: str, objective: str) -> float:
+    from quad_env.flip_ocp import OBJECTIVES
+
+    angle = axis_degrees(axis)
+    if isinstance(n_flips, bool) or not isinstance(n_flips, (int, np.integer)) or n_flips < 1:
+        raise ValueError(f"n_flips must be an integer >= 1, got {n_flips!r}")
+    if plant not in PLANTS:
+        raise ValueError(f"plant must be one of {list(PLANTS)}, got {plant!r}")
+    if objective not in OBJECTIVES[:3]:
+        raise ValueError(f"objective must be one of {list(OBJECTIVES[:3])}, got {objective!r}")
+    return angle
+
+
+@functools.lru_cache(maxsize=64)
+def _shortest(axis: float, n_flips: int, params: QuadrotorParams, plant: str) -> float:
+    from quad_env import flip_ocp
+
+    key = _key(
+        kind="shortest", vehicle=_vehicle(params), plant=plant, axis=round(axis, 9), n=n_flips
+    )
+    path = cache_dir() / "plans" / f"shortest-{key}.npz"
+    if path.exists():
+        try:
+            with np.load(path) as f:
+                if str(f["key"]) == key:
+                    return float(f["duration"])
+        except Exception:
+            pass
+    motor = plant == "full"
+    sol = flip_ocp.solve(
+        params, motor, np.radians(axis), n_flips, "time", 0.0, intervals=100 * n_flips
+    )
+    if not sol.success:
+        raise InfeasiblePlan(f"no {n_flips}-turn flip about {axis:g}°: IPOPT {sol.status}")
+    steps = int(np.ceil(sol.duration / TS - 1e-6))
+    for _ in range(5):  # the first whole number of periods that keeps a margin ≥ 0
+        res = flip_ocp.solve(
+            params, motor, np.radians(axis), n_flips, "reserve", MARGIN, steps * TS
+        )
+        if res.success and -res.objective >= 0.0:
+            break
+        steps += 1
+    try:
+        write_npz(path, {"key": np.array(key), "duration": np.array(steps * TS)})
+    except OSError:
+        pass
+    return steps * TS
+
+
+def shortest_duration(
+    axis: str | float = "x",
+    n_flips: int = 1,
+    params: QuadrotorParams | None = None,
+    plant: str = "full",
+) -> float:
+    """The shortest duration a plan can have, s: the minimum-time flip that ends at rest,
+    level, at the start altitude and with the rotors at hover speed, over the whole rotor
+    range, rounded up to whole control periods. (Solved once per vehicle, then cached.)"""
+    angle = _check(axis, n_flips, plant, OBJECTIVE)
+    return _shortest(angle, int(n_flips), params or QuadrotorParams(), plant)
+
+
+#: The name the evaluation and the old planner used.
+minimum_duration = shortest_duration
+
+
+@functools.lru_cache(maxsize=512)
+def _plan(
+    steps: int, axis: float, n_flips: int, params: QuadrotorParams, plant: str, objective: str
+) -> FlipPlan:
+    if objective == "time":
+        steps = round(_shortest(axis, n_flips, params, plant) / TS)
+        objective = OBJECTIVE
+    for use_cache in (True, False):  # a cached plan that fails the check is never trusted
+        commands, margin, solve_time = _solve_commands(
+            steps, axis, n_flips, params, plant, objective, MARGIN, use_cache
+        )
+        plan = _tabulate(commands, params, plant, axis, n_flips, objective, margin, solve_time)
+        if _ends_well(plan):
+            return plan
+    raise InfeasiblePlan(
+        f"the {steps * TS:g} s plan does not end at rest when re-simulated: {plan.end_error}"
     )
 
 
 def plan_flip(
-    duration: float, axis: str = "x", n_flips: int = 1, params: QuadrotorParams | None = None
-) -> FlipPlan:
-    """The planned flip of ``duration`` s about body ``axis`` (cached per process)."""
-    params = params or QuadrotorParams()
-    if axis not in ("x", "y"):
-        raise ValueError(f"axis must be 'x' or 'y', got {axis!r}")
-    shortest = minimum_duration(axis, n_flips, params)
-    if not np.isfinite(duration) or duration < shortest - 1e-9:
-        raise ValueError(
-            f"a planned {n_flips}-turn flip about {axis} needs flip_duration >= "
-            f"{shortest:.3f} s (rotors within {MARGIN:.0%} of their limits), got {duration!r}"
-        )
-    return _plan(round(float(duration), 6), axis, int(n_flips), params)
-
-
-@functools.lru_cache(maxsize=16)
-def shortest_at_rest(
-    axis: str = "x",
+    duration: float,
+    axis: str | float = "x",
     n_flips: int = 1,
     params: QuadrotorParams | None = None,
-    tolerance: float = 0.002,
+    plant: str = "full",
+    objective: str = OBJECTIVE,
+) -> FlipPlan:
+    """The planned flip of ``duration`` s (a whole number of control periods) about body
+    ``axis`` ("x", "y", or degrees from x toward y) for the nominal vehicle ``params`` on
+    ``plant``; ``objective="time"`` plans the shortest one (``duration`` is then ignored)."""
+    angle = _check(axis, n_flips, plant, objective)
+    params = params or QuadrotorParams()
+    if objective == "time":
+        return _plan(0, angle, int(n_flips), params, plant, objective)
+    if not np.isfinite(duration):
+        raise ValueError(f"flip_duration must be finite, got {duration!r}")
+    steps = round(float(duration) / TS)
+    if abs(steps * TS - duration) > 1e-9:
+        raise ValueError(
+            f"a planned flip lasts a whole number of control periods ({TS} s): got "
+            f"flip_duration={duration!r}, use {steps * TS:.2f}"
+        )
+    shortest = _shortest(angle, int(n_flips), params, plant)
+    if steps * TS < shortest - 1e-9:
+        raise ValueError(
+            f"a planned {n_flips}-turn flip about {axis!r} needs flip_duration >= "
+            f"{shortest:.2f} s on the {plant} plant (the shortest that ends at rest within "
+            f"the rotor limits), got {duration!r}"
+        )
+    return _plan(steps, angle, int(n_flips), params, plant, objective)
+
+
+def shortest_at_rest(
+    axis: str | float = "x",
+    n_flips: int = 1,
+    params: QuadrotorParams | None = None,
+    plant: str = "full",
 ) -> float:
-    """The shortest duration whose plan ends at rest where it started (|v_z| ≤ 0.05 m/s,
-    |z| ≤ 0.02 m at T): the planner's counterpart of the physical limits that end at rest."""
-    low, high = minimum_duration(axis, n_flips, params), 2.0
+    """The shortest planned flip (every plan ends at rest where it started)."""
+    return shortest_duration(axis, n_flips, params, plant)
 
-    def at_rest(duration: float) -> bool:
-        end = plan_flip(duration, axis, n_flips, params).end_error
-        return abs(end["vz"]) <= 0.05 and abs(end["z"]) <= 0.02
 
-    if at_rest(low):
-        return low
-    while high - low > tolerance:
-        mid = 0.5 * (low + high)
-        low, high = (low, mid) if at_rest(mid) else (mid, high)
-    return high
+def plan_bank(
+    durations: Iterable[float],
+    axis: str | float = "x",
+    n_flips: int = 1,
+    params: QuadrotorParams | None = None,
+    plant: str = "full",
+    objective: str = OBJECTIVE,
+    progress: bool = True,
+) -> dict[float, FlipPlan]:
+    """The plans of ``durations`` (whole numbers of control periods), solved once and
+    cached (on disk and in this process), with a progress bar."""
+    from tqdm.auto import tqdm
+
+    wanted = [round(float(d), 6) for d in durations]
+    out = {}
+    for d in tqdm(wanted, desc="planning flips", unit="plan", disable=not progress, leave=False):
+        out[d] = plan_flip(d, axis, n_flips, params, plant, objective)
+    return out
+
+
+def grid_durations(low: float, high: float) -> np.ndarray:
+    """The whole numbers of control periods in [low, high], s."""
+    first, last = int(np.ceil(low / TS - 1e-9)), int(np.floor(high / TS + 1e-9))
+    return np.arange(first, last + 1) * TS
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m quad_env.planner``: plan a flip (or a bank of them) and print it."""
+    parser = argparse.ArgumentParser(
+        prog="python -m quad_env.planner", description=__doc__.split("\n")[0]
+    )
+    parser.add_argument("--axis", default="x", help="x, y or degrees from x toward y")
+    parser.add_argument("--turns", type=int, default=1)
+    parser.add_argument("--duration", type=float, default=1.0, help="s (whole periods)")
+    parser.add_argument("--plant", choices=PLANTS, default="full")
+    parser.add_argument("--objective", choices=("band", "loss", "time"), default=OBJECTIVE)
+    parser.add_argument("--vehicle", default="paper", help="a QuadrotorParams preset")
+    parser.add_argument(
+        "--bank", nargs=2, type=float, metavar=("LOW", "HIGH"), help="plan every duration"
+    )
+    args = parser.parse_args(argv)
+    axis: str | float = args.axis if args.axis in NAMED_AXES else float(args.axis)
+    try:
+        params = QuadrotorParams.preset(args.vehicle)
+        if args.bank:
+            bank = plan_bank(grid_durations(*args.bank), axis, args.turns, params, args.plant)
+            plans = list(bank.values())
+        else:
+            plans = [plan_flip(args.duration, axis, args.turns, params, args.plant, args.objective)]
+        shortest = shortest_duration(axis, args.turns, params, args.plant)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"shortest planned flip: {shortest:.2f} s")
+    print("duration_s  margin  altitude_loss_m  altitude_band_m  solve_s")
+    for p in plans:
+        print(
+            f"{p.duration:10.2f}  {p.margin:6.3f}  {p.altitude_loss:15.4f}  "
+            f"{p.altitude_band:15.4f}  {p.solve_time:7.2f}"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,4 +1,5 @@
-"""The flip planner: self-consistent with the plant, inside the rotor limits, and in closed loop."""
+"""The flip planner: the shared physical limits reproduced, plans the plant flies open loop,
+inside the rotor limits, cached and refused clearly, and in closed loop."""
 
 import gymnasium as gym
 import numpy as np
@@ -6,73 +7,186 @@ import pytest
 
 import controllers
 from controllers.rollout import rollout
-from quad_env import QuadrotorParams, rotations
+from quad_env import QuadrotorParams, flip_ocp, planner, rotations
 from quad_env.envs.flip import flip_completed
-from quad_env.planner import MARGIN, minimum_duration, physical_limits, plan_flip
+from quad_env.planner import MARGIN, physical_limits, plan_flip, shortest_duration
 
 P = QuadrotorParams()
 START = 0.5
+FREE_END = flip_ocp.EndConditions(altitude=False, hover_rotors=False)
+
+
+@pytest.fixture
+def fresh_cache(tmp_path, monkeypatch):
+    """An empty plan cache, on disk and in the process."""
+    monkeypatch.setenv("QUAD_CACHE_DIR", str(tmp_path))
+    planner._plan.cache_clear()
+    planner._shortest.cache_clear()
+    yield tmp_path
+    planner._plan.cache_clear()
+    planner._shortest.cache_clear()
 
 
 @pytest.mark.parametrize(
-    ("axis", "duration"), [("x", 0.5), ("x", 1.0), ("x", 2.0), ("y", 0.7), ("y", 1.0), ("y", 2.0)]
+    ("motor", "axis", "turns", "intervals", "key"),
+    [
+        (True, "roll_x", 1, 100, "motor_lag_0.02s_end_at_rest_s"),
+        (False, "roll_x", 1, 100, "instant_rotors_end_at_rest_s"),
+        (True, "pitch_y", 1, 100, "motor_lag_0.02s_end_at_rest_s"),
+        (True, "roll_x_720", 2, 200, "motor_lag_0.02s_end_at_rest_s"),
+    ],
 )
-def test_open_loop_feed_forward_reproduces_the_plan_on_the_ideal_plant(axis, duration):
-    plan = plan_flip(duration, axis)
+def test_minimum_time_reproduces_the_independent_physical_limits(
+    motor, axis, turns, intervals, key
+):
+    """shared/limits/flip_limits.md, computed and re-simulated independently."""
+    limit = physical_limits()[axis][key]
+    angle = np.pi / 2 if axis.startswith("pitch") else 0.0
+    sol = flip_ocp.solve(P, motor, angle, turns, "time", 0.0, end=FREE_END, intervals=intervals)
+    print(f"{axis} {key}: OCP {sol.duration:.5f} s, table {limit} s")
+    assert sol.success
+    assert sol.duration == pytest.approx(limit, rel=1e-3)  # achieved ≤ 3e-4
+
+
+@pytest.mark.parametrize("plant", ["ideal", "full"])
+@pytest.mark.parametrize(("axis", "turns", "duration"), [("x", 1, 0.5), ("y", 1, 1.0), ("x", 2, 1.5)])
+def test_the_plans_own_commands_fly_the_plan_open_loop(plant, axis, turns, duration):
+    plan = plan_flip(duration, axis, turns, plant=plant)
     env = gym.make(
         "quad_env/Flip-v1",
-        plant="ideal",
+        plant=plant,
         axis=axis,
+        n_flips=turns,
         flip_duration=duration,
         reference="planned",
         max_episode_steps=400,
     )
-    env.reset(seed=0)
+    env.reset(seed=0, options={"state": _hover(2.5)})
     worst_q = worst_z = 0.0
     hover = np.full(4, P.hover_omega / P.omega_max)
-    for k in range(round((START + duration) / 0.01)):
-        t0, t1 = k * 0.01 - START, (k + 1) * 0.01 - START
-        ratio = hover if t1 <= 0 else plan.mean_rotor(max(t0, 0.0), min(t1, duration))
-        _, _, term, _, info = env.step(2 * ratio - 1)  # the plan's own rotor speeds
+    start = round(START / 0.01)
+    for k in range(start + plan.commands.shape[0] + 20):
+        i = k - start
+        ratio = plan.commands[i] if 0 <= i < plan.commands.shape[0] else hover
+        _, _, term, _, info = env.step(2 * ratio - 1)
         assert not term
         s, ref = info["state"], info["reference"]
         worst_q = max(worst_q, np.degrees(rotations.geodesic_angle(s[6:10], ref["q"])))
         worst_z = max(worst_z, abs(s[2] - ref["z"]))
-    assert worst_q < 1.0 and worst_z < 0.02
-    assert abs(plan.end_error["turns"]) < 1e-6 and abs(plan.end_error["rate"]) < 1e-6
+    print(f"{plant} {axis} {turns}x{duration}: worst {worst_q:.2e} deg, {worst_z:.2e} m")
+    assert worst_q < 0.01 and worst_z < 1e-4  # float32 actions: achieved ≤ 2e-3 deg, 2e-5 m
 
 
-@pytest.mark.parametrize("axis", ["x", "y"])
-def test_nominal_rotor_speeds_stay_inside_the_margin_for_every_duration(axis):
-    for duration in np.linspace(minimum_duration(axis), 2.0, 12):
-        plan = plan_flip(duration, axis)
-        assert plan.rotor.min() >= MARGIN - 1e-9 and plan.rotor.max() <= 1 - MARGIN + 1e-9
-        assert plan.angle[-1] == pytest.approx(2 * np.pi, abs=1e-6)
-        # thrust and torque join hover continuously at both ends
-        assert plan.thrust[0] == pytest.approx(P.mass * P.g, rel=1e-6)
-        assert plan.thrust[-1] == pytest.approx(P.mass * P.g, rel=1e-6)
+def _hover(z: float) -> np.ndarray:
+    from quad_env.dynamics import hover_state
+
+    return hover_state(P, z)
 
 
-def test_planned_flips_end_at_rest_where_they_started():
-    for axis, shortest in (("x", 0.5), ("y", 0.7)):
-        for duration in (shortest, 1.0, 1.5, 2.0):
-            end = plan_flip(duration, axis).end_error
-            assert abs(end["z"]) < 0.01 and abs(end["vz"]) < 0.01, (axis, duration, end)
+@pytest.mark.parametrize("plant", ["ideal", "full"])
+@pytest.mark.parametrize(("axis", "turns"), [("x", 1), ("y", 1), ("x", 2)])
+def test_plans_turn_through_inverted_end_at_rest_and_keep_the_margin(plant, axis, turns):
+    shortest = shortest_duration(axis, turns, plant=plant)
+    for duration in (shortest, round(shortest + 0.1, 2), 1.5):
+        plan = plan_flip(duration, axis, turns, plant=plant)
+        assert plan.passes_inverted and plan.off_plane < 1e-6
+        assert plan.angle[-1] == pytest.approx(2 * np.pi * turns, abs=1e-3)
+        for name, err in plan.end_error.items():
+            assert abs(err) <= planner.END_TOLERANCE[name], (duration, plan.end_error)
+        assert 0.0 <= plan.margin <= MARGIN
+        assert plan.commands.min() >= plan.margin - 1e-6
+        assert plan.commands.max() <= 1 - plan.margin + 1e-6
+        if plant == "full":  # thrust joins hover at both ends (rotors back at hover at T)
+            assert plan.thrust[0] == pytest.approx(P.mass * P.g, rel=1e-6)
+            assert plan.thrust[-1] == pytest.approx(P.mass * P.g, rel=1e-3)
+    assert plan_flip(1.5, axis, turns, plant=plant).margin == MARGIN
 
 
-def test_too_short_a_flip_is_refused_with_the_shortest_duration():
-    with pytest.raises(ValueError, match=r"needs flip_duration >= 0\.\d+ s"):
-        plan_flip(0.2, "x")
+def test_a_diagonal_axis_flips_in_its_plane():
+    plan = plan_flip(1.0, 45.0, 1, plant="full")
+    print(f"45° flip: off-plane {np.degrees(plan.off_plane):.4f}°, end {plan.end_error}")
+    assert plan.passes_inverted
+    assert plan.off_plane < np.radians(0.05)  # achieved 0.001°
+    for name, err in plan.end_error.items():
+        assert abs(err) <= planner.END_TOLERANCE[name]
+
+
+def test_altitude_objectives_stay_on_the_right_side_of_physics():
+    """The smallest band of a 1 s roll that ends at rest is 0.025 m over the whole rotor
+    range (shared limits); with a 5 % margin and the rotors back at hover it cannot be less.
+    Zero loss is reachable from 0.3607 s on, so the loss objective must find nearly none."""
+    band = plan_flip(1.0, "x", 1, plant="full", objective="band")
+    physics = physical_limits()["roll_smallest_altitude_band_end_at_rest_m"]["1.0"]
+    print(f"1 s roll: band {band.altitude_band:.4f} m (physics {physics})")
+    assert physics - 1e-3 <= band.altitude_band <= 0.1  # achieved 0.041
+    loss = plan_flip(1.0, "x", 1, plant="full", objective="loss")
+    assert loss.altitude_loss <= 1e-3  # achieved 0
+    assert loss.altitude_band > band.altitude_band  # the other objective
+
+
+def test_shortest_duration_is_near_the_physical_limit_and_refused_below():
+    limit = physical_limits()["roll_x"]["motor_lag_0.02s_end_at_rest_s"]
+    shortest = shortest_duration("x", 1, plant="full")
+    # rotors back at hover at T cost 1.2 % (shared limits), commands held for whole periods
+    # up to one more period, and rounding up another
+    assert limit < shortest <= limit * 1.012 + 0.02
+    with pytest.raises(ValueError, match=rf"needs flip_duration >= {shortest:.2f} s"):
+        plan_flip(round(shortest - 0.01, 2), "x")
     with pytest.raises(ValueError, match="needs flip_duration"):
         gym.make("quad_env/Flip-v1", reference="planned", flip_duration=0.2)
+    with pytest.raises(ValueError, match=r"whole number of control periods .* use 0\.50"):
+        plan_flip(0.5037, "x")
+    with pytest.raises(ValueError, match="axis must be 'x', 'y' or an angle"):
+        plan_flip(1.0, "z")
+    with pytest.raises(ValueError, match=r"plant must be one of \['full', 'ideal'\]"):
+        plan_flip(1.0, "x", plant="quick")
     with pytest.raises(ValueError, match=r"reference must be one of \['paper', 'planned'\]"):
         gym.make("quad_env/Flip-v1", reference="optimal")
+
+
+def test_cache_is_keyed_checked_and_rebuilt_when_corrupt(fresh_cache):
+    first = plan_flip(0.6, "x", 1, plant="ideal")
+    files = sorted((fresh_cache / "plans").glob("flip-*.npz"))
+    assert len(files) == 1
+    plan_flip(0.6, "x", 1, plant="full")  # another plant, another plan
+    plan_flip(0.6, "x", 1, P.replace(mass=0.6), plant="ideal")  # another vehicle
+    assert len(list((fresh_cache / "plans").glob("flip-*.npz"))) == 3
+    files[0].write_bytes(b"not a plan")
+    planner._plan.cache_clear()
+    with pytest.warns(UserWarning, match="unusable"):
+        again = plan_flip(0.6, "x", 1, plant="ideal")
+    np.testing.assert_allclose(again.commands, first.commands, atol=1e-6)
+    # a cached plan that no longer ends at rest (edited commands) is solved again
+    with np.load(files[0]) as f:
+        arrays = dict(f)
+    arrays["commands"] = np.full_like(arrays["commands"], 0.5)
+    planner.write_npz(files[0], arrays)
+    planner._plan.cache_clear()
+    fixed = plan_flip(0.6, "x", 1, plant="ideal")
+    np.testing.assert_allclose(fixed.commands, first.commands, atol=1e-6)
+
+
+def test_a_duration_range_draws_only_planned_durations():
+    env = gym.make(
+        "quad_env/Flip-v1",
+        reference="planned",
+        flip_duration=(0.6, 0.65),
+        max_episode_steps=300,
+    )
+    drawn = set()
+    for seed in range(30):
+        env.reset(seed=seed)
+        drawn.add(round(float(env.unwrapped._task_params[0, 3]), 6))
+    assert drawn <= {0.6, 0.61, 0.62, 0.63, 0.64, 0.65} and len(drawn) >= 4
 
 
 def test_physical_limit_table_is_the_shared_one():
     limits = physical_limits()
     assert limits["roll_x"]["motor_lag_0.02s_end_at_rest_s"] == 0.39444
     assert limits["roll_x"]["instant_rotors_end_at_rest_s"] == 0.36063
+    assert limits["pitch_y"]["motor_lag_0.02s_end_at_rest_s"] == 0.49041
+    assert limits["roll_x_720"]["motor_lag_0.02s_end_at_rest_s"] == 0.59085
+    assert limits["pitch_y_720"]["motor_lag_0.02s_end_at_rest_s"] == 0.73602
     torque = 2 * P.kt * P.L * P.omega_max**2
     bang_bang = 2 * np.sqrt(2 * np.pi * P.Ix / torque)  # the closed form quoted with the table
     assert limits["roll_x"]["bang_bang_closed_form_s"] == pytest.approx(bang_bang, abs=1e-6)
@@ -87,3 +201,11 @@ def test_tabulated_planned_roll_flip_loses_little_altitude_on_the_full_plant(dur
     print(f"planned {duration} s roll flip, tabulated, full plant: altitude loss {loss:.3f} m")
     assert not tr.failed and flip_completed(tr.state[:, 6:10], "x", 1)
     assert loss <= max_loss
+
+
+def test_planner_cli_prints_the_plan_and_refuses_bad_input(capsys):
+    assert planner.main(["--duration", "0.6", "--plant", "ideal"]) == 0
+    out = capsys.readouterr().out
+    assert "shortest planned flip" in out and "0.60" in out
+    assert planner.main(["--duration", "0.2"]) == 2
+    assert "needs flip_duration" in capsys.readouterr().err

@@ -27,8 +27,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 import time
 import warnings
 from dataclasses import asdict, dataclass
@@ -39,6 +37,7 @@ from tqdm.auto import tqdm
 
 from controllers.tabulated.kuhn import KuhnGrid
 from quad_env import TS, QuadrotorParams
+from quad_env.cache import cache_dir, write_npz
 from quad_env.dynamics import body_derivative, mixer_matrix, motor_derivative, rk4
 from quad_env.rotations import quat_to_matrix
 
@@ -214,8 +213,7 @@ class PredictionMap:
     @staticmethod
     def cache_dir() -> Path:
         """``$QUAD_CACHE_DIR`` or ``~/.cache/quad_attitude``."""
-        env = os.environ.get("QUAD_CACHE_DIR")
-        return Path(env) if env else Path.home() / ".cache" / "quad_attitude"
+        return cache_dir()
 
     @classmethod
     def load_or_build(
@@ -247,7 +245,6 @@ class PredictionMap:
 
     def _save(self, path: Path, key: str) -> None:
         """Write the tables atomically, with a checksum of their contents, mode per umask."""
-        path.parent.mkdir(parents=True, exist_ok=True)
         arrays: dict[str, np.ndarray] = {
             "key": np.array(key),
             "rotation": self.rotation.values,
@@ -257,17 +254,7 @@ class PredictionMap:
         if self.motor is not None:
             arrays["motor"] = self.motor.values
         arrays["checksum"] = np.array(_checksum(arrays))
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz.tmp")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez(fh, **arrays)  # type: ignore[arg-type]
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a cache is shared like any file
-            os.replace(tmp, path)  # atomic: readers never see half a file
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)  # a failed write leaves nothing behind
-            raise
+        write_npz(path, arrays)
 
     @classmethod
     def _load(

@@ -9,8 +9,8 @@ import numpy as np
 from quad_env.dynamics import hover_state
 from quad_env.env import QuadrotorEnv, env_doc
 from quad_env.params import TS, QuadrotorParams
-from quad_env.planner import plan_flip
-from quad_env.plant import RATE_LIMIT
+from quad_env.planner import grid_durations, plan_bank, plan_flip
+from quad_env.plant import RATE_LIMIT, coerce_params
 from quad_env.references import FLIP_AXES, PAPER_ALTITUDE, flip_reference, pack_reference
 from quad_env.rotations import body_z_axis, quat_to_matrix
 from quad_env.task import check_number
@@ -49,10 +49,13 @@ class FlipTask:
         flip_duration: float | tuple[float, float],
         altitude: float,
         reference: str = "paper",
+        plant: str = "full",
+        params: QuadrotorParams | None = None,
     ) -> None:
         if reference not in REFERENCES:
             raise ValueError(f"reference must be one of {list(REFERENCES)}, got {reference!r}")
         self.kind = reference
+        self.plant = plant
         self.axis_choices = sorted(FLIP_AXES) if axis == "random" else [axis]
         self.flip_choices = list(n_flips) if isinstance(n_flips, (tuple, list)) else [n_flips]
         if isinstance(flip_duration, (tuple, list)):
@@ -75,8 +78,22 @@ class FlipTask:
             for n in self.flip_choices:
                 for d in self.duration_range:
                     self.check(ax, n, flip_start, d, altitude)
-                    if reference == "planned":
-                        plan_flip(d, ax, n)  # fails early, with the shortest duration possible
+        if reference == "planned":
+            if abs(round(flip_start / TS) * TS - flip_start) > 1e-9:
+                raise ValueError(
+                    "a planned flip starts on a control step: flip_start must be a whole "
+                    f"number of {TS} s periods, got {flip_start!r}"
+                )
+            low, high = self.duration_range
+            if low < high and grid_durations(low, high).size == 0:
+                raise ValueError(f"no whole number of {TS} s periods in {self.duration_range}")
+            for ax in self.axis_choices:
+                for n in self.flip_choices:
+                    # fails early, with the shortest duration possible; a range is planned
+                    # once for every duration it can draw (the bank)
+                    plan_flip(low, ax, n, params, plant)
+                    if low < high:
+                        plan_bank(grid_durations(low, high), ax, n, params, plant)
         self.flip_start, self.altitude = flip_start, altitude
         self._starts: dict[QuadrotorParams, np.ndarray] = {}
         fixed = len(self.axis_choices) == len(self.flip_choices) == 1
@@ -145,11 +162,20 @@ class FlipTask:
                 "axis": pick(self.axis_choices),
                 "n_flips": pick(self.flip_choices),
                 "flip_start": self.flip_start,
-                "flip_duration": float(rng.uniform(low, high)) if low < high else low,
+                "flip_duration": self._draw_duration(rng) if low < high else low,
                 "altitude": self.altitude,
             }
             rows[i] = self.check(**{**drawn, **options})
         return np.tile(self._start(params), (n, 1)), rows
+
+    def _draw_duration(self, rng: np.random.Generator) -> float:
+        """Uniform on [low, high]; for planned flips, uniform on the whole numbers of control
+        periods in it (the durations planned in advance)."""
+        low, high = self.duration_range
+        if self.kind == "planned":
+            grid = grid_durations(low, high)
+            return float(grid[int(rng.integers(grid.size))])
+        return float(rng.uniform(low, high))
 
     def _start(self, params: QuadrotorParams) -> np.ndarray:
         """Level hover at the set point of the vehicle ``params`` (cached: params are frozen)."""
@@ -172,13 +198,14 @@ class FlipTask:
                 flip_duration=tp[:, FLIP_DURATION],
                 altitude=tp[:, ALTITUDE],
             )
-        return planned_reference(t, tp, params)
+        return planned_reference(t, tp, params, self.plant)
 
 
 def planned_reference(
-    t: np.ndarray, task_params: np.ndarray, params: QuadrotorParams
+    t: np.ndarray, task_params: np.ndarray, params: QuadrotorParams, plant: str = "full"
 ) -> np.ndarray:
-    """References of :func:`quad_env.planner.plan_flip`: hover, the plan, hover again.
+    """References of :func:`quad_env.planner.plan_flip` for ``plant``: hover, the plan,
+    hover again.
 
     The thrust feed-forward is m g in hover and the plan's thrust during the flip.
     """
@@ -198,12 +225,9 @@ def planned_reference(
         during = rows[(tau >= 0.0) & (tau <= duration)]
         if during.size == 0:
             continue
-        plan = plan_flip(duration, names[axis_idx], turns, params)
+        plan = plan_flip(duration, names[axis_idx], turns, params, plant)
         p = plan.sample(t[during] - task_params[during, FLIP_START])
-        q[during, 0] = np.cos(0.5 * p["angle"])
-        q[during, 1 + axis_idx] = np.sin(0.5 * p["angle"])
-        omega[during, axis_idx] = p["rate"]
-        domega[during, axis_idx] = p["accel"]
+        q[during], omega[during], domega[during] = p["q"], p["omega"], p["domega"]
         z[during] += p["z"]
         vz[during], az[during], thrust[during] = p["vz"], p["az"], p["thrust"]
     return pack_reference(q, omega, domega, params, z, vz, az, thrust)
@@ -223,7 +247,16 @@ class FlipEnv(QuadrotorEnv):
         reference: str = "paper",
         **kwargs: Any,
     ) -> None:
-        task = FlipTask(axis, n_flips, flip_start, flip_duration, altitude, reference)
+        task = FlipTask(
+            axis,
+            n_flips,
+            flip_start,
+            flip_duration,
+            altitude,
+            reference,
+            kwargs.get("plant", "full"),
+            coerce_params(kwargs.get("params")),
+        )
         self.horizon = task.longest + SETTLE_TIME
         super().__init__(task, **kwargs)
 
@@ -252,9 +285,12 @@ FlipEnv.__doc__ = env_doc(
     paper's reference), so following the flip costs altitude; no thrust feed-forward is given.
 
     ``reference="planned"`` follows instead the manoeuvre of ``quad_env.planner.plan_flip``
-    (boost, rotate, coast, stop, recover, rotors within 5 % of their limits) with its own
-    altitude, vertical velocity and acceleration, thrust and torque feed-forward, planned for
-    the nominal vehicle.
+    — the optimal-control plan of the nominal vehicle on the env's plant (smallest altitude
+    band, ends at rest and level where it started, rotors within 5 % of their limits when the
+    duration allows) — with its own attitude, rates, angular acceleration, altitude,
+    vertical velocity and acceleration, thrust and torque feed-forward. Its ``flip_start``
+    and ``flip_duration`` are whole numbers of control periods; a duration range draws from
+    those and is planned once, in advance, for every duration in it (cached on disk).
 
     A flip is complete when the body z axis has passed through inverted and come back level
     (``quad_env.envs.flip.flip_completed``): the integrated rate alone can be fooled by coning.
