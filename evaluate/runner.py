@@ -14,8 +14,7 @@ import quad_env  # noqa: F401  (registers the ids)
 from controllers.rollout import rollout
 from evaluate.metrics import Trajectory, episode_metrics
 from evaluate.scenarios import SCENARIOS, Scenario
-from quad_env import QuadrotorParams
-from quad_env import TS
+from quad_env import TS, QuadrotorParams
 from quad_env.planner import physical_limits, shortest_duration
 
 #: The shipped RL policies (controller name → run folder), found wherever the package is.

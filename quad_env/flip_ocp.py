@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -51,7 +52,7 @@ from quad_env.params import TS, QuadrotorParams
 #: RK4 steps per interval in the OCP (the re-simulation takes the env's 4).
 SUBSTEPS = 2
 #: Weight of the command smoothing Σ‖Δu‖² in the altitude objectives (m per unit²).
-SMOOTHING = 1e-3
+SMOOTHING = 1e-2
 OBJECTIVES = ("band", "loss", "time", "reserve")
 
 #: Columns of the OCP state.
@@ -303,7 +304,7 @@ def solve(
     ubx = np.concatenate([ubx_x.ravel(), ubx_u.ravel(), ubx_e])
     w0 = np.concatenate([x0_guess.ravel(), u_guess.ravel(), e0])
     nlp = {"x": w_sym, "f": cost, "g": ca.vertcat(*g)}
-    options = {
+    options: dict[str, Any] = {
         "ipopt.print_level": 0,
         "ipopt.max_iter": max_iter,
         "ipopt.tol": 1e-7,

@@ -116,7 +116,7 @@ class FlipPlan:
     rotor: np.ndarray
     """(K, 4) rotor speeds ω_i/ω_max, rotor order of eq. (2)."""
     solve_time: float
-    """Seconds IPOPT took (0 when the plan came from the cache... as it was first solved)."""
+    """Seconds IPOPT took to solve the plan (when it was first solved, if from the cache)."""
 
     @property
     def end_error(self) -> dict[str, float]:
@@ -261,7 +261,10 @@ def _ends_well(plan: FlipPlan) -> bool:
 
 
 def _key(**fields) -> str:
-    text = json.dumps({"version": PLAN_VERSION, **fields}, sort_keys=True, default=float)
+    from quad_env.flip_ocp import SMOOTHING, SUBSTEPS
+
+    fields = {"version": PLAN_VERSION, "smoothing": SMOOTHING, "substeps": SUBSTEPS, **fields}
+    text = json.dumps(fields, sort_keys=True, default=float)
     return hashlib.sha256(text.encode()).hexdigest()[:24]
 
 
@@ -398,10 +401,6 @@ def shortest_duration(
     return _shortest(angle, int(n_flips), params or QuadrotorParams(), plant)
 
 
-#: The name the evaluation and the old planner used.
-minimum_duration = shortest_duration
-
-
 @functools.lru_cache(maxsize=512)
 def _plan(
     steps: int, axis: float, n_flips: int, params: QuadrotorParams, plant: str, objective: str
@@ -452,16 +451,6 @@ def plan_flip(
             f"the rotor limits), got {duration!r}"
         )
     return _plan(steps, angle, int(n_flips), params, plant, objective)
-
-
-def shortest_at_rest(
-    axis: str | float = "x",
-    n_flips: int = 1,
-    params: QuadrotorParams | None = None,
-    plant: str = "full",
-) -> float:
-    """The shortest planned flip (every plan ends at rest where it started)."""
-    return shortest_duration(axis, n_flips, params, plant)
 
 
 def plan_bank(

@@ -129,13 +129,13 @@ def test_missing_model_file_says_how_to_train(tmp_path, capsys):
 
 
 def test_limit_flip_bisects_to_a_completed_planned_flip():
-    from quad_env.planner import shortest_at_rest
+    from quad_env.planner import shortest_duration
 
     results = run_cell(Cell("geometric", "limit-flip", (0, 1, 2), "full"))
     assert len(results) == 3
     for res in results:  # every seed completes the shortest duration found
         assert res.metrics["success"] == 1.0
-        assert shortest_at_rest("x") - 1e-9 <= res.metrics["shortest_flip_s"] <= 1.5
+        assert shortest_duration("x") - 1e-9 <= res.metrics["shortest_flip_s"] <= 1.5
         assert res.metrics["flip_duration_s"] == pytest.approx(res.metrics["shortest_flip_s"])
         assert res.metrics["duration_over_limit"] == pytest.approx(
             res.metrics["flip_duration_s"] / 0.39444
@@ -267,3 +267,14 @@ def test_rollout_refuses_a_mismatched_batch():
         rollout(venv, ctrl, [0, 1, 2], states=[np.zeros(17)])
     with pytest.raises(ValueError, match="at least one seed"):
         rollout(gym.make("quad_env/Hover-v1"), ctrl, [])
+
+
+def test_limit_columns_cover_pitch_and_two_turns():
+    from evaluate.runner import flip_limit, zero_loss_limit
+
+    assert flip_limit("x", "full") == 0.39444 and flip_limit("x", "ideal") == 0.36063
+    assert flip_limit("y", "full") == 0.49041 and flip_limit("y", "ideal") == 0.45868
+    assert flip_limit("x", "full", 2) == 0.59085 and flip_limit("y", "full", 2) == 0.73602
+    assert np.isnan(flip_limit("y", "ideal", 2)) and np.isnan(flip_limit("x", "full", 3))
+    assert zero_loss_limit("x", 1, 1.0) == 0.0 and np.isnan(zero_loss_limit("x", 1, 0.3))
+    assert zero_loss_limit("x", 2, 0.6) == 0.0 and np.isnan(zero_loss_limit("y", 1, 1.0))
