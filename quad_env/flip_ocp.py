@@ -30,7 +30,9 @@ The transcription (one shooting node per control period, or per T/N when the dur
   only torque-free at T).
 - **Objectives**: ``"time"`` (T free, minimised), ``"band"`` (smallest max |z − z0| for the
   given T) and ``"loss"`` (smallest depth below z0 for the given T); the last two add
-  ``SMOOTHING`` × Σ‖u_{k+1} − u_k‖², so the commands do not chatter where the optimum is flat;
+  ``SMOOTHING`` × (Σ‖u_{k+1} − u_k‖² + ``EFFORT`` Σ‖u − u_hover‖²), so the commands do not
+  chatter where the optimum is flat and a long flip stays gentle enough to track (a
+  Crazyflie's 0.072 s motors cannot follow a 1 s plan that saturates its rotors);
   ``"reserve"`` (the largest margin m ≤ ``margin`` of every rotor command and speed from 0
   and ω_max for the given T: how much authority a plan shorter than the default margin
   allows can keep for feedback).
@@ -53,6 +55,8 @@ from quad_env.params import TS, QuadrotorParams
 SUBSTEPS = 2
 #: Weight of the command smoothing Σ‖Δu‖² in the altitude objectives (m per unit²).
 SMOOTHING = 1e-2
+#: Weight of the effort Σ‖u − u_hover‖² relative to the smoothing (a long flip stays gentle).
+EFFORT = 0.3
 OBJECTIVES = ("band", "loss", "time", "reserve")
 
 #: Columns of the OCP state.
@@ -264,7 +268,7 @@ def solve(
             add(ca.mtimes(ca.DM(mixer_matrix(params)[1:]), last[_R] ** 2), 0.0, 0.0)
 
     z = X[Z, :]
-    smooth = ca.sumsqr(U[:, 1:] - U[:, :-1])
+    smooth = ca.sumsqr(U[:, 1:] - U[:, :-1]) + EFFORT * ca.sumsqr(U - hover)
     if objective == "time":
         cost = extra
     elif objective == "band":

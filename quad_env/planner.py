@@ -261,9 +261,10 @@ def _ends_well(plan: FlipPlan) -> bool:
 
 
 def _key(**fields) -> str:
-    from quad_env.flip_ocp import SMOOTHING, SUBSTEPS
+    from quad_env.flip_ocp import EFFORT, SMOOTHING, SUBSTEPS
 
-    fields = {"version": PLAN_VERSION, "smoothing": SMOOTHING, "substeps": SUBSTEPS, **fields}
+    settings = {"smoothing": SMOOTHING, "effort": EFFORT, "substeps": SUBSTEPS}
+    fields = {"version": PLAN_VERSION, **settings, **fields}
     text = json.dumps(fields, sort_keys=True, default=float)
     return hashlib.sha256(text.encode()).hexdigest()[:24]
 

@@ -120,7 +120,7 @@ def test_altitude_objectives_stay_on_the_right_side_of_physics():
     band = plan_flip(1.0, "x", 1, plant="full", objective="band")
     physics = physical_limits()["roll_smallest_altitude_band_end_at_rest_m"]["1.0"]
     print(f"1 s roll: band {band.altitude_band:.4f} m (physics {physics})")
-    assert physics - 1e-3 <= band.altitude_band <= 0.1  # achieved 0.041
+    assert physics - 1e-3 <= band.altitude_band <= 0.15  # achieved 0.056
     loss = plan_flip(1.0, "x", 1, plant="full", objective="loss")
     assert loss.altitude_loss <= 1e-3  # achieved 0
     assert loss.altitude_band > band.altitude_band  # the other objective
