@@ -43,19 +43,19 @@ import numpy as np
 from quad_env import dynamics
 from quad_env.cache import cache_dir, write_npz
 from quad_env.params import TS, QuadrotorParams
+from quad_env.references import FLIP_AXES, axis_degrees, axis_unit
 
 #: Rotor commands and speeds stay within [MARGIN, 1 − MARGIN] ω_max when the duration allows.
 MARGIN = 0.05
 #: The default objective of a plan of given duration.
 OBJECTIVE = "band"
 #: Bumped whenever a change makes cached plans differ.
-PLAN_VERSION = 1
+PLAN_VERSION = 2
 #: RK4 steps per control period of the re-simulation (the env's default).
 RESIMULATION_SUBSTEPS = 4
 #: A re-simulated plan must end this close to its goal (turns, rad/s, m, m/s).
 END_TOLERANCE = {"turns": 1e-4, "rate": 2e-3, "z": 2e-3, "vz": 2e-3, "vh": 1e-2}
 PLANTS = ("full", "ideal")
-NAMED_AXES = {"x": 0.0, "y": 90.0}
 
 LIMITS_FILE = Path(__file__).parent / "data" / "flip_limits.json"
 
@@ -63,22 +63,6 @@ LIMITS_FILE = Path(__file__).parent / "data" / "flip_limits.json"
 def physical_limits() -> dict:
     """The physical-limit table of the paper's vehicle (see its ``source`` field)."""
     return json.loads(LIMITS_FILE.read_text())
-
-
-def axis_degrees(axis: str | float) -> float:
-    """The flip axis as degrees from body x toward body y: "x" (roll) 0, "y" (pitch) 90, or
-    any angle in the body x–y plane."""
-    if isinstance(axis, str):
-        if axis not in NAMED_AXES:
-            raise ValueError(
-                f"axis must be 'x', 'y' or an angle in degrees from body x toward body y "
-                f"(e.g. 45.0), got {axis!r}"
-            )
-        return NAMED_AXES[axis]
-    angle = float(axis)
-    if not np.isfinite(angle):
-        raise ValueError(f"axis angle must be finite (degrees), got {axis!r}")
-    return angle
 
 
 @dataclass(frozen=True)
@@ -143,7 +127,7 @@ class FlipPlan:
     def off_plane(self) -> float:
         """Largest angle between the body's rotation and the planar one about the axis, rad
         (rounding for the principal axes)."""
-        n = _unit(self.axis)
+        n = axis_unit(self.axis)
         half = 0.5 * self.angle
         planar = np.concatenate([np.cos(half)[:, None], np.sin(half)[:, None] * n], 1)
         dot = np.abs(np.sum(planar * self.q, axis=1))
@@ -173,11 +157,6 @@ class FlipPlan:
             )
         out["q"] /= np.linalg.norm(out["q"], axis=1, keepdims=True)
         return out
-
-
-def _unit(axis_deg: float) -> np.ndarray:
-    a = np.radians(axis_deg)
-    return np.array([np.cos(a), np.sin(a), 0.0])
 
 
 def simulate(commands: np.ndarray, params: QuadrotorParams, plant: str) -> dict[str, np.ndarray]:
@@ -224,7 +203,7 @@ def _tabulate(
 ) -> FlipPlan:
     sim = simulate(commands, params, plant)
     s, rotor, d = sim["state"], sim["rotor"], sim["deriv"]
-    n = _unit(axis)
+    n = axis_unit(axis)
     q = s[:, 6:10]
     angle = np.unwrap(2 * np.arctan2(q[:, 1:4] @ n, q[:, 0]))
     sq = (rotor * params.omega_max) ** 2
@@ -261,9 +240,9 @@ def _ends_well(plan: FlipPlan) -> bool:
 
 
 def _key(**fields) -> str:
-    from quad_env.flip_ocp import EFFORT, SMOOTHING, SUBSTEPS
+    from quad_env.flip_ocp import LEAD, SMOOTHING, SUBSTEPS
 
-    settings = {"smoothing": SMOOTHING, "effort": EFFORT, "substeps": SUBSTEPS}
+    settings = {"smoothing": SMOOTHING, "lead": LEAD, "substeps": SUBSTEPS}
     fields = {"version": PLAN_VERSION, **settings, **fields}
     text = json.dumps(fields, sort_keys=True, default=float)
     return hashlib.sha256(text.encode()).hexdigest()[:24]
@@ -495,8 +474,8 @@ def main(argv: list[str] | None = None) -> int:
         "--bank", nargs=2, type=float, metavar=("LOW", "HIGH"), help="plan every duration"
     )
     args = parser.parse_args(argv)
-    axis: str | float = args.axis if args.axis in NAMED_AXES else float(args.axis)
     try:
+        axis: str | float = args.axis if args.axis in FLIP_AXES else float(args.axis)
         params = QuadrotorParams.preset(args.vehicle)
         if args.bank:
             bank = plan_bank(grid_durations(*args.bank), axis, args.turns, params, args.plant)

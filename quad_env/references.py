@@ -107,7 +107,32 @@ def smooth_turn(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return s, ds, dds
 
 
-FLIP_AXES = {"x": 0, "y": 1}
+#: Named flip axes, as degrees from body x toward body y.
+FLIP_AXES = {"x": 0.0, "y": 90.0}
+
+
+def axis_degrees(axis: str | float) -> float:
+    """The flip axis as degrees from body x toward body y: "x" (roll) 0, "y" (pitch) 90, or
+    any angle in the body x–y plane (a number)."""
+    if isinstance(axis, str):
+        if axis not in FLIP_AXES:
+            raise ValueError(
+                "axis must be 'x', 'y' or an angle in degrees from body x toward body y "
+                f"(e.g. 45.0), got {axis!r}"
+            )
+        return FLIP_AXES[axis]
+    if isinstance(axis, bool) or not isinstance(axis, (int, float, np.integer, np.floating)):
+        raise ValueError(f"axis must be 'x', 'y' or an angle in degrees, got {axis!r}")
+    angle = float(axis)
+    if not np.isfinite(angle):
+        raise ValueError(f"axis angle must be finite (degrees), got {axis!r}")
+    return angle
+
+
+def axis_unit(degrees: np.ndarray | float) -> np.ndarray:
+    """Unit vectors (..., 3) of flip axes given in degrees from body x toward body y."""
+    a = np.radians(np.asarray(degrees, dtype=float))
+    return np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], axis=-1)
 
 
 def flip_reference(
@@ -119,29 +144,27 @@ def flip_reference(
     flip_duration: float | np.ndarray = 1.0,
     altitude: float | np.ndarray = PAPER_ALTITUDE,
 ) -> np.ndarray:
-    """Paper test 2: level hover, then ``n_flips`` turns of 2π about body ``axis`` (x or y).
+    """Paper test 2: level hover, then ``n_flips`` turns of 2π about body ``axis`` ("x", "y"
+    or degrees from x toward y).
 
     The angle follows ``θ(t) = 2π n s((t − t0)/T)`` with the minimum-jerk s of
     :func:`smooth_turn`, so rates and accelerations start and end at zero; the other two
     angles and the altitude are held. Every argument but ``params`` may be an array (n,)
-    (``axis`` then as 0 for x, 1 for y), one flip per sample.
+    (``axis`` then in degrees), one flip per sample.
     """
     t = np.asarray(t, dtype=float)
     n = t.shape[0]
     if isinstance(axis, str):
-        if axis not in FLIP_AXES:
-            raise ValueError(f"flip axis must be one of {sorted(FLIP_AXES)}, got {axis!r}")
-        axis_idx = np.full(n, FLIP_AXES[axis])
+        degrees = np.full(n, axis_degrees(axis))
     else:
-        axis_idx = np.broadcast_to(np.asarray(axis, dtype=int), (n,))
+        degrees = np.broadcast_to(np.asarray(axis, dtype=float), (n,))
     duration = np.broadcast_to(np.asarray(flip_duration, dtype=float), (n,))
     turns = 2.0 * np.pi * np.broadcast_to(np.asarray(n_flips, dtype=float), (n,))
     s, ds, dds = smooth_turn((t - flip_start) / duration)
     theta = turns * s
     dtheta = turns * ds / duration
     ddtheta = turns * dds / duration**2
-    unit = np.zeros((n, 3))
-    unit[np.arange(n), axis_idx] = 1.0
+    unit = axis_unit(degrees)
     q = np.concatenate([np.cos(0.5 * theta)[:, None], np.sin(0.5 * theta)[:, None] * unit], 1)
     return pack_reference(q, dtheta[:, None] * unit, ddtheta[:, None] * unit, params, altitude)
 

@@ -11,7 +11,14 @@ from quad_env.env import QuadrotorEnv, env_doc
 from quad_env.params import TS, QuadrotorParams
 from quad_env.planner import grid_durations, plan_bank, plan_flip
 from quad_env.plant import RATE_LIMIT, coerce_params
-from quad_env.references import FLIP_AXES, PAPER_ALTITUDE, flip_reference, pack_reference
+from quad_env.references import (
+    FLIP_AXES,
+    PAPER_ALTITUDE,
+    axis_degrees,
+    axis_unit,
+    flip_reference,
+    pack_reference,
+)
 from quad_env.rotations import body_z_axis, quat_to_matrix
 from quad_env.task import check_number
 from quad_env.vector import VectorEntryPoint
@@ -34,7 +41,8 @@ AXIS, N_FLIPS, FLIP_START, FLIP_DURATION, ALTITUDE = range(len(TASK_PARAMS))
 class FlipTask:
     """A smooth 2π·n rotation of the reference about one body axis, altitude held.
 
-    Task parameters per episode: (axis index, n_flips, flip_start, flip_duration, altitude).
+    Task parameters per episode: (axis in degrees from body x toward body y, n_flips,
+    flip_start, flip_duration, altitude).
     ``axis="random"``, a ``(low, high)`` flip_duration or a tuple of n_flips choices draw that
     parameter per episode from the env's random generator (for training on a task mix).
     """
@@ -43,7 +51,7 @@ class FlipTask:
 
     def __init__(
         self,
-        axis: str,
+        axis: str | float,
         n_flips: int | tuple[int, ...],
         flip_start: float,
         flip_duration: float | tuple[float, float],
@@ -112,14 +120,13 @@ class FlipTask:
 
     @staticmethod
     def check(
-        axis: str, n_flips: int, flip_start: float, flip_duration: float, altitude: float
+        axis: str | float, n_flips: int, flip_start: float, flip_duration: float, altitude: float
     ) -> np.ndarray:
         """Validated task parameters as a row (5,)."""
-        if axis not in FLIP_AXES:
-            raise ValueError(
-                f"axis must be one of {sorted(FLIP_AXES)} (or 'random' at construction), "
-                f"got {axis!r}"
-            )
+        try:
+            degrees = axis_degrees(axis)
+        except ValueError as exc:
+            raise ValueError(f"{exc} (or 'random' at construction)") from None
         if isinstance(n_flips, bool) or not isinstance(n_flips, (int, np.integer)) or n_flips < 1:
             raise ValueError(f"n_flips must be an integer >= 1, got {n_flips!r}")
         flip_duration = check_number("flip_duration", flip_duration, 0.05, 20, unit="s")
@@ -135,7 +142,7 @@ class FlipTask:
                 "flip_duration"
             )
         return np.array(
-            [FLIP_AXES[axis], n_flips, flip_start, flip_duration, altitude], dtype=float
+            [degrees, n_flips, flip_start, flip_duration, altitude], dtype=float
         )
 
     def sample(
@@ -192,7 +199,7 @@ class FlipTask:
             return flip_reference(
                 t,
                 params,
-                axis=tp[:, AXIS].astype(int),
+                axis=tp[:, AXIS],
                 n_flips=tp[:, N_FLIPS],
                 flip_start=tp[:, FLIP_START],
                 flip_duration=tp[:, FLIP_DURATION],
@@ -216,16 +223,15 @@ def planned_reference(
     z = task_params[:, ALTITUDE].copy()
     vz, az = np.zeros(n), np.zeros(n)
     thrust = np.full(n, params.mass * params.g)
-    names = {v: k for k, v in FLIP_AXES.items()}
     keys = task_params[:, [AXIS, N_FLIPS, FLIP_DURATION]]
     for key in np.unique(keys, axis=0):
         rows = np.flatnonzero(np.all(keys == key, axis=1))
-        axis_idx, turns, duration = int(key[0]), int(key[1]), float(key[2])
+        degrees, turns, duration = float(key[0]), int(key[1]), float(key[2])
         tau = t[rows] - task_params[rows, FLIP_START]
         during = rows[(tau >= 0.0) & (tau <= duration)]
         if during.size == 0:
             continue
-        plan = plan_flip(duration, names[axis_idx], turns, params, plant)
+        plan = plan_flip(duration, degrees, turns, params, plant)
         p = plan.sample(t[during] - task_params[during, FLIP_START])
         q[during], omega[during], domega[during] = p["q"], p["omega"], p["domega"]
         z[during] += p["z"]
@@ -239,7 +245,7 @@ class FlipEnv(QuadrotorEnv):
     def __init__(
         self,
         *,
-        axis: str = "x",
+        axis: str | float = "x",
         n_flips: int | tuple[int, ...] = 1,
         flip_duration: float | tuple[float, float] = 1.0,
         flip_start: float = 0.5,
@@ -301,7 +307,7 @@ FlipEnv.__doc__ = env_doc(
     arguments="""
     | keyword | default | meaning |
     |---------|---------|---------|
-    | axis | "x" | body axis of the rotation, "x" (roll), "y" (pitch) or "random" |
+    | axis | "x" | body axis of the rotation: "x" (roll), "y" (pitch), an angle in degrees from body x toward body y, or "random" (x or y) |
     | n_flips | 1 | number of full turns (a tuple: drawn per episode from it) |
     | flip_duration | 1.0 | T, s, time for all n turns (a (low, high) tuple: uniform) |
     | flip_start | 0.5 | t0, s |
@@ -325,26 +331,28 @@ FlipEnv.__doc__ = env_doc(
 make_vector = VectorEntryPoint(FlipEnv)
 
 
-def flip_turns(quats: np.ndarray, axis: str = "x") -> float:
-    """Full turns made about world x (``axis="x"``) or y, from an attitude trajectory (T, 4).
+def flip_turns(quats: np.ndarray, axis: str | float = "x") -> float:
+    """Full turns made about the flip axis (``"x"``, ``"y"`` or degrees from x toward y,
+    fixed in the world at its start attitude), from an attitude trajectory (T, 4).
 
-    The body axis perpendicular to the flip axis (body y for a roll, body x for a pitch) is
-    followed in the plane of the rotation and its angle unwrapped; a coning motion that only
-    integrates to 2π in body rates does not count.
+    The body axis perpendicular to the flip axis in the body x–y plane (body y for a roll,
+    −x for a pitch) is followed in the plane of the rotation and its angle unwrapped; a
+    coning motion that only integrates to 2π in body rates does not count.
     """
+    n = axis_unit(axis_degrees(axis))
+    across = np.array([-n[1], n[0], 0.0])
     rot = quat_to_matrix(np.asarray(quats, dtype=float))
-    if axis == "x":
-        ang = np.arctan2(rot[:, 2, 1], rot[:, 1, 1])
-    elif axis == "y":
-        ang = np.arctan2(-rot[:, 2, 0], rot[:, 0, 0])
-    else:
-        raise ValueError(f"axis must be 'x' or 'y', got {axis!r}")
+    followed = rot @ across  # (T, 3): the body's across axis in the world
+    ang = np.arctan2(followed[:, 2], followed @ across)
     turned = np.unwrap(ang)
     return float((turned[-1] - turned[0]) / (2 * np.pi))
 
 
 def flip_completed(
-    quats: np.ndarray, axis: str = "x", n_flips: int = 1, final_tolerance_deg: float = 5.0
+    quats: np.ndarray,
+    axis: str | float = "x",
+    n_flips: int = 1,
+    final_tolerance_deg: float = 5.0,
 ) -> bool:
     """Whether the trajectory made ``n_flips`` turns about ``axis`` (±¼), went through
     inverted, and ended with its thrust axis within ``final_tolerance_deg`` of vertical."""
