@@ -68,7 +68,7 @@ def control_effort(rotor_ratio: np.ndarray) -> float:
 
 
 def episode_metrics(
-    tr: Trajectory, flip_axis: str | None, n_flips: int, settle_from: float
+    tr: Trajectory, flip_axis: str | float | None, n_flips: int, settle_from: float
 ) -> dict[str, float]:
     """Every metric of one episode (numbers; success as 0/1)."""
     err = attitude_errors_deg(tr.state[:, 6:10], tr.q_ref)

@@ -132,12 +132,14 @@ def episode_result(sc: Scenario, plant: str, tr: Trajectory) -> dict[str, float]
     return metrics
 
 
-def _limits_row(axis: str, n_flips: int) -> dict:
+def _limits_row(axis: str | float, n_flips: int) -> dict:
+    if axis not in ("x", "y"):  # the shared table has roll and pitch only
+        return {}
     name = ("roll_x" if axis == "x" else "pitch_y") + ("" if n_flips == 1 else f"_{360 * n_flips}")
     return physical_limits().get(name, {})
 
 
-def flip_limit(axis: str, plant: str, n_flips: int = 1) -> float:
+def flip_limit(axis: str | float, plant: str, n_flips: int = 1) -> float:
     """Shortest physically possible flip of ``n_flips`` turns that ends at rest, s, for the
     paper's vehicle on ``plant`` (NaN where the shared table has no number)."""
     row = _limits_row(axis, n_flips)
@@ -145,7 +147,7 @@ def flip_limit(axis: str, plant: str, n_flips: int = 1) -> float:
     return float(row.get(key, float("nan")))
 
 
-def zero_loss_limit(axis: str, n_flips: int, duration: float) -> float:
+def zero_loss_limit(axis: str | float, n_flips: int, duration: float) -> float:
     """The least altitude loss physics needs for the flip, m: 0 where the shared table shows
     that no altitude need be lost (360° rolls from 0.3607 s on, 720° flips from their
     minimum time on), NaN where it gives no number."""

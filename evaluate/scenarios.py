@@ -87,8 +87,8 @@ class Scenario:
         return env.unwrapped.task, int(steps or 0)  # type: ignore[attr-defined]
 
     @property
-    def flip_axis(self) -> str | None:
-        """The flip's body axis ("x" or "y"), None for a task without a flip."""
+    def flip_axis(self) -> str | float | None:
+        """The flip's body axis ("x", "y" or degrees from x toward y), None without a flip."""
         task = self._task[0]
         return task.axis_choices[0] if isinstance(task, FlipTask) else None
 

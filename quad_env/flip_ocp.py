@@ -34,7 +34,9 @@ The transcription (one shooting node per control period, or per T/N when the dur
   do not chatter where the optimum is flat, and do not lead the rotor speeds by more than
   the duration needs (u − r = τ ṙ: a plan whose commands run far ahead of slow motors is
   one a controller that does not model the lag cannot follow — a Crazyflie's 0.072 s motors
-  lost 1 m on a 1 s plan without this term, 0.07 m with it);
+  lost 1 m on a 1 s plan without this term, 0.07 m with it), plus ``RATE`` × the mean square
+  turn rate over a constant-rate turn's (the turn spreads over the flip instead of a short
+  burst at 40 rad/s that a slow attitude loop overshoots);
   ``"reserve"`` (the largest margin m ≤ ``margin`` of every rotor command and speed from 0
   and ω_max for the given T: how much authority a plan shorter than the default margin
   allows can keep for feedback).
@@ -60,6 +62,9 @@ SMOOTHING = 1e-2
 #: Weight of the lead Σ‖u − r‖² (= τ² Σ‖ṙ‖²: commands the motors lag far behind), relative
 #: to the smoothing.
 LEAD = 100.0
+#: Weight of the mean square turn rate (over a constant-rate turn's), relative to the
+#: smoothing: a turn spread over the flip is one a slow attitude loop can follow.
+RATE = 10.0
 OBJECTIVES = ("band", "loss", "time", "reserve")
 
 #: Columns of the OCP state.
@@ -274,6 +279,9 @@ def solve(
     smooth = ca.sumsqr(U[:, 1:] - U[:, :-1])
     if motor:  # the lead each command needs over the rotor speed: τ ṙ
         smooth = smooth + LEAD * ca.sumsqr(U - X[_R, :-1])
+    if not free_time and RATE:  # mean square rate over that of a constant-rate turn
+        mean_rate = 2 * np.pi * n_flips / duration  # type: ignore[operator]
+        smooth = smooth + RATE * ca.sumsqr(X[DPHI, :] / mean_rate) / (n + 1)
     if objective == "time":
         cost = extra
     elif objective == "band":

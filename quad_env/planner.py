@@ -50,7 +50,7 @@ MARGIN = 0.05
 #: The default objective of a plan of given duration.
 OBJECTIVE = "band"
 #: Bumped whenever a change makes cached plans differ.
-PLAN_VERSION = 2
+PLAN_VERSION = 3
 #: RK4 steps per control period of the re-simulation (the env's default).
 RESIMULATION_SUBSTEPS = 4
 #: A re-simulated plan must end this close to its goal (turns, rad/s, m, m/s).
@@ -240,9 +240,9 @@ def _ends_well(plan: FlipPlan) -> bool:
 
 
 def _key(**fields) -> str:
-    from quad_env.flip_ocp import LEAD, SMOOTHING, SUBSTEPS
+    from quad_env.flip_ocp import LEAD, RATE, SMOOTHING, SUBSTEPS
 
-    settings = {"smoothing": SMOOTHING, "lead": LEAD, "substeps": SUBSTEPS}
+    settings = {"smoothing": SMOOTHING, "lead": LEAD, "rate": RATE, "substeps": SUBSTEPS}
     fields = {"version": PLAN_VERSION, **settings, **fields}
     text = json.dumps(fields, sort_keys=True, default=float)
     return hashlib.sha256(text.encode()).hexdigest()[:24]

@@ -130,9 +130,11 @@ def axis_degrees(axis: str | float) -> float:
 
 
 def axis_unit(degrees: np.ndarray | float) -> np.ndarray:
-    """Unit vectors (..., 3) of flip axes given in degrees from body x toward body y."""
+    """Unit vectors (..., 3) of flip axes given in degrees from body x toward body y (exact
+    zeros for the principal axes, where cos and sin round to ~1e-17)."""
     a = np.radians(np.asarray(degrees, dtype=float))
-    return np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], axis=-1)
+    unit = np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], axis=-1)
+    return np.where(np.abs(unit) < 1e-15, 0.0, unit)
 
 
 def flip_reference(

@@ -218,7 +218,7 @@ def test_unknown_keyword_and_plant_name_raise():
             {"reward_weights": {"alive": -1.0}},
             r"RewardWeights.alive must be a finite number in \[0, inf\], got -1.0",
         ),
-        ({"axis": "z"}, r"axis must be one of \['x', 'y'\]"),
+        ({"axis": "z"}, r"axis must be 'x', 'y' or an angle in degrees"),
         ({"n_flips": 0}, "n_flips must be an integer >= 1"),
         ({"n_flips": 10**6}, "peak rate of .* use at most 8 turns in 1 s"),
         ({"flip_duration": -1.0}, r"flip_duration must be a finite number in \[0.05, 20\] s"),

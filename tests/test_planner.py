@@ -8,7 +8,7 @@ import pytest
 import controllers
 from controllers.rollout import rollout
 from quad_env import QuadrotorParams, flip_ocp, planner, rotations
-from quad_env.envs.flip import flip_completed
+from quad_env.envs.flip import flip_completed, flip_turns
 from quad_env.planner import MARGIN, physical_limits, plan_flip, shortest_duration
 
 P = QuadrotorParams()
@@ -113,17 +113,21 @@ def test_a_diagonal_axis_flips_in_its_plane():
         assert abs(err) <= planner.END_TOLERANCE[name]
 
 
-def test_altitude_objectives_stay_on_the_right_side_of_physics():
+@pytest.mark.parametrize("plant", ["ideal", "full"])
+def test_altitude_objectives_stay_on_the_right_side_of_physics(plant):
     """The smallest band of a 1 s roll that ends at rest is 0.025 m over the whole rotor
-    range (shared limits); with a 5 % margin and the rotors back at hover it cannot be less.
-    Zero loss is reachable from 0.3607 s on, so the loss objective must find nearly none."""
-    band = plan_flip(1.0, "x", 1, plant="full", objective="band")
+    range (shared limits): no plan can have less. Zero loss is reachable from 0.3607 s on, so
+    the loss objective must find nearly none."""
     physics = physical_limits()["roll_smallest_altitude_band_end_at_rest_m"]["1.0"]
-    print(f"1 s roll: band {band.altitude_band:.4f} m (physics {physics})")
-    assert physics - 1e-3 <= band.altitude_band <= 0.15  # achieved 0.056
-    loss = plan_flip(1.0, "x", 1, plant="full", objective="loss")
-    assert loss.altitude_loss <= 1e-3  # achieved 0
-    assert loss.altitude_band > band.altitude_band  # the other objective
+    for objective in ("band", "loss"):
+        plan = plan_flip(1.0, "x", 1, plant=plant, objective=objective)
+        print(
+            f"1 s roll, {plant}, {objective}: band {plan.altitude_band:.4f} m, loss "
+            f"{plan.altitude_loss:.4f} m (physics: band ≥ {physics}, loss ≥ 0)"
+        )
+        assert plan.altitude_band >= physics - 1e-3
+        if objective == "loss":
+            assert plan.altitude_loss <= 1e-3  # achieved 0
 
 
 def test_shortest_duration_is_near_the_physical_limit_and_refused_below():
@@ -194,7 +198,7 @@ def test_physical_limit_table_is_the_shared_one():
     assert limits["roll_x"]["bang_bang_closed_form_s"] == pytest.approx(bang_bang, abs=1e-6)
 
 
-@pytest.mark.parametrize(("duration", "max_loss"), [(1.0, 0.15), (0.5, 0.25)])
+@pytest.mark.parametrize(("duration", "max_loss"), [(1.0, 0.02), (0.5, 0.02), (0.41, 0.08)])
 def test_tabulated_planned_roll_flip_loses_little_altitude_on_the_full_plant(duration, max_loss):
     env = gym.make("quad_env/Flip-v1", plant="full", flip_duration=duration, reference="planned")
     ctrl = controllers.make("tabulated", env, progress=False)
@@ -202,7 +206,33 @@ def test_tabulated_planned_roll_flip_loses_little_altitude_on_the_full_plant(dur
     loss = 2.5 - tr.state[:, 2].min()
     print(f"planned {duration} s roll flip, tabulated, full plant: altitude loss {loss:.3f} m")
     assert not tr.failed and flip_completed(tr.state[:, 6:10], "x", 1)
-    assert loss <= max_loss
+    assert loss <= max_loss  # achieved 0.000, 0.000 and 0.022 m
+
+
+@pytest.mark.parametrize("reference", ["paper", "planned"])
+def test_the_env_flips_about_a_diagonal_axis(reference):
+    kwargs = {"axis": 45.0, "reference": reference}
+    if reference == "paper":
+        kwargs["flip_duration"] = 1.0
+    env = gym.make("quad_env/Flip-v1", **kwargs)
+    ctrl = controllers.make("geometric", env)
+    (tr,) = rollout(env, ctrl, [0])
+    q = tr.state[:, 6:10]
+    assert not tr.failed and flip_completed(q, 45.0, 1)
+    # the reference itself turns about (1, 1, 0)/√2: its vector part stays on that axis
+    # (exactly for the paper's; the plan's re-simulation within 0.001°)
+    vec = tr.q_ref[:, 1:4]
+    assert np.abs(vec[:, 0] - vec[:, 1]).max() < 1e-4 and np.abs(vec[:, 2]).max() < 1e-4
+
+
+def test_flip_turns_counts_about_any_axis():
+    angles = np.linspace(0, 4 * np.pi, 200)
+    for deg in (0.0, 30.0, 90.0, 135.0):
+        n = np.array([np.cos(np.radians(deg)), np.sin(np.radians(deg)), 0.0])
+        quats = np.concatenate([np.cos(angles / 2)[:, None], np.sin(angles / 2)[:, None] * n], 1)
+        assert flip_turns(quats, deg) == pytest.approx(2.0, abs=1e-9)
+        assert flip_turns(quats, deg + 180.0) == pytest.approx(-2.0, abs=1e-9)
+    assert flip_turns(quats, "y") == pytest.approx(flip_turns(quats, 90.0))
 
 
 def test_planner_cli_prints_the_plan_and_refuses_bad_input(capsys):

@@ -141,9 +141,7 @@ class FlipTask:
                 f"as diverged; use at most {most} turns in {flip_duration:g} s or a longer "
                 "flip_duration"
             )
-        return np.array(
-            [degrees, n_flips, flip_start, flip_duration, altitude], dtype=float
-        )
+        return np.array([degrees, n_flips, flip_start, flip_duration, altitude], dtype=float)
 
     def sample(
         self, rng: np.random.Generator, n: int, params: QuadrotorParams, options: dict[str, Any]
@@ -307,7 +305,7 @@ FlipEnv.__doc__ = env_doc(
     arguments="""
     | keyword | default | meaning |
     |---------|---------|---------|
-    | axis | "x" | body axis of the rotation: "x" (roll), "y" (pitch), an angle in degrees from body x toward body y, or "random" (x or y) |
+    | axis | "x" | "x" (roll), "y" (pitch), degrees from body x toward y, or "random" (x or y) |
     | n_flips | 1 | number of full turns (a tuple: drawn per episode from it) |
     | flip_duration | 1.0 | T, s, time for all n turns (a (low, high) tuple: uniform) |
     | flip_start | 0.5 | t0, s |
