@@ -323,6 +323,7 @@ def solve(
     nlp = {"x": w_sym, "f": cost, "g": ca.vertcat(*g)}
     options: dict[str, Any] = {
         "ipopt.print_level": 0,
+        "ipopt.sb": "yes",  # no banner
         "ipopt.max_iter": max_iter,
         "ipopt.tol": 1e-7,
         "ipopt.acceptable_tol": 1e-6,
