@@ -43,6 +43,7 @@ import numpy as np
 from quad_env import dynamics
 from quad_env.cache import cache_dir, write_npz
 from quad_env.params import TS, QuadrotorParams
+from quad_env.plant import PLANTS
 from quad_env.references import FLIP_AXES, axis_degrees, axis_unit
 
 #: Rotor commands and speeds stay within [MARGIN, 1 − MARGIN] ω_max when the duration allows.
@@ -55,7 +56,6 @@ PLAN_VERSION = 3
 RESIMULATION_SUBSTEPS = 4
 #: A re-simulated plan must end this close to its goal (turns, rad/s, m, m/s).
 END_TOLERANCE = {"turns": 1e-4, "rate": 2e-3, "z": 2e-3, "vz": 2e-3, "vh": 1e-2}
-PLANTS = ("full", "ideal")
 
 LIMITS_FILE = Path(__file__).parent / "data" / "flip_limits.json"
 
@@ -252,6 +252,26 @@ def _vehicle(params: QuadrotorParams) -> dict:
     return {k: float(v) for k, v in asdict(params).items()}
 
 
+def _read(path: Path, key: str) -> dict[str, np.ndarray] | None:
+    """The cache entry at ``path`` if it holds ``key``; None if missing or another key; a
+    corrupt entry warns and reads as missing."""
+    if not path.exists():
+        return None
+    try:
+        with np.load(path) as f:
+            return dict(f) if str(f["key"]) == key else None
+    except Exception as exc:
+        warnings.warn(f"re-planning: cached plan {path} unusable ({exc})", stacklevel=4)
+        return None
+
+
+def _write(path: Path, key: str, arrays: dict[str, np.ndarray]) -> None:
+    try:
+        write_npz(path, {"key": np.array(key), **arrays})
+    except OSError as exc:
+        warnings.warn(f"could not write the plan cache {path}: {exc}", stacklevel=4)
+
+
 class InfeasiblePlan(ValueError):
     """No plan meets the request (IPOPT's status in the message)."""
 
@@ -280,13 +300,9 @@ def _solve_commands(
         margin=margin,
     )
     path = cache_dir() / "plans" / f"flip-{key}.npz"
-    if use_cache and path.exists():
-        try:
-            with np.load(path) as f:
-                if str(f["key"]) == key:
-                    return np.array(f["commands"]), float(f["margin"]), float(f["solve_time"])
-        except Exception as exc:  # corrupt: solved again below
-            warnings.warn(f"re-planning: cached plan {path} unusable ({exc})", stacklevel=3)
+    entry = _read(path, key) if use_cache else None
+    if entry is not None:
+        return entry["commands"], float(entry["margin"]), float(entry["solve_time"])
     motor = plant == "full"
     angle = np.radians(axis)
     duration = steps * TS
@@ -304,18 +320,12 @@ def _solve_commands(
         solve_time += sol.solve_time
         if not sol.success:
             raise InfeasiblePlan(f"no {duration:g} s plan at margin {used:.4f}: {sol.status}")
-    try:
-        write_npz(
-            path,
-            {
-                "key": np.array(key),
-                "commands": sol.commands,
-                "margin": np.array(used),
-                "solve_time": np.array(solve_time),
-            },
-        )
-    except OSError as exc:
-        warnings.warn(f"could not write the plan cache {path}: {exc}", stacklevel=3)
+    arrays = {
+        "commands": sol.commands,
+        "margin": np.array(used),
+        "solve_time": np.array(solve_time),
+    }
+    _write(path, key, arrays)
     return sol.commands, used, solve_time
 
 
@@ -340,13 +350,9 @@ def _shortest(axis: float, n_flips: int, params: QuadrotorParams, plant: str) ->
         kind="shortest", vehicle=_vehicle(params), plant=plant, axis=round(axis, 9), n=n_flips
     )
     path = cache_dir() / "plans" / f"shortest-{key}.npz"
-    if path.exists():
-        try:
-            with np.load(path) as f:
-                if str(f["key"]) == key:
-                    return float(f["duration"])
-        except Exception:
-            pass
+    entry = _read(path, key)
+    if entry is not None:
+        return float(entry["duration"])
     motor = plant == "full"
     sol = flip_ocp.solve(
         params, motor, np.radians(axis), n_flips, "time", 0.0, intervals=100 * n_flips
@@ -361,10 +367,12 @@ def _shortest(axis: float, n_flips: int, params: QuadrotorParams, plant: str) ->
         if res.success and -res.objective >= 0.0:
             break
         steps += 1
-    try:
-        write_npz(path, {"key": np.array(key), "duration": np.array(steps * TS)})
-    except OSError:
-        pass
+    else:
+        raise InfeasiblePlan(
+            f"no {n_flips}-turn flip about {axis:g}° within 5 periods of the minimum time "
+            f"{sol.duration:.3f} s (IPOPT {res.status})"
+        )
+    _write(path, key, {"duration": np.array(steps * TS)})
     return steps * TS
 
 
