@@ -2,11 +2,12 @@
 
 The transcription (one shooting node per control period, or per T/N when the duration is free):
 
-- **State** ``x = [h, v_h, z, v_z, φ, φ̇, r(4)]``: the rotation about the body axis
+- **State** ``x = [h, v_h, z, v_z, φ, φ̇, r(4), w(2)]``: the rotation about the body axis
   ``n = (cos a, sin a, 0)`` by the *unwrapped* angle φ (so the attitude is
   ``q = (cos φ/2, sin φ/2 n)`` exactly, and "n full turns" is the constraint φ(T) = 2πn),
   the motion in the vertical plane across the axis (h along ``p = e_z × n``, z up), and the
-  rotor speeds as ratios ``r = ω/ω_max``. As φ goes from 0 to 2πn continuously the body
+  rotor speeds as ratios ``r = ω/ω_max``, and the integrated off-axis torque residuals w
+  (below). As φ goes from 0 to 2πn continuously the body
   passes through inverted (φ = π: q = (0, n)); a coning motion, which also integrates to a
   full turn of rate, cannot be represented.
 - **Dynamics**: the plant's eq. (1) restricted to that plane: thrust ``kt Σω²`` along
@@ -16,11 +17,12 @@ The transcription (one shooting node per control period, or per T/N when the dur
   RK4 over each interval (``SUBSTEPS`` steps). The plan is then re-simulated by the env's own
   3-D physics (:func:`quad_env.dynamics.rk4_step`, 4 steps per control period) and tabulated
   from that, so a plan is what the plant does under its commands.
-- **Planar rotation** needs the rotors to give exactly the torque ``J n φ̈ − (Jn × n) φ̇²``:
-  at every node ``Γ·p = J_np φ̈`` and ``Γ_z = J_np φ̇²`` with ``J_np = (I_y − I_x) cos a
-  sin a``. For the principal axes (x: roll, y: pitch) J_np = 0: the rotors pair up and the
-  3-D re-simulation stays in the plane to rounding; for another axis the yaw torque is met at
-  the nodes only and :attr:`quad_env.planner.FlipPlan.off_plane` reports the deviation.
+- **Planar rotation** needs the rotors to give exactly the torque ``J n φ̈ − (Jn × n) φ̇²``,
+  i.e. ``Γ·p = J_np φ̈`` and ``Γ_z = J_np φ̇²`` with ``J_np = (I_y − I_x) cos a sin a``. For
+  the principal axes (x: roll, y: pitch) J_np = 0 and both hold at every node: the rotors
+  pair up and the 3-D re-simulation stays in the plane to rounding. For another axis the
+  residuals w integrate to zero over every interval (no off-axis angular momentum gained
+  per period; 0.001° off the plane for 45°, :attr:`quad_env.planner.FlipPlan.off_plane`).
 - **Controls**: the rotor commands ``u ∈ [margin, 1 − margin]⁴`` (ratios of ω_max), held over
   each interval (zero-order hold, the env's action).
 - **Start**: hover at rest (rotors at the hover speed). **End**: at rest and level — v = 0,
@@ -33,8 +35,9 @@ The transcription (one shooting node per control period, or per T/N when the dur
   ``SMOOTHING`` × (Σ‖u_{k+1} − u_k‖² + ``LEAD`` Σ‖u − r‖²) on the full plant: the commands
   do not chatter where the optimum is flat, and do not lead the rotor speeds by more than
   the duration needs (u − r = τ ṙ: a plan whose commands run far ahead of slow motors is
-  one a controller that does not model the lag cannot follow — a Crazyflie's 0.072 s motors
-  lost 1 m on a 1 s plan without this term, 0.07 m with it), plus ``RATE`` × the mean square
+  one a controller that does not model the lag cannot follow — with a Crazyflie's 0.072 s
+  motors the geometric controller ended a 1 s plan 1.1 m low without this term, 0.07 m with
+  it), plus ``RATE`` × the mean square
   turn rate over a constant-rate turn's (the turn spreads over the flip instead of a short
   burst at 40 rad/s that a slow attitude loop overshoots);
   ``"reserve"`` (the largest margin m ≤ ``margin`` of every rotor command and speed from 0
