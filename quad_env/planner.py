@@ -23,16 +23,14 @@ under a hash of (vehicle, plant, axis, turns, duration, objective, margin, ``PLA
 and per process. A cached plan is re-simulated and re-checked on load; one that fails is
 solved again. :func:`plan_bank` precomputes the plans of a range of durations (RL training
 with random durations then never solves one per episode); no plan is ever interpolated
-between durations. ``python -m quad_env.planner --help`` plans from the command line.
+between durations. ``python -m quad_env.plan --help`` plans from the command line.
 """
 
 from __future__ import annotations
 
-import argparse
 import functools
 import hashlib
 import json
-import sys
 import warnings
 from collections.abc import Iterable
 from dataclasses import asdict, dataclass
@@ -44,7 +42,7 @@ from quad_env import dynamics
 from quad_env.cache import cache_dir, write_npz
 from quad_env.params import TS, QuadrotorParams
 from quad_env.plant import PLANTS
-from quad_env.references import FLIP_AXES, axis_degrees, axis_unit
+from quad_env.references import axis_degrees, axis_unit
 
 #: Rotor commands and speeds stay within [MARGIN, 1 − MARGIN] ω_max when the duration allows.
 MARGIN = 0.05
@@ -465,44 +463,3 @@ def grid_durations(low: float, high: float) -> np.ndarray:
     """The whole numbers of control periods in [low, high], s."""
     first, last = int(np.ceil(low / TS - 1e-9)), int(np.floor(high / TS + 1e-9))
     return np.arange(first, last + 1) * TS
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m quad_env.planner``: plan a flip (or a bank of them) and print it."""
-    parser = argparse.ArgumentParser(
-        prog="python -m quad_env.planner", description=__doc__.split("\n")[0]
-    )
-    parser.add_argument("--axis", default="x", help="x, y or degrees from x toward y")
-    parser.add_argument("--turns", type=int, default=1)
-    parser.add_argument("--duration", type=float, default=1.0, help="s (whole periods)")
-    parser.add_argument("--plant", choices=PLANTS, default="full")
-    parser.add_argument("--objective", choices=("band", "loss", "time"), default=OBJECTIVE)
-    parser.add_argument("--vehicle", default="paper", help="a QuadrotorParams preset")
-    parser.add_argument(
-        "--bank", nargs=2, type=float, metavar=("LOW", "HIGH"), help="plan every duration"
-    )
-    args = parser.parse_args(argv)
-    try:
-        axis: str | float = args.axis if args.axis in FLIP_AXES else float(args.axis)
-        params = QuadrotorParams.preset(args.vehicle)
-        if args.bank:
-            bank = plan_bank(grid_durations(*args.bank), axis, args.turns, params, args.plant)
-            plans = list(bank.values())
-        else:
-            plans = [plan_flip(args.duration, axis, args.turns, params, args.plant, args.objective)]
-        shortest = shortest_duration(axis, args.turns, params, args.plant)
-    except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    print(f"shortest planned flip: {shortest:.2f} s")
-    print("duration_s  margin  altitude_loss_m  altitude_band_m  solve_s")
-    for p in plans:
-        print(
-            f"{p.duration:10.2f}  {p.margin:6.3f}  {p.altitude_loss:15.4f}  "
-            f"{p.altitude_band:15.4f}  {p.solve_time:7.2f}"
-        )
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -7,7 +7,7 @@ import pytest
 
 import controllers
 from controllers.rollout import rollout
-from quad_env import QuadrotorParams, flip_ocp, planner, rotations
+from quad_env import QuadrotorParams, flip_ocp, plan, planner, rotations
 from quad_env.envs.flip import flip_completed, flip_turns
 from quad_env.planner import MARGIN, physical_limits, plan_flip, shortest_duration
 
@@ -236,8 +236,10 @@ def test_flip_turns_counts_about_any_axis():
 
 
 def test_planner_cli_prints_the_plan_and_refuses_bad_input(capsys):
-    assert planner.main(["--duration", "0.6", "--plant", "ideal"]) == 0
+    assert plan.main(["--duration", "0.6", "--plant", "ideal"]) == 0
     out = capsys.readouterr().out
     assert "shortest planned flip" in out and "0.60" in out
-    assert planner.main(["--duration", "0.2"]) == 2
+    assert plan.main(["--duration", "0.2"]) == 2
     assert "needs flip_duration" in capsys.readouterr().err
+    assert plan.main(["--axis", "q"]) == 2
+    assert "axis must be 'x', 'y' or an angle" in capsys.readouterr().err
