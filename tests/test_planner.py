@@ -176,7 +176,7 @@ def test_a_duration_range_draws_only_planned_durations():
     env = gym.make(
         "quad_env/Flip-v1",
         reference="planned",
-        flip_duration=(0.6, 0.65),
+        flip_duration=(0.595, 0.65),  # the range need not start on a period
         max_episode_steps=300,
     )
     drawn = set()

@@ -93,15 +93,14 @@ class FlipTask:
                     f"number of {TS} s periods, got {flip_start!r}"
                 )
             low, high = self.duration_range
-            if low < high and grid_durations(low, high).size == 0:
+            durations = grid_durations(low, high) if low < high else np.array([low])
+            if durations.size == 0:
                 raise ValueError(f"no whole number of {TS} s periods in {self.duration_range}")
             for ax in self.axis_choices:
                 for n in self.flip_choices:
-                    # fails early, with the shortest duration possible; a range is planned
+                    # fails early (with the shortest duration possible); a range is planned
                     # once for every duration it can draw (the bank)
-                    plan_flip(low, ax, n, params, plant)
-                    if low < high:
-                        plan_bank(grid_durations(low, high), ax, n, params, plant)
+                    plan_bank(durations, ax, n, params, plant, progress=durations.size > 1)
         self.flip_start, self.altitude = flip_start, altitude
         self._starts: dict[QuadrotorParams, np.ndarray] = {}
         fixed = len(self.axis_choices) == len(self.flip_choices) == 1
