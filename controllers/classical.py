@@ -152,7 +152,7 @@ class AltitudeLoop:
     clamped to ``integral_limit`` (anti-windup), so a flip does not wind it up.
     """
 
-    natural_frequency: float = 2.0
+    natural_frequency: float = 3.0
     """ω_z, rad/s."""
     damping: float = 1.0
     """ζ_z."""
@@ -164,6 +164,9 @@ class AltitudeLoop:
     """k_i / ω_z³: the integral's pole −integral·ω_z next to the PD pair (0 = PD only)."""
     integral_limit: float = 1.5
     """|∫e| clamp, m s (with the defaults k_i ∫e reaches ±6 m/s², 60 % of the weight)."""
+    integral_band: float = 0.3
+    """|e| below which the integral runs, m (conditional integration: a flip's metre of
+    altitude loss would otherwise wind it up and the climb back overshoot)."""
 
     def thrust(
         self, m: Measured, params: QuadrotorParams, integral: np.ndarray, hold: np.ndarray
@@ -172,7 +175,7 @@ class AltitudeLoop:
         w, zeta = self.natural_frequency, self.damping
         err = m.z_ref - m.z
         cos_tilt = m.rot[:, 2, 2]
-        advance = ~hold & (cos_tilt >= self.cos_min)
+        advance = ~hold & (cos_tilt >= self.cos_min) & (np.abs(err) <= self.integral_band)
         integral[:] = np.clip(
             np.where(advance, integral + err * TS, integral),
             -self.integral_limit,

@@ -21,7 +21,9 @@ rotors move Ω by up to about 3.5 rad/s in 10 ms but v_z by only about 0.2 m/s).
 Defaults per plant. The ``"ideal"`` plant (rotors follow the command at once) uses the paper's
 time constants 1/30, 1/50 and 1/2 s. The ``"full"`` plant lags 0.02 s behind each command: the
 prediction models that lag (a motor table gives the mean ω² over the step from the measured
-and commanded speeds), and the reference time constants are 1/15 s (attitude) and 1/25 s (rate),
+and commanded speeds), at half the nominal τ (:data:`MOTOR_LAG_FACTOR`: a lag modelled slower
+than the true one makes the search over-drive the rotors), and the reference time constants are
+1/15 s (attitude) and 1/25 s (rate),
 because with the paper's values the one-step horizon, which cannot see the lag carry on into
 later steps, makes the loop oscillate.
 """
@@ -41,6 +43,14 @@ from controllers.tabulated.prediction_map import GridSpec, PredictionMap
 from controllers.tabulated.simplex_search import SimplexSearch, search
 from quad_env import OBS, PLANTS, TS, QuadrotorParams
 from quad_env.jit import njit as _jit
+
+#: Modelled over nominal motor time constant. The one-step search inverts the modelled lag:
+#: a model slower than the true motors makes it over-drive them, and the loop oscillates
+#: (true τ 0.5× nominal: 23 % of the robust paper flips succeed, the rest chatter in hover
+#: and fall), while a model faster than them only under-drives, a slower response. So the
+#: prediction models a motor at half the nominal τ: robust paper flips (model error alone,
+#: τ 0.5–2× nominal) 76 % → 100 %, the nominal paper flip's RMS error 0.1° → 0.2°.
+MOTOR_LAG_FACTOR = 0.5
 
 #: Reference time constants per plant (see the module docstring).
 DEFAULT_REFERENCE = {
@@ -207,6 +217,7 @@ class TabulatedController(BatchController):
     | search | N = 8, cap 64 | :class:`SimplexSearch` divisions and iteration cap |
     | grid | GridSpec() | prediction-map grid |
     | model_motor | plant == "full" | model the rotor lag in the prediction |
+    | motor_lag_factor | 0.5 | modelled motor τ over the nominal τ (see below) |
     | output_weights | (1, 1, 1, 1) | W on (Ω_x, Ω_y, Ω_z in rad/s, v_z in m/s) |
     | planned_vertical_weight | 20 | W on v_z while the task gives a thrust feed-forward |
     | cache_dir | None | prediction-map cache folder (default ``$QUAD_CACHE_DIR``) |
@@ -224,6 +235,7 @@ class TabulatedController(BatchController):
         search: SimplexSearch | None = None,
         grid: GridSpec | None = None,
         model_motor: bool | None = None,
+        motor_lag_factor: float = MOTOR_LAG_FACTOR,
         output_weights: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0),
         planned_vertical_weight: float = 20.0,
         cache_dir: str | None = None,
@@ -240,7 +252,14 @@ class TabulatedController(BatchController):
         weights = np.asarray(output_weights, dtype=float)
         if weights.shape != (4,) or not np.all(np.isfinite(weights)) or np.any(weights <= 0):
             raise ValueError("output_weights must be 4 positive numbers (Ω_x, Ω_y, Ω_z, v_z)")
-        tau = self.params.motor_tau if self.model_motor and self.params.motor_tau > 0 else None
+        if not (np.isfinite(motor_lag_factor) and 0 < motor_lag_factor <= 1):
+            raise ValueError(
+                f"motor_lag_factor must be in (0, 1] (modelled τ / nominal τ), got "
+                f"{motor_lag_factor!r}"
+            )
+        self.motor_lag_factor = float(motor_lag_factor)
+        tau = self.params.motor_tau * self.motor_lag_factor
+        tau = tau if self.model_motor and tau > 0 else None
         self.map = PredictionMap.load_or_build(self.params, grid, tau, cache_dir, progress)
         if not (np.isfinite(planned_vertical_weight) and planned_vertical_weight > 0):
             raise ValueError("planned_vertical_weight must be a positive number")
@@ -332,4 +351,10 @@ def make_tabulated(env: Any = None, **kwargs: Any) -> TabulatedController:
     return TabulatedController(**kwargs)
 
 
-__all__ = ["DEFAULT_REFERENCE", "GridSpec", "TabulatedController", "make_tabulated"]
+__all__ = [
+    "DEFAULT_REFERENCE",
+    "MOTOR_LAG_FACTOR",
+    "GridSpec",
+    "TabulatedController",
+    "make_tabulated",
+]
