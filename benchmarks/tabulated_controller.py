@@ -28,12 +28,10 @@ from scipy.optimize import minimize
 
 import controllers
 import quad_env
-from controllers.tabulated.controller import (
-    TabulatedController,
-    observe_outputs,
-    reference_targets,
-)
+from controllers.tabulated.controller import TabulatedController
 from controllers.tabulated.error_adaptation import adapt
+from controllers.tabulated.internal_reference import reference_targets
+from controllers.tabulated.observer import X_RATE, X_ROTOR, X_SIZE, X_VZ, observe_outputs
 from controllers.tabulated.prediction_map import PredictionMap
 from quad_env import OBS_DIM, TS, dynamics, rotations
 
@@ -66,10 +64,10 @@ class OnlineController:
 
     def predict(self, obs: np.ndarray, state=None, episode_start=None, deterministic=True):
         tab = self.tab
-        xs = np.zeros(10)
+        xs = np.zeros(X_SIZE)
         z = observe_outputs(obs.astype(np.float64), tab._idx, tab._scale, xs)
         if self.pred is not None:
-            adapt(self.eps, self.pred, xs[:4], tab.adaptation.alpha)
+            adapt(self.eps, self.pred, xs[: X_VZ + 1], tab.adaptation.alpha)
         target = np.empty(4)
         tab._weights[3] = tab._vertical_weights[
             1 if quad_env.OBS.get(obs, "thrust_ref")[0] > 0 else 0
@@ -88,8 +86,8 @@ class OnlineController:
         plant = np.zeros(17)
         plant[3:6] = quad_env.OBS.get(obs, "vel")
         plant[6:10] = quad_env.OBS.get(obs, "q")
-        plant[10:13] = xs[:3]
-        plant[13:] = xs[5:9] * self.params.omega_max
+        plant[10:13] = xs[X_RATE : X_RATE + 3]
+        plant[13:] = xs[X_ROTOR : X_ROTOR + 4] * self.params.omega_max
         w = tab._weights
 
         def cost(u: np.ndarray) -> float:

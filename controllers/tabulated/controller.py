@@ -2,8 +2,8 @@
 
 Every step (one compiled call per observation, nothing integrated online):
 
-1. *Observer/Sensors*: Ω_k, v_z, R_k(9), the measured rotor speeds and the attitude error
-   e_k (``rot_err``) are read from the observation by name.
+1. *Observer/Sensors* (:mod:`observer`): Ω_k, v_z, R_k(9), the measured rotor speeds and the
+   attitude error e_k (``rot_err``) are read from the observation by name.
 2. *Adaptation* (:mod:`error_adaptation`, eq. 10): the error of the last prediction,
    ``ε_k = p(x_{k−1}, u_{k−1}) − y_k``, is low-pass filtered.
 3. *Trajectory* (:mod:`internal_reference`, eq. 7): the targets ``y^g_{k+1} = [Ω^g, v_z^g]``.
@@ -37,11 +37,12 @@ import numpy as np
 
 from controllers.base import BatchController
 from controllers.tabulated.error_adaptation import ErrorAdaptation, adapt
-from controllers.tabulated.internal_reference import InternalReference, reference_step
-from controllers.tabulated.outputs import EPS, STATE, WEIGHT, evaluate, map_context
+from controllers.tabulated.internal_reference import InternalReference, reference_targets
+from controllers.tabulated.observer import F_THRUST_REF, X_VZ, field, field_offsets, observe_outputs
+from controllers.tabulated.outputs import evaluate, map_context
 from controllers.tabulated.prediction_map import GridSpec, PredictionMap
 from controllers.tabulated.simplex_search import SimplexSearch, search
-from quad_env import OBS, PLANTS, TS, QuadrotorParams
+from quad_env import OBS, PLANTS, QuadrotorParams
 from quad_env.jit import njit as _jit
 
 #: Modelled over nominal motor time constant. The one-step search inverts the modelled lag:
@@ -57,89 +58,6 @@ DEFAULT_REFERENCE = {
     "ideal": InternalReference(1.0 / 30.0, 1.0 / 50.0, 1.0 / 2.0),
     "full": InternalReference(1.0 / 15.0, 1.0 / 25.0, 1.0 / 2.0),
 }
-
-_FIELDS = (
-    "q",
-    "omega",
-    "vel",
-    "pos",
-    "rotor",
-    "rot_err",
-    "q_ref",
-    "omega_ref",
-    "domega_ref",
-    "z_ref",
-    "vz_ref",
-    "az_ref",
-    "thrust_ref",
-)
-# The fields the compiled step reads, by their number in _FIELDS (numba compiles globals in)
-F_Q, F_OMEGA, F_VEL, F_POS, F_ROTOR, F_ROT_ERR = range(6)
-F_Q_REF, F_OMEGA_REF, F_DOMEGA_REF, F_Z_REF, F_VZ_REF, F_AZ_REF, F_THRUST_REF = range(6, 13)
-assert len(_FIELDS) == 13 and _FIELDS[F_ROT_ERR] == "rot_err" and _FIELDS[F_Z_REF] == "z_ref"
-
-
-@_jit
-def _field(obs, idx, scale, f, j):  # pragma: no cover - compiled
-    """Entry j of observation field f (an ``F_*`` number of _FIELDS), physical units."""
-    return obs[idx[f] + j] * scale[idx[f] + j]
-
-
-@_jit
-def observe_outputs(obs, idx, scale, xs):  # pragma: no cover - compiled
-    """Observer/Sensors: xs ← (Ω_k, v_z, R_k(9), ω_k/ω_max) from the observation; returns z."""
-    qx = _field(obs, idx, scale, F_Q, 1)
-    qy = _field(obs, idx, scale, F_Q, 2)
-    for j in range(3):
-        xs[j] = _field(obs, idx, scale, F_OMEGA, j)
-    xs[3] = _field(obs, idx, scale, F_VEL, 2)
-    xs[4] = 1.0 - 2.0 * (qx * qx + qy * qy)
-    for j in range(4):
-        xs[5 + j] = _field(obs, idx, scale, F_ROTOR, j)
-    return _field(obs, idx, scale, F_POS, 2)
-
-
-@_jit
-def reference_targets(obs, idx, scale, xs, z, decays, alt, weight, target):  # pragma: no cover
-    """Trajectory: target ← W y^g_{k+1} = W [Ω^g, v_z^g] of the internal references (eq. 7).
-
-    With e = log(q_r* ⊗ q) and δR = R(exp e), the reference rates seen from the body are
-    δRᵀ Ω_r; the rate set point is Ω_c = δRᵀ Ω_r − (1 − e^{−Ts/τ_R}) e / Ts and the vertical
-    one v_c = v_{z,r} + k_z (z_r − z) + k_v (v_{z,r} − v_z), ``alt = (k_z, k_v)``. Eq. (7)
-    holds for the error x − x_c, so a moving set point enters as
-    x^g_{k+1} = e^{A Ts} (x_k − x_c,k) + x_c,k+1, with x_c,k+1 − x_c,k taken from the
-    reference's acceleration (δRᵀ Ω̇_r, a_{z,r}) over the step.
-    """
-    e0 = _field(obs, idx, scale, F_ROT_ERR, 0)
-    e1 = _field(obs, idx, scale, F_ROT_ERR, 1)
-    e2 = _field(obs, idx, scale, F_ROT_ERR, 2)
-    ang = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
-    k = 0.5 if ang < 1e-9 else math.sin(0.5 * ang) / ang
-    dw, dx, dy, dz = math.cos(0.5 * ang), k * e0, k * e1, k * e2
-    rot = np.empty((3, 3))
-    rot[0, 0] = 1 - 2 * (dy * dy + dz * dz)
-    rot[0, 1] = 2 * (dx * dy - dw * dz)
-    rot[0, 2] = 2 * (dx * dz + dw * dy)
-    rot[1, 0] = 2 * (dx * dy + dw * dz)
-    rot[1, 1] = 1 - 2 * (dx * dx + dz * dz)
-    rot[1, 2] = 2 * (dy * dz - dw * dx)
-    rot[2, 0] = 2 * (dx * dz - dw * dy)
-    rot[2, 1] = 2 * (dy * dz + dw * dx)
-    rot[2, 2] = 1 - 2 * (dx * dx + dy * dy)
-    gain = (1.0 - decays[0]) / TS
-    err = (e0, e1, e2)
-    for j in range(3):
-        rate_r = 0.0
-        accel_r = 0.0
-        for i in range(3):
-            rate_r += rot[i, j] * _field(obs, idx, scale, F_OMEGA_REF, i)
-            accel_r += rot[i, j] * _field(obs, idx, scale, F_DOMEGA_REF, i)
-        rate_c = rate_r - gain * err[j]
-        target[j] = weight[j] * (reference_step(xs[j], rate_c, decays[1]) + TS * accel_r)
-    vz_r = _field(obs, idx, scale, F_VZ_REF, 0)
-    v_c = vz_r + alt[0] * (_field(obs, idx, scale, F_Z_REF, 0) - z) + alt[1] * (vz_r - xs[3])
-    accel_z = _field(obs, idx, scale, F_AZ_REF, 0)
-    target[3] = weight[3] * (reference_step(xs[3], v_c, decays[2]) + TS * accel_z)
 
 
 @_jit
@@ -170,9 +88,9 @@ def decide_batch(
     outputs ``xs``, the adaptation ``eps``, the weights) lives in ``*_rows`` (n, ·) and is
     swapped in for its decision.
     """
-    xs = ctx[STATE]
-    eps = ctx[EPS]
-    weight = ctx[WEIGHT]
+    xs = ctx.xs
+    eps = ctx.eps
+    weight = ctx.weight
     target = np.empty(4)
     u = np.empty(4)
     pred = np.empty(4)
@@ -184,12 +102,12 @@ def decide_batch(
         # a planned manoeuvre (thrust feed-forward given) makes its vertical target reachable
         weight[3] = (
             vertical_weights[1]
-            if _field(obs, idx, scale, F_THRUST_REF, 0) > 0.0
+            if field(obs, idx, scale, F_THRUST_REF, 0) > 0.0
             else vertical_weights[0]
         )
         z = observe_outputs(obs, idx, scale, xs)
         if has_prev[i, 0]:
-            adapt(eps, p_prev[i], xs[:4], alpha)
+            adapt(eps, p_prev[i], xs[: X_VZ + 1], alpha)  # measured [Ω, v_z]
         reference_targets(obs, idx, scale, xs, z, decays, alt, weight, target)
         search(ctx, u_prev[i], target, n_div, max_iter, u, diag)
         evaluate(ctx, u, pred)  # Prediction M at the chosen input, kept for the adaptation
@@ -265,7 +183,7 @@ class TabulatedController(BatchController):
             raise ValueError("planned_vertical_weight must be a positive number")
         self._weights = weights.copy()
         self._vertical_weights = np.array([weights[3], planned_vertical_weight])
-        self._idx = np.array([OBS.slices[f].start for f in _FIELDS], dtype=np.int64)
+        self._idx = field_offsets()
         self._scale = OBS.scale
         self._decays = self.reference.decays()
         self._altitude_gains = self.reference.altitude_gains()
@@ -281,8 +199,8 @@ class TabulatedController(BatchController):
         self._pred = np.zeros((n, 4))
         self._has_prev = np.zeros((n, 1), dtype=np.bool_)
         self._ctx = map_context(self.map, np.zeros(4), self._weights)  # shared by the rows
-        self._xs = np.tile(self._ctx[STATE], (n, 1))
-        self._w = np.tile(self._ctx[WEIGHT], (n, 1))
+        self._xs = np.tile(self._ctx.xs, (n, 1))
+        self._w = np.tile(self._ctx.weight, (n, 1))
 
     def reset(self) -> None:
         """Start of an episode: forget the previous input, prediction and adaptation."""

@@ -1,9 +1,10 @@
-"""InternalReference: the discrete first-order reference system of every axis, eq. (6)-(7).
+"""InternalReference (Figure 3's "Trajectory"): the first-order reference systems of eq. (6)-(7).
 
 ``x^g_{k+1} = e^{A Ts} (x_k − x_c) + x_c`` with ``A = −1/τ`` per axis (the paper's canonical
 first-order ``W(s) = 1/(τ s + 1)``), so ``e^{A Ts} = exp(−Ts/τ)``. The paper's time constants
 (section 4) are 1/30 s for the attitude error e_R, 1/50 s for the body rates Ω and 1/2 s for
-the vertical velocity v_z.
+the vertical velocity v_z. :func:`reference_targets` is the compiled block the controller
+runs: the targets y^g_{k+1} = [Ω^g, v_z^g] of one observation.
 """
 
 from __future__ import annotations
@@ -13,14 +14,80 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controllers.tabulated.observer import (
+    F_AZ_REF,
+    F_DOMEGA_REF,
+    F_OMEGA_REF,
+    F_ROT_ERR,
+    F_VZ_REF,
+    F_Z_REF,
+    X_RATE,
+    X_VZ,
+    field,
+)
 from quad_env import TS
 from quad_env.jit import njit as _jit
+
+#: Entries of the decays array: e^{−Ts/τ} of the attitude, rate and vertical references.
+D_ATTITUDE, D_RATE, D_VERTICAL = 0, 1, 2
+#: Entries of the altitude-gains array (k_z, k_v).
+K_Z, K_V = 0, 1
 
 
 @_jit
 def reference_step(x, x_c, decay):  # pragma: no cover - compiled
     """Eq. (7) for one axis: e^{A Ts} (x − x_c) + x_c with e^{A Ts} = decay."""
     return decay * (x - x_c) + x_c
+
+
+@_jit
+def reference_targets(obs, idx, scale, xs, z, decays, alt, weight, target):  # pragma: no cover
+    """target ← W y^g_{k+1} = W [Ω^g, v_z^g] of the internal references (eq. 7), (4,).
+
+    ``xs`` are the measured outputs (:mod:`observer`), ``z`` the altitude, ``decays`` and
+    ``alt`` the arrays of :meth:`InternalReference.decays` and
+    :meth:`InternalReference.altitude_gains`, ``weight`` W (4,).
+
+    With e = log(q_r* ⊗ q) and δR = R(exp e), the reference rates seen from the body are
+    δRᵀ Ω_r; the rate set point is Ω_c = δRᵀ Ω_r − (1 − e^{−Ts/τ_R}) e / Ts and the vertical
+    one v_c = v_{z,r} + k_z (z_r − z) + k_v (v_{z,r} − v_z). Eq. (7) holds for the error
+    x − x_c, so a moving set point enters as x^g_{k+1} = e^{A Ts} (x_k − x_c,k) + x_c,k+1,
+    with x_c,k+1 − x_c,k taken from the reference's acceleration (δRᵀ Ω̇_r, a_{z,r}) over
+    the step.
+    """
+    e0 = field(obs, idx, scale, F_ROT_ERR, 0)
+    e1 = field(obs, idx, scale, F_ROT_ERR, 1)
+    e2 = field(obs, idx, scale, F_ROT_ERR, 2)
+    ang = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+    k = 0.5 if ang < 1e-9 else math.sin(0.5 * ang) / ang
+    dw, dx, dy, dz = math.cos(0.5 * ang), k * e0, k * e1, k * e2
+    rot = np.empty((3, 3))
+    rot[0, 0] = 1 - 2 * (dy * dy + dz * dz)
+    rot[0, 1] = 2 * (dx * dy - dw * dz)
+    rot[0, 2] = 2 * (dx * dz + dw * dy)
+    rot[1, 0] = 2 * (dx * dy + dw * dz)
+    rot[1, 1] = 1 - 2 * (dx * dx + dz * dz)
+    rot[1, 2] = 2 * (dy * dz - dw * dx)
+    rot[2, 0] = 2 * (dx * dz - dw * dy)
+    rot[2, 1] = 2 * (dy * dz + dw * dx)
+    rot[2, 2] = 1 - 2 * (dx * dx + dy * dy)
+    gain = (1.0 - decays[D_ATTITUDE]) / TS
+    err = (e0, e1, e2)
+    for j in range(3):
+        rate_r = 0.0
+        accel_r = 0.0
+        for i in range(3):
+            rate_r += rot[i, j] * field(obs, idx, scale, F_OMEGA_REF, i)
+            accel_r += rot[i, j] * field(obs, idx, scale, F_DOMEGA_REF, i)
+        rate_c = rate_r - gain * err[j]
+        step = reference_step(xs[X_RATE + j], rate_c, decays[D_RATE])
+        target[j] = weight[j] * (step + TS * accel_r)
+    vz_r = field(obs, idx, scale, F_VZ_REF, 0)
+    vz = xs[X_VZ]
+    z_r = field(obs, idx, scale, F_Z_REF, 0)
+    v_c = vz_r + alt[K_Z] * (z_r - z) + alt[K_V] * (vz_r - vz)
+    accel_z = field(obs, idx, scale, F_AZ_REF, 0)
+    target[3] = weight[3] * (reference_step(vz, v_c, decays[D_VERTICAL]) + TS * accel_z)
 
 
 @dataclass(frozen=True)

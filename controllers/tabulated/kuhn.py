@@ -11,9 +11,16 @@ with the Freudenthal pivot rule (:func:`pivot`), are the search space of the sim
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 
 from quad_env.jit import njit as _jit
+
+#: A grid's arrays as the compiled code reads them (:meth:`KuhnGrid.tables`): corner ``lo``
+#: (d,), ``step`` (d,), points per axis ``npts`` (d,), C-order ``strides`` (d,) and
+#: ``values`` (prod(npts), m).
+Grid = namedtuple("Grid", "lo step npts strides values")
 
 
 @_jit
@@ -161,6 +168,10 @@ class KuhnGrid:
         for i in range(d - 2, -1, -1):
             strides[i] = strides[i + 1] * self.npts[i + 1]
         self.strides = strides
+
+    def tables(self) -> Grid:
+        """The arrays the compiled interpolation reads, by name."""
+        return Grid(self.lo, self.step, self.npts, self.strides, self.values)
 
     @property
     def dim(self) -> int:

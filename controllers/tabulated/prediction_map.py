@@ -35,10 +35,12 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from controllers.tabulated.kuhn import KuhnGrid
+from controllers.tabulated.kuhn import KuhnGrid, interp_point
+from controllers.tabulated.observer import X_RATE, X_ROTOR, X_SIZE, X_TILT, X_VZ
 from quad_env import TS, QuadrotorParams
 from quad_env.cache import cache_dir, write_npz
 from quad_env.dynamics import body_derivative, mixer_matrix, motor_derivative, rk4
+from quad_env.jit import njit as _jit
 from quad_env.rotations import quat_to_matrix
 
 #: Bump when the way tables are built changes: old cache files are then rebuilt.
@@ -46,6 +48,59 @@ CODE_VERSION = "prediction-map-2"
 #: Parameters the tables do not depend on (the prediction integrates the rigid body without
 #: the rotor speeds' drag, :func:`quad_env.dynamics.body_derivative` with ``rotor_sum=None``).
 NOT_IN_MAP = ("rotor_drag_xy", "rotor_drag_z")
+
+
+@_jit
+def map_outputs(ctx, u, out):  # pragma: no cover - compiled
+    """Prediction M: out ← W (P_y p(x_k, u) − ε̄), y = [Ω_{k+1} (3), v_z^{k+1}], from the tables.
+
+    ``ctx`` is an :class:`controllers.tabulated.outputs.Context` of kind MAP: the measured
+    outputs ``ctx.xs`` (:mod:`observer`), the correction ``ctx.eps`` and weights ``ctx.weight``.
+    With the motor table, each rotor's effective input is the mean (ω/ω_max)² over the step
+    from its measured speed and the command u_i; the wrench is ω_max² M u_eff (eq. 2), the
+    rotation table gives Ω_{k+1} from (Ω_k, Γ) and the vertical one Δv_z from (R_k(9), f).
+    """
+    xs = ctx.xs
+    w = ctx.work
+    motor = ctx.motor
+    for i in range(4):
+        if ctx.use_motor:
+            w.q2[0] = xs[X_ROTOR + i]
+            w.q2[1] = u[i]
+            interp_point(
+                w.q2, motor.lo, motor.step, motor.npts, motor.strides, motor.values,
+                w.o1, w.c2, w.f2, w.p2,
+            )  # fmt: skip
+            w.ueff[i] = w.o1[0]
+        else:
+            w.ueff[i] = u[i]
+    thrust = 0.0
+    for r in range(4):
+        s = 0.0
+        for i in range(4):
+            s += ctx.wrench[r, i] * w.ueff[i]
+        if r == 0:
+            thrust = s
+        else:
+            w.q6[2 + r] = s
+    for j in range(3):
+        w.q6[j] = xs[X_RATE + j]
+    rot = ctx.rotation
+    interp_point(w.q6, rot.lo, rot.step, rot.npts, rot.strides, rot.values, w.o6, w.c6, w.f6, w.p6)
+    w.q2[0] = xs[X_TILT]
+    w.q2[1] = thrust
+    ver = ctx.vertical
+    interp_point(w.q2, ver.lo, ver.step, ver.npts, ver.strides, ver.values, w.o1, w.c2, w.f2, w.p2)
+    for j in range(3):
+        out[j] = ctx.weight[j] * (w.o6[j] - ctx.eps[j])
+    out[3] = ctx.weight[3] * (xs[X_VZ] + w.o1[0] - ctx.eps[3])
+
+
+@_jit
+def _predict_rows(ctx, xs_rows, u_rows, out):  # pragma: no cover - compiled
+    for n in range(xs_rows.shape[0]):
+        ctx.xs[:] = xs_rows[n]
+        map_outputs(ctx, u_rows[n], out[n])
 
 
 @dataclass(frozen=True)
@@ -309,19 +364,12 @@ class PredictionMap:
             motor = KuhnGrid([0.0, 0.0], [1.0, 1.0], [m, m], np.zeros((m, m, 1)))
         return cls(params, spec, motor_tau, rotation, vertical, motor)
 
-    # -- evaluation (batched, for users and tests; the controller reads the same tables) -------
+    # -- evaluation (batched, through the controller's compiled block) -------------------------
     @property
     def nbytes(self) -> int:
         """Memory of the tables, bytes."""
         tables = [self.rotation, self.vertical] + ([self.motor] if self.motor else [])
         return sum(t.values.nbytes for t in tables)
-
-    def effective_inputs(self, rotor_ratio: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Mean (ω/ω_max)² over the step for measured ω_k/ω_max and commanded u (n, 4)."""
-        if self.motor is None:
-            return np.asarray(u, dtype=float)
-        pts = np.stack([np.ravel(rotor_ratio), np.ravel(u)], axis=1)
-        return self.motor(pts)[:, 0].reshape(np.shape(u))
 
     def predict(
         self,
@@ -331,20 +379,27 @@ class PredictionMap:
         u: np.ndarray,
         rotor_ratio: np.ndarray | None = None,
     ) -> np.ndarray:
-        """v_{k+1} = [v_z, e_R (3), Ω (3)] (n, 7) of eq. (12) for states and inputs (n, ·).
+        """[Ω_{k+1} (3), v_z^{k+1}] (n, 4) of eq. (12) for states and inputs (n, ·), through
+        the compiled block the controller runs (:func:`map_outputs`, no weights or correction).
 
         ``rate`` Ω_k (n, 3), ``vz`` (n,), ``tilt_cos`` R_k(9) (n,), ``u`` (n, 4) squared
         nominal rotor commands, ``rotor_ratio`` ω_k/ω_max (n, 4) (needed with a motor table).
         """
-        u = np.atleast_2d(u)
-        if self.motor is not None:
-            if rotor_ratio is None:
-                raise ValueError("this map models the motor lag: pass rotor_ratio = ω_k/ω_max")
-            u = self.effective_inputs(rotor_ratio, u)
-        wrench = u @ self.wrench_matrix.T
-        rot = self.rotation(np.concatenate([np.atleast_2d(rate), wrench[:, 1:]], axis=1))
-        dvz = self.vertical(np.stack([np.ravel(tilt_cos), wrench[:, 0]], axis=1))[:, 0]
-        return np.concatenate([(np.ravel(vz) + dvz)[:, None], rot[:, 3:], rot[:, :3]], axis=1)
+        from controllers.tabulated.outputs import map_context
+
+        u = np.ascontiguousarray(np.atleast_2d(u), dtype=float)
+        n = u.shape[0]
+        if self.motor is not None and rotor_ratio is None:
+            raise ValueError("this map models the motor lag: pass rotor_ratio = ω_k/ω_max")
+        xs = np.zeros((n, X_SIZE))
+        xs[:, X_RATE : X_RATE + 3] = np.atleast_2d(rate)
+        xs[:, X_VZ] = np.ravel(vz)
+        xs[:, X_TILT] = np.ravel(tilt_cos)
+        if rotor_ratio is not None:
+            xs[:, X_ROTOR : X_ROTOR + 4] = np.atleast_2d(rotor_ratio)
+        out = np.empty((n, 4))
+        _predict_rows(map_context(self, np.zeros(4), np.ones(4)), xs, u, out)
+        return out
 
 
 def _checksum(arrays: dict[str, np.ndarray]) -> str:

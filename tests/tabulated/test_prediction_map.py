@@ -27,14 +27,20 @@ def test_map_predicts_the_full_model_one_step_ahead(motor_tau):
     lagged = motor_tau is not None
     after = dynamics.integrate(s, P.omega_max * np.sqrt(u), P, 0.01, 20, motor=lagged)
     r33 = rotations.quat_to_matrix(s[:, 6:10])[:, 2, 2]
-    v = pmap.predict(s[:, 10:13], s[:, 5], r33, u, s[:, 13:] / P.omega_max)
-    assert np.abs(v[:, 4:] - after[:, 10:13]).max() < 0.1  # Ω, rad/s (steps of up to 3.5)
-    assert np.abs(v[:, 0] - after[:, 5]).max() < 0.03  # v_z, m/s
+    ratio = s[:, 13:] / P.omega_max
+    v = pmap.predict(s[:, 10:13], s[:, 5], r33, u, ratio)  # the controller's compiled block
+    err_rate, err_vz = np.abs(v[:, :3] - after[:, 10:13]).max(), np.abs(v[:, 3] - after[:, 5]).max()
+    print(f"max error: Ω {err_rate:.4f} rad/s, v_z {err_vz:.5f} m/s")
+    assert err_rate < 0.1  # Ω, rad/s (steps of up to 3.5)
+    assert err_vz < 0.03  # v_z, m/s
+    # the rotation table's e_R columns, at the inputs the rotors deliver
+    lagged_u = u if not lagged else pmap.motor(np.c_[ratio.ravel(), u.ravel()]).reshape(u.shape)
+    e_table = pmap.rotation(np.c_[s[:, 10:13], (lagged_u @ pmap.wrench_matrix.T)[:, 1:]])[:, 3:]
     r_k, r_k1 = (rotations.quat_to_matrix(x[:, 6:10]) for x in (s, after))
     e_r = rotations.vee(0.5 * (np.swapaxes(r_k1, 1, 2) @ r_k - np.swapaxes(r_k, 1, 2) @ r_k1))
-    assert np.abs(v[:, 1:4] - e_r).max() < 0.005  # eq. (11)
+    assert np.abs(e_table - e_r).max() < 0.005  # eq. (11)
     # eq. (15), up to the rate change over the step: Ts²/2 · Γ_max/I_x = 0.018
-    np.testing.assert_allclose(v[:, 1:4], -0.01 * s[:, 10:13], atol=0.03)
+    np.testing.assert_allclose(e_table, -0.01 * s[:, 10:13], atol=0.03)
 
 
 def test_map_is_read_from_the_cache_and_rebuilt_when_corrupt_or_stale(tmp_path, monkeypatch):
