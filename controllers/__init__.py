@@ -66,6 +66,12 @@ def _make_tabulated(env: gym.Env | None, **kwargs: Any) -> Controller:
     return make_tabulated(env, **kwargs)
 
 
+def _make_mpc(env: gym.Env | None, **kwargs: Any) -> Controller:
+    from controllers.mpc import make_mpc
+
+    return make_mpc(env, **kwargs)
+
+
 def _make_geometric(env: gym.Env | None, **kwargs: Any) -> Controller:
     from controllers.geometric import GeometricController
 
@@ -104,6 +110,7 @@ def _make_shipped(name: str) -> Callable[..., Controller]:
 CONTROLLERS: dict[str, Callable[..., Controller]] = {
     "geometric": _make_geometric,
     "hover": _make_hover,
+    "mpc": _make_mpc,
     "pid": _make_pid,
     "tabulated": _make_tabulated,
     **{name: _make_shipped(name) for name in SHIPPED},

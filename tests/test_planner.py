@@ -198,7 +198,7 @@ def test_physical_limit_table_is_the_shared_one():
     assert limits["roll_x"]["bang_bang_closed_form_s"] == pytest.approx(bang_bang, abs=1e-6)
 
 
-@pytest.mark.parametrize(("duration", "max_loss"), [(1.0, 0.02), (0.5, 0.02), (0.41, 0.45)])
+@pytest.mark.parametrize(("duration", "max_loss"), [(1.0, 0.02), (0.5, 0.02), (0.41, 0.08)])
 def test_tabulated_planned_roll_flip_loses_little_altitude_on_the_full_plant(duration, max_loss):
     env = gym.make("quad_env/Flip-v1", plant="full", flip_duration=duration, reference="planned")
     ctrl = controllers.make("tabulated", env, progress=False)
@@ -206,9 +206,7 @@ def test_tabulated_planned_roll_flip_loses_little_altitude_on_the_full_plant(dur
     loss = 2.5 - tr.state[:, 2].min()
     print(f"planned {duration} s roll flip, tabulated, full plant: altitude loss {loss:.3f} m")
     assert not tr.failed and flip_completed(tr.state[:, 6:10], "x", 1)
-    # achieved 0.000, 0.000 and 0.147 m (0.022 m at 0.41 s with the motor modelled at its
-    # nominal τ, motor_lag_factor=1, which the robust flips cannot afford: MOTOR_LAG_FACTOR)
-    assert loss <= max_loss
+    assert loss <= max_loss  # achieved 0.000, 0.000 and 0.022 m
 
 
 @pytest.mark.parametrize("reference", ["paper", "planned"])

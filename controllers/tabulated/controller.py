@@ -5,12 +5,16 @@ Every step (one compiled call per observation, nothing integrated online):
 1. *Observer/Sensors* (:mod:`observer`): Ω_k, v_z, R_k(9), the measured rotor speeds and the
    attitude error e_k (``rot_err``) are read from the observation by name.
 2. *Adaptation* (:mod:`error_adaptation`, eq. 10): the error of the last prediction,
-   ``ε_k = p(x_{k−1}, u_{k−1}) − y_k``, is low-pass filtered.
+   ``ε_k = p(x_{k−1}, u_{k−1}) − y_k``, is low-pass filtered. Beyond the paper, on the
+   ``"full"`` plant the rotors' lag and the loop's delay are estimated from the measured rotor
+   speeds (:mod:`motor_lag`) and, when there is a delay, the decision is made for the state
+   predicted at that delay through the map (:mod:`delay`).
 3. *Trajectory* (:mod:`internal_reference`, eq. 7): the targets ``y^g_{k+1} = [Ω^g, v_z^g]``.
 4. *Search U* (:mod:`simplex_search`, eq. 9): ``u_k = argmin ||W (y^g − (P_y p(x_k, u) − ε̄))||``
    over u = (ω/ω_max)² ∈ [0, 1]⁴ by walking simplices from the previous input.
 5. *Prediction M* (:mod:`prediction_map`): the map is read at the chosen input and kept for the
-   next adaptation step.
+   next adaptation step. The command sent is the one that gives the estimated rotors the
+   modelled rotors' response (:func:`motor_lag.command_for`).
 
 The output weights W weigh Ω in rad/s against v_z in m/s. With the paper's references the
 vertical target cannot be met while the vehicle is inverted, and a light v_z weight (1) lets
@@ -21,9 +25,9 @@ rotors move Ω by up to about 3.5 rad/s in 10 ms but v_z by only about 0.2 m/s).
 Defaults per plant. The ``"ideal"`` plant (rotors follow the command at once) uses the paper's
 time constants 1/30, 1/50 and 1/2 s. The ``"full"`` plant lags 0.02 s behind each command: the
 prediction models that lag (a motor table gives the mean ω² over the step from the measured
-and commanded speeds), at half the nominal τ (:data:`MOTOR_LAG_FACTOR`: a lag modelled slower
-than the true one makes the search over-drive the rotors), and the reference time constants are
-1/15 s (attitude) and 1/25 s (rate),
+and commanded speeds; the lag of the true rotors is estimated online and the commands sent
+corrected for it, :mod:`motor_lag`), and the reference time constants are 1/15 s (attitude)
+and 1/25 s (rate),
 because with the paper's values the one-step horizon, which cannot see the lag carry on into
 later steps, makes the loop oscillate.
 """
@@ -36,22 +40,31 @@ from typing import Any
 import numpy as np
 
 from controllers.base import BatchController
+from controllers.tabulated.delay import predict_ahead
 from controllers.tabulated.error_adaptation import ErrorAdaptation, adapt
 from controllers.tabulated.internal_reference import InternalReference, reference_targets
-from controllers.tabulated.observer import F_THRUST_REF, X_VZ, field, field_offsets, observe_outputs
+from controllers.tabulated.motor_lag import (
+    M_DELAY,
+    MAX_DELAY,
+    MotorLagObserver,
+    command_for,
+    initial_state,
+    model_response,
+    update_response,
+)
+from controllers.tabulated.observer import (
+    F_THRUST_REF,
+    X_ROTOR,
+    X_VZ,
+    field,
+    field_offsets,
+    observe_outputs,
+)
 from controllers.tabulated.outputs import evaluate, map_context
 from controllers.tabulated.prediction_map import GridSpec, PredictionMap
 from controllers.tabulated.simplex_search import SimplexSearch, search
 from quad_env import OBS, PLANTS, QuadrotorParams
 from quad_env.jit import njit as _jit
-
-#: Modelled over nominal motor time constant. The one-step search inverts the modelled lag:
-#: a model slower than the true motors makes it over-drive them, and the loop oscillates
-#: (true τ 0.5× nominal: 23 % of the robust paper flips succeed, the rest chatter in hover
-#: and fall), while a model faster than them only under-drives, a slower response. So the
-#: prediction models a motor at half the nominal τ: robust paper flips (model error alone,
-#: τ 0.5–2× nominal) 76 % → 100 %, the nominal paper flip's RMS error 0.1° → 0.2°.
-MOTOR_LAG_FACTOR = 0.5
 
 #: Reference time constants per plant (see the module docstring).
 DEFAULT_REFERENCE = {
@@ -78,11 +91,19 @@ def decide_batch(
     u_prev,
     p_prev,
     has_prev,
+    motor_rows,
+    rotor_prev,
+    sent_prev,
+    motor_args,
     actions,
     diag,
 ):  # pragma: no cover - compiled
     """One step of Figure 3 for every row of ``batch`` (n, obs_dim), in one compiled loop;
-    each row's controller state (``u_prev``, ``p_prev``, ``has_prev``) updated in place.
+    each row's controller state (``u_prev``, ``p_prev``, ``has_prev``, the motor observer's
+    ``motor_rows``, ``rotor_prev`` and the commands sent ``sent_prev``) updated in place.
+
+    ``motor_args`` = (on, b_m, λ, D_min, delay compensation on) of :mod:`motor_lag` and
+    :mod:`delay` (on = 0: commands sent as found, no delay estimated).
 
     The rows share ``ctx`` (the map's tables and scratch); each row's own part of it (the
     outputs ``xs``, the adaptation ``eps``, the weights) lives in ``*_rows`` (n, ·) and is
@@ -94,6 +115,9 @@ def decide_batch(
     target = np.empty(4)
     u = np.empty(4)
     pred = np.empty(4)
+    measured = np.empty(4)
+    first = np.empty(4)
+    ahead = np.empty(batch.shape[1])
     for i in range(batch.shape[0]):
         obs = batch[i]
         xs[:] = xs_rows[i]
@@ -106,15 +130,40 @@ def decide_batch(
             else vertical_weights[0]
         )
         z = observe_outputs(obs, idx, scale, xs)
+        for j in range(4):
+            measured[j] = xs[X_ROTOR + j]
+        b_true = motor_args[1]
+        if has_prev[i, 0] and motor_args[0] > 0.0:
+            b_true = update_response(
+                motor_rows[i], measured, rotor_prev[i], sent_prev[i], motor_args[2], motor_args[3]
+            )
+        for d in range(MAX_DELAY, 0, -1):  # the commands of d steps ago at entry d
+            sent_prev[i, d] = sent_prev[i, d - 1]
+        delay = int(motor_rows[i, M_DELAY]) if motor_args[0] > 0.0 and motor_args[4] > 0.0 else 0
         if has_prev[i, 0]:
             adapt(eps, p_prev[i], xs[: X_VZ + 1], alpha)  # measured [Ω, v_z]
-        reference_targets(obs, idx, scale, xs, z, decays, alt, weight, target)
+        seen = obs
+        if delay > 0:  # decide for the state the command will meet (delay.py)
+            ahead[:] = obs
+            z = predict_ahead(
+                ctx, ahead, idx, scale, z, sent_prev[i], delay, motor_args[1], b_true, first
+            )
+            seen = ahead
+        reference_targets(seen, idx, scale, xs, z, decays, alt, weight, target)
         search(ctx, u_prev[i], target, n_div, max_iter, u, diag)
         evaluate(ctx, u, pred)  # Prediction M at the chosen input, kept for the adaptation
         for j in range(4):
-            p_prev[i, j] = pred[j] / weight[j] + eps[j]
+            if delay > 0:  # the next measurement shows the first step of the commands in flight
+                p_prev[i, j] = first[j] + eps[j]
+            else:
+                p_prev[i, j] = pred[j] / weight[j] + eps[j]
             u_prev[i, j] = u[j]
-            actions[i, j] = 2.0 * math.sqrt(max(u[j], 0.0)) - 1.0
+            c = math.sqrt(max(u[j], 0.0))
+            if motor_args[0] > 0.0:  # at the rotor speed the command meets
+                c = command_for(c, xs[X_ROTOR + j], motor_args[1], b_true)
+            rotor_prev[i, j] = measured[j]
+            sent_prev[i, 0, j] = c
+            actions[i, j] = 2.0 * c - 1.0
         has_prev[i, 0] = True
         xs_rows[i] = xs
         eps_rows[i] = eps
@@ -135,7 +184,7 @@ class TabulatedController(BatchController):
     | search | N = 8, cap 64 | :class:`SimplexSearch` divisions and iteration cap |
     | grid | GridSpec() | prediction-map grid |
     | model_motor | plant == "full" | model the rotor lag in the prediction |
-    | motor_lag_factor | 0.5 | modelled motor τ over the nominal τ (see below) |
+    | motor_observer | MotorLagObserver() | online estimate of the rotors' lag (full plant) |
     | output_weights | (1, 1, 1, 1) | W on (Ω_x, Ω_y, Ω_z in rad/s, v_z in m/s) |
     | planned_vertical_weight | 20 | W on v_z while the task gives a thrust feed-forward |
     | cache_dir | None | prediction-map cache folder (default ``$QUAD_CACHE_DIR``) |
@@ -153,7 +202,7 @@ class TabulatedController(BatchController):
         search: SimplexSearch | None = None,
         grid: GridSpec | None = None,
         model_motor: bool | None = None,
-        motor_lag_factor: float = MOTOR_LAG_FACTOR,
+        motor_observer: MotorLagObserver | None = None,
         output_weights: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0),
         planned_vertical_weight: float = 20.0,
         cache_dir: str | None = None,
@@ -170,14 +219,19 @@ class TabulatedController(BatchController):
         weights = np.asarray(output_weights, dtype=float)
         if weights.shape != (4,) or not np.all(np.isfinite(weights)) or np.any(weights <= 0):
             raise ValueError("output_weights must be 4 positive numbers (Ω_x, Ω_y, Ω_z, v_z)")
-        if not (np.isfinite(motor_lag_factor) and 0 < motor_lag_factor <= 1):
-            raise ValueError(
-                f"motor_lag_factor must be in (0, 1] (modelled τ / nominal τ), got "
-                f"{motor_lag_factor!r}"
-            )
-        self.motor_lag_factor = float(motor_lag_factor)
-        tau = self.params.motor_tau * self.motor_lag_factor
-        tau = tau if self.model_motor and tau > 0 else None
+        tau = self.params.motor_tau if self.model_motor and self.params.motor_tau > 0 else None
+        self.motor_observer = motor_observer or MotorLagObserver()
+        observe = tau is not None and self.motor_observer.enabled
+        self._b_model = model_response(tau) if tau is not None else 1.0
+        self._motor_args = np.array(
+            [
+                1.0 if observe else 0.0,
+                self._b_model,
+                self.motor_observer.forgetting,
+                self.motor_observer.min_excitation,
+                1.0 if self.motor_observer.compensate_delay else 0.0,
+            ]
+        )
         self.map = PredictionMap.load_or_build(self.params, grid, tau, cache_dir, progress)
         if not (np.isfinite(planned_vertical_weight) and planned_vertical_weight > 0):
             raise ValueError("planned_vertical_weight must be a positive number")
@@ -201,6 +255,11 @@ class TabulatedController(BatchController):
         self._ctx = map_context(self.map, np.zeros(4), self._weights)  # shared by the rows
         self._xs = np.tile(self._ctx.xs, (n, 1))
         self._w = np.tile(self._ctx.weight, (n, 1))
+        self._motor = np.tile(initial_state(self._b_model), (n, 1))
+        self._rotor_prev = np.zeros((n, 4))
+        # the env's commands before the first decision are hover (its action-delay buffer too)
+        hover_ratio = self.params.hover_omega / self.params.omega_max
+        self._sent_prev = np.full((n, MAX_DELAY + 1, 4), hover_ratio)
 
     def reset(self) -> None:
         """Start of an episode: forget the previous input, prediction and adaptation."""
@@ -212,6 +271,8 @@ class TabulatedController(BatchController):
         self._u[rows] = hover
         self._eps[rows] = 0.0
         self._has_prev[rows] = False
+        self._motor[rows] = initial_state(self._b_model)
+        self._sent_prev[rows] = self.params.hover_omega / self.params.omega_max
 
     def decide_row(self, i: int, obs: np.ndarray, action: np.ndarray, diag: np.ndarray) -> None:
         """The compiled Figure 3 step for row i of the batch: action (4,), diagnostics (4,)."""
@@ -237,6 +298,10 @@ class TabulatedController(BatchController):
             self._u[rows],
             self._pred[rows],
             self._has_prev[rows],
+            self._motor[rows],
+            self._rotor_prev[rows],
+            self._sent_prev[rows],
+            self._motor_args,
             actions,
             diag,
         )
@@ -271,7 +336,6 @@ def make_tabulated(env: Any = None, **kwargs: Any) -> TabulatedController:
 
 __all__ = [
     "DEFAULT_REFERENCE",
-    "MOTOR_LAG_FACTOR",
     "GridSpec",
     "TabulatedController",
     "make_tabulated",

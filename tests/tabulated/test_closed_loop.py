@@ -8,6 +8,7 @@ import controllers
 from controllers.rollout import rollout
 from controllers.tabulated.error_adaptation import ErrorAdaptation
 from controllers.tabulated.internal_reference import InternalReference
+from controllers.tabulated.motor_lag import M_RESPONSE, MotorLagObserver
 from quad_env import QuadrotorParams, rotations
 
 
@@ -71,22 +72,34 @@ def test_adaptation_cuts_altitude_error_of_a_heavier_vehicle(plant):
     assert errors[0.1] < {"ideal": 2e-5, "full": 2.5e-3}[plant]
 
 
+@pytest.mark.parametrize("factor", [0.5, 2.0])
+def test_motor_observer_estimates_the_true_lag(factor):
+    # true motors at factor × the nominal τ; the observer's b̂ against the closed form
+    env = gym.make("quad_env/Flip-v1", randomize={"motor_tau": (factor, factor)})
+    ctrl = controllers.make("tabulated", env, progress=False)
+    episode(env, ctrl)
+    b_true = 1 - np.exp(-0.01 / (factor * QuadrotorParams().motor_tau))
+    b_hat = ctrl._motor[0, M_RESPONSE]
+    print(f"τ × {factor}: b̂ {b_hat:.4f}, closed form {b_true:.4f}")
+    assert b_hat == pytest.approx(b_true, rel=0.02)  # measured within 0.1 %
+
+
 def test_motors_faster_than_modelled_do_not_make_it_chatter():
-    # true motors at half the nominal τ (0.01 s): a prediction that models the nominal lag
+    # true motors at half the nominal τ (0.01 s): a prediction that trusts the nominal lag
     # over-drives them, the rotors chatter between the limits in hover and the paper flip
-    # falls; the default models half the nominal τ (MOTOR_LAG_FACTOR)
+    # falls; the motor observer corrects the commands for the lag it measures
     env = gym.make("quad_env/Flip-v1", randomize={"motor_tau": (0.5, 0.5)})
     finals = {}
     for factor in (1.0, None):
-        kwargs = {} if factor is None else {"motor_lag_factor": factor}
+        kwargs = {} if factor is None else {"motor_observer": MotorLagObserver(enabled=False)}
         ctrl = controllers.make("tabulated", env, progress=False, **kwargs)
-        states, q_ref, tr = episode(env, ctrl)
+        states, _, tr = episode(env, ctrl)
         chatter = np.abs(np.diff(tr.action[:50], axis=0)).mean()  # hover, before the flip
         finals[factor] = (tr.failed, chatter, 2.5 - states[:, 2].min())
     print(f"(failed, mean |Δa| in hover, altitude loss m): {finals}")
-    # measured (True, 1.23, 2.53) and (False, 0.0001, 1.32)
+    # measured (True, 1.23, 2.53) and (False, 0.005, 1.41)
     assert finals[1.0][0] and finals[1.0][1] > 0.2
-    assert not finals[None][0] and finals[None][1] < 5e-4 and finals[None][2] < 2.0
+    assert not finals[None][0] and finals[None][1] < 0.02 and finals[None][2] < 2.0
 
 
 def test_batched_observations_give_the_same_actions_as_single_ones():
@@ -134,8 +147,8 @@ def test_adaptation_is_eq_10():
 
 
 def test_bad_controller_arguments_raise():
-    with pytest.raises(ValueError, match="motor_lag_factor"):
-        controllers.make("tabulated", None, motor_lag_factor=0.0)
+    with pytest.raises(ValueError, match="forgetting must be in"):
+        MotorLagObserver(forgetting=1.0)
     with pytest.raises(ValueError, match="unknown plant"):
         controllers.make("tabulated", None, plant="wet", progress=False)
     with pytest.raises(ValueError, match="output_weights must be 4 positive numbers"):

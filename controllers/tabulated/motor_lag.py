@@ -1,0 +1,107 @@
+"""MotorLagObserver: the rotors' lag and the loop's delay, estimated online from measured speeds.
+
+Not in the paper (its rotors follow the command): on the ``"full"`` plant the prediction map
+models a first-order motor lag of the nominal τ, and the one-step search inverts it. A true
+motor faster than the modelled one is then over-driven and the rotors chatter between their
+limits (the robust paper flips with τ at half the nominal fail 77 % of the time); a slower
+one is under-driven. So the controller estimates the lag it actually has.
+
+For a first-order motor held at the command c over one period, with the loop delayed by d
+periods (measurement and actuator latency together), ``r_k − r_{k−1} = b (c_{k−1−d} −
+r_{k−1})``, ``b = 1 − e^{−Ts/τ}``, r = ω/ω_max the measured speed. For each d in
+0 … MAX_DELAY the least-squares b over every rotor with exponential forgetting λ is
+``b̂_d = N_d / D_d``, ``N_d ← λ N_d + Σ Δr_i (c_i − r_i)``, ``D_d ← λ D_d + Σ (c_i − r_i)²``,
+and its residual ``Q − N_d² / D_d`` (``Q ← λ Q + Σ Δr_i²``); the delay with the smallest
+residual gives b̂ (kept while D_d is too small to tell, e.g. in a steady hover). The search
+keeps the modelled response b_m; the command sent is the one that gives the true rotors that
+response, ``c_sent = r_k + (b_m / b̂) (c − r_k)``, clipped to [0, 1].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from quad_env import TS
+from quad_env.jit import njit as _jit
+
+#: Longest loop delay the observer considers, control periods.
+MAX_DELAY = 2
+#: Entries of a row's estimator state: per delay d, N_d at M_NUM + 2 d and D_d at
+#: M_NUM + 2 d + 1; then Q, b̂ and the delay d̂ it was found with.
+M_NUM = 0
+M_SQUARES = 2 * (MAX_DELAY + 1)
+M_RESPONSE = M_SQUARES + 1
+M_DELAY = M_SQUARES + 2
+M_SIZE = M_SQUARES + 3
+
+
+@dataclass(frozen=True)
+class MotorLagObserver:
+    """Forgetting factor and excitation threshold of the online estimate of b."""
+
+    forgetting: float = 0.9
+    """λ per step (memory of about 1/(1 − λ) = 10 steps)."""
+    min_excitation: float = 1e-4
+    """D below which b̂ is kept (Σ (c − r)² of about 1 % speed gaps)."""
+    enabled: bool = True
+    """False: send the search's command as it is (the modelled lag is trusted, no delay)."""
+    compensate_delay: bool = True
+    """Decide for the state predicted at the estimated delay (:mod:`delay`)."""
+
+    def __post_init__(self) -> None:
+        if not (0.0 < self.forgetting < 1.0):
+            raise ValueError(f"forgetting must be in (0, 1), got {self.forgetting!r}")
+        if not (self.min_excitation > 0.0 and math.isfinite(self.min_excitation)):
+            raise ValueError(f"min_excitation must be > 0, got {self.min_excitation!r}")
+
+
+def model_response(motor_tau: float) -> float:
+    """b_m = 1 − e^{−Ts/τ} of the modelled motor."""
+    return 1.0 - math.exp(-TS / motor_tau)
+
+
+def initial_state(b_model: float) -> np.ndarray:
+    """A row's estimator state before any measurement: b̂ = b_m."""
+    state = np.zeros(M_SIZE)
+    state[M_RESPONSE] = b_model
+    return state
+
+
+@_jit
+def update_response(state, r_now, r_prev, sent, forgetting, min_excitation):  # pragma: no cover
+    """state (M_SIZE,) ← the estimate after measuring r_now (4,); returns b̂.
+
+    ``sent`` (MAX_DELAY + 1, 4) holds the commands sent, the latest first (sent[d] is
+    c_{k−1−d})."""
+    squares = 0.0
+    for j in range(4):
+        squares += (r_now[j] - r_prev[j]) ** 2
+    state[M_SQUARES] = forgetting * state[M_SQUARES] + squares
+    best = -1.0
+    for d in range(MAX_DELAY + 1):
+        num = 0.0
+        den = 0.0
+        for j in range(4):
+            gap = sent[d, j] - r_prev[j]
+            num += (r_now[j] - r_prev[j]) * gap
+            den += gap * gap
+        n = M_NUM + 2 * d
+        state[n] = forgetting * state[n] + num
+        state[n + 1] = forgetting * state[n + 1] + den
+        if state[n + 1] > min_excitation and state[n] > 0.0:
+            residual = state[M_SQUARES] - state[n] ** 2 / state[n + 1]
+            if best < 0.0 or residual < best:
+                best = residual
+                state[M_RESPONSE] = min(1.0, max(0.05, state[n] / state[n + 1]))
+                state[M_DELAY] = d
+    return state[M_RESPONSE]
+
+
+@_jit
+def command_for(c, r_now, b_model, b_true):  # pragma: no cover - compiled
+    """The speed command (ω/ω_max) that gives true rotors of response b_true the response a
+    modelled rotor of b_model has to the command c, clipped to [0, 1]."""
+    return min(1.0, max(0.0, r_now + (b_model / b_true) * (c - r_now)))
