@@ -12,7 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.base import BatchController
+from controllers.latency import DelayPredictor
 from controllers.mixer import Mixer
+from controllers.tabulated.motor_lag import MotorLagObserver
 from quad_env import OBS, TS, QuadrotorParams
 from quad_env.dynamics import mixer_matrix
 from quad_env.rotations import quat_to_matrix
@@ -199,10 +201,14 @@ class ClassicalController(BatchController):
     stateful = True  # the altitude integral
 
     def __init__(
-        self, params: QuadrotorParams | None = None, altitude: AltitudeLoop | None = None
+        self,
+        params: QuadrotorParams | None = None,
+        altitude: AltitudeLoop | None = None,
+        latency: MotorLagObserver | None = None,
     ) -> None:
         self.params = params or QuadrotorParams()
         self.altitude = altitude or AltitudeLoop()
+        self.latency = DelayPredictor(self.params, latency)
         self.mixer = Mixer(self.params)
         self.braking = BrakingLimit(self.params)
         self.inertia = self.params.inertia
@@ -213,14 +219,18 @@ class ClassicalController(BatchController):
         super().reset()
         self.saturated = np.zeros(1, dtype=bool)
         self._z_integral = np.zeros(self._z_integral.shape[0])
+        self.latency.allocate(self.latency.n)
 
     def prepare(self, n: int) -> None:
+        if self.latency.n != n:
+            self.latency.allocate(n)
         if self.saturated.shape[0] not in (1, n):  # a new batch size: no saturation history
             self.saturated = np.zeros(1, dtype=bool)
         if self._z_integral.shape[0] != n:
             self._z_integral = np.zeros(n)
 
     def reset_rows(self, rows: np.ndarray) -> None:
+        self.latency.reset_rows(rows)
         self._z_integral[rows] = 0.0
         if self.saturated.shape[0] == rows.shape[0]:
             self.saturated = np.where(rows, False, self.saturated)
@@ -230,12 +240,13 @@ class ClassicalController(BatchController):
         raise NotImplementedError
 
     def act(self, batch: np.ndarray, deterministic: bool) -> np.ndarray:
-        m = Measured.read(batch)
+        seen = self.latency.observe(batch)
+        m = Measured.read(seen)
         hold = np.broadcast_to(self.saturated, (batch.shape[0],))
         thrust = self.altitude.thrust(m, self.params, self._z_integral, hold)
         wrench = np.concatenate([thrust[:, None], self.torque(m)], 1)
         actions, self.saturated = self.mixer.actions(wrench)
-        return actions
+        return self.latency.send(actions, seen)
 
 
 def relative_rates(m: Measured) -> tuple[np.ndarray, np.ndarray]:

@@ -31,6 +31,7 @@ from controllers.classical import (
     VehicleGains,
     relative_rates,
 )
+from controllers.tabulated.motor_lag import MotorLagObserver
 from quad_env import QuadrotorParams
 from quad_env.rotations import quat_conj, quat_log, quat_mul, vee
 
@@ -65,8 +66,9 @@ class GeometricController(ClassicalController):
         gains: GeometricGains | None = None,
         altitude: AltitudeLoop | None = None,
         error_function: str = "log",
+        latency: MotorLagObserver | None = None,
     ) -> None:
-        super().__init__(params, altitude)
+        super().__init__(params, altitude, latency)
         self.gains = (gains or GeometricGains()).for_vehicle(self.params)
         if error_function not in ERROR_FUNCTIONS:
             raise ValueError(

@@ -22,6 +22,7 @@ from controllers.classical import (
     VehicleGains,
     relative_rates,
 )
+from controllers.tabulated.motor_lag import MotorLagObserver
 from quad_env import TS, QuadrotorParams
 from quad_env.rotations import quat_conj, quat_mul
 
@@ -65,8 +66,9 @@ class PIDController(ClassicalController):
         params: QuadrotorParams | None = None,
         gains: PIDGains | None = None,
         altitude: AltitudeLoop | None = None,
+        latency: MotorLagObserver | None = None,
     ) -> None:
-        super().__init__(params, altitude)
+        super().__init__(params, altitude, latency)
         self.gains = (gains or PIDGains()).for_vehicle(self.params)
         self._allocate(1)
 

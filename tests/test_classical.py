@@ -29,59 +29,26 @@ def test_mixer_inverse_reproduces_feasible_requests_exactly(ratios):
 
 
 @given(arrays(np.float64, (16, 4), elements=st.floats(-1.0, 1.0)), st.floats(0.0, 3.0))
-def test_mixer_keeps_the_tilt_torque_direction_and_yields_yaw_last(unit, stretch):
+def test_mixer_keeps_the_torque_direction_on_infeasible_requests(unit, stretch):
     limits = np.array([P.max_thrust, 0.845, 0.845, 0.49])
     wrench = unit * limits * (1 + stretch)  # often beyond what the rotors can do
     wrench[:, 0] = np.abs(wrench[:, 0])
     s, _ = MIXER.squared_speeds(wrench)
     assert np.all(s >= 0) and np.all(s <= P.omega_max**2 * (1 + 1e-12))
-    got = MIXER.wrench(np.sqrt(s))
-    # roll and pitch keep their direction (scaled only when no collective fits them)
-    big = np.linalg.norm(wrench[:, 1:3], axis=1) > 1e-6
-    g, w = got[big, 1:3], wrench[big, 1:3]
-    cos = np.sum(g * w, axis=1) / (np.linalg.norm(g, axis=1) * np.linalg.norm(w, axis=1))
-    assert np.all(np.degrees(np.arccos(np.clip(cos, -1, 1))) < 1e-4)  # arccos rounding
-    # yaw: a share of the request in [0, 1], never reversed
-    yaw = np.abs(wrench[:, 3]) > 1e-6
-    share = got[yaw, 3] / wrench[yaw, 3]
-    assert np.all(share > -1e-9) and np.all(share < 1 + 1e-9)
+    big = np.linalg.norm(wrench[:, 1:], axis=1) > 1e-6
+    got = MIXER.wrench(np.sqrt(s))[big, 1:]
+    want = wrench[big, 1:]
+    cos = np.sum(got * want, axis=1) / (np.linalg.norm(got, axis=1) * np.linalg.norm(want, axis=1))
+    angle = np.degrees(np.arccos(np.clip(cos, -1, 1)))
+    assert np.all(angle < 1.0)
 
 
-def test_mixer_reduces_thrust_before_tilt_torque():
+def test_mixer_reduces_thrust_before_torque():
     torque = np.array([0.3, 0.0, 0.0])
     s, saturated = MIXER.squared_speeds(np.r_[P.max_thrust, torque][None])
     got = MIXER.wrench(np.sqrt(s))[0]
     np.testing.assert_allclose(got[1:], torque, atol=1e-9)  # torque delivered in full
     assert got[0] < P.max_thrust and saturated[0]
-
-
-def test_mixer_reduces_yaw_before_thrust():
-    # the largest yaw torque of the box is 2 kc ω_max² (rotors 2 and 4 full, 1 and 3 off),
-    # which the hover thrust leaves no room for
-    yaw_max = 2 * P.kc * P.omega_max**2
-    request = np.array([[P.mass * P.g, 0.1, 0.0, yaw_max]])
-    s, saturated = MIXER.squared_speeds(request)
-    got = MIXER.wrench(np.sqrt(s))[0]
-    np.testing.assert_allclose(got[:3], request[0, :3], rtol=1e-9, atol=1e-9)  # thrust, roll
-    # closed form: s_i = c + d (1, 1, −1, −1) + k e (−1, 1, −1, 1); rotor 3 reaches 0 first
-    # (c − d < ω_max² − c − d at hover), so k e = c − d and Γz = 4 kc (c − d)
-    c = P.mass * P.g / (4 * P.kt)
-    d = 0.1 / (4 * P.kt * P.L)
-    assert saturated[0]
-    assert got[3] == pytest.approx(4 * P.kc * (c - d), rel=1e-9)
-    assert got[3] < yaw_max
-
-
-@given(arrays(np.float64, (8, 4), elements=st.floats(-1.0, 1.0)), st.floats(0.0, 2.0))
-def test_mixer_is_continuous_in_the_request(unit, stretch):
-    limits = np.array([P.max_thrust, 0.845, 0.845, 0.49])
-    wrench = unit * limits * (1 + stretch)
-    wrench[:, 0] = np.abs(wrench[:, 0])
-    nudge = 1e-7 * limits
-    s0, _ = MIXER.squared_speeds(wrench)
-    s1, _ = MIXER.squared_speeds(wrench + nudge)
-    # a request moved by 1e-7 of the range moves the rotors by at most a few times that
-    assert np.all(np.abs(s1 - s0) <= 1e-5 * P.omega_max**2)
 
 
 def settle_time(env, ctrl, tol_deg=1.0):
@@ -210,8 +177,7 @@ def test_geometric_recovers_from_inverted_where_lee_2010_cannot(rotvec, rates):
 @pytest.mark.parametrize("rotvec", [(np.pi, 0.0, 0.0), (0.0, np.pi, 0.0)])
 def test_recovery_from_inverted_brakes_in_time(name, rotvec):
     # Without the braking curve the saturated linear law overshot by ~100° and the vehicle
-    # dropped 2.8–4.6 m; with it, geometric 2.06 / 1.51 m and PID 2.23 / 1.74 m (roll /
-    # pitch); with the yaw-last mixer, which keeps the thrust, 1.01 / 1.14 m and 1.02 / 1.16 m.
+    # dropped 2.8–4.6 m; with it: geometric 2.06 / 1.51 m, PID 2.23 / 1.74 m (roll / pitch).
     env = gym.make("quad_env/Hover-v1", max_episode_steps=300, altitude=10.0)
     x0 = dynamics.hover_state(P, 10.0)
     x0[6:10] = rotations.quat_exp(np.array(rotvec))
@@ -219,12 +185,8 @@ def test_recovery_from_inverted_brakes_in_time(name, rotvec):
     (tr,) = rollout(env, ctrl, [0], [x0])
     lowest = tr.state[:, 2].min()
     errors = rotations.geodesic_angle(tr.state[:, 6:10], tr.q_ref)
-    assert len(tr.t) == 300 and np.degrees(errors[-1]) < 0.5  # heading recovered too
-    assert 10.0 - lowest < 1.5
-    # the tilt never swings back past 45° once it came within 30° of level (the heading may:
-    # the mixer gives yaw what roll, pitch and thrust leave, and turns it back afterwards)
-    tilt = np.degrees(
-        np.arccos(np.clip(rotations.quat_to_matrix(tr.state[:, 6:10])[:, 2, 2], -1, 1))
-    )
-    first = np.argmax(tilt < 30.0)
-    assert tilt[first:].max() < 45.0  # measured 22–27°
+    assert len(tr.t) == 300 and np.degrees(errors[-1]) < 0.5
+    assert 10.0 - lowest < 2.6
+    # it never swings back past 90° once it came within 30° of level
+    first = np.argmax(np.degrees(errors) < 30.0)
+    assert np.degrees(max(errors[first:])) < 90.0

@@ -135,7 +135,13 @@ def decide_batch(
         b_true = motor_args[1]
         if has_prev[i, 0] and motor_args[0] > 0.0:
             b_true = update_response(
-                motor_rows[i], measured, rotor_prev[i], sent_prev[i], motor_args[2], motor_args[3]
+                motor_rows[i],
+                measured,
+                rotor_prev[i],
+                sent_prev[i],
+                motor_args[1],
+                motor_args[2],
+                motor_args[3],
             )
         for d in range(MAX_DELAY, 0, -1):  # the commands of d steps ago at entry d
             sent_prev[i, d] = sent_prev[i, d - 1]

@@ -36,6 +36,8 @@ M_SQUARES = 2 * (MAX_DELAY + 1)
 M_RESPONSE = M_SQUARES + 1
 M_DELAY = M_SQUARES + 2
 M_SIZE = M_SQUARES + 3
+#: Relative difference from the modelled response below which b̂ is taken as the modelled one.
+RESPONSE_TOLERANCE = 0.01
 
 
 @dataclass(frozen=True)
@@ -71,11 +73,14 @@ def initial_state(b_model: float) -> np.ndarray:
 
 
 @_jit
-def update_response(state, r_now, r_prev, sent, forgetting, min_excitation):  # pragma: no cover
+def update_response(
+    state, r_now, r_prev, sent, b_model, forgetting, excitation
+):  # pragma: no cover
     """state (M_SIZE,) ← the estimate after measuring r_now (4,); returns b̂.
 
     ``sent`` (MAX_DELAY + 1, 4) holds the commands sent, the latest first (sent[d] is
-    c_{k−1−d})."""
+    c_{k−1−d}). A b̂ within RESPONSE_TOLERANCE of b_model is b_model: the rotors are the
+    modelled ones and the commands go out as found (bit for bit)."""
     squares = 0.0
     for j in range(4):
         squares += (r_now[j] - r_prev[j]) ** 2
@@ -91,11 +96,14 @@ def update_response(state, r_now, r_prev, sent, forgetting, min_excitation):  # 
         n = M_NUM + 2 * d
         state[n] = forgetting * state[n] + num
         state[n + 1] = forgetting * state[n + 1] + den
-        if state[n + 1] > min_excitation and state[n] > 0.0:
+        if state[n + 1] > excitation and state[n] > 0.0:
             residual = state[M_SQUARES] - state[n] ** 2 / state[n + 1]
             if best < 0.0 or residual < best:
                 best = residual
-                state[M_RESPONSE] = min(1.0, max(0.05, state[n] / state[n + 1]))
+                b = min(1.0, max(0.05, state[n] / state[n + 1]))
+                state[M_RESPONSE] = (
+                    b_model if abs(b - b_model) < RESPONSE_TOLERANCE * b_model else b
+                )
                 state[M_DELAY] = d
     return state[M_RESPONSE]
 
@@ -105,3 +113,15 @@ def command_for(c, r_now, b_model, b_true):  # pragma: no cover - compiled
     """The speed command (ω/ω_max) that gives true rotors of response b_true the response a
     modelled rotor of b_model has to the command c, clipped to [0, 1]."""
     return min(1.0, max(0.0, r_now + (b_model / b_true) * (c - r_now)))
+
+
+@_jit
+def update_rows(
+    states, r_now, r_prev, sent, active, b_model, forgetting, excitation
+):  # pragma: no cover
+    """:func:`update_response` for every row with ``active`` set; states (n, M_SIZE)."""
+    for i in range(states.shape[0]):
+        if active[i]:
+            update_response(
+                states[i], r_now[i], r_prev[i], sent[i], b_model, forgetting, excitation
+            )

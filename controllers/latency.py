@@ -1,0 +1,138 @@
+"""DelayPredictor: the classical controllers' view of the state their command will meet.
+
+The same estimate as the tabulated controller's (:mod:`controllers.tabulated.motor_lag`):
+the rotors' response b and the loop's delay d (measurement and actuator latency together,
+0 … MAX_DELAY periods) from the measured rotor speeds and the commands sent. With d > 0 the
+observation is replaced by the one predicted d steps ahead: the nominal vehicle, with
+rotors of the estimated time constant τ̂ = −Ts / ln(1 − b̂), integrated by RK4
+(:func:`quad_env.dynamics.integrate`) under the commands still in flight, and the reference
+advanced by its own rates and accelerations. With d = 0 (the estimate when there is no
+latency) the observation passes unchanged, so the controllers' nominal behaviour is theirs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controllers.tabulated.motor_lag import (
+    M_DELAY,
+    M_RESPONSE,
+    MAX_DELAY,
+    MotorLagObserver,
+    initial_state,
+    model_response,
+    update_rows,
+)
+from quad_env import OBS, TS, QuadrotorParams, dynamics
+from quad_env.params import PARAM_FIELDS
+from quad_env.rotations import quat_conj, quat_exp, quat_log, quat_mul
+
+_TAU = PARAM_FIELDS.index("motor_tau")
+
+
+class DelayPredictor:
+    """Per-row estimate of the rotors' lag and the loop delay; observations predicted ahead."""
+
+    def __init__(self, params: QuadrotorParams, observer: MotorLagObserver | None = None) -> None:
+        self.params = params
+        self.observer = observer or MotorLagObserver()
+        tau = params.motor_tau if params.motor_tau > 0 else 0.02
+        self.b_model = model_response(tau)
+        self.hover = params.hover_omega / params.omega_max
+        self.allocate(1)
+
+    def allocate(self, n: int) -> None:
+        self.n = n
+        self.states = np.tile(initial_state(self.b_model), (n, 1))
+        self.rotor_prev = np.zeros((n, 4))
+        self.sent = np.full((n, MAX_DELAY + 1, 4), self.hover)
+        self.has_prev = np.zeros(n, dtype=bool)
+
+    def reset_rows(self, rows: np.ndarray) -> None:
+        self.states[rows] = initial_state(self.b_model)
+        self.sent[rows] = self.hover
+        self.has_prev[rows] = False
+
+    @property
+    def delay(self) -> np.ndarray:
+        """Each row's estimated loop delay, control periods (n,)."""
+        return self.states[:, M_DELAY].astype(int)
+
+    @property
+    def response(self) -> np.ndarray:
+        """Each row's estimated rotor response b̂ = 1 − e^{−Ts/τ} (n,)."""
+        return self.states[:, M_RESPONSE]
+
+    def observe(self, batch: np.ndarray) -> np.ndarray:
+        """Update the estimates with ``batch`` (n, obs_dim); the observations the controller
+        should act on (predicted where a delay was found)."""
+        rotor = OBS.get(batch, "rotor")
+        if self.observer.enabled:
+            o = self.observer
+            update_rows(
+                self.states, rotor, self.rotor_prev, self.sent, self.has_prev,
+                self.b_model, o.forgetting, o.min_excitation,
+            )  # fmt: skip
+        self.rotor_prev = rotor.copy()
+        self.has_prev[:] = True
+        self.sent[:, 1:] = self.sent[:, :-1].copy()  # entry d: the command of d steps ago
+        delay = self.delay if (self.observer.enabled and self.observer.compensate_delay) else None
+        if delay is None or not delay.any():
+            return batch
+        out = np.array(batch, dtype=np.float64)
+        rows = np.flatnonzero(delay > 0)
+        out[rows] = self._ahead(out[rows], delay[rows], self.sent[rows], self.response[rows])
+        return out
+
+    def send(self, actions: np.ndarray, seen: np.ndarray) -> np.ndarray:
+        """The actions to send for the controller's ``actions`` (n, 4) in [-1, 1], decided on
+        the observations ``seen`` (those :meth:`observe` returned): each command corrected so
+        that rotors of the estimated response do what nominal ones would (the gains are tuned
+        for those), then recorded."""
+        c = np.clip((np.asarray(actions, dtype=float) + 1.0) / 2.0, 0.0, 1.0)
+        if self.observer.enabled and np.any(self.response != self.b_model):
+            r = OBS.get(seen, "rotor")
+            ratio = (self.b_model / self.response)[:, None]
+            c = np.clip(r + ratio * (c - r), 0.0, 1.0)
+        self.sent[:, 0] = c
+        return (2.0 * c - 1.0).astype(np.float32)
+
+    def _ahead(
+        self, obs: np.ndarray, delay: np.ndarray, sent: np.ndarray, response: np.ndarray
+    ) -> np.ndarray:
+        p = self.params
+        n = obs.shape[0]
+        state = np.zeros((n, dynamics.STATE_DIM))
+        state[:, 0:3] = OBS.get(obs, "pos")
+        state[:, 3:6] = OBS.get(obs, "vel")
+        state[:, 6:10] = OBS.get(obs, "q")
+        state[:, 10:13] = OBS.get(obs, "omega")
+        state[:, 13:17] = OBS.get(obs, "rotor") * p.omega_max
+        vehicle = np.tile(p.as_array(), (n, 1))
+        vehicle[:, _TAU] = -TS / np.log1p(-np.clip(response, 1e-6, 1 - 1e-9))
+        for s in range(int(delay.max())):
+            go = delay > s
+            cmd = sent[np.arange(n), np.maximum(delay - s, 0)] * p.omega_max
+            moved = dynamics.integrate(state, cmd, vehicle, TS, 2, motor=True)
+            state = np.where(go[:, None], moved, state)
+        t = (delay * TS)[:, None]
+        rate_ref, accel_ref = OBS.get(obs, "omega_ref"), OBS.get(obs, "domega_ref")
+        q_ref = quat_mul(OBS.get(obs, "q_ref"), quat_exp(rate_ref * t + 0.5 * accel_ref * t**2))
+        z_ref = OBS.get(obs, "z_ref")
+        vz_ref = OBS.get(obs, "vz_ref")
+        az_ref = OBS.get(obs, "az_ref")
+        fields = {
+            "pos": state[:, 0:3],
+            "vel": state[:, 3:6],
+            "q": state[:, 6:10],
+            "omega": state[:, 10:13],
+            "rotor": state[:, 13:17] / p.omega_max,
+            "rot_err": quat_log(quat_mul(quat_conj(q_ref), state[:, 6:10])),
+            "q_ref": q_ref,
+            "omega_ref": rate_ref + accel_ref * t,
+            "z_ref": z_ref + vz_ref * t + 0.5 * az_ref * t**2,
+            "vz_ref": vz_ref + az_ref * t,
+        }
+        for name, value in fields.items():
+            obs[:, OBS.slices[name]] = value / OBS.field(name).scale
+        return obs
