@@ -86,13 +86,14 @@ class DelayPredictor:
 
     def send(self, actions: np.ndarray, seen: np.ndarray) -> np.ndarray:
         """The actions to send for the controller's ``actions`` (n, 4) in [-1, 1], decided on
-        the observations ``seen`` (those :meth:`observe` returned): each command corrected so
-        that rotors of the estimated response do what nominal ones would (the gains are tuned
-        for those), then recorded."""
+        the observations ``seen`` (those :meth:`observe` returned), then recorded. Where the
+        rotors are slower than the nominal ones (b̂ < b_m) each command is corrected so that
+        they do what nominal ones would, the lag the gains are tuned for; faster rotors (the
+        ideal plant's follow the command at once) are left as they are."""
         c = np.clip((np.asarray(actions, dtype=float) + 1.0) / 2.0, 0.0, 1.0)
-        if self.observer.enabled and np.any(self.response != self.b_model):
+        if self.observer.enabled and np.any(self.response < self.b_model):
             r = OBS.get(seen, "rotor")
-            ratio = (self.b_model / self.response)[:, None]
+            ratio = np.maximum(1.0, self.b_model / self.response)[:, None]
             c = np.clip(r + ratio * (c - r), 0.0, 1.0)
         self.sent[:, 0] = c
         return (2.0 * c - 1.0).astype(np.float32)

@@ -12,7 +12,8 @@ r_{k−1})``, ``b = 1 − e^{−Ts/τ}``, r = ω/ω_max the measured speed. For 
 0 … MAX_DELAY the least-squares b over every rotor with exponential forgetting λ is
 ``b̂_d = N_d / D_d``, ``N_d ← λ N_d + Σ Δr_i (c_i − r_i)``, ``D_d ← λ D_d + Σ (c_i − r_i)²``,
 and its residual ``Q − N_d² / D_d`` (``Q ← λ Q + Σ Δr_i²``); the delay with the smallest
-residual gives b̂ (kept while D_d is too small to tell, e.g. in a steady hover). The search
+residual (by a clear margin, :data:`SWITCH_RATIO`) gives b̂ (kept while D_d is too small to
+tell, e.g. in a steady hover). The search
 keeps the modelled response b_m; the command sent is the one that gives the true rotors that
 response, ``c_sent = r_k + (b_m / b̂) (c − r_k)``, clipped to [0, 1].
 """
@@ -38,6 +39,9 @@ M_DELAY = M_SQUARES + 2
 M_SIZE = M_SQUARES + 3
 #: Relative difference from the modelled response below which b̂ is taken as the modelled one.
 RESPONSE_TOLERANCE = 0.01
+#: Another delay replaces the current one when its residual is below this share of the
+#: current one's.
+SWITCH_RATIO = 0.5
 
 
 @dataclass(frozen=True)
@@ -46,8 +50,10 @@ class MotorLagObserver:
 
     forgetting: float = 0.9
     """λ per step (memory of about 1/(1 − λ) = 10 steps)."""
-    min_excitation: float = 1e-4
-    """D below which b̂ is kept (Σ (c − r)² of about 1 % speed gaps)."""
+    min_excitation: float = 2e-3
+    """D below which b̂ and d̂ are kept: Σ (c − r)² of speed gaps of about 1–2 % of ω_max
+    over the memory. In a steady hover the gaps are at the float32 rounding of the
+    observation, and a fit to them is noise."""
     enabled: bool = True
     """False: send the search's command as it is (the modelled lag is trusted, no delay)."""
     compensate_delay: bool = True
@@ -85,7 +91,8 @@ def update_response(
     for j in range(4):
         squares += (r_now[j] - r_prev[j]) ** 2
     state[M_SQUARES] = forgetting * state[M_SQUARES] + squares
-    best = -1.0
+    current = int(state[M_DELAY])
+    best, best_residual, current_residual = -1, 0.0, -1.0
     for d in range(MAX_DELAY + 1):
         num = 0.0
         den = 0.0
@@ -98,13 +105,20 @@ def update_response(
         state[n + 1] = forgetting * state[n + 1] + den
         if state[n + 1] > excitation and state[n] > 0.0:
             residual = state[M_SQUARES] - state[n] ** 2 / state[n + 1]
-            if best < 0.0 or residual < best:
-                best = residual
-                b = min(1.0, max(0.05, state[n] / state[n + 1]))
-                state[M_RESPONSE] = (
-                    b_model if abs(b - b_model) < RESPONSE_TOLERANCE * b_model else b
-                )
-                state[M_DELAY] = d
+            if d == current:
+                current_residual = residual
+            if best < 0 or residual < best_residual:
+                best, best_residual = d, residual
+    if best < 0 or current_residual < 0.0:
+        return state[M_RESPONSE]  # too little excitation to tell: keep the estimate
+    # hysteresis: another delay must explain the data clearly better (smooth commands make
+    # the candidates alike, and their residuals then differ by noise)
+    if best_residual < SWITCH_RATIO * current_residual:
+        current = best
+    state[M_DELAY] = current
+    n = M_NUM + 2 * current
+    b = min(1.0, max(0.05, state[n] / state[n + 1]))
+    state[M_RESPONSE] = b_model if abs(b - b_model) < RESPONSE_TOLERANCE * b_model else b
     return state[M_RESPONSE]
 
 

@@ -1,0 +1,87 @@
+"""Latency and motor-lag estimation, and the decisions made for the predicted state."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import controllers
+from controllers.latency import DelayPredictor
+from controllers.rollout import rollout
+from controllers.tabulated.motor_lag import MotorLagObserver
+from evaluate.metrics import flip_completed
+from quad_env import OBS, QuadrotorParams
+
+P = QuadrotorParams()
+
+
+def flip_env(obs_delay, act_delay, tau_factor=1.0, **kwargs):
+    return gym.make(
+        "quad_env/Flip-v1",
+        sensors={"observation_delay": obs_delay, "action_delay": act_delay},
+        randomize={"motor_tau": (tau_factor, tau_factor)},
+        **kwargs,
+    )
+
+
+@pytest.mark.parametrize("name", ["tabulated", "geometric"])
+@pytest.mark.parametrize(
+    ("obs_delay", "act_delay", "factor"), [(0, 0, 1.0), (1, 0, 2.0), (1, 1, 0.5)]
+)
+def test_the_delay_and_the_lag_are_estimated(name, obs_delay, act_delay, factor):
+    env = flip_env(obs_delay, act_delay, factor)
+    kwargs = {"progress": False} if name == "tabulated" else {}
+    ctrl = controllers.make(name, env, **kwargs)
+    (tr,) = rollout(env, ctrl, [0])
+    state = ctrl._motor[0] if name == "tabulated" else ctrl.latency.states[0]
+    b_true = 1 - np.exp(-0.01 / (factor * P.motor_tau))  # closed form of the first-order lag
+    print(
+        f"{name} delay {obs_delay}+{act_delay}, τ × {factor}: d̂ {state[-1]:.0f}, b̂ {state[-2]:.5f} ({b_true:.5f})"
+    )
+    assert state[-1] == obs_delay + act_delay
+    assert state[-2] == pytest.approx(b_true, rel=0.01)  # measured within 1e-6
+
+
+def test_prediction_ahead_is_the_future_observation_of_the_nominal_vehicle():
+    # no model error, 2 steps of delay: the observation predicted at k is what the env
+    # shows at k + 2 (the geometric law decides on it; its own predictor is off)
+    env = flip_env(1, 1)
+    pred = DelayPredictor(P)
+    ctrl = controllers.make("geometric", env, latency=MotorLagObserver(enabled=False))
+    obs, _ = env.reset(seed=0)
+    seen, shown = [], []
+    for _ in range(100):  # into the roll (it starts at 0.5 s)
+        ahead = pred.observe(obs[None])
+        action = pred.send(ctrl.predict(ahead)[0], ahead)[0]
+        seen.append(ahead[0])
+        shown.append(obs.copy())
+        obs = env.step(action)[0]
+    assert pred.delay[0] == 2
+    errors = {
+        f: max(np.abs(OBS.get(seen[k], f) - OBS.get(shown[k + 2], f)).max() for k in range(60, 98))
+        for f in ("omega", "vel", "q", "rotor", "rot_err")
+    }
+    print(f"largest prediction error over the roll: {errors}")
+    # measured: Ω 6.5e-5 rad/s, v 2e-6 m/s, q 6.5e-7, rotors 7e-6 (the env integrates 4 RK4
+    # steps per period, the predictor 2), rotation error 2.5e-4 rad (the reference is
+    # extrapolated at constant angular acceleration, the paper's has a jerk)
+    assert errors["omega"] < 3e-4 and errors["vel"] < 1e-5 and errors["q"] < 3e-6
+    assert errors["rotor"] < 3e-5 and errors["rot_err"] < 1e-3
+
+
+@pytest.mark.parametrize("name", ["tabulated", "geometric", "pid"])
+def test_two_steps_of_latency_are_compensated(name):
+    env = flip_env(1, 1, max_episode_steps=350)
+    kwargs = {"progress": False} if name == "tabulated" else {}
+    results = {}
+    for compensate in (False, True):
+        observer = MotorLagObserver(compensate_delay=compensate)
+        key = "motor_observer" if name == "tabulated" else "latency"
+        ctrl = controllers.make(name, env, **kwargs, **{key: observer})
+        (tr,) = rollout(env, ctrl, [0])
+        err = np.degrees(np.sqrt(np.mean(np.sum(np.square(tr.state[:, 10:13]), axis=1))))
+        ok = not tr.failed and flip_completed(tr.state[:, 6:10], "x", 1)
+        results[compensate] = (ok, float(2.5 - tr.state[:, 2].min()))
+    print(f"{name}: (flip completed, altitude loss m) without / with compensation {results}")
+    # measured: without, every controller falls (2.50–2.54 m, the ground); with, 1.55–1.60 m
+    assert not results[False][0] and results[False][1] > 2.4
+    assert results[True][0] and results[True][1] < 2.0
