@@ -165,6 +165,7 @@ def tail_latency(plant: str, decisions: int) -> None:
     )  # fmt: skip
     paper = gym.make("quad_env/Flip-v1", plant=plant, axis="random", flip_duration=(0.5, 1.5))
     tab = controllers.make("tabulated", env, progress=False)
+    twin = controllers.make("tabulated", env, progress=False)  # the compiled step alone
     through, alone = np.empty(decisions), np.empty(decisions)
     a, diag = np.empty(4), np.empty(4)
     k, episode = -2000, 0  # the first 2000 decisions warm up
@@ -172,6 +173,8 @@ def tail_latency(plant: str, decisions: int) -> None:
         e = (env, paper)[episode % 2]
         obs, _ = e.reset(seed=episode)
         tab.reset()
+        twin.reset()
+        twin.prepare(1)
         episode += 1
         done = False
         while not done and k < decisions:
@@ -179,7 +182,7 @@ def tail_latency(plant: str, decisions: int) -> None:
             t0 = time.perf_counter_ns()
             action, _ = tab.predict(obs)
             t1 = time.perf_counter_ns()
-            tab.decide_row(0, o, a, diag)  # the same decision again, compiled step only
+            twin.decide_row(0, o, a, diag)  # the same decision by a twin, compiled step only
             t2 = time.perf_counter_ns()
             if k >= 0:
                 through[k], alone[k] = (t1 - t0) / 1e3, (t2 - t1) / 1e3

@@ -31,14 +31,12 @@ def test_the_delay_and_the_lag_are_estimated(name, obs_delay, act_delay, factor)
     env = flip_env(obs_delay, act_delay, factor)
     kwargs = {"progress": False} if name == "tabulated" else {}
     ctrl = controllers.make(name, env, **kwargs)
-    (tr,) = rollout(env, ctrl, [0])
+    rollout(env, ctrl, [0])
     state = ctrl._motor[0] if name == "tabulated" else ctrl.latency.states[0]
     b_true = 1 - np.exp(-0.01 / (factor * P.motor_tau))  # closed form of the first-order lag
-    print(
-        f"{name} delay {obs_delay}+{act_delay}, τ × {factor}: d̂ {state[-1]:.0f}, b̂ {state[-2]:.5f} ({b_true:.5f})"
-    )
+    print(f"{name} {obs_delay}+{act_delay}, τ×{factor}: d̂ {state[-1]:.0f}, b̂ {state[-2]:.5f}")
     assert state[-1] == obs_delay + act_delay
-    assert state[-2] == pytest.approx(b_true, rel=0.01)  # measured within 1e-6
+    assert state[-2] == pytest.approx(b_true, rel=0.01)  # measured within 2e-5 (or = b_m)
 
 
 def test_prediction_ahead_is_the_future_observation_of_the_nominal_vehicle():
@@ -78,7 +76,6 @@ def test_two_steps_of_latency_are_compensated(name):
         key = "motor_observer" if name == "tabulated" else "latency"
         ctrl = controllers.make(name, env, **kwargs, **{key: observer})
         (tr,) = rollout(env, ctrl, [0])
-        err = np.degrees(np.sqrt(np.mean(np.sum(np.square(tr.state[:, 10:13]), axis=1))))
         ok = not tr.failed and flip_completed(tr.state[:, 6:10], "x", 1)
         results[compensate] = (ok, float(2.5 - tr.state[:, 2].min()))
     print(f"{name}: (flip completed, altitude loss m) without / with compensation {results}")

@@ -101,9 +101,9 @@ def affine_context(a: np.ndarray, b: np.ndarray) -> Context:
     if not _UNUSED:  # tables of the map branch (never read), made once
         from controllers.tabulated.kuhn import KuhnGrid
 
-        g2 = KuhnGrid([0.0, 0.0], [1.0, 1.0], [2, 2], np.zeros((2, 2, 1)))
-        g6 = KuhnGrid([0.0] * 6, [1.0] * 6, [2] * 6, np.zeros((2,) * 6 + (1,)))
-        _UNUSED.extend([g6.tables(), g2.tables()])
+        two = KuhnGrid([0.0, 0.0], [1.0, 1.0], [2, 2], np.zeros((2, 2, 1)))
+        six = KuhnGrid([0.0] * 6, [1.0] * 6, [2] * 6, np.zeros((2,) * 6 + (1,)))
+        _UNUSED.extend([six.tables(), two.tables()])
     g6, g2 = _UNUSED
     return Context(
         AFFINE,

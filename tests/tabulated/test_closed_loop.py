@@ -94,12 +94,14 @@ def test_motors_faster_than_modelled_do_not_make_it_chatter():
         kwargs = {} if factor is None else {"motor_observer": MotorLagObserver(enabled=False)}
         ctrl = controllers.make("tabulated", env, progress=False, **kwargs)
         states, _, tr = episode(env, ctrl)
-        chatter = np.abs(np.diff(tr.action[:50], axis=0)).mean()  # hover, before the flip
+        # hover before the flip, once the observer has seen 0.3 s of it
+        chatter = np.abs(np.diff(tr.action[30:50], axis=0)).mean()
         finals[factor] = (tr.failed, chatter, 2.5 - states[:, 2].min())
     print(f"(failed, mean |Δa| in hover, altitude loss m): {finals}")
-    # measured (True, 1.23, 2.53) and (False, 0.005, 1.41)
+    # measured (True, 1.2, 2.53) and (False, 0.0012, 1.41): the chatter dies out over the
+    # first 0.3 s (mean |Δa| 0.061, 0.034, 0.008 per 0.1 s)
     assert finals[1.0][0] and finals[1.0][1] > 0.2
-    assert not finals[None][0] and finals[None][1] < 0.02 and finals[None][2] < 2.0
+    assert not finals[None][0] and finals[None][1] < 0.005 and finals[None][2] < 2.0
 
 
 def test_batched_observations_give_the_same_actions_as_single_ones():
