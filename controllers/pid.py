@@ -3,8 +3,8 @@
 Attitude: with ``q_e = q* ⊗ q_d`` (the rotation from the body to the desired attitude, in
 the body frame) the rate set point is ``Ω_sp = Rᵀ R_d Ω_d + k_q · 2 sgn(q_e,w) vec(q_e)``.
 Rates: ``Γ = J (k_p e + k_i ∫e − k_d Ω̇_meas + Rᵀ R_d Ω̇_d) + Ω × J Ω`` with ``e = Ω_sp − Ω``,
-the derivative on the measured rate (no kick on set-point steps), and an integrator that stops
-while the mixer saturates and is clamped (anti-windup). Per unit inertia the rate loop is
+the derivative on the measured rate (no kick on set-point steps), and an integrator that runs only
+while the mixer is unsaturated and the rate error is small, and is clamped (anti-windup). Per unit inertia the rate loop is
 first order with bandwidth k_p, so the cascade ``s² + k_p s + k_p k_q`` has
 ``ω_n = sqrt(k_p k_q)`` and ``ζ = k_p / (2 ω_n)``: the gains are written from (ω_n, ζ).
 """
@@ -44,6 +44,9 @@ class PIDGains(VehicleGains):
     """k_d, s: derivative on the measured rate, per unit inertia."""
     integral_limit: float = 2.0
     """|∫e| clamp, rad."""
+    integral_band: float = 1.0
+    """|e| (rad/s, per axis) below which the rate integral runs: conditional integration, so
+    the large rate errors of a flip do not wind it up."""
 
     @property
     def k_p(self) -> float:
@@ -103,6 +106,7 @@ class PIDController(ClassicalController):
         self._last_rate = m.rate.copy()
         # conditional integration: hold the integrator while the mixer saturated last step
         hold = np.broadcast_to(self.saturated, (err.shape[0],))[:, None]
+        hold = hold | (np.abs(err) > g.integral_band)
         self._integral = np.where(hold, self._integral, self._integral + err * TS)
         self._integral = np.clip(self._integral, -g.integral_limit, g.integral_limit)
         j = self.inertia
