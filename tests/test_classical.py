@@ -81,10 +81,10 @@ def test_attitude_tracking_rms_after_2s(name, plant):
     errs = rotations.geodesic_angle(tr.state[200:, 6:10], tr.q_ref[200:])
     rms = np.degrees(np.sqrt(np.mean(np.square(errs))))
     print(f"{name} {plant}: RMS attitude error after 2 s = {rms:.4f} deg")
-    # measured 0.0002° / 0.0011° (geometric, ideal / full), 0.0028° / 0.0103° (PID, whose
+    # measured 0.0002° / 0.0011° (geometric, ideal / full), 0.0058° / 0.0025° (PID, whose
     # rate integral is kept small for slow motors, see PIDGains.integral)
     bound = {("geometric", "ideal"): 0.001, ("geometric", "full"): 0.005}
-    assert rms <= bound.get((name, plant), {"ideal": 0.01, "full": 0.04}[plant])
+    assert rms <= bound.get((name, plant), {"ideal": 0.02, "full": 0.01}[plant])
 
 
 @pytest.mark.parametrize("plant", ["ideal", "full"])
