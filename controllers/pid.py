@@ -3,10 +3,11 @@
 Attitude: with ``q_e = q* ⊗ q_d`` (the rotation from the body to the desired attitude, in
 the body frame) the rate set point is ``Ω_sp = Rᵀ R_d Ω_d + k_q · 2 sgn(q_e,w) vec(q_e)``.
 Rates: ``Γ = J (k_p e + k_i ∫e − k_d Ω̇_meas + Rᵀ R_d Ω̇_d) + Ω × J Ω`` with ``e = Ω_sp − Ω``,
-the derivative on the measured rate (no kick on set-point steps), and an integrator that runs only
-while the mixer is unsaturated and the rate error is small, and is clamped (anti-windup). Per unit inertia the rate loop is
-first order with bandwidth k_p, so the cascade ``s² + k_p s + k_p k_q`` has
-``ω_n = sqrt(k_p k_q)`` and ``ζ = k_p / (2 ω_n)``: the gains are written from (ω_n, ζ).
+the derivative on the measured rate (no kick on set-point steps), and an integrator that runs
+only while the mixer is unsaturated and the rate error is small, and is clamped (anti-windup).
+Per unit inertia the rate loop is first order with bandwidth k_p, so the cascade
+``s² + k_p s + k_p k_q`` has ``ω_n = sqrt(k_p k_q)`` and ``ζ = k_p / (2 ω_n)``: the gains are
+written from (ω_n, ζ).
 """
 
 from __future__ import annotations

@@ -60,7 +60,7 @@ from controllers.tabulated.observer import (
     field_offsets,
     observe_outputs,
 )
-from controllers.tabulated.outputs import evaluate, map_context
+from controllers.tabulated.outputs import evaluate, flatten, map_context, unflatten
 from controllers.tabulated.prediction_map import GridSpec, PredictionMap
 from controllers.tabulated.simplex_search import SimplexSearch, search
 from quad_env import OBS, PLANTS, QuadrotorParams
@@ -78,7 +78,7 @@ def decide_batch(
     batch,
     idx,
     scale,
-    ctx,
+    flat_ctx,
     xs_rows,
     eps_rows,
     weight_rows,
@@ -105,10 +105,11 @@ def decide_batch(
     ``motor_args`` = (on, b_m, λ, D_min, delay compensation on) of :mod:`motor_lag` and
     :mod:`delay` (on = 0: commands sent as found, no delay estimated).
 
-    The rows share ``ctx`` (the map's tables and scratch); each row's own part of it (the
-    outputs ``xs``, the adaptation ``eps``, the weights) lives in ``*_rows`` (n, ·) and is
-    swapped in for its decision.
+    The rows share the context (the map's tables and scratch, flat: :func:`context.flatten`);
+    each row's own part of it (the outputs ``xs``, the adaptation ``eps``, the weights) lives
+    in ``*_rows`` (n, ·) and is swapped in for its decision.
     """
+    ctx = unflatten(flat_ctx)
     xs = ctx.xs
     eps = ctx.eps
     weight = ctx.weight
@@ -258,9 +259,10 @@ class TabulatedController(BatchController):
         self._eps = np.zeros((n, 4))
         self._pred = np.zeros((n, 4))
         self._has_prev = np.zeros((n, 1), dtype=np.bool_)
-        self._ctx = map_context(self.map, np.zeros(4), self._weights)  # shared by the rows
-        self._xs = np.tile(self._ctx.xs, (n, 1))
-        self._w = np.tile(self._ctx.weight, (n, 1))
+        ctx = map_context(self.map, np.zeros(4), self._weights)  # shared by the rows
+        self._ctx = flatten(ctx)
+        self._xs = np.tile(ctx.xs, (n, 1))
+        self._w = np.tile(ctx.weight, (n, 1))
         self._motor = np.tile(initial_state(self._b_model), (n, 1))
         self._rotor_prev = np.zeros((n, 4))
         # the env's commands before the first decision are hover (its action-delay buffer too)
@@ -286,27 +288,37 @@ class TabulatedController(BatchController):
         self._decide(np.asarray(obs, dtype=float)[None], slice(i, i + 1), out, diag)
         action[:] = out[0]
 
-    def _decide(self, batch: np.ndarray, rows: slice, actions: np.ndarray, diag: np.ndarray):
+    def _decide(
+        self, batch: np.ndarray, rows: slice | None, actions: np.ndarray, diag: np.ndarray
+    ) -> None:
+        """decide_batch for the rows ``rows`` of the state (None: all of them, unsliced)."""
+        state: tuple[np.ndarray, ...] = (
+            self._xs, self._eps, self._w, self._u, self._pred, self._has_prev, self._motor,
+            self._rotor_prev, self._sent_prev,
+        )  # fmt: skip
+        if rows is not None:
+            state = tuple(a[rows] for a in state)
+        xs, eps, w, u, pred, has_prev, motor, rotor_prev, sent_prev = state
         decide_batch(
             batch,
             self._idx,
             self._scale,
             self._ctx,
-            self._xs[rows],
-            self._eps[rows],
-            self._w[rows],
+            xs,
+            eps,
+            w,
             self._decays,
             self._altitude_gains,
             self.adaptation.alpha,
             self.search.divisions,
             self.search.max_iterations,
             self._vertical_weights,
-            self._u[rows],
-            self._pred[rows],
-            self._has_prev[rows],
-            self._motor[rows],
-            self._rotor_prev[rows],
-            self._sent_prev[rows],
+            u,
+            pred,
+            has_prev,
+            motor,
+            rotor_prev,
+            sent_prev,
             self._motor_args,
             actions,
             diag,
@@ -319,7 +331,7 @@ class TabulatedController(BatchController):
     def act(self, batch: np.ndarray, deterministic: bool) -> np.ndarray:
         actions = np.empty((batch.shape[0], 4))
         diag = np.empty(4)
-        self._decide(batch, slice(None), actions, diag)
+        self._decide(batch, None, actions, diag)
         self.last_diagnostics = {
             "iterations": int(diag[0]),
             "reachable": bool(diag[1]),

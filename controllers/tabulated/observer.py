@@ -12,6 +12,7 @@ import numpy as np
 
 from quad_env import OBS
 from quad_env.jit import njit as _jit
+from quad_env.jit import njit_inline as _jit_inline
 
 #: The observation fields the compiled step reads.
 FIELDS = (
@@ -43,7 +44,7 @@ def field_offsets() -> np.ndarray:
     return np.array([OBS.slices[f].start for f in FIELDS], dtype=np.int64)
 
 
-@_jit
+@_jit_inline
 def field(obs, idx, scale, f, j):  # pragma: no cover - compiled
     """Entry j of observation field f (an ``F_*`` number), in physical units."""
     return obs[idx[f] + j] * scale[idx[f] + j]

@@ -5,38 +5,35 @@ a :class:`Context` (a named tuple, so the compiled code reads its fields by name
 once for both kinds): ``kind`` selects ``AFFINE`` (y = A u + b, for tests and users) or
 ``MAP`` (the tabulated prediction of the quadrotor with its error correction and output
 weights, :func:`controllers.tabulated.prediction_map.map_outputs`).
+
+The context's type and its flat form for the Python boundary are in :mod:`context`.
 """
 
 from __future__ import annotations
 
-from collections import namedtuple
-
 import numpy as np
 
+from controllers.tabulated.context import Context, Work, flatten, unflatten
 from controllers.tabulated.kuhn import Grid
 from controllers.tabulated.observer import X_SIZE
 from controllers.tabulated.prediction_map import map_outputs
-from quad_env.jit import njit as _jit
+from quad_env.jit import njit_inline as _jit_inline
+
+__all__ = [
+    "AFFINE",
+    "MAP",
+    "Context",
+    "affine_context",
+    "evaluate",
+    "flatten",
+    "map_context",
+    "unflatten",
+]
 
 AFFINE, MAP = 0, 1
 
-#: What one evaluation of the outputs reads and writes.
-#:
-#: ``kind`` AFFINE or MAP; ``a`` (m, d), ``b`` (m,) the affine map; ``rotation``,
-#: ``vertical``, ``motor`` the map's tables (:class:`kuhn.Grid`); ``use_motor`` whether the
-#: prediction goes through the motor table; ``wrench`` ω_max² M (4, 4) of eq. (2); ``xs`` the
-#: measured outputs (:mod:`observer`); ``eps`` ε̄ (4,); ``weight`` W (4,); ``work`` scratch.
-Context = namedtuple(
-    "Context",
-    "kind a b rotation vertical motor use_motor wrench xs eps weight work",
-)
 
-#: Scratch of the interpolations (query, output, cell, fraction, permutation) of the 6-D
-#: rotation table and the 2-D tables, and the motors' effective inputs.
-Work = namedtuple("Work", "q6 o6 c6 f6 p6 q2 o1 c2 f2 p2 ueff")
-
-
-@_jit
+@_jit_inline
 def _affine_outputs(ctx, u, out):  # pragma: no cover - compiled
     a = ctx.a
     b = ctx.b
@@ -47,7 +44,7 @@ def _affine_outputs(ctx, u, out):  # pragma: no cover - compiled
         out[r] = s
 
 
-@_jit
+@_jit_inline
 def evaluate(ctx, u, out):  # pragma: no cover - compiled
     """The outputs at input u (d,) into out (m,)."""
     if ctx.kind == AFFINE:

@@ -35,12 +35,14 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
+from controllers.tabulated.context import unflatten
 from controllers.tabulated.kuhn import KuhnGrid, interp_point
 from controllers.tabulated.observer import X_RATE, X_ROTOR, X_SIZE, X_TILT, X_VZ
 from quad_env import TS, QuadrotorParams
 from quad_env.cache import cache_dir, write_npz
 from quad_env.dynamics import body_derivative, mixer_matrix, motor_derivative, rk4
 from quad_env.jit import njit as _jit
+from quad_env.jit import njit_inline as _jit_inline
 from quad_env.rotations import quat_to_matrix
 
 #: Bump when the way tables are built changes: old cache files are then rebuilt.
@@ -50,7 +52,7 @@ CODE_VERSION = "prediction-map-2"
 NOT_IN_MAP = ("rotor_drag_xy", "rotor_drag_z")
 
 
-@_jit
+@_jit_inline
 def map_outputs(ctx, u, out):  # pragma: no cover - compiled
     """Prediction M: out ← W (P_y p(x_k, u) − ε̄), y = [Ω_{k+1} (3), v_z^{k+1}], from the tables.
 
@@ -97,7 +99,8 @@ def map_outputs(ctx, u, out):  # pragma: no cover - compiled
 
 
 @_jit
-def _predict_rows(ctx, xs_rows, u_rows, out):  # pragma: no cover - compiled
+def _predict_rows(flat, xs_rows, u_rows, out):  # pragma: no cover - compiled
+    ctx = unflatten(flat)
     for n in range(xs_rows.shape[0]):
         ctx.xs[:] = xs_rows[n]
         map_outputs(ctx, u_rows[n], out[n])
@@ -385,6 +388,7 @@ class PredictionMap:
         ``rate`` Ω_k (n, 3), ``vz`` (n,), ``tilt_cos`` R_k(9) (n,), ``u`` (n, 4) squared
         nominal rotor commands, ``rotor_ratio`` ω_k/ω_max (n, 4) (needed with a motor table).
         """
+        from controllers.tabulated.context import flatten
         from controllers.tabulated.outputs import map_context
 
         u = np.ascontiguousarray(np.atleast_2d(u), dtype=float)
@@ -398,7 +402,7 @@ class PredictionMap:
         if rotor_ratio is not None:
             xs[:, X_ROTOR : X_ROTOR + 4] = np.atleast_2d(rotor_ratio)
         out = np.empty((n, 4))
-        _predict_rows(map_context(self, np.zeros(4), np.ones(4)), xs, u, out)
+        _predict_rows(flatten(map_context(self, np.zeros(4), np.ones(4))), xs, u, out)
         return out
 
 

@@ -24,12 +24,14 @@ The outputs at a vertex come from :func:`controllers.tabulated.outputs.evaluate`
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
 from controllers.tabulated.kuhn import locate, pivot, simplex_vertices
-from controllers.tabulated.outputs import affine_context, evaluate
+from controllers.tabulated.outputs import affine_context, evaluate, flatten, unflatten
 from quad_env.jit import njit as _jit
+from quad_env.jit import njit_inline as _jit_inline
 
 #: Barycentric weights above −TOL count as non-negative.
 TOL = 1e-10
@@ -176,7 +178,7 @@ def _seen(keys, count, key):  # pragma: no cover - compiled
     return False
 
 
-@_jit
+@_jit_inline
 def _evaluate_vertex(ctx, vertex, n_div, u, out):  # pragma: no cover - compiled
     for i in range(vertex.shape[0]):
         u[i] = vertex[i] / n_div
@@ -461,6 +463,11 @@ def search(ctx, u_start, target, n_div, max_iter, u_out, diag):  # pragma: no co
     diag[3] = 1.0 if capped else 0.0
 
 
+@_jit
+def _search_flat(flat, u_start, target, n_div, max_iter, u_out, diag):  # pragma: no cover
+    search(unflatten(flat), u_start, target, n_div, max_iter, u_out, diag)
+
+
 class SimplexSearch:
     """Eq. (9) over the box [0, 1]^d by walking simplices of an N-division Kuhn grid.
 
@@ -476,15 +483,15 @@ class SimplexSearch:
         self.divisions = divisions
         self.max_iterations = max_iterations
 
-    def solve(self, ctx: tuple, u_start: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, dict]:
+    def solve(self, ctx: Any, u_start: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, dict]:
         """The input minimising ||target − outputs(u)|| over the box, and diagnostics.
 
         ``ctx`` is an output model from :mod:`controllers.tabulated.outputs`.
         """
         u = np.empty(np.size(u_start))
         diag = np.empty(4)
-        search(
-            ctx,
+        _search_flat(
+            flatten(ctx),
             np.asarray(u_start, dtype=float),
             np.asarray(target, dtype=float),
             self.divisions,
