@@ -52,6 +52,15 @@ def env_model(env: Any) -> tuple[Any, str | None]:
     )
 
 
+def with_env_model(env: Any, kwargs: dict[str, Any]) -> dict[str, Any]:
+    """``kwargs`` with ``params`` and ``plant`` defaulting to those of ``env`` (when given)."""
+    params, plant = env_model(env)
+    if params is not None:
+        kwargs.setdefault("params", params)
+        kwargs.setdefault("plant", plant)
+    return kwargs
+
+
 def _env_params(env: Any) -> Any:
     return env_model(env)[0]
 
@@ -143,4 +152,5 @@ __all__ = [
     "env_model",
     "make",
     "shipped_path",
+    "with_env_model",
 ]

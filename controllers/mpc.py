@@ -46,18 +46,16 @@ S_Q, S_RATE, S_Z, S_VZ, S_ROTOR = slice(0, 4), slice(4, 7), 7, 8, slice(9, 13)
 
 @dataclass(frozen=True)
 class MPCWeights:
-    """Weights of the stage cost (units: per rad², (rad/s)², m², (m/s)², command²)."""
+    """Weights of the stage cost: w_R on the attitude error angle² (2 vec(q_r* ⊗ q) ≈ the
+    rotation vector), w_Ω on the body-rate error² ((rad/s)²), w_z on the altitude error² (m²),
+    w_v on the vertical-speed error² ((m/s)²) and w_Δ on each rotor command's change between
+    steps (command²)."""
 
-    attitude: float = 400.0
-    """w_R on the attitude error angle² (2 vec(q_r* ⊗ q) ≈ the rotation vector)."""
-    rate: float = 1.0
-    """w_Ω on the body-rate error²."""
-    altitude: float = 50.0
-    """w_z on the altitude error²."""
-    vertical_speed: float = 5.0
-    """w_v on the vertical-speed error²."""
-    command_change: float = 1.0
-    """w_Δ on the change of each rotor command between steps."""
+    attitude: float = 400.0  # w_R
+    rate: float = 1.0  # w_Ω
+    altitude: float = 50.0  # w_z
+    vertical_speed: float = 5.0  # w_v
+    command_change: float = 1.0  # w_Δ
 
     def __post_init__(self) -> None:
         for name, value in self.__dict__.items():
@@ -278,13 +276,9 @@ class MPCController(BatchController):
 
 def make_mpc(env: Any = None, **kwargs: Any) -> MPCController:
     """``controllers.make("mpc", env)``: model and plant read from the env."""
-    from controllers import env_model
+    from controllers import with_env_model
 
-    params, plant = env_model(env)
-    if params is not None:
-        kwargs.setdefault("params", params)
-        kwargs.setdefault("plant", plant)
-    return MPCController(**kwargs)
+    return MPCController(**with_env_model(env, kwargs))
 
 
 __all__ = ["MPCController", "MPCWeights", "make_mpc"]

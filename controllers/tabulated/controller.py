@@ -343,13 +343,9 @@ class TabulatedController(BatchController):
 
 def make_tabulated(env: Any = None, **kwargs: Any) -> TabulatedController:
     """``controllers.make("tabulated", env)``: model and plant defaults read from the env."""
-    from controllers import env_model
+    from controllers import with_env_model
 
-    params, plant = env_model(env)
-    if params is not None:
-        kwargs.setdefault("params", params)
-        kwargs.setdefault("plant", plant)
-    return TabulatedController(**kwargs)
+    return TabulatedController(**with_env_model(env, kwargs))
 
 
 __all__ = [
