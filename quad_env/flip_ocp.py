@@ -185,15 +185,17 @@ def _interval(params: QuadrotorParams, motor: bool, split: PlanarTorque):
 
 
 def initial_guess(
-    params: QuadrotorParams, n_flips: int, n: int, duration: float
+    params: QuadrotorParams, n_flips: int, n: int, duration: float, start_angle: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Minimum-jerk rotation at hover: states (n + 1, NX) and commands (n, 4)."""
+    """Minimum-jerk rotation at hover from ``start_angle`` to 2πn: states (n + 1, NX) and
+    commands (n, 4)."""
     tau = np.linspace(0.0, 1.0, n + 1)
     s = tau**3 * (10 - 15 * tau + 6 * tau**2)
     ds = 30 * tau**2 * (1 - tau) ** 2 / duration
+    turn = 2 * np.pi * n_flips - start_angle
     x = np.zeros((n + 1, NX))
-    x[:, PHI] = 2 * np.pi * n_flips * s
-    x[:, DPHI] = 2 * np.pi * n_flips * ds
+    x[:, PHI] = start_angle + turn * s
+    x[:, DPHI] = turn * ds
     hover = params.hover_omega / params.omega_max
     x[:, _R] = hover
     return x, np.full((n, 4), hover)
@@ -210,8 +212,10 @@ def solve(
     intervals: int | None = None,
     end: EndConditions | None = None,
     max_iter: int = 1000,
+    start_angle: float = 0.0,
 ) -> Solution:
-    """Solve one flip OCP.
+    """Solve one flip OCP (from rest at ``start_angle`` about the axis, 0 = level hover;
+    π = hanging inverted, the recovery of ``benchmarks/recovery_floor.py``).
 
     ``objective="time"`` leaves T free (``intervals`` nodes of T/N each, default 100) and
     minimises it; the others fix ``duration`` on the control grid, one interval per control
@@ -301,8 +305,9 @@ def solve(
         add(1.0 - extra - X[_R, 1:], 0.0, np.inf)
         cost = -extra
 
-    x0_guess, u_guess = initial_guess(params, n_flips, n, guess_t)
+    x0_guess, u_guess = initial_guess(params, n_flips, n, guess_t, start_angle)
     start = np.zeros(NX)
+    start[PHI] = start_angle
     start[_R] = hover
     lbx_x = np.full((n + 1, NX), -np.inf)
     ubx_x = np.full((n + 1, NX), np.inf)

@@ -52,3 +52,22 @@ def test_recovers_level_hover_from_the_worst_cases(name, case):
     assert drop < 2.6
     if np.allclose(rates, 0.0) and np.linalg.norm(rotvec) > np.radians(170.0):
         assert drop > floor  # the bound is a bound (a drop below it would be a physics bug)
+
+
+def test_the_tabulated_recovery_is_near_the_optimal_control_floor():
+    # the flip OCP from hanging inverted (motor lag, rotor box, altitude free at the end):
+    # 0.648 m at its best duration, 0.45 s (benchmarks/recovery_floor.py scans 0.2–1 s)
+    from quad_env import flip_ocp
+
+    end = flip_ocp.EndConditions(altitude=False, hover_rotors=False)
+    sol = flip_ocp.solve(P, True, 0.0, 1, "loss", 0.0, duration=0.45, end=end, start_angle=np.pi)
+    floor = float(-sol.states[:, flip_ocp.Z].min())
+    assert sol.success and floor == pytest.approx(0.648, abs=0.01)
+    assert floor > free_fall_floor(P.Ix)  # the OCP pays the motor lag the crude bound ignores
+    env = gym.make("quad_env/Hover-v1", max_episode_steps=300, altitude=10.0)
+    x0 = dynamics.hover_state(P, 10.0)
+    x0[6:10] = rotations.quat_exp(np.array([np.pi, 0.0, 0.0]))
+    (tr,) = rollout(env, controllers.make("tabulated", env, progress=False), [0], [x0])
+    drop = 10.0 - tr.state[:, 2].min()
+    print(f"tabulated drop {drop:.3f} m, OCP floor {floor:.3f} m ({drop / floor:.2f}×)")
+    assert floor < drop < 1.5 * floor  # measured 1.30×
