@@ -101,8 +101,9 @@ class VehicleGains:
         return dataclasses.replace(self, natural_frequency=attitude_natural_frequency(params))
 
 
-#: Share of the vehicle's largest angular acceleration the attitude laws plan to brake with.
-BRAKING_SHARE = 0.5
+#: Share of the vehicle's largest angular acceleration the attitude laws plan to brake with
+#: (the rest covers the motor lag, the gyroscopic torques and the thrust's claim on the box).
+BRAKING_SHARE = 0.2
 
 
 class BrakingLimit:
@@ -114,8 +115,11 @@ class BrakingLimit:
     ``ω ≤ √(2 α θ + (α τ)²) − α τ`` — the speed from which a deceleration α stops within θ
     after a delay τ (the motor time constant) — with α = BRAKING_SHARE of the angular
     acceleration the rotors can give about the command's axis (``min_i α_i / |n_i|``,
-    α_i = Γ_i,max / J_i from eq. 2). Below ~70° of error (paper vehicle) the cap is above the
-    linear command, so tracking and flips are unchanged.
+    α_i = Γ_i,max / J_i from eq. 2). On the paper's vehicle the cap binds above about 20° of
+    error, so tracking is unchanged; the share 0.2 was chosen from inverted recoveries, which
+    drop 0.86 / 0.97 m (roll / pitch, 1.33× / 1.19× the flip OCP's floor,
+    ``benchmarks/recovery_floor.py``) against 2.05 / 1.50 m at 0.5, with the limit flips'
+    losses down too (roll 0.56 → 0.37 m, pitch 0.45 → 0.29 m).
     """
 
     def __init__(self, params: QuadrotorParams) -> None:

@@ -177,7 +177,8 @@ def test_geometric_recovers_from_inverted_where_lee_2010_cannot(rotvec, rates):
 @pytest.mark.parametrize("rotvec", [(np.pi, 0.0, 0.0), (0.0, np.pi, 0.0)])
 def test_recovery_from_inverted_brakes_in_time(name, rotvec):
     # Without the braking curve the saturated linear law overshot by ~100° and the vehicle
-    # dropped 2.8–4.6 m; with it: geometric 2.06 / 1.51 m, PID 2.23 / 1.74 m (roll / pitch).
+    # dropped 2.8–4.6 m; with it (BRAKING_SHARE 0.2): geometric 0.86 / 0.97 m, PID 0.85 /
+    # 0.97 m (roll / pitch); at 0.5 it was 2.05 / 1.50 m.
     env = gym.make("quad_env/Hover-v1", max_episode_steps=300, altitude=10.0)
     x0 = dynamics.hover_state(P, 10.0)
     x0[6:10] = rotations.quat_exp(np.array(rotvec))
@@ -186,7 +187,7 @@ def test_recovery_from_inverted_brakes_in_time(name, rotvec):
     lowest = tr.state[:, 2].min()
     errors = rotations.geodesic_angle(tr.state[:, 6:10], tr.q_ref)
     assert len(tr.t) == 300 and np.degrees(errors[-1]) < 0.5
-    assert 10.0 - lowest < 2.6
+    assert 10.0 - lowest < 1.3
     # it never swings back past 90° once it came within 30° of level
     first = np.argmax(np.degrees(errors) < 30.0)
     assert np.degrees(max(errors[first:])) < 90.0

@@ -1,5 +1,7 @@
 """Every controller brings the vehicle back to level hover from the worst attitudes and rates."""
 
+import functools
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -47,27 +49,44 @@ def test_recovers_level_hover_from_the_worst_cases(name, case):
     print(f"{name}, {case}: final {err[-1]:.3f}°, drop {drop:.2f} m (free-fall floor {floor:.2f})")
     assert len(tr.t) == 300 and not tr.failed
     assert err[-1] < 0.5 and err[100:].max() < 30.0  # level (and the heading) back within 1 s
-    # measured: tabulated 0.8–1.1 m, geometric and PID 1.0–2.1 m from inverted (the floors:
-    # 0.31 m about x, 0.50 m about y), 0.12–0.16 m from 90°
+    # measured: 0.78–1.06 m from inverted (the crude floors: 0.31 m about x, 0.50 m about y;
+    # the optimal-control ones, in the test below, 0.65 and 0.82 m), 0.12 m from 90°
     assert drop < 2.6
     if np.allclose(rates, 0.0) and np.linalg.norm(rotvec) > np.radians(170.0):
         assert drop > floor  # the bound is a bound (a drop below it would be a physics bug)
 
 
-def test_the_tabulated_recovery_is_near_the_optimal_control_floor():
-    # the flip OCP from hanging inverted (motor lag, rotor box, altitude free at the end):
-    # 0.648 m at its best duration, 0.45 s (benchmarks/recovery_floor.py scans 0.2–1 s)
+@functools.cache
+def ocp_floor(angle: float, duration: float) -> float:
+    """The flip OCP's least depth from hanging inverted about ``angle`` (motor lag, rotor
+    box, at rest and level at the end, altitude free) for one duration."""
     from quad_env import flip_ocp
 
     end = flip_ocp.EndConditions(altitude=False, hover_rotors=False)
-    sol = flip_ocp.solve(P, True, 0.0, 1, "loss", 0.0, duration=0.45, end=end, start_angle=np.pi)
-    floor = float(-sol.states[:, flip_ocp.Z].min())
-    assert sol.success and floor == pytest.approx(0.648, abs=0.01)
-    assert floor > free_fall_floor(P.Ix)  # the OCP pays the motor lag the crude bound ignores
+    sol = flip_ocp.solve(P, True, angle, 1, "loss", 0.0, duration=duration, end=end,
+                         start_angle=np.pi)  # fmt: skip
+    assert sol.success
+    return float(-sol.states[:, flip_ocp.Z].min())
+
+
+# the best durations of benchmarks/recovery_floor.py's scan of 0.2–1 s and their depths
+FLOORS = {"x": (0.0, 0.45, 0.648), "y": (np.pi / 2, 0.50, 0.816)}
+
+
+@pytest.mark.parametrize("axis", ["x", "y"])
+@pytest.mark.parametrize("name", ["tabulated", "geometric", "pid"])
+def test_recovery_from_inverted_is_near_the_optimal_control_floor(name, axis):
+    angle, duration, depth = FLOORS[axis]
+    floor = ocp_floor(angle, duration)
+    assert floor == pytest.approx(depth, abs=0.01)
+    # the OCP pays the motor lag that the crude bound ignores
+    assert floor > free_fall_floor(P.Ix if axis == "x" else P.Iy)
     env = gym.make("quad_env/Hover-v1", max_episode_steps=300, altitude=10.0)
     x0 = dynamics.hover_state(P, 10.0)
-    x0[6:10] = rotations.quat_exp(np.array([np.pi, 0.0, 0.0]))
-    (tr,) = rollout(env, controllers.make("tabulated", env, progress=False), [0], [x0])
+    x0[6:10] = rotations.quat_exp(np.pi * np.array([axis == "x", axis == "y", 0.0], float))
+    kwargs = {"progress": False} if name == "tabulated" else {}
+    (tr,) = rollout(env, controllers.make(name, env, **kwargs), [0], [x0])
     drop = 10.0 - tr.state[:, 2].min()
-    print(f"tabulated drop {drop:.3f} m, OCP floor {floor:.3f} m ({drop / floor:.2f}×)")
-    assert floor < drop < 1.5 * floor  # measured 1.30×
+    print(f"{name} about {axis}: drop {drop:.3f} m, OCP floor {floor:.3f} m ({drop / floor:.2f}×)")
+    # measured 1.19–1.33× (tabulated 1.30× about both axes)
+    assert floor < drop < 1.5 * floor
