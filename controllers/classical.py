@@ -153,8 +153,9 @@ class AltitudeLoop:
     torque, while inverted.
 
     The integral removes the steady altitude error of a vehicle heavier or weaker than the
-    nominal one (a PD alone leaves ``Δ(m g)/(m ω_z²)``: 0.49 m for 20 % extra mass). It
-    integrates only while upright (R33 ≥ cos_min) and the mixer did not saturate, and is
+    nominal one (a PD alone leaves ``Δ(m g)/(m ω_z²)``: 0.22 m for 20 % extra mass). It
+    integrates only while upright (R33 ≥ cos_min), within ``integral_band`` of the set point
+    and while the mixer did not saturate, and is
     clamped to ``integral_limit`` (anti-windup), so a flip does not wind it up.
     """
 

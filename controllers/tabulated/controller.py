@@ -46,6 +46,11 @@ from controllers.tabulated.internal_reference import InternalReference, referenc
 from controllers.tabulated.motor_lag import (
     M_DELAY,
     MAX_DELAY,
+    S_B_MODEL,
+    S_COMPENSATE,
+    S_EXCITATION,
+    S_FORGETTING,
+    S_ON,
     MotorLagObserver,
     command_for,
     initial_state,
@@ -102,8 +107,8 @@ def decide_batch(
     each row's controller state (``u_prev``, ``p_prev``, ``has_prev``, the motor observer's
     ``motor_rows``, ``rotor_prev`` and the commands sent ``sent_prev``) updated in place.
 
-    ``motor_args`` = (on, b_m, λ, D_min, delay compensation on) of :mod:`motor_lag` and
-    :mod:`delay` (on = 0: commands sent as found, no delay estimated).
+    ``motor_args`` are :meth:`MotorLagObserver.settings` (``S_*`` entries: off, the commands
+    go out as found and no delay is estimated).
 
     The rows share the context (the map's tables and scratch, flat: :func:`context.flatten`);
     each row's own part of it (the outputs ``xs``, the adaptation ``eps``, the weights) lives
@@ -133,27 +138,29 @@ def decide_batch(
         z = observe_outputs(obs, idx, scale, xs)
         for j in range(4):
             measured[j] = xs[X_ROTOR + j]
-        b_true = motor_args[1]
-        if has_prev[i, 0] and motor_args[0] > 0.0:
+        on = motor_args[S_ON] > 0.0
+        b_model = motor_args[S_B_MODEL]
+        b_true = b_model
+        if has_prev[i, 0] and on:
             b_true = update_response(
                 motor_rows[i],
                 measured,
                 rotor_prev[i],
                 sent_prev[i],
-                motor_args[1],
-                motor_args[2],
-                motor_args[3],
+                b_model,
+                motor_args[S_FORGETTING],
+                motor_args[S_EXCITATION],
             )
         for d in range(MAX_DELAY, 0, -1):  # the commands of d steps ago at entry d
             sent_prev[i, d] = sent_prev[i, d - 1]
-        delay = int(motor_rows[i, M_DELAY]) if motor_args[0] > 0.0 and motor_args[4] > 0.0 else 0
+        delay = int(motor_rows[i, M_DELAY]) if on and motor_args[S_COMPENSATE] > 0.0 else 0
         if has_prev[i, 0]:
             adapt(eps, p_prev[i], xs[: X_VZ + 1], alpha)  # measured [Ω, v_z]
         seen = obs
         if delay > 0:  # decide for the state the command will meet (delay.py)
             ahead[:] = obs
             z = predict_ahead(
-                ctx, ahead, idx, scale, z, sent_prev[i], delay, motor_args[1], b_true, first
+                ctx, ahead, idx, scale, z, sent_prev[i], delay, b_model, b_true, first
             )
             seen = ahead
         reference_targets(seen, idx, scale, xs, z, decays, alt, weight, target)
@@ -166,8 +173,8 @@ def decide_batch(
                 p_prev[i, j] = pred[j] / weight[j] + eps[j]
             u_prev[i, j] = u[j]
             c = math.sqrt(max(u[j], 0.0))
-            if motor_args[0] > 0.0:  # at the rotor speed the command meets
-                c = command_for(c, xs[X_ROTOR + j], motor_args[1], b_true)
+            if on:  # at the rotor speed the command meets
+                c = command_for(c, xs[X_ROTOR + j], b_model, b_true)
             rotor_prev[i, j] = measured[j]
             sent_prev[i, 0, j] = c
             actions[i, j] = 2.0 * c - 1.0
@@ -228,17 +235,9 @@ class TabulatedController(BatchController):
             raise ValueError("output_weights must be 4 positive numbers (Ω_x, Ω_y, Ω_z, v_z)")
         tau = self.params.motor_tau if self.model_motor and self.params.motor_tau > 0 else None
         self.motor_observer = motor_observer or MotorLagObserver()
-        observe = tau is not None and self.motor_observer.enabled
+        observe = tau is not None
         self._b_model = model_response(tau) if tau is not None else 1.0
-        self._motor_args = np.array(
-            [
-                1.0 if observe else 0.0,
-                self._b_model,
-                self.motor_observer.forgetting,
-                self.motor_observer.min_excitation,
-                1.0 if self.motor_observer.compensate_delay else 0.0,
-            ]
-        )
+        self._motor_args = self.motor_observer.settings(self._b_model, observe)
         self.map = PredictionMap.load_or_build(self.params, grid, tau, cache_dir, progress)
         if not (np.isfinite(planned_vertical_weight) and planned_vertical_weight > 0):
             raise ValueError("planned_vertical_weight must be a positive number")

@@ -59,11 +59,25 @@ class MotorLagObserver:
     compensate_delay: bool = True
     """Decide for the state predicted at the estimated delay (:mod:`delay`)."""
 
+    def settings(self, b_model: float, on: bool) -> np.ndarray:
+        """The array the compiled step reads, laid out by the ``S_*`` constants."""
+        out = np.empty(5)
+        out[S_ON] = 1.0 if (on and self.enabled) else 0.0
+        out[S_B_MODEL] = b_model
+        out[S_FORGETTING] = self.forgetting
+        out[S_EXCITATION] = self.min_excitation
+        out[S_COMPENSATE] = 1.0 if self.compensate_delay else 0.0
+        return out
+
     def __post_init__(self) -> None:
         if not (0.0 < self.forgetting < 1.0):
             raise ValueError(f"forgetting must be in (0, 1), got {self.forgetting!r}")
         if not (self.min_excitation > 0.0 and math.isfinite(self.min_excitation)):
             raise ValueError(f"min_excitation must be > 0, got {self.min_excitation!r}")
+
+
+#: Entries of the settings array the compiled step reads (:meth:`MotorLagObserver.settings`).
+S_ON, S_B_MODEL, S_FORGETTING, S_EXCITATION, S_COMPENSATE = range(5)
 
 
 def model_response(motor_tau: float) -> float:
