@@ -12,12 +12,16 @@ Run: ``.venv/bin/python benchmarks/tabulated_controller.py [--plant full|ideal]`
 * both controllers' tracking errors on the paper's two tests.
 
 ``--tail 100000`` prints instead the p50/p99/p99.9/max of the decision time over that many
-decisions of flips of every kind (the paper's "completely bounded" execution time).
+decisions of flips of every kind (the paper's "completely bounded" execution time), beside
+the same figures for a fixed amount of work (what the machine adds) and the map reads per
+decision against the search's budget.
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
+import math
 import statistics
 import tempfile
 import time
@@ -33,7 +37,9 @@ from controllers.tabulated.error_adaptation import adapt
 from controllers.tabulated.internal_reference import reference_targets
 from controllers.tabulated.observer import X_RATE, X_ROTOR, X_SIZE, X_VZ, observe_outputs
 from controllers.tabulated.prediction_map import PredictionMap
+from controllers.tabulated.simplex_search import DIAGNOSTICS
 from quad_env import OBS_DIM, TS, dynamics, rotations
+from quad_env.jit import njit as _jit
 
 
 class OnlineController:
@@ -141,23 +147,52 @@ def kernel_times(ctrl: TabulatedController, env, steps: int) -> tuple[float, flo
             obs, _ = env.reset(seed=0)
             ctrl.reset()
     ctrl.reset()
-    times, iters = [], []
-    a, diag = np.empty(4), np.empty(4)
+    times, reads = [], []
+    a, diag = np.empty(4), np.empty(DIAGNOSTICS)
     for o in obs_log:
         t0 = time.perf_counter_ns()
         ctrl.decide_row(0, o, a, diag)
         times.append(time.perf_counter_ns() - t0)
-        iters.append(int(diag[0]))
+        reads.append(int(diag[4]))
     us = np.array(times) / 1e3
-    return float(np.median(us)), float(us.max()), iters
+    return float(np.median(us)), float(us.max()), reads
+
+
+@_jit
+def _fixed_work(n: int) -> float:  # pragma: no cover - compiled
+    """A compiled loop of fixed work: what the machine adds to a constant amount of it."""
+    s = 0.0
+    for i in range(n):
+        s += math.sqrt(i + 0.5)
+    return s
+
+
+def _calibrate(target_us: float) -> int:
+    """Loop length of :func:`_fixed_work` whose median time is about ``target_us``."""
+    n = 1000
+    _fixed_work(n)
+    for _ in range(3):
+        times = []
+        for _ in range(200):
+            t0 = time.perf_counter_ns()
+            _fixed_work(n)
+            times.append(time.perf_counter_ns() - t0)
+        n = max(1, int(n * target_us * 1e3 / float(np.median(times))))
+    return n
 
 
 def tail_latency(plant: str, decisions: int) -> None:
     """Percentiles of the decision time over ``decisions`` decisions after a warm-up.
 
     Flips of every kind evaluate runs (paper and planned, roll and pitch, 0.5–1.5 s) one after
-    another through ``predict`` (one observation, as on a vehicle), the compiled step alone
-    timed too. Prints p50, p99, p99.9 and the maximum, µs.
+    another through ``predict`` (one observation, as on a vehicle); a twin controller makes
+    the same decision through the compiled step alone, timed by the wall clock and by the
+    thread's CPU clock (which does not count time the OS gave to other work). Beside them, a
+    compiled loop of fixed work of about the median decision's length shows what this
+    machine adds to a constant amount of work (its own tail is the machine's, not the
+    controller's). The garbage collector is off while timing (a control loop would not let
+    it run mid-decision); it runs between flips. Prints p50, p99, p99.9 and the maximum, µs,
+    and the map reads per decision against the search's budget.
     """
     env = gym.make(
         "quad_env/Flip-v1", plant=plant, axis="random", flip_duration=(0.5, 1.5),
@@ -166,10 +201,15 @@ def tail_latency(plant: str, decisions: int) -> None:
     paper = gym.make("quad_env/Flip-v1", plant=plant, axis="random", flip_duration=(0.5, 1.5))
     tab = controllers.make("tabulated", env, progress=False)
     twin = controllers.make("tabulated", env, progress=False)  # the compiled step alone
-    through, alone = np.empty(decisions), np.empty(decisions)
-    a, diag = np.empty(4), np.empty(4)
-    k, episode = -2000, 0  # the first 2000 decisions warm up
+    columns = ("through predict", "compiled step alone", "compiled step, CPU clock", "fixed work")
+    times = np.empty((len(columns), decisions))
+    reads = np.empty(decisions)
+    a, diag = np.empty(4), np.empty(DIAGNOSTICS)
+    k, episode, n_work = -2000, 0, 0  # the first 2000 decisions warm up
+    wall, cpu = time.perf_counter_ns, time.thread_time_ns
     while k < decisions:
+        if k >= 0 and n_work == 0:
+            n_work = _calibrate(float(np.median(times[1, :k])) if k > 100 else 30.0)
         e = (env, paper)[episode % 2]
         obs, _ = e.reset(seed=episode)
         tab.reset()
@@ -177,22 +217,40 @@ def tail_latency(plant: str, decisions: int) -> None:
         twin.prepare(1)
         episode += 1
         done = False
+        gc.collect()
+        gc.disable()
         while not done and k < decisions:
             o = obs.astype(np.float64)
-            t0 = time.perf_counter_ns()
+            t0 = wall()
             action, _ = tab.predict(obs)
-            t1 = time.perf_counter_ns()
+            t1 = wall()
+            c1 = cpu()
             twin.decide_row(0, o, a, diag)  # the same decision by a twin, compiled step only
-            t2 = time.perf_counter_ns()
-            if k >= 0:
-                through[k], alone[k] = (t1 - t0) / 1e3, (t2 - t1) / 1e3
+            c2 = cpu()
+            t2 = wall()
+            _fixed_work(n_work)
+            t3 = wall()
+            if k >= 0 and n_work:
+                times[:, k] = (t1 - t0, t2 - t1, c2 - c1, t3 - t2)
+                reads[k] = diag[4]
             obs, _, term, trunc, _ = e.step(action)
-            done, k = term or trunc, k + 1
-    print(f"decision time over {decisions:,} decisions ({episode} flips, plant={plant}), µs:")
-    print(f"{'':22s} {'p50':>8s} {'p99':>8s} {'p99.9':>8s} {'max':>8s}")
-    for name, t in (("through predict", through), ("compiled step alone", alone)):
+            done = term or trunc
+            k += 1 if (k < 0 or n_work) else 0
+        gc.enable()
+    times /= 1e3
+    print(
+        f"decision time over {decisions:,} decisions ({episode} flips, plant={plant}, "
+        f"garbage collector off while timing), µs:"
+    )
+    print(f"{'':26s} {'p50':>8s} {'p99':>8s} {'p99.9':>8s} {'max':>8s}")
+    for name, t in zip(columns, times, strict=True):
         p = np.percentile(t, [50, 99, 99.9])
-        print(f"{name:22s} {p[0]:8.1f} {p[1]:8.1f} {p[2]:8.1f} {t.max():8.1f}")
+        print(f"{name:26s} {p[0]:8.1f} {p[1]:8.1f} {p[2]:8.1f} {t.max():8.1f}")
+    p = np.percentile(reads, [50, 99, 99.9])
+    print(
+        f"{'map reads per decision':26s} {p[0]:8.0f} {p[1]:8.0f} {p[2]:8.0f} {reads.max():8.0f}"
+        f"  (budget {tab.search.max_evaluations})"
+    )
 
 
 def main() -> None:
@@ -228,11 +286,11 @@ def main() -> None:
         f"(median of {len(builds)})"
     )
 
-    med, mx, iters = kernel_times(tab, flip, args.steps)
+    med, mx, reads = kernel_times(tab, flip, args.steps)
     print(
         f"compiled decision alone over {args.steps} flip steps: median {med:.1f} µs, "
-        f"max {mx:.1f} µs; walk iterations median {np.median(iters):.0f}, max {max(iters)} "
-        f"(cap {tab.search.max_iterations})"
+        f"max {mx:.1f} µs; map reads median {np.median(reads):.0f}, max {max(reads)} "
+        f"(budget {tab.search.max_evaluations})"
     )
 
     online = OnlineController(tab)

@@ -67,7 +67,7 @@ from controllers.tabulated.observer import (
 )
 from controllers.tabulated.outputs import evaluate, flatten, map_context, unflatten
 from controllers.tabulated.prediction_map import GridSpec, PredictionMap
-from controllers.tabulated.simplex_search import SimplexSearch, search
+from controllers.tabulated.simplex_search import DIAGNOSTICS, SimplexSearch, diagnostics, search
 from quad_env import OBS, PLANTS, QuadrotorParams
 from quad_env.jit import njit as _jit
 
@@ -91,7 +91,7 @@ def decide_batch(
     alt,
     alpha,
     n_div,
-    max_iter,
+    limits,
     vertical_weights,
     u_prev,
     p_prev,
@@ -164,7 +164,7 @@ def decide_batch(
             )
             seen = ahead
         reference_targets(seen, idx, scale, xs, z, decays, alt, weight, target)
-        search(ctx, u_prev[i], target, n_div, max_iter, u, diag)
+        search(ctx, u_prev[i], target, n_div, limits, u, diag)
         evaluate(ctx, u, pred)  # Prediction M at the chosen input, kept for the adaptation
         for j in range(4):
             if delay > 0:  # the next measurement shows the first step of the commands in flight
@@ -195,7 +195,7 @@ class TabulatedController(BatchController):
     | plant | "full" | which plant the defaults are for ("full" models the motor lag) |
     | reference | per plant | :class:`InternalReference` time constants |
     | adaptation | α = 0.1 | :class:`ErrorAdaptation` |
-    | search | N = 8, cap 64 | :class:`SimplexSearch` divisions and iteration cap |
+    | search | SimplexSearch() | :class:`SimplexSearch`: divisions, map-read and jump limits |
     | grid | GridSpec() | prediction-map grid |
     | model_motor | plant == "full" | model the rotor lag in the prediction |
     | motor_observer | MotorLagObserver() | online estimate of the rotors' lag (full plant) |
@@ -229,6 +229,7 @@ class TabulatedController(BatchController):
         self.reference = reference or DEFAULT_REFERENCE[plant]
         self.adaptation = adaptation or ErrorAdaptation()
         self.search = search or SimplexSearch()
+        self._limits = self.search.limits()
         self.model_motor = (plant == "full") if model_motor is None else bool(model_motor)
         weights = np.asarray(output_weights, dtype=float)
         if weights.shape != (4,) or not np.all(np.isfinite(weights)) or np.any(weights <= 0):
@@ -282,7 +283,7 @@ class TabulatedController(BatchController):
         self._sent_prev[rows] = self.params.hover_omega / self.params.omega_max
 
     def decide_row(self, i: int, obs: np.ndarray, action: np.ndarray, diag: np.ndarray) -> None:
-        """The compiled Figure 3 step for row i of the batch: action (4,), diagnostics (4,)."""
+        """The compiled Figure 3 step for row i of the batch: action (4,), diagnostics (5,)."""
         out = np.empty((1, 4))
         self._decide(np.asarray(obs, dtype=float)[None], slice(i, i + 1), out, diag)
         action[:] = out[0]
@@ -310,7 +311,7 @@ class TabulatedController(BatchController):
             self._altitude_gains,
             self.adaptation.alpha,
             self.search.divisions,
-            self.search.max_iterations,
+            self._limits,
             self._vertical_weights,
             u,
             pred,
@@ -329,14 +330,9 @@ class TabulatedController(BatchController):
 
     def act(self, batch: np.ndarray, deterministic: bool) -> np.ndarray:
         actions = np.empty((batch.shape[0], 4))
-        diag = np.empty(4)
+        diag = np.empty(DIAGNOSTICS)
         self._decide(batch, None, actions, diag)
-        self.last_diagnostics = {
-            "iterations": int(diag[0]),
-            "reachable": bool(diag[1]),
-            "distance": float(diag[2]),
-            "capped": bool(diag[3]),
-        }
+        self.last_diagnostics = diagnostics(diag)
         return actions.astype(np.float32)
 
 

@@ -16,6 +16,7 @@ from collections import namedtuple
 import numpy as np
 
 from quad_env.jit import njit as _jit
+from quad_env.jit import njit_inline as _jit_inline
 
 #: A grid's arrays as the compiled code reads them (:meth:`KuhnGrid.tables`): corner ``lo``
 #: (d,), ``step`` (d,), points per axis ``npts`` (d,), C-order ``strides`` (d,) and
@@ -23,7 +24,7 @@ from quad_env.jit import njit as _jit
 Grid = namedtuple("Grid", "lo step npts strides values")
 
 
-@_jit
+@_jit_inline
 def locate(x, lo, step, npts, cell, frac, perm):  # pragma: no cover - compiled
     """Cell index, fractional coordinates and sorting permutation of point x (clamped)."""
     d = x.shape[0]
@@ -50,11 +51,12 @@ def locate(x, lo, step, npts, cell, frac, perm):  # pragma: no cover - compiled
         perm[j + 1] = k
 
 
-@_jit
+@_jit_inline
 def interp_point(x, lo, step, npts, strides, values, out, cell, frac, perm):  # pragma: no cover
-    """out[:] = the interpolant at x; ``cell``, ``frac``, ``perm`` are work arrays (d,)."""
+    """out[:] = the interpolant at x (its first len(out) outputs); ``cell``, ``frac``,
+    ``perm`` are work arrays (d,)."""
     d = x.shape[0]
-    m = values.shape[1]
+    m = min(out.shape[0], values.shape[1])
     locate(x, lo, step, npts, cell, frac, perm)
     flat = 0
     for i in range(d):
@@ -68,6 +70,34 @@ def interp_point(x, lo, step, npts, strides, values, out, cell, frac, perm):  # 
         w = frac[axis] - (frac[perm[j + 1]] if j + 1 < d else 0.0)
         for k in range(m):
             out[k] += w * values[flat, k]
+
+
+@_jit_inline
+def _axis(x, lo, step, n):  # pragma: no cover - compiled
+    """Cell and fraction of x on one axis of n points (clamped, as :func:`locate`)."""
+    t = (x - lo) / step
+    top = n - 1
+    if not t > 0.0:  # also catches NaN
+        t = 0.0
+    elif t > top:
+        t = float(top)
+    c = min(int(t), top - 1)
+    return c, t - c
+
+
+@_jit_inline
+def interp_2d(grid, x0, x1):  # pragma: no cover - compiled
+    """:func:`interp_point` of a 2-D grid with one output, on scalars: the same numbers
+    without the work arrays (a general call costs ~10x these few operations)."""
+    c0, f0 = _axis(x0, grid.lo[0], grid.step[0], grid.npts[0])
+    c1, f1 = _axis(x1, grid.lo[1], grid.step[1], grid.npts[1])
+    s0 = grid.strides[0]
+    s1 = grid.strides[1]
+    v = grid.values
+    flat = c0 * s0 + c1 * s1
+    if f0 >= f1:  # the simplex of the permutation sorting f decreasing (ties: axis 0 first)
+        return (1.0 - f0) * v[flat, 0] + (f0 - f1) * v[flat + s0, 0] + f1 * v[flat + s0 + s1, 0]
+    return (1.0 - f1) * v[flat, 0] + (f1 - f0) * v[flat + s1, 0] + f0 * v[flat + s0 + s1, 0]
 
 
 @_jit
@@ -99,7 +129,7 @@ def simplex_weights(x, lo, step, npts, vertices, weights):  # pragma: no cover -
         weights[j + 1] = frac[perm[j]] - (frac[perm[j + 1]] if j + 1 < d else 0.0)
 
 
-@_jit
+@_jit_inline
 def pivot(base, perm, j):  # pragma: no cover - compiled
     """Freudenthal pivot: the Kuhn simplex across the facet opposite vertex j, in place.
 
@@ -127,7 +157,7 @@ def pivot(base, perm, j):  # pragma: no cover - compiled
         perm[0] = last
 
 
-@_jit
+@_jit_inline
 def simplex_vertices(base, perm, out):  # pragma: no cover - compiled
     """Vertices (d+1, d) of the Kuhn simplex (base, perm)."""
     d = base.shape[0]

@@ -57,7 +57,7 @@ def _work() -> Work:
     i64 = np.int64
     return Work(
         np.zeros(6),
-        np.zeros(6),
+        np.zeros(3),  # Ω_{k+1}: the rotation table's e_R outputs are not read
         np.zeros(6, i64),
         np.zeros(6),
         np.zeros(6, i64),

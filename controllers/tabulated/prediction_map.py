@@ -36,7 +36,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from controllers.tabulated.context import unflatten
-from controllers.tabulated.kuhn import KuhnGrid, interp_point
+from controllers.tabulated.kuhn import KuhnGrid, interp_2d, interp_point
 from controllers.tabulated.observer import X_RATE, X_ROTOR, X_SIZE, X_TILT, X_VZ
 from quad_env import TS, QuadrotorParams
 from quad_env.cache import cache_dir, write_npz
@@ -67,13 +67,7 @@ def map_outputs(ctx, u, out):  # pragma: no cover - compiled
     motor = ctx.motor
     for i in range(4):
         if ctx.use_motor:
-            w.q2[0] = xs[X_ROTOR + i]
-            w.q2[1] = u[i]
-            interp_point(
-                w.q2, motor.lo, motor.step, motor.npts, motor.strides, motor.values,
-                w.o1, w.c2, w.f2, w.p2,
-            )  # fmt: skip
-            w.ueff[i] = w.o1[0]
+            w.ueff[i] = interp_2d(motor, xs[X_ROTOR + i], u[i])
         else:
             w.ueff[i] = u[i]
     thrust = 0.0
@@ -89,13 +83,10 @@ def map_outputs(ctx, u, out):  # pragma: no cover - compiled
         w.q6[j] = xs[X_RATE + j]
     rot = ctx.rotation
     interp_point(w.q6, rot.lo, rot.step, rot.npts, rot.strides, rot.values, w.o6, w.c6, w.f6, w.p6)
-    w.q2[0] = xs[X_TILT]
-    w.q2[1] = thrust
-    ver = ctx.vertical
-    interp_point(w.q2, ver.lo, ver.step, ver.npts, ver.strides, ver.values, w.o1, w.c2, w.f2, w.p2)
+    dvz = interp_2d(ctx.vertical, xs[X_TILT], thrust)
     for j in range(3):
         out[j] = ctx.weight[j] * (w.o6[j] - ctx.eps[j])
-    out[3] = ctx.weight[3] * (xs[X_VZ] + w.o1[0] - ctx.eps[3])
+    out[3] = ctx.weight[3] * (xs[X_VZ] + dvz - ctx.eps[3])
 
 
 @_jit

@@ -9,14 +9,20 @@ staying inside the box. When the target is reachable the walk ends in a simplex 
 are all non-negative and the input is their combination of σ's vertices.
 
 The walk stops when all weights are non-negative (the target is reachable), when every
-negative weight's pivot would leave the box or revisit a simplex, or at the iteration cap.
-When it stops unreachable, the paper's "quasi-gradient" finishes the job: the affine model of
-the map through the current simplex is minimised over the whole box (exactly, by active
-sets), the walk jumps to the simplex of that minimiser and repeats until it stays put or
-comes back (at most MAX_JUMPS jumps); on an affine map this is the box-constrained
-least-squares solution. The result is the projection of the target onto the final output
-simplex (the exact nearest point of Γ, by enumeration of its faces), or the best such
-projection met on the way.
+negative weight's pivot would leave the box or revisit a simplex, or after ``walk_steps``
+pivots. Then the paper's "quasi-gradient" takes over: the affine model of the map through
+the current simplex is minimised over the whole box (exactly, by active sets) and the search
+jumps to the simplex of that minimiser; it walks again from there when the minimiser is
+inside the box (the model reaches the target) and jumps again when it is on the boundary,
+until the target is reached, the jump would stay put or come back, or a limit is met; on an
+affine map the first jump lands on the box-constrained least-squares solution. An unreached
+target gives the projection of the target onto the output simplex (the exact nearest point of Γ, by
+enumeration of its faces), the best such projection met on the way.
+
+Bounded time (the paper's "the execution time is completely bounded"): every decision reads
+the map at most ``max_evaluations`` times and makes at most ``max_jumps`` jumps, each with
+one projection and one box least-squares solve of fixed size; with the walk handing over to a
+jump after ``walk_steps`` pivots, a far target costs a jump rather than a long walk.
 
 The outputs at a vertex come from :func:`controllers.tabulated.outputs.evaluate`.
 """
@@ -35,12 +41,22 @@ from quad_env.jit import njit_inline as _jit_inline
 
 #: Barycentric weights above −TOL count as non-negative.
 TOL = 1e-10
-#: Most quasi-gradient jumps per decision (each costs d + 1 map reads and two small solves);
-#: on a near-affine map one or two are enough.
-MAX_JUMPS = 8
+#: Length of the diagnostics array :func:`search` fills (see :func:`diagnostics`).
+DIAGNOSTICS = 5
 
 
-@_jit
+def diagnostics(diag: np.ndarray) -> dict[str, Any]:
+    """The named diagnostics of one :func:`search`."""
+    return {
+        "iterations": int(diag[0]),
+        "reachable": bool(diag[1]),
+        "distance": float(diag[2]),
+        "capped": bool(diag[3]),
+        "evaluations": int(diag[4]),
+    }
+
+
+@_jit_inline
 def _gauss_solve(a, b, n):  # pragma: no cover - compiled
     """Solve a[:n, :n] x = b[:n] in place (partial pivoting); False when singular."""
     scale = 0.0
@@ -74,7 +90,7 @@ def _gauss_solve(a, b, n):  # pragma: no cover - compiled
     return True
 
 
-@_jit
+@_jit_inline
 def affine_weights(y, members, count, target, lam, mat, rhs):  # pragma: no cover - compiled
     """Least-squares barycentric weights of target on the affine hull of y[members[:count]].
 
@@ -120,9 +136,25 @@ def project_on_simplex(y, target, lam, work_lam, members, mat, rhs):  # pragma: 
     """The point of conv(y rows) nearest to target: weights into lam, returns the distance.
 
     Exact: the nearest point is the affine least-squares point of one face with positive
-    weights, so every face (2^(d+1) − 1 of them) is tried.
+    weights, so every face (2^(d+1) − 1 of them) is tried. The faces' normal equations are
+    read from the Gram matrix of the vertices P = y yᵀ and p = y target, formed once; a face
+    of full dimension (as many edges as outputs) is solved directly instead, which does not
+    square its condition number.
     """
     nv, m = y.shape
+    gram = np.empty((nv, nv))
+    p = np.empty(nv)
+    for i in range(nv):
+        s = 0.0
+        for t in range(m):
+            s += y[i, t] * target[t]
+        p[i] = s
+        for j in range(i, nv):
+            s = 0.0
+            for t in range(m):
+                s += y[i, t] * y[j, t]
+            gram[i, j] = s
+            gram[j, i] = s
     best = math.inf
     for mask in range(1, 1 << nv):
         count = 0
@@ -130,17 +162,34 @@ def project_on_simplex(y, target, lam, work_lam, members, mat, rhs):  # pragma: 
             if mask & (1 << i):
                 members[count] = i
                 count += 1
-        if count - 1 > m:
+        k = count - 1
+        if k > m:
             continue
-        if not affine_weights(y, members, count, target, work_lam, mat, rhs):
-            continue
+        if k == m:
+            if not affine_weights(y, members, count, target, work_lam, mat, rhs):
+                continue
+        else:
+            base = members[0]
+            for r in range(k):
+                a = members[r + 1]
+                for c in range(k):
+                    b = members[c + 1]
+                    mat[r, c] = gram[a, b] - gram[a, base] - gram[b, base] + gram[base, base]
+                rhs[r] = p[a] - p[base] - gram[a, base] + gram[base, base]
+            if k > 0 and not _gauss_solve(mat, rhs, k):
+                continue
+            total = 0.0
+            for c in range(k):
+                work_lam[members[c + 1]] = rhs[c]
+                total += rhs[c]
+            work_lam[base] = 1.0 - total
         ok = True
         for i in range(count):
             if work_lam[members[i]] < -TOL:
                 ok = False
         if not ok:
             continue
-        dist = 0.0
+        dist = 0.0  # directly, not from the Gram matrix: no cancellation near the target
         for t in range(m):
             s = -target[t]
             for i in range(count):
@@ -149,16 +198,18 @@ def project_on_simplex(y, target, lam, work_lam, members, mat, rhs):  # pragma: 
         if dist < best:
             best = dist
             for i in range(nv):
-                lam[i] = max(work_lam[i], 0.0)
+                lam[i] = 0.0
+            for i in range(count):
+                lam[members[i]] = max(work_lam[members[i]], 0.0)
     total = 0.0
     for i in range(nv):
         total += lam[i]
     for i in range(nv):
         lam[i] /= total
-    return math.sqrt(best)
+    return math.sqrt(max(best, 0.0))
 
 
-@_jit
+@_jit_inline
 def _key(base, perm, n_div):  # pragma: no cover - compiled
     d = base.shape[0]
     k = 0
@@ -169,7 +220,7 @@ def _key(base, perm, n_div):  # pragma: no cover - compiled
     return k
 
 
-@_jit
+@_jit_inline
 def _seen(keys, count, key):  # pragma: no cover - compiled
     """Whether key is among keys[:count]."""
     for v in range(count):
@@ -185,7 +236,7 @@ def _evaluate_vertex(ctx, vertex, n_div, u, out):  # pragma: no cover - compiled
     evaluate(ctx, u, out)
 
 
-@_jit
+@_jit_inline
 def _sort_by(order, count, weight):  # pragma: no cover - compiled
     """Insertion sort of order[:count] by increasing weight."""
     for a in range(1, count):
@@ -197,7 +248,7 @@ def _sort_by(order, count, weight):  # pragma: no cover - compiled
         order[b + 1] = key
 
 
-@_jit
+@_jit_inline
 def _move(ctx, order, n_cand, walk, n_div, n_visited):  # pragma: no cover - compiled
     """Pivot across the first candidate facet that stays in the box and is new; True if done.
 
@@ -250,7 +301,7 @@ def _move(ctx, order, n_cand, walk, n_div, n_visited):  # pragma: no cover - com
     return False
 
 
-@_jit
+@_jit_inline
 def _affine_model(y, verts, perm, n_div, gain, offset):  # pragma: no cover - compiled
     """y ≈ gain u + offset through the simplex's vertex outputs (u = vertex / n_div).
 
@@ -272,18 +323,36 @@ def _affine_model(y, verts, perm, n_div, gain, offset):  # pragma: no cover - co
 
 @_jit
 def box_least_squares(gain, offset, target, u_out, mat, rhs):  # pragma: no cover - compiled
-    """argmin ||gain u + offset − target|| over u ∈ [0, 1]^d, exactly.
+    """argmin ||gain u + offset − target|| over u ∈ [0, 1]^d, exactly; returns its square.
 
     Every assignment of each coordinate to its lower bound, upper bound or free (3^d of them)
     gives a least-squares problem in the free ones; the best candidate inside the box is the
-    optimum, since the optimum itself is one of them.
+    optimum, since the optimum itself is one of them. Each candidate is solved and scored
+    from the Gram matrix G = gainᵀ gain and g = gainᵀ (offset − target), formed once:
+    ``||gain u + r||² = uᵀ G u + 2 gᵀ u + rᵀ r``.
     """
     m, d = gain.shape
+    gram = np.empty((d, d))
+    g = np.empty(d)
+    c0 = 0.0
+    for t in range(m):
+        r = offset[t] - target[t]
+        c0 += r * r
+    for i in range(d):
+        s = 0.0
+        for t in range(m):
+            s += gain[t, i] * (offset[t] - target[t])
+        g[i] = s
+        for j in range(i, d):
+            s = 0.0
+            for t in range(m):
+                s += gain[t, i] * gain[t, j]
+            gram[i, j] = s
+            gram[j, i] = s
     best = math.inf
     state = np.zeros(d, dtype=np.int64)
     free = np.empty(d, dtype=np.int64)
     cand = np.empty(d)
-    resid = np.empty(m)
     total = 1
     for _ in range(d):
         total *= 3
@@ -298,22 +367,15 @@ def box_least_squares(gain, offset, target, u_out, mat, rhs):  # pragma: no cove
                 k += 1
             else:
                 cand[i] = 0.0 if state[i] == 1 else 1.0
-        for t in range(m):
-            s = offset[t] - target[t]
-            for i in range(d):
-                if state[i] != 0:
-                    s += gain[t, i] * cand[i]
-            resid[t] = s
         if k > 0:
             for r in range(k):
+                fr = free[r]
                 for q in range(k):
-                    s = 0.0
-                    for t in range(m):
-                        s += gain[t, free[r]] * gain[t, free[q]]
-                    mat[r, q] = s
-                s = 0.0
-                for t in range(m):
-                    s -= gain[t, free[r]] * resid[t]
+                    mat[r, q] = gram[fr, free[q]]
+                s = -g[fr]
+                for i in range(d):
+                    if state[i] == 2:
+                        s -= gram[fr, i]
                 rhs[r] = s
             if not _gauss_solve(mat, rhs, k):
                 continue
@@ -324,12 +386,11 @@ def box_least_squares(gain, offset, target, u_out, mat, rhs):  # pragma: no cove
                 cand[free[r]] = min(max(rhs[r], 0.0), 1.0)
             if not inside:
                 continue
-        value = 0.0
-        for t in range(m):
-            s = offset[t] - target[t]
-            for i in range(d):
-                s += gain[t, i] * cand[i]
-            value += s * s
+        value = c0
+        for i in range(d):
+            value += 2.0 * g[i] * cand[i]
+            for j in range(d):
+                value += cand[i] * gram[i, j] * cand[j]
         if value < best:
             best = value
             for i in range(d):
@@ -338,12 +399,15 @@ def box_least_squares(gain, offset, target, u_out, mat, rhs):  # pragma: no cove
 
 
 @_jit
-def search(ctx, u_start, target, n_div, max_iter, u_out, diag):  # pragma: no cover
+def search(ctx, u_start, target, n_div, limits, u_out, diag):  # pragma: no cover
     """Walk from the simplex of ``u_start`` toward ``target``; the input goes into ``u_out``.
 
-    ``diag`` (4,) receives: iterations, 1.0 if the target was reachable, the distance of the
-    final output to the target, and 1.0 if the walk stopped at the iteration cap.
+    ``limits`` = (most map reads, pivots before a quasi-gradient jump, most jumps), the
+    :class:`SimplexSearch` settings. ``diag`` (5,) receives: iterations (pivots + jumps), 1.0
+    if the target was reachable, the distance of the final output to the target, 1.0 if a
+    limit stopped the search, and the number of map reads.
     """
+    max_reads, walk_steps, max_jumps = limits[0], limits[1], limits[2]
     d = u_start.shape[0]
     m = target.shape[0]
     nv = d + 1
@@ -360,6 +424,7 @@ def search(ctx, u_start, target, n_div, max_iter, u_out, diag):  # pragma: no co
     u = np.empty(d)
     for j in range(nv):
         _evaluate_vertex(ctx, verts[j], n_div, u, y[j])
+    reads = nv
     lam = np.empty(nv)
     plam = np.empty(nv)
     work = np.empty(nv)
@@ -368,120 +433,160 @@ def search(ctx, u_start, target, n_div, max_iter, u_out, diag):  # pragma: no co
         members[j] = j
     mat = np.empty((max(m, d), max(m, d)))
     rhs = np.empty(max(m, d))
-    visited = np.empty(max_iter + 1, dtype=np.int64)
+    visited = np.empty(max_reads + 1, dtype=np.int64)
     n_visited = 1
     visited[0] = _key(base, perm, n_div)
+    jumped = np.empty(max_jumps + 1, dtype=np.int64)
+    jumped[0] = visited[0]
+    n_jumps = 0
     new_base = np.empty(d, dtype=np.int64)
     new_perm = np.empty(d, dtype=np.int64)
     new_verts = np.empty((nv, d), dtype=np.int64)
     best_u = np.empty(d)
     best_dist = math.inf
     reachable = False
-    capped = True
+    capped = False
     iters = 0
     order = np.empty(nv, dtype=np.int64)
     gain = np.empty((m, d))
     offset = np.empty(m)
     walk = (base, perm, verts, y, u, visited, new_base, new_perm, new_verts)
-    while iters < max_iter:
-        iters += 1
-        ok = affine_weights(y, members, nv, target, lam, mat, rhs)
-        if ok:
-            low = lam[0]
-            for j in range(1, nv):
-                low = min(low, lam[j])
-            if low >= -TOL:
-                reachable = True
-                capped = False
-                for i in range(d):
-                    s = 0.0
-                    for j in range(nv):
-                        s += lam[j] * verts[j, i]
-                    best_u[i] = s / n_div
-                best_dist = 0.0
-                break
-        # first the paper's move: across the facet of the most negative weight
-        n_cand = 0
-        if ok:
-            for j in range(nv):
-                if lam[j] < -TOL:
-                    order[n_cand] = j
-                    n_cand += 1
-            _sort_by(order, n_cand, lam)
-        moved = _move(ctx, order, n_cand, walk, n_div, n_visited)
-        if not moved:
-            capped = False
-            break
-        n_visited += 1
-    if not reachable:
-        # blocked by the box: the quasi-gradient step. The simplex's affine model of the map
-        # is minimised over the whole box, the walk jumps to the simplex of that minimiser,
-        # and so on until it stays put; on an affine map the first jump is exact.
-        jumped = np.empty(MAX_JUMPS + 2, dtype=np.int64)
-        jumped[0] = _key(base, perm, n_div)
-        n_jumps = 1
+    allowed = walk_steps
+    while True:
+        # the paper's walk: across the facet of the most negative weight, while there is one
+        steps = 0
         while True:
-            dist = project_on_simplex(y, target, plam, work, members, mat, rhs)
-            if dist < best_dist:
-                best_dist = dist
-                for i in range(d):
-                    s = 0.0
-                    for j in range(nv):
-                        s += plam[j] * verts[j, i]
-                    best_u[i] = s / n_div
-            _affine_model(y, verts, perm, n_div, gain, offset)
-            box_least_squares(gain, offset, target, u, mat, rhs)
-            locate(u, lo, step, npts, new_base, frac, new_perm)
-            same = True
-            for i in range(d):
-                if new_base[i] != base[i] or new_perm[i] != perm[i]:
-                    same = False
-            if same:
-                break
-            if iters >= max_iter or n_jumps > MAX_JUMPS:
+            ok = affine_weights(y, members, nv, target, lam, mat, rhs)
+            if ok:
+                low = lam[0]
+                for j in range(1, nv):
+                    low = min(low, lam[j])
+                if low >= -TOL:
+                    reachable = True
+                    for i in range(d):
+                        s = 0.0
+                        for j in range(nv):
+                            s += lam[j] * verts[j, i]
+                        best_u[i] = s / n_div
+                    best_dist = 0.0
+                    break
+            if reads >= max_reads:
                 capped = True
                 break
-            key = _key(new_base, new_perm, n_div)
-            if _seen(jumped, n_jumps, key):  # the local models send the walk back and forth
+            if steps >= allowed:  # still far: leave it to the quasi-gradient
                 break
-            jumped[n_jumps] = key
-            n_jumps += 1
+            n_cand = 0
+            if ok:
+                for j in range(nv):
+                    if lam[j] < -TOL:
+                        order[n_cand] = j
+                        n_cand += 1
+                _sort_by(order, n_cand, lam)
+            if not _move(ctx, order, n_cand, walk, n_div, n_visited):
+                break  # blocked by the box (or every way leads back)
+            n_visited += 1
+            reads += 1
+            steps += 1
             iters += 1
-            for i in range(d):
-                base[i] = new_base[i]
-                perm[i] = new_perm[i]
-            simplex_vertices(base, perm, verts)
-            for j in range(nv):
-                _evaluate_vertex(ctx, verts[j], n_div, u, y[j])
+        if reachable:
+            break
+        # the quasi-gradient: the nearest point of this output simplex, then the minimiser of
+        # the simplex's affine model of the map over the whole box (exact on an affine map)
+        dist = project_on_simplex(y, target, plam, work, members, mat, rhs)
         for j in range(nv):
             members[j] = j
+        if dist < best_dist:
+            best_dist = dist
+            for i in range(d):
+                s = 0.0
+                for j in range(nv):
+                    s += plam[j] * verts[j, i]
+                best_u[i] = s / n_div
+        if capped:
+            break
+        _affine_model(y, verts, perm, n_div, gain, offset)
+        box_least_squares(gain, offset, target, u, mat, rhs)
+        # an inside minimiser means the model reaches the target: walk the rest of the way
+        # from where it lands; on the boundary, jump again (the walk would only hit the box)
+        allowed = walk_steps
+        for i in range(d):
+            if u[i] <= 1e-12 or u[i] >= 1.0 - 1e-12:
+                allowed = 0
+        locate(u, lo, step, npts, new_base, frac, new_perm)
+        same = True
+        for i in range(d):
+            if new_base[i] != base[i] or new_perm[i] != perm[i]:
+                same = False
+        if same:
+            break  # the minimiser is in this simplex: its projection is the answer
+        key = _key(new_base, new_perm, n_div)
+        if _seen(jumped, n_jumps + 1, key):  # the local models send the walk back and forth
+            break
+        if n_jumps >= max_jumps or reads + nv > max_reads:
+            capped = True
+            break
+        n_jumps += 1
+        jumped[n_jumps] = key
+        iters += 1
+        for i in range(d):
+            base[i] = new_base[i]
+            perm[i] = new_perm[i]
+        simplex_vertices(base, perm, verts)
+        for j in range(nv):
+            _evaluate_vertex(ctx, verts[j], n_div, u, y[j])
+        reads += nv
+        if not _seen(visited, n_visited, key):
+            visited[n_visited] = key
+            n_visited += 1
     for i in range(d):
         u_out[i] = min(max(best_u[i], 0.0), 1.0)
     diag[0] = iters
     diag[1] = 1.0 if reachable else 0.0
     diag[2] = best_dist
     diag[3] = 1.0 if capped else 0.0
+    diag[4] = reads
 
 
 @_jit
-def _search_flat(flat, u_start, target, n_div, max_iter, u_out, diag):  # pragma: no cover
-    search(unflatten(flat), u_start, target, n_div, max_iter, u_out, diag)
+def _search_flat(flat, u_start, target, n_div, limits, u_out, diag):  # pragma: no cover
+    search(unflatten(flat), u_start, target, n_div, limits, u_out, diag)
 
 
 class SimplexSearch:
     """Eq. (9) over the box [0, 1]^d by walking simplices of an N-division Kuhn grid.
 
-    ``divisions`` N per input axis; ``max_iterations`` caps the walk (and so the time) of one
-    decision.
+    | name | default | meaning |
+    |------|---------|---------|
+    | divisions | 8 | N steps per input axis |
+    | max_evaluations | 32 | most prediction-map reads per decision (what bounds its time) |
+    | walk_steps | 8 | pivots before the walk hands over to a quasi-gradient jump |
+    | max_jumps | 3 | most quasi-gradient jumps per decision (each reads d + 1 vertices) |
     """
 
-    def __init__(self, divisions: int = 8, max_iterations: int = 64) -> None:
+    def __init__(
+        self,
+        divisions: int = 8,
+        max_evaluations: int = 32,
+        walk_steps: int = 8,
+        max_jumps: int = 3,
+    ) -> None:
         if not isinstance(divisions, int) or not 1 <= divisions <= 60:
             raise ValueError(f"divisions must be an integer in [1, 60], got {divisions!r}")
-        if not isinstance(max_iterations, int) or max_iterations < 1:
-            raise ValueError(f"max_iterations must be an integer >= 1, got {max_iterations!r}")
+        for name, value, least in (
+            ("max_evaluations", max_evaluations, 1),
+            ("walk_steps", walk_steps, 0),
+            ("max_jumps", max_jumps, 0),
+        ):
+            if isinstance(value, bool) or not isinstance(value, int) or value < least:
+                raise ValueError(f"{name} must be an integer >= {least}, got {value!r}")
         self.divisions = divisions
-        self.max_iterations = max_iterations
+        self.max_evaluations = max_evaluations
+        self.walk_steps = walk_steps
+        self.max_jumps = max_jumps
+
+    def limits(self) -> np.ndarray:
+        """(max_evaluations, walk_steps, max_jumps), as the compiled :func:`search` reads them."""
+        return np.array([self.max_evaluations, self.walk_steps, self.max_jumps], dtype=np.int64)
 
     def solve(self, ctx: Any, u_start: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, dict]:
         """The input minimising ||target − outputs(u)|| over the box, and diagnostics.
@@ -489,22 +594,17 @@ class SimplexSearch:
         ``ctx`` is an output model from :mod:`controllers.tabulated.outputs`.
         """
         u = np.empty(np.size(u_start))
-        diag = np.empty(4)
+        diag = np.empty(DIAGNOSTICS)
         _search_flat(
             flatten(ctx),
             np.asarray(u_start, dtype=float),
             np.asarray(target, dtype=float),
             self.divisions,
-            self.max_iterations,
+            self.limits(),
             u,
             diag,
         )
-        return u, {
-            "iterations": int(diag[0]),
-            "reachable": bool(diag[1]),
-            "distance": float(diag[2]),
-            "capped": bool(diag[3]),
-        }
+        return u, diagnostics(diag)
 
     def solve_affine(
         self, a: np.ndarray, b: np.ndarray, u_start: np.ndarray, target: np.ndarray

@@ -6,7 +6,8 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from controllers.tabulated.kuhn import KuhnGrid, pivot, simplex_vertices
+from controllers.tabulated.kuhn import KuhnGrid, interp_2d, pivot, simplex_vertices
+from quad_env.jit import njit
 
 
 @st.composite
@@ -123,3 +124,25 @@ def test_every_permutation_is_a_simplex_of_the_cell():
         simplex_vertices(cell, np.array(perm), v)
         volume += abs(np.linalg.det((v[1:] - v[0]).astype(float))) / 6
     assert abs(volume - 1.0) < 1e-12  # the d! simplices fill the unit cube
+
+
+@njit
+def _interp_2d_rows(grid, x):  # pragma: no cover - compiled
+    out = np.empty(x.shape[0])
+    for i in range(x.shape[0]):
+        out[i] = interp_2d(grid, x[i, 0], x[i, 1])
+    return out
+
+
+@given(st.integers(0, 2**32 - 1), st.integers(2, 9), st.integers(2, 9))
+def test_scalar_2d_interpolation_is_the_general_one(seed, n0, n1):
+    """interp_2d (the prediction map's motor and vertical tables) against interp_point,
+    inside, on grid lines and ties (f0 = f1), outside the grid (clamped) and at NaN."""
+    rng = np.random.default_rng(seed)
+    g = KuhnGrid([-1.0, 0.5], [2.0, 3.0], [n0, n1], rng.normal(size=(n0, n1, 1)))
+    x = rng.uniform([-2.0, -0.5], [3.0, 4.0], size=(200, 2))
+    f = rng.uniform(0, 1, size=(20, 1))  # ties: the same fraction on both axes
+    x[:20] = np.array([-1.0, 0.5]) + (rng.integers(0, 1, size=(20, 2)) + f) * g.step
+    x[20:30] = np.array([-1.0, 0.5]) + rng.integers(0, 3, size=(10, 2)) * g.step  # nodes
+    x[30, 0] = np.nan
+    np.testing.assert_array_equal(_interp_2d_rows(g.tables(), x), g(x)[:, 0])

@@ -1,12 +1,17 @@
-"""SimplexSearch on affine maps: the exact minimiser inside the box, lsq_linear on its boundary."""
+"""SimplexSearch on affine maps: the exact minimiser inside the box, lsq_linear on its boundary,
+within its map-read budget."""
 
 import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-from scipy.optimize import lsq_linear
+from scipy.optimize import lsq_linear, minimize
 
-from controllers.tabulated.simplex_search import SimplexSearch, box_least_squares
+from controllers.tabulated.simplex_search import (
+    SimplexSearch,
+    box_least_squares,
+    project_on_simplex,
+)
 
 
 def affine_problem(seed, inside):
@@ -23,9 +28,7 @@ def affine_problem(seed, inside):
 @given(st.integers(0, 2**32 - 1))
 def test_search_returns_the_exact_minimiser_inside_the_box(seed):
     a, b, u_star, start = affine_problem(seed, inside=True)
-    u, diag = SimplexSearch(divisions=8, max_iterations=200).solve_affine(
-        a, b, start, a @ u_star + b
-    )
+    u, diag = SimplexSearch(divisions=8).solve_affine(a, b, start, a @ u_star + b)
     assert diag["reachable"] and not diag["capped"]
     np.testing.assert_allclose(u, u_star, atol=1e-9)
 
@@ -34,20 +37,59 @@ def test_search_returns_the_exact_minimiser_inside_the_box(seed):
 def test_search_matches_lsq_linear_on_the_boundary(seed):
     a, b, u_star, start = affine_problem(seed, inside=False)
     target = a @ u_star + b
-    u, diag = SimplexSearch(divisions=8, max_iterations=200).solve_affine(a, b, start, target)
+    u, diag = SimplexSearch(divisions=8).solve_affine(a, b, start, target)
     ref = lsq_linear(a, target - b, bounds=(0, 1), method="bvls", tol=1e-12).x
     assert not diag["reachable"]
     np.testing.assert_allclose(u, ref, atol=1e-7)
     assert diag["distance"] == pytest.approx(np.linalg.norm(a @ ref + b - target), abs=1e-7)
 
 
-def test_iteration_cap_bounds_the_walk_and_still_returns_an_admissible_input():
+@given(st.integers(0, 2**32 - 1), st.integers(5, 40), st.integers(0, 12), st.integers(0, 4))
+def test_the_search_never_reads_the_map_more_than_its_budget(seed, budget, walk, jumps):
+    a, b, u_star, start = affine_problem(seed, inside=bool(seed % 2))
+    search = SimplexSearch(divisions=16, max_evaluations=budget, walk_steps=walk, max_jumps=jumps)
+    u, diag = search.solve_affine(a, b, start, a @ u_star + b)
+    assert diag["evaluations"] <= max(budget, 5)  # the first simplex's 5 vertices always
+    assert np.all((u >= 0) & (u <= 1))
+
+
+def test_the_budget_caps_the_walk_and_still_returns_an_admissible_input():
     a, b, u_star, _ = affine_problem(3, inside=True)
-    u, diag = SimplexSearch(divisions=16, max_iterations=2).solve_affine(
+    u, diag = SimplexSearch(divisions=16, max_evaluations=7, max_jumps=0).solve_affine(
         a, b, np.zeros(4), a @ u_star + b
     )
-    assert diag["capped"] and diag["iterations"] <= 2
+    assert diag["capped"] and diag["evaluations"] == 7 and not diag["reachable"]
     assert np.all((u >= 0) & (u <= 1))
+    # a long way off, one quasi-gradient jump gets there in fewer reads than the walk alone
+    walk_only = SimplexSearch(divisions=16, max_evaluations=400, max_jumps=0, walk_steps=400)
+    _, walked = walk_only.solve_affine(a, b, np.zeros(4), a @ u_star + b)
+    _, jumped = SimplexSearch(divisions=16).solve_affine(a, b, np.zeros(4), a @ u_star + b)
+    assert walked["reachable"] and jumped["reachable"]
+    assert jumped["evaluations"] < walked["evaluations"]
+
+
+@given(st.integers(0, 2**32 - 1), st.integers(2, 5))
+def test_projection_on_a_simplex_is_the_nearest_point(seed, nv):
+    """Against SLSQP on min ||yᵀλ − t|| over λ ≥ 0, Σλ = 1."""
+    rng = np.random.default_rng(seed)
+    y = rng.normal(size=(nv, 4))
+    t = rng.normal(size=4) * 2
+    lam = np.empty(nv)
+    dist = project_on_simplex(
+        y, t, lam, np.empty(nv), np.empty(nv, np.int64), np.empty((4, 4)), np.empty(4)
+    )
+    ref = minimize(
+        lambda w: np.sum((w @ y - t) ** 2),
+        np.full(nv, 1.0 / nv),
+        jac=lambda w: 2 * y @ (w @ y - t),
+        method="SLSQP",
+        bounds=[(0, 1)] * nv,
+        constraints={"type": "eq", "fun": lambda w: w.sum() - 1},
+        options={"ftol": 1e-15, "maxiter": 500},
+    )
+    assert lam.min() >= 0 and lam.sum() == pytest.approx(1.0)
+    assert dist == pytest.approx(np.linalg.norm(lam @ y - t), abs=1e-12)
+    assert dist <= np.sqrt(ref.fun) + 1e-7
 
 
 def test_box_least_squares_is_exact():
@@ -65,5 +107,9 @@ def test_box_least_squares_is_exact():
 def test_bad_search_settings_raise():
     with pytest.raises(ValueError, match="divisions must be an integer"):
         SimplexSearch(divisions=0)
-    with pytest.raises(ValueError, match="max_iterations must be an integer"):
-        SimplexSearch(max_iterations=0)
+    with pytest.raises(ValueError, match="max_evaluations must be an integer"):
+        SimplexSearch(max_evaluations=0)
+    with pytest.raises(ValueError, match="walk_steps must be an integer"):
+        SimplexSearch(walk_steps=-1)
+    with pytest.raises(ValueError, match="max_jumps must be an integer"):
+        SimplexSearch(max_jumps=1.5)
