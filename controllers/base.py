@@ -108,8 +108,8 @@ def as_batch(obs: np.ndarray, obs_dim: int) -> tuple[np.ndarray, bool]:
         raise ValueError(
             f"observation must have shape ({obs_dim},) or (n, {obs_dim}), got {arr.shape}"
         )
-    bad = ~np.isfinite(batch)
-    if bad.any():
+    if not np.isfinite(batch).all():
+        bad = ~np.isfinite(batch)
         rows = np.flatnonzero(bad.any(axis=1)).tolist()
         fields = [name for name in OBS.names if bad[:, OBS.slices[name]].any()]
         raise ValueError(

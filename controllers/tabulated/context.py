@@ -3,8 +3,8 @@
 Across the Python boundary a context travels flat (:func:`flatten`: a plain tuple of
 arrays) and the compiled entry points rebuild it (:func:`unflatten`): numba recognises a
 tuple of arrays in under 4 µs per call but needs 8–10 µs for nested named tuples, which
-the paper's bounded decision time cannot spare. :data:`FLAT_SIZE` and the order live here
-only.
+the paper's bounded decision time cannot spare (and it unboxes every array passed, so the
+scratch is made inside). :data:`FLAT_SIZE` and the order live here only.
 """
 
 from __future__ import annotations
@@ -21,35 +21,38 @@ from quad_env.jit import njit as _jit
 #: ``kind`` AFFINE or MAP; ``a`` (m, d), ``b`` (m,) the affine map; ``rotation``,
 #: ``vertical``, ``motor`` the map's tables (:class:`kuhn.Grid`); ``use_motor`` whether the
 #: prediction goes through the motor table; ``wrench`` ω_max² M (4, 4) of eq. (2); ``xs`` the
-#: measured outputs (:mod:`observer`); ``eps`` ε̄ (4,); ``weight`` W (4,); ``work`` scratch.
+#: measured outputs (:mod:`observer`); ``eps`` ε̄ (4,); ``weight`` W (4,); ``work`` scratch
+#: (:class:`Work`; None outside compiled code).
 Context = namedtuple(
     "Context",
     "kind a b rotation vertical motor use_motor wrench xs eps weight work",
 )
 
-#: Scratch of the interpolations (query, output, cell, fraction, permutation) of the 6-D
-#: rotation table and the 2-D tables, and the motors' effective inputs.
-Work = namedtuple("Work", "q6 o6 c6 f6 p6 q2 o1 c2 f2 p2 ueff")
+#: Scratch of the interpolation of the 6-D rotation table (query, output, cell, fraction,
+#: permutation) and the motors' effective inputs; made by :func:`unflatten`, not passed.
+Work = namedtuple("Work", "q6 o6 c6 f6 p6 ueff")
 
 
 def flatten(ctx: Context) -> tuple:
-    """The context as a flat tuple of arrays (the order :func:`unflatten` reads)."""
+    """The context as a flat tuple of arrays (the order :func:`unflatten` reads); its
+    ``work`` is not part of it (each compiled entry makes its own)."""
     flat: list[np.ndarray] = [np.array([ctx.kind], dtype=np.int64), ctx.a, ctx.b]
     for grid in (ctx.rotation, ctx.vertical, ctx.motor):
         flat.extend(grid)
     flat += [np.array([1.0 if ctx.use_motor else 0.0]), ctx.wrench, ctx.xs, ctx.eps, ctx.weight]
-    flat.extend(ctx.work)
     assert len(flat) == FLAT_SIZE
     return tuple(flat)
 
 
 #: Entries of a flat context.
-FLAT_SIZE = 3 + 3 * 5 + 5 + 11
+FLAT_SIZE = 3 + 3 * 5 + 5
 
 
 @_jit
 def unflatten(flat):  # pragma: no cover - compiled
-    """The :class:`Context` of a flat tuple made by :func:`flatten`."""
+    """The :class:`Context` of a flat tuple made by :func:`flatten`, with fresh scratch
+    (allocating it here costs less than passing it in: numba unboxes every array passed)."""
+    i64 = np.int64
     return Context(
         flat[0][0],
         flat[1],
@@ -63,7 +66,8 @@ def unflatten(flat):  # pragma: no cover - compiled
         flat[21],
         flat[22],
         Work(
-            flat[23], flat[24], flat[25], flat[26], flat[27], flat[28],
-            flat[29], flat[30], flat[31], flat[32], flat[33],
+            np.empty(6),
+            np.empty(3),  # Ω_{k+1} only: the rotation table's e_R outputs are not read
+            np.empty(6, i64), np.empty(6), np.empty(6, i64), np.empty(4),
         ),
     )  # fmt: skip

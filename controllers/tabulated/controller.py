@@ -249,7 +249,7 @@ class TabulatedController(BatchController):
         self._decays = self.reference.decays()
         self._altitude_gains = self.reference.altitude_gains()
         self._n = 0
-        self.last_diagnostics: dict[str, Any] = {}
+        self._diag = np.zeros(DIAGNOSTICS)
         self.reset()
 
     def _allocate(self, n: int) -> None:
@@ -330,10 +330,13 @@ class TabulatedController(BatchController):
 
     def act(self, batch: np.ndarray, deterministic: bool) -> np.ndarray:
         actions = np.empty((batch.shape[0], 4))
-        diag = np.empty(DIAGNOSTICS)
-        self._decide(batch, None, actions, diag)
-        self.last_diagnostics = diagnostics(diag)
+        self._decide(batch, None, actions, self._diag)
         return actions.astype(np.float32)
+
+    @property
+    def last_diagnostics(self) -> dict[str, Any]:
+        """The search's diagnostics of the last decision (of the batch's last row)."""
+        return diagnostics(self._diag)
 
 
 def make_tabulated(env: Any = None, **kwargs: Any) -> TabulatedController:

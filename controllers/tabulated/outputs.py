@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.tabulated.context import Context, Work, flatten, unflatten
+from controllers.tabulated.context import Context, flatten, unflatten
 from controllers.tabulated.kuhn import Grid
 from controllers.tabulated.observer import X_SIZE
 from controllers.tabulated.prediction_map import map_outputs
@@ -53,23 +53,6 @@ def evaluate(ctx, u, out):  # pragma: no cover - compiled
         map_outputs(ctx, u, out)
 
 
-def _work() -> Work:
-    i64 = np.int64
-    return Work(
-        np.zeros(6),
-        np.zeros(3),  # Ω_{k+1}: the rotation table's e_R outputs are not read
-        np.zeros(6, i64),
-        np.zeros(6),
-        np.zeros(6, i64),
-        np.zeros(2),
-        np.zeros(1),
-        np.zeros(2, i64),
-        np.zeros(2),
-        np.zeros(2, i64),
-        np.zeros(4),
-    )
-
-
 def map_context(pmap, eps: np.ndarray, weights: np.ndarray) -> Context:
     """Context of a :class:`PredictionMap`; ``eps`` (4,) is read at every call (shared)."""
     use_motor = pmap.motor is not None
@@ -86,7 +69,7 @@ def map_context(pmap, eps: np.ndarray, weights: np.ndarray) -> Context:
         np.zeros(X_SIZE),
         eps,
         np.asarray(weights, dtype=float),
-        _work(),
+        None,
     )
 
 
@@ -114,5 +97,5 @@ def affine_context(a: np.ndarray, b: np.ndarray) -> Context:
         np.zeros(X_SIZE),
         np.zeros(4),
         np.ones(4),
-        _work(),
+        None,
     )
