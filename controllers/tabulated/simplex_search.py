@@ -321,15 +321,90 @@ def _affine_model(y, verts, perm, n_div, gain, offset):  # pragma: no cover - co
         offset[t] = s
 
 
+@_jit_inline
+def _box_active_set(gram, g, x, state, mat, rhs, grad, step):  # pragma: no cover - compiled
+    """min xᵀ G x + 2 gᵀ x over [0, 1]^d by a primal active set from the box's centre.
+
+    ``state[i]`` ends 0 (free), 1 (at 0) or 2 (at 1). Each iteration solves the free
+    coordinates' Newton step, stops it at the first bound it meets (which joins the active
+    set) or, when the step vanishes, releases the bound with the most negative multiplier.
+    Returns True when the KKT conditions hold; False (a singular G_FF, or no convergence in
+    4d iterations) leaves the answer to the enumeration.
+    """
+    d = x.shape[0]
+    scale = 0.0
+    for i in range(d):
+        x[i] = 0.5
+        state[i] = 0
+        scale = max(scale, abs(gram[i, i]), abs(g[i]))
+    tol = 1e-12 * (scale + 1.0)
+    for _ in range(4 * d):
+        for i in range(d):
+            s = g[i]
+            for j in range(d):
+                s += gram[i, j] * x[j]
+            grad[i] = s
+        k = 0
+        for i in range(d):
+            if state[i] == 0:
+                q = 0
+                for j in range(d):
+                    if state[j] == 0:
+                        mat[k, q] = gram[i, j]
+                        q += 1
+                rhs[k] = -grad[i]
+                k += 1
+        if k > 0 and not _gauss_solve(mat, rhs, k):
+            return False
+        size = 0.0
+        r = 0
+        for i in range(d):
+            step[i] = 0.0
+            if state[i] == 0:
+                step[i] = rhs[r]
+                size = max(size, abs(rhs[r]))
+                r += 1
+        if size <= 1e-13:  # at the minimiser of this face: check the bounds' multipliers
+            worst = -1
+            most = -tol
+            for i in range(d):
+                if state[i] != 0:
+                    v = grad[i] if state[i] == 1 else -grad[i]
+                    if v < most:
+                        most = v
+                        worst = i
+            if worst < 0:
+                return True
+            state[worst] = 0
+            continue
+        alpha = 1.0
+        block = -1
+        for i in range(d):
+            if step[i] < 0.0 and -x[i] > alpha * step[i]:
+                alpha = -x[i] / step[i]
+                block = i
+            elif step[i] > 0.0 and 1.0 - x[i] < alpha * step[i]:
+                alpha = (1.0 - x[i]) / step[i]
+                block = i
+        for i in range(d):
+            x[i] += alpha * step[i]
+        if block >= 0:
+            x[block] = 0.0 if step[block] < 0.0 else 1.0
+            state[block] = 1 if step[block] < 0.0 else 2
+    return False
+
+
 @_jit
 def box_least_squares(gain, offset, target, u_out, mat, rhs):  # pragma: no cover - compiled
     """argmin ||gain u + offset − target|| over u ∈ [0, 1]^d, exactly; returns its square.
 
-    Every assignment of each coordinate to its lower bound, upper bound or free (3^d of them)
-    gives a least-squares problem in the free ones; the best candidate inside the box is the
-    optimum, since the optimum itself is one of them. Each candidate is solved and scored
-    from the Gram matrix G = gainᵀ gain and g = gainᵀ (offset − target), formed once:
-    ``||gain u + r||² = uᵀ G u + 2 gᵀ u + rᵀ r``.
+    On the Gram matrix G = gainᵀ gain and g = gainᵀ (offset − target), formed once
+    (``||gain u + r||² = uᵀ G u + 2 gᵀ u + rᵀ r``): first a primal active set
+    (:func:`_box_active_set`, a few small solves), which ends at a point that satisfies the
+    KKT conditions, hence the optimum of this convex problem. Where it cannot (a singular
+    G), every assignment of each coordinate to its lower bound, upper bound or free (3^d of
+    them) gives a least-squares problem in the free ones; the best candidate inside the box
+    is the optimum, since the optimum itself is one of them.
     """
     m, d = gain.shape
     gram = np.empty((d, d))
@@ -349,10 +424,19 @@ def box_least_squares(gain, offset, target, u_out, mat, rhs):  # pragma: no cove
                 s += gain[t, i] * gain[t, j]
             gram[i, j] = s
             gram[j, i] = s
-    best = math.inf
     state = np.zeros(d, dtype=np.int64)
-    free = np.empty(d, dtype=np.int64)
     cand = np.empty(d)
+    grad = np.empty(d)
+    if _box_active_set(gram, g, cand, state, mat, rhs, grad, u_out):
+        value = c0
+        for i in range(d):
+            u_out[i] = cand[i]
+            value += 2.0 * g[i] * cand[i]
+            for j in range(d):
+                value += cand[i] * gram[i, j] * cand[j]
+        return max(value, 0.0)
+    best = math.inf
+    free = np.empty(d, dtype=np.int64)
     total = 1
     for _ in range(d):
         total *= 3

@@ -104,6 +104,29 @@ def test_box_least_squares_is_exact():
         np.testing.assert_allclose(u, ref, atol=1e-9)
 
 
+@given(st.integers(0, 2**32 - 1), st.sampled_from(["full", "zero column", "repeated column"]))
+def test_box_least_squares_matches_bvls_on_any_gain(seed, kind):
+    """Random scales and targets far outside the reachable set; rank-deficient gains (a rotor
+    with no effect, two rotors with the same) take the enumeration path."""
+    rng = np.random.default_rng(seed)
+    g = rng.normal(size=(4, 4)) * 10.0 ** rng.uniform(-2, 2, size=4)
+    if kind == "zero column":
+        g[:, rng.integers(4)] = 0.0
+    elif kind == "repeated column":
+        g[:, 1] = g[:, 0]
+    off = rng.normal(size=4)
+    t = rng.normal(size=4) * 10.0 ** rng.uniform(-1, 2)
+    u = np.empty(4)
+    value = box_least_squares(g, off, t, u, np.empty((4, 4)), np.empty(4))
+    ref = lsq_linear(g, t - off, bounds=(0, 1), method="bvls", tol=1e-13).x
+    assert np.all((u >= 0) & (u <= 1))
+    best = np.sum((g @ ref + off - t) ** 2)
+    assert value == pytest.approx(np.sum((g @ u + off - t) ** 2), rel=1e-9, abs=1e-9)
+    assert value <= best * (1 + 1e-9) + 1e-9
+    if kind == "full":  # a unique minimiser
+        np.testing.assert_allclose(u, ref, atol=1e-7)
+
+
 def test_bad_search_settings_raise():
     with pytest.raises(ValueError, match="divisions must be an integer"):
         SimplexSearch(divisions=0)
