@@ -247,10 +247,21 @@ def tail_latency(plant: str, decisions: int) -> None:
         p = np.percentile(t, [50, 99, 99.9])
         print(f"{name:26s} {p[0]:8.1f} {p[1]:8.1f} {p[2]:8.1f} {t.max():8.1f}")
     p = np.percentile(reads, [50, 99, 99.9])
+    budget = tab.search.max_evaluations
     print(
         f"{'map reads per decision':26s} {p[0]:8.0f} {p[1]:8.0f} {p[2]:8.0f} {reads.max():8.0f}"
-        f"  (budget {tab.search.max_evaluations})"
+        f"  (budget {budget})"
     )
+    # the longest decisions the budget allows: the bound on the work, timed
+    heavy = reads >= budget - budget // 8
+    if heavy.any():
+        t = times[1, heavy]
+        p = np.percentile(t, [50, 99])
+        print(
+            f"the {heavy.sum()} decisions with >= {budget - budget // 8} map reads, compiled "
+            f"step: p50 {p[0]:.1f}, p99 {p[1]:.1f}, max {t.max():.1f} µs (CPU clock p50 "
+            f"{np.median(times[2, heavy]):.1f})"
+        )
 
 
 def main() -> None:

@@ -1,33 +1,78 @@
 """Trained Stable-Baselines3 policies behind the controller protocol: ``make("sb3:PATH", env)``.
 
-PATH is a run folder of ``python -m train`` (``model.zip``, ``vecnormalize.pkl``,
-``metadata.json``) or a ``.zip`` inside one. The observation normalisation saved with the
-model is applied again here, and a model trained for another observation layout is refused.
+PATH is a run folder of ``python -m train`` (``model.zip``, ``normalization.json``,
+``metadata.json``), a ``.zip`` inside one, or a zip saved by plain SB3 or rl-zoo3 (PPO, A2C,
+SAC or TD3 with an ``MlpPolicy``). The observation normalisation saved with the model is
+applied again here, and a model whose observation or action space is not this quad_env's is
+refused.
+
+Loading never runs code from the files. An SB3 zip stores some entries pickled
+(cloudpickle: the policy class, the spaces, the schedules, training buffers); SB3's own
+``load`` unpickles them, so a zip whose ``lr_schedule`` holds a crafted payload would run it.
+Here every pickled entry is replaced before SB3 sees it (``custom_objects``) by an object
+built from what the zip states in plain JSON (the spaces' shapes and bounds, the policy
+class's name), by an inert stand-in (schedules and buffers are not used for inference), or,
+for entries such as ``policy_kwargs`` that name an optimiser or activation class, by reading
+the pickle as plain data only (:func:`data_only_loads`: every opcode that calls code is
+refused, and only PyTorch layer and optimiser classes are resolved); the weights are read by
+``torch.load(weights_only=True)``. Any other pickled entry, and a normalisation stored only
+as a pickle (``vecnormalize.pkl``), are refused unless the caller passes
+``trust_pickle=True`` (``python -m evaluate --trust-pickle``, or ``QUAD_TRUST_PICKLE=1``),
+which unpickles them: do that only for files you made or trust.
 """
 
 from __future__ import annotations
 
+import base64
+import io
 import json
+import os
 import pickle
+import pickletools
+import re
+import warnings
+import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from controllers.base import BatchController
-from quad_env import LAYOUT_VERSION, OBS_DIM
+from quad_env import LAYOUT_VERSION, OBS, OBS_DIM
 
 TRAIN_HINT = (
     "train one with `python -m train --env-id quad_env/Flip-v1 --total-timesteps 200000` "
     "(see README, Training)"
 )
 
-
 #: What to do when the RL extra is missing.
 EXTRA_HINT = (
     "Stable-Baselines3 and PyTorch are not installed; they come with the project's train extra: "
     "pip install 'quad-attitude[train]' (make setup installs it, with the CPU torch wheel)"
 )
+
+#: The observation normalisation of a run folder, strict JSON (:func:`save_normalization`).
+NORMALIZATION_FILE = "normalization.json"
+#: SB3's pickled VecNormalize, read only with ``trust_pickle``.
+PICKLE_FILE = "vecnormalize.pkl"
+#: Environment variable that, set to 1, makes ``trust_pickle`` the default.
+TRUST_ENV = "QUAD_TRUST_PICKLE"
+
+#: Policy class (as its ``__init__`` is named in the zip) → algorithm that uses it.
+_POLICIES = {"ActorCriticPolicy": ("ppo", "a2c"), "SACPolicy": ("sac",), "TD3Policy": ("td3",)}
+#: Pickled entries that inference does not read: replaced by None.
+_INERT = (
+    "_last_obs",
+    "_last_episode_starts",
+    "_last_original_obs",
+    "ep_info_buffer",
+    "ep_success_buffer",
+    "rollout_buffer_class",
+    "replay_buffer_class",
+    "action_noise",
+)
+#: Pickled schedules: replaced by a constant (inference does not read them either).
+_SCHEDULES = ("lr_schedule", "learning_rate", "clip_range", "clip_range_vf", "exploration_schedule")
 
 
 def import_sb3() -> tuple[Any, Any]:
@@ -39,42 +84,299 @@ def import_sb3() -> tuple[Any, Any]:
     return PPO, SAC
 
 
-class SB3Controller(BatchController):
-    """A saved SB3 model (PPO or SAC) with its observation normalisation."""
+def _algorithms() -> dict[str, Any]:
+    import_sb3()
+    from stable_baselines3 import A2C, PPO, SAC, TD3
 
-    def __init__(self, path: str | Path, deterministic: bool = True) -> None:
+    return {"ppo": PPO, "a2c": A2C, "sac": SAC, "td3": TD3}
+
+
+def trusted(trust_pickle: bool | None) -> bool:
+    """The caller's choice, or ``$QUAD_TRUST_PICKLE`` when it made none."""
+    if trust_pickle is not None:
+        return bool(trust_pickle)
+    return os.environ.get(TRUST_ENV, "") == "1"
+
+
+def _constant(_: float) -> float:
+    return 0.0
+
+
+def _refuse(path: Path, what: str) -> ValueError:
+    return ValueError(
+        f"{path}: {what}. Loading it would unpickle, which can run any code the file holds; "
+        "refused. If you made or trust this file, pass trust_pickle=True "
+        "(python -m evaluate --trust-pickle, or QUAD_TRUST_PICKLE=1)."
+    )
+
+
+def _space_shape(path: Path, data: dict[str, Any], key: str) -> tuple[int, ...]:
+    entry = data.get(key)
+    try:
+        shape = entry["_shape"]  # type: ignore[index]
+        return tuple(int(n) for n in (json.loads(shape) if isinstance(shape, str) else shape))
+    except (TypeError, KeyError, ValueError) as exc:
+        raise ValueError(f"{path}: the zip does not state its {key}'s shape") from exc
+
+
+def _bounds(text: Any) -> np.ndarray | None:
+    """An array as the zip states it (a list, or ``str(array)``), or None when unreadable."""
+    if isinstance(text, list):
+        try:
+            return np.asarray(text, dtype=float).ravel()
+        except (TypeError, ValueError):
+            return None
+    if not isinstance(text, str) or "..." in text:
+        return None
+    try:
+        return np.array(text.replace("[", " ").replace("]", " ").split(), dtype=float)
+    except ValueError:
+        return None
+
+
+def read_zip(model_file: Path) -> dict[str, Any]:
+    """The ``data`` entry of an SB3 zip, as JSON (nothing unpickled)."""
+    try:
+        with zipfile.ZipFile(model_file) as archive:
+            data = json.loads(archive.read("data"))
+    except (zipfile.BadZipFile, KeyError, json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{model_file} is not a Stable-Baselines3 model zip ({exc})") from exc
+    if not isinstance(data, dict):
+        raise ValueError(f"{model_file} is not a Stable-Baselines3 model zip")
+    return data
+
+
+def detect_algorithm(model_file: Path, data: dict[str, Any]) -> str:
+    """The SB3 algorithm that saved ``data``, from the policy class named in it."""
+    text = " ".join(str(v) for v in dict(data.get("policy_class") or {}).values())
+    match = re.search(r"<function (\w+)\.__init__", text)
+    name = match.group(1) if match else "unknown"
+    if name not in _POLICIES:
+        raise ValueError(
+            f"{model_file}: policy class {name}; supported: the MlpPolicy of PPO, A2C, SAC and "
+            "TD3 (ActorCriticPolicy, SACPolicy, TD3Policy)"
+        )
+    algos = _POLICIES[name]
+    if len(algos) > 1:
+        return "ppo" if "clip_range" in data else "a2c"
+    return algos[0]
+
+
+def safe_objects(model_file: Path, data: dict[str, Any], algo: str, trust: bool) -> dict[str, Any]:
+    """``custom_objects`` for every pickled entry of ``data``: SB3 then unpickles nothing.
+
+    Checks that the observation space is this quad_env's (shape and bounds) and the action
+    space the rotor box; with ``trust`` an entry not known here is left to SB3 (unpickled).
+    """
+    import gymnasium as gym
+
+    obs_shape = _space_shape(model_file, data, "observation_space")
+    act_shape = _space_shape(model_file, data, "action_space")
+    if obs_shape != (OBS_DIM,) or act_shape != (4,):
+        raise ValueError(
+            f"{model_file}: trained for observations {obs_shape} and actions {act_shape}; "
+            f"this quad_env has ({OBS_DIM},) ({LAYOUT_VERSION}) and (4,). Retrain it on a "
+            f"quad_env task: {TRAIN_HINT}"
+        )
+    obs_space = gym.spaces.Box(OBS.low, OBS.high, dtype=np.float32)
+    for side, ours in (("low", obs_space.low), ("high", obs_space.high)):
+        stated = _bounds(data["observation_space"].get(side))
+        if stated is not None and (stated.shape != ours.shape or not np.allclose(stated, ours)):
+            raise ValueError(
+                f"{model_file}: its observation space's {side} bounds are not those of "
+                f"{LAYOUT_VERSION}: trained on another observation layout; {TRAIN_HINT}"
+            )
+    algo_cls = _algorithms()[algo]
+    objects: dict[str, Any] = {
+        "observation_space": obs_space,
+        "action_space": gym.spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32),
+        "policy_class": algo_cls.policy_aliases["MlpPolicy"],
+    }
+    for key, entry in data.items():
+        if key in objects or not (isinstance(entry, dict) and ":serialized:" in entry):
+            continue
+        if key in _INERT:
+            objects[key] = None
+        elif key == "train_freq":  # off-policy training rhythm (a named tuple): not used here
+            objects[key] = (1, "step")
+        elif key in _SCHEDULES:
+            objects[key] = _constant
+        else:
+            try:  # e.g. policy_kwargs naming an optimiser or activation class
+                objects[key] = data_only_loads(base64.b64decode(entry[":serialized:"]))
+            except (pickle.UnpicklingError, ValueError, TypeError) as exc:
+                if not trust:
+                    raise _refuse(
+                        model_file, f"its entry {key!r} is pickled, and not as plain data ({exc})"
+                    ) from None
+    return objects
+
+
+#: Pickle opcodes that only build plain data (no call, no object state set): what
+#: :func:`data_only_loads` accepts. REDUCE, BUILD, NEWOBJ, INST, OBJ and the extension and
+#: persistent-id opcodes are refused.
+_DATA_OPS = frozenset(
+    "PROTO FRAME STOP MARK POP POP_MARK DUP NONE NEWTRUE NEWFALSE INT BININT BININT1 BININT2 "
+    "LONG LONG1 LONG4 FLOAT BINFLOAT STRING BINSTRING SHORT_BINSTRING UNICODE BINUNICODE "
+    "SHORT_BINUNICODE BINUNICODE8 BINBYTES SHORT_BINBYTES BINBYTES8 BYTEARRAY8 EMPTY_LIST "
+    "APPEND APPENDS LIST EMPTY_TUPLE TUPLE TUPLE1 TUPLE2 TUPLE3 EMPTY_DICT DICT SETITEM "
+    "SETITEMS EMPTY_SET ADDITEMS FROZENSET GET BINGET LONG_BINGET PUT BINPUT LONG_BINPUT "
+    "MEMOIZE GLOBAL STACK_GLOBAL".split()
+)
+
+
+class _ClassesOnly(pickle.Unpickler):
+    """Resolves only PyTorch layer and optimiser classes (and SB3's), which are referenced,
+    never called, by a data-only pickle."""
+
+    def find_class(self, module: str, name: str) -> Any:
+        import torch
+
+        if not module.startswith(("torch.nn.", "torch.optim.", "stable_baselines3.")):
+            raise pickle.UnpicklingError(f"it names {module}.{name}")
+        obj = super().find_class(module, name)
+        if not (isinstance(obj, type) and issubclass(obj, torch.nn.Module | torch.optim.Optimizer)):
+            raise pickle.UnpicklingError(f"it names {module}.{name}, not a layer or optimiser")
+        return obj
+
+
+def data_only_loads(blob: bytes) -> Any:
+    """A pickle that holds only plain data and layer/optimiser classes (SB3's
+    ``policy_kwargs``), read without running anything; ``UnpicklingError`` otherwise."""
+    for op, _, _ in pickletools.genops(blob):
+        if op.name not in _DATA_OPS:
+            raise pickle.UnpicklingError(f"it calls code (opcode {op.name})")
+    return _ClassesOnly(io.BytesIO(blob)).load()
+
+
+def save_normalization(norm: Any, path: Path) -> None:
+    """A VecNormalize's statistics (observations, and returns) as strict JSON at ``path``,
+    replaced whole."""
+    payload = {
+        "format": "quad_attitude.normalization.v1",
+        "norm_obs": bool(norm.norm_obs),
+        "norm_reward": bool(norm.norm_reward),
+        "mean": np.asarray(norm.obs_rms.mean, dtype=float).tolist(),
+        "var": np.asarray(norm.obs_rms.var, dtype=float).tolist(),
+        "count": float(norm.obs_rms.count),
+        "epsilon": float(norm.epsilon),
+        "clip_obs": float(norm.clip_obs),
+    }
+    ret = getattr(norm, "ret_rms", None)
+    if ret is not None:  # to resume training with the same reward scaling
+        payload["ret_mean"] = float(np.asarray(ret.mean, dtype=float))
+        payload["ret_var"] = float(np.asarray(ret.var, dtype=float))
+        payload["ret_count"] = float(ret.count)
+    text = json.dumps(payload, indent=1, allow_nan=False)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def load_normalization(path: Path) -> tuple[np.ndarray, np.ndarray, float]:
+    """(mean, std, clip) of the observations from :func:`save_normalization`'s file."""
+
+    def finite(value: Any, shape: tuple[int, ...]) -> np.ndarray:
+        arr = np.asarray(value, dtype=float)
+        if arr.shape != shape or not np.all(np.isfinite(arr)):
+            raise ValueError(f"{path}: malformed normalisation statistics")
+        return arr
+
+    try:
+        norm = json.loads(path.read_text())
+        if not norm["norm_obs"]:
+            return np.zeros(OBS_DIM), np.ones(OBS_DIM), np.inf
+        mean = finite(norm["mean"], (OBS_DIM,))
+        var = finite(norm["var"], (OBS_DIM,))
+        eps = float(finite(norm["epsilon"], ()))
+        clip = float(finite(norm["clip_obs"], ()))
+    except (OSError, KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"{path}: unreadable normalisation statistics ({exc})") from exc
+    if np.any(var < 0) or eps < 0 or clip <= 0:
+        raise ValueError(f"{path}: malformed normalisation statistics")
+    return mean, np.sqrt(var + eps), clip
+
+
+def _pickled_normalization(path: Path) -> tuple[np.ndarray, np.ndarray, float]:
+    with open(path, "rb") as fh:
+        norm = pickle.load(fh)  # only with trust_pickle (see the module docstring)
+    if not norm.norm_obs:
+        return np.zeros(OBS_DIM), np.ones(OBS_DIM), np.inf
+    return norm.obs_rms.mean, np.sqrt(norm.obs_rms.var + norm.epsilon), norm.clip_obs
+
+
+class SB3Controller(BatchController):
+    """A saved SB3 model (PPO, A2C, SAC or TD3) with its observation normalisation.
+
+    ``trust_pickle`` (default ``$QUAD_TRUST_PICKLE == "1"``): allow unpickling what cannot
+    be loaded otherwise (see the module docstring).
+    """
+
+    def __init__(
+        self, path: str | Path, deterministic: bool = True, trust_pickle: bool | None = None
+    ) -> None:
         path = Path(path)
+        trust = trusted(trust_pickle)
         folder, model_file = (
             (path.parent, path) if path.suffix == ".zip" else (path, path / "model.zip")
         )
-        meta_file = folder / "metadata.json"
-        if not model_file.exists() or not meta_file.exists():
+        if not model_file.is_file():
             raise FileNotFoundError(
-                f"no trained model at {path} (expected {model_file} and {meta_file}); {TRAIN_HINT}"
+                f"no trained model at {path} (expected {model_file}); {TRAIN_HINT}"
             )
-        self.metadata: dict[str, Any] = json.loads(meta_file.read_text())
-        layout = self.metadata.get("observation_layout")
-        if layout != LAYOUT_VERSION or self.metadata.get("obs_dim") != OBS_DIM:
+        meta_file = folder / "metadata.json"
+        self.metadata: dict[str, Any] = {}
+        if meta_file.is_file():  # a run of python -m train
+            self.metadata = json.loads(meta_file.read_text())
+            layout = self.metadata.get("observation_layout")
+            if layout != LAYOUT_VERSION or self.metadata.get("obs_dim") != OBS_DIM:
+                raise ValueError(
+                    f"the model at {path} was trained for observation layout {layout!r} "
+                    f"(obs_dim {self.metadata.get('obs_dim')}), but this quad_env has "
+                    f"{LAYOUT_VERSION!r} (obs_dim {OBS_DIM}); retrain it: {TRAIN_HINT}"
+                )
+        data = read_zip(model_file)
+        algo = detect_algorithm(model_file, data)
+        if self.metadata and self.metadata.get("algo") not in (None, algo):
             raise ValueError(
-                f"the model at {path} was trained for observation layout {layout!r} "
-                f"(obs_dim {self.metadata.get('obs_dim')}), but this quad_env has "
-                f"{LAYOUT_VERSION!r} (obs_dim {OBS_DIM}); retrain it: {TRAIN_HINT}"
+                f"{meta_file} says {self.metadata.get('algo')!r} but {model_file} holds a "
+                f"{algo} policy"
             )
-        PPO, SAC = import_sb3()
-        algo: Any = {"ppo": PPO, "sac": SAC}[self.metadata["algo"]]
-        self.model = algo.load(model_file, device="cpu")
-        self.mean = np.zeros(OBS_DIM)
-        self.std = np.ones(OBS_DIM)
-        self.clip = np.inf
-        norm_file = folder / "vecnormalize.pkl"
-        if norm_file.exists():
-            with open(norm_file, "rb") as fh:
-                norm = pickle.load(fh)
-            if norm.norm_obs:
-                self.mean = norm.obs_rms.mean
-                self.std = np.sqrt(norm.obs_rms.var + norm.epsilon)
-                self.clip = norm.clip_obs
+        objects = safe_objects(model_file, data, algo, trust)
+        self.algo = algo
+        self.model = _algorithms()[algo].load(model_file, device="cpu", custom_objects=objects)
+        self.mean, self.std, self.clip = self._normalization(folder, model_file, trust)
         self.deterministic = deterministic
+
+    def _normalization(
+        self, folder: Path, model_file: Path, trust: bool
+    ) -> tuple[np.ndarray, np.ndarray, float]:
+        json_file = folder / NORMALIZATION_FILE
+        if json_file.is_file():
+            return load_normalization(json_file)
+        # python -m train wrote vecnormalize.pkl before; rl-zoo3 puts it in <folder>/<env>/
+        pickles = (folder / PICKLE_FILE, folder / model_file.stem / PICKLE_FILE)
+        found = next((p for p in pickles if p.is_file()), None)
+        if found is not None:
+            if not trust:
+                raise _refuse(
+                    found,
+                    "the observation normalisation is stored only as a pickle (convert it "
+                    "once with `python -m train.normalization FOLDER --trust-pickle`)",
+                )
+            return _pickled_normalization(found)
+        if self.metadata:  # python -m train always normalises the observations
+            raise FileNotFoundError(
+                f"{folder} has no {NORMALIZATION_FILE}: the policy was trained on normalised "
+                "observations and gives nonsense without them. Copy the file from the run "
+                "folder (or retrain)."
+            )
+        warnings.warn(
+            f"{model_file}: no {NORMALIZATION_FILE} or {PICKLE_FILE} next to it; the policy "
+            "gets the raw observations (right only if it was trained on them)",
+            stacklevel=3,
+        )
+        return np.zeros(OBS_DIM), np.ones(OBS_DIM), np.inf
 
     def normalise(self, batch: np.ndarray) -> np.ndarray:
         """The observation as the policy saw it in training."""

@@ -24,6 +24,7 @@ import numpy as np
 
 import controllers
 import quad_env
+from controllers.sb3 import TRUST_ENV
 from evaluate.metrics import aggregate, verdict
 from evaluate.report import write_report
 from evaluate.runner import (
@@ -101,7 +102,16 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--output", default="results", help="output folder")
     p.add_argument("--markdown", action="store_true", help="print the summary as Markdown")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG and GIF figures")
+    p.add_argument(
+        "--trust-pickle",
+        action="store_true",
+        help="let sb3:PATH models unpickle what cannot be read otherwise (a pickled "
+        "normalisation, pickled entries the loader does not know); unpickling can run any "
+        "code the file holds: only for files you made or trust",
+    )
     args = p.parse_args(argv)
+    if args.trust_pickle:  # read by controllers.sb3 here, in the workers and in Ray tasks
+        os.environ[TRUST_ENV] = "1"
     if args.plant not in quad_env.PLANTS:
         p.error(f"unknown plant {args.plant!r}; valid plants: {list(quad_env.PLANTS)}")
     for s in args.scenarios:

@@ -13,6 +13,8 @@ import os
 from collections.abc import Callable, Iterator
 from typing import Any
 
+from controllers.sb3 import TRUST_ENV
+
 
 def import_ray() -> Any:
     """The ``ray`` module, or one ``ImportError`` that says how to install it."""
@@ -30,15 +32,24 @@ def connect(address: str | None) -> Any:
     ray = import_ray()
     if not ray.is_initialized():
         address = address or os.environ.get("RAY_ADDRESS") or None
+        # the tasks see the driver's choice to trust pickles (controllers.sb3)
+        env_vars = {TRUST_ENV: os.environ[TRUST_ENV]} if TRUST_ENV in os.environ else {}
+        runtime_env = {"env_vars": env_vars} if env_vars else None
         if address is None:  # a local instance, reachable from this machine only
             ray.init(
                 include_dashboard=False,
                 log_to_driver=False,
                 configure_logging=False,
                 _node_ip_address="127.0.0.1",
+                runtime_env=runtime_env,
             )
         else:
-            ray.init(address=address, log_to_driver=False, configure_logging=False)
+            ray.init(
+                address=address,
+                log_to_driver=False,
+                configure_logging=False,
+                runtime_env=runtime_env,
+            )
     return ray
 
 

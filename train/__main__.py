@@ -8,7 +8,7 @@ import sys
 def main(argv: list[str] | None = None) -> int:
     from controllers.sb3 import import_sb3
     from train.config import parse_args
-    from train.run import train
+    from train.run import Interrupted, train
 
     try:
         import_sb3()
@@ -17,8 +17,20 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     argv = sys.argv[1:] if argv is None else argv
     args = parse_args(argv)
-    folder = train(args, argv)
-    print(f"saved {folder}/model.zip, metadata.json and vecnormalize.pkl")
+    try:
+        folder = train(args, argv)
+    except Interrupted as stop:
+        folder, steps = stop.args
+        print(
+            f"interrupted at {steps} steps; checkpoint in {folder}. Continue with the same "
+            f"arguments and --resume --run-name {folder.name}",
+            file=sys.stderr,
+        )
+        return 130
+    except (ValueError, FileExistsError, FileNotFoundError) as exc:  # nothing was written
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"saved {folder}/model.zip, metadata.json and normalization.json")
     return 0
 
 

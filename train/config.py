@@ -8,6 +8,7 @@ import dataclasses
 import inspect
 import itertools
 import json
+import re
 import textwrap
 from dataclasses import dataclass
 from typing import Any
@@ -41,9 +42,17 @@ class Args:
     output_dir: str = "runs"
     """folder of the run's folder"""
     run_name: str = ""
-    """run folder name (default: <task>__<algo>__s<seed>__<time>)"""
-    tensorboard_dir: str = "runs/tensorboard"
-    """TensorBoard log folder ('' to switch TensorBoard off)"""
+    """run folder name, a plain name inside --output-dir (default: a new unique
+    <task>__<algo>__s<seed>__<UTC time>-<random>)"""
+    overwrite: bool = False
+    """replace an existing run folder of the same name (it is refused otherwise)"""
+    resume: bool = False
+    """continue the run folder's last checkpoint (same --run-name and settings) up to
+    --total-timesteps"""
+    checkpoint_freq: int = 100_000
+    """save a checkpoint every this many environment steps (and on Ctrl-C)"""
+    tensorboard: bool = True
+    """log to TensorBoard in <run folder>/tensorboard"""
     eval_freq: int = 100_000
     """evaluate every this many environment steps"""
     eval_episodes: int = 10
@@ -65,9 +74,27 @@ class Args:
                 raise ValueError(f"--{name.replace('_', '-')} must be JSON: {exc}") from exc
             if not isinstance(value, dict):
                 raise ValueError(f"--{name.replace('_', '-')} must be a JSON object")
-        for name in ("total_timesteps", "n_envs", "eval_freq", "eval_episodes", "torch_threads"):
+        for name in (
+            "total_timesteps", "n_envs", "eval_freq", "eval_episodes", "final_episodes",
+            "torch_threads", "checkpoint_freq",
+        ):  # fmt: skip
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be >= 1")
+        if not 0 <= self.seed < 2**32:
+            raise ValueError(f"--seed must be in [0, 2**32), got {self.seed}")
+        if self.max_episode_steps < 0:
+            raise ValueError("--max-episode-steps must be >= 0 (0: the task's own time limit)")
+        name = self.run_name
+        if name and (name != name.strip() or name in (".", "..") or re.search(r"[/\\\0]", name)):
+            raise ValueError(
+                f"--run-name must be a plain folder name inside --output-dir, got {name!r}"
+            )
+        if self.overwrite and self.resume:
+            raise ValueError("--overwrite and --resume exclude each other")
+        if self.resume and not self.run_name:
+            raise ValueError("--resume needs the --run-name of the run to continue")
+        if not self.output_dir.strip():
+            raise ValueError("--output-dir must name a folder")
 
     def env_kwargs_dict(self) -> dict[str, Any]:
         return json.loads(self.env_kwargs)

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
+import secrets
 import shlex
+import signal
 import subprocess
 import sys
 import time
@@ -12,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from controllers.sb3 import NORMALIZATION_FILE, save_normalization
 from train.config import Args
 from train.hyperparams import HYPERPARAMS
 
@@ -23,26 +27,47 @@ def _algorithms() -> dict[str, Any]:
 
 
 def run_name(args: Args) -> str:
-    """<task>__<algo>__s<seed>__<UTC time>, unless --run-name says otherwise."""
+    """<task>__<algo>__s<seed>__<UTC time, µs>-<random>, unless --run-name says otherwise."""
     if args.run_name:
         return args.run_name
     task = args.env_id.split("/")[-1]
-    return f"{task}__{args.algo}__s{args.seed}__{time.strftime('%Y%m%d-%H%M%S', time.gmtime())}"
+    now = time.time()
+    stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime(now)) + f".{int(now % 1 * 1e6):06d}"
+    return f"{task}__{args.algo}__s{args.seed}__{stamp}-{secrets.token_hex(2)}"
 
 
-def _commit() -> str:
-    try:
+def _commit() -> dict[str, Any]:
+    """The commit of this source tree and whether it has changes, or "unknown" when the code
+    does not run from a git checkout of this project (an installed package: a git repo that
+    merely encloses site-packages is not this project's)."""
+    root = Path(__file__).resolve().parents[1]
+    if not ((root / ".git").exists() and (root / "pyproject.toml").is_file()):
+        return {"commit": "unknown", "dirty": None}
+
+    def git(*cmd: str) -> str:
         out = subprocess.run(
-            ["git", "rev-parse", "HEAD"],
-            capture_output=True,
-            text=True,
-            cwd=Path(__file__).parent,
-            timeout=5,
-            check=False,
+            ["git", "-C", str(root), *cmd], capture_output=True, text=True, timeout=5, check=False
         )
-        return out.stdout.strip() or "unknown"
-    except OSError:
-        return "unknown"
+        return out.stdout.strip() if out.returncode == 0 else ""
+
+    try:
+        sha = git("rev-parse", "HEAD")
+        dirty = bool(git("status", "--porcelain", "--untracked-files=no"))
+    except (OSError, subprocess.SubprocessError):
+        return {"commit": "unknown", "dirty": None}
+    return {"commit": sha or "unknown", "dirty": dirty if sha else None}
+
+
+def write_json(path: Path, payload: dict[str, Any]) -> None:
+    """Strict JSON (no NaN or infinity), written whole or not at all."""
+    text = json.dumps(payload, indent=2, allow_nan=False)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text + "\n")
+    os.replace(tmp, path)
+
+
+def _finite(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None
 
 
 def make_vec_env(args: Args, n_envs: int, seed: int):
@@ -108,26 +133,162 @@ def plot_curve(folder: Path, title: str) -> None:
     plt.close(fig)
 
 
+#: Files of a run folder besides the final model, normalisation and metadata.
+CHECKPOINT = "checkpoint.zip"
+CHECKPOINT_NORMALIZATION = "checkpoint_normalization.json"
+RUN_CONFIG = "run_config.json"
+#: Settings a resumed run must share with the run it continues.
+SAME_ON_RESUME = (
+    "env_id", "env_kwargs", "algo", "n_envs", "seed", "hyperparams", "max_episode_steps",
+)  # fmt: skip
+
+
+class Interrupted(Exception):
+    """Training stopped on Ctrl-C after saving a checkpoint (the run folder is in ``args[0]``)."""
+
+
+def validate(args: Args) -> dict[str, Any]:
+    """Everything that can be checked before a file is written; returns the hyperparameters."""
+    import gymnasium as gym
+
+    import quad_env  # noqa: F401  (registers the tasks)
+
+    if args.env_id not in HYPERPARAMS:
+        raise ValueError(f"unknown task {args.env_id!r}; tasks: {sorted(HYPERPARAMS)}")
+    hyper = dict(HYPERPARAMS[args.env_id][args.algo])
+    hyper.update(args.hyperparams_dict())
+    kwargs = args.env_kwargs_dict()
+    try:
+        env = gym.make(args.env_id, **kwargs)
+        env.reset(seed=0)
+        env.close()
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"--env-kwargs {json.dumps(kwargs)} for {args.env_id}: {exc}") from exc
+    return hyper
+
+
+def run_folder(args: Args, name: str, hyper: dict[str, Any]) -> Path:
+    """The run folder, confined to --output-dir, checked against --overwrite / --resume."""
+    out = Path(args.output_dir)
+    folder = out / name
+    if folder.resolve().parent != out.resolve():
+        raise ValueError(f"run folder {folder} would lie outside --output-dir {out}")
+    if args.resume:
+        if not (folder / CHECKPOINT).is_file():
+            raise FileNotFoundError(f"--resume: no {CHECKPOINT} in {folder}")
+        config = json.loads((folder / RUN_CONFIG).read_text())
+        now = _config(args, hyper)
+        changed = [k for k in SAME_ON_RESUME if config.get(k) != now.get(k)]
+        if changed:
+            raise ValueError(f"--resume: {folder} was trained with other {changed}; pass those")
+    elif folder.exists() and not args.overwrite:
+        raise FileExistsError(
+            f"{folder} exists; pass --overwrite to replace it, --resume to continue it, or "
+            "another --run-name"
+        )
+    return folder
+
+
+def _config(args: Args, hyper: dict[str, Any]) -> dict[str, Any]:
+    return {
+        "env_id": args.env_id,
+        "env_kwargs": args.env_kwargs_dict(),
+        "max_episode_steps": args.max_episode_steps or None,
+        "algo": args.algo,
+        "hyperparams": hyper,
+        "n_envs": args.n_envs,
+        "seed": args.seed,
+    }
+
+
+def restore_normalization(venv: Any, path: Path) -> None:
+    """A VecNormalize's running statistics from :func:`save_normalization`'s file."""
+    norm = json.loads(path.read_text())
+    venv.obs_rms.mean = np.asarray(norm["mean"], dtype=float)
+    venv.obs_rms.var = np.asarray(norm["var"], dtype=float)
+    venv.obs_rms.count = float(norm["count"])
+    if "ret_mean" in norm:
+        venv.ret_rms.mean = np.asarray(norm["ret_mean"], dtype=float)
+        venv.ret_rms.var = np.asarray(norm["ret_var"], dtype=float)
+        venv.ret_rms.count = float(norm["ret_count"])
+
+
+def _callbacks(folder: Path, args: Args, venv: Any, eval_env: Any) -> tuple[Any, Any]:
+    from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+
+    class Checkpoint(BaseCallback):
+        """A checkpoint every --checkpoint-freq steps; stops training on Ctrl-C (the first)."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.last = 0
+            self.interrupted = False
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps - self.last >= args.checkpoint_freq:
+                self.last = self.num_timesteps
+                save_checkpoint(self.model, venv, folder)
+            return not self.interrupted
+
+    evaluation = EvalCallback(
+        eval_env,
+        n_eval_episodes=args.eval_episodes,
+        eval_freq=max(args.eval_freq // args.n_envs, 1),
+        best_model_save_path=str(folder),
+        log_path=str(folder),
+        deterministic=True,
+        verbose=0,
+    )
+    old = folder / "evaluations.npz"
+    if args.resume and old.is_file():  # carry the learning curve on
+        data = np.load(old)
+        evaluation.evaluations_timesteps = list(data["timesteps"])
+        evaluation.evaluations_results = [list(r) for r in data["results"]]
+        evaluation.evaluations_length = [list(r) for r in data["ep_lengths"]]
+        evaluation.best_mean_reward = float(np.max(np.mean(data["results"], axis=1)))
+    return evaluation, Checkpoint()
+
+
+def save_checkpoint(model: Any, venv: Any, folder: Path) -> None:
+    """The model and its normalisation statistics, each replaced whole."""
+    tmp = folder / "checkpoint.partial.zip"
+    model.save(tmp)
+    save_normalization(venv, folder / CHECKPOINT_NORMALIZATION)
+    os.replace(tmp, folder / CHECKPOINT)
+
+
+def _load_checkpoint(folder: Path, algo_cls: Any, venv: Any, hyper: dict[str, Any]) -> Any:
+    """The run's checkpoint, nothing in it unpickled (controllers.sb3.safe_objects), its
+    schedules rebuilt from the run's hyperparameters."""
+    from controllers.sb3 import detect_algorithm, read_zip, safe_objects
+
+    file = folder / CHECKPOINT
+    data = read_zip(file)
+    objects = safe_objects(file, data, detect_algorithm(file, data), trust=False)
+    for key, default in (("clip_range", 0.2), ("clip_range_vf", None)):
+        if key in objects:
+            objects[key] = hyper.get(key, default)
+    model = algo_cls.load(file, env=venv, device="cpu", custom_objects=objects)
+    restore_normalization(venv, folder / CHECKPOINT_NORMALIZATION)
+    return model
+
+
 def train(args: Args, argv: list[str] | None = None) -> Path:
-    """Train, evaluate, save; returns the run folder."""
+    """Train, evaluate, save; returns the run folder. Raises :class:`Interrupted` after a
+    Ctrl-C (a checkpoint saved). Nothing is written before every argument is checked."""
+    import shutil
+
     import torch
-    from stable_baselines3.common.callbacks import EvalCallback
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import VecNormalize
 
     import quad_env
 
+    hyper = validate(args)
+    name = run_name(args)
+    folder = run_folder(args, name, hyper)
     torch.set_num_threads(args.torch_threads)
     set_random_seed(args.seed)
-    name = run_name(args)
-    folder = Path(args.output_dir) / name
-    folder.mkdir(parents=True, exist_ok=True)
-
-    if args.env_id not in HYPERPARAMS:
-        raise ValueError(f"no hyperparameters for {args.env_id!r}; tasks: {sorted(HYPERPARAMS)}")
-    hyper = dict(HYPERPARAMS[args.env_id][args.algo])
-    hyper.update(args.hyperparams_dict())
-
     venv = VecNormalize(
         make_vec_env(args, args.n_envs, args.seed),
         norm_obs=True,
@@ -141,53 +302,72 @@ def train(args: Args, argv: list[str] | None = None) -> Path:
         training=False,
     )
     algo_cls = _algorithms()[args.algo]
-    tb = args.tensorboard_dir or None
-    model = algo_cls(
-        "MlpPolicy", venv, seed=args.seed, verbose=0, tensorboard_log=tb, device="cpu", **hyper
-    )
-    callback = EvalCallback(
-        eval_env,
-        n_eval_episodes=args.eval_episodes,
-        eval_freq=max(args.eval_freq // args.n_envs, 1),
-        best_model_save_path=str(folder),
-        log_path=str(folder),
-        deterministic=True,
-        verbose=0,
-    )
+    tb = str(folder / "tensorboard") if args.tensorboard else None
+    if args.resume:
+        model = _load_checkpoint(folder, algo_cls, venv, hyper)
+        model.tensorboard_log = tb
+    else:
+        try:
+            model = algo_cls(
+                "MlpPolicy", venv, seed=args.seed, verbose=0, tensorboard_log=tb, device="cpu",
+                **hyper,
+            )  # fmt: skip
+        except TypeError as exc:  # an unknown hyperparameter
+            raise ValueError(f"--hyperparams for {args.algo}: {exc}") from exc
+        if folder.exists():  # --overwrite, checked in run_folder
+            shutil.rmtree(folder)
+        folder.mkdir(parents=True)
+        write_json(folder / RUN_CONFIG, _config(args, hyper))
+    evaluation, checkpoint = _callbacks(folder, args, venv, eval_env)
+
+    def on_sigint(signum: int, frame: Any) -> None:
+        checkpoint.interrupted = True
+        signal.signal(signal.SIGINT, signal.default_int_handler)  # a second Ctrl-C: at once
+        print("\nCtrl-C: saving a checkpoint (Ctrl-C again to stop at once)", file=sys.stderr)
+
+    previous = signal.signal(signal.SIGINT, on_sigint)
     t0 = time.time()
-    model.learn(
-        total_timesteps=args.total_timesteps,
-        callback=callback,
-        progress_bar=args.progress,
-        tb_log_name=name,
-    )
+    done_before = model.num_timesteps if args.resume else 0
+    try:
+        model.learn(
+            total_timesteps=max(args.total_timesteps - done_before, 0),
+            callback=[evaluation, checkpoint],
+            progress_bar=args.progress,
+            tb_log_name=name,
+            reset_num_timesteps=not args.resume,
+        )
+    finally:
+        signal.signal(signal.SIGINT, previous)
     wall = time.time() - t0
-    model.save(folder / "model.zip")
-    venv.save(str(folder / "vecnormalize.pkl"))
+    if checkpoint.interrupted:
+        save_checkpoint(model, venv, folder)
+        raise Interrupted(folder, model.num_timesteps)
+
+    final = folder / "model.partial.zip"
+    model.save(final)
+    save_normalization(venv, folder / NORMALIZATION_FILE)
+    os.replace(final, folder / "model.zip")
 
     command = "python -m train " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))
+    steps = model.num_timesteps - done_before
     meta: dict[str, Any] = {
-        "env_id": args.env_id,
-        "env_kwargs": args.env_kwargs_dict(),
-        "max_episode_steps": args.max_episode_steps or None,
-        "algo": args.algo,
-        "hyperparams": hyper,
+        **_config(args, hyper),
         "total_timesteps": args.total_timesteps,
-        "n_envs": args.n_envs,
-        "seed": args.seed,
+        "num_timesteps": model.num_timesteps,
+        "resumed_at": done_before or None,
         "wall_time_s": round(wall, 1),
-        "steps_per_s": round(args.total_timesteps / wall, 1),
+        "steps_per_s": round(steps / wall, 1) if wall > 0 else None,
         "observation_layout": quad_env.LAYOUT_VERSION,
         "obs_dim": quad_env.OBS_DIM,
         "package_version": quad_env.__version__,
-        "commit": _commit(),
+        **_commit(),
         "command": command,
         "run_name": name,
-        "best_eval_mean_reward": float(callback.best_mean_reward),
+        "best_eval_mean_reward": _finite(evaluation.best_mean_reward),
     }
-    (folder / "metadata.json").write_text(json.dumps(meta, indent=2))
+    write_json(folder / "metadata.json", meta)  # the loader reads it for the evaluation
     meta["final_evaluation"] = evaluate_success(folder, args, args.final_episodes, 50_000)
-    (folder / "metadata.json").write_text(json.dumps(meta, indent=2))
+    write_json(folder / "metadata.json", meta)
     if (folder / "evaluations.npz").exists():
         plot_curve(
             folder, f"{name}: {args.algo.upper()} on {args.env_id}, wall {wall / 60:.1f} min"

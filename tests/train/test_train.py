@@ -22,8 +22,8 @@ SMOKE = [
     "1",
     "--final-episodes",
     "1",
-    "--tensorboard-dir",
-    "",
+    "--tensorboard",
+    "false",
     "--progress",
     "false",
     "--hyperparams",
@@ -49,7 +49,7 @@ def first_action(folder):
 
 def test_smoke_run_writes_a_model_that_loads_and_acts(smoke_runs):
     folder = smoke_runs / "a"
-    for name in ("model.zip", "vecnormalize.pkl", "metadata.json", "training_curve.png"):
+    for name in ("model.zip", "normalization.json", "metadata.json", "training_curve.png"):
         assert (folder / name).exists(), name
     meta = json.loads((folder / "metadata.json").read_text())
     assert meta["command"].startswith("python -m train ") and "--seed 3" in meta["command"]

@@ -1,0 +1,179 @@
+"""The sb3 loader: plain SB3 zips of every supported algorithm; nothing unpickled untrusted."""
+
+import base64
+import json
+import pickle
+import shutil
+import warnings
+import zipfile
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import controllers
+from controllers.sb3 import NORMALIZATION_FILE, PICKLE_FILE, SB3Controller
+from train.normalization import main as convert
+
+SHIPPED = Path(__file__).resolve().parents[2] / "models" / "ppo_flip"
+
+
+class Payload:
+    """Unpickling this creates ``marker``: a stand-in for code a crafted file would run."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self):
+        return (open, (str(self.marker), "w"))
+
+
+def payload(marker: Path) -> str:
+    return base64.b64encode(pickle.dumps(Payload(marker))).decode()
+
+
+def rewrite_data(zip_path: Path, edit) -> None:
+    """Rewrite the ``data`` entry of an SB3 zip in place."""
+    with zipfile.ZipFile(zip_path) as src:
+        entries = {name: src.read(name) for name in src.namelist()}
+    data = json.loads(entries["data"])
+    edit(data)
+    entries["data"] = json.dumps(data).encode()
+    with zipfile.ZipFile(zip_path, "w") as dst:
+        for name, blob in entries.items():
+            dst.writestr(name, blob)
+
+
+@pytest.fixture(scope="module")
+def plain_zips(tmp_path_factory):
+    """Zips saved by plain SB3 (no metadata, no normalisation) on the flip task."""
+    from stable_baselines3 import A2C, PPO, SAC, TD3
+
+    root = tmp_path_factory.mktemp("plain")
+    env = gym.make("quad_env/Flip-v1", max_episode_steps=20)
+
+    def small():  # fresh each time: SB3 adds its own entries to policy_kwargs
+        return {"policy_kwargs": {"net_arch": [16]}, "seed": 0, "device": "cpu"}
+
+    off = {"buffer_size": 200, "learning_starts": 16, "batch_size": 8}
+    models = {
+        "ppo": PPO("MlpPolicy", env, n_steps=32, batch_size=32, n_epochs=1, **small()),
+        "a2c": A2C("MlpPolicy", env, n_steps=8, **small()),
+        "sac": SAC("MlpPolicy", env, **off, **small()),
+        "td3": TD3("MlpPolicy", env, **off, **small()),
+    }
+    paths = {}
+    for name, model in models.items():
+        model.learn(32)
+        paths[name] = root / f"{name}.zip"
+        model.save(paths[name])
+    return paths
+
+
+@pytest.mark.parametrize("algo", ["ppo", "a2c", "sac", "td3"])
+def test_plain_sb3_zips_load_and_act_as_sb3_does(plain_zips, algo):
+    from stable_baselines3 import A2C, PPO, SAC, TD3
+
+    cls = {"ppo": PPO, "a2c": A2C, "sac": SAC, "td3": TD3}[algo]
+    reference = cls.load(plain_zips[algo], device="cpu")  # SB3's own (unpickling) load
+    with pytest.warns(UserWarning, match="raw observations"):
+        ctrl = controllers.make(f"sb3:{plain_zips[algo]}")
+    assert ctrl.algo == algo
+    obs = np.stack([gym.make("quad_env/Flip-v1").reset(seed=s)[0] for s in range(5)])
+    expected, _ = reference.predict(obs, deterministic=True)
+    actions, _ = ctrl.predict(obs)
+    np.testing.assert_allclose(actions, np.clip(expected, -1, 1), atol=1e-6)
+
+
+def test_a_pickled_schedule_is_replaced_not_unpickled(plain_zips, tmp_path):
+    marker = tmp_path / "ran"
+    pickle.loads(base64.b64decode(payload(tmp_path / "live")))  # the payload is live code
+    assert (tmp_path / "live").exists()
+    crafted = tmp_path / "crafted.zip"
+    shutil.copy(plain_zips["ppo"], crafted)
+    rewrite_data(crafted, lambda d: d["lr_schedule"].update({":serialized:": payload(marker)}))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ctrl = controllers.make(f"sb3:{crafted}")
+    assert not marker.exists()
+    assert ctrl.predict(np.zeros(37, dtype=np.float32))[0].shape == (4,)
+
+
+def test_an_unknown_pickled_entry_is_refused_unless_trusted(plain_zips, tmp_path):
+    marker = tmp_path / "ran"
+    crafted = tmp_path / "crafted.zip"
+    shutil.copy(plain_zips["ppo"], crafted)
+    evil = {":type:": "<class 'object'>", ":serialized:": payload(marker)}
+    rewrite_data(crafted, lambda d: d.update({"helper": evil}))
+    with pytest.raises(ValueError, match=r"'helper' is pickled.*REDUCE.*refused.*trust_pickle="):
+        controllers.make(f"sb3:{crafted}")
+    assert not marker.exists()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        SB3Controller(crafted, trust_pickle=True)  # the user vouched for it: SB3 unpickles
+    assert marker.exists()
+
+
+def test_another_observation_space_is_refused(tmp_path):
+    from stable_baselines3 import PPO
+
+    model = PPO("MlpPolicy", gym.make("Pendulum-v1"), n_steps=32, batch_size=32, device="cpu")
+    model.save(tmp_path / "pendulum.zip")
+    with pytest.raises(ValueError, match=r"trained for observations \(3,\) and actions \(1,\)"):
+        controllers.make(f"sb3:{tmp_path / 'pendulum.zip'}")
+
+
+def test_bounds_of_another_layout_are_refused(plain_zips, tmp_path):
+    crafted = tmp_path / "other.zip"
+    shutil.copy(plain_zips["ppo"], crafted)
+    high = "[" + " ".join(["2."] * 37) + "]"
+    rewrite_data(crafted, lambda d: d["observation_space"].update({"high": high}))
+    with pytest.raises(ValueError, match="high bounds are not those of"):
+        controllers.make(f"sb3:{crafted}")
+
+
+@pytest.fixture
+def shipped_copy(tmp_path):
+    copy = tmp_path / "run"
+    shutil.copytree(SHIPPED, copy)
+    return copy
+
+
+def test_a_run_without_its_normalisation_fails_loudly(shipped_copy):
+    (shipped_copy / NORMALIZATION_FILE).unlink()
+    with pytest.raises(FileNotFoundError, match=r"no normalization\.json.*normalised"):
+        controllers.make(f"sb3:{shipped_copy}")
+
+
+def test_a_pickled_normalisation_is_refused_unless_trusted(shipped_copy, tmp_path):
+    marker = tmp_path / "ran"
+    (shipped_copy / NORMALIZATION_FILE).unlink()
+    (shipped_copy / PICKLE_FILE).write_bytes(pickle.dumps(Payload(marker)))
+    with pytest.raises(ValueError, match=r"stored only as a pickle.*trust_pickle=True"):
+        controllers.make(f"sb3:{shipped_copy}")
+    assert not marker.exists()
+
+
+def test_converter_writes_the_json_the_loader_reads_and_never_overwrites(shipped_copy, tmp_path):
+    """A VecNormalize pickled by SB3, converted once (trusted), gives the same actions."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    stats = json.loads((shipped_copy / NORMALIZATION_FILE).read_text())
+    norm = VecNormalize(DummyVecEnv([lambda: gym.make("quad_env/Flip-v1")]), clip_obs=10.0)
+    norm.obs_rms.mean, norm.obs_rms.var = np.array(stats["mean"]), np.array(stats["var"])
+    norm.obs_rms.count = stats["count"]
+    before = controllers.make(f"sb3:{shipped_copy}")
+    (shipped_copy / NORMALIZATION_FILE).unlink()
+    norm.save(str(shipped_copy / PICKLE_FILE))
+    with pytest.raises(SystemExit):
+        convert([str(shipped_copy)])  # without --trust-pickle: refused, nothing written
+    assert not (shipped_copy / NORMALIZATION_FILE).exists()
+    assert convert([str(shipped_copy), "--trust-pickle", "--remove-pickle"]) == 0
+    assert not (shipped_copy / PICKLE_FILE).exists()
+    obs = gym.make("quad_env/Flip-v1").reset(seed=3)[0]
+    after = controllers.make(f"sb3:{shipped_copy}")
+    np.testing.assert_array_equal(after.predict(obs)[0], before.predict(obs)[0])
+    (shipped_copy / PICKLE_FILE).write_bytes(b"")
+    with pytest.raises(SystemExit):
+        convert([str(shipped_copy), "--trust-pickle"])  # normalization.json exists already
