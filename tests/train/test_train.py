@@ -101,3 +101,103 @@ def test_vec_env_restarts_in_the_same_step_with_terminal_observation():
     assert infos[0]["crashed"] and not infos[0]["TimeLimit.truncated"]
     assert infos[0]["terminal_observation"].shape == (37,)
     assert obs.shape == (2, 37) and rewards.dtype == np.float32
+
+
+def _strict(text):
+    def refuse(name):
+        raise ValueError(f"non-standard JSON constant {name}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_metadata_is_strict_json_with_the_commit_of_this_checkout(smoke_runs):
+    meta = _strict((smoke_runs / "a" / "metadata.json").read_text())
+    assert len(meta["commit"]) == 40 and isinstance(meta["dirty"], bool)
+    _strict((smoke_runs / "a" / "normalization.json").read_text())
+
+
+def test_commit_is_unknown_when_the_code_is_not_a_checkout(tmp_path, monkeypatch):
+    import subprocess
+
+    import train.run
+
+    enclosing = tmp_path / "home"  # a git repo that merely encloses an installed package
+    (enclosing / "site-packages" / "train").mkdir(parents=True)
+    subprocess.run(["git", "init", "-q", str(enclosing)], check=True)
+    monkeypatch.setattr(train.run, "__file__", str(enclosing / "site-packages/train/run.py"))
+    assert train.run._commit() == {"commit": "unknown", "dirty": None}
+
+
+def test_an_existing_run_is_never_overwritten_without_overwrite(smoke_runs, tmp_path, capsys):
+    root = tmp_path / "runs"
+    shutil.copytree(smoke_runs / "a", root / "a")
+    before = (root / "a" / "model.zip").read_bytes()
+    args = [*SMOKE, "--output-dir", str(root), "--run-name", "a", "--seed", "3"]
+    assert main(args) == 2
+    assert "exists; pass --overwrite" in capsys.readouterr().err
+    assert (root / "a" / "model.zip").read_bytes() == before
+    assert main([*args, "--overwrite", "true"]) == 0
+    assert sorted(p.name for p in root.iterdir()) == ["a"]
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        ["--run-name", "../escape"],
+        ["--run-name", "sub/dir"],
+        ["--seed", "-1"],
+        ["--final-episodes", "0"],
+        ["--max-episode-steps", "-1"],
+        ["--checkpoint-freq", "0"],
+        ["--resume", "true"],
+        ["--env-id", "quad_env/Nope-v1"],
+        ["--env-kwargs", '{"bogus": 1}'],
+        ["--hyperparams", '{"bogus": 1}'],
+        ["--overwrite", "true", "--resume", "true", "--run-name", "x"],
+    ],
+)
+def test_bad_arguments_write_nothing(bad, tmp_path, capsys):
+    root = tmp_path / "runs"
+    try:
+        code = main([*SMOKE, "--output-dir", str(root), *bad])
+    except SystemExit as exc:  # argparse's refusal
+        code = exc.code
+    assert code == 2
+    assert capsys.readouterr().err.strip()
+    assert not root.exists() and not (tmp_path / "escape").exists()
+
+
+def test_default_run_names_are_unique():
+    from train.config import Args
+    from train.run import run_name
+
+    assert len({run_name(Args()) for _ in range(50)}) == 50
+
+
+def test_ctrl_c_saves_a_checkpoint_that_resume_continues(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    root = tmp_path / "runs"
+    args = [*SMOKE, "--output-dir", str(root), "--run-name", "r", "--checkpoint-freq", "512"]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "train", *args, "--total-timesteps", "10000000"],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.time() + 120
+    while not (root / "r" / "checkpoint.zip").exists() and time.time() < deadline:
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "--resume --run-name r" in err
+    assert (root / "r" / "checkpoint.zip").exists() and not (root / "r" / "model.zip").exists()
+    stopped = json.loads((root / "r" / "checkpoint_normalization.json").read_text())["count"]
+    assert main([*args, "--total-timesteps", "4096", "--resume", "true", "--seed", "4"]) == 2
+    assert main([*args, "--total-timesteps", "4096", "--resume", "true"]) == 0
+    meta = _strict((root / "r" / "metadata.json").read_text())
+    assert meta["resumed_at"] > 0 and meta["num_timesteps"] >= 4096
+    assert json.loads((root / "r" / "normalization.json").read_text())["count"] > stopped
