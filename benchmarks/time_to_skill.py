@@ -1,0 +1,157 @@
+"""Time to skill: wall time for PPO from scratch to complete the 1 s paper flip ≥ 95 % of the time.
+
+Run: ``.venv/bin/python benchmarks/time_to_skill.py [--seeds 0 1 2] [--budget-min 10]``.
+For each seed, PPO with the project's defaults (``train/hyperparams.py``, 16 envs of
+``quad_env/Flip-v1`` on the full plant, the native batched VecEnv, observations and rewards
+normalised as ``python -m train`` does) trains from scratch; every ``--eval-every``
+environment steps the policy so far is saved as a run folder and flown on evaluate's
+``paper-flip`` scenario (``--episodes`` seeds, evaluate's own success: flip completed, level
+and at altitude at the end), with the clock stopped. The seed's time to skill is the training
+wall time at the first evaluation at ≥ 95 %; the median over seeds is printed, with where the
+time went (collecting rollouts, i.e. stepping the envs and the policy's forward passes,
+against the PPO updates). A seed that does not get there within ``--budget-min`` minutes of
+training is reported as not reached.
+
+The reference point: the C++ Learning-to-Fly trains a hover policy in 18 s; our goal for the
+flip is 5 min on 2 cores.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+import quad_env
+from controllers.sb3 import NORMALIZATION_FILE, save_normalization
+from evaluate.runner import Cell, fly
+from evaluate.scenarios import SCENARIOS
+from train.hyperparams import HYPERPARAMS
+from train.vec_env import QuadVecEnv
+
+ENV_ID = "quad_env/Flip-v1"
+TARGET = 0.95
+
+
+def success_rate(model: PPO, venv: VecNormalize, folder: Path, episodes: int) -> float:
+    """The policy so far, saved as a run folder, on evaluate's paper-flip scenario."""
+    model.save(folder / "model.zip", exclude=["collect_rollouts", "train"])  # the timers
+    save_normalization(venv, folder / NORMALIZATION_FILE)
+    meta = {"algo": "ppo", "observation_layout": quad_env.LAYOUT_VERSION}
+    meta["obs_dim"] = quad_env.OBS_DIM
+    (folder / "metadata.json").write_text(json.dumps(meta))
+    cell = Cell(f"sb3:{folder}", "paper-flip", tuple(range(episodes)), "full")
+    results = fly(cell, SCENARIOS["paper-flip"])
+    return float(np.mean([r.metrics["success"] for r in results]))
+
+
+class Timed(BaseCallback):
+    """Evaluates every ``every`` steps with the training clock stopped; stops at the target."""
+
+    def __init__(self, every: int, episodes: int, budget_s: float, folder: Path) -> None:
+        super().__init__()
+        self.every, self.episodes, self.budget_s, self.folder = every, episodes, budget_s, folder
+        self.next = every
+        self.train_s = 0.0
+        self.eval_s = 0.0
+        self.reached: tuple[float, int] | None = None
+        self.curve: list[tuple[int, float, float]] = []
+        self._t = 0.0
+
+    def _on_training_start(self) -> None:
+        self._t = time.perf_counter()
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps < self.next:
+            return True
+        self.next += self.every
+        now = time.perf_counter()
+        self.train_s += now - self._t
+        venv = self.model.get_vec_normalize_env()
+        folder = self.folder / f"at{self.num_timesteps}"
+        folder.mkdir()
+        rate = success_rate(self.model, venv, folder, self.episodes)
+        self.curve.append((self.num_timesteps, self.train_s, rate))
+        print(f"  {self.num_timesteps:>9,} steps, {self.train_s:6.1f} s: success {rate:.0%}")
+        self._t = time.perf_counter()
+        self.eval_s += self._t - now
+        if rate >= TARGET:
+            self.reached = (self.train_s, self.num_timesteps)
+            return False
+        return self.train_s < self.budget_s
+
+
+def one_seed(seed: int, args: argparse.Namespace) -> dict[str, float | None]:
+    torch.set_num_threads(1)
+    hyper = dict(HYPERPARAMS[ENV_ID]["ppo"])
+    venv = VecNormalize(
+        VecMonitor(QuadVecEnv(ENV_ID, args.n_envs, seed=seed, plant="full")),
+        gamma=hyper["gamma"],
+    )
+    model = PPO("MlpPolicy", venv, seed=seed, verbose=0, device="cpu", **hyper)
+    spent = {"rollouts": 0.0, "updates": 0.0}
+
+    def timed(name: str, fn):
+        def wrapper(*a, **k):
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                spent[name] += time.perf_counter() - t0
+
+        return wrapper
+
+    model.collect_rollouts = timed("rollouts", model.collect_rollouts)  # type: ignore[method-assign]
+    model.train = timed("updates", model.train)  # type: ignore[method-assign]
+    with tempfile.TemporaryDirectory() as tmp:
+        cb = Timed(args.eval_every, args.episodes, args.budget_min * 60, Path(tmp))
+        model.learn(total_timesteps=10**9, callback=cb)
+    return {
+        "seed": seed,
+        "time_s": cb.reached[0] if cb.reached else None,
+        "steps": cb.reached[1] if cb.reached else None,
+        "train_s": cb.train_s,
+        "eval_s": cb.eval_s,
+        "rollouts_s": spent["rollouts"],
+        "updates_s": spent["updates"],
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--n-envs", type=int, default=16)
+    parser.add_argument("--eval-every", type=int, default=200_000, help="environment steps")
+    parser.add_argument("--episodes", type=int, default=20, help="paper-flip episodes per check")
+    parser.add_argument("--budget-min", type=float, default=10.0, help="training minutes per seed")
+    args = parser.parse_args()
+    rows = []
+    for seed in args.seeds:
+        print(f"seed {seed}:")
+        rows.append(one_seed(seed, args))
+    print(f"\n{'seed':>4s} {'time to 95 %':>13s} {'steps':>11s} {'rollouts':>9s} {'updates':>9s}")
+    for r in rows:
+        when = f"{r['time_s']:.0f} s" if r["time_s"] is not None else "not reached"
+        steps = f"{r['steps']:,}" if r["steps"] is not None else "–"
+        share = r["rollouts_s"] + r["updates_s"]
+        print(
+            f"{r['seed']:>4d} {when:>13s} {steps:>11s} {r['rollouts_s'] / share:>8.0%} "
+            f"{r['updates_s'] / share:>8.0%}"
+        )
+    times = [r["time_s"] if r["time_s"] is not None else float("inf") for r in rows]
+    median = statistics.median(times)
+    text = f"{median:.0f} s ({median / 60:.1f} min)" if np.isfinite(median) else "not reached"
+    print(f"median time to skill over {len(rows)} seeds: {text}; goal 5 min")
+
+
+if __name__ == "__main__":
+    main()
