@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import json
 import sys
 
 
 def main(argv: list[str] | None = None) -> int:
     from controllers.sb3 import import_sb3
     from train.config import parse_args
-    from train.run import Interrupted, train
+    from train.run import Interrupted, sweep, train
 
     try:
         import_sb3()
@@ -18,6 +19,16 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     args = parse_args(argv)
     try:
+        if args.seeds:
+            folders = sweep(args, argv)
+            for folder in folders:
+                meta = json.loads((folder / "metadata.json").read_text())
+                final = meta["final_evaluation"]
+                print(
+                    f"seed {meta['seed']}: {folder}, success {final['success_rate']:.0%}, "
+                    f"mean return {final['mean_return']:.1f}"
+                )
+            return 0
         folder = train(args, argv)
     except Interrupted as stop:
         folder, steps = stop.args

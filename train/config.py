@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import Any
 
 ALGOS = ("ppo", "sac")
+BACKENDS = ("local", "ray")
 
 
 @dataclass
@@ -32,6 +33,13 @@ class Args:
     """parallel envs, stepped as one batch by the native vector env"""
     seed: int = 0
     """seed of the envs, the policy and the optimiser"""
+    seeds: list[int] = dataclasses.field(default_factory=list)
+    """train one run per seed (e.g. --seeds 1 2 3; each run folder gets a __s<seed> suffix),
+    in sequence or, with --backend ray, as Ray tasks; each seed's run is the one --seed gives"""
+    backend: str = "local"
+    """where --seeds runs: local (in sequence) or ray (one task per seed)"""
+    ray_address: str = ""
+    """Ray cluster address for --backend ray (default: $RAY_ADDRESS, else a local Ray)"""
     hyperparams: str = "{}"
     """JSON overriding the defaults of train/hyperparams.py, e.g. '{"learning_rate": 1e-4}'"""
     max_episode_steps: int = 0
@@ -89,6 +97,14 @@ class Args:
             raise ValueError(
                 f"--run-name must be a plain folder name inside --output-dir, got {name!r}"
             )
+        if any(not 0 <= s < 2**32 for s in self.seeds) or len(set(self.seeds)) != len(self.seeds):
+            raise ValueError(f"--seeds must be distinct seeds in [0, 2**32), got {self.seeds}")
+        if self.backend not in BACKENDS:
+            raise ValueError(f"unknown backend {self.backend!r}; valid: {list(BACKENDS)}")
+        if self.backend == "ray" and not self.seeds:
+            raise ValueError("--backend ray runs --seeds; give the seeds to train")
+        if self.ray_address and self.backend != "ray":
+            raise ValueError("--ray-address needs --backend ray")
         if self.overwrite and self.resume:
             raise ValueError("--overwrite and --resume exclude each other")
         if self.resume and not self.run_name:
@@ -138,12 +154,17 @@ def parse_args(argv: list[str] | None = None) -> Args:
     )
     for f in dataclasses.fields(Args):
         kinds: dict[str, Any] = {"int": int, "bool": _bool, "str": str, "float": float}
+        option = f"--{f.name.replace('_', '-')}"
+        if str(f.type) == "list[int]":
+            parser.add_argument(option, type=int, nargs="+", default=[], help=docs[f.name])
+            continue
+        choices = {"algo": ALGOS, "backend": BACKENDS}.get(f.name)
         parser.add_argument(
-            f"--{f.name.replace('_', '-')}",
+            option,
             type=kinds[str(f.type)],
             default=f.default,
             help=docs.get(f.name, ""),
-            choices=ALGOS if f.name == "algo" else None,
+            choices=choices,
         )
     ns = parser.parse_args(argv)
     try:

@@ -9,6 +9,7 @@ import shlex
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -325,7 +326,8 @@ def train(args: Args, argv: list[str] | None = None) -> Path:
         signal.signal(signal.SIGINT, signal.default_int_handler)  # a second Ctrl-C: at once
         print("\nCtrl-C: saving a checkpoint (Ctrl-C again to stop at once)", file=sys.stderr)
 
-    previous = signal.signal(signal.SIGINT, on_sigint)
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, on_sigint) if main_thread else None
     t0 = time.time()
     done_before = model.num_timesteps if args.resume else 0
     try:
@@ -337,7 +339,8 @@ def train(args: Args, argv: list[str] | None = None) -> Path:
             reset_num_timesteps=not args.resume,
         )
     finally:
-        signal.signal(signal.SIGINT, previous)
+        if main_thread:
+            signal.signal(signal.SIGINT, previous)
     wall = time.time() - t0
     if checkpoint.interrupted:
         save_checkpoint(model, venv, folder)
@@ -375,3 +378,29 @@ def train(args: Args, argv: list[str] | None = None) -> Path:
     venv.close()
     eval_env.close()
     return folder
+
+
+def _train_seed(job: tuple[Args, list[str]]) -> Path:
+    """One seed of a sweep (a module-level function, so Ray can ship it)."""
+    args, argv = job
+    return train(args, argv)
+
+
+def sweep(args: Args, argv: list[str] | None = None) -> list[Path]:
+    """``train`` once per ``--seeds`` entry, in sequence or as Ray tasks; the run of a seed is
+    exactly the run ``--seed`` alone gives (same code, same seed, one torch thread)."""
+    import dataclasses
+
+    jobs = []
+    out = str(Path(args.output_dir).resolve())  # the same folder from a Ray worker's cwd
+    for seed in args.seeds:
+        one = dataclasses.replace(args, seed=seed, seeds=[], backend="local", output_dir=out)
+        name = f"{args.run_name}__s{seed}" if args.run_name else run_name(one)
+        one = dataclasses.replace(one, run_name=name)
+        run_folder(one, name, validate(one))  # refuse now, before any seed trains
+        jobs.append((one, list(argv or [])))
+    if args.backend == "ray":
+        from evaluate.distributed import ray_map
+
+        return list(ray_map(_train_seed, jobs, args.ray_address or None))
+    return [_train_seed(job) for job in jobs]

@@ -154,6 +154,8 @@ def test_an_existing_run_is_never_overwritten_without_overwrite(smoke_runs, tmp_
         ["--env-kwargs", '{"bogus": 1}'],
         ["--hyperparams", '{"bogus": 1}'],
         ["--overwrite", "true", "--resume", "true", "--run-name", "x"],
+        ["--seeds", "1", "1"],
+        ["--backend", "ray"],
     ],
 )
 def test_bad_arguments_write_nothing(bad, tmp_path, capsys):
@@ -201,3 +203,27 @@ def test_ctrl_c_saves_a_checkpoint_that_resume_continues(tmp_path):
     meta = _strict((root / "r" / "metadata.json").read_text())
     assert meta["resumed_at"] > 0 and meta["num_timesteps"] >= 4096
     assert json.loads((root / "r" / "normalization.json").read_text())["count"] > stopped
+
+
+def test_seeds_train_one_run_per_seed_each_the_run_of_that_seed(smoke_runs, tmp_path):
+    root = tmp_path / "sweep"
+    assert main([*SMOKE, "--output-dir", str(root), "--run-name", "sw", "--seeds", "3", "5"]) == 0
+    assert sorted(p.name for p in root.iterdir()) == ["sw__s3", "sw__s5"]
+    np.testing.assert_array_equal(
+        first_action(root / "sw__s3")[0], first_action(smoke_runs / "a")[0]
+    )
+    assert json.loads((root / "sw__s5" / "metadata.json").read_text())["seed"] == 5
+    # a sweep whose folders exist is refused before any seed trains
+    assert main([*SMOKE, "--output-dir", str(root), "--run-name", "sw", "--seeds", "7", "5"]) == 2
+    assert not (root / "sw__s7").exists()
+
+
+def test_seeds_on_ray_give_the_local_runs(smoke_runs, tmp_path):
+    """--backend ray (a local Ray on the loopback): the seed's run is the local one."""
+    pytest.importorskip("ray")
+    root = tmp_path / "ray"
+    args = [*SMOKE, "--output-dir", str(root), "--run-name", "r", "--seeds", "3"]
+    assert main([*args, "--backend", "ray"]) == 0
+    np.testing.assert_array_equal(
+        first_action(root / "r__s3")[0], first_action(smoke_runs / "a")[0]
+    )
