@@ -131,6 +131,23 @@ def affine_weights(y, members, count, target, lam, mat, rhs):  # pragma: no cove
     return True
 
 
+@_jit_inline
+def _gram(a, v, gram, p):  # pragma: no cover - compiled
+    """gram ← aᵀ a and p ← aᵀ v for a (m, n), v (m,)."""
+    m, n = a.shape
+    for i in range(n):
+        s = 0.0
+        for t in range(m):
+            s += a[t, i] * v[t]
+        p[i] = s
+        for j in range(i, n):
+            s = 0.0
+            for t in range(m):
+                s += a[t, i] * a[t, j]
+            gram[i, j] = s
+            gram[j, i] = s
+
+
 @_jit
 def project_on_simplex(y, target, lam, work_lam, members, mat, rhs):  # pragma: no cover
     """The point of conv(y rows) nearest to target: weights into lam, returns the distance.
@@ -144,17 +161,7 @@ def project_on_simplex(y, target, lam, work_lam, members, mat, rhs):  # pragma: 
     nv, m = y.shape
     gram = np.empty((nv, nv))
     p = np.empty(nv)
-    for i in range(nv):
-        s = 0.0
-        for t in range(m):
-            s += y[i, t] * target[t]
-        p[i] = s
-        for j in range(i, nv):
-            s = 0.0
-            for t in range(m):
-                s += y[i, t] * y[j, t]
-            gram[i, j] = s
-            gram[j, i] = s
+    _gram(y.T, target, gram, p)
     best = math.inf
     for mask in range(1, 1 << nv):
         count = 0
@@ -410,20 +417,11 @@ def box_least_squares(gain, offset, target, u_out, mat, rhs):  # pragma: no cove
     gram = np.empty((d, d))
     g = np.empty(d)
     c0 = 0.0
+    residual = np.empty(m)
     for t in range(m):
-        r = offset[t] - target[t]
-        c0 += r * r
-    for i in range(d):
-        s = 0.0
-        for t in range(m):
-            s += gain[t, i] * (offset[t] - target[t])
-        g[i] = s
-        for j in range(i, d):
-            s = 0.0
-            for t in range(m):
-                s += gain[t, i] * gain[t, j]
-            gram[i, j] = s
-            gram[j, i] = s
+        residual[t] = offset[t] - target[t]
+        c0 += residual[t] * residual[t]
+    _gram(gain, residual, gram, g)
     state = np.zeros(d, dtype=np.int64)
     cand = np.empty(d)
     grad = np.empty(d)
@@ -480,6 +478,16 @@ def box_least_squares(gain, offset, target, u_out, mat, rhs):  # pragma: no cove
             for i in range(d):
                 u_out[i] = cand[i]
     return best
+
+
+@_jit_inline
+def _combine(lam, verts, n_div, u):  # pragma: no cover - compiled
+    """u ← the input at barycentric weights lam of the simplex's vertices (grid indices)."""
+    for i in range(verts.shape[1]):
+        s = 0.0
+        for j in range(verts.shape[0]):
+            s += lam[j] * verts[j, i]
+        u[i] = s / n_div
 
 
 @_jit
@@ -547,11 +555,7 @@ def search(ctx, u_start, target, n_div, limits, u_out, diag):  # pragma: no cove
                     low = min(low, lam[j])
                 if low >= -TOL:
                     reachable = True
-                    for i in range(d):
-                        s = 0.0
-                        for j in range(nv):
-                            s += lam[j] * verts[j, i]
-                        best_u[i] = s / n_div
+                    _combine(lam, verts, n_div, best_u)
                     best_dist = 0.0
                     break
             if reads >= max_reads:
@@ -581,11 +585,7 @@ def search(ctx, u_start, target, n_div, limits, u_out, diag):  # pragma: no cove
             members[j] = j
         if dist < best_dist:
             best_dist = dist
-            for i in range(d):
-                s = 0.0
-                for j in range(nv):
-                    s += plam[j] * verts[j, i]
-                best_u[i] = s / n_div
+            _combine(plam, verts, n_div, best_u)
         if capped:
             break
         _affine_model(y, verts, perm, n_div, gain, offset)
