@@ -2,15 +2,15 @@
 
 Run: ``.venv/bin/python benchmarks/time_to_skill.py [--seeds 0 1 2] [--budget-min 10]``.
 For each seed, PPO with the project's defaults (``train/hyperparams.py``, 16 envs of
-``quad_env/Flip-v1`` on the full plant, the native batched VecEnv, observations and rewards
-normalised as ``python -m train`` does) trains from scratch; every ``--eval-every``
-environment steps the policy so far is saved as a run folder and flown on evaluate's
-``paper-flip`` scenario (``--episodes`` seeds, evaluate's own success: flip completed, level
-and at altitude at the end), with the clock stopped. The seed's time to skill is the training
-wall time at the first evaluation at ≥ 95 %; the median over seeds is printed, with where the
-time went (collecting rollouts, i.e. stepping the envs and the policy's forward passes,
-against the PPO updates). A seed that does not get there within ``--budget-min`` minutes of
-training is reported as not reached.
+``quad_env/Flip-v1``, or ``--env-id``, on the full plant, the native batched VecEnv,
+observations and rewards normalised as ``python -m train`` does) trains from scratch; every
+``--eval-every`` environment steps the policy so far is saved as a run folder and flown on
+evaluate's ``paper-flip`` scenario (``--episodes`` seeds, evaluate's own success: flip
+completed, level and at altitude at the end), with the clock stopped. The seed's time to
+skill is the training wall time at the first evaluation at ≥ 95 %; the median over seeds is
+printed, with where the time went (collecting rollouts, i.e. stepping the envs and the
+policy's forward passes, against the PPO updates). A seed that does not get there within
+``--budget-min`` minutes of training is reported as not reached.
 
 The reference point: the C++ Learning-to-Fly trains a hover policy in 18 s; our goal for the
 flip is 5 min on 2 cores.
@@ -94,7 +94,7 @@ def one_seed(seed: int, args: argparse.Namespace) -> dict[str, float | None]:
     torch.set_num_threads(1)
     hyper = dict(HYPERPARAMS[ENV_ID]["ppo"])
     venv = VecNormalize(
-        VecMonitor(QuadVecEnv(ENV_ID, args.n_envs, seed=seed, plant="full")),
+        VecMonitor(QuadVecEnv(args.env_id, args.n_envs, seed=seed, plant="full")),
         gamma=hyper["gamma"],
     )
     model = PPO("MlpPolicy", venv, seed=seed, verbose=0, device="cpu", **hyper)
@@ -129,6 +129,9 @@ def one_seed(seed: int, args: argparse.Namespace) -> dict[str, float | None]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument(
+        "--env-id", default=ENV_ID, help="task to train on (the check is always paper-flip)"
+    )
     parser.add_argument("--n-envs", type=int, default=16)
     parser.add_argument("--eval-every", type=int, default=200_000, help="environment steps")
     parser.add_argument("--episodes", type=int, default=20, help="paper-flip episodes per check")
