@@ -40,6 +40,9 @@ from train.vec_env import QuadVecEnv
 
 ENV_ID = "quad_env/Flip-v1"
 TARGET = 0.95
+#: Training episodes end once the attitude error exceeds 90° (as for the shipped policy):
+#: without it, seed 0 had not learned the flip after 7.25 M steps (10 min); with it, 4 M.
+TRAIN_KWARGS = {"max_attitude_error": 1.5708}
 
 
 def success_rate(model: PPO, venv: VecNormalize, folder: Path, episodes: int) -> float:
@@ -94,7 +97,9 @@ def one_seed(seed: int, args: argparse.Namespace) -> dict[str, float | None]:
     torch.set_num_threads(1)
     hyper = dict(HYPERPARAMS[ENV_ID]["ppo"])
     venv = VecNormalize(
-        VecMonitor(QuadVecEnv(args.env_id, args.n_envs, seed=seed, plant="full")),
+        VecMonitor(
+            QuadVecEnv(args.env_id, args.n_envs, seed=seed, plant="full", **args.env_kwargs)
+        ),
         gamma=hyper["gamma"],
     )
     model = PPO("MlpPolicy", venv, seed=seed, verbose=0, device="cpu", **hyper)
@@ -131,6 +136,12 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument(
         "--env-id", default=ENV_ID, help="task to train on (the check is always paper-flip)"
+    )
+    parser.add_argument(
+        "--env-kwargs",
+        type=json.loads,
+        default=dict(TRAIN_KWARGS),
+        help=f"JSON of training env arguments (default {json.dumps(TRAIN_KWARGS)})",
     )
     parser.add_argument("--n-envs", type=int, default=16)
     parser.add_argument("--eval-every", type=int, default=200_000, help="environment steps")
