@@ -273,33 +273,47 @@ def save_normalization(norm: Any, path: Path) -> None:
     os.replace(tmp, path)
 
 
-def load_normalization(path: Path) -> tuple[np.ndarray, np.ndarray, float]:
-    """(mean, std, clip) of the observations from :func:`save_normalization`'s file."""
+def read_normalization(path: Path) -> dict[str, Any]:
+    """:func:`save_normalization`'s file, checked: finite statistics of the right shapes."""
 
     def finite(value: Any, shape: tuple[int, ...]) -> np.ndarray:
         arr = np.asarray(value, dtype=float)
         if arr.shape != shape or not np.all(np.isfinite(arr)):
-            raise ValueError(f"{path}: malformed normalisation statistics")
+            raise ValueError(f"malformed entry of shape {arr.shape}")
         return arr
 
     try:
         norm = json.loads(path.read_text())
-        if not norm["norm_obs"]:
-            return np.zeros(OBS_DIM), np.ones(OBS_DIM), np.inf
-        mean = finite(norm["mean"], (OBS_DIM,))
-        var = finite(norm["var"], (OBS_DIM,))
-        eps = float(finite(norm["epsilon"], ()))
-        clip = float(finite(norm["clip_obs"], ()))
+        for key, shape in (("mean", (OBS_DIM,)), ("var", (OBS_DIM,)), ("count", ())):
+            norm[key] = finite(norm[key], shape)
+        for key in ("epsilon", "clip_obs", "count", "ret_mean", "ret_var", "ret_count"):
+            if key in norm:
+                norm[key] = float(finite(norm[key], ()))
+        norm["norm_obs"] = bool(norm["norm_obs"])
     except (OSError, KeyError, TypeError, ValueError) as exc:
         raise ValueError(f"{path}: unreadable normalisation statistics ({exc})") from exc
-    if np.any(var < 0) or eps < 0 or clip <= 0:
+    if np.any(norm["var"] < 0) or norm["epsilon"] < 0 or norm["clip_obs"] <= 0:
         raise ValueError(f"{path}: malformed normalisation statistics")
-    return mean, np.sqrt(var + eps), clip
+    return norm
+
+
+def load_normalization(path: Path) -> tuple[np.ndarray, np.ndarray, float]:
+    """(mean, std, clip) of the observations from :func:`save_normalization`'s file."""
+    norm = read_normalization(path)
+    if not norm["norm_obs"]:
+        return np.zeros(OBS_DIM), np.ones(OBS_DIM), np.inf
+    return norm["mean"], np.sqrt(norm["var"] + norm["epsilon"]), norm["clip_obs"]
+
+
+def load_pickled_vecnormalize(path: Path) -> Any:
+    """SB3's pickled VecNormalize: unpickling runs what the file holds, so only for a file
+    the user vouched for (``trust_pickle``, ``--trust-pickle``)."""
+    with open(path, "rb") as fh:
+        return pickle.load(fh)
 
 
 def _pickled_normalization(path: Path) -> tuple[np.ndarray, np.ndarray, float]:
-    with open(path, "rb") as fh:
-        norm = pickle.load(fh)  # only with trust_pickle (see the module docstring)
+    norm = load_pickled_vecnormalize(path)
     if not norm.norm_obs:
         return np.zeros(OBS_DIM), np.ones(OBS_DIM), np.inf
     return norm.obs_rms.mean, np.sqrt(norm.obs_rms.var + norm.epsilon), norm.clip_obs

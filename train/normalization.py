@@ -10,11 +10,15 @@ it refuses to overwrite one, and leaves the pickle where it is (``--remove-pickl
 from __future__ import annotations
 
 import argparse
-import pickle
 import sys
 from pathlib import Path
 
-from controllers.sb3 import NORMALIZATION_FILE, PICKLE_FILE, save_normalization
+from controllers.sb3 import (
+    NORMALIZATION_FILE,
+    PICKLE_FILE,
+    load_pickled_vecnormalize,
+    save_normalization,
+)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -37,9 +41,7 @@ def main(argv: list[str] | None = None) -> int:
             f"reading {source} unpickles it, which can run any code it holds: pass "
             "--trust-pickle if you made or trust this file"
         )
-    with open(source, "rb") as fh:
-        norm = pickle.load(fh)  # the user vouched for it (--trust-pickle)
-    save_normalization(norm, target)
+    save_normalization(load_pickled_vecnormalize(source), target)  # vouched: --trust-pickle
     if args.remove_pickle:
         source.unlink()
     print(f"wrote {target}")

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from controllers.sb3 import NORMALIZATION_FILE, save_normalization
+from controllers.sb3 import NORMALIZATION_FILE, read_normalization, save_normalization
 from train.config import Args
 from train.hyperparams import HYPERPARAMS
 
@@ -204,14 +204,14 @@ def _config(args: Args, hyper: dict[str, Any]) -> dict[str, Any]:
 
 def restore_normalization(venv: Any, path: Path) -> None:
     """A VecNormalize's running statistics from :func:`save_normalization`'s file."""
-    norm = json.loads(path.read_text())
-    venv.obs_rms.mean = np.asarray(norm["mean"], dtype=float)
-    venv.obs_rms.var = np.asarray(norm["var"], dtype=float)
-    venv.obs_rms.count = float(norm["count"])
+    norm = read_normalization(path)
+    venv.obs_rms.mean, venv.obs_rms.var, venv.obs_rms.count = (
+        norm["mean"], norm["var"], norm["count"],
+    )  # fmt: skip
     if "ret_mean" in norm:
-        venv.ret_rms.mean = np.asarray(norm["ret_mean"], dtype=float)
-        venv.ret_rms.var = np.asarray(norm["ret_var"], dtype=float)
-        venv.ret_rms.count = float(norm["ret_count"])
+        venv.ret_rms.mean, venv.ret_rms.var, venv.ret_rms.count = (
+            np.float64(norm["ret_mean"]), np.float64(norm["ret_var"]), norm["ret_count"],
+        )  # fmt: skip
 
 
 def _callbacks(folder: Path, args: Args, venv: Any, eval_env: Any) -> tuple[Any, Any]:
