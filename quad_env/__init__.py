@@ -1,7 +1,7 @@
 """Quadrotor attitude-control Gymnasium environments: the plant of the paper, eq. (1)-(2).
 
-``import quad_env`` registers ``quad_env/AttitudeTracking-v1``, ``quad_env/Flip-v1`` and
-``quad_env/Hover-v1`` (single envs through ``gym.make``, batched ones through
+``import quad_env`` registers ``quad_env/AttitudeTracking-v1``, ``quad_env/Flip-v1``,
+``quad_env/Hover-v1`` and ``quad_env/TaskMix-v1`` (single envs through ``gym.make``, batched ones through
 ``gym.make_vec(..., vectorization_mode="vector_entry_point")``).
 """
 
@@ -20,6 +20,7 @@ from quad_env.env import QuadrotorEnv  # noqa: E402
 from quad_env.envs.attitude_tracking import AttitudeTrackingEnv  # noqa: E402
 from quad_env.envs.flip import FlipEnv  # noqa: E402
 from quad_env.envs.hover import HoverEnv  # noqa: E402
+from quad_env.envs.mix import TaskMixEnv  # noqa: E402
 from quad_env.observation import LAYOUT_VERSION, OBS, OBS_DIM, REF_DIM, REF_LAYOUT  # noqa: E402
 from quad_env.params import TS, QuadrotorParams  # noqa: E402
 from quad_env.plant import PLANTS, PlantConfig  # noqa: E402
@@ -36,6 +37,7 @@ ENV_IDS: dict[str, tuple[type[QuadrotorEnv], int]] = {
     "quad_env/AttitudeTracking-v1": (AttitudeTrackingEnv, 1000),
     "quad_env/Flip-v1": (FlipEnv, 300),
     "quad_env/Hover-v1": (HoverEnv, 300),
+    "quad_env/TaskMix-v1": (TaskMixEnv, 350),
 }
 
 
@@ -78,6 +80,7 @@ __all__ = [
     "QuadrotorVectorEnv",
     "RewardWeights",
     "SensorModel",
+    "TaskMixEnv",
     "VectorEntryPoint",
     "VehicleRandomization",
     "WindModel",

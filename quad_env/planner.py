@@ -28,6 +28,7 @@ between durations. ``python -m quad_env.plan --help`` plans from the command lin
 
 from __future__ import annotations
 
+import collections
 import functools
 import hashlib
 import json
@@ -160,33 +161,56 @@ class FlipPlan:
 def simulate(commands: np.ndarray, params: QuadrotorParams, plant: str) -> dict[str, np.ndarray]:
     """The nominal plant from hover at rest under ``commands`` (N, 4) held for a control
     period each: states and the acting rotor speeds at every RK4 step."""
+    return simulate_many([commands], params, plant)[0]
+
+
+def simulate_many(
+    commands: list[np.ndarray], params: QuadrotorParams, plant: str
+) -> list[dict[str, np.ndarray]]:
+    """:func:`simulate` of several command sequences at once, stepped as one batch (the same
+    arithmetic per sequence; a shorter one holds its last command past its end, unused)."""
     motor = plant == "full"
     h = TS / RESIMULATION_SUBSTEPS
-    state = dynamics.hover_state(params, 0.0)
-    states, acting, derivs = [state], [], []
-    for cmd in commands:
+    lengths = [c.shape[0] for c in commands]
+    longest = max(lengths)
+    padded = np.stack(
+        [np.concatenate([c, np.repeat(c[-1:], longest - c.shape[0], axis=0)]) for c in commands],
+        axis=1,
+    )  # (N_max, B, 4)
+
+    def acting(now: np.ndarray, omega_cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Rotor speeds acting (normalised) and the state derivative at ``now``."""
+        if not motor:
+            now[..., 13:17] = omega_cmd
+        return now[..., 13:17] / params.omega_max, dynamics.derivative(
+            now, omega_cmd, params, motor
+        )
+
+    state = np.tile(dynamics.hover_state(params, 0.0), (len(commands), 1))
+    states, rotors, derivs = [state], [], []
+    for cmd in padded:
         omega_cmd = cmd * params.omega_max
         for _ in range(RESIMULATION_SUBSTEPS):
-            now = state.copy()
-            if not motor:
-                now[13:17] = omega_cmd
-            acting.append(now[13:17] / params.omega_max)
-            derivs.append(dynamics.derivative(now, omega_cmd, params, motor))
+            rotor, deriv = acting(state.copy(), omega_cmd)
+            rotors.append(rotor)
+            derivs.append(deriv)
             state = dynamics.rk4_step(state, omega_cmd, h, params, motor)
             states.append(state)
-    # the last sample keeps the last period's command (after T the controller takes over)
-    last = state.copy()
-    if not motor:
-        last[13:17] = commands[-1] * params.omega_max
-    acting.append(last[13:17] / params.omega_max)
-    derivs.append(dynamics.derivative(last, commands[-1] * params.omega_max, params, motor))
-    t = np.arange(len(states)) * h
-    return {
-        "t": t,
-        "state": np.array(states),
-        "rotor": np.array(acting),
-        "deriv": np.array(derivs),
-    }
+    all_states, all_rotors, all_derivs = np.array(states), np.array(rotors), np.array(derivs)
+    out = []
+    for b, c in enumerate(commands):
+        end = c.shape[0] * RESIMULATION_SUBSTEPS
+        # the last sample keeps the last period's command (after T the controller takes over)
+        rotor, deriv = acting(all_states[end, b].copy(), c[-1] * params.omega_max)
+        out.append(
+            {
+                "t": np.arange(end + 1) * h,
+                "state": all_states[: end + 1, b],
+                "rotor": np.concatenate([all_rotors[:end, b], rotor[None]]),
+                "deriv": np.concatenate([all_derivs[:end, b], deriv[None]]),
+            }
+        )
+    return out
 
 
 def _tabulate(
@@ -198,8 +222,11 @@ def _tabulate(
     objective: str,
     margin: float,
     solve_time: float,
+    sim: dict[str, np.ndarray] | None = None,
 ) -> FlipPlan:
-    sim = simulate(commands, params, plant)
+    """The plan of ``commands``, re-simulated (or from ``sim``, their :func:`simulate`)."""
+    if sim is None:
+        sim = simulate(commands, params, plant)
     s, rotor, d = sim["state"], sim["rotor"], sim["deriv"]
     n = axis_unit(axis)
     q = s[:, 6:10]
@@ -387,10 +414,32 @@ def shortest_duration(
     return _shortest(angle, int(n_flips), params or QuadrotorParams(), plant)
 
 
-@functools.lru_cache(maxsize=512)
+#: The plans of this process, newest last, at most :data:`PLANS_KEPT` (a bank is planned once).
+_PLANS: collections.OrderedDict[tuple, FlipPlan] = collections.OrderedDict()
+PLANS_KEPT = 1024
+
+
+def clear_plans() -> None:
+    """Forget the plans of this process (the disk cache stays)."""
+    _PLANS.clear()
+
+
+def _remember(key: tuple, plan: FlipPlan) -> FlipPlan:
+    _PLANS[key] = plan
+    _PLANS.move_to_end(key)
+    while len(_PLANS) > PLANS_KEPT:
+        _PLANS.popitem(last=False)
+    return plan
+
+
 def _plan(
     steps: int, axis: float, n_flips: int, params: QuadrotorParams, plant: str, objective: str
 ) -> FlipPlan:
+    key = (steps, axis, n_flips, params, plant, objective)
+    plan = _PLANS.get(key)
+    if plan is not None:
+        _PLANS.move_to_end(key)
+        return plan
     if objective == "time":
         steps = round(_shortest(axis, n_flips, params, plant) / TS)
         objective = OBJECTIVE
@@ -400,10 +449,39 @@ def _plan(
         )
         plan = _tabulate(commands, params, plant, axis, n_flips, objective, margin, solve_time)
         if _ends_well(plan):
-            return plan
+            return _remember(key, plan)
     raise InfeasiblePlan(
         f"the {steps * TS:g} s plan does not end at rest when re-simulated: {plan.end_error}"
     )
+
+
+def _plan_many(
+    all_steps: list[int],
+    axis: float,
+    n_flips: int,
+    params: QuadrotorParams,
+    plant: str,
+    objective: str,
+    progress: bool,
+) -> None:
+    """Plans of several durations not yet in this process, their commands re-simulated as
+    one batch (:func:`simulate_many`); a plan that fails the check is left to :func:`_plan`."""
+    from tqdm.auto import tqdm
+
+    todo = [s for s in all_steps if (s, axis, n_flips, params, plant, objective) not in _PLANS]
+    if len(todo) < 2 or objective == "time":
+        return
+    solved = [
+        _solve_commands(s, axis, n_flips, params, plant, objective, MARGIN)
+        for s in tqdm(todo, desc="planning flips", unit="plan", disable=not progress, leave=False)
+    ]
+    sims = simulate_many([c for c, _, _ in solved], params, plant)
+    for steps, (commands, margin, solve_time), sim in zip(todo, solved, sims, strict=True):
+        plan = _tabulate(
+            commands, params, plant, axis, n_flips, objective, margin, solve_time, sim
+        )
+        if _ends_well(plan):
+            _remember((steps, axis, n_flips, params, plant, objective), plan)
 
 
 def plan_flip(
@@ -453,13 +531,27 @@ def plan_bank(
     from tqdm.auto import tqdm
 
     wanted = [round(float(d), 6) for d in durations]
+    angle = _check(axis, n_flips, plant, objective)
+    vehicle = params or QuadrotorParams()
+    if objective != "time":
+        shortest = _shortest(angle, int(n_flips), vehicle, plant)
+        grid = [
+            round(d / TS)
+            for d in wanted
+            if np.isfinite(d) and d >= shortest - 1e-9 and abs(round(d / TS) * TS - d) <= 1e-9
+        ]
+        _plan_many(grid, angle, int(n_flips), vehicle, plant, objective, progress)
     out = {}
     for d in tqdm(wanted, desc="planning flips", unit="plan", disable=not progress, leave=False):
         out[d] = plan_flip(d, axis, n_flips, params, plant, objective)
     return out
 
 
-def grid_durations(low: float, high: float) -> np.ndarray:
-    """The whole numbers of control periods in [low, high], s."""
+def grid_durations(low: float, high: float, step: float = TS) -> np.ndarray:
+    """Durations from ``low`` to ``high`` (whole numbers of control periods), ``step`` s apart
+    (a whole number of periods), s."""
+    every = round(step / TS)
+    if every < 1 or abs(every * TS - step) > 1e-9:
+        raise ValueError(f"a duration step is a whole number of {TS} s periods, got {step!r}")
     first, last = int(np.ceil(low / TS - 1e-9)), int(np.floor(high / TS + 1e-9))
-    return np.arange(first, last + 1) * TS
+    return np.arange(first, last + 1, every) * TS

@@ -12,7 +12,7 @@ import numpy as np
 
 from quad_env.observation import REF_DIM, REF_LAYOUT
 from quad_env.params import QuadrotorParams
-from quad_env.rotations import rpy_to_quat
+from quad_env.rotations import quat_exp, quat_mul, rpy_to_quat
 
 #: Altitude of the paper's tests, m.
 PAPER_ALTITUDE = 2.5
@@ -80,14 +80,15 @@ def rpy_rates_to_body(rpy: np.ndarray, drpy: np.ndarray, ddrpy: np.ndarray):
 def tracking_reference(
     t: np.ndarray,
     params: QuadrotorParams,
-    amplitude: float = 0.5,
-    phases: tuple[float, float, float] = (1.0, 2.0, 3.0),
-    frequency: float = 1.0,
+    amplitude: float | np.ndarray = 0.5,
+    phases: tuple[float, float, float] | np.ndarray = (1.0, 2.0, 3.0),
+    frequency: float | np.ndarray = 1.0,
     altitude: float = PAPER_ALTITUDE,
 ) -> np.ndarray:
     """Paper test 1: roll, pitch, yaw ``y_di = A sin(w t − i)``, i = 1, 2, 3; altitude held.
 
-    ``t`` (n,) in s, ``frequency`` w in rad/s; returns (n, REF_DIM).
+    ``t`` (n,) in s, ``frequency`` w in rad/s; returns (n, REF_DIM). Per-sample sines: an
+    amplitude and phases (n, 3) (roll, pitch, yaw) and a frequency (n, 1).
     """
     t = np.asarray(t, dtype=float)[:, None]
     arg = frequency * t - np.asarray(phases)
@@ -185,3 +186,26 @@ def hover_reference(
     q[:, 3] = np.sin(half)
     zeros = np.zeros((n, 3))
     return pack_reference(q, zeros, zeros, params, altitude)
+
+
+def reorientation_reference(
+    t: np.ndarray,
+    params: QuadrotorParams,
+    target: np.ndarray,
+    rotvec: np.ndarray,
+    duration: np.ndarray | float,
+    altitude: np.ndarray | float = PAPER_ALTITUDE,
+) -> np.ndarray:
+    """From ``target ⊗ exp(rotvec)`` to ``target`` along the minimum-jerk rotation of
+    :func:`smooth_turn` in ``duration`` s from t = 0, altitude held.
+
+    ``q_r(t) = target ⊗ exp((1 − s(t/T)) r)``: a turn about the fixed body axis r/‖r‖, so
+    ``Ω_r = −(s'/T) r`` and ``Ω̇_r = −(s''/T²) r``. ``target`` (n, 4), ``rotvec`` r (n, 3)
+    in the target's body frame, ``duration`` and ``altitude`` numbers or (n,).
+    """
+    t = np.asarray(t, dtype=float)
+    n = t.shape[0]
+    duration = np.broadcast_to(np.asarray(duration, dtype=float), (n,))[:, None]
+    s, ds, dds = smooth_turn(t[:, None] / duration)
+    q = quat_mul(target, quat_exp((1.0 - s) * rotvec))
+    return pack_reference(q, -ds / duration * rotvec, -dds / duration**2 * rotvec, params, altitude)

@@ -62,6 +62,25 @@ def check_number(
     return x
 
 
+def check_range(
+    name: str, value: Any, low: float = -math.inf, high: float = math.inf, *, unit: str = ""
+) -> tuple[float, float]:
+    """A number or a ``(low, high)`` pair as a checked range (a number x gives (x, x)).
+
+    Each end must lie in [low, high] and the pair be ordered; anything else raises one
+    ``ValueError`` that names the argument.
+    """
+    if isinstance(value, (tuple, list)):
+        if len(value) != 2:
+            raise ValueError(f"{name} as a range must be (low, high), got {value!r}")
+        a, b = (check_number(name, v, low, high, unit=unit) for v in value)
+        if a > b:
+            raise ValueError(f"{name} range needs low <= high, got {value!r}")
+        return a, b
+    x = check_number(name, value, low, high, unit=unit)
+    return x, x
+
+
 C = TypeVar("C")
 
 

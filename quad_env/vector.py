@@ -107,6 +107,7 @@ class QuadrotorVectorEnv(VectorEnv):
         self._refs = np.zeros((n, REF_DIM))
         self._shared_table: np.ndarray | None = None
         self._shared_row = np.zeros(0)
+        self._tables: np.ndarray | None = None  # (n, steps, REF_DIM) once rows differ
         self._autoreset = np.zeros(n, dtype=np.bool_)
         self._started = False
         self._user_attrs: dict[str, list[Any]] = {}
@@ -190,33 +191,47 @@ class QuadrotorVectorEnv(VectorEnv):
 
     # -- references -------------------------------------------------------------------------
     def _update_sharing(self, idx: np.ndarray) -> None:
-        """Keep one reference table for all sub-envs while their task parameters agree.
+        """Keep one reference table for all sub-envs while their task parameters agree, and
+        one per sub-env once they differ.
 
         ``idx`` are the sub-envs whose parameters just changed: while a table is shared only
-        they need comparing with it.
+        they need comparing with it, and only their own tables need computing.
         """
         tp = self._task_params
         if self._shared_table is not None:
             if tp.shape[1] == 0 or bool(np.all(tp[idx] == self._shared_row)):
                 return
             self._shared_table = None
+            idx = np.arange(self.num_envs)  # every sub-env needs its own table now
+        elif tp.shape[1] == 0 or bool(np.all(tp == tp[:1])):
+            steps = self._table_steps()
+            self._shared_row = tp[0].copy()
+            self._shared_table = self.task.reference(
+                np.arange(steps) * TS, np.repeat(tp[:1], steps, axis=0), self.config.params
+            )
             return
-        if not (tp.shape[1] == 0 or bool(np.all(tp == tp[:1]))):
-            return
+        steps = self._table_steps()
+        if self._tables is None or self._tables.shape[1] != steps:
+            self._tables = np.zeros((self.num_envs, steps, REF_DIM))
+        t = np.tile(np.arange(steps) * TS, idx.size)
+        table = self.task.reference(t, np.repeat(tp[idx], steps, axis=0), self.config.params)
+        self._tables[idx] = table.reshape(idx.size, steps, REF_DIM)
+
+    def _table_steps(self) -> int:
+        """Steps of reference tabulated per episode: the horizon or the time limit, + 2."""
         steps = round(self.single_env.horizon / TS) + 2
         if self.max_episode_steps is not None:
             steps = max(steps, self.max_episode_steps + 2)
-        t = np.arange(steps) * TS
-        self._shared_row = tp[0].copy()
-        self._shared_table = self.task.reference(
-            t, np.repeat(tp[:1], steps, axis=0), self.config.params
-        )
+        return steps
 
     def _references(self, k: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
         """Reference vectors at steps k of the envs idx (all envs when None)."""
         table = self._shared_table
-        if table is not None and int(k.max()) < table.shape[0]:
-            return table[k]
+        if table is not None:
+            if int(k.max()) < table.shape[0]:
+                return table[k]
+        elif self._tables is not None and int(k.max()) < self._tables.shape[1]:
+            return self._tables[np.arange(self.num_envs) if idx is None else idx, k]
         tp = self._task_params if idx is None else self._task_params[idx]
         return self.task.reference(k * TS, tp, self.config.params)
 

@@ -20,10 +20,10 @@ FREE_END = flip_ocp.EndConditions(altitude=False, hover_rotors=False)
 def fresh_cache(tmp_path, monkeypatch):
     """An empty plan cache, on disk and in the process."""
     monkeypatch.setenv("QUAD_CACHE_DIR", str(tmp_path))
-    planner._plan.cache_clear()
+    planner.clear_plans()
     planner._shortest.cache_clear()
     yield tmp_path
-    planner._plan.cache_clear()
+    planner.clear_plans()
     planner._shortest.cache_clear()
 
 
@@ -158,7 +158,7 @@ def test_cache_is_keyed_checked_and_rebuilt_when_corrupt(fresh_cache):
     plan_flip(0.6, "x", 1, P.replace(mass=0.6), plant="ideal")  # another vehicle
     assert len(list((fresh_cache / "plans").glob("flip-*.npz"))) == 3
     files[0].write_bytes(b"not a plan")
-    planner._plan.cache_clear()
+    planner.clear_plans()
     with pytest.warns(UserWarning, match="unusable"):
         again = plan_flip(0.6, "x", 1, plant="ideal")
     np.testing.assert_allclose(again.commands, first.commands, atol=1e-6)
@@ -167,7 +167,7 @@ def test_cache_is_keyed_checked_and_rebuilt_when_corrupt(fresh_cache):
         arrays = dict(f)
     arrays["commands"] = np.full_like(arrays["commands"], 0.5)
     planner.write_npz(files[0], arrays)
-    planner._plan.cache_clear()
+    planner.clear_plans()
     fixed = plan_flip(0.6, "x", 1, plant="ideal")
     np.testing.assert_allclose(fixed.commands, first.commands, atol=1e-6)
 

@@ -22,7 +22,8 @@ class Args:
     """Train a Stable-Baselines3 policy on a quad_env task."""
 
     env_id: str = "quad_env/Flip-v1"
-    """task id (quad_env/AttitudeTracking-v1, quad_env/Flip-v1, quad_env/Hover-v1)"""
+    """task id (quad_env/AttitudeTracking-v1, quad_env/Flip-v1, quad_env/Hover-v1,
+    quad_env/TaskMix-v1)"""
     env_kwargs: str = "{}"
     """JSON of env keyword arguments, e.g. '{"plant": "full", "axis": "random"}'"""
     algo: str = "ppo"

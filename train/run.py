@@ -89,7 +89,8 @@ def evaluate_success(model_dir: Path, args: Args, episodes: int, seed: int) -> d
 
     import controllers
     from controllers.rollout import rollout
-    from quad_env.envs.flip import flip_completed
+    from quad_env.envs.flip import FlipTask, flip_completed
+    from quad_env.envs.mix import MixTask
 
     kwargs = args.env_kwargs_dict()
     if args.max_episode_steps:
@@ -100,11 +101,13 @@ def evaluate_success(model_dir: Path, args: Args, episodes: int, seed: int) -> d
     for tr in rollout(env, ctrl, range(seed, seed + episodes)):
         assert tr.reward is not None and tr.task_params is not None
         returns.append(float(tr.reward.sum()))
-        if args.env_id.endswith("Flip-v1"):
-            axis, n = "xy"[int(tr.task_params[0])], int(tr.task_params[1])
-            successes.append((not tr.failed) and flip_completed(tr.state[:, 6:10], axis, n))
-        else:
-            successes.append(not tr.failed)
+        task, row = env.unwrapped.task, tr.task_params  # type: ignore[attr-defined]
+        if isinstance(task, MixTask):
+            _, task, row = task.split(row)
+        done = not tr.failed
+        if isinstance(task, FlipTask):  # axis in degrees, turns
+            done = done and flip_completed(tr.state[:, 6:10], float(row[0]), int(row[1]))
+        successes.append(done)
     return {
         "mean_return": float(np.mean(returns)),
         "success_rate": float(np.mean(successes)),

@@ -1,4 +1,4 @@
-"""quad_env/AttitudeTracking-v1: the paper's test 1, tracking roll, pitch, yaw 0.5 sin(t − i)."""
+"""quad_env/AttitudeTracking-v1: the paper's test 1, roll, pitch, yaw 0.5 sin(t − i), or random sines."""
 
 from __future__ import annotations
 
@@ -10,31 +10,72 @@ from quad_env.dynamics import hover_state
 from quad_env.env import QuadrotorEnv, env_doc
 from quad_env.params import QuadrotorParams
 from quad_env.references import PAPER_ALTITUDE, tracking_reference
-from quad_env.task import check_number
+from quad_env.task import check_number, check_range
 from quad_env.vector import VectorEntryPoint
 
 
+#: The paper's phases of roll, pitch and yaw: ``y_di = A sin(w t − i)``, i = 1, 2, 3.
+PAPER_PHASES = (1.0, 2.0, 3.0)
+#: Columns of a random tracking episode's task parameters (none when nothing is random).
+TASK_PARAMS = ("amp_roll", "amp_pitch", "amp_yaw", "frequency", "ph_roll", "ph_pitch", "ph_yaw")
+
+
 class TrackingTask:
-    """Attitude references ``y_di = A sin(w t − i)`` (i = 1, 2, 3), altitude held."""
+    """Attitude references ``y_di = A_i sin(w t − φ_i)`` (roll, pitch, yaw), altitude held.
+
+    With numbers and ``phases="paper"`` every episode is the paper's test 1 (φ_i = i, no task
+    parameters). A ``(low, high)`` amplitude or frequency draws it per episode (the amplitude
+    per axis), and ``phases="random"`` draws each φ_i uniform on [0, 2π): random sine
+    references, task parameters (A_roll, A_pitch, A_yaw, w, φ_roll, φ_pitch, φ_yaw).
+    """
 
     option_keys: tuple[str, ...] = ()
-    random = False
 
-    def __init__(self, amplitude: float, frequency: float, altitude: float) -> None:
-        self.amplitude = check_number("amplitude", amplitude, 0, np.pi, unit="rad")
-        self.frequency = check_number("frequency", frequency, 0, 100, unit="rad/s")
+    def __init__(
+        self,
+        amplitude: float | tuple[float, float],
+        frequency: float | tuple[float, float],
+        altitude: float,
+        phases: str = "paper",
+    ) -> None:
+        if phases not in ("paper", "random"):
+            raise ValueError(f"phases must be 'paper' or 'random', got {phases!r}")
+        self.amplitude = check_range("amplitude", amplitude, 0, np.pi, unit="rad")
+        self.frequency = check_range("frequency", frequency, 0, 100, unit="rad/s")
         self.altitude = check_number("altitude", altitude, 0, 50, low_open=True, unit="m")
+        self.phases = phases
+        ranges = (self.amplitude, self.frequency)
+        self.random = phases == "random" or any(lo < hi for lo, hi in ranges)
 
     def sample(
         self, rng: np.random.Generator, n: int, params: QuadrotorParams, options: dict[str, Any]
     ) -> tuple[np.ndarray, np.ndarray]:
-        return np.tile(hover_state(params, self.altitude), (n, 1)), np.zeros((n, 0))
+        states = np.tile(hover_state(params, self.altitude), (n, 1))
+        if not self.random:
+            return states, np.zeros((n, 0))
+        rows = np.empty((n, len(TASK_PARAMS)))
+        rows[:, 0:3] = rng.uniform(*self.amplitude, size=(n, 3))
+        rows[:, 3] = rng.uniform(*self.frequency, size=n)
+        if self.phases == "random":
+            rows[:, 4:7] = rng.uniform(0.0, 2 * np.pi, size=(n, 3))
+        else:
+            rows[:, 4:7] = PAPER_PHASES
+        return states, rows
 
     def reference(
         self, t: np.ndarray, task_params: np.ndarray, params: QuadrotorParams
     ) -> np.ndarray:
+        if task_params.shape[1] == 0:
+            return tracking_reference(
+                t,
+                params,
+                self.amplitude[0],
+                frequency=self.frequency[0],
+                altitude=self.altitude,
+            )
+        tp = task_params
         return tracking_reference(
-            t, params, self.amplitude, frequency=self.frequency, altitude=self.altitude
+            t, params, tp[:, 0:3], tp[:, 4:7], tp[:, 3:4], altitude=self.altitude
         )
 
 
@@ -46,12 +87,13 @@ class AttitudeTrackingEnv(QuadrotorEnv):
     def __init__(
         self,
         *,
-        amplitude: float = 0.5,
-        frequency: float = 1.0,
+        amplitude: float | tuple[float, float] = 0.5,
+        frequency: float | tuple[float, float] = 1.0,
         altitude: float = PAPER_ALTITUDE,
+        phases: str = "paper",
         **kwargs: Any,
     ) -> None:
-        super().__init__(TrackingTask(amplitude, frequency, altitude), **kwargs)
+        super().__init__(TrackingTask(amplitude, frequency, altitude, phases), **kwargs)
 
 
 AttitudeTrackingEnv.__doc__ = env_doc(
@@ -71,9 +113,13 @@ AttitudeTrackingEnv.__doc__ = env_doc(
     arguments="""
     | keyword | default | meaning |
     |---------|---------|---------|
-    | amplitude | 0.5 | A, rad |
-    | frequency | 1.0 | w, rad/s |
+    | amplitude | 0.5 | A, rad (a (low, high) tuple: drawn per episode and axis) |
+    | frequency | 1.0 | w, rad/s (a (low, high) tuple: drawn per episode) |
     | altitude | 2.5 | altitude set point, m |
+    | phases | "paper" | "paper" (φ_i = i) or "random" (each φ_i uniform on [0, 2π) per episode) |
+
+    With a range or random phases the references are random sines (for training a
+    tracker); the defaults are the paper's test 1.
 
     Registered with ``max_episode_steps=1000`` (10 s).
 """,

@@ -20,7 +20,7 @@ from quad_env.references import (
     pack_reference,
 )
 from quad_env.rotations import body_z_axis, quat_to_matrix
-from quad_env.task import check_number
+from quad_env.task import check_number, check_range
 from quad_env.vector import VectorEntryPoint
 
 #: Flip references: the paper's (altitude set point held) or planned (:mod:`quad_env.planner`).
@@ -59,27 +59,16 @@ class FlipTask:
         reference: str = "paper",
         plant: str = "full",
         params: QuadrotorParams | None = None,
+        duration_step: float = TS,
     ) -> None:
         if reference not in REFERENCES:
             raise ValueError(f"reference must be one of {list(REFERENCES)}, got {reference!r}")
+        duration_step = check_number("duration_step", duration_step, TS, 20, unit="s")
         self.kind = reference
         self.plant = plant
         self.axis_choices = sorted(FLIP_AXES) if axis == "random" else [axis]
         self.flip_choices = list(n_flips) if isinstance(n_flips, (tuple, list)) else [n_flips]
-        if isinstance(flip_duration, (tuple, list)):
-            if len(flip_duration) != 2:
-                raise ValueError(
-                    f"flip_duration as a range must be (low, high), got {flip_duration!r}"
-                )
-            low, high = (
-                check_number("flip_duration", d, 0.05, 20, unit="s") for d in flip_duration
-            )
-            if low > high:
-                raise ValueError(f"flip_duration range needs low <= high, got {flip_duration!r}")
-            self.duration_range = (low, high)
-        else:
-            d = check_number("flip_duration", flip_duration, 0.05, 20, unit="s")
-            self.duration_range = (d, d)
+        self.duration_range = check_range("flip_duration", flip_duration, 0.05, 20, unit="s")
         if not self.flip_choices:
             raise ValueError("n_flips needs at least one value")
         for ax in self.axis_choices:
@@ -93,7 +82,10 @@ class FlipTask:
                     f"number of {TS} s periods, got {flip_start!r}"
                 )
             low, high = self.duration_range
-            durations = grid_durations(low, high) if low < high else np.array([low])
+            durations = (
+                grid_durations(low, high, duration_step) if low < high else np.array([low])
+            )
+            self.duration_grid = durations
             if durations.size == 0:
                 raise ValueError(f"no whole number of {TS} s periods in {self.duration_range}")
             for ax in self.axis_choices:
@@ -173,11 +165,11 @@ class FlipTask:
         return np.tile(self._start(params), (n, 1)), rows
 
     def _draw_duration(self, rng: np.random.Generator) -> float:
-        """Uniform on [low, high]; for planned flips, uniform on the whole numbers of control
-        periods in it (the durations planned in advance)."""
+        """Uniform on [low, high]; for planned flips, uniform on the durations planned in
+        advance (every ``duration_step`` from low)."""
         low, high = self.duration_range
         if self.kind == "planned":
-            grid = grid_durations(low, high)
+            grid = self.duration_grid
             return float(grid[int(rng.integers(grid.size))])
         return float(rng.uniform(low, high))
 
@@ -248,6 +240,7 @@ class FlipEnv(QuadrotorEnv):
         flip_start: float = 0.5,
         altitude: float = PAPER_ALTITUDE,
         reference: str = "paper",
+        duration_step: float = TS,
         **kwargs: Any,
     ) -> None:
         task = FlipTask(
@@ -259,6 +252,7 @@ class FlipEnv(QuadrotorEnv):
             reference,
             kwargs.get("plant", "full"),
             coerce_params(kwargs.get("params")),
+            duration_step,
         )
         self.horizon = task.longest + SETTLE_TIME
         super().__init__(task, **kwargs)
@@ -310,6 +304,7 @@ FlipEnv.__doc__ = env_doc(
     | flip_start | 0.5 | t0, s |
     | altitude | 2.5 | altitude set point, m |
     | reference | "paper" | "paper" or "planned" (see Description) |
+    | duration_step | 0.01 | planned flips with a duration range: the durations planned and drawn lie this far apart, s (a whole number of control periods) |
 
     ``reset(options=...)`` accepts ``axis``, ``n_flips``, ``flip_start`` and ``flip_duration``
     for one episode. Registered with ``max_episode_steps=300`` (3 s: 0.5 s hover, 1 s flip,

@@ -9,29 +9,46 @@ import numpy as np
 from quad_env.dynamics import QUAT, RATE, hover_state
 from quad_env.env import QuadrotorEnv, env_doc
 from quad_env.params import QuadrotorParams
-from quad_env.references import PAPER_ALTITUDE, hover_reference
-from quad_env.rotations import quat_exp, quat_mul
-from quad_env.task import check_number
+from quad_env.observation import REF_LAYOUT
+from quad_env.references import PAPER_ALTITUDE, hover_reference, reorientation_reference
+from quad_env.rotations import quat_conj, quat_exp, quat_log, quat_mul
+from quad_env.task import check_number, check_range
 from quad_env.vector import VectorEntryPoint
 
-#: Columns of a hover episode's task parameters: the altitude set point and heading.
-ALTITUDE, YAW = range(2)
+#: Columns of a hover episode's task parameters: the altitude set point and heading, then,
+#: with a ``recovery_time``, the initial tilt as a body rotation vector and its duration.
+ALTITUDE, YAW, TILT_X, TILT_Y, TILT_Z, RECOVERY_TIME = range(6)
 
 
 class HoverTask:
     """Random initial tilt (≤ max_tilt about a random horizontal axis), heading and rates.
 
     The reference is level at the initial heading, so the task is tilt and rate recovery;
-    task parameters per episode: (altitude, yaw).
+    task parameters per episode: (altitude, yaw). With a ``recovery_time`` T (s, or a
+    ``(low, high)`` range drawn per episode) the reference instead starts at the initial
+    attitude and turns it level along the minimum-jerk rotation of duration T (rates and
+    angular accelerations as feed-forward), so the attitude error starts at zero even upside
+    down; the parameters then add the tilt's body rotation vector and T.
     """
 
     option_keys: tuple[str, ...] = ()
     random = True
 
-    def __init__(self, max_tilt: float, max_rate: float, altitude: float) -> None:
+    def __init__(
+        self,
+        max_tilt: float,
+        max_rate: float,
+        altitude: float,
+        recovery_time: float | tuple[float, float] | None = None,
+    ) -> None:
         self.max_tilt = check_number("max_tilt", max_tilt, 0, np.pi, unit="rad")
         self.max_rate = check_number("max_rate", max_rate, 0, 50, unit="rad/s")
         self.altitude = check_number("altitude", altitude, 0, 50, low_open=True, unit="m")
+        self.recovery_time = (
+            None
+            if recovery_time is None
+            else check_range("recovery_time", recovery_time, 0.05, 20, unit="s")
+        )
 
     def sample(
         self, rng: np.random.Generator, n: int, params: QuadrotorParams, options: dict[str, Any]
@@ -45,12 +62,25 @@ class HoverTask:
         tilt_vec = np.stack([np.cos(direction), np.sin(direction), np.zeros(n)], 1) * tilt[:, None]
         states[:, QUAT] = quat_mul(quat_exp(tilt_vec), quat_exp(heading))
         states[:, RATE] = rng.uniform(-self.max_rate, self.max_rate, size=(n, 3))
-        return states, np.stack([np.full(n, self.altitude), yaw], axis=1)
+        rows = np.stack([np.full(n, self.altitude), yaw], axis=1)
+        if self.recovery_time is None:
+            return states, rows
+        level = quat_exp(heading)
+        tilt_body = quat_log(quat_mul(quat_conj(level), states[:, QUAT]))
+        duration = rng.uniform(*self.recovery_time, size=n)
+        return states, np.concatenate([rows, tilt_body, duration[:, None]], axis=1)
 
     def reference(
         self, t: np.ndarray, task_params: np.ndarray, params: QuadrotorParams
     ) -> np.ndarray:
-        return hover_reference(t, params, task_params[:, ALTITUDE], task_params[:, YAW])
+        tp = task_params
+        ref = hover_reference(t, params, tp[:, ALTITUDE], tp[:, YAW])
+        if tp.shape[1] == RECOVERY_TIME + 1:
+            level = ref[:, REF_LAYOUT.slices["q_ref"]]
+            ref = reorientation_reference(
+                t, params, level, tp[:, TILT_X : TILT_Z + 1], tp[:, RECOVERY_TIME], tp[:, ALTITUDE]
+            )
+        return ref
 
 
 class HoverEnv(QuadrotorEnv):
@@ -64,9 +94,10 @@ class HoverEnv(QuadrotorEnv):
         max_tilt: float = np.pi / 6,
         max_rate: float = 1.0,
         altitude: float = PAPER_ALTITUDE,
+        recovery_time: float | tuple[float, float] | None = None,
         **kwargs: Any,
     ) -> None:
-        super().__init__(HoverTask(max_tilt, max_rate, altitude), **kwargs)
+        super().__init__(HoverTask(max_tilt, max_rate, altitude, recovery_time), **kwargs)
 
 
 HoverEnv.__doc__ = env_doc(
@@ -87,8 +118,11 @@ HoverEnv.__doc__ = env_doc(
     | max_tilt | π/6 | largest initial tilt, rad (30°) |
     | max_rate | 1.0 | largest initial magnitude of each Ω_i, rad/s |
     | altitude | 2.5 | altitude set point, m |
+    | recovery_time | None | None: the reference is level from the start; T in s (or a (low, high) tuple, drawn per episode): the reference turns the initial attitude level along the minimum-jerk rotation of duration T |
 
-    Registered with ``max_episode_steps=300`` (3 s).
+    Registered with ``max_episode_steps=300`` (3 s). A ``recovery_time`` makes recovery from
+    any attitude, inverted included, trainable with ``max_attitude_error`` (the error starts
+    at zero instead of at the tilt).
 """,
     history="""
     * v1: reward re-weighted (see Rewards); nominal vs true vehicle (``randomize``);

@@ -1,0 +1,233 @@
+"""quad_env/TaskMix-v1: each episode one task drawn from a weighted mix of tracking, recovery and flips."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from quad_env.env import QuadrotorEnv, env_doc
+from quad_env.envs.attitude_tracking import TrackingTask
+from quad_env.envs.flip import SETTLE_TIME, FlipTask
+from quad_env.envs.hover import HoverTask
+from quad_env.observation import REF_DIM
+from quad_env.params import TS, QuadrotorParams
+from quad_env.planner import shortest_duration
+from quad_env.plant import coerce_params
+from quad_env.references import PAPER_ALTITUDE
+from quad_env.task import Task, check_number
+from quad_env.vector import VectorEntryPoint
+
+#: Start of every flip of the mix, s (as in Flip-v1).
+FLIP_START = 0.5
+#: Longest flip of the mix, s.
+LONGEST_FLIP = 1.5
+
+#: The default mix: task name → probability of an episode (they add up to 1).
+DEFAULT_WEIGHTS: dict[str, float] = {
+    "tracking": 0.15,
+    "paper-tracking": 0.05,
+    "hover": 0.05,
+    "recovery": 0.10,
+    "paper-flip": 0.15,
+    "paper-double-flip": 0.05,
+    "planned-roll": 0.20,
+    "planned-pitch": 0.10,
+    "planned-double-roll": 0.10,
+    "planned-double-pitch": 0.05,
+}
+
+#: What each task of the mix is (the env's page lists it).
+TASK_DOCS: dict[str, str] = {
+    "tracking": "random sines: per axis A ∈ [0, 0.7] rad and φ ∈ [0, 2π), w ∈ [0.5, 2] rad/s",
+    "paper-tracking": "paper test 1: roll, pitch, yaw 0.5 sin(t − i)",
+    "hover": "level hover from up to 60° of tilt and 1 rad/s per axis",
+    "recovery": "from any attitude (inverted included) and up to 3 rad/s per axis, the "
+    "reference turning it level in 0.3–1 s",
+    "paper-flip": "one turn about x or y along the paper's reference in 0.5–1.5 s",
+    "paper-double-flip": "two turns about x or y along the paper's reference in 1–1.5 s",
+    "planned-roll": "one planned roll, from the shortest plan the vehicle allows to 1.5 s",
+    "planned-pitch": "one planned pitch, from the shortest plan to 1.5 s",
+    "planned-double-roll": "two planned rolls, from the shortest plan to 1.5 s",
+    "planned-double-pitch": "two planned pitches, from the shortest plan to 1.5 s",
+}
+
+
+def default_tasks(
+    names: list[str],
+    altitude: float,
+    params: QuadrotorParams,
+    plant: str,
+    duration_step: float = TS,
+) -> dict[str, Task]:
+    """The tasks ``names`` of the default mix for the nominal vehicle ``params``."""
+
+    def planned(axis: str, turns: int) -> FlipTask:
+        low = shortest_duration(axis, turns, params, plant)
+        return FlipTask(
+            axis, turns, FLIP_START, (low, LONGEST_FLIP), altitude, "planned", plant, params,
+            duration_step,
+        )  # fmt: skip
+
+    builders = {
+        "tracking": lambda: TrackingTask((0.0, 0.7), (0.5, 2.0), altitude, "random"),
+        "paper-tracking": lambda: TrackingTask(0.5, 1.0, altitude),
+        "hover": lambda: HoverTask(np.pi / 3, 1.0, altitude),
+        "recovery": lambda: HoverTask(np.pi, 3.0, altitude, recovery_time=(0.3, 1.0)),
+        "paper-flip": lambda: FlipTask(
+            "random", 1, FLIP_START, (0.5, LONGEST_FLIP), altitude, "paper", plant, params
+        ),
+        "paper-double-flip": lambda: FlipTask(
+            "random", 2, FLIP_START, (1.0, LONGEST_FLIP), altitude, "paper", plant, params
+        ),
+        "planned-roll": lambda: planned("x", 1),
+        "planned-pitch": lambda: planned("y", 1),
+        "planned-double-roll": lambda: planned("x", 2),
+        "planned-double-pitch": lambda: planned("y", 2),
+    }
+    return {name: builders[name]() for name in names}
+
+
+def check_weights(weights: Any) -> dict[str, float]:
+    """``weights`` (None: :data:`DEFAULT_WEIGHTS`) as task name → probability, normalised."""
+    if weights is None:
+        return dict(DEFAULT_WEIGHTS)
+    if not isinstance(weights, dict) or not weights:
+        raise ValueError(
+            "weights must be a non-empty dict of task name → weight, e.g. "
+            f"{{'planned-roll': 1.0, 'tracking': 1.0}}; tasks: {list(DEFAULT_WEIGHTS)}"
+        )
+    unknown = sorted(set(weights) - set(DEFAULT_WEIGHTS))
+    if unknown:
+        raise ValueError(f"unknown task(s) {unknown} in weights; tasks: {list(DEFAULT_WEIGHTS)}")
+    checked = {k: check_number(f"weights[{k!r}]", v, 0.0) for k, v in weights.items()}
+    total = sum(checked.values())
+    if total <= 0.0:
+        raise ValueError(f"weights must not all be zero, got {weights!r}")
+    return {k: v / total for k, v in checked.items() if v > 0.0}
+
+
+class MixTask:
+    """Each episode one of several tasks, drawn with the given probabilities.
+
+    Task parameters per episode: the index of the task in :attr:`names`, then that task's
+    own parameters (zero-padded to the widest). ``reset(options={"task": name})`` picks it.
+    """
+
+    option_keys: tuple[str, ...] = ("task",)
+    random = True
+
+    def __init__(
+        self, tasks: dict[str, Task], weights: dict[str, float], params: QuadrotorParams
+    ) -> None:
+        self.names = list(tasks)
+        self.tasks = [tasks[name] for name in self.names]
+        self.probabilities = np.array([weights[name] for name in self.names], dtype=float)
+        self.probabilities /= self.probabilities.sum()
+        probe = np.random.default_rng(0)
+        self.widths = [t.sample(probe, 1, params, {})[1].shape[1] for t in self.tasks]
+        self.width = 1 + max(self.widths)
+
+    def sample(
+        self, rng: np.random.Generator, n: int, params: QuadrotorParams, options: dict[str, Any]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        opts = dict(options)
+        if "task" in opts:
+            name = opts.pop("task")
+            if name not in self.names:
+                raise ValueError(f"options['task'] must be one of {self.names}, got {name!r}")
+            kinds = np.full(n, self.names.index(name))
+        else:
+            kinds = rng.choice(len(self.names), size=n, p=self.probabilities)
+        states, rows = np.empty((n, 17)), np.zeros((n, self.width))
+        for i, k in enumerate(kinds):
+            state, tp = self.tasks[k].sample(rng, 1, params, opts)
+            states[i], rows[i, 0], rows[i, 1 : 1 + tp.shape[1]] = state[0], k, tp[0]
+        return states, rows
+
+    def split(self, row: np.ndarray) -> tuple[str, Task, np.ndarray]:
+        """The task name, the task and its own parameters of one episode's row."""
+        k = int(row[0])
+        return self.names[k], self.tasks[k], np.asarray(row[1 : 1 + self.widths[k]])
+
+    def reference(
+        self, t: np.ndarray, task_params: np.ndarray, params: QuadrotorParams
+    ) -> np.ndarray:
+        out = np.empty((t.shape[0], REF_DIM))
+        kinds = task_params[:, 0].astype(int)
+        for k in np.unique(kinds):
+            rows = np.flatnonzero(kinds == k)
+            own = task_params[rows, 1 : 1 + self.widths[k]]
+            out[rows] = self.tasks[k].reference(t[rows], own, params)
+        return out
+
+
+class TaskMixEnv(QuadrotorEnv):
+    """Each episode one task of a weighted mix: tracking, recovery, paper and planned flips."""
+
+    horizon = FLIP_START + LONGEST_FLIP + SETTLE_TIME
+
+    def __init__(
+        self,
+        *,
+        weights: dict[str, float] | None = None,
+        altitude: float = PAPER_ALTITUDE,
+        duration_step: float = TS,
+        **kwargs: Any,
+    ) -> None:
+        chosen = check_weights(weights)
+        altitude = check_number("altitude", altitude, 0, 50, low_open=True, unit="m")
+        params = coerce_params(kwargs.get("params"))
+        plant = kwargs.get("plant", "full")
+        tasks = default_tasks(list(chosen), altitude, params, plant, duration_step)
+        super().__init__(MixTask(tasks, chosen, params), **kwargs)
+
+    def check_time_limit(self, max_episode_steps: int | None) -> None:
+        end = FLIP_START + LONGEST_FLIP
+        if max_episode_steps is not None and end > max_episode_steps * TS + 1e-9:
+            need = int(np.ceil((end + SETTLE_TIME) / TS))
+            raise ValueError(
+                f"the mix's longest flip ends at {end:g} s, after the episode's time limit of "
+                f"{max_episode_steps * TS:g} s; pass max_episode_steps >= {need}"
+            )
+
+
+_TASK_TABLE = "\n".join(
+    f"    | {name} | {DEFAULT_WEIGHTS[name]:g} | {doc} |" for name, doc in TASK_DOCS.items()
+)
+
+TaskMixEnv.__doc__ = env_doc(
+    TaskMixEnv.__doc__ or "",
+    description=f"""
+    For training one policy on everything the evaluation tests. Each episode draws a task
+    from the mix (``weights``, default below), then that task draws its own episode; the
+    observation and reward are those of every task, so a policy cannot tell the tasks apart
+    but by their references. Flips start at 0.5 s; planned flips are planned for the nominal
+    vehicle ``params`` on the env's plant, once for every duration (cached on disk).
+
+    | task | default weight | what |
+    |------|---------------:|------|
+{_TASK_TABLE}
+""",
+    starting_state="""
+    That of the drawn task: level hover at the set point (tracking, flips), or tilted and
+    spinning (hover, recovery).
+""",
+    arguments="""
+    | keyword | default | meaning |
+    |---------|---------|---------|
+    | weights | None | task name → weight (normalised; None: the default mix; a task left out or at 0 is never drawn) |
+    | altitude | 2.5 | altitude set point, m |
+    | duration_step | 0.01 | planned flips: the durations planned and drawn lie this far apart, s (the first run plans every one for the nominal vehicle, about 1–2 s each, then they are cached) |
+
+    ``reset(options={"task": name})`` flies that task. ``env.unwrapped.task.split(row)``
+    names the task of an episode's task-parameter row. Registered with
+    ``max_episode_steps=350`` (3.5 s: 0.5 s hover, a flip of up to 1.5 s, 1.5 s to settle).
+""",
+    history="""
+    * v1: initial version.
+""",
+)
+
+#: ``vector_entry_point`` of the registration.
+make_vector = VectorEntryPoint(TaskMixEnv)

@@ -1,0 +1,186 @@
+"""The task mix (TaskMix-v1) and its new tasks: random sine tracking and reorientation recovery."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+import quad_env
+from quad_env import OBS, QuadrotorParams
+from quad_env.envs.mix import DEFAULT_WEIGHTS
+from quad_env.planner import simulate, simulate_many
+from quad_env.references import reorientation_reference, tracking_reference
+from quad_env.rotations import geodesic_angle, quat_conj, quat_exp, quat_mul, rpy_to_quat
+
+P = QuadrotorParams()
+#: Cheap mixes for tests: no planning, or three planned durations.
+UNPLANNED = {k: w for k, w in DEFAULT_WEIGHTS.items() if not k.startswith("planned")}
+COARSE = {"duration_step": 0.5}
+
+
+def body_rates(q: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Ω = 2 (q* ⊗ q̇) by central differences."""
+    dq = np.gradient(q, t, axis=0)
+    return 2.0 * quat_mul(quat_conj(q), dq)[:, 1:]
+
+
+@given(
+    amp=st.lists(st.floats(0.0, 0.7), min_size=3, max_size=3),
+    ph=st.lists(st.floats(0.0, 6.28), min_size=3, max_size=3),
+    w=st.floats(0.5, 2.0),
+)
+def test_random_sine_reference_is_the_euler_sines_with_exact_rates(amp, ph, w):
+    t = np.linspace(0.0, 3.0, 3001)
+    n = t.size
+    ref = tracking_reference(
+        t, P, np.tile(amp, (n, 1)), np.tile(ph, (n, 1)), np.full((n, 1), w), altitude=2.0
+    )
+    rpy = np.asarray(amp) * np.sin(w * t[:, None] - np.asarray(ph))
+    assert np.allclose(ref[:, 0:4], rpy_to_quat(rpy), atol=1e-12)
+    omega = ref[:, 4:7]
+    assert np.abs(body_rates(ref[:, 0:4], t) - omega)[2:-2].max() < 1e-4
+    assert np.abs(np.gradient(omega, t, axis=0) - ref[:, 7:10])[2:-2].max() < 1e-4
+
+
+def test_attitude_tracking_defaults_stay_the_papers_test_and_ranges_draw_sines():
+    paper = gym.make("quad_env/AttitudeTracking-v1")
+    same = gym.make("quad_env/AttitudeTracking-v1", amplitude=(0.5, 0.5), frequency=(1.0, 1.0))
+    for env in (paper, same):
+        env.reset(seed=0)
+    for k in (0, 57, 999):
+        assert np.array_equal(paper.unwrapped.reference_at(k), same.unwrapped.reference_at(k))
+    sines = gym.make("quad_env/AttitudeTracking-v1", amplitude=(0.1, 0.6), phases="random")
+    firsts = set()
+    for seed in range(5):
+        _, info = sines.reset(seed=seed)
+        row = sines.unwrapped._task_params[0]
+        assert np.all((row[0:3] >= 0.1) & (row[0:3] <= 0.6)) and row[3] == 1.0
+        firsts.add(tuple(np.round(info["reference"]["q"], 9)))
+    assert len(firsts) == 5
+    with pytest.raises(ValueError, match="phases"):
+        gym.make("quad_env/AttitudeTracking-v1", phases="sine")
+    with pytest.raises(ValueError, match="amplitude"):
+        gym.make("quad_env/AttitudeTracking-v1", amplitude=(0.6, 0.1))
+
+
+@given(
+    rot=st.lists(st.floats(-2.2, 2.2), min_size=3, max_size=3),
+    yaw=st.floats(-3.1, 3.1),
+    T=st.floats(0.2, 1.5),
+)
+def test_reorientation_reference_starts_at_the_tilt_ends_level_with_exact_rates(rot, yaw, T):
+    t = np.linspace(0.0, T + 0.3, 4001)
+    n = t.size
+    target = np.tile(quat_exp(np.array([0.0, 0.0, yaw])), (n, 1))
+    rotvec = np.tile(rot, (n, 1))
+    ref = reorientation_reference(t, P, target, rotvec, T, 2.5)
+    start = quat_mul(target[:1], quat_exp(rotvec[:1]))
+    assert geodesic_angle(ref[:1, 0:4], start)[0] < 1e-9
+    assert np.all(geodesic_angle(ref[t >= T, 0:4], target[t >= T]) < 1e-9)
+    omega = ref[:, 4:7]
+    assert np.abs(body_rates(ref[:, 0:4], t) - omega)[2:-2].max() < 1e-3 * (1 + np.abs(omega).max())
+    # the peak rate of the minimum-jerk turn: 15/8 ‖r‖/T
+    assert np.isclose(np.linalg.norm(omega, axis=1).max(), 1.875 * np.linalg.norm(rot) / T, 1e-3)
+
+
+def test_recovery_from_any_attitude_starts_on_its_reference():
+    env = gym.make(
+        "quad_env/Hover-v1", max_tilt=np.pi, max_rate=3.0, recovery_time=(0.3, 1.0),
+        max_attitude_error=np.pi / 2,
+    )  # fmt: skip
+    tilts = []
+    for seed in range(30):
+        obs, info = env.reset(seed=seed)
+        assert np.abs(OBS.get(obs, "rot_err")).max() < 1e-9
+        tilts.append(np.degrees(np.arccos(1 - 2 * np.sum(OBS.get(obs, "q")[1:3] ** 2))))
+    assert max(tilts) > 150.0  # upside down included
+    level = gym.make("quad_env/Hover-v1", max_tilt=1.0)
+    obs, _ = level.reset(seed=0)
+    assert np.abs(OBS.get(obs, "rot_err")).max() > 0.01  # without: the reference is level
+    with pytest.raises(ValueError, match="recovery_time"):
+        gym.make("quad_env/Hover-v1", recovery_time=0.0)
+
+
+def test_simulate_many_is_simulate_of_each():
+    rng = np.random.default_rng(0)
+    commands = [rng.uniform(0.3, 0.7, size=(n, 4)) for n in (7, 20, 13)]
+    for plant in ("full", "rate"):
+        many = simulate_many(commands, P, plant)
+        for c, sim in zip(commands, many, strict=True):
+            one = simulate(c, P, plant)
+            for key in one:
+                assert np.array_equal(one[key], sim[key]), (plant, key)
+
+
+def test_mix_draws_tasks_with_their_weights_and_forces_one_by_option():
+    weights = {"tracking": 3.0, "hover": 1.0}
+    env = gym.make("quad_env/TaskMix-v1", weights=weights)
+    task = env.unwrapped.task
+    names = []
+    for seed in range(400):
+        env.reset(seed=seed)
+        names.append(task.split(env.unwrapped._task_params[0])[0])
+    share = names.count("tracking") / len(names)
+    assert abs(share - 0.75) < 0.08  # binomial sd 0.022
+    env.reset(seed=0, options={"task": "hover"})
+    assert task.split(env.unwrapped._task_params[0])[0] == "hover"
+    with pytest.raises(ValueError, match="options\\['task'\\]"):
+        env.reset(options={"task": "recovery"})
+    with pytest.raises(ValueError, match="unknown task"):
+        gym.make("quad_env/TaskMix-v1", weights={"flips": 1.0})
+    with pytest.raises(ValueError, match="all be zero"):
+        gym.make("quad_env/TaskMix-v1", weights={"hover": 0.0})
+
+
+def test_mix_references_are_those_of_the_single_task_envs():
+    env = gym.make("quad_env/TaskMix-v1", weights={**UNPLANNED, "planned-roll": 1.0}, **COARSE)
+    env.reset(seed=0, options={"task": "paper-tracking"})
+    paper = gym.make("quad_env/AttitudeTracking-v1")
+    paper.reset(seed=0)
+    for k in (0, 100, 349):
+        assert np.array_equal(env.unwrapped.reference_at(k), paper.unwrapped.reference_at(k))
+    task = env.unwrapped.task
+    for seed in range(6):
+        env.reset(seed=seed, options={"task": "planned-roll"})
+        _, _, own = task.split(env.unwrapped._task_params[0])
+        flip = gym.make(
+            "quad_env/Flip-v1", reference="planned", flip_duration=float(own[3]), max_episode_steps=350
+        )
+        flip.reset(seed=0)
+        for k in (0, 60, 120, 349):
+            assert np.array_equal(env.unwrapped.reference_at(k), flip.unwrapped.reference_at(k))
+
+
+def test_mix_vector_env_episodes_are_the_single_env_episodes():
+    kwargs = {"weights": {**UNPLANNED, "planned-roll": 1.0}, "max_attitude_error": 1.0, **COARSE}
+    n, steps = 6, 400
+    vec = gym.make_vec(
+        "quad_env/TaskMix-v1", num_envs=n, vectorization_mode="vector_entry_point",
+        autoreset_mode="SameStep", **kwargs,
+    )  # fmt: skip
+    singles = [gym.make("quad_env/TaskMix-v1", **kwargs) for _ in range(n)]
+    obs, _ = vec.reset(seed=list(range(n)))
+    single_obs = [e.reset(seed=i)[0] for i, e in enumerate(singles)]
+    assert np.array_equal(obs, np.array(single_obs))
+    rng = np.random.default_rng(1)
+    ends = 0
+    for _ in range(steps):
+        a = P.hover_action + rng.normal(0.0, 0.05, size=(n, 4))
+        obs, reward, term, trunc, _ = vec.step(a)
+        for i, e in enumerate(singles):
+            o, r, te, tr, _ = e.step(a[i])
+            if te or tr:
+                ends += 1
+                o, _ = e.reset()
+            assert np.array_equal(obs[i], o) and reward[i] == r
+    assert ends >= n  # every sub-env went through an autoreset into a new task
+
+
+def test_mix_time_limit_must_hold_the_longest_flip():
+    with pytest.raises(ValueError, match="max_episode_steps >= 350"):
+        gym.make_vec(
+            "quad_env/TaskMix-v1", num_envs=2, vectorization_mode="vector_entry_point",
+            weights=UNPLANNED, max_episode_steps=100,
+        )  # fmt: skip
+    assert "quad_env/TaskMix-v1" in quad_env.ENV_IDS
