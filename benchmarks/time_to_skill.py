@@ -31,11 +31,10 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-import quad_env
-from controllers.sb3 import NORMALIZATION_FILE, save_normalization
 from evaluate.runner import Cell, fly
 from evaluate.scenarios import SCENARIOS
 from train.hyperparams import HYPERPARAMS
+from train.run import save_policy
 from train.vec_env import QuadVecEnv
 
 ENV_ID = "quad_env/Flip-v1"
@@ -47,11 +46,7 @@ TRAIN_KWARGS = {"max_attitude_error": 1.5708}
 
 def success_rate(model: PPO, venv: VecNormalize, folder: Path, episodes: int) -> float:
     """The policy so far, saved as a run folder, on evaluate's paper-flip scenario."""
-    model.save(folder / "model.zip", exclude=["collect_rollouts", "train"])  # the timers
-    save_normalization(venv, folder / NORMALIZATION_FILE)
-    meta = {"algo": "ppo", "observation_layout": quad_env.LAYOUT_VERSION}
-    meta["obs_dim"] = quad_env.OBS_DIM
-    (folder / "metadata.json").write_text(json.dumps(meta))
+    save_policy(model, venv, folder, {}, exclude=["collect_rollouts", "train"])  # the timers
     cell = Cell(f"sb3:{folder}", "paper-flip", tuple(range(episodes)), "full")
     results = fly(cell, SCENARIOS["paper-flip"])
     return float(np.mean([r.metrics["success"] for r in results]))
@@ -81,7 +76,6 @@ class Timed(BaseCallback):
         self.train_s += now - self._t
         venv = self.model.get_vec_normalize_env()
         folder = self.folder / f"at{self.num_timesteps}"
-        folder.mkdir()
         rate = success_rate(self.model, venv, folder, self.episodes)
         self.curve.append((self.num_timesteps, self.train_s, rate))
         print(f"  {self.num_timesteps:>9,} steps, {self.train_s:6.1f} s: success {rate:.0%}")

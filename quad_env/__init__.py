@@ -1,8 +1,8 @@
 """Quadrotor attitude-control Gymnasium environments: the plant of the paper, eq. (1)-(2).
 
 ``import quad_env`` registers ``quad_env/AttitudeTracking-v1``, ``quad_env/Flip-v1``,
-``quad_env/Hover-v1`` and ``quad_env/TaskMix-v1`` (single envs through ``gym.make``, batched ones through
-``gym.make_vec(..., vectorization_mode="vector_entry_point")``).
+``quad_env/Hover-v1`` and ``quad_env/TaskMix-v1`` (single envs through ``gym.make``, batched
+ones through ``gym.make_vec(..., vectorization_mode="vector_entry_point")``).
 """
 
 from __future__ import annotations

@@ -436,10 +436,10 @@ def _plan(
     steps: int, axis: float, n_flips: int, params: QuadrotorParams, plant: str, objective: str
 ) -> FlipPlan:
     key = (steps, axis, n_flips, params, plant, objective)
-    plan = _PLANS.get(key)
-    if plan is not None:
+    cached = _PLANS.get(key)
+    if cached is not None:
         _PLANS.move_to_end(key)
-        return plan
+        return cached
     if objective == "time":
         steps = round(_shortest(axis, n_flips, params, plant) / TS)
         objective = OBJECTIVE
@@ -477,9 +477,7 @@ def _plan_many(
     ]
     sims = simulate_many([c for c, _, _ in solved], params, plant)
     for steps, (commands, margin, solve_time), sim in zip(todo, solved, sims, strict=True):
-        plan = _tabulate(
-            commands, params, plant, axis, n_flips, objective, margin, solve_time, sim
-        )
+        plan = _tabulate(commands, params, plant, axis, n_flips, objective, margin, solve_time, sim)
         if _ends_well(plan):
             _remember((steps, axis, n_flips, params, plant, objective), plan)
 

@@ -91,7 +91,7 @@ def test_recovery_from_any_attitude_starts_on_its_reference():
     )  # fmt: skip
     tilts = []
     for seed in range(30):
-        obs, info = env.reset(seed=seed)
+        obs, _info = env.reset(seed=seed)
         assert np.abs(OBS.get(obs, "rot_err")).max() < 1e-9
         tilts.append(np.degrees(np.arccos(1 - 2 * np.sum(OBS.get(obs, "q")[1:3] ** 2))))
     assert max(tilts) > 150.0  # upside down included
@@ -145,7 +145,10 @@ def test_mix_references_are_those_of_the_single_task_envs():
         env.reset(seed=seed, options={"task": "planned-roll"})
         _, _, own = task.split(env.unwrapped._task_params[0])
         flip = gym.make(
-            "quad_env/Flip-v1", reference="planned", flip_duration=float(own[3]), max_episode_steps=350
+            "quad_env/Flip-v1",
+            reference="planned",
+            flip_duration=float(own[3]),
+            max_episode_steps=350,
         )
         flip.reset(seed=0)
         for k in (0, 60, 120, 349):
@@ -167,7 +170,7 @@ def test_mix_vector_env_episodes_are_the_single_env_episodes():
     ends = 0
     for _ in range(steps):
         a = P.hover_action + rng.normal(0.0, 0.05, size=(n, 4))
-        obs, reward, term, trunc, _ = vec.step(a)
+        obs, reward, _term, _trunc, _ = vec.step(a)
         for i, e in enumerate(singles):
             o, r, te, tr, _ = e.step(a[i])
             if te or tr:

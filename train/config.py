@@ -60,6 +60,10 @@ class Args:
     --total-timesteps"""
     checkpoint_freq: int = 100_000
     """save a checkpoint every this many environment steps (and on Ctrl-C)"""
+    snapshot_freq: int = 0
+    """keep the policy every this many environment steps in <run folder>/snapshots/<steps>
+    (each a run folder that sb3: loads, with the training wall time so far; for learning
+    curves on the evaluate scenarios, benchmarks/learning_curves.py); 0: none"""
     tensorboard: bool = True
     """log to TensorBoard in <run folder>/tensorboard"""
     eval_freq: int = 100_000
@@ -91,6 +95,8 @@ class Args:
                 raise ValueError(f"--{name.replace('_', '-')} must be >= 1")
         if not 0 <= self.seed < 2**32:
             raise ValueError(f"--seed must be in [0, 2**32), got {self.seed}")
+        if self.snapshot_freq < 0:
+            raise ValueError("--snapshot-freq must be >= 0 (0: no snapshots)")
         if self.max_episode_steps < 0:
             raise ValueError("--max-episode-steps must be >= 0 (0: the task's own time limit)")
         name = self.run_name

@@ -6,6 +6,7 @@ import json
 import os
 import secrets
 import shlex
+import shutil
 import signal
 import subprocess
 import sys
@@ -19,6 +20,9 @@ import numpy as np
 from controllers.sb3 import NORMALIZATION_FILE, read_normalization, save_normalization
 from train.config import Args
 from train.hyperparams import HYPERPARAMS
+
+#: Sub-folder of a run with the --snapshot-freq policies, one loadable run folder each.
+SNAPSHOTS = "snapshots"
 
 
 def _algorithms() -> dict[str, Any]:
@@ -227,12 +231,25 @@ def _callbacks(folder: Path, args: Args, venv: Any, eval_env: Any) -> tuple[Any,
             super().__init__()
             self.last = 0
             self.interrupted = False
+            self.t0, self.next_snapshot = time.time(), args.snapshot_freq
+            self.wall_before = _wall_before(folder) if args.resume else 0.0
 
         def _on_step(self) -> bool:
             if self.num_timesteps - self.last >= args.checkpoint_freq:
                 self.last = self.num_timesteps
                 save_checkpoint(self.model, venv, folder)
+            if args.snapshot_freq and self.num_timesteps >= self.next_snapshot:
+                self.next_snapshot += args.snapshot_freq
+                wall = time.time() - self.t0 + self.wall_before
+                save_policy(
+                    self.model, venv, folder / SNAPSHOTS / f"{self.num_timesteps:010d}",
+                    {"num_timesteps": self.num_timesteps, "wall_time_s": round(wall, 1)},
+                )  # fmt: skip
             return not self.interrupted
+
+        def _on_training_start(self) -> None:
+            self.t0 = time.time()
+            self.next_snapshot = self.num_timesteps + args.snapshot_freq
 
     evaluation = EvalCallback(
         eval_env,
@@ -251,6 +268,40 @@ def _callbacks(folder: Path, args: Args, venv: Any, eval_env: Any) -> tuple[Any,
         evaluation.evaluations_length = [list(r) for r in data["ep_lengths"]]
         evaluation.best_mean_reward = float(np.max(np.mean(data["results"], axis=1)))
     return evaluation, Checkpoint()
+
+
+def save_policy(
+    model: Any, venv: Any, folder: Path, meta: dict[str, Any], exclude: list[str] | None = None
+) -> None:
+    """The policy so far as a run folder ``sb3:`` loads (model, normalisation, metadata with
+    ``meta``), written whole or not at all; ``exclude``: attributes of the model not saved."""
+    import quad_env
+
+    tmp = folder.with_name(folder.name + ".partial")
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir(parents=True)
+    model.save(tmp / "model.zip", exclude=exclude)
+    save_normalization(venv, tmp / NORMALIZATION_FILE)
+    info = {
+        "algo": type(model).__name__.lower(),
+        "observation_layout": quad_env.LAYOUT_VERSION,
+        "obs_dim": quad_env.OBS_DIM,
+        **meta,
+    }
+    write_json(tmp / "metadata.json", info)
+    if folder.exists():
+        shutil.rmtree(folder)
+    os.replace(tmp, folder)
+
+
+def _wall_before(folder: Path) -> float:
+    """Training wall time of the snapshots before a resume, s (0 without any)."""
+    times = [
+        json.loads(m.read_text()).get("wall_time_s", 0.0)
+        for m in (folder / SNAPSHOTS).glob("*/metadata.json")
+    ]
+    return float(max(times, default=0.0))
 
 
 def save_checkpoint(model: Any, venv: Any, folder: Path) -> None:
@@ -280,8 +331,6 @@ def _load_checkpoint(folder: Path, algo_cls: Any, venv: Any, hyper: dict[str, An
 def train(args: Args, argv: list[str] | None = None) -> Path:
     """Train, evaluate, save; returns the run folder. Raises :class:`Interrupted` after a
     Ctrl-C (a checkpoint saved). Nothing is written before every argument is checked."""
-    import shutil
-
     import torch
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import VecNormalize

@@ -1,4 +1,4 @@
-"""quad_env/AttitudeTracking-v1: the paper's test 1, roll, pitch, yaw 0.5 sin(t − i), or random sines."""
+"""quad_env/AttitudeTracking-v1: paper test 1 (roll, pitch, yaw 0.5 sin(t − i)) or random sines."""
 
 from __future__ import annotations
 
@@ -12,7 +12,6 @@ from quad_env.params import QuadrotorParams
 from quad_env.references import PAPER_ALTITUDE, tracking_reference
 from quad_env.task import check_number, check_range
 from quad_env.vector import VectorEntryPoint
-
 
 #: The paper's phases of roll, pitch and yaw: ``y_di = A sin(w t − i)``, i = 1, 2, 3.
 PAPER_PHASES = (1.0, 2.0, 3.0)

@@ -82,9 +82,7 @@ class FlipTask:
                     f"number of {TS} s periods, got {flip_start!r}"
                 )
             low, high = self.duration_range
-            durations = (
-                grid_durations(low, high, duration_step) if low < high else np.array([low])
-            )
+            durations = grid_durations(low, high, duration_step) if low < high else np.array([low])
             self.duration_grid = durations
             if durations.size == 0:
                 raise ValueError(f"no whole number of {TS} s periods in {self.duration_range}")
@@ -304,7 +302,7 @@ FlipEnv.__doc__ = env_doc(
     | flip_start | 0.5 | t0, s |
     | altitude | 2.5 | altitude set point, m |
     | reference | "paper" | "paper" or "planned" (see Description) |
-    | duration_step | 0.01 | planned flips with a duration range: the durations planned and drawn lie this far apart, s (a whole number of control periods) |
+    | duration_step | 0.01 | planned, with a duration range: durations this far apart, s |
 
     ``reset(options=...)`` accepts ``axis``, ``n_flips``, ``flip_start`` and ``flip_duration``
     for one episode. Registered with ``max_episode_steps=300`` (3 s: 0.5 s hover, 1 s flip,

@@ -8,8 +8,8 @@ import numpy as np
 
 from quad_env.dynamics import QUAT, RATE, hover_state
 from quad_env.env import QuadrotorEnv, env_doc
-from quad_env.params import QuadrotorParams
 from quad_env.observation import REF_LAYOUT
+from quad_env.params import QuadrotorParams
 from quad_env.references import PAPER_ALTITUDE, hover_reference, reorientation_reference
 from quad_env.rotations import quat_conj, quat_exp, quat_log, quat_mul
 from quad_env.task import check_number, check_range
@@ -118,7 +118,11 @@ HoverEnv.__doc__ = env_doc(
     | max_tilt | π/6 | largest initial tilt, rad (30°) |
     | max_rate | 1.0 | largest initial magnitude of each Ω_i, rad/s |
     | altitude | 2.5 | altitude set point, m |
-    | recovery_time | None | None: the reference is level from the start; T in s (or a (low, high) tuple, drawn per episode): the reference turns the initial attitude level along the minimum-jerk rotation of duration T |
+    | recovery_time | None | T, s (a (low, high) tuple: drawn): reference turns level in T |
+
+    ``recovery_time=None``: the reference is level from the start. With T the reference
+    starts at the initial attitude and turns it level along the minimum-jerk rotation of
+    duration T.
 
     Registered with ``max_episode_steps=300`` (3 s). A ``recovery_time`` makes recovery from
     any attitude, inverted included, trainable with ``max_attitude_error`` (the error starts

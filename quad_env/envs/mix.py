@@ -1,7 +1,8 @@
-"""quad_env/TaskMix-v1: each episode one task drawn from a weighted mix of tracking, recovery and flips."""
+"""quad_env/TaskMix-v1: each episode one task of a weighted mix of tracking, recovery and flips."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -69,7 +70,7 @@ def default_tasks(
             duration_step,
         )  # fmt: skip
 
-    builders = {
+    builders: dict[str, Callable[[], Task]] = {
         "tracking": lambda: TrackingTask((0.0, 0.7), (0.5, 2.0), altitude, "random"),
         "paper-tracking": lambda: TrackingTask(0.5, 1.0, altitude),
         "hover": lambda: HoverTask(np.pi / 3, 1.0, altitude),
@@ -216,9 +217,13 @@ TaskMixEnv.__doc__ = env_doc(
     arguments="""
     | keyword | default | meaning |
     |---------|---------|---------|
-    | weights | None | task name → weight (normalised; None: the default mix; a task left out or at 0 is never drawn) |
+    | weights | None | task name → weight (normalised; None: the default mix) |
     | altitude | 2.5 | altitude set point, m |
-    | duration_step | 0.01 | planned flips: the durations planned and drawn lie this far apart, s (the first run plans every one for the nominal vehicle, about 1–2 s each, then they are cached) |
+    | duration_step | 0.01 | planned flips: the durations planned and drawn lie this far apart, s |
+
+    A task left out of ``weights`` or at 0 is never drawn. The first env of a nominal vehicle
+    plans every planned duration (1–3 s each, about 380 with the defaults); they are then
+    cached on disk.
 
     ``reset(options={"task": name})`` flies that task. ``env.unwrapped.task.split(row)``
     names the task of an episode's task-parameter row. Registered with
