@@ -227,3 +227,38 @@ def test_seeds_on_ray_give_the_local_runs(smoke_runs, tmp_path):
     np.testing.assert_array_equal(
         first_action(root / "r__s3")[0], first_action(smoke_runs / "a")[0]
     )
+
+
+def test_snapshots_are_loadable_runs_and_learning_curves_fly_them(tmp_path):
+    """A mix run keeps a snapshot every --snapshot-freq steps; benchmarks/learning_curves.py
+    flies each on evaluate's scenarios and writes its JSON and figure."""
+    import subprocess
+    import sys
+
+    kwargs = '{"weights": {"tracking": 1, "hover": 1, "paper-flip": 1}}'
+    args = [*SMOKE, "--env-id", "quad_env/TaskMix-v1", "--env-kwargs", kwargs]
+    args += ["--snapshot-freq", "1024", "--output-dir", str(tmp_path), "--run-name", "mix"]
+    assert main(args) == 0
+    run = tmp_path / "mix"
+    snaps = sorted((run / "snapshots").iterdir())
+    assert [int(s.name) for s in snaps] == [1024, 2048]
+    walls = [json.loads((s / "metadata.json").read_text())["wall_time_s"] for s in snaps]
+    assert 0 < walls[0] <= walls[1]
+    action, env = first_action(snaps[0])
+    assert env.action_space.contains(action)
+    meta = json.loads((run / "metadata.json").read_text())
+    assert 0.0 <= meta["final_evaluation"]["success_rate"] <= 1.0
+    out = tmp_path / "curves"
+    cmd = [sys.executable, "benchmarks/learning_curves.py", str(run), "--episodes", "2"]
+    cmd += ["--scenarios", "paper-flip", "paper-tracking", "--out", str(out)]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    data = json.loads((out / "learning_curves.json").read_text())
+    points = data["curves"][0]["points"]
+    assert [p["num_timesteps"] for p in points] == [1024, 2048]
+    assert set(points[0]["success"]) == {"paper-flip", "paper-tracking"}
+    assert (out / "learning_curves.png").stat().st_size > 10_000
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    done = subprocess.run([*cmd[:2], str(empty)], capture_output=True, text=True, timeout=600)
+    assert done.returncode != 0 and "--snapshot-freq" in done.stderr
