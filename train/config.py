@@ -61,9 +61,11 @@ class Args:
     checkpoint_freq: int = 100_000
     """save a checkpoint every this many environment steps (and on Ctrl-C)"""
     snapshot_freq: int = 0
-    """keep the policy every this many environment steps in <run folder>/snapshots/<steps>
-    (each a run folder that sb3: loads, with the training wall time so far; for learning
-    curves on the evaluate scenarios, benchmarks/learning_curves.py); 0: none"""
+    """keep the policy every this many environment steps in <snapshot dir>/<steps> (each a
+    run folder that sb3: loads, with the training wall time so far; for learning curves on
+    the evaluate scenarios, benchmarks/learning_curves.py); 0: none"""
+    snapshot_dir: str = ""
+    """folder of the snapshots (default: <run folder>/snapshots)"""
     tensorboard: bool = True
     """log to TensorBoard in <run folder>/tensorboard"""
     eval_freq: int = 100_000

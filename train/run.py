@@ -194,6 +194,13 @@ def run_folder(args: Args, name: str, hyper: dict[str, Any]) -> Path:
             f"{folder} exists; pass --overwrite to replace it, --resume to continue it, or "
             "another --run-name"
         )
+    snaps = Path(args.snapshot_dir) if args.snapshot_dir else None
+    if snaps is not None and snaps.exists() and any(snaps.iterdir()) and not args.resume:
+        if not args.overwrite:
+            raise FileExistsError(
+                f"--snapshot-dir {snaps} holds files; pass --overwrite to replace them, "
+                "--resume to continue the run, or another --snapshot-dir"
+            )
     return folder
 
 
@@ -232,7 +239,7 @@ def _callbacks(folder: Path, args: Args, venv: Any, eval_env: Any) -> tuple[Any,
             self.last = 0
             self.interrupted = False
             self.t0, self.next_snapshot = time.time(), args.snapshot_freq
-            self.wall_before = _wall_before(folder) if args.resume else 0.0
+            self.wall_before = _wall_before(args, folder) if args.resume else 0.0
 
         def _on_step(self) -> bool:
             if self.num_timesteps - self.last >= args.checkpoint_freq:
@@ -242,7 +249,7 @@ def _callbacks(folder: Path, args: Args, venv: Any, eval_env: Any) -> tuple[Any,
                 self.next_snapshot += args.snapshot_freq
                 wall = time.time() - self.t0 + self.wall_before
                 save_policy(
-                    self.model, venv, folder / SNAPSHOTS / f"{self.num_timesteps:010d}",
+                    self.model, venv, snapshot_dir(args, folder) / f"{self.num_timesteps:010d}",
                     {"num_timesteps": self.num_timesteps, "wall_time_s": round(wall, 1)},
                 )  # fmt: skip
             return not self.interrupted
@@ -295,11 +302,16 @@ def save_policy(
     os.replace(tmp, folder)
 
 
-def _wall_before(folder: Path) -> float:
+def snapshot_dir(args: Args, folder: Path) -> Path:
+    """Where the run keeps its snapshots: ``--snapshot-dir`` or ``<run folder>/snapshots``."""
+    return Path(args.snapshot_dir) if args.snapshot_dir else folder / SNAPSHOTS
+
+
+def _wall_before(args: Args, folder: Path) -> float:
     """Training wall time of the snapshots before a resume, s (0 without any)."""
     times = [
         json.loads(m.read_text()).get("wall_time_s", 0.0)
-        for m in (folder / SNAPSHOTS).glob("*/metadata.json")
+        for m in snapshot_dir(args, folder).glob("*/metadata.json")
     ]
     return float(max(times, default=0.0))
 
@@ -369,6 +381,8 @@ def train(args: Args, argv: list[str] | None = None) -> Path:
             raise ValueError(f"--hyperparams for {args.algo}: {exc}") from exc
         if folder.exists():  # --overwrite, checked in run_folder
             shutil.rmtree(folder)
+        if args.snapshot_dir and Path(args.snapshot_dir).exists():  # --overwrite too
+            shutil.rmtree(args.snapshot_dir)
         folder.mkdir(parents=True)
         write_json(folder / RUN_CONFIG, _config(args, hyper))
     evaluation, checkpoint = _callbacks(folder, args, venv, eval_env)
