@@ -419,9 +419,14 @@ _PLANS: collections.OrderedDict[tuple, FlipPlan] = collections.OrderedDict()
 PLANS_KEPT = 1024
 
 
+#: Plans this process found infeasible: key → the reason (not solved again).
+_INFEASIBLE: dict[tuple, str] = {}
+
+
 def clear_plans() -> None:
-    """Forget the plans of this process (the disk cache stays)."""
+    """Forget the plans of this process, and its infeasible ones (the disk cache stays)."""
     _PLANS.clear()
+    _INFEASIBLE.clear()
 
 
 def _remember(key: tuple, plan: FlipPlan) -> FlipPlan:
@@ -440,6 +445,19 @@ def _plan(
     if cached is not None:
         _PLANS.move_to_end(key)
         return cached
+    if key in _INFEASIBLE:
+        raise InfeasiblePlan(_INFEASIBLE[key])
+    try:
+        return _remember(key, _solve_plan(*key))
+    except InfeasiblePlan as exc:
+        _INFEASIBLE[key] = str(exc)
+        raise
+
+
+def _solve_plan(
+    steps: int, axis: float, n_flips: int, params: QuadrotorParams, plant: str, objective: str
+) -> FlipPlan:
+    """The checked plan (commands from the disk cache, else solved)."""
     if objective == "time":
         steps = round(_shortest(axis, n_flips, params, plant) / TS)
         objective = OBJECTIVE
@@ -449,7 +467,7 @@ def _plan(
         )
         plan = _tabulate(commands, params, plant, axis, n_flips, objective, margin, solve_time)
         if _ends_well(plan):
-            return _remember(key, plan)
+            return plan
     raise InfeasiblePlan(
         f"the {steps * TS:g} s plan does not end at rest when re-simulated: {plan.end_error}"
     )
@@ -468,18 +486,27 @@ def _plan_many(
     one batch (:func:`simulate_many`); a plan that fails the check is left to :func:`_plan`."""
     from tqdm.auto import tqdm
 
-    todo = [s for s in all_steps if (s, axis, n_flips, params, plant, objective) not in _PLANS]
+    def key(steps: int) -> tuple:
+        return (steps, axis, n_flips, params, plant, objective)
+
+    todo = [s for s in all_steps if key(s) not in _PLANS and key(s) not in _INFEASIBLE]
     if len(todo) < 2 or objective == "time":
         return
-    solved = [
-        _solve_commands(s, axis, n_flips, params, plant, objective, MARGIN)
-        for s in tqdm(todo, desc="planning flips", unit="plan", disable=not progress, leave=False)
-    ]
+    solved, kept = [], []
+    for s in tqdm(todo, desc="planning flips", unit="plan", disable=not progress, leave=False):
+        try:
+            solved.append(_solve_commands(s, axis, n_flips, params, plant, objective, MARGIN))
+            kept.append(s)
+        except InfeasiblePlan as exc:
+            _INFEASIBLE[key(s)] = str(exc)
+    if not kept:
+        return
+    todo = kept
     sims = simulate_many([c for c, _, _ in solved], params, plant)
     for steps, (commands, margin, solve_time), sim in zip(todo, solved, sims, strict=True):
         plan = _tabulate(commands, params, plant, axis, n_flips, objective, margin, solve_time, sim)
         if _ends_well(plan):
-            _remember((steps, axis, n_flips, params, plant, objective), plan)
+            _remember(key(steps), plan)
 
 
 def plan_flip(
@@ -523,9 +550,12 @@ def plan_bank(
     plant: str = "full",
     objective: str = OBJECTIVE,
     progress: bool = True,
+    skip_infeasible: bool = False,
 ) -> dict[float, FlipPlan]:
     """The plans of ``durations`` (whole numbers of control periods), solved once and
-    cached (on disk and in this process), with a progress bar."""
+    cached (on disk and in this process), with a progress bar; with ``skip_infeasible`` a
+    duration the solver finds no plan for is left out of the result instead of raising
+    :class:`InfeasiblePlan`."""
     from tqdm.auto import tqdm
 
     wanted = [round(float(d), 6) for d in durations]
@@ -541,7 +571,11 @@ def plan_bank(
         _plan_many(grid, angle, int(n_flips), vehicle, plant, objective, progress)
     out = {}
     for d in tqdm(wanted, desc="planning flips", unit="plan", disable=not progress, leave=False):
-        out[d] = plan_flip(d, axis, n_flips, params, plant, objective)
+        try:
+            out[d] = plan_flip(d, axis, n_flips, params, plant, objective)
+        except InfeasiblePlan:
+            if not skip_infeasible:
+                raise
     return out
 
 

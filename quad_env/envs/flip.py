@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import numpy as np
@@ -9,7 +10,7 @@ import numpy as np
 from quad_env.dynamics import hover_state
 from quad_env.env import QuadrotorEnv, env_doc
 from quad_env.params import TS, QuadrotorParams
-from quad_env.planner import grid_durations, plan_bank, plan_flip
+from quad_env.planner import InfeasiblePlan, grid_durations, plan_bank, plan_flip
 from quad_env.plant import RATE_LIMIT, coerce_params
 from quad_env.references import (
     FLIP_AXES,
@@ -83,14 +84,28 @@ class FlipTask:
                 )
             low, high = self.duration_range
             durations = grid_durations(low, high, duration_step) if low < high else np.array([low])
-            self.duration_grid = durations
             if durations.size == 0:
                 raise ValueError(f"no whole number of {TS} s periods in {self.duration_range}")
+            keep = np.ones(durations.size, dtype=bool)
             for ax in self.axis_choices:
                 for n in self.flip_choices:
                     # fails early (with the shortest duration possible); a range is planned
-                    # once for every duration it can draw (the bank)
-                    plan_bank(durations, ax, n, params, plant, progress=durations.size > 1)
+                    # once for every duration it can draw (the bank), leaving out those the
+                    # solver finds no plan for
+                    many = durations.size > 1
+                    bank = plan_bank(
+                        durations, ax, n, params, plant, progress=many, skip_infeasible=many
+                    )
+                    keep &= np.isin(np.round(durations, 6), list(bank))
+            if not keep.any():
+                raise InfeasiblePlan(f"no planned flip of any duration in {self.duration_range}")
+            if not keep.all():
+                warnings.warn(
+                    f"no plan for the flip durations {np.round(durations[~keep], 2).tolist()} s "
+                    f"(axis {axis!r}, n_flips {n_flips!r}); they are left out of the draw",
+                    stacklevel=3,
+                )
+            self.duration_grid = durations[keep]
         self.flip_start, self.altitude = flip_start, altitude
         self._starts: dict[QuadrotorParams, np.ndarray] = {}
         fixed = len(self.axis_choices) == len(self.flip_choices) == 1
