@@ -186,6 +186,34 @@ def test_a_duration_range_draws_only_planned_durations():
     assert drawn <= {0.6, 0.61, 0.62, 0.63, 0.64, 0.65} and len(drawn) >= 4
 
 
+def test_a_duration_range_steps_and_leaves_out_what_the_solver_cannot_plan(monkeypatch):
+    """``duration_step`` spaces the planned durations; one the solver finds infeasible is
+    left out of the draw with a warning (and not solved again), the rest still fly."""
+    solve = planner._solve_commands
+
+    def failing(steps, *args, **kwargs):
+        if steps == 64:
+            raise planner.InfeasiblePlan("no 0.64 s plan (test)")
+        return solve(steps, *args, **kwargs)
+
+    planner.clear_plans()
+    monkeypatch.setattr(planner, "_solve_commands", failing)
+    kwargs = {"reference": "planned", "flip_duration": (0.6, 0.68), "duration_step": 0.02}
+    with pytest.warns(UserWarning, match=r"no plan for the flip durations \[0.64\] s"):
+        env = gym.make("quad_env/Flip-v1", **kwargs)
+    assert np.allclose(env.unwrapped.task.duration_grid, [0.6, 0.62, 0.66, 0.68])
+    drawn = set()
+    for seed in range(30):
+        env.reset(seed=seed)
+        drawn.add(round(float(env.unwrapped._task_params[0, 3]), 6))
+    assert drawn == {0.6, 0.62, 0.66, 0.68}
+    with pytest.raises(planner.InfeasiblePlan, match="0.64"):
+        plan_flip(0.64)
+    with pytest.raises(ValueError, match="duration step"):
+        gym.make("quad_env/Flip-v1", **{**kwargs, "duration_step": 0.015})
+    planner.clear_plans()
+
+
 def test_physical_limit_table_is_the_shared_one():
     limits = physical_limits()
     assert limits["roll_x"]["motor_lag_0.02s_end_at_rest_s"] == 0.39444
