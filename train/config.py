@@ -30,6 +30,9 @@ class Args:
     """algorithm: ppo or sac"""
     total_timesteps: int = 1_000_000
     """environment steps to train for (all envs together)"""
+    max_wall_minutes: float = 0.0
+    """stop training after this many minutes of wall time (then save and evaluate as at the
+    end; the metadata says so); 0: no limit"""
     n_envs: int = 16
     """parallel envs, stepped as one batch by the native vector env"""
     seed: int = 0
@@ -97,6 +100,8 @@ class Args:
                 raise ValueError(f"--{name.replace('_', '-')} must be >= 1")
         if not 0 <= self.seed < 2**32:
             raise ValueError(f"--seed must be in [0, 2**32), got {self.seed}")
+        if not (self.max_wall_minutes >= 0 and self.max_wall_minutes < float("inf")):
+            raise ValueError("--max-wall-minutes must be a finite number >= 0 (0: no limit)")
         if self.snapshot_freq < 0:
             raise ValueError("--snapshot-freq must be >= 0 (0: no snapshots)")
         if self.max_episode_steps < 0:

@@ -238,6 +238,7 @@ def _callbacks(folder: Path, args: Args, venv: Any, eval_env: Any) -> tuple[Any,
             super().__init__()
             self.last = 0
             self.interrupted = False
+            self.out_of_time = False
             self.t0, self.next_snapshot = time.time(), args.snapshot_freq
             self.wall_before = _wall_before(args, folder) if args.resume else 0.0
 
@@ -245,6 +246,9 @@ def _callbacks(folder: Path, args: Args, venv: Any, eval_env: Any) -> tuple[Any,
             if self.num_timesteps - self.last >= args.checkpoint_freq:
                 self.last = self.num_timesteps
                 save_checkpoint(self.model, venv, folder)
+            if args.max_wall_minutes and time.time() - self.t0 >= 60 * args.max_wall_minutes:
+                self.out_of_time = True
+                return False
             if args.snapshot_freq and self.num_timesteps >= self.next_snapshot:
                 self.next_snapshot += args.snapshot_freq
                 wall = time.time() - self.t0 + self.wall_before
@@ -424,6 +428,7 @@ def train(args: Args, argv: list[str] | None = None) -> Path:
         "total_timesteps": args.total_timesteps,
         "num_timesteps": model.num_timesteps,
         "resumed_at": done_before or None,
+        "stopped_at_wall_limit": checkpoint.out_of_time,
         "wall_time_s": round(wall, 1),
         "steps_per_s": round(steps / wall, 1) if wall > 0 else None,
         "observation_layout": quad_env.LAYOUT_VERSION,

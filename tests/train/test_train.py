@@ -262,3 +262,15 @@ def test_snapshots_are_loadable_runs_and_learning_curves_fly_them(tmp_path):
     empty.mkdir()
     done = subprocess.run([*cmd[:2], str(empty)], capture_output=True, text=True, timeout=600)
     assert done.returncode != 0 and "--snapshot-freq" in done.stderr
+
+
+def test_max_wall_minutes_stops_training_and_still_saves_and_evaluates(tmp_path):
+    args = [*SMOKE, "--total-timesteps", "100000000", "--max-wall-minutes", "0.002"]
+    assert main([*args, "--output-dir", str(tmp_path), "--run-name", "short"]) == 0
+    meta = json.loads((tmp_path / "short" / "metadata.json").read_text())
+    assert meta["stopped_at_wall_limit"] is True
+    assert 0 < meta["num_timesteps"] < 100_000_000 and meta["wall_time_s"] < 60
+    assert "success_rate" in meta["final_evaluation"]
+    assert (tmp_path / "short" / "model.zip").is_file()
+    with pytest.raises(SystemExit):
+        main([*SMOKE, "--max-wall-minutes", "-1", "--output-dir", str(tmp_path)])
