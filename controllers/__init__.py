@@ -96,7 +96,7 @@ def _make_pid(env: gym.Env | None, **kwargs: Any) -> Controller:
 
 
 #: Policies shipped in ``models/`` (installed as ``controllers.models``): name → run folder.
-SHIPPED = {"ppo": "ppo_flip"}
+SHIPPED = {"ppo": "ppo_flip", "ppo-general": "ppo_general"}
 
 
 def shipped_path(name: str) -> Path:
@@ -129,8 +129,8 @@ CONTROLLERS: dict[str, Callable[..., Controller]] = {
 def make(name: str, env: gym.Env | None = None, **kwargs: Any) -> Controller:
     """The controller called ``name`` for ``env`` (its parameters and plant are read from it).
 
-    Names: those of :data:`CONTROLLERS` (``"ppo"`` is the shipped policy, see
-    :data:`SHIPPED`), and ``"sb3:PATH"`` for a policy trained by ``python -m train`` (PATH its
+    Names: those of :data:`CONTROLLERS` (``"ppo"`` and ``"ppo-general"`` are the shipped
+    policies, see :data:`SHIPPED`), and ``"sb3:PATH"`` for a policy trained by ``python -m train`` (PATH its
     run folder or model ``.zip``) or a zip of plain SB3 / rl-zoo3 (:mod:`controllers.sb3`:
     nothing in it is unpickled unless ``trust_pickle=True``). The ``sb3:`` and shipped
     policies need the ``train`` extra.

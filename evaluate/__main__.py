@@ -38,7 +38,7 @@ from evaluate.runner import (
 )
 from evaluate.scenarios import SCENARIOS
 
-DEFAULT_CONTROLLERS = ("tabulated", "geometric", "pid", "ppo")
+DEFAULT_CONTROLLERS = ("tabulated", "geometric", "pid", "ppo", "ppo-general")
 
 COLUMNS = (
     ("success", "success_rate", "{:.0%}"),
@@ -123,9 +123,10 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
             for c in DEFAULT_CONTROLLERS
             if c not in SHIPPED or (SHIPPED[c] / "model.zip").exists()
         ]
-        if len(args.controllers) < len(DEFAULT_CONTROLLERS):
+        missing = [c for c in DEFAULT_CONTROLLERS if c not in args.controllers]
+        for c in missing:
             print(
-                f"note: no shipped PPO model at {SHIPPED['ppo']}; train it with the command "
+                f"note: no shipped model for {c!r} at {SHIPPED[c]}; train it with the command "
                 "in README (Training). Running without it.",
                 file=sys.stderr,
             )

@@ -42,7 +42,7 @@ _SAC_MIX: dict[str, Any] = {
     "buffer_size": 1_000_000,
     "batch_size": 512,
     "train_freq": 1,
-    "gradient_steps": 1,
+    "gradient_steps": 2,  # per step of all envs: one update per 16 transitions with 32 envs
     "policy_kwargs": {"net_arch": [256, 256]},
 }
 
