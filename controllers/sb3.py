@@ -249,10 +249,20 @@ def data_only_loads(blob: bytes) -> Any:
     return _ClassesOnly(io.BytesIO(blob)).load()
 
 
+def _hidden(norm: Any) -> list[int]:
+    """The observation entries the envs under a VecNormalize zero (``train --hide-obs``)."""
+    venv = norm
+    while venv is not None:
+        if hasattr(venv, "hidden"):
+            return [int(i) for i in venv.hidden]
+        venv = getattr(venv, "venv", None)
+    return []
+
+
 def save_normalization(norm: Any, path: Path) -> None:
     """A VecNormalize's statistics (observations, and returns) as strict JSON at ``path``,
-    replaced whole."""
-    payload = {
+    replaced whole; with the observation entries the policy never sees (``hidden``)."""
+    payload: dict[str, Any] = {
         "format": "quad_attitude.normalization.v1",
         "norm_obs": bool(norm.norm_obs),
         "norm_reward": bool(norm.norm_reward),
@@ -262,6 +272,9 @@ def save_normalization(norm: Any, path: Path) -> None:
         "epsilon": float(norm.epsilon),
         "clip_obs": float(norm.clip_obs),
     }
+    hidden = _hidden(norm)
+    if hidden:
+        payload["hidden"] = hidden
     ret = getattr(norm, "ret_rms", None)
     if ret is not None:  # to resume training with the same reward scaling
         payload["ret_mean"] = float(np.asarray(ret.mean, dtype=float))
@@ -290,6 +303,14 @@ def read_normalization(path: Path) -> dict[str, Any]:
             if key in norm:
                 norm[key] = float(finite(norm[key], ()))
         norm["norm_obs"] = bool(norm["norm_obs"])
+        hidden = norm.get("hidden", [])
+        if not (
+            isinstance(hidden, list)
+            and all(isinstance(i, int) and 0 <= i < OBS_DIM for i in hidden)
+            and len(set(hidden)) == len(hidden)
+        ):
+            raise ValueError(f"'hidden' must list distinct entries in [0, {OBS_DIM})")
+        norm["hidden"] = hidden
     except (OSError, KeyError, TypeError, ValueError) as exc:
         raise ValueError(f"{path}: unreadable normalisation statistics ({exc})") from exc
     if np.any(norm["var"] < 0) or norm["epsilon"] < 0 or norm["clip_obs"] <= 0:
@@ -298,11 +319,17 @@ def read_normalization(path: Path) -> dict[str, Any]:
 
 
 def load_normalization(path: Path) -> tuple[np.ndarray, np.ndarray, float]:
-    """(mean, std, clip) of the observations from :func:`save_normalization`'s file."""
+    """(mean, std, clip) of the observations from :func:`save_normalization`'s file; a
+    hidden entry gets an infinite std, so the policy sees it as 0 whatever it is (as in
+    training)."""
     norm = read_normalization(path)
     if not norm["norm_obs"]:
-        return np.zeros(OBS_DIM), np.ones(OBS_DIM), np.inf
-    return norm["mean"], np.sqrt(norm["var"] + norm["epsilon"]), norm["clip_obs"]
+        mean, std, clip = np.zeros(OBS_DIM), np.ones(OBS_DIM), np.inf
+    else:
+        mean, std, clip = norm["mean"], np.sqrt(norm["var"] + norm["epsilon"]), norm["clip_obs"]
+    mean, std = mean.copy(), std.copy()
+    mean[norm["hidden"]], std[norm["hidden"]] = 0.0, np.inf
+    return mean, std, clip
 
 
 def load_pickled_vecnormalize(path: Path) -> Any:

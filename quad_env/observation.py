@@ -112,6 +112,26 @@ class Layout:
                 return f
         raise KeyError(f"no observation field {name!r}; fields are {list(self.names)}")
 
+    def indices(self, names: list[str] | tuple[str, ...]) -> list[int]:
+        """Entries of the vector named ``names``: a field (``"vel"``) or one component of it
+        (``"vel.x"``; x, y, z for a 3-vector, w, x, y, z for a quaternion); sorted, unique.
+        ``ValueError`` lists the valid names."""
+        out: set[int] = set()
+        for name in names:
+            base, _, comp = name.partition(".")
+            if base not in self.names:
+                raise ValueError(f"no observation field {base!r} in {name!r}; fields: {self.names}")
+            f, start = self.field(base), self.slices[base].start
+            letters = {1: "", 3: "xyz", 4: "wxyz"}.get(f.size, "")
+            if not comp:
+                out.update(range(start, start + f.size))
+            elif len(comp) == 1 and comp in letters:
+                out.add(start + letters.index(comp))
+            else:
+                valid = [f"{base}.{c}" for c in letters] or [base]
+                raise ValueError(f"no component {comp!r} of {base!r}; valid: {valid}")
+        return sorted(out)
+
     def pack(self, **values: np.ndarray) -> np.ndarray:
         """A float32 vector from physical values by name (missing fields are zero)."""
         unknown = set(values) - set(self.names)

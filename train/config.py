@@ -48,6 +48,11 @@ class Args:
     """JSON overriding the defaults of train/hyperparams.py, e.g. '{"learning_rate": 1e-4}'"""
     max_episode_steps: int = 0
     """episode length in steps (0: the registered time limit)"""
+    hide_obs: list[str] = dataclasses.field(default_factory=list)
+    """observation entries the policy never sees, zeroed in training and on every load (e.g.
+    pos.x pos.y vel.x vel.y: attitude control that does not depend on where the vehicle is
+    over the ground, which short training episodes cannot cover); fields of quad_env.OBS or
+    their components"""
     normalize_reward: bool = True
     """scale rewards by a running estimate of the return's spread (observations are always
     normalised; the statistics are saved with the model)"""
@@ -102,6 +107,9 @@ class Args:
             raise ValueError(f"--seed must be in [0, 2**32), got {self.seed}")
         if not (self.max_wall_minutes >= 0 and self.max_wall_minutes < float("inf")):
             raise ValueError("--max-wall-minutes must be a finite number >= 0 (0: no limit)")
+        from quad_env.observation import OBS
+
+        OBS.indices(self.hide_obs)  # ValueError names the valid fields
         if self.snapshot_freq < 0:
             raise ValueError("--snapshot-freq must be >= 0 (0: no snapshots)")
         if self.max_episode_steps < 0:
@@ -169,8 +177,9 @@ def parse_args(argv: list[str] | None = None) -> Args:
     for f in dataclasses.fields(Args):
         kinds: dict[str, Any] = {"int": int, "bool": _bool, "str": str, "float": float}
         option = f"--{f.name.replace('_', '-')}"
-        if str(f.type) == "list[int]":
-            parser.add_argument(option, type=int, nargs="+", default=[], help=docs[f.name])
+        if str(f.type) in ("list[int]", "list[str]"):
+            kind = int if str(f.type) == "list[int]" else str
+            parser.add_argument(option, type=kind, nargs="+", default=[], help=docs[f.name])
             continue
         choices = {"algo": ALGOS, "backend": BACKENDS}.get(f.name)
         parser.add_argument(

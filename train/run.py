@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from controllers.sb3 import NORMALIZATION_FILE, read_normalization, save_normalization
+from quad_env.observation import OBS
 from train.config import Args
 from train.hyperparams import HYPERPARAMS
 
@@ -84,7 +85,8 @@ def make_vec_env(args: Args, n_envs: int, seed: int):
         kwargs["max_episode_steps"] = args.max_episode_steps
     from stable_baselines3.common.vec_env import VecMonitor
 
-    return VecMonitor(QuadVecEnv(args.env_id, n_envs, seed=seed, **kwargs))
+    hidden = OBS.indices(args.hide_obs)
+    return VecMonitor(QuadVecEnv(args.env_id, n_envs, seed=seed, hidden=hidden, **kwargs))
 
 
 def evaluate_success(model_dir: Path, args: Args, episodes: int, seed: int) -> dict[str, float]:
@@ -148,6 +150,7 @@ RUN_CONFIG = "run_config.json"
 #: Settings a resumed run must share with the run it continues.
 SAME_ON_RESUME = (
     "env_id", "env_kwargs", "algo", "n_envs", "seed", "hyperparams", "max_episode_steps",
+    "hide_obs",
 )  # fmt: skip
 
 
@@ -186,7 +189,8 @@ def run_folder(args: Args, name: str, hyper: dict[str, Any]) -> Path:
             raise FileNotFoundError(f"--resume: no {CHECKPOINT} in {folder}")
         config = json.loads((folder / RUN_CONFIG).read_text())
         now = _config(args, hyper)
-        changed = [k for k in SAME_ON_RESUME if config.get(k) != now.get(k)]
+        before = {"hide_obs": [], **config}  # runs from before --hide-obs hid nothing
+        changed = [k for k in SAME_ON_RESUME if before.get(k) != now.get(k)]
         if changed:
             raise ValueError(f"--resume: {folder} was trained with other {changed}; pass those")
     elif folder.exists() and not args.overwrite:
@@ -209,6 +213,7 @@ def _config(args: Args, hyper: dict[str, Any]) -> dict[str, Any]:
         "env_id": args.env_id,
         "env_kwargs": args.env_kwargs_dict(),
         "max_episode_steps": args.max_episode_steps or None,
+        "hide_obs": args.hide_obs,
         "algo": args.algo,
         "hyperparams": hyper,
         "n_envs": args.n_envs,

@@ -21,7 +21,12 @@ class QuadVecEnv(VecEnv):
     """
 
     def __init__(
-        self, env_id: str, num_envs: int, seed: int | None = None, **env_kwargs: Any
+        self,
+        env_id: str,
+        num_envs: int,
+        seed: int | None = None,
+        hidden: Sequence[int] = (),
+        **env_kwargs: Any,
     ) -> None:
         self.venv = gym.make_vec(
             env_id,
@@ -35,10 +40,18 @@ class QuadVecEnv(VecEnv):
         )
         self._seed = seed
         self._actions = np.zeros((num_envs, 4))
+        self.hidden = list(hidden)
+        """Observation entries zeroed (the policy never sees them)."""
 
     def reset(self) -> np.ndarray:
         obs, _ = self.venv.reset(seed=self._seed)
         self._seed = None  # later resets continue the random stream
+        return self._hide(obs)
+
+    def _hide(self, obs: np.ndarray) -> np.ndarray:
+        if self.hidden:
+            obs = obs.copy()
+            obs[..., self.hidden] = 0.0
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -49,10 +62,10 @@ class QuadVecEnv(VecEnv):
         dones = terminated | truncated
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         for i in np.flatnonzero(dones):
-            infos[i]["terminal_observation"] = info["final_obs"][i]
+            infos[i]["terminal_observation"] = self._hide(info["final_obs"][i])
             infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
             infos[i]["crashed"] = bool(info["final_info"]["crashed"][i])
-        return obs, rewards.astype(np.float32), dones, infos
+        return self._hide(obs), rewards.astype(np.float32), dones, infos
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
         self._seed = seed

@@ -274,3 +274,32 @@ def test_max_wall_minutes_stops_training_and_still_saves_and_evaluates(tmp_path)
     assert (tmp_path / "short" / "model.zip").is_file()
     with pytest.raises(SystemExit):
         main([*SMOKE, "--max-wall-minutes", "-1", "--output-dir", str(tmp_path)])
+
+
+def test_hidden_observation_entries_are_never_seen_in_training_or_after_loading(tmp_path):
+    from quad_env import OBS
+
+    args = [*SMOKE, "--hide-obs", "pos.x", "pos.y", "vel.x", "vel.y"]
+    assert main([*args, "--output-dir", str(tmp_path), "--run-name", "blind"]) == 0
+    folder = tmp_path / "blind"
+    hidden = OBS.indices(["pos.x", "pos.y", "vel.x", "vel.y"])
+    assert hidden == [7, 8, 10, 11]  # q(4), omega(3), then pos and vel
+    norm = json.loads((folder / "normalization.json").read_text())
+    assert norm["hidden"] == hidden
+    assert np.all(np.asarray(norm["var"])[hidden] < 1e-6)  # training saw zeros only
+    meta = json.loads((folder / "metadata.json").read_text())
+    assert meta["hide_obs"] == ["pos.x", "pos.y", "vel.x", "vel.y"]
+    ctrl = controllers.make(f"sb3:{folder}")
+    obs, _ = gym.make("quad_env/Flip-v1").reset(seed=0)
+    moved = obs.copy()
+    moved[hidden] = [3.0, -2.0, 4.0, -5.0]  # far away, fast
+    a, _ = ctrl.predict(obs)
+    b, _ = ctrl.predict(moved)
+    assert np.array_equal(a, b)
+    moved[OBS.slices["vel"].stop - 1] = 1.0  # vel.z is still seen
+    c, _ = ctrl.predict(moved)
+    assert not np.array_equal(a, c)
+    with pytest.raises(SystemExit):
+        main([*SMOKE, "--hide-obs", "vel.q", "--output-dir", str(tmp_path)])
+    with pytest.raises(SystemExit):
+        main([*SMOKE, "--hide-obs", "wind", "--output-dir", str(tmp_path)])
