@@ -252,10 +252,11 @@ def data_only_loads(blob: bytes) -> Any:
 def _hidden(norm: Any) -> list[int]:
     """The observation entries the envs under a VecNormalize zero (``train --hide-obs``)."""
     venv = norm
-    while venv is not None:
-        if hasattr(venv, "hidden"):
-            return [int(i) for i in venv.hidden]
-        venv = getattr(venv, "venv", None)
+    while venv is not None:  # the instance dicts only: a wrapper's __getattr__ delegates
+        own = getattr(venv, "__dict__", {})
+        if "hidden" in own:
+            return [int(i) for i in own["hidden"]]
+        venv = own.get("venv")
     return []
 
 
