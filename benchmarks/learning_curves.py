@@ -1,8 +1,9 @@
 """Learning curves on evaluate's scenarios: success of each snapshot of a training run.
 
 Run: ``.venv/bin/python benchmarks/learning_curves.py RUN [RUN ...] [--episodes 20]``.
-Each RUN is a ``python -m train`` folder trained with ``--snapshot-freq``; every snapshot
-(``RUN/snapshots/<steps>``, a loadable run folder with the training wall time so far) is
+Each RUN is a ``python -m train`` folder trained with ``--snapshot-freq`` (or the
+``--snapshot-dir`` of one); every snapshot (``RUN/snapshots/<steps>``, a loadable run folder
+with the training wall time so far; ``--every N``: every N-th and the last) is
 flown on evaluate's own scenarios (``--scenarios``, default every scenario without a duration
 search; seeds 0 … ``--episodes`` − 1, evaluate's success: the flip completed, level and at
 altitude at the end, no crash) exactly as ``python -m evaluate`` flies ``sb3:RUN``. Writes
@@ -25,9 +26,14 @@ from evaluate.scenarios import SCENARIOS
 from train.run import SNAPSHOTS, write_json
 
 
-def snapshots(run: Path) -> list[Path]:
-    """The run's snapshot folders in training order; ``SystemExit`` if there are none."""
-    found = sorted(p for p in (run / SNAPSHOTS).glob("*") if (p / "model.zip").is_file())
+def snapshots(run: Path, every: int = 1) -> list[Path]:
+    """The run's snapshot folders in training order (``run/snapshots``, or ``run`` itself
+    when it is a ``--snapshot-dir``), every ``every``-th and the last; ``SystemExit`` if there
+    are none."""
+    where = run / SNAPSHOTS if (run / SNAPSHOTS).is_dir() else run
+    found = sorted(p for p in where.glob("*") if (p / "model.zip").is_file())
+    if found:
+        found = [p for i, p in enumerate(found) if i % every == every - 1 or p == found[-1]]
     if not found:
         raise SystemExit(
             f"{run}: no snapshots in {run / SNAPSHOTS}; train with --snapshot-freq N to keep them"
@@ -35,13 +41,13 @@ def snapshots(run: Path) -> list[Path]:
     return found
 
 
-def curve(run: Path, scenarios: list[str], episodes: int) -> dict:
+def curve(run: Path, scenarios: list[str], episodes: int, every: int = 1) -> dict:
     """Success per scenario of every snapshot of ``run``."""
     meta = (
         json.loads((run / "metadata.json").read_text()) if (run / "metadata.json").is_file() else {}
     )
     points = []
-    for snap in tqdm(snapshots(run), desc=run.name, unit="snapshot"):
+    for snap in tqdm(snapshots(run, every), desc=run.name, unit="snapshot"):
         info = json.loads((snap / "metadata.json").read_text())
         success = {}
         for name in scenarios:
@@ -99,13 +105,16 @@ def main() -> None:
     default = [n for n, s in SCENARIOS.items() if not s.search_duration]
     parser.add_argument("--scenarios", nargs="+", default=default, choices=list(SCENARIOS))
     parser.add_argument("--episodes", type=int, default=20, help="seeds per scenario and snapshot")
+    parser.add_argument(
+        "--every", type=int, default=1, help="fly every N-th snapshot (and the last)"
+    )
     parser.add_argument("--out", type=Path, default=Path("results"), help="output folder")
     args = parser.parse_args()
-    if args.episodes < 1:
-        parser.error("--episodes must be >= 1")
+    if args.episodes < 1 or args.every < 1:
+        parser.error("--episodes and --every must be >= 1")
     for run in args.runs:
         snapshots(run)  # every run checked before any episode flies
-    curves = [curve(run, args.scenarios, args.episodes) for run in args.runs]
+    curves = [curve(run, args.scenarios, args.episodes, args.every) for run in args.runs]
     args.out.mkdir(parents=True, exist_ok=True)
     write_json(args.out / "learning_curves.json", {"episodes": args.episodes, "curves": curves})
     plot(curves, args.scenarios, args.out / "learning_curves.png")
