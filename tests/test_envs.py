@@ -11,9 +11,13 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import quad_env
 from quad_env import OBS, QuadrotorParams, dynamics, rotations
+from quad_env.envs.mix import UNPLANNED
 
 IDS = list(quad_env.ENV_IDS)
 P = QuadrotorParams()
+#: The task mix without its planned flips in these generic tests (they would plan hundreds
+#: of durations in the fresh cache; tests/test_mix.py covers them).
+KW = {"quad_env/TaskMix-v1": {"weights": dict.fromkeys(UNPLANNED, 1.0)}}
 
 
 @pytest.mark.parametrize("plant", quad_env.PLANTS)
@@ -21,8 +25,9 @@ P = QuadrotorParams()
 def test_gymnasium_and_sb3_checkers_pass_without_warnings(env_id, plant):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        gym_check_env(gym.make(env_id, plant=plant, render_mode="rgb_array").unwrapped)
-        sb3_check_env(gym.make(env_id, plant=plant), warn=True)
+        kw = KW.get(env_id, {})
+        gym_check_env(gym.make(env_id, plant=plant, render_mode="rgb_array", **kw).unwrapped)
+        sb3_check_env(gym.make(env_id, plant=plant, **kw), warn=True)
     assert [str(w.message) for w in caught] == []
 
 
@@ -66,7 +71,7 @@ def test_env_pickles_and_continues_identically():
 
 @pytest.mark.parametrize("env_id", IDS)
 def test_reward_is_the_sum_of_its_info_terms(env_id):
-    env = gym.make(env_id)
+    env = gym.make(env_id, **KW.get(env_id, {}))
     env.reset(seed=1)
     rng = np.random.default_rng(2)
     for _ in range(50):

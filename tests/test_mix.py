@@ -187,3 +187,29 @@ def test_mix_time_limit_must_hold_the_longest_flip():
             weights=UNPLANNED, max_episode_steps=100,
         )  # fmt: skip
     assert "quad_env/TaskMix-v1" in quad_env.ENV_IDS
+
+
+@pytest.mark.parametrize("task", ["tracking", "recovery"])
+def test_doing_the_mix_new_tasks_earns_clearly_more_than_hovering(task):
+    """Random sines and recovery from any attitude: the model-based controllers earn clearly
+    more than holding hover (tracking: every episode, 337.7 against at most 305.5 of 350;
+    recovery: on average, 293.7 against at most −29.7: a 0.3 s turn from upside down is
+    beyond every controller on a few seeds, and hovering there falls)."""
+    import controllers
+    from controllers.rollout import rollout
+
+    kw = {"weights": {task: 1.0}}
+    env = gym.make("quad_env/TaskMix-v1", **kw)
+
+    def returns(name):
+        ctrl = controllers.make(name, env)
+        venv = gym.make_vec(
+            "quad_env/TaskMix-v1", num_envs=16, vectorization_mode="vector_entry_point", **kw
+        )
+        return np.array([tr.reward.sum() for tr in rollout(venv, ctrl, range(16))])
+
+    hover = returns("hover").max()
+    for name in ("geometric", "pid"):
+        doer = returns(name)
+        worst = doer.min() if task == "tracking" else doer.mean()
+        assert worst - hover > 0.03 * 350, (name, worst, hover)

@@ -207,7 +207,7 @@ def test_a_duration_range_steps_and_leaves_out_what_the_solver_cannot_plan(monke
         env.reset(seed=seed)
         drawn.add(round(float(env.unwrapped._task_params[0, 3]), 6))
     assert drawn == {0.6, 0.62, 0.66, 0.68}
-    with pytest.raises(planner.InfeasiblePlan, match="0.64"):
+    with pytest.raises(planner.InfeasiblePlan, match=r"0\.64"):
         plan_flip(0.64)
     with pytest.raises(ValueError, match="duration step"):
         gym.make("quad_env/Flip-v1", **{**kwargs, "duration_step": 0.015})

@@ -8,9 +8,13 @@ import controllers
 import quad_env
 from controllers.rollout import rollout
 from quad_env import QuadrotorParams
+from quad_env.envs.mix import UNPLANNED
 
 P = QuadrotorParams()
 SEEDS = 16
+#: The task mix without its planned flips in these generic tests (they would plan hundreds
+#: of durations in the fresh cache; tests/test_mix.py covers them).
+KW = {"quad_env/TaskMix-v1": {"weights": dict.fromkeys(UNPLANNED, 1.0)}}
 
 
 class Constant:
@@ -25,14 +29,19 @@ class Constant:
 
 def returns(env_id, ctrl):
     """Undiscounted returns of SEEDS episodes (seeds 0 …) of env_id with its default kwargs."""
-    venv = gym.make_vec(env_id, num_envs=SEEDS, vectorization_mode="vector_entry_point")
+    venv = gym.make_vec(
+        env_id, num_envs=SEEDS, vectorization_mode="vector_entry_point", **KW.get(env_id, {})
+    )
     return np.array([tr.reward.sum() for tr in rollout(venv, ctrl, range(SEEDS))])
 
 
-@pytest.mark.parametrize("env_id", list(quad_env.ENV_IDS))
+#: The task mix is left out: its episodes are of different tasks (the paper's double flip,
+#: which nobody completes, among them), whose returns do not compare; each of its tasks is
+#: tested in its own env, and the two it adds in tests/test_mix.py.
+@pytest.mark.parametrize("env_id", [i for i in quad_env.ENV_IDS if i not in KW])
 def test_doing_the_task_earns_clearly_more_than_not_doing_it(env_id):
     steps = quad_env.ENV_IDS[env_id][1]
-    env = gym.make(env_id)
+    env = gym.make(env_id, **KW.get(env_id, {}))
     doers = {
         name: controllers.make(name, env, **({"progress": False} if name == "tabulated" else {}))
         for name in ("geometric", "pid", "tabulated")
@@ -53,7 +62,9 @@ def test_doing_the_task_earns_clearly_more_than_not_doing_it(env_id):
 def test_reward_of_a_step_that_does_not_end_the_episode_lies_in_0_1():
     rng = np.random.default_rng(0)
     for env_id in quad_env.ENV_IDS:
-        venv = gym.make_vec(env_id, num_envs=64, vectorization_mode="vector_entry_point")
+        venv = gym.make_vec(
+            env_id, num_envs=64, vectorization_mode="vector_entry_point", **KW.get(env_id, {})
+        )
         venv.reset(seed=1)
         for k in range(150):
             actions = (

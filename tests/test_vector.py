@@ -8,8 +8,12 @@ from gymnasium.vector import AutoresetMode
 
 import quad_env
 from quad_env import QuadrotorParams
+from quad_env.envs.mix import UNPLANNED
 
 P = QuadrotorParams()
+#: The task mix without its planned flips in these generic tests (they would plan hundreds
+#: of durations in the fresh cache; tests/test_mix.py covers them).
+KW = {"quad_env/TaskMix-v1": {"weights": dict.fromkeys(UNPLANNED, 1.0)}}
 RANDOMIZE = {
     "mass": (0.8, 1.2),
     "Ix": (0.8, 1.2),
@@ -231,7 +235,8 @@ def test_vector_env_is_seeded_and_renders():
 def test_specs_serialise(env_id):
     spec = gym.spec(env_id)
     assert gym.envs.registration.EnvSpec.from_json(spec.to_json()) == spec
-    env = gym.make(env_id, params={"mass": 0.55}, randomize={"Ix": [0.9, 1.1]})
+    kw = KW.get(env_id, {})
+    env = gym.make(env_id, params={"mass": 0.55}, randomize={"Ix": [0.9, 1.1]}, **kw)
     assert "mass" in env.spec.to_json()
-    venv = make_vec(env_id, 2)
+    venv = make_vec(env_id, 2, **kw)
     assert venv.spec.to_json()

@@ -38,6 +38,9 @@ DEFAULT_WEIGHTS: dict[str, float] = {
     "planned-double-pitch": 0.05,
 }
 
+#: The tasks that plan nothing (``weights`` of these only: an env built in a moment).
+UNPLANNED = tuple(name for name in DEFAULT_WEIGHTS if not name.startswith("planned"))
+
 #: What each task of the mix is (the env's page lists it).
 TASK_DOCS: dict[str, str] = {
     "tracking": "random sines: per axis A ∈ [0, 0.7] rad and φ ∈ [0, 2π), w ∈ [0.5, 2] rad/s",
