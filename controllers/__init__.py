@@ -132,8 +132,8 @@ def make(name: str, env: gym.Env | None = None, **kwargs: Any) -> Controller:
     Names: those of :data:`CONTROLLERS` (``"ppo"`` and ``"ppo-general"`` are the shipped
     policies, see :data:`SHIPPED`), and ``"sb3:PATH"`` for a policy trained by
     ``python -m train`` (PATH its run folder or model ``.zip``) or a zip of plain SB3 /
-    rl-zoo3 (:mod:`controllers.sb3`: nothing in it is unpickled unless ``trust_pickle=True``). The ``sb3:`` and shipped
-    policies need the ``train`` extra.
+    rl-zoo3 (:mod:`controllers.sb3`: nothing in it is unpickled unless ``trust_pickle=True``).
+    The ``sb3:`` and shipped policies need the ``train`` extra.
     """
     if name.startswith("sb3:"):
         from controllers.sb3 import SB3Controller
