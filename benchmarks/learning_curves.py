@@ -8,7 +8,8 @@ flown on evaluate's own scenarios (``--scenarios``, default every scenario witho
 search; seeds 0 … ``--episodes`` − 1, evaluate's success: the flip completed, level and at
 altitude at the end, no crash) exactly as ``python -m evaluate`` flies ``sb3:RUN``. Writes
 ``--out``/learning_curves.json (strict JSON) and learning_curves.png: success against
-training wall time, one panel per scenario and one for their mean, one line per run.
+training wall time, one panel per scenario and one for their mean, one line per run
+(``--add`` draws the curves of earlier outputs alongside, e.g. PPO beside SAC).
 """
 
 from __future__ import annotations
@@ -100,8 +101,12 @@ def plot(curves: list[dict], scenarios: list[str], path: Path) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
-        "runs", nargs="+", type=Path, help="run folders trained with --snapshot-freq"
+        "runs", nargs="*", type=Path, help="run folders trained with --snapshot-freq"
     )
+    parser.add_argument(
+        "--add", nargs="+", type=Path, default=[],
+        help="learning_curves.json files of earlier runs of this script to draw alongside",
+    )  # fmt: skip
     default = [n for n, s in SCENARIOS.items() if not s.search_duration]
     parser.add_argument("--scenarios", nargs="+", default=default, choices=list(SCENARIOS))
     parser.add_argument("--episodes", type=int, default=20, help="seeds per scenario and snapshot")
@@ -112,9 +117,20 @@ def main() -> None:
     args = parser.parse_args()
     if args.episodes < 1 or args.every < 1:
         parser.error("--episodes and --every must be >= 1")
+    if not args.runs and not args.add:
+        parser.error("give run folders, --add files, or both")
+    earlier = []
+    for path in args.add:
+        try:
+            earlier += json.loads(path.read_text())["curves"]
+        except (OSError, ValueError, KeyError) as exc:
+            parser.error(f"--add {path}: not a learning_curves.json ({exc})")
     for run in args.runs:
         snapshots(run)  # every run checked before any episode flies
     curves = [curve(run, args.scenarios, args.episodes, args.every) for run in args.runs]
+    curves += earlier
+    flown = [set(p["success"]) for c in curves for p in c["points"]]
+    args.scenarios = [s for s in args.scenarios if all(s in f for f in flown)]
     args.out.mkdir(parents=True, exist_ok=True)
     write_json(args.out / "learning_curves.json", {"episodes": args.episodes, "curves": curves})
     plot(curves, args.scenarios, args.out / "learning_curves.png")
