@@ -9,7 +9,7 @@ import controllers
 import quad_env
 from quad_env import OBS, QuadrotorParams
 
-NAMES = ("tabulated", "geometric", "pid", "hover", "ppo")
+NAMES = ("tabulated", "geometric", "pid", "hover", "ppo", "ppo-general")
 
 
 def make(name, env):
