@@ -28,23 +28,13 @@ _SAC_FLIP: dict[str, Any] = {
     "policy_kwargs": {"net_arch": [128, 128]},
 }
 
-#: The task mix: more envs per batch (one policy forward for all), a wider network for many
-#: tasks, fewer epochs per rollout (updates were over half the time of a flip training).
-_PPO_MIX: dict[str, Any] = {
-    **_PPO_FLIP,
-    "n_steps": 256,
-    "batch_size": 2048,
-    "n_epochs": 5,
-    "policy_kwargs": {"net_arch": [256, 256], "log_std_init": -1.0},
-}
-_SAC_MIX: dict[str, Any] = {
-    **_SAC_FLIP,
-    "buffer_size": 1_000_000,
-    "batch_size": 512,
-    "train_freq": 1,
-    "gradient_steps": 2,  # per step of all envs: one update per 16 transitions with 32 envs
-    "policy_kwargs": {"net_arch": [256, 256]},
-}
+#: The task mix (trained with 32 envs): a wider network for many tasks, fewer epochs per
+#: rollout (updates were over half the time of a flip training).
+_PPO_MIX: dict[str, Any] = _PPO_FLIP | {"batch_size": 2048, "n_epochs": 5}
+_PPO_MIX["policy_kwargs"] = {"net_arch": [256, 256], "log_std_init": -1.0}
+#: ... and for SAC 2 gradient steps per step of all envs (one update per 16 transitions).
+_SAC_MIX: dict[str, Any] = _SAC_FLIP | {"buffer_size": 1_000_000, "batch_size": 512}
+_SAC_MIX |= {"gradient_steps": 2, "policy_kwargs": {"net_arch": [256, 256]}}
 
 #: task id → algorithm → keyword arguments of the SB3 algorithm.
 HYPERPARAMS: dict[str, dict[str, dict[str, Any]]] = {
