@@ -1,7 +1,9 @@
 """Time to skill: wall time for PPO from scratch to complete the 1 s paper flip ≥ 95 % of the time.
 
-Run: ``.venv/bin/python benchmarks/time_to_skill.py [--seeds 0 1 2] [--budget-min 10]``.
-For each seed, PPO with the project's defaults (``train/hyperparams.py``, 16 envs of
+Run: ``.venv/bin/python benchmarks/time_to_skill.py [--seeds 0 1 2] [--budget-min 10]
+[--hyperparams JSON] [--n-envs N]``.
+For each seed, PPO with the project's defaults (``train/hyperparams.py``, or those overridden by
+``--hyperparams`` as ``python -m train`` takes them, 16 envs of
 ``quad_env/Flip-v1``, or ``--env-id``, on the full plant, the native batched VecEnv,
 observations and rewards normalised as ``python -m train`` does) trains from scratch; every
 ``--eval-every`` environment steps the policy so far is saved as a run folder and flown on
@@ -33,7 +35,7 @@ from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
 from evaluate.runner import Cell, fly
 from evaluate.scenarios import SCENARIOS
-from train.hyperparams import HYPERPARAMS
+from train.hyperparams import HYPERPARAMS, resolve
 from train.run import save_policy
 from train.vec_env import QuadVecEnv
 
@@ -89,14 +91,14 @@ class Timed(BaseCallback):
 
 def one_seed(seed: int, args: argparse.Namespace) -> dict[str, float | None]:
     torch.set_num_threads(1)
-    hyper = dict(HYPERPARAMS[ENV_ID]["ppo"])
+    hyper = dict(HYPERPARAMS[ENV_ID]["ppo"]) | args.hyperparams
     venv = VecNormalize(
         VecMonitor(
             QuadVecEnv(args.env_id, args.n_envs, seed=seed, plant="full", **args.env_kwargs)
         ),
         gamma=hyper["gamma"],
     )
-    model = PPO("MlpPolicy", venv, seed=seed, verbose=0, device="cpu", **hyper)
+    model = PPO("MlpPolicy", venv, seed=seed, verbose=0, device="cpu", **resolve(hyper))
     spent = {"rollouts": 0.0, "updates": 0.0}
 
     def timed(name: str, fn):
@@ -137,11 +139,21 @@ def main() -> None:
         default=dict(TRAIN_KWARGS),
         help=f"JSON of training env arguments (default {json.dumps(TRAIN_KWARGS)})",
     )
+    parser.add_argument(
+        "--hyperparams",
+        type=json.loads,
+        default={},
+        help="JSON overriding train/hyperparams.py's PPO defaults for Flip-v1, as in python -m "
+        "train, e.g. '{\"n_epochs\": 4}'",
+    )
     parser.add_argument("--n-envs", type=int, default=16)
     parser.add_argument("--eval-every", type=int, default=200_000, help="environment steps")
     parser.add_argument("--episodes", type=int, default=20, help="paper-flip episodes per check")
     parser.add_argument("--budget-min", type=float, default=10.0, help="training minutes per seed")
     args = parser.parse_args()
+    hyper = dict(HYPERPARAMS[ENV_ID]["ppo"]) | args.hyperparams
+    resolve(hyper)  # a bad schedule is refused before any training
+    print(f"PPO, {args.n_envs} envs of {args.env_id}: {json.dumps(hyper)}")
     rows = []
     for seed in args.seeds:
         print(f"seed {seed}:")

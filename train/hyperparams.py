@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 _PPO_FLIP: dict[str, Any] = {
@@ -43,3 +44,42 @@ HYPERPARAMS: dict[str, dict[str, dict[str, Any]]] = {
     "quad_env/Hover-v1": {"ppo": _PPO_FLIP, "sac": _SAC_FLIP},
     "quad_env/TaskMix-v1": {"ppo": _PPO_MIX, "sac": _SAC_MIX},
 }
+
+
+#: Hyperparameters that may be a schedule over training instead of a number.
+SCHEDULED = ("learning_rate", "clip_range")
+
+
+@dataclass(frozen=True)
+class Linear:
+    """A value that falls linearly from ``start`` at the first step to 0 at the last (SB3
+    passes the fraction of training left, 1 → 0); written ``"lin_<start>"`` in JSON, as
+    rl-zoo3 does."""
+
+    start: float
+
+    def __call__(self, progress_remaining: float) -> float:
+        return progress_remaining * self.start
+
+
+def resolve(hyper: dict[str, Any]) -> dict[str, Any]:
+    """The keyword arguments of the SB3 algorithm for ``hyper`` (the JSON form, as the run's
+    config and metadata store it): each ``"lin_<x>"`` of :data:`SCHEDULED` becomes
+    :class:`Linear`; a string anywhere else, or one that is not ``lin_`` and a positive
+    number, is refused."""
+    out = dict(hyper)
+    for key, value in hyper.items():
+        if not isinstance(value, str) or key == "policy":
+            continue
+        number = value[4:] if value.startswith("lin_") else ""
+        try:
+            start = float(number)
+        except ValueError:
+            start = float("nan")
+        if key not in SCHEDULED or not start > 0 or start == float("inf"):
+            raise ValueError(
+                f"hyperparameter {key}={value!r}: give a number, or for {' / '.join(SCHEDULED)} "
+                '"lin_<start>" (a linear fall from start to 0), e.g. "lin_3e-4"'
+            )
+        out[key] = Linear(start)
+    return out

@@ -20,7 +20,7 @@ import numpy as np
 from controllers.sb3 import NORMALIZATION_FILE, read_normalization, save_normalization
 from quad_env.observation import OBS
 from train.config import Args
-from train.hyperparams import HYPERPARAMS
+from train.hyperparams import HYPERPARAMS, resolve
 
 #: Sub-folder of a run with the --snapshot-freq policies, one loadable run folder each.
 SNAPSHOTS = "snapshots"
@@ -168,6 +168,10 @@ def validate(args: Args) -> dict[str, Any]:
         raise ValueError(f"unknown task {args.env_id!r}; tasks: {sorted(HYPERPARAMS)}")
     hyper = dict(HYPERPARAMS[args.env_id][args.algo])
     hyper.update(args.hyperparams_dict())
+    try:
+        resolve(hyper)
+    except ValueError as exc:
+        raise ValueError(f"--hyperparams: {exc}") from exc
     kwargs = args.env_kwargs_dict()
     try:
         env = gym.make(args.env_id, **kwargs)
@@ -341,9 +345,10 @@ def _load_checkpoint(folder: Path, algo_cls: Any, venv: Any, hyper: dict[str, An
     file = folder / CHECKPOINT
     data = read_zip(file)
     objects = safe_objects(file, data, detect_algorithm(file, data), trust=False)
-    for key, default in (("clip_range", 0.2), ("clip_range_vf", None)):
+    rebuilt = resolve(hyper)
+    for key, default in (("clip_range", 0.2), ("clip_range_vf", None), ("learning_rate", None)):
         if key in objects:
-            objects[key] = hyper.get(key, default)
+            objects[key] = rebuilt.get(key, default)
     model = algo_cls.load(file, env=venv, device="cpu", custom_objects=objects)
     restore_normalization(venv, folder / CHECKPOINT_NORMALIZATION)
     return model
@@ -384,7 +389,7 @@ def train(args: Args, argv: list[str] | None = None) -> Path:
         try:
             model = algo_cls(
                 "MlpPolicy", venv, seed=args.seed, verbose=0, tensorboard_log=tb, device="cpu",
-                **hyper,
+                **resolve(hyper),
             )  # fmt: skip
         except TypeError as exc:  # an unknown hyperparameter
             raise ValueError(f"--hyperparams for {args.algo}: {exc}") from exc

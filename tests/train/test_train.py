@@ -153,6 +153,8 @@ def test_an_existing_run_is_never_overwritten_without_overwrite(smoke_runs, tmp_
         ["--env-id", "quad_env/Nope-v1"],
         ["--env-kwargs", '{"bogus": 1}'],
         ["--hyperparams", '{"bogus": 1}'],
+        ["--hyperparams", '{"learning_rate": "lin_fast"}'],
+        ["--hyperparams", '{"gamma": "lin_0.99"}'],
         ["--overwrite", "true", "--resume", "true", "--run-name", "x"],
         ["--seeds", "1", "1"],
         ["--backend", "ray"],
@@ -303,3 +305,33 @@ def test_hidden_observation_entries_are_never_seen_in_training_or_after_loading(
         main([*SMOKE, "--hide-obs", "vel.q", "--output-dir", str(tmp_path)])
     with pytest.raises(SystemExit):
         main([*SMOKE, "--hide-obs", "wind", "--output-dir", str(tmp_path)])
+
+
+def test_a_linear_learning_rate_falls_to_zero_and_resume_keeps_it(tmp_path):
+    """``lin_<x>`` (rl-zoo3's notation) trains with x·(fraction of training left); a resumed
+    run rebuilds that schedule from its config, not the loader's inert constant."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from train.hyperparams import Linear, resolve
+    from train.run import _load_checkpoint
+
+    assert resolve({"learning_rate": "lin_2e-4", "clip_range": 0.2}) == {
+        "learning_rate": Linear(2e-4),
+        "clip_range": 0.2,
+    }
+    assert [Linear(2e-4)(p) for p in (1.0, 0.25, 0.0)] == [2e-4, 5e-5, 0.0]
+    for bad in ("lin_0", "lin_-1", "lin_inf", "3e-4", "lin_"):
+        with pytest.raises(ValueError, match="lin_<start>"):
+            resolve({"learning_rate": bad})
+    hyper = '{"n_steps": 512, "batch_size": 256, "learning_rate": "lin_1e-3"}'
+    args = [*SMOKE, "--hyperparams", hyper, "--checkpoint-freq", "1024"]
+    assert main([*args, "--output-dir", str(tmp_path), "--run-name", "lin"]) == 0
+    folder = tmp_path / "lin"
+    config = json.loads((folder / "run_config.json").read_text())
+    assert config["hyperparams"]["learning_rate"] == "lin_1e-3"  # strict JSON, as given
+    venv = VecNormalize(QuadVecEnv("quad_env/Flip-v1", 2, seed=0))
+    model = _load_checkpoint(folder, PPO, venv, config["hyperparams"])
+    for p in (1.0, 0.5, 0.1):
+        assert model.lr_schedule(p) == pytest.approx(1e-3 * p, rel=1e-12)
+    assert model.clip_range(0.5) == 0.2
