@@ -1,0 +1,99 @@
+"""python -m train.select: validation on held-out episodes, the selection rule, the export."""
+
+import json
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import controllers
+from evaluate.runner import Cell, run_cell
+from evaluate.scenarios import SCENARIOS
+from train.__main__ import main as train_main
+from train.select import main, task_of, validate_snapshot, validation_envs
+
+SHIPPED = Path(__file__).resolve().parents[2] / "models" / "ppo_general"
+
+SMOKE = [
+    "--total-timesteps", "2048", "--n-envs", "2", "--eval-freq", "1024", "--eval-episodes", "1",
+    "--final-episodes", "1", "--tensorboard", "false", "--progress", "false",
+    "--hyperparams", '{"n_steps": 512, "batch_size": 256}',
+]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def mix_run(tmp_path_factory):
+    root = tmp_path_factory.mktemp("sel")
+    kwargs = '{"weights": {"tracking": 1, "hover": 1, "paper-flip": 1}}'
+    args = [*SMOKE, "--env-id", "quad_env/TaskMix-v1", "--env-kwargs", kwargs]
+    assert (
+        train_main([*args, "--snapshot-freq", "1024", "--output-dir", str(root), "--run-name", "m"])
+        == 0
+    )
+    return root / "m"
+
+
+@pytest.mark.parametrize("scenario", ["paper-flip", "pitch-flip", "paper-tracking"])
+def test_validation_judges_an_episode_as_evaluate_does(scenario):
+    """On an evaluate scenario's own env and seeds, the validation success of the shipped
+    generalist equals evaluate's (the pitch flip checks the axis read from the task row)."""
+    sc = SCENARIOS[scenario]
+    seeds = list(range(4))
+    expected = [
+        r.metrics["success"] for r in run_cell(Cell("ppo-general", scenario, tuple(seeds), "full"))
+    ]
+    task = {
+        "env_id": sc.env_id,
+        "env_kwargs": {**sc.env_kwargs, "max_episode_steps": sc.episode_steps},
+    }
+    got = validate_snapshot(SHIPPED, validation_envs(task, len(seeds)), 0)
+    assert got["success_rate"] == pytest.approx(np.mean(expected))
+    assert got["success_rate"] == 1.0  # evaluate's table: 100 % on all three
+
+
+def test_select_writes_its_choice_and_exports_a_loadable_run(mix_run, tmp_path, capsys):
+    out, dest = tmp_path / "select.json", tmp_path / "chosen"
+    assert main([str(mix_run), "--episodes", "6", "--out", str(out), "--export", str(dest)]) == 0
+    data = json.loads(out.read_text(), parse_constant=lambda c: pytest.fail(f"not JSON: {c}"))
+    rows = data["snapshots"]
+    assert [r["num_timesteps"] for r in rows] == [
+        1024,
+        2048,
+        2048,
+    ]  # two snapshots, the final model
+    best = max(rows, key=lambda r: (r["success_rate"], r["mean_return"]))
+    assert data["selected"] == best["snapshot"]
+    for r in rows:
+        counts = np.array(list(r["per_task"].values()))
+        assert 0.0 <= r["success_rate"] <= 1.0 and np.all((0 <= counts) & (counts <= 1))
+    assert data["task"] == task_of(json.loads((mix_run / "run_config.json").read_text()))
+    meta = json.loads((dest / "metadata.json").read_text())
+    assert meta["snapshot"] == best["snapshot"] and meta["num_timesteps"] == best["num_timesteps"]
+    assert meta["selection"]["command"].startswith("python -m train.select ")
+    assert meta["selection"]["validation"]["success_rate"] == best["success_rate"]
+    assert "final_evaluation" not in meta  # that was the final model's, not this one's
+    env = gym.make("quad_env/Flip-v1")
+    obs, _ = env.reset(seed=0)
+    a, _ = controllers.make(f"sb3:{dest}", env).predict(obs)
+    b, _ = controllers.make(f"sb3:{best['snapshot']}", env).predict(obs)
+    assert np.array_equal(a, b)
+    assert "selected:" in capsys.readouterr().out
+
+
+def test_select_never_overwrites_and_explains_bad_input(mix_run, tmp_path, capsys):
+    taken = tmp_path / "taken"
+    taken.mkdir()
+    for flag in ("--out", "--export"):
+        with pytest.raises(SystemExit) as exc:
+            main([str(mix_run), "--episodes", "2", flag, str(taken)])
+        assert exc.value.code == 2 and "exists" in capsys.readouterr().err
+    assert list(taken.iterdir()) == []
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert main([str(empty)]) == 2
+    assert "--snapshot-freq" in capsys.readouterr().err
+    lone = mix_run / "snapshots" / "0000001024"  # its run's config is two folders up
+    assert main([str(lone), "--episodes", "2"]) == 2
+    assert "--task-from" in capsys.readouterr().err
+    assert main([str(lone), "--episodes", "2", "--task-from", str(mix_run)]) == 0
