@@ -89,14 +89,27 @@ def make_vec_env(args: Args, n_envs: int, seed: int):
     return VecMonitor(QuadVecEnv(args.env_id, n_envs, seed=seed, hidden=hidden, **kwargs))
 
 
+def episode_task(task: Any, row: np.ndarray) -> tuple[str, float | None, int]:
+    """The task of an episode from its task parameters: its name in a mix (``"task"``
+    otherwise) and, for a flip, its axis in degrees and its turns (``None, 0`` otherwise)."""
+    from quad_env.envs.flip import FlipTask
+    from quad_env.envs.mix import MixTask
+
+    name = "task"
+    if isinstance(task, MixTask):
+        name, task, row = task.split(row)
+    if isinstance(task, FlipTask):
+        return name, float(row[0]), int(row[1])
+    return name, None, 0
+
+
 def evaluate_success(model_dir: Path, args: Args, episodes: int, seed: int) -> dict[str, float]:
     """Final evaluation through the controller protocol: mean return and flip success rate."""
     import gymnasium as gym
 
     import controllers
     from controllers.rollout import rollout
-    from quad_env.envs.flip import FlipTask, flip_completed
-    from quad_env.envs.mix import MixTask
+    from quad_env.envs.flip import flip_completed
 
     kwargs = args.env_kwargs_dict()
     if args.max_episode_steps:
@@ -107,12 +120,10 @@ def evaluate_success(model_dir: Path, args: Args, episodes: int, seed: int) -> d
     for tr in rollout(env, ctrl, range(seed, seed + episodes)):
         assert tr.reward is not None and tr.task_params is not None
         returns.append(float(tr.reward.sum()))
-        task, row = env.unwrapped.task, tr.task_params  # type: ignore[attr-defined]
-        if isinstance(task, MixTask):
-            _, task, row = task.split(row)
+        _, axis, turns = episode_task(env.unwrapped.task, tr.task_params)  # type: ignore[attr-defined]
         done = not tr.failed
-        if isinstance(task, FlipTask):  # axis in degrees, turns
-            done = done and flip_completed(tr.state[:, 6:10], float(row[0]), int(row[1]))
+        if axis is not None:
+            done = done and flip_completed(tr.state[:, 6:10], axis, turns)
         successes.append(done)
     return {
         "mean_return": float(np.mean(returns)),

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from train.run import NORMALIZATION_FILE, RUN_CONFIG, SNAPSHOTS, write_json
+from train.run import NORMALIZATION_FILE, RUN_CONFIG, SNAPSHOTS, episode_task, write_json
 
 #: First seed of the validation episodes (disjoint from every seed training and evaluate use).
 VALIDATION_SEED = 1_000_000
@@ -120,8 +120,6 @@ def validate_snapshot(folder: Path, envs: tuple[Any, Any], seed: int) -> dict[st
     import controllers
     from controllers.rollout import rollout
     from evaluate.metrics import episode_metrics
-    from quad_env.envs.flip import FlipTask
-    from quad_env.envs.mix import MixTask
 
     env, one = envs
     seeds = list(range(seed, seed + env.num_envs))
@@ -130,10 +128,7 @@ def validate_snapshot(folder: Path, envs: tuple[Any, Any], seed: int) -> dict[st
     wins, returns = [], []
     for tr in rollout(env, ctrl, seeds):
         assert tr.reward is not None and tr.task_params is not None
-        name, sub, row = "task", one.task, tr.task_params  # type: ignore[attr-defined]
-        if isinstance(sub, MixTask):
-            name, sub, row = sub.split(row)
-        axis, turns = (float(row[0]), int(row[1])) if isinstance(sub, FlipTask) else (None, 0)
+        name, axis, turns = episode_task(one.task, tr.task_params)  # type: ignore[attr-defined]
         won = episode_metrics(tr, axis, turns, 0.0)["success"]
         wins.append(won)
         returns.append(float(tr.reward.sum()))
