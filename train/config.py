@@ -66,6 +66,11 @@ class Args:
     resume: bool = False
     """continue the run folder's last checkpoint (same --run-name and settings) up to
     --total-timesteps"""
+    init_from: str = ""
+    """start from this run folder's policy and normalisation statistics instead of a fresh
+    policy (fine-tuning on another task or wider randomisation): a folder of python -m train,
+    a snapshot or a train.select export, trained with the same --algo, --hide-obs and network;
+    its command and training time go into the new run's metadata"""
     checkpoint_freq: int = 100_000
     """save a checkpoint every this many environment steps (and on Ctrl-C)"""
     snapshot_freq: int = 0

@@ -161,7 +161,7 @@ RUN_CONFIG = "run_config.json"
 #: Settings a resumed run must share with the run it continues.
 SAME_ON_RESUME = (
     "env_id", "env_kwargs", "algo", "n_envs", "seed", "hyperparams", "max_episode_steps",
-    "hide_obs",
+    "hide_obs", "init_from",
 )  # fmt: skip
 
 
@@ -190,7 +190,52 @@ def validate(args: Args) -> dict[str, Any]:
         env.close()
     except (TypeError, ValueError) as exc:
         raise ValueError(f"--env-kwargs {json.dumps(kwargs)} for {args.env_id}: {exc}") from exc
+    if args.init_from:
+        init_source(args, hyper)
     return hyper
+
+
+def init_source(args: Args, hyper: dict[str, Any]) -> dict[str, Any]:
+    """The metadata of ``--init-from``'s run folder, checked to fit this run: its files, the
+    algorithm, the observation layout, the hidden entries and the network."""
+    import quad_env
+
+    folder = Path(args.init_from)
+    for file in ("model.zip", NORMALIZATION_FILE, "metadata.json"):
+        if not (folder / file).is_file():
+            raise FileNotFoundError(
+                f"--init-from {folder}: no {file}; give a run folder of python -m train (a "
+                "run, a snapshot or a train.select export)"
+            )
+    meta = json.loads((folder / "metadata.json").read_text())
+    theirs = {
+        "--algo": meta.get("algo"),
+        "observation layout": meta.get("observation_layout"),
+        "--hide-obs": sorted(meta.get("hide_obs") or []),
+        "network (policy_kwargs)": dict(meta.get("hyperparams") or {}).get("policy_kwargs"),
+    }
+    ours = {
+        "--algo": args.algo,
+        "observation layout": quad_env.LAYOUT_VERSION,
+        "--hide-obs": sorted(args.hide_obs),
+        "network (policy_kwargs)": hyper.get("policy_kwargs"),
+    }
+    for key, value in ours.items():
+        if theirs[key] != value:
+            raise ValueError(
+                f"--init-from {folder} was trained with {key} {theirs[key]!r}, this run has "
+                f"{value!r}; pass the same"
+            )
+    return meta
+
+
+def init_metadata(args: Args) -> dict[str, Any] | None:
+    """What the metadata records of the run it started from (None without --init-from)."""
+    if not args.init_from:
+        return None
+    meta = json.loads((Path(args.init_from) / "metadata.json").read_text())
+    keep = ("command", "num_timesteps", "wall_time_s", "snapshot", "selection", "init_from")
+    return {"folder": args.init_from, **{k: meta[k] for k in keep if k in meta}}
 
 
 def run_folder(args: Args, name: str, hyper: dict[str, Any]) -> Path:
@@ -233,6 +278,7 @@ def _config(args: Args, hyper: dict[str, Any]) -> dict[str, Any]:
         "hyperparams": hyper,
         "n_envs": args.n_envs,
         "seed": args.seed,
+        "init_from": args.init_from or None,
     }
 
 
@@ -404,6 +450,12 @@ def train(args: Args, argv: list[str] | None = None) -> Path:
             )  # fmt: skip
         except TypeError as exc:  # an unknown hyperparameter
             raise ValueError(f"--hyperparams for {args.algo}: {exc}") from exc
+        if args.init_from:  # weights only (torch.load weights_only): nothing unpickled
+            try:
+                model.set_parameters(str(Path(args.init_from) / "model.zip"), device="cpu")
+            except (ValueError, RuntimeError) as exc:
+                raise ValueError(f"--init-from {args.init_from}: {exc}") from exc
+            restore_normalization(venv, Path(args.init_from) / NORMALIZATION_FILE)
         if folder.exists():  # --overwrite, checked in run_folder
             shutil.rmtree(folder)
         if args.snapshot_dir and Path(args.snapshot_dir).exists():  # --overwrite too
@@ -460,6 +512,8 @@ def train(args: Args, argv: list[str] | None = None) -> Path:
         "run_name": name,
         "best_eval_mean_reward": _finite(evaluation.best_mean_reward),
     }
+    if args.init_from:
+        meta["init_from"] = init_metadata(args)
     write_json(folder / "metadata.json", meta)  # the loader reads it for the evaluation
     meta["final_evaluation"] = evaluate_success(folder, args, args.final_episodes, 50_000)
     write_json(folder / "metadata.json", meta)

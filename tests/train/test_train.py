@@ -158,6 +158,7 @@ def test_an_existing_run_is_never_overwritten_without_overwrite(smoke_runs, tmp_
         ["--overwrite", "true", "--resume", "true", "--run-name", "x"],
         ["--seeds", "1", "1"],
         ["--backend", "ray"],
+        ["--init-from", "no/such/run"],
     ],
 )
 def test_bad_arguments_write_nothing(bad, tmp_path, capsys):
@@ -335,3 +336,49 @@ def test_a_linear_learning_rate_falls_to_zero_and_resume_keeps_it(tmp_path):
     for p in (1.0, 0.5, 0.1):
         assert model.lr_schedule(p) == pytest.approx(1e-3 * p, rel=1e-12)
     assert model.clip_range(0.5) == 0.2
+
+
+def test_init_from_starts_from_the_run_and_refuses_one_that_does_not_fit(
+    smoke_runs, tmp_path, capsys
+):
+    """``--init-from``: the new run starts with the old run's weights and normalisation
+    statistics (at learning rate 0 the weights stay exactly the old ones, and the statistics
+    count on from the old count), records where it started, and refuses a run of another
+    algorithm, hidden entries or network before anything is written."""
+    import torch
+
+    from controllers.sb3 import read_normalization
+
+    source = smoke_runs / "a"
+    zero = '{"n_steps": 512, "batch_size": 256, "learning_rate": 0.0}'
+    args = [*SMOKE, "--hyperparams", zero, "--init-from", str(source), "--seed", "5"]
+    assert main([*args, "--output-dir", str(tmp_path), "--run-name", "tuned"]) == 0
+    folder = tmp_path / "tuned"
+    old = controllers.make(f"sb3:{source}", gym.make("quad_env/Flip-v1"))
+    new = controllers.make(f"sb3:{folder}", gym.make("quad_env/Flip-v1"))
+    for a, b in zip(
+        old.model.policy.state_dict().values(), new.model.policy.state_dict().values(), strict=True
+    ):
+        assert torch.equal(a, b)
+    before = read_normalization(source / "normalization.json")["count"]
+    after = read_normalization(folder / "normalization.json")["count"]
+    # one count per observation: the 2 envs' first observations, then 2048 steps
+    assert after == pytest.approx(before + 2 + 2048, abs=1e-6)
+    meta = json.loads((folder / "metadata.json").read_text())
+    start = json.loads((source / "metadata.json").read_text())
+    assert meta["init_from"]["folder"] == str(source)
+    assert meta["init_from"]["command"] == start["command"]
+    assert meta["init_from"]["num_timesteps"] == start["num_timesteps"] == 2048
+    for bad in (
+        ["--algo", "sac"],
+        ["--hide-obs", "pos.x"],
+        [
+            "--hyperparams",
+            '{"n_steps": 512, "batch_size": 256, "policy_kwargs": {"net_arch": [8]}}',
+        ],
+    ):
+        root = tmp_path / "refused"
+        code = main([*SMOKE, "--init-from", str(source), "--output-dir", str(root), *bad])
+        assert code == 2
+        assert "--init-from" in capsys.readouterr().err
+        assert not root.exists()
