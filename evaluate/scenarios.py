@@ -62,6 +62,24 @@ ROBUST_ENV = {
     "sensors": {"observation_delay": (0, 1), "action_delay": (0, 1)},
 }
 
+#: The wide robust scenarios' vehicles, beyond the range where every model-based controller
+#: still completes every flip: mass and inertia ±40 % (a payload, another frame), motor time
+#: constant 0.01–0.08 s (factors 0.5–4: the Crazyflie's is 3.6), gyro noise 0.01 rad/s ...
+ROBUST_WIDE = VehicleRandomization(
+    mass=(0.6, 1.4),
+    Ix=(0.6, 1.4),
+    Iy=(0.6, 1.4),
+    Iz=(0.6, 1.4),
+    motor_tau=(0.5, 4.0),
+    gyro_noise_std=(0.01, 0.01),
+)
+#: ... the same air, and 0–2 control steps (0–20 ms) of measurement and of action latency.
+ROBUST_WIDE_ENV = {
+    **ROBUST_ENV,
+    "randomize": ROBUST_WIDE,
+    "sensors": {"observation_delay": (0, 2), "action_delay": (0, 2)},
+}
+
 
 @dataclass(frozen=True)
 class Scenario:
@@ -248,6 +266,36 @@ SCENARIOS: dict[str, Scenario] = {
             "for the nominal vehicle)",
             _FLIP,
             {**ROBUST_ENV, "reference": "planned"},
+            episodes=1000,
+        ),
+        Scenario(
+            "robust-fast-flip",
+            "the 0.6 s paper-reference roll over the same randomised vehicles, wind and latency",
+            _FLIP,
+            {**ROBUST_ENV, "flip_duration": 0.6},
+            episodes=1000,
+        ),
+        Scenario(
+            "robust-planned-fast-flip",
+            "the planned 0.5 s roll over the same randomised vehicles, wind and latency",
+            _FLIP,
+            {**ROBUST_ENV, "reference": "planned", "flip_duration": 0.5},
+            episodes=1000,
+        ),
+        Scenario(
+            "robust-wide-flip",
+            "the paper flip over a wider vehicle set: mass and inertia ±40 %, motor time "
+            "constant 0.01–0.08 s, gyro noise 0.01 rad/s, 0–4 m/s wind with light "
+            "turbulence, 0–2 steps of sensor and of actuator latency",
+            _FLIP,
+            dict(ROBUST_WIDE_ENV),
+            episodes=1000,
+        ),
+        Scenario(
+            "robust-wide-planned-flip",
+            "the planned 1 s roll over the same wider vehicle set",
+            _FLIP,
+            {**ROBUST_WIDE_ENV, "reference": "planned"},
             episodes=1000,
         ),
     )

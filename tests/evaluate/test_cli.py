@@ -278,3 +278,37 @@ def test_limit_columns_cover_pitch_and_two_turns():
     assert np.isnan(flip_limit("y", "ideal", 2)) and np.isnan(flip_limit("x", "full", 3))
     assert zero_loss_limit("x", 1, 1.0) == 0.0 and np.isnan(zero_loss_limit("x", 1, 0.3))
     assert zero_loss_limit("x", 2, 0.6) == 0.0 and np.isnan(zero_loss_limit("y", 1, 1.0))
+
+
+@pytest.mark.parametrize(
+    ("scenario", "spread", "tau", "delay"),
+    [("robust-flip", 0.2, (0.01, 0.04), 1), ("robust-wide-flip", 0.4, (0.01, 0.08), 2)],
+)
+def test_robust_scenarios_draw_the_vehicles_and_latencies_they_describe(
+    scenario, spread, tau, delay
+):
+    """Over 400 seeds the env of a robust scenario draws mass and inertia factors that fill
+    1 ± spread, motor time constants that fill the stated range, and every latency from 0 to
+    the stated number of steps; the plan and the controllers keep the nominal vehicle."""
+    import gymnasium as gym
+
+    from evaluate.scenarios import SCENARIOS
+    from quad_env import QuadrotorParams
+
+    sc = SCENARIOS[scenario]
+    nominal = sc.vehicle
+    assert nominal.mass == QuadrotorParams().mass
+    env = gym.make(sc.env_id, **sc.env_kwargs)
+    factors, taus, delays = [], [], set()
+    for seed in range(400):
+        _, info = env.reset(seed=seed)
+        v = info["vehicle"]
+        factors.append([v[k] / getattr(nominal, k) for k in ("mass", "Ix", "Iy", "Iz")])
+        taus.append(v["motor_tau"])
+        sensors = env.unwrapped._sensors
+        delays.add((int(sensors.obs_delay[0]), int(sensors.act_delay[0])))
+    factors = np.array(factors)
+    assert factors.min() >= 1 - spread - 1e-12 and factors.max() <= 1 + spread + 1e-12
+    assert factors.min() < 1 - 0.9 * spread and factors.max() > 1 + 0.9 * spread
+    assert tau[0] - 1e-12 <= min(taus) < tau[0] * 1.1 and tau[1] * 0.95 < max(taus) <= tau[1]
+    assert delays == {(i, j) for i in range(delay + 1) for j in range(delay + 1)}
