@@ -74,10 +74,24 @@ def task_of(config: dict[str, Any]) -> dict[str, Any]:
     return {"env_id": config["env_id"], "env_kwargs": kwargs}
 
 
+def origin_metadata(snapshot: Path, task_run: Path) -> dict[str, Any]:
+    """What the export of ``snapshot`` starts from: its own metadata when it is a finished run
+    (its training command in it), else its run's (the folder above ``<run>/snapshots``),
+    else ``task_run``'s (a ``--snapshot-dir``'s snapshots belong to --task-from's run)."""
+    above = snapshot.parent.parent if snapshot.parent.name == SNAPSHOTS else None
+    for folder in (snapshot, above, task_run):
+        file = folder / "metadata.json" if folder is not None else None
+        meta = json.loads(file.read_text()) if file is not None and file.is_file() else {}
+        if "command" in meta:
+            return meta
+    return run_config(task_run)
+
+
 def export(
     best: dict[str, Any], run: dict[str, Any], selection: dict[str, Any], dest: Path
 ) -> None:
-    """The selected snapshot as the run folder ``dest`` (written whole, then renamed)."""
+    """The selected snapshot as the run folder ``dest`` (written whole, then renamed), with
+    ``run``'s metadata (see :func:`origin_metadata`) and the snapshot's."""
     source = Path(best["snapshot"])
     snap = json.loads((source / "metadata.json").read_text())
     meta = {k: v for k, v in run.items() if k not in ("final_evaluation", "best_eval_mean_reward")}
@@ -202,7 +216,8 @@ def main(argv: list[str] | None = None) -> int:
             "candidates": len(rows),
             "validation": {k: best[k] for k in ("success_rate", "mean_return", "per_task")},
         }
-        export(best, config, selection, args.export)
+        origin = origin_metadata(Path(best["snapshot"]), args.task_from or args.runs[0])
+        export(best, origin, selection, args.export)
         print(f"exported to {args.export}")
     if args.out is not None:
         write_json(

@@ -73,6 +73,8 @@ def test_select_writes_its_choice_and_exports_a_loadable_run(mix_run, tmp_path, 
     assert meta["selection"]["command"].startswith("python -m train.select ")
     assert meta["selection"]["validation"]["success_rate"] == best["success_rate"]
     assert "final_evaluation" not in meta  # that was the final model's, not this one's
+    trained = json.loads((mix_run / "metadata.json").read_text())
+    assert meta["command"] == trained["command"] and meta["seed"] == trained["seed"]
     env = gym.make("quad_env/Flip-v1")
     obs, _ = env.reset(seed=0)
     a, _ = controllers.make(f"sb3:{dest}", env).predict(obs)
