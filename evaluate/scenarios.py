@@ -10,6 +10,7 @@ chosen by ``--plant`` (``full`` by default).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from dataclasses import dataclass, field
 from typing import Any
@@ -65,13 +66,8 @@ ROBUST_ENV = {
 #: The wide robust scenarios' vehicles, beyond the range where every model-based controller
 #: still completes every flip: mass and inertia ±40 % (a payload, another frame), motor time
 #: constant 0.01–0.08 s (factors 0.5–4: the Crazyflie's is 3.6), gyro noise 0.01 rad/s ...
-ROBUST_WIDE = VehicleRandomization(
-    mass=(0.6, 1.4),
-    Ix=(0.6, 1.4),
-    Iy=(0.6, 1.4),
-    Iz=(0.6, 1.4),
-    motor_tau=(0.5, 4.0),
-    gyro_noise_std=(0.01, 0.01),
+ROBUST_WIDE = dataclasses.replace(
+    ROBUST, mass=(0.6, 1.4), Ix=(0.6, 1.4), Iy=(0.6, 1.4), Iz=(0.6, 1.4), motor_tau=(0.5, 4.0)
 )
 #: ... the same air, and 0–2 control steps (0–20 ms) of measurement and of action latency.
 ROBUST_WIDE_ENV = {
