@@ -25,7 +25,8 @@ def flip_env(obs_delay, act_delay, tau_factor=1.0, **kwargs):
 
 @pytest.mark.parametrize("name", ["tabulated", "geometric"])
 @pytest.mark.parametrize(
-    ("obs_delay", "act_delay", "factor"), [(0, 0, 1.0), (1, 0, 2.0), (1, 1, 0.5)]
+    ("obs_delay", "act_delay", "factor"),
+    [(0, 0, 1.0), (1, 0, 2.0), (1, 1, 0.5), (2, 1, 1.5), (2, 2, 4.0)],
 )
 def test_the_delay_and_the_lag_are_estimated(name, obs_delay, act_delay, factor):
     env = flip_env(obs_delay, act_delay, factor)

@@ -28,8 +28,11 @@ import numpy as np
 from quad_env import TS
 from quad_env.jit import njit as _jit
 
-#: Longest loop delay the observer considers, control periods.
-MAX_DELAY = 2
+#: Longest loop delay the observer considers, control periods (40 ms): two steps of
+#: measurement and two of actuator latency, the widest robust scenarios' (with 2, a loop of
+#: 3–4 periods went unrecognised and the robust-wide flips fell from 88 % / 100 % to 62 % /
+#: 75 %).
+MAX_DELAY = 4
 #: Entries of a row's estimator state: per delay d, N_d at M_NUM + 2 d and D_d at
 #: M_NUM + 2 d + 1; then Q, b̂ and the delay d̂ it was found with.
 M_NUM = 0
