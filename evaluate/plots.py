@@ -154,7 +154,8 @@ def comparison_chart(summary: dict[str, dict[str, dict[str, float]]], folder: Pa
     bar with its 95 % interval (Wilson for the success rate, bootstrap for the means)."""
     scenarios = list(summary)
     names = sorted({c for s in summary.values() for c in s})
-    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    # wider with more scenarios, so that each keeps room for its bars and its label
+    fig, axes = plt.subplots(3, 1, figsize=(max(9.0, 0.55 * len(scenarios)), 8.5), sharex=True)
     width = 0.8 / max(len(names), 1)
     x = np.arange(len(scenarios))
     panels = (
@@ -177,7 +178,7 @@ def comparison_chart(summary: dict[str, dict[str, dict[str, float]]], folder: Pa
         ax.grid(alpha=0.3, axis="y")
     axes[1].set_yscale("symlog", linthresh=1.0)
     axes[0].legend(fontsize=8, ncol=len(names), loc="lower left", bbox_to_anchor=(0.0, 1.0))
-    axes[-1].set_xticks(x, scenarios, rotation=20)
+    axes[-1].set_xticks(x, scenarios, rotation=40, ha="right", rotation_mode="anchor")
     fig.suptitle("comparison of controllers", fontsize=10)
     return _save(fig, folder / "comparison.png")
 
