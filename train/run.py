@@ -195,9 +195,9 @@ def validate(args: Args) -> dict[str, Any]:
     return hyper
 
 
-def init_source(args: Args, hyper: dict[str, Any]) -> dict[str, Any]:
-    """The metadata of ``--init-from``'s run folder, checked to fit this run: its files, the
-    algorithm, the observation layout, the hidden entries and the network."""
+def init_source(args: Args, hyper: dict[str, Any]) -> None:
+    """``--init-from``'s run folder checked to fit this run: its files, the algorithm, the
+    observation layout, the hidden entries and the network (a ValueError says which)."""
     import quad_env
 
     folder = Path(args.init_from)
@@ -226,7 +226,6 @@ def init_source(args: Args, hyper: dict[str, Any]) -> dict[str, Any]:
                 f"--init-from {folder} was trained with {key} {theirs[key]!r}, this run has "
                 f"{value!r}; pass the same"
             )
-    return meta
 
 
 def init_metadata(args: Args) -> dict[str, Any] | None:
