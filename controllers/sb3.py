@@ -38,7 +38,8 @@ from typing import Any
 import numpy as np
 
 from controllers.base import BatchController
-from quad_env import LAYOUT_VERSION, OBS, OBS_DIM
+from controllers.history import History, check_steps, input_bounds, input_dim
+from quad_env import LAYOUT_VERSION, OBS_DIM
 
 TRAIN_HINT = (
     "train one with `python -m train --env-id quad_env/Flip-v1 --total-timesteps 200000` "
@@ -162,23 +163,28 @@ def detect_algorithm(model_file: Path, data: dict[str, Any]) -> str:
     return algos[0]
 
 
-def safe_objects(model_file: Path, data: dict[str, Any], algo: str, trust: bool) -> dict[str, Any]:
+def safe_objects(
+    model_file: Path, data: dict[str, Any], algo: str, trust: bool, history: int = 0
+) -> dict[str, Any]:
     """``custom_objects`` for every pickled entry of ``data``: SB3 then unpickles nothing.
 
-    Checks that the observation space is this quad_env's (shape and bounds) and the action
-    space the rotor box; with ``trust`` an entry not known here is left to SB3 (unpickled).
+    Checks that the observation space is this quad_env's (shape and bounds), followed by
+    ``history`` steps of actions and rates (:mod:`controllers.history`), and the action space
+    the rotor box; with ``trust`` an entry not known here is left to SB3 (unpickled).
     """
     import gymnasium as gym
 
     obs_shape = _space_shape(model_file, data, "observation_space")
     act_shape = _space_shape(model_file, data, "action_space")
-    if obs_shape != (OBS_DIM,) or act_shape != (4,):
+    dim = input_dim(history)
+    if obs_shape != (dim,) or act_shape != (4,):
+        with_history = f" with a history of {history} steps" if history else ""
         raise ValueError(
             f"{model_file}: trained for observations {obs_shape} and actions {act_shape}; "
-            f"this quad_env has ({OBS_DIM},) ({LAYOUT_VERSION}) and (4,). Retrain it on a "
-            f"quad_env task: {TRAIN_HINT}"
+            f"this quad_env has ({dim},) ({LAYOUT_VERSION}{with_history}) and (4,). Retrain "
+            f"it on a quad_env task (or state its --history in metadata.json): {TRAIN_HINT}"
         )
-    obs_space = gym.spaces.Box(OBS.low, OBS.high, dtype=np.float32)
+    obs_space = gym.spaces.Box(*input_bounds(history), dtype=np.float32)
     for side, ours in (("low", obs_space.low), ("high", obs_space.high)):
         stated = _bounds(data["observation_space"].get(side))
         if stated is not None and (stated.shape != ours.shape or not np.allclose(stated, ours)):
@@ -287,8 +293,9 @@ def save_normalization(norm: Any, path: Path) -> None:
     os.replace(tmp, path)
 
 
-def read_normalization(path: Path) -> dict[str, Any]:
-    """:func:`save_normalization`'s file, checked: finite statistics of the right shapes."""
+def read_normalization(path: Path, dim: int = OBS_DIM) -> dict[str, Any]:
+    """:func:`save_normalization`'s file, checked: finite statistics of ``dim`` entries (the
+    policy's input: the observation and its history)."""
 
     def finite(value: Any, shape: tuple[int, ...]) -> np.ndarray:
         arr = np.asarray(value, dtype=float)
@@ -298,7 +305,7 @@ def read_normalization(path: Path) -> dict[str, Any]:
 
     try:
         norm = json.loads(path.read_text())
-        for key, shape in (("mean", (OBS_DIM,)), ("var", (OBS_DIM,)), ("count", ())):
+        for key, shape in (("mean", (dim,)), ("var", (dim,)), ("count", ())):
             norm[key] = finite(norm[key], shape)
         for key in ("epsilon", "clip_obs", "count", "ret_mean", "ret_var", "ret_count"):
             if key in norm:
@@ -319,13 +326,13 @@ def read_normalization(path: Path) -> dict[str, Any]:
     return norm
 
 
-def load_normalization(path: Path) -> tuple[np.ndarray, np.ndarray, float]:
-    """(mean, std, clip) of the observations from :func:`save_normalization`'s file; a
-    hidden entry gets an infinite std, so the policy sees it as 0 whatever it is (as in
-    training)."""
-    norm = read_normalization(path)
+def load_normalization(path: Path, dim: int = OBS_DIM) -> tuple[np.ndarray, np.ndarray, float]:
+    """(mean, std, clip) of the policy's input (``dim`` entries) from
+    :func:`save_normalization`'s file; a hidden entry gets an infinite std, so the policy
+    sees it as 0 whatever it is (as in training)."""
+    norm = read_normalization(path, dim)
     if not norm["norm_obs"]:
-        mean, std, clip = np.zeros(OBS_DIM), np.ones(OBS_DIM), np.inf
+        mean, std, clip = np.zeros(dim), np.ones(dim), np.inf
     else:
         mean, std, clip = norm["mean"], np.sqrt(norm["var"] + norm["epsilon"]), norm["clip_obs"]
     mean, std = mean.copy(), std.copy()
@@ -340,10 +347,10 @@ def load_pickled_vecnormalize(path: Path) -> Any:
         return pickle.load(fh)
 
 
-def _pickled_normalization(path: Path) -> tuple[np.ndarray, np.ndarray, float]:
+def _pickled_normalization(path: Path, dim: int) -> tuple[np.ndarray, np.ndarray, float]:
     norm = load_pickled_vecnormalize(path)
     if not norm.norm_obs:
-        return np.zeros(OBS_DIM), np.ones(OBS_DIM), np.inf
+        return np.zeros(dim), np.ones(dim), np.inf
     return norm.obs_rms.mean, np.sqrt(norm.obs_rms.var + norm.epsilon), norm.clip_obs
 
 
@@ -351,7 +358,10 @@ class SB3Controller(BatchController):
     """A saved SB3 model (PPO, A2C, SAC or TD3) with its observation normalisation.
 
     ``trust_pickle`` (default ``$QUAD_TRUST_PICKLE == "1"``): allow unpickling what cannot
-    be loaded otherwise (see the module docstring).
+    be loaded otherwise (see the module docstring). A run trained with ``--history K``
+    (``"history"`` in its metadata) keeps each row's last K actions and rates
+    (:mod:`controllers.history`): it is then stateful, and :meth:`reset` or
+    ``episode_start`` begins new episodes.
     """
 
     def __init__(
@@ -377,6 +387,14 @@ class SB3Controller(BatchController):
                     f"(obs_dim {self.metadata.get('obs_dim')}), but this quad_env has "
                     f"{LAYOUT_VERSION!r} (obs_dim {OBS_DIM}); retrain it: {TRAIN_HINT}"
                 )
+        try:
+            self.steps = check_steps(self.metadata.get("history", 0))
+        except ValueError as exc:
+            raise ValueError(f"{meta_file}: {exc}") from exc
+        self.stateful = self.steps > 0
+        self.hidden: list[int] = []
+        self._history: History | None = None
+        self._starting = np.zeros(0, dtype=bool)
         data = read_zip(model_file)
         algo = detect_algorithm(model_file, data)
         if self.metadata and self.metadata.get("algo") not in (None, algo):
@@ -384,7 +402,7 @@ class SB3Controller(BatchController):
                 f"{meta_file} says {self.metadata.get('algo')!r} but {model_file} holds a "
                 f"{algo} policy"
             )
-        objects = safe_objects(model_file, data, algo, trust)
+        objects = safe_objects(model_file, data, algo, trust, self.steps)
         self.algo = algo
         self.model = _algorithms()[algo].load(model_file, device="cpu", custom_objects=objects)
         self.mean, self.std, self.clip = self._normalization(folder, model_file, trust)
@@ -394,8 +412,10 @@ class SB3Controller(BatchController):
         self, folder: Path, model_file: Path, trust: bool
     ) -> tuple[np.ndarray, np.ndarray, float]:
         json_file = folder / NORMALIZATION_FILE
+        dim = input_dim(self.steps)
         if json_file.is_file():
-            return load_normalization(json_file)
+            self.hidden = read_normalization(json_file, dim)["hidden"]
+            return load_normalization(json_file, dim)
         # python -m train wrote vecnormalize.pkl before; rl-zoo3 puts it in <folder>/<env>/
         pickles = (folder / PICKLE_FILE, folder / model_file.stem / PICKLE_FILE)
         found = next((p for p in pickles if p.is_file()), None)
@@ -406,7 +426,7 @@ class SB3Controller(BatchController):
                     "the observation normalisation is stored only as a pickle (convert it "
                     "once with `python -m train.normalization FOLDER --trust-pickle`)",
                 )
-            return _pickled_normalization(found)
+            return _pickled_normalization(found, dim)
         if self.metadata:  # python -m train always normalises the observations
             raise FileNotFoundError(
                 f"{folder} has no {NORMALIZATION_FILE}: the policy was trained on normalised "
@@ -418,12 +438,39 @@ class SB3Controller(BatchController):
             "gets the raw observations (right only if it was trained on them)",
             stacklevel=3,
         )
-        return np.zeros(OBS_DIM), np.ones(OBS_DIM), np.inf
+        return np.zeros(dim), np.ones(dim), np.inf
 
     def normalise(self, batch: np.ndarray) -> np.ndarray:
         """The observation as the policy saw it in training."""
         return np.clip((batch - self.mean) / self.std, -self.clip, self.clip).astype(np.float32)
 
+    def reset(self) -> None:
+        """Start of new episodes: forget every row's history."""
+        super().reset()
+        self._history = None
+
+    def prepare(self, n: int) -> None:
+        """A fresh history for a batch of another size (every row's episode starts)."""
+        if self.steps and (self._history is None or self._history.n != n):
+            self._history = History(self.steps, n)
+            self._starting = np.ones(n, dtype=bool)
+
+    def reset_rows(self, rows: np.ndarray) -> None:
+        """The rows flagged start their episode at the next decision."""
+        if self.steps:
+            self._starting = self._starting | rows
+
     def act(self, batch: np.ndarray, deterministic: bool) -> np.ndarray:
-        action, _ = self.model.predict(self.normalise(batch), deterministic=deterministic)
-        return np.clip(action, -1.0, 1.0)
+        inputs = batch
+        if self._history is not None:
+            seen = batch.copy()
+            seen[:, self.hidden] = 0.0  # as in training: hidden entries are zero
+            if self._starting.any():
+                self._history.start(seen, self._starting)
+                self._starting[:] = False
+            inputs = self._history.inputs(seen)
+        action, _ = self.model.predict(self.normalise(inputs), deterministic=deterministic)
+        action = np.clip(action, -1.0, 1.0)
+        if self._history is not None:
+            self._history.push(seen, action)
+        return action

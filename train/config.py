@@ -53,6 +53,10 @@ class Args:
     pos.x pos.y vel.x vel.y: attitude control that does not depend on where the vehicle is
     over the ground, which short training episodes cannot cover); fields of quad_env.OBS or
     their components"""
+    history: int = 0
+    """the policy also sees its last this many actions and gyro readings (0–32 steps; see
+    controllers/history.py): the memory that tells a slow motor, a heavy vehicle or a delayed
+    sensor from the nominal one; recorded in the metadata, kept by the sb3: loader"""
     normalize_reward: bool = True
     """scale rewards by a running estimate of the return's spread (observations are always
     normalised; the statistics are saved with the model)"""
@@ -69,7 +73,8 @@ class Args:
     init_from: str = ""
     """start from this run folder's policy and normalisation statistics instead of a fresh
     policy (fine-tuning on another task or wider randomisation): a folder of python -m train,
-    a snapshot or a train.select export, trained with the same --algo, --hide-obs and network;
+    a snapshot or a train.select export, trained with the same --algo, --hide-obs, --history
+    and network;
     its command and training time go into the new run's metadata"""
     checkpoint_freq: int = 100_000
     """save a checkpoint every this many environment steps (and on Ctrl-C)"""
@@ -115,6 +120,12 @@ class Args:
         from quad_env.observation import OBS
 
         OBS.indices(self.hide_obs)  # ValueError names the valid fields
+        from controllers.history import check_steps
+
+        try:
+            check_steps(self.history)
+        except ValueError as exc:
+            raise ValueError(f"--history: {exc}") from exc
         if self.snapshot_freq < 0:
             raise ValueError("--snapshot-freq must be >= 0 (0: no snapshots)")
         if self.max_episode_steps < 0:

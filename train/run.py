@@ -86,7 +86,8 @@ def make_vec_env(args: Args, n_envs: int, seed: int):
     from stable_baselines3.common.vec_env import VecMonitor
 
     hidden = OBS.indices(args.hide_obs)
-    return VecMonitor(QuadVecEnv(args.env_id, n_envs, seed=seed, hidden=hidden, **kwargs))
+    venv = QuadVecEnv(args.env_id, n_envs, seed=seed, hidden=hidden, history=args.history, **kwargs)
+    return VecMonitor(venv)
 
 
 def episode_task(task: Any, row: np.ndarray) -> tuple[str, float | None, int]:
@@ -161,7 +162,7 @@ RUN_CONFIG = "run_config.json"
 #: Settings a resumed run must share with the run it continues.
 SAME_ON_RESUME = (
     "env_id", "env_kwargs", "algo", "n_envs", "seed", "hyperparams", "max_episode_steps",
-    "hide_obs", "init_from",
+    "hide_obs", "init_from", "history",
 )  # fmt: skip
 
 
@@ -197,7 +198,8 @@ def validate(args: Args) -> dict[str, Any]:
 
 def init_source(args: Args, hyper: dict[str, Any]) -> None:
     """``--init-from``'s run folder checked to fit this run: its files, the algorithm, the
-    observation layout, the hidden entries and the network (a ValueError says which)."""
+    observation layout, the hidden entries, the history and the network (a ValueError says
+    which)."""
     import quad_env
 
     folder = Path(args.init_from)
@@ -212,12 +214,14 @@ def init_source(args: Args, hyper: dict[str, Any]) -> None:
         "--algo": meta.get("algo"),
         "observation layout": meta.get("observation_layout"),
         "--hide-obs": sorted(meta.get("hide_obs") or []),
+        "--history": meta.get("history", 0),
         "network (policy_kwargs)": dict(meta.get("hyperparams") or {}).get("policy_kwargs"),
     }
     ours = {
         "--algo": args.algo,
         "observation layout": quad_env.LAYOUT_VERSION,
         "--hide-obs": sorted(args.hide_obs),
+        "--history": args.history,
         "network (policy_kwargs)": hyper.get("policy_kwargs"),
     }
     for key, value in ours.items():
@@ -248,7 +252,8 @@ def run_folder(args: Args, name: str, hyper: dict[str, Any]) -> Path:
             raise FileNotFoundError(f"--resume: no {CHECKPOINT} in {folder}")
         config = json.loads((folder / RUN_CONFIG).read_text())
         now = _config(args, hyper)
-        before = {"hide_obs": [], **config}  # runs from before --hide-obs hid nothing
+        # runs from before --hide-obs and --history hid nothing and had no history
+        before = {"hide_obs": [], "history": 0, **config}
         changed = [k for k in SAME_ON_RESUME if before.get(k) != now.get(k)]
         if changed:
             raise ValueError(f"--resume: {folder} was trained with other {changed}; pass those")
@@ -273,6 +278,7 @@ def _config(args: Args, hyper: dict[str, Any]) -> dict[str, Any]:
         "env_kwargs": args.env_kwargs_dict(),
         "max_episode_steps": args.max_episode_steps or None,
         "hide_obs": args.hide_obs,
+        "history": args.history,
         "algo": args.algo,
         "hyperparams": hyper,
         "n_envs": args.n_envs,
@@ -283,7 +289,7 @@ def _config(args: Args, hyper: dict[str, Any]) -> dict[str, Any]:
 
 def restore_normalization(venv: Any, path: Path) -> None:
     """A VecNormalize's running statistics from :func:`save_normalization`'s file."""
-    norm = read_normalization(path)
+    norm = read_normalization(path, venv.observation_space.shape[0])
     venv.obs_rms.mean, venv.obs_rms.var, venv.obs_rms.count = (
         norm["mean"], norm["var"], norm["count"],
     )  # fmt: skip
@@ -319,7 +325,8 @@ def _callbacks(folder: Path, args: Args, venv: Any, eval_env: Any) -> tuple[Any,
                 wall = time.time() - self.t0 + self.wall_before
                 save_policy(
                     self.model, venv, snapshot_dir(args, folder) / f"{self.num_timesteps:010d}",
-                    {"num_timesteps": self.num_timesteps, "wall_time_s": round(wall, 1)},
+                    {"num_timesteps": self.num_timesteps, "wall_time_s": round(wall, 1),
+                     "history": args.history},
                 )  # fmt: skip
             return not self.interrupted
 
@@ -393,14 +400,16 @@ def save_checkpoint(model: Any, venv: Any, folder: Path) -> None:
     os.replace(tmp, folder / CHECKPOINT)
 
 
-def _load_checkpoint(folder: Path, algo_cls: Any, venv: Any, hyper: dict[str, Any]) -> Any:
+def _load_checkpoint(
+    folder: Path, algo_cls: Any, venv: Any, hyper: dict[str, Any], history: int
+) -> Any:
     """The run's checkpoint, nothing in it unpickled (controllers.sb3.safe_objects), its
     schedules rebuilt from the run's hyperparameters."""
     from controllers.sb3 import detect_algorithm, read_zip, safe_objects
 
     file = folder / CHECKPOINT
     data = read_zip(file)
-    objects = safe_objects(file, data, detect_algorithm(file, data), trust=False)
+    objects = safe_objects(file, data, detect_algorithm(file, data), trust=False, history=history)
     rebuilt = resolve(hyper)
     for key, default in (("clip_range", 0.2), ("clip_range_vf", None), ("learning_rate", None)):
         if key in objects:
@@ -439,7 +448,7 @@ def train(args: Args, argv: list[str] | None = None) -> Path:
     algo_cls = _algorithms()[args.algo]
     tb = str(folder / "tensorboard") if args.tensorboard else None
     if args.resume:
-        model = _load_checkpoint(folder, algo_cls, venv, hyper)
+        model = _load_checkpoint(folder, algo_cls, venv, hyper, args.history)
         model.tensorboard_log = tb
     else:
         try:

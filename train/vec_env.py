@@ -9,7 +9,8 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
-import quad_env  # noqa: F401  (registers the ids)
+import quad_env  # registers the ids
+from controllers.history import History, input_bounds
 
 
 class QuadVecEnv(VecEnv):
@@ -17,7 +18,9 @@ class QuadVecEnv(VecEnv):
 
     Episodes restart in the same step (SB3's convention): the last observation of an episode
     is in ``infos[i]["terminal_observation"]`` and a time-limit end is flagged by
-    ``infos[i]["TimeLimit.truncated"]``.
+    ``infos[i]["TimeLimit.truncated"]``. ``hidden``: observation entries zeroed (the policy
+    never sees them); ``history``: the policy's input is the observation followed by its last
+    ``history`` actions and gyro readings (:mod:`controllers.history`).
     """
 
     def __init__(
@@ -26,6 +29,7 @@ class QuadVecEnv(VecEnv):
         num_envs: int,
         seed: int | None = None,
         hidden: Sequence[int] = (),
+        history: int = 0,
         **env_kwargs: Any,
     ) -> None:
         self.venv = gym.make_vec(
@@ -35,18 +39,24 @@ class QuadVecEnv(VecEnv):
             autoreset_mode="SameStep",
             **env_kwargs,
         )
-        super().__init__(
-            num_envs, self.venv.single_observation_space, self.venv.single_action_space
-        )
+        self.history = History(history, num_envs)
+        space = self.venv.single_observation_space
+        if history:
+            low, high = input_bounds(history)
+            space = gym.spaces.Box(low, high, dtype=np.float32)
+        super().__init__(num_envs, space, self.venv.single_action_space)
         self._seed = seed
         self._actions = np.zeros((num_envs, 4))
+        self._obs = np.zeros((num_envs, quad_env.OBS_DIM))
         self.hidden = list(hidden)
         """Observation entries zeroed (the policy never sees them)."""
 
     def reset(self) -> np.ndarray:
         obs, _ = self.venv.reset(seed=self._seed)
         self._seed = None  # later resets continue the random stream
-        return self._hide(obs)
+        self._obs = np.array(self._hide(obs), dtype=np.float64)
+        self.history.start(self._obs)
+        return self.history.inputs(self._obs)
 
     def _hide(self, obs: np.ndarray) -> np.ndarray:
         if self.hidden:
@@ -60,12 +70,19 @@ class QuadVecEnv(VecEnv):
     def step_wait(self):
         obs, rewards, terminated, truncated, info = self.venv.step(self._actions)
         dones = terminated | truncated
+        self.history.push(self._obs, self._actions)
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        final = np.array(self._obs, dtype=np.float64)  # rows that did not end: unused
         for i in np.flatnonzero(dones):
-            infos[i]["terminal_observation"] = self._hide(info["final_obs"][i])
+            final[i] = self._hide(np.asarray(info["final_obs"][i], dtype=np.float64))
+        final = self.history.inputs(final)
+        for i in np.flatnonzero(dones):
+            infos[i]["terminal_observation"] = final[i]
             infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
             infos[i]["crashed"] = bool(info["final_info"]["crashed"][i])
-        return self._hide(obs), rewards.astype(np.float32), dones, infos
+        self._obs = np.array(self._hide(obs), dtype=np.float64)  # the env may reuse its buffer
+        self.history.start(self._obs, dones)
+        return self.history.inputs(self._obs), rewards.astype(np.float32), dones, infos
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
         self._seed = seed

@@ -159,6 +159,8 @@ def test_an_existing_run_is_never_overwritten_without_overwrite(smoke_runs, tmp_
         ["--seeds", "1", "1"],
         ["--backend", "ray"],
         ["--init-from", "no/such/run"],
+        ["--history", "-1"],
+        ["--history", "33"],
     ],
 )
 def test_bad_arguments_write_nothing(bad, tmp_path, capsys):

@@ -1,0 +1,103 @@
+"""A policy's memory (--history): what it holds, and the same input in training and loading."""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+import controllers
+from controllers.history import History, input_bounds, input_dim
+from quad_env import OBS, OBS_DIM
+from train.__main__ import main
+from train.vec_env import QuadVecEnv
+
+from .test_train import SMOKE
+
+HIDE = ["pos.x", "pos.y", "vel.x", "vel.y"]
+
+
+def test_history_holds_the_last_actions_and_rates_newest_first():
+    rng = np.random.default_rng(0)
+    obs = [OBS.pack(rotor=rng.uniform(0, 1, (2, 4)), omega=rng.normal(0, 3, (2, 3)))]
+    h = History(3, 2)
+    h.start(obs[0])
+    steady = h.inputs(obs[0])
+    assert steady.shape == (2, OBS_DIM + 21) == (2, input_dim(3))
+    # before any decision: the actions that hold the measured rotor speeds, the current rates
+    hold = 2 * OBS.get(obs[0], "rotor") - 1
+    np.testing.assert_allclose(steady[:, OBS_DIM : OBS_DIM + 12], np.tile(hold, 3), atol=1e-6)
+    rates = obs[0][:, OBS.slices["omega"]]
+    np.testing.assert_allclose(steady[:, OBS_DIM + 12 :], np.tile(rates, 3), atol=1e-6)
+    actions = []
+    for k in range(4):
+        actions.append(rng.uniform(-1.5, 1.5, (2, 4)))  # out of range: clipped as the env does
+        h.push(obs[k], actions[k])
+        obs.append(OBS.pack(rotor=rng.uniform(0, 1, (2, 4)), omega=rng.normal(0, 3, (2, 3))))
+    got = h.inputs(obs[4])
+    np.testing.assert_array_equal(got[:, :OBS_DIM], obs[4])
+    want_a = np.concatenate([np.clip(actions[k], -1, 1) for k in (3, 2, 1)], axis=1)
+    want_r = np.concatenate([obs[k][:, OBS.slices["omega"]] for k in (3, 2, 1)], axis=1)
+    np.testing.assert_allclose(got[:, OBS_DIM : OBS_DIM + 12], want_a, atol=1e-6)
+    np.testing.assert_allclose(got[:, OBS_DIM + 12 :], want_r, atol=1e-6)
+    h.start(obs[4], np.array([False, True]))  # row 1 begins a new episode, row 0 goes on
+    again = h.inputs(obs[4])
+    np.testing.assert_array_equal(again[0], got[0])
+    hold = 2 * OBS.get(obs[4][1], "rotor") - 1
+    np.testing.assert_allclose(again[1, OBS_DIM : OBS_DIM + 12], np.tile(hold, 3), atol=1e-6)
+    low, high = input_bounds(3)
+    assert low.shape == high.shape == (input_dim(3),) and np.all(low < high)
+    assert np.all((again >= low) & (again <= high))
+
+
+@pytest.fixture(scope="module")
+def history_run(tmp_path_factory):
+    root = tmp_path_factory.mktemp("runs")
+    args = [*SMOKE, "--env-id", "quad_env/Hover-v1", "--history", "3", "--hide-obs", *HIDE]
+    args += ["--max-episode-steps", "40"]
+    assert main([*args, "--output-dir", str(root), "--run-name", "memory"]) == 0
+    return root / "memory"
+
+
+def test_the_loaded_policy_sees_what_it_saw_in_training(history_run):
+    meta = json.loads((history_run / "metadata.json").read_text())
+    assert meta["history"] == 3 and meta["obs_dim"] == OBS_DIM
+    snapshot_free = json.loads((history_run / "normalization.json").read_text())
+    assert len(snapshot_free["mean"]) == input_dim(3)
+    ctrl = controllers.make(f"sb3:{history_run}")
+    assert ctrl.stateful and ctrl.steps == 3
+    n = 3
+    venv = QuadVecEnv(
+        "quad_env/Hover-v1", n, seed=7, hidden=OBS.indices(HIDE), history=3, max_episode_steps=40
+    )
+    assert venv.observation_space.shape == (input_dim(3),)
+    mean, var = np.array(snapshot_free["mean"]), np.array(snapshot_free["var"])
+    std = np.sqrt(var + snapshot_free["epsilon"])
+    std[OBS.indices(HIDE)] = np.inf
+    inputs = venv.reset()
+    starts, ends = np.ones(n, dtype=bool), 0
+    for _ in range(100):  # 2.5 episodes of 40 steps: restarts included
+        seen = np.clip((inputs - mean) / std, -10, 10).astype(np.float32)
+        trained, _ = ctrl.model.predict(seen, deterministic=True)
+        loaded, _ = ctrl.predict(venv._obs, episode_start=starts)
+        np.testing.assert_allclose(loaded, np.clip(trained, -1, 1), atol=1e-5)
+        venv.step_async(loaded)
+        inputs, _, starts, infos = venv.step_wait()
+        ends += int(starts.sum())
+        for i in np.flatnonzero(starts):
+            assert infos[i]["terminal_observation"].shape == (input_dim(3),)
+    assert ends >= n * 2  # the loop went through restarts
+
+
+def test_a_history_that_does_not_fit_is_refused(history_run, tmp_path):
+    for claim, match in ((0, "history of 0|trained for observations"), (40, r"\[0, 32\]")):
+        copy = tmp_path / f"claims{claim}"
+        shutil.copytree(history_run, copy)
+        meta = json.loads((copy / "metadata.json").read_text())
+        meta["history"] = claim
+        (copy / "metadata.json").write_text(json.dumps(meta))
+        with pytest.raises(ValueError, match=match):
+            controllers.make(f"sb3:{copy}")
+    code = main([*SMOKE, "--output-dir", str(tmp_path), "--init-from", str(history_run)])
+    assert code == 2  # --init-from a run with a history, this one has none
+    assert not any(p.name.startswith("Flip") for p in tmp_path.iterdir())
