@@ -401,7 +401,7 @@ def save_checkpoint(model: Any, venv: Any, folder: Path) -> None:
 
 
 def _load_checkpoint(
-    folder: Path, algo_cls: Any, venv: Any, hyper: dict[str, Any], history: int
+    folder: Path, algo_cls: Any, venv: Any, hyper: dict[str, Any], history: int = 0
 ) -> Any:
     """The run's checkpoint, nothing in it unpickled (controllers.sb3.safe_objects), its
     schedules rebuilt from the run's hyperparameters."""
