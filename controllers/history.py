@@ -84,3 +84,26 @@ class History:
         self.rates[:, 1:] = self.rates[:, :-1]
         self.actions[:, 0] = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
         self.rates[:, 0] = obs[:, OBS.slices["omega"]]
+
+
+def positions(shorter: int, steps: int) -> np.ndarray:
+    """Where each entry of the input with a history of ``shorter`` steps lies in the input
+    with ``steps`` (≥ ``shorter``): the observation in place, each remembered action and rate
+    at its own step (``train --init-from`` a run with a shorter history)."""
+    shorter, steps = check_steps(shorter), check_steps(steps)
+    if shorter > steps:
+        raise ValueError(f"a history of {shorter} steps does not fit in one of {steps}")
+    actions = OBS_DIM + np.arange(4 * shorter)
+    rates = OBS_DIM + 4 * steps + np.arange(3 * shorter)
+    return np.concatenate([np.arange(OBS_DIM), actions, rates])
+
+
+def steady_statistics(mean: np.ndarray, var: np.ndarray, steps: int) -> tuple[np.ndarray, ...]:
+    """(mean, var) of the input with a history of ``steps`` from those of the observation
+    alone (each ``OBS_DIM`` long): a remembered action is distributed as the action that holds
+    the measured rotor speeds, a remembered rate as the current rate (the steady state of
+    :meth:`History.start`)."""
+    rotor, omega = OBS.slices["rotor"], OBS.slices["omega"]
+    means = [mean, np.tile(2.0 * mean[rotor] - 1.0, steps), np.tile(mean[omega], steps)]
+    variances = [var, np.tile(4.0 * var[rotor], steps), np.tile(var[omega], steps)]
+    return np.concatenate(means), np.concatenate(variances)

@@ -17,8 +17,9 @@ from typing import Any
 
 import numpy as np
 
+from controllers.history import PER_STEP
 from controllers.sb3 import NORMALIZATION_FILE, read_normalization, save_normalization
-from quad_env.observation import OBS
+from quad_env.observation import OBS, OBS_DIM
 from train.config import Args
 from train.hyperparams import HYPERPARAMS, resolve
 
@@ -198,8 +199,8 @@ def validate(args: Args) -> dict[str, Any]:
 
 def init_source(args: Args, hyper: dict[str, Any]) -> None:
     """``--init-from``'s run folder checked to fit this run: its files, the algorithm, the
-    observation layout, the hidden entries, the history and the network (a ValueError says
-    which)."""
+    observation layout, the hidden entries, the network and a history no longer than this
+    run's (a ValueError says which)."""
     import quad_env
 
     folder = Path(args.init_from)
@@ -214,14 +215,12 @@ def init_source(args: Args, hyper: dict[str, Any]) -> None:
         "--algo": meta.get("algo"),
         "observation layout": meta.get("observation_layout"),
         "--hide-obs": sorted(meta.get("hide_obs") or []),
-        "--history": meta.get("history", 0),
         "network (policy_kwargs)": dict(meta.get("hyperparams") or {}).get("policy_kwargs"),
     }
     ours = {
         "--algo": args.algo,
         "observation layout": quad_env.LAYOUT_VERSION,
         "--hide-obs": sorted(args.hide_obs),
-        "--history": args.history,
         "network (policy_kwargs)": hyper.get("policy_kwargs"),
     }
     for key, value in ours.items():
@@ -230,6 +229,52 @@ def init_source(args: Args, hyper: dict[str, Any]) -> None:
                 f"--init-from {folder} was trained with {key} {theirs[key]!r}, this run has "
                 f"{value!r}; pass the same"
             )
+    if meta.get("history", 0) > args.history:
+        raise ValueError(
+            f"--init-from {folder} was trained with --history {meta['history']}, this run has "
+            f"{args.history}; pass at least as long a history"
+        )
+
+
+def start_from(model: Any, venv: Any, folder: Path, history: int) -> None:
+    """``--init-from``: ``folder``'s policy and normalisation statistics in ``model`` and
+    ``venv`` (weights read with ``torch.load(weights_only=True)``: nothing unpickled).
+
+    The same history: the weights and the optimiser state as they are. A shorter one
+    (e.g. a memoryless policy given a memory): every weight as it is except the first layer
+    of each network, whose columns move to where their inputs lie now (:func:`positions`)
+    and whose new columns are zero, so the policy starts acting exactly as ``folder``'s; the
+    optimiser starts afresh (its moments do not fit the wider layer).
+    """
+    import torch
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    from controllers.history import input_dim, positions
+
+    meta = json.loads((folder / "metadata.json").read_text())
+    shorter = int(meta.get("history", 0))
+    try:
+        if shorter == history:
+            model.set_parameters(str(folder / "model.zip"), device="cpu")
+            restore_normalization(venv, folder / NORMALIZATION_FILE)
+            return
+        _, params, _ = load_from_zip_file(folder / "model.zip", device="cpu", load_data=False)
+        old, new = input_dim(shorter), input_dim(history)
+        where = torch.as_tensor(positions(shorter, history))
+        state = model.policy.state_dict()
+        for key, value in params["policy"].items():
+            ours = state[key]
+            if value.shape == ours.shape:
+                state[key] = value
+            elif value.ndim == 2 and value.shape[1] == old and ours.shape == (len(value), new):
+                state[key] = torch.zeros_like(ours)
+                state[key][:, where] = value
+            else:
+                raise ValueError(f"its {key} has shape {tuple(value.shape)}, ours {ours.shape}")
+        model.policy.load_state_dict(state)
+    except (KeyError, ValueError, RuntimeError) as exc:
+        raise ValueError(f"--init-from {folder}: {exc}") from exc
+    restore_normalization(venv, folder / NORMALIZATION_FILE, shorter)
 
 
 def init_metadata(args: Args) -> dict[str, Any] | None:
@@ -287,12 +332,20 @@ def _config(args: Args, hyper: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def restore_normalization(venv: Any, path: Path) -> None:
-    """A VecNormalize's running statistics from :func:`save_normalization`'s file."""
-    norm = read_normalization(path, venv.observation_space.shape[0])
-    venv.obs_rms.mean, venv.obs_rms.var, venv.obs_rms.count = (
-        norm["mean"], norm["var"], norm["count"],
-    )  # fmt: skip
+def restore_normalization(venv: Any, path: Path, shorter: int | None = None) -> None:
+    """A VecNormalize's running statistics from :func:`save_normalization`'s file; with
+    ``shorter``, the file is of a policy with that shorter history, and the entries it lacks
+    start from the steady state (:func:`controllers.history.steady_statistics`)."""
+    from controllers.history import input_dim, positions, steady_statistics
+
+    steps = (venv.observation_space.shape[0] - OBS_DIM) // PER_STEP
+    norm = read_normalization(path, input_dim(steps if shorter is None else shorter))
+    mean, var = norm["mean"], norm["var"]
+    if shorter is not None and shorter != steps:
+        where = positions(shorter, steps)
+        mean, var = steady_statistics(mean[:OBS_DIM], var[:OBS_DIM], steps)
+        mean[where], var[where] = norm["mean"], norm["var"]
+    venv.obs_rms.mean, venv.obs_rms.var, venv.obs_rms.count = mean, var, norm["count"]
     if "ret_mean" in norm:
         venv.ret_rms.mean, venv.ret_rms.var, venv.ret_rms.count = (
             np.float64(norm["ret_mean"]), np.float64(norm["ret_var"]), norm["ret_count"],
@@ -458,12 +511,8 @@ def train(args: Args, argv: list[str] | None = None) -> Path:
             )  # fmt: skip
         except TypeError as exc:  # an unknown hyperparameter
             raise ValueError(f"--hyperparams for {args.algo}: {exc}") from exc
-        if args.init_from:  # weights only (torch.load weights_only): nothing unpickled
-            try:
-                model.set_parameters(str(Path(args.init_from) / "model.zip"), device="cpu")
-            except (ValueError, RuntimeError) as exc:
-                raise ValueError(f"--init-from {args.init_from}: {exc}") from exc
-            restore_normalization(venv, Path(args.init_from) / NORMALIZATION_FILE)
+        if args.init_from:
+            start_from(model, venv, Path(args.init_from), args.history)
         if folder.exists():  # --overwrite, checked in run_folder
             shutil.rmtree(folder)
         if args.snapshot_dir and Path(args.snapshot_dir).exists():  # --overwrite too

@@ -3,6 +3,7 @@
 import json
 import shutil
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -101,3 +102,36 @@ def test_a_history_that_does_not_fit_is_refused(history_run, tmp_path):
     code = main([*SMOKE, "--output-dir", str(tmp_path), "--init-from", str(history_run)])
     assert code == 2  # --init-from a run with a history, this one has none
     assert not any(p.name.startswith("Flip") for p in tmp_path.iterdir())
+
+
+def test_a_memoryless_policy_given_a_memory_starts_acting_as_before(tmp_path):
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from controllers.rollout import rollout
+    from train.hyperparams import resolve
+    from train.run import save_policy, start_from
+
+    args = [*SMOKE, "--env-id", "quad_env/Hover-v1", "--hide-obs", *HIDE]
+    assert main([*args, "--output-dir", str(tmp_path), "--run-name", "source"]) == 0
+    source = tmp_path / "source"
+    hidden = OBS.indices(HIDE)
+    venv = VecNormalize(QuadVecEnv("quad_env/Hover-v1", 2, seed=0, hidden=hidden, history=4))
+    hyper = json.loads((source / "metadata.json").read_text())["hyperparams"]
+    model = PPO("MlpPolicy", venv, seed=0, device="cpu", **resolve(hyper))  # the same network
+    start_from(model, venv, source, 4)
+    assert np.all(venv.obs_rms.var[OBS_DIM:] > 0)  # the steady state's, not zero
+    first = model.policy.mlp_extractor.policy_net[0].weight.detach().numpy()
+    assert first.shape[1] == input_dim(4) and np.all(first[:, OBS_DIM:] == 0)
+    save_policy(model, venv, tmp_path / "widened", {"history": 4})
+    env = gym.make_vec("quad_env/Hover-v1", num_envs=5, vectorization_mode="vector_entry_point")
+    before = rollout(env, controllers.make(f"sb3:{source}"), range(5))
+    after = rollout(env, controllers.make(f"sb3:{tmp_path / 'widened'}"), range(5))
+    for a, b in zip(before, after, strict=True):
+        assert len(a.action) == len(b.action) > 50
+        np.testing.assert_allclose(b.action, a.action, atol=1e-4)
+    with pytest.raises(ValueError, match="at least as long a history"):
+        from train.config import Args
+        from train.run import init_source
+
+        init_source(Args(init_from=str(tmp_path / "widened"), history=2), {})
