@@ -262,7 +262,8 @@ def start_from(model: Any, venv: Any, folder: Path, history: int) -> None:
         old, new = input_dim(shorter), input_dim(history)
         where = torch.as_tensor(positions(shorter, history))
         state = model.policy.state_dict()
-        for key, value in params["policy"].items():
+        weights: dict[str, Any] = params["policy"]  # type: ignore[assignment]
+        for key, value in weights.items():
             ours = state[key]
             if value.shape == ours.shape:
                 state[key] = value
