@@ -73,9 +73,10 @@ class Args:
     init_from: str = ""
     """start from this run folder's policy and normalisation statistics instead of a fresh
     policy (fine-tuning on another task or wider randomisation): a folder of python -m train,
-    a snapshot or a train.select export, trained with the same --algo, --hide-obs, --history
-    and network;
-    its command and training time go into the new run's metadata"""
+    a snapshot or a train.select export, trained with the same --algo, --hide-obs and network
+    and a --history no longer than this run's (a shorter one is widened: the policy starts
+    acting as it did, see train.run.start_from); its command and training time go into the
+    new run's metadata"""
     checkpoint_freq: int = 100_000
     """save a checkpoint every this many environment steps (and on Ctrl-C)"""
     snapshot_freq: int = 0
