@@ -330,7 +330,11 @@ def load_normalization(path: Path, dim: int = OBS_DIM) -> tuple[np.ndarray, np.n
     """(mean, std, clip) of the policy's input (``dim`` entries) from
     :func:`save_normalization`'s file; a hidden entry gets an infinite std, so the policy
     sees it as 0 whatever it is (as in training)."""
-    norm = read_normalization(path, dim)
+    return normalization_arrays(read_normalization(path, dim), dim)
+
+
+def normalization_arrays(norm: dict[str, Any], dim: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """:func:`load_normalization`'s (mean, std, clip) from statistics already read."""
     if not norm["norm_obs"]:
         mean, std, clip = np.zeros(dim), np.ones(dim), np.inf
     else:
@@ -414,8 +418,9 @@ class SB3Controller(BatchController):
         json_file = folder / NORMALIZATION_FILE
         dim = input_dim(self.steps)
         if json_file.is_file():
-            self.hidden = read_normalization(json_file, dim)["hidden"]
-            return load_normalization(json_file, dim)
+            norm = read_normalization(json_file, dim)
+            self.hidden = norm["hidden"]
+            return normalization_arrays(norm, dim)
         # python -m train wrote vecnormalize.pkl before; rl-zoo3 puts it in <folder>/<env>/
         pickles = (folder / PICKLE_FILE, folder / model_file.stem / PICKLE_FILE)
         found = next((p for p in pickles if p.is_file()), None)
