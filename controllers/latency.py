@@ -28,6 +28,8 @@ from quad_env.params import PARAM_FIELDS
 from quad_env.rotations import quat_conj, quat_exp, quat_log, quat_mul
 
 _TAU = PARAM_FIELDS.index("motor_tau")
+#: Smallest rotor time constant the prediction integrates, s (1/8 of a control period).
+MIN_TAU = TS / 8
 
 
 class DelayPredictor:
@@ -110,11 +112,16 @@ class DelayPredictor:
         state[:, 10:13] = OBS.get(obs, "omega")
         state[:, 13:17] = OBS.get(obs, "rotor") * p.omega_max
         vehicle = np.tile(p.as_array(), (n, 1))
-        vehicle[:, _TAU] = -TS / np.log1p(-np.clip(response, 1e-6, 1 - 1e-9))
+        # rotors faster than RK4 can follow at h = TS/2 (the ideal plant's: b̂ = 1) are
+        # given τ̂ >= TS/8 (within e^-8 of the command after a period) and RK4 steps of at
+        # most τ̂ each, where an RK4 step of more than 2.8 τ̂ diverges
+        tau = np.maximum(-TS / np.log1p(-np.clip(response, 1e-6, 1 - 1e-9)), MIN_TAU)
+        vehicle[:, _TAU] = tau
+        substeps = max(2, int(np.ceil(TS / tau.min() - 1e-9)))
         for s in range(int(delay.max())):
             go = delay > s
             cmd = sent[np.arange(n), np.maximum(delay - s, 0)] * p.omega_max
-            moved = dynamics.integrate(state, cmd, vehicle, TS, 2, motor=True)
+            moved = dynamics.integrate(state, cmd, vehicle, TS, substeps, motor=True)
             state = np.where(go[:, None], moved, state)
         t = (delay * TS)[:, None]
         rate_ref, accel_ref = OBS.get(obs, "omega_ref"), OBS.get(obs, "domega_ref")

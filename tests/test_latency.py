@@ -40,10 +40,9 @@ def test_the_delay_and_the_lag_are_estimated(name, obs_delay, act_delay, factor)
     assert state[-2] == pytest.approx(b_true, rel=0.01)  # measured within 2e-5 (or = b_m)
 
 
-def test_prediction_ahead_is_the_future_observation_of_the_nominal_vehicle():
-    # no model error, 2 steps of delay: the observation predicted at k is what the env
-    # shows at k + 2 (the geometric law decides on it; its own predictor is off)
-    env = flip_env(1, 1)
+def prediction_errors(env):
+    """Largest gap between the observation predicted at step k and the one the env shows at
+    k + 2, per field, over a roll flown by the geometric law on the predictions."""
     pred = DelayPredictor(P)
     ctrl = controllers.make("geometric", env, latency=MotorLagObserver(enabled=False))
     obs, _ = env.reset(seed=0)
@@ -60,11 +59,32 @@ def test_prediction_ahead_is_the_future_observation_of_the_nominal_vehicle():
         for f in ("omega", "vel", "q", "rotor", "rot_err")
     }
     print(f"largest prediction error over the roll: {errors}")
+    return errors
+
+
+def test_prediction_ahead_is_the_future_observation_of_the_nominal_vehicle():
+    # no model error, 2 steps of delay: the observation predicted at k is what the env
+    # shows at k + 2 (the geometric law decides on it; its own predictor is off)
+    errors = prediction_errors(flip_env(1, 1))
     # measured: Ω 6.5e-5 rad/s, v 2e-6 m/s, q 6.5e-7, rotors 7e-6 (the env integrates 4 RK4
     # steps per period, the predictor 2), rotation error 2.5e-4 rad (the reference is
     # extrapolated at constant angular acceleration, the paper's has a jerk)
     assert errors["omega"] < 3e-4 and errors["vel"] < 1e-5 and errors["q"] < 3e-6
     assert errors["rotor"] < 3e-5 and errors["rot_err"] < 1e-3
+
+
+def test_prediction_of_rotors_without_lag_stays_finite():
+    # the ideal plant's rotors follow the command at once (b̂ = 1): a lag of τ → 0 is stiff,
+    # and RK4 at TS/2 gave Ω errors of 4e9 rad/s; τ̂ >= TS/8 integrated in steps of τ̂
+    errors = prediction_errors(
+        gym.make(
+            "quad_env/Flip-v1", plant="ideal", sensors={"observation_delay": 1, "action_delay": 1}
+        )
+    )
+    # measured: Ω 0.084 rad/s (of up to ~10 rad/s in the roll), v 8.7e-3 m/s, q 5.8e-4,
+    # rotors 1.1e-4, rotation error 9.6e-4 rad: the rotors modelled 1.25 ms slow
+    assert errors["omega"] < 0.3 and errors["vel"] < 0.03 and errors["q"] < 2e-3
+    assert errors["rotor"] < 5e-4 and errors["rot_err"] < 3e-3
 
 
 @pytest.mark.parametrize("name", ["tabulated", "geometric", "pid"])
