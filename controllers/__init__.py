@@ -110,6 +110,7 @@ def _make_shipped(name: str) -> Callable[..., Controller]:
     def make_it(env: gym.Env | None, **kwargs: Any) -> Controller:
         from controllers.sb3 import SB3Controller
 
+        kwargs.setdefault("params", _env_params(env))
         return SB3Controller(shipped_path(name), **kwargs)
 
     return make_it
@@ -138,6 +139,7 @@ def make(name: str, env: gym.Env | None = None, **kwargs: Any) -> Controller:
     if name.startswith("sb3:"):
         from controllers.sb3 import SB3Controller
 
+        kwargs.setdefault("params", _env_params(env))
         return SB3Controller(name[4:], **kwargs)
     if name not in CONTROLLERS:
         raise ValueError(

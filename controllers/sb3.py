@@ -19,6 +19,13 @@ refused, and only PyTorch layer and optimiser classes are resolved); the weights
 as a pickle (``vecnormalize.pkl``), are refused unless the caller passes
 ``trust_pickle=True`` (``python -m evaluate --trust-pickle``, or ``QUAD_TRUST_PICKLE=1``),
 which unpickles them: do that only for files you made or trust.
+
+Like the classical controllers, a loaded policy acts through the delay predictor
+(:mod:`controllers.latency`, ``latency=``): it estimates the loop's latency and the rotors'
+lag from the measured rotor speeds and, where it finds a delay, the policy decides on the
+observation predicted that far ahead for the nominal vehicle; commands to rotors slower than
+the nominal ones are corrected. Without latency and with nominal rotors it changes nothing.
+``latency=MotorLagObserver(enabled=False)`` gives the policy's own response.
 """
 
 from __future__ import annotations
@@ -39,7 +46,10 @@ import numpy as np
 
 from controllers.base import BatchController
 from controllers.history import History, check_steps, input_bounds, input_dim
-from quad_env import LAYOUT_VERSION, OBS_DIM
+from controllers.latency import DelayPredictor
+from controllers.tabulated.motor_lag import MotorLagObserver
+from quad_env import LAYOUT_VERSION, OBS_DIM, QuadrotorParams
+from quad_env.plant import coerce_params
 
 TRAIN_HINT = (
     "train one with `python -m train --env-id quad_env/Flip-v1 --total-timesteps 200000` "
@@ -366,10 +376,21 @@ class SB3Controller(BatchController):
     (``"history"`` in its metadata) keeps each row's last K actions and rates
     (:mod:`controllers.history`): it is then stateful, and :meth:`reset` or
     ``episode_start`` begins new episodes.
+
+    ``params``: the nominal vehicle of the delay predictor (default: the one the run trained
+    for, from its metadata; the paper's for a zip without one); ``controllers.make`` passes
+    the env's. ``latency``: the predictor's settings (default: on, as for the classical
+    controllers; ``MotorLagObserver(enabled=False)``: the policy acts on the observation as
+    measured). With the predictor on the controller is stateful.
     """
 
     def __init__(
-        self, path: str | Path, deterministic: bool = True, trust_pickle: bool | None = None
+        self,
+        path: str | Path,
+        deterministic: bool = True,
+        trust_pickle: bool | None = None,
+        params: QuadrotorParams | None = None,
+        latency: MotorLagObserver | None = None,
     ) -> None:
         path = Path(path)
         trust = trusted(trust_pickle)
@@ -395,7 +416,12 @@ class SB3Controller(BatchController):
             self.steps = check_steps(self.metadata.get("history", 0))
         except ValueError as exc:
             raise ValueError(f"{meta_file}: {exc}") from exc
-        self.stateful = self.steps > 0
+        if params is None:
+            trained_for = (self.metadata.get("env_kwargs") or {}).get("params")
+            params = coerce_params(trained_for)
+        self.params = params
+        self.latency = DelayPredictor(params, latency)
+        self.stateful = self.steps > 0 or self.latency.observer.enabled
         self.hidden: list[int] = []
         self._history: History | None = None
         self._starting = np.zeros(0, dtype=bool)
@@ -450,22 +476,28 @@ class SB3Controller(BatchController):
         return np.clip((batch - self.mean) / self.std, -self.clip, self.clip).astype(np.float32)
 
     def reset(self) -> None:
-        """Start of new episodes: forget every row's history."""
+        """Start of new episodes: forget every row's history and delay estimate."""
         super().reset()
         self._history = None
+        self.latency.allocate(self.latency.n)
 
     def prepare(self, n: int) -> None:
-        """A fresh history for a batch of another size (every row's episode starts)."""
+        """A fresh history and delay estimate for a batch of another size (every row's
+        episode starts)."""
+        if self.latency.n != n:
+            self.latency.allocate(n)
         if self.steps and (self._history is None or self._history.n != n):
             self._history = History(self.steps, n)
             self._starting = np.ones(n, dtype=bool)
 
     def reset_rows(self, rows: np.ndarray) -> None:
         """The rows flagged start their episode at the next decision."""
+        self.latency.reset_rows(rows)
         if self.steps:
             self._starting = self._starting | rows
 
     def act(self, batch: np.ndarray, deterministic: bool) -> np.ndarray:
+        batch = self.latency.observe(batch)
         inputs = batch
         if self._history is not None:
             seen = batch.copy()
@@ -478,4 +510,4 @@ class SB3Controller(BatchController):
         action = np.clip(action, -1.0, 1.0)
         if self._history is not None:
             self._history.push(seen, action)
-        return action
+        return self.latency.send(action, batch)
