@@ -4,10 +4,11 @@ The same estimate as the tabulated controller's (:mod:`controllers.tabulated.mot
 the rotors' response b and the loop's delay d (measurement and actuator latency together,
 0 … MAX_DELAY periods) from the measured rotor speeds and the commands sent. With d > 0 the
 observation is replaced by the one predicted d steps ahead: the nominal vehicle, with
-rotors of the estimated time constant τ̂ = −Ts / ln(1 − b̂), integrated by RK4
-(:func:`quad_env.dynamics.integrate`) under the commands still in flight, and the reference
-advanced by its own rates and accelerations. With d = 0 (the estimate when there is no
-latency) the observation passes unchanged, so the controllers' nominal behaviour is theirs.
+rotors of the estimated time constant τ̂ = −Ts / ln(1 − b̂), integrated by RK4 (the env's
+compiled twin of :func:`quad_env.dynamics.integrate`) under the commands still in flight,
+and the reference advanced by its own rates and accelerations. With d = 0 (the estimate
+when there is no latency) the observation passes unchanged, so the controllers' nominal
+behaviour is theirs.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from controllers.tabulated.motor_lag import (
     model_response,
     update_rows,
 )
-from quad_env import OBS, TS, QuadrotorParams, dynamics
+from quad_env import OBS, TS, QuadrotorParams, _kernel, dynamics
 from quad_env.params import PARAM_FIELDS
 from quad_env.rotations import quat_conj, quat_exp, quat_log, quat_mul
 
@@ -121,7 +122,8 @@ class DelayPredictor:
         for s in range(int(delay.max())):
             go = delay > s
             cmd = sent[np.arange(n), np.maximum(delay - s, 0)] * p.omega_max
-            moved = dynamics.integrate(state, cmd, vehicle, TS, substeps, motor=True)
+            moved = state.copy()  # the env's compiled RK4 (equal to dynamics.integrate)
+            _kernel.integrate(moved, cmd, vehicle, TS, substeps, True, *_kernel.STILL_AIR)
             state = np.where(go[:, None], moved, state)
         t = (delay * TS)[:, None]
         rate_ref, accel_ref = OBS.get(obs, "omega_ref"), OBS.get(obs, "domega_ref")
