@@ -6,13 +6,14 @@ and episode length from ``run_config.json``, or a finished run's ``metadata.json
 from ``--seed`` on, which no training, training evaluation (seeds from 10,000 and 50,000) or
 evaluate scenario (seeds 0–999) uses. An episode succeeds by evaluate's rule: no crash, within
 5° of the reference attitude and 0.5 m of the altitude set point at the end, and for a flip
-every turn flown. The snapshot with the highest validation success (then the higher mean
-return) is the selected one; evaluate's own scenarios are never flown, so choosing by this
-number does not fit the model to the test. Prints one line per snapshot, the success per task
-of the mix for the selected one, and writes ``--out`` (strict JSON) when given. ``--export
-FOLDER`` writes the selected snapshot as a run folder (model, normalisation, and the run's
-metadata with the snapshot's steps and wall time and this selection, its command included); it
-is never an existing folder.
+every turn flown; the policy acts through the delay predictor as evaluate flies it
+(``--policy-alone``: on the observations as measured). The snapshot with the highest
+validation success (then the higher mean return) is the selected one; evaluate's own
+scenarios are never flown, so choosing by this number does not fit the model to the test.
+Prints one line per snapshot, the success per task of the mix for the selected one, and
+writes ``--out`` (strict JSON) when given. ``--export FOLDER`` writes the selected snapshot
+as a run folder (model, normalisation, and the run's metadata with the snapshot's steps and
+wall time and this selection, its command included); it is never an existing folder.
 
     python -m train.select runs/a/snapshots runs/b --episodes 300 --out select.json
 """
@@ -127,17 +128,22 @@ def validation_envs(task: dict[str, Any], episodes: int) -> tuple[Any, Any]:
     return env, gym.make(task["env_id"], **task["env_kwargs"]).unwrapped
 
 
-def validate_snapshot(folder: Path, envs: tuple[Any, Any], seed: int) -> dict[str, Any]:
+def validate_snapshot(
+    folder: Path, envs: tuple[Any, Any], seed: int, alone: bool = False
+) -> dict[str, Any]:
     """Success (evaluate's rule) and mean return of one snapshot on the validation episodes
     (one per sub-env of ``envs``, see :func:`validation_envs`), overall and per task of a
-    mix."""
+    mix. The policy acts through the delay predictor, as evaluate flies it; ``alone``: on
+    the observations as measured."""
     import controllers
     from controllers.rollout import rollout
+    from controllers.tabulated.motor_lag import MotorLagObserver
     from evaluate.metrics import episode_metrics
 
     env, one = envs
     seeds = list(range(seed, seed + env.num_envs))
-    ctrl = controllers.make(f"sb3:{folder}", env)
+    latency = MotorLagObserver(enabled=False) if alone else None
+    ctrl = controllers.make(f"sb3:{folder}", env, latency=latency)
     per_task: dict[str, list[float]] = {}
     wins, returns = [], []
     for tr in rollout(env, ctrl, seeds):
@@ -178,6 +184,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--export", type=Path, help="write the selected snapshot as this new run folder"
     )
+    parser.add_argument(
+        "--policy-alone",
+        action="store_true",
+        help="fly the policies on the observations as measured, without the delay predictor "
+        "evaluate flies them through (as every selection before it did)",
+    )
     argv = sys.argv[1:] if argv is None else argv
     args = parser.parse_args(argv)
     if args.episodes < 1 or args.seed < 0:
@@ -197,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
     envs = validation_envs(task, args.episodes)
     rows = []
     for folder in tqdm(folders, desc="validating", unit="snapshot"):
-        rows.append(validate_snapshot(folder, envs, args.seed))
+        rows.append(validate_snapshot(folder, envs, args.seed, args.policy_alone))
         tqdm.write(
             f"{folder}: success {rows[-1]['success_rate']:.1%}, "
             f"mean return {rows[-1]['mean_return']:.1f}"
@@ -214,6 +226,7 @@ def main(argv: list[str] | None = None) -> int:
             "episodes": args.episodes,
             "seed": args.seed,
             "candidates": len(rows),
+            "delay_predictor": not args.policy_alone,
             "validation": {k: best[k] for k in ("success_rate", "mean_return", "per_task")},
         }
         origin = origin_metadata(Path(best["snapshot"]), args.task_from or args.runs[0])
@@ -226,6 +239,7 @@ def main(argv: list[str] | None = None) -> int:
                 "task": task,
                 "episodes": args.episodes,
                 "seed": args.seed,
+                "delay_predictor": not args.policy_alone,
                 "snapshots": rows,
                 "selected": best["snapshot"],
             },

@@ -99,3 +99,19 @@ def test_select_never_overwrites_and_explains_bad_input(mix_run, tmp_path, capsy
     assert main([str(lone), "--episodes", "2"]) == 2
     assert "--task-from" in capsys.readouterr().err
     assert main([str(lone), "--episodes", "2", "--task-from", str(mix_run)]) == 0
+
+
+def test_validation_flies_through_the_delay_predictor_unless_told_otherwise():
+    """On vehicles with up to 2 + 2 steps of latency (robust-wide-planned-flip's env, the
+    task's own starts) the shipped generalist validates far better through the predictor."""
+    sc = SCENARIOS["robust-wide-planned-flip"]
+    task = {
+        "env_id": sc.env_id,
+        "env_kwargs": {**sc.env_kwargs, "max_episode_steps": sc.episode_steps},
+    }
+    envs = validation_envs(task, 100)
+    through = validate_snapshot(SHIPPED, envs, 0)["success_rate"]
+    alone = validate_snapshot(SHIPPED, envs, 0, alone=True)["success_rate"]
+    print(f"validation success through the predictor {through:.0%}, alone {alone:.0%}")
+    # measured: 100 % and 65 % (on evaluate's 1,000 vehicles: 100 % and 65 %)
+    assert through >= 0.95 and alone <= 0.8
