@@ -106,7 +106,8 @@ def episode_task(task: Any, row: np.ndarray) -> tuple[str, float | None, int]:
 
 
 def evaluate_success(model_dir: Path, args: Args, episodes: int, seed: int) -> dict[str, float]:
-    """Final evaluation through the controller protocol: mean return and flip success rate."""
+    """Final evaluation through the controller protocol, as evaluate flies the policy (through
+    the delay predictor): mean return and flip success rate."""
     import gymnasium as gym
 
     import controllers
@@ -131,6 +132,7 @@ def evaluate_success(model_dir: Path, args: Args, episodes: int, seed: int) -> d
         "mean_return": float(np.mean(returns)),
         "success_rate": float(np.mean(successes)),
         "episodes": episodes,
+        "delay_predictor": True,
     }
 
 

@@ -253,6 +253,7 @@ def test_snapshots_are_loadable_runs_and_learning_curves_fly_them(tmp_path):
     assert env.action_space.contains(action)
     meta = json.loads((run / "metadata.json").read_text())
     assert 0.0 <= meta["final_evaluation"]["success_rate"] <= 1.0
+    assert meta["final_evaluation"]["delay_predictor"] is True  # flown as evaluate flies it
     out = tmp_path / "curves"
     cmd = [sys.executable, "benchmarks/learning_curves.py", str(run), "--episodes", "2"]
     cmd += ["--scenarios", "paper-flip", "paper-tracking", "--out", str(out)]
