@@ -105,14 +105,15 @@ def episode_task(task: Any, row: np.ndarray) -> tuple[str, float | None, int]:
     return name, None, 0
 
 
-def evaluate_success(model_dir: Path, args: Args, episodes: int, seed: int) -> dict[str, float]:
-    """Final evaluation through the controller protocol, as evaluate flies the policy (through
-    the delay predictor): mean return and flip success rate."""
+def evaluate_success(model_dir: Path, args: Args, episodes: int, seed: int) -> dict[str, Any]:
+    """Final evaluation through the controller protocol, as evaluate flies and judges the
+    policy (through the delay predictor; success by evaluate's rule, as ``train.select``'s):
+    mean return and success rate."""
     import gymnasium as gym
 
     import controllers
     from controllers.rollout import rollout
-    from quad_env.envs.flip import flip_completed
+    from evaluate.metrics import episode_metrics
 
     kwargs = args.env_kwargs_dict()
     if args.max_episode_steps:
@@ -124,14 +125,12 @@ def evaluate_success(model_dir: Path, args: Args, episodes: int, seed: int) -> d
         assert tr.reward is not None and tr.task_params is not None
         returns.append(float(tr.reward.sum()))
         _, axis, turns = episode_task(env.unwrapped.task, tr.task_params)  # type: ignore[attr-defined]
-        done = not tr.failed
-        if axis is not None:
-            done = done and flip_completed(tr.state[:, 6:10], axis, turns)
-        successes.append(done)
+        successes.append(episode_metrics(tr, axis, turns, 0.0)["success"])
     return {
         "mean_return": float(np.mean(returns)),
         "success_rate": float(np.mean(successes)),
         "episodes": episodes,
+        "rule": "evaluate's: no crash, within 5° and 0.5 m at the end, every turn flown",
         "delay_predictor": True,
     }
 

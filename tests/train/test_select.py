@@ -115,3 +115,28 @@ def test_validation_flies_through_the_delay_predictor_unless_told_otherwise():
     print(f"validation success through the predictor {through:.0%}, alone {alone:.0%}")
     # measured: 100 % and 65 % (on evaluate's 1,000 vehicles: 100 % and 65 %)
     assert through >= 0.95 and alone <= 0.8
+
+
+def test_the_final_evaluation_judges_as_the_selection_does():
+    """train's final evaluation (one env, episode after episode) and train.select's validation
+    (the vector env) fly the same episodes of the shipped generalist's own task and judge them
+    by evaluate's rule (an episode that ends off its reference without crashing fails)."""
+    from types import SimpleNamespace
+
+    from quad_env.envs.mix import UNPLANNED
+    from train.run import evaluate_success
+
+    meta = json.loads((SHIPPED / "metadata.json").read_text())
+    # the mix's tasks that plan nothing (the planned flips would be planned first, minutes)
+    kwargs = {**meta["env_kwargs"], "weights": dict.fromkeys(UNPLANNED, 1.0)}
+    args = SimpleNamespace(
+        env_id=meta["env_id"], env_kwargs_dict=lambda: kwargs, max_episode_steps=0
+    )
+    final = evaluate_success(SHIPPED, args, 20, 50_000)
+    task = task_of({**meta, "env_kwargs": kwargs})
+    got = validate_snapshot(SHIPPED, validation_envs(task, 20), 50_000)
+    print(f"final evaluation {final}, validation {got['success_rate']}, {got['mean_return']}")
+    assert got["success_rate"] == final["success_rate"]
+    assert got["mean_return"] == pytest.approx(final["mean_return"], rel=1e-3)
+    # measured: 0.7 for both (the final evaluation's old rule, no crash and every turn flown, 0.8)
+    assert 0.0 < final["success_rate"] < 1.0
