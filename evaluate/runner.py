@@ -102,9 +102,8 @@ def fly(cell: Cell, sc: Scenario) -> list[Result]:
         sc.env_id,
         num_envs=len(cell.seeds),
         vectorization_mode="vector_entry_point",
-        plant=cell.plant,
         max_episode_steps=sc.episode_steps,
-        **sc.env_kwargs,
+        **{**sc.env_kwargs, "plant": cell.plant},
     )
     ctrl = _controller(cell.controller, cell.plant, sc)
     states = [sc.initial_state(seed) for seed in cell.seeds]
@@ -175,11 +174,10 @@ def shortest_flip(cell: Cell, sc: Scenario, upper: float = 1.5):
     high = max(round(upper / TS), low)
 
     def attempt(steps: int) -> list[Result]:
-        trial = replace(
-            sc,
-            env_kwargs={**sc.env_kwargs, "flip_duration": round(steps * TS, 6)},
-            search_duration=False,
-        )
+        # the trial's task on the cell's plant: a duration feasible only there (the ideal
+        # plant's shortest flips) is planned there, also for the scenario's own timings
+        kwargs = {**sc.env_kwargs, "flip_duration": round(steps * TS, 6), "plant": cell.plant}
+        trial = replace(sc, env_kwargs=kwargs, search_duration=False)
         return fly(cell, trial)
 
     def completed(results: list[Result]) -> bool:

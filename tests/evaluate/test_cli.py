@@ -142,6 +142,23 @@ def test_limit_flip_bisects_to_a_completed_planned_flip():
         )
 
 
+def test_limit_flip_on_the_ideal_plant_searches_the_ideal_plants_durations():
+    # rotors without lag flip faster than the full plant's shortest plan (0.41 s); the
+    # search failed there, planning its trial durations on the full plant
+    from evaluate.runner import flip_limit
+    from quad_env.planner import shortest_duration
+
+    (res,) = run_cell(Cell("geometric", "limit-flip", (0,), "ideal"))
+    limit = flip_limit("x", "ideal")  # instant rotors, ending at rest (the shared table)
+    print(f"ideal plant: shortest roll {res.metrics['shortest_flip_s']} s, limit {limit:.4f} s")
+    # measured: 0.37 s, 1.03x the limit (the full plant's shortest plan 0.41 s)
+    assert res.metrics["success"] == 1.0
+    assert limit <= res.metrics["shortest_flip_s"] < shortest_duration("x") - 0.02
+    assert res.metrics["duration_over_limit"] == pytest.approx(
+        res.metrics["shortest_flip_s"] / limit
+    )
+
+
 def test_strict_json_and_output_checked_before_any_episode(tmp_path, capsys):
     import math
 
