@@ -36,9 +36,15 @@ MIN_TAU = TS / 8
 class DelayPredictor:
     """Per-row estimate of the rotors' lag and the loop delay; observations predicted ahead."""
 
-    def __init__(self, params: QuadrotorParams, observer: MotorLagObserver | None = None) -> None:
+    def __init__(
+        self,
+        params: QuadrotorParams,
+        observer: MotorLagObserver | None = None,
+        slow_faster: bool = False,
+    ) -> None:
         self.params = params
         self.observer = observer or MotorLagObserver()
+        self.slow_faster = slow_faster
         tau = params.motor_tau if params.motor_tau > 0 else 0.02
         self.b_model = model_response(tau)
         self.hover = params.hover_omega / params.omega_max
@@ -92,12 +98,20 @@ class DelayPredictor:
         the observations ``seen`` (those :meth:`observe` returned), then recorded. Where the
         rotors are slower than the nominal ones (b̂ < b_m) each command is corrected so that
         they do what nominal ones would, the lag the gains are tuned for; faster rotors (the
-        ideal plant's follow the command at once) are left as they are."""
+        ideal plant's follow the command at once) are left as they are, unless
+        ``slow_faster``: then their commands are eased so that they too respond as the
+        nominal ones (for a policy that learnt the nominal lag and overdrives faster rotors)."""
         c = np.clip((np.asarray(actions, dtype=float) + 1.0) / 2.0, 0.0, 1.0)
-        if self.observer.enabled and np.any(self.response < self.b_model):
+        if self.slow_faster:
+            off = self.response != self.b_model
+        else:
+            off = self.response < self.b_model
+        if self.observer.enabled and np.any(off):
             r = OBS.get(seen, "rotor")
-            ratio = np.maximum(1.0, self.b_model / self.response)[:, None]
-            c = np.clip(r + ratio * (c - r), 0.0, 1.0)
+            ratio = self.b_model / self.response
+            if not self.slow_faster:
+                ratio = np.maximum(1.0, ratio)
+            c = np.clip(r + ratio[:, None] * (c - r), 0.0, 1.0)
         self.sent[:, 0] = c
         return (2.0 * c - 1.0).astype(np.float32)
 

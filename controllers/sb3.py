@@ -420,7 +420,8 @@ class SB3Controller(BatchController):
             trained_for = (self.metadata.get("env_kwargs") or {}).get("params")
             params = coerce_params(trained_for)
         self.params = params
-        self.latency = DelayPredictor(params, latency)
+        # a policy learnt the lag of the rotors it trained on: faster ones are eased to it
+        self.latency = DelayPredictor(params, latency, slow_faster=True)
         self.stateful = self.steps > 0 or self.latency.observer.enabled
         self.hidden: list[int] = []
         self._history: History | None = None
