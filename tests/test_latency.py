@@ -103,3 +103,28 @@ def test_two_steps_of_latency_are_compensated(name):
     # measured: without, every controller falls (2.50–2.54 m, the ground); with, 1.55–1.60 m
     assert not results[False][0] and results[False][1] > 2.4
     assert results[True][0] and results[True][1] < 2.0
+
+
+@pytest.mark.parametrize("slow_faster", [False, True])
+def test_commands_to_faster_rotors_are_eased_only_when_asked(slow_faster):
+    # rows: rotors without lag (b̂ = 1), nominal ones, rotors twice as slow; the command asks
+    # every rotor from 0.5 to 0.7 of ω_max (the slow ones' sped-up command, 0.85, unclipped).
+    # A rotor of response b then reaches r + b (c_sent − r); the nominal one r + b_m (c − r)
+    # (closed form of the lag)
+    from controllers.tabulated.motor_lag import M_RESPONSE, model_response
+
+    pred = DelayPredictor(P, slow_faster=slow_faster)
+    pred.allocate(3)
+    b_m = model_response(P.motor_tau)
+    b = np.array([1.0, b_m, model_response(2 * P.motor_tau)])
+    pred.states[:, M_RESPONSE] = b
+    seen = np.zeros((3, OBS.dim))
+    seen[:, OBS.slices["rotor"]] = 0.5
+    sent = (pred.send(np.full((3, 4), 2 * 0.7 - 1), seen) + 1) / 2
+    reached = 0.5 + b[:, None] * (sent - 0.5)
+    nominal = 0.5 + b_m * 0.2
+    np.testing.assert_allclose(reached[1:], nominal, rtol=1e-6)  # slower: always sped up
+    if slow_faster:
+        np.testing.assert_allclose(reached[0], nominal, rtol=1e-6)
+    else:
+        np.testing.assert_allclose(sent[0], 0.7, rtol=1e-6)  # left as it is

@@ -6,6 +6,7 @@ import numpy as np
 import controllers
 from controllers.rollout import rollout
 from controllers.tabulated.motor_lag import MotorLagObserver
+from evaluate.metrics import flip_completed
 from evaluate.runner import episode_result
 from evaluate.scenarios import DRAG_VEHICLE, SCENARIOS
 from quad_env import QuadrotorParams
@@ -58,3 +59,18 @@ def test_the_predictor_carries_the_policy_over_the_wide_vehicles_and_latencies()
     # measured: raw 63, predicted 100 (on 1,000 vehicles 65 % and 100 %)
     assert done["raw"] <= 80
     assert done["predicted"] >= 95
+
+
+def test_rotors_faster_than_it_trained_on_are_eased_to_the_lag_the_policy_learnt():
+    # the ideal plant's rotors follow the command at once; the policy, trained on rotors with
+    # the nominal 0.02 s lag, overdrives them and misses the flip unless its commands are
+    # eased so that the rotors respond as the nominal ones (measured: 0/5 alone, 5/5 eased)
+    env = gym.make("quad_env/Flip-v1", plant="ideal")
+    done = {}
+    for name, latency in (("alone", RAW), ("eased", None)):
+        trs = rollout(env, controllers.make("ppo-general", env, latency=latency), range(5))
+        done[name] = sum(
+            (not tr.failed) and flip_completed(tr.state[:, 6:10], "x", 1) for tr in trs
+        )
+    print(f"1 s roll on the ideal plant, of 5: {done}")
+    assert done == {"alone": 0, "eased": 5}
