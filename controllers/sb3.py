@@ -23,8 +23,9 @@ which unpickles them: do that only for files you made or trust.
 Like the classical controllers, a loaded policy acts through the delay predictor
 (:mod:`controllers.latency`, ``latency=``): it estimates the loop's latency and the rotors'
 lag from the measured rotor speeds and, where it finds a delay, the policy decides on the
-observation predicted that far ahead for the nominal vehicle; commands to rotors slower than
-the nominal ones are corrected. Without latency and with nominal rotors it changes nothing.
+observation predicted that far ahead for the nominal vehicle; commands to rotors slower or
+faster than the nominal ones are corrected so that they respond with the lag the policy
+trained on. Without latency and with nominal rotors it changes nothing.
 ``latency=MotorLagObserver(enabled=False)`` gives the policy's own response.
 """
 
