@@ -106,12 +106,17 @@ def shipped_path(name: str) -> Path:
     return Path(str(resources.files("controllers.models") / SHIPPED[name]))
 
 
+def _make_sb3(path: str | Path, env: gym.Env | None, **kwargs: Any) -> Controller:
+    """A trained policy; its delay predictor's nominal vehicle is the env's when given."""
+    from controllers.sb3 import SB3Controller
+
+    kwargs.setdefault("params", _env_params(env))
+    return SB3Controller(path, **kwargs)
+
+
 def _make_shipped(name: str) -> Callable[..., Controller]:
     def make_it(env: gym.Env | None, **kwargs: Any) -> Controller:
-        from controllers.sb3 import SB3Controller
-
-        kwargs.setdefault("params", _env_params(env))
-        return SB3Controller(shipped_path(name), **kwargs)
+        return _make_sb3(shipped_path(name), env, **kwargs)
 
     return make_it
 
@@ -137,10 +142,7 @@ def make(name: str, env: gym.Env | None = None, **kwargs: Any) -> Controller:
     The ``sb3:`` and shipped policies need the ``train`` extra.
     """
     if name.startswith("sb3:"):
-        from controllers.sb3 import SB3Controller
-
-        kwargs.setdefault("params", _env_params(env))
-        return SB3Controller(name[4:], **kwargs)
+        return _make_sb3(name[4:], env, **kwargs)
     if name not in CONTROLLERS:
         raise ValueError(
             f"unknown controller {name!r}; valid names: {sorted(CONTROLLERS)} or 'sb3:PATH'"
