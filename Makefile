@@ -16,11 +16,14 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e ".[test,train,ray]"
 	touch $(STAMP)
 
+# One pytest worker per core (pytest-xdist); the 15 slowest tests are printed after the run.
+PYTEST := $(BIN)/python -m pytest -q -n auto --durations=15
+
 test: setup
-	$(BIN)/python -m pytest -q
+	$(PYTEST)
 
 test-all: setup
-	$(BIN)/python -m pytest -q -m ""
+	$(PYTEST) -m ""
 
 evaluate: setup
 	$(BIN)/python -m evaluate

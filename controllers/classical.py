@@ -110,16 +110,13 @@ class BrakingLimit:
     """The fastest approach to the attitude set point that can still stop on it.
 
     A large attitude error θ makes a linear attitude law command a rate its torque cannot
-    brake in time: the vehicle overshoots (by ~100° from inverted with the tuned gains and
-    20 ms motors). The error-driven rate command is therefore capped by the braking curve
-    ``ω ≤ √(2 α θ + (α τ)²) − α τ`` — the speed from which a deceleration α stops within θ
-    after a delay τ (the motor time constant) — with α = BRAKING_SHARE of the angular
-    acceleration the rotors can give about the command's axis (``min_i α_i / |n_i|``,
-    α_i = Γ_i,max / J_i from eq. 2). On the paper's vehicle the cap binds above about 20° of
-    error, so tracking is unchanged; the share 0.2 was chosen from inverted recoveries, which
-    drop 0.86 / 0.97 m (roll / pitch, 1.33× / 1.19× the flip OCP's floor,
-    ``benchmarks/recovery_floor.py``) against 2.05 / 1.50 m at 0.5, with the limit flips'
-    losses down too (roll 0.56 → 0.37 m, pitch 0.45 → 0.29 m).
+    brake in time: the vehicle overshoots. The error-driven rate command is therefore capped
+    by the braking curve ``ω ≤ √(2 α θ + (α τ)²) − α τ`` — the speed from which a
+    deceleration α stops within θ after a delay τ (the motor time constant) — with
+    α = BRAKING_SHARE of the angular acceleration the rotors can give about the command's axis
+    (``min_i α_i / |n_i|``, α_i = Γ_i,max / J_i from eq. 2). On the paper's vehicle the cap
+    binds above about 20° of error, so tracking is unchanged; the share is tuned on inverted
+    recoveries against the flip OCP's floor (``benchmarks/recovery_floor.py``).
     """
 
     def __init__(self, params: QuadrotorParams) -> None:

@@ -21,11 +21,11 @@ is that instant's extrapolated at constant acceleration, ``q_r,k = q_r âŠ— exp(Î
 controller is shown the future of the reference.
 
 Each solve is warm-started from the previous solution shifted by one step (its states and
-commands; the multipliers restart), so after the first decision IPOPT usually needs a few
-iterations. IPOPT's iterations are capped (``max_iterations``); a solve that stops at the cap
-still returns its current iterate's first command, which satisfies the rotor box. Decision
-times are milliseconds: an evaluation baseline, not an embedded controller (see
-``benchmarks/mpc_controller.py``).
+commands; the multipliers restart), so after the first decision IPOPT starts near the
+solution. IPOPT's iterations are capped (``max_iterations``); a solve that stops at the cap
+still returns its current iterate's first command, which satisfies the rotor box. Every
+decision solves a nonlinear program: an evaluation baseline, not an embedded controller
+(its decision time: ``benchmarks/mpc_controller.py``).
 """
 
 from __future__ import annotations

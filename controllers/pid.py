@@ -38,9 +38,8 @@ class PIDGains(VehicleGains):
     """
 
     integral: float = 0.05
-    """k_i / (k_p ω_n): the rate integral's zero at 0.05 ω_n (1.5 rad/s). At 0.2 (6 rad/s)
-    its phase lag put a limit cycle on vehicles whose motors are 1.7–2× slower than the
-    nominal ones: 14 % of the robust planned flips ended > 5° off (model error alone)."""
+    """k_i / (k_p ω_n): the rate integral's zero at 0.05 ω_n (1.5 rad/s), kept low: the phase
+    lag of a higher zero puts a limit cycle on vehicles whose motors are slower than nominal."""
     derivative: float = 0.01
     """k_d, s: derivative on the measured rate, per unit inertia."""
     integral_limit: float = 2.0

@@ -449,7 +449,7 @@ class SB3Controller(BatchController):
             norm = read_normalization(json_file, dim)
             self.hidden = norm["hidden"]
             return normalization_arrays(norm, dim)
-        # python -m train wrote vecnormalize.pkl before; rl-zoo3 puts it in <folder>/<env>/
+        # a pickled VecNormalize: vecnormalize.pkl in the folder, or rl-zoo3's <folder>/<env>/
         pickles = (folder / PICKLE_FILE, folder / model_file.stem / PICKLE_FILE)
         found = next((p for p in pickles if p.is_file()), None)
         if found is not None:

@@ -63,9 +63,9 @@ ROBUST_ENV = {
     "sensors": {"observation_delay": (0, 1), "action_delay": (0, 1)},
 }
 
-#: The wide robust scenarios' vehicles, wide enough to rank the controllers (on ROBUST they
-#: all complete 97–100 %): mass and inertia ±40 % (a payload, another frame), motor time
-#: constant 0.01–0.08 s (factors 0.5–4: the Crazyflie's is 3.6), gyro noise 0.01 rad/s ...
+#: The wide robust scenarios' vehicles, wide enough to rank the controllers: mass and
+#: inertia ±40 % (a payload, another frame), motor time constant 0.01–0.08 s (factors 0.5–4:
+#: the Crazyflie's is 3.6), gyro noise 0.01 rad/s ...
 ROBUST_WIDE = dataclasses.replace(
     ROBUST, mass=(0.6, 1.4), Ix=(0.6, 1.4), Iy=(0.6, 1.4), Iz=(0.6, 1.4), motor_tau=(0.5, 4.0)
 )

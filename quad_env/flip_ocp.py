@@ -22,7 +22,7 @@ The transcription (one shooting node per control period, or per T/N when the dur
   the principal axes (x: roll, y: pitch) J_np = 0 and both hold at every node: the rotors
   pair up and the 3-D re-simulation stays in the plane to rounding. For another axis the
   residuals w integrate to zero over every interval (no off-axis angular momentum gained
-  per period; 0.001° off the plane for 45°, :attr:`quad_env.planner.FlipPlan.off_plane`).
+  per period; :attr:`quad_env.planner.FlipPlan.off_plane` is the angle left off the plane).
 - **Controls**: the rotor commands ``u ∈ [margin, 1 − margin]⁴`` (ratios of ω_max), held over
   each interval (zero-order hold, the env's action).
 - **Start**: hover at rest (rotors at the hover speed). **End**: at rest and level — v = 0,
@@ -35,11 +35,9 @@ The transcription (one shooting node per control period, or per T/N when the dur
   ``SMOOTHING`` × (Σ‖u_{k+1} − u_k‖² + ``LEAD`` Σ‖u − r‖²) on the full plant: the commands
   do not chatter where the optimum is flat, and do not lead the rotor speeds by more than
   the duration needs (u − r = τ ṙ: a plan whose commands run far ahead of slow motors is
-  one a controller that does not model the lag cannot follow — with a Crazyflie's 0.072 s
-  motors the geometric controller ended a 1 s plan 1.1 m low without this term, 0.07 m with
-  it), plus ``RATE`` × the mean square
-  turn rate over a constant-rate turn's (the turn spreads over the flip instead of a short
-  burst at 40 rad/s that a slow attitude loop overshoots);
+  one a controller that does not model the lag cannot follow), plus ``RATE`` × the mean
+  square turn rate over a constant-rate turn's (the turn spreads over the flip instead of a
+  short burst of rate that a slow attitude loop overshoots);
   ``"reserve"`` (the largest margin m ≤ ``margin`` of every rotor command and speed from 0
   and ω_max for the given T: how much authority a plan shorter than the default margin
   allows can keep for feedback).

@@ -1,6 +1,7 @@
-"""Shared test settings: a hypothesis profile without deadlines (numba compiles on first call)."""
+"""Shared test settings: a hypothesis profile without deadlines, and the tests' map/plan cache."""
 
 import os
+from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, settings
@@ -11,14 +12,31 @@ settings.register_profile(
 settings.load_profile("project")
 
 
-@pytest.fixture(scope="session", autouse=True)
-def _map_cache(tmp_path_factory):
-    """Prediction maps are built once per test session into a fresh folder."""
-    path = tmp_path_factory.mktemp("map-cache")
-    old = os.environ.get("QUAD_CACHE_DIR")
+def test_cache_dir() -> Path:
+    """``$QUAD_TEST_CACHE_DIR``, else ``quad_attitude-tests`` in the user's cache folder.
+
+    The prediction maps and flip plans are keyed by everything they depend on and checksummed
+    (a stale or damaged entry is rebuilt, never trusted), so test sessions share one cache and
+    only the first builds them. Tests of the cache itself give their own empty folder.
+    """
+    env = os.environ.get("QUAD_TEST_CACHE_DIR")
+    if env:
+        return Path(env)
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return base / "quad_attitude-tests"
+
+
+test_cache_dir.__test__ = False  # type: ignore[attr-defined]  # a helper, not a test
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    # Set before any test module is imported, in the controller and in each xdist worker, so
+    # everything a test builds lands in the tests' cache and never in the user's.
+    path = test_cache_dir()
+    path.mkdir(parents=True, exist_ok=True)
     os.environ["QUAD_CACHE_DIR"] = str(path)
-    yield path
-    if old is None:
-        os.environ.pop("QUAD_CACHE_DIR", None)
-    else:
-        os.environ["QUAD_CACHE_DIR"] = old
+    if not hasattr(config, "workerinput"):
+        # numba's cache is dropped and rewritten when the sources change: do it once here,
+        # before the xdist workers start, so two workers never race on it.
+        import controllers.tabulated  # noqa: F401
+        import quad_env  # noqa: F401

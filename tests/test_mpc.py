@@ -65,6 +65,7 @@ def test_levels_a_tilted_vehicle_and_holds_altitude(mpc_full):
     assert abs(tr.state[-1, 2] - 2.5) < 0.05
 
 
+@pytest.mark.slow
 def test_completes_the_planned_flip_and_warm_starts(mpc_full):
     env = gym.make("quad_env/Flip-v1", reference="planned")
     (tr,) = rollout(env, mpc_full, [0])

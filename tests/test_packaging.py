@@ -23,6 +23,7 @@ def run_python(code: str, cwd: Path, env: dict | None = None) -> subprocess.Comp
     )
 
 
+@pytest.mark.slow
 def test_import_without_a_writable_cache_falls_back_with_one_warning(tmp_path):
     # numba finds no place for its cache (a read-only package folder and $HOME): simulated by
     # leaving numba no cache locator at all, which is what it then reports

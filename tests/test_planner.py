@@ -36,6 +36,7 @@ def fresh_cache(tmp_path, monkeypatch):
         (True, "roll_x_720", 2, 200, "motor_lag_0.02s_end_at_rest_s"),
     ],
 )
+@pytest.mark.slow
 def test_minimum_time_reproduces_the_independent_physical_limits(
     motor, axis, turns, intervals, key
 ):
@@ -150,6 +151,7 @@ def test_shortest_duration_is_near_the_physical_limit_and_refused_below():
         gym.make("quad_env/Flip-v1", reference="optimal")
 
 
+@pytest.mark.slow
 def test_cache_is_keyed_checked_and_rebuilt_when_corrupt(fresh_cache):
     first = plan_flip(0.6, "x", 1, plant="ideal")
     files = sorted((fresh_cache / "plans").glob("flip-*.npz"))

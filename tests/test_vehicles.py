@@ -43,7 +43,7 @@ def test_unknown_preset_lists_the_names():
 
 
 @pytest.mark.parametrize("name", ["geometric", "pid", "tabulated"])
-def test_every_controller_flies_the_crazyflie_end_to_end(name, tmp_path):
+def test_every_controller_flies_the_crazyflie_end_to_end(name):
     cf = QuadrotorParams.preset("crazyflie")
     results = {}
     for env_id, kwargs in (
@@ -51,7 +51,7 @@ def test_every_controller_flies_the_crazyflie_end_to_end(name, tmp_path):
         ("quad_env/Flip-v1", {"reference": "planned"}),
     ):
         env = gym.make(env_id, params="crazyflie", **kwargs)
-        extra = {"progress": False, "cache_dir": tmp_path} if name == "tabulated" else {}
+        extra = {"progress": False} if name == "tabulated" else {}
         ctrl = controllers.make(name, env, **extra)
         assert ctrl.params == cf
         (tr,) = rollout(env, ctrl, [0])

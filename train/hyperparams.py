@@ -30,7 +30,7 @@ _SAC_FLIP: dict[str, Any] = {
 }
 
 #: The task mix (trained with 32 envs): a wider network for many tasks, fewer epochs per
-#: rollout (updates were over half the time of a flip training).
+#: rollout (so that the updates do not take most of the training time).
 _PPO_MIX: dict[str, Any] = _PPO_FLIP | {"batch_size": 2048, "n_epochs": 5}
 _PPO_MIX["policy_kwargs"] = {"net_arch": [256, 256], "log_std_init": -1.0}
 #: ... and for SAC 2 gradient steps per step of all envs (one update per 16 transitions).

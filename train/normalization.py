@@ -1,10 +1,10 @@
 """``python -m train.normalization FOLDER --trust-pickle``: a run's vecnormalize.pkl as JSON.
 
-Runs of ``python -m train`` before the JSON format saved their observation normalisation as
-SB3's pickled ``VecNormalize`` (``vecnormalize.pkl``), which the ``sb3:`` loader no longer
-reads without ``trust_pickle``: reading a pickle can run code. This command reads it once
-(you vouch for the file with ``--trust-pickle``) and writes ``normalization.json`` next to it;
-it refuses to overwrite one, and leaves the pickle where it is (``--remove-pickle`` deletes it).
+An observation normalisation stored as SB3's pickled ``VecNormalize`` (``vecnormalize.pkl``)
+is read by the ``sb3:`` loader only with ``trust_pickle``: reading a pickle can run code. This
+command reads it once (you vouch for the file with ``--trust-pickle``) and writes
+``normalization.json`` next to it; it refuses to overwrite one, and leaves the pickle where it
+is (``--remove-pickle`` deletes it).
 """
 
 from __future__ import annotations

@@ -299,7 +299,7 @@ def run_folder(args: Args, name: str, hyper: dict[str, Any]) -> Path:
             raise FileNotFoundError(f"--resume: no {CHECKPOINT} in {folder}")
         config = json.loads((folder / RUN_CONFIG).read_text())
         now = _config(args, hyper)
-        # runs from before --hide-obs and --history hid nothing and had no history
+        # a run config without hide_obs or history: nothing hidden, no history
         before = {"hide_obs": [], "history": 0, **config}
         changed = [k for k in SAME_ON_RESUME if before.get(k) != now.get(k)]
         if changed:

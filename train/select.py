@@ -188,7 +188,7 @@ def main(argv: list[str] | None = None) -> int:
         "--policy-alone",
         action="store_true",
         help="fly the policies on the observations as measured, without the delay predictor "
-        "evaluate flies them through (as every selection before it did)",
+        "evaluate flies them through",
     )
     argv = sys.argv[1:] if argv is None else argv
     args = parser.parse_args(argv)

@@ -2,9 +2,9 @@
 
 Across the Python boundary a context travels flat (:func:`flatten`: a plain tuple of
 arrays) and the compiled entry points rebuild it (:func:`unflatten`): numba recognises a
-tuple of arrays in under 4 µs per call but needs 8–10 µs for nested named tuples, which
-the paper's bounded decision time cannot spare (and it unboxes every array passed, so the
-scratch is made inside). :data:`FLAT_SIZE` and the order live here only.
+flat tuple of arrays at a call with less work than nested named tuples, work the paper's
+bounded decision time cannot spare (and it unboxes every array passed, so the scratch is
+made inside). :data:`FLAT_SIZE` and the order live here only.
 """
 
 from __future__ import annotations

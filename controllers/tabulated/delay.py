@@ -8,8 +8,8 @@ outputs, it applies the map (with the error correction ε̄) to the commands in 
 step at a time, and advances what the observation says with them — the body rates and v_z
 from the map, the rotor speeds by the modelled lag, the altitude, the attitude error by
 ``e ← e + Ts (Ω̄ − Ω_r)`` (the rotation vector's rate for small errors) and the reference by
-its own rates and accelerations. The tilt cosine R(9) is kept (it changes by < 2 % over
-two steps of a 1 s flip). The first predicted step is what the next measurement should
+its own rates and accelerations. The tilt cosine R(9) is kept (it changes little over the
+few steps of a delay). The first predicted step is what the next measurement should
 show, so it is also the prediction the error adaptation (eq. 10) compares with.
 """
 

@@ -105,9 +105,8 @@ class InternalReference:
     The altitude-to-v_z law is ours (the paper gives none): the lead term k_v cancels the pole
     of the v_z reference, so that altitude follows with the poles −1/τ_v and −k_z,
     ``(τ_v s + 1)(s + k_z) = 0``, instead of the double pole −1/(2 τ_v) of the plain
-    proportional law with k_z = 1/(4 τ_v) (a 1 s time constant that left the vehicle 1.4 m
-    low 1.5 s after the paper's flip). k_z defaults to 2/τ_v (4 1/s for τ_v = 1/2 s).
-    ``altitude_lead=False`` gives the plain law ``k_v = 0``.
+    proportional law with k_z = 1/(4 τ_v) (a 1 s time constant). k_z defaults to 2/τ_v
+    (4 1/s for τ_v = 1/2 s). ``altitude_lead=False`` gives the plain law ``k_v = 0``.
     """
 
     attitude: float = 1.0 / 30.0

@@ -88,7 +88,7 @@ def _axis(x, lo, step, n):  # pragma: no cover - compiled
 @_jit_inline
 def interp_2d(grid, x0, x1):  # pragma: no cover - compiled
     """:func:`interp_point` of a 2-D grid with one output, on scalars: the same numbers
-    without the work arrays (a general call costs ~10x these few operations)."""
+    without the work arrays (a general call costs far more than these few operations)."""
     c0, f0 = _axis(x0, grid.lo[0], grid.step[0], grid.npts[0])
     c1, f1 = _axis(x1, grid.lo[1], grid.step[1], grid.npts[1])
     s0 = grid.strides[0]

@@ -3,8 +3,7 @@
 Not in the paper (its rotors follow the command): on the ``"full"`` plant the prediction map
 models a first-order motor lag of the nominal τ, and the one-step search inverts it. A true
 motor faster than the modelled one is then over-driven and the rotors chatter between their
-limits (the robust paper flips with τ at half the nominal fail 77 % of the time); a slower
-one is under-driven. So the controller estimates the lag it actually has.
+limits; a slower one is under-driven. So the controller estimates the lag it actually has.
 
 For a first-order motor held at the command c over one period, with the loop delayed by d
 periods (measurement and actuator latency together), ``r_k − r_{k−1} = b (c_{k−1−d} −
@@ -29,9 +28,7 @@ from quad_env import TS
 from quad_env.jit import njit as _jit
 
 #: Longest loop delay the observer considers, control periods (40 ms): two steps of
-#: measurement and two of actuator latency, the widest robust scenarios' (with 2, a loop of
-#: 3–4 periods went unrecognised and the robust-wide flips fell from 88 % / 100 % to 62 % /
-#: 75 %).
+#: measurement and two of actuator latency, the widest robust scenarios'.
 MAX_DELAY = 4
 #: Entries of a row's estimator state: per delay d, N_d at M_NUM + 2 d and D_d at
 #: M_NUM + 2 d + 1; then Q, b̂ and the delay d̂ it was found with.

@@ -225,8 +225,7 @@ TaskMixEnv.__doc__ = env_doc(
     | duration_step | 0.01 | planned flips: the durations planned and drawn lie this far apart, s |
 
     A task left out of ``weights`` or at 0 is never drawn. The first env of a nominal vehicle
-    plans every planned duration (1–3 s each, about 380 with the defaults); they are then
-    cached on disk.
+    plans every planned duration (about 380 with the defaults); they are then cached on disk.
 
     ``reset(options={"task": name})`` flies that task. ``env.unwrapped.task.split(row)``
     names the task of an episode's task-parameter row. Registered with

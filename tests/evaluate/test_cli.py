@@ -13,6 +13,7 @@ from evaluate.runner import Cell, run_cell
 SMALL = ["--controllers", "geometric", "hover", "--scenarios", "paper-flip", "--episodes", "2"]
 
 
+@pytest.mark.slow
 def test_small_run_writes_json_csv_and_every_plot(tmp_path, capsys):
     assert main([*SMALL, "--output", str(tmp_path)]) == 0
     data = json.loads((tmp_path / "metrics.json").read_text())
@@ -62,6 +63,7 @@ def test_constant_action_controller_is_reported_failing(tmp_path):
     assert summary["paper-flip"]["geometric"]["success_rate"] == 1.0
 
 
+@pytest.mark.slow
 def test_same_seeds_give_the_same_metrics():
     a = run_cell(Cell("tabulated", "robust-flip", (3,), "full"))[0].metrics
     b = run_cell(Cell("tabulated", "robust-flip", (3,), "full"))[0].metrics
@@ -128,6 +130,7 @@ def test_missing_model_file_says_how_to_train(tmp_path, capsys):
     assert "no trained model" in err and "python -m train" in err
 
 
+@pytest.mark.slow
 def test_limit_flip_bisects_to_a_completed_planned_flip():
     from quad_env.planner import shortest_duration
 
@@ -142,6 +145,7 @@ def test_limit_flip_bisects_to_a_completed_planned_flip():
         )
 
 
+@pytest.mark.slow
 def test_limit_flip_on_the_ideal_plant_searches_the_ideal_plants_durations():
     # rotors without lag flip faster than the full plant's shortest plan (0.41 s); the
     # search failed there, planning its trial durations on the full plant
@@ -245,6 +249,7 @@ def test_batched_episodes_are_the_episodes_flown_one_by_one(controller):
                 assert value == pytest.approx(m[key], rel=1e-4, abs=1e-6), key
 
 
+@pytest.mark.slow
 def test_ray_backend_gives_the_local_results(tmp_path):
     """--backend ray (a local Ray on the loopback) returns what the local run returns."""
     pytest.importorskip("ray")

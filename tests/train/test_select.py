@@ -117,6 +117,7 @@ def test_validation_flies_through_the_delay_predictor_unless_told_otherwise():
     assert through >= 0.95 and alone <= 0.8
 
 
+@pytest.mark.slow
 def test_the_final_evaluation_judges_as_the_selection_does():
     """train's final evaluation (one env, episode after episode) and train.select's validation
     (the vector env) fly the same episodes of the shipped generalist's own task and judge them

@@ -181,6 +181,7 @@ def test_default_run_names_are_unique():
     assert len({run_name(Args()) for _ in range(50)}) == 50
 
 
+@pytest.mark.slow
 def test_ctrl_c_saves_a_checkpoint_that_resume_continues(tmp_path):
     import signal
     import subprocess
@@ -210,6 +211,7 @@ def test_ctrl_c_saves_a_checkpoint_that_resume_continues(tmp_path):
     assert json.loads((root / "r" / "normalization.json").read_text())["count"] > stopped
 
 
+@pytest.mark.slow
 def test_seeds_train_one_run_per_seed_each_the_run_of_that_seed(smoke_runs, tmp_path):
     root = tmp_path / "sweep"
     assert main([*SMOKE, "--output-dir", str(root), "--run-name", "sw", "--seeds", "3", "5"]) == 0
@@ -223,6 +225,7 @@ def test_seeds_train_one_run_per_seed_each_the_run_of_that_seed(smoke_runs, tmp_
     assert not (root / "sw__s7").exists()
 
 
+@pytest.mark.slow
 def test_seeds_on_ray_give_the_local_runs(smoke_runs, tmp_path):
     """--backend ray (a local Ray on the loopback): the seed's run is the local one."""
     pytest.importorskip("ray")
@@ -234,6 +237,7 @@ def test_seeds_on_ray_give_the_local_runs(smoke_runs, tmp_path):
     )
 
 
+@pytest.mark.slow
 def test_snapshots_are_loadable_runs_and_learning_curves_fly_them(tmp_path):
     """A mix run keeps a snapshot every --snapshot-freq steps; benchmarks/learning_curves.py
     flies each on evaluate's scenarios and writes its JSON and figure."""
