@@ -30,7 +30,7 @@ from quad_env.sensors import SensorModel  # noqa: E402
 from quad_env.vector import QuadrotorVectorEnv, VectorEntryPoint  # noqa: E402
 from quad_env.wind import WindModel  # noqa: E402
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
 
 #: id → (env class, max_episode_steps)
 ENV_IDS: dict[str, tuple[type[QuadrotorEnv], int]] = {
