@@ -141,6 +141,11 @@ def make(name: str, env: gym.Env | None = None, **kwargs: Any) -> Controller:
     rl-zoo3 (:mod:`controllers.sb3`: nothing in it is unpickled unless ``trust_pickle=True``).
     The ``sb3:`` and shipped policies need the ``train`` extra.
     """
+    if not isinstance(name, str):
+        raise ValueError(
+            f"controller name must be a string, got {name!r}; valid names: "
+            f"{sorted(CONTROLLERS)} or 'sb3:PATH'"
+        )
     if name.startswith("sb3:"):
         return _make_sb3(name[4:], env, **kwargs)
     if name not in CONTROLLERS:

@@ -73,7 +73,15 @@ class BatchController:
         n = batch.shape[0]
         starts = None
         if episode_start is not None:
-            starts = np.asarray(episode_start, dtype=bool)
+            raw = np.asarray(episode_start)
+            if raw.dtype.kind not in "biu" or (
+                raw.dtype.kind != "b" and not np.isin(raw, (0, 1)).all()
+            ):
+                raise ValueError(
+                    "episode_start must be booleans (or 0/1), one per observation; got "
+                    f"{raw.dtype} values {raw.ravel()[:4].tolist()}"
+                )
+            starts = raw.astype(bool)
             if starts.size != n:
                 raise ValueError(
                     f"episode_start must have one flag per observation ({n}), got shape "
@@ -99,9 +107,24 @@ class BatchController:
         return (actions[0] if single else actions), state
 
 
+#: How far an observation may lie outside its space's bounds (float32 rounding) before it is
+#: refused, in observation units.
+BOUND_SLACK = 1e-4
+#: A unit quaternion's norm may differ from 1 by this much (rounding, noise) before refusal.
+UNIT_SLACK = 0.05
+
+
 def as_batch(obs: np.ndarray, obs_dim: int) -> tuple[np.ndarray, bool]:
-    """``obs`` as a float64 batch (n, obs_dim) and whether it was a single observation."""
-    arr = np.asarray(obs, dtype=np.float64)
+    """``obs`` as a float64 batch (n, obs_dim) and whether it was a single observation.
+
+    Refused with ``ValueError``: another shape, anything but real numbers, NaN or inf, an
+    entry outside the observation space's bounds, and an attitude that is not a unit
+    quaternion — the quad_env envs never return any of them.
+    """
+    raw = np.asarray(obs)
+    if raw.dtype.kind not in "biuf":
+        raise ValueError(f"observation must hold real numbers, got dtype {raw.dtype}")
+    arr = raw.astype(np.float64)
     single = arr.ndim == 1
     batch = arr[None] if single else arr
     if batch.ndim != 2 or batch.shape[1] != obs_dim:
@@ -117,4 +140,21 @@ def as_batch(obs: np.ndarray, obs_dim: int) -> tuple[np.ndarray, bool]:
             "controller's state is unchanged. Pass finite observations (the quad_env envs "
             "never return others)."
         )
+    if obs_dim == OBS.dim:
+        outside = (batch < OBS.low - BOUND_SLACK) | (batch > OBS.high + BOUND_SLACK)
+        if outside.any():
+            rows = np.flatnonzero(outside.any(axis=1)).tolist()
+            fields = [name for name in OBS.names if outside[:, OBS.slices[name]].any()]
+            raise ValueError(
+                f"observation row(s) {rows} lie outside the observation space's bounds in "
+                f"field(s) {fields} (quad_env.OBS.low/high); the controller's state is "
+                "unchanged. Pass observations of a quad_env env."
+            )
+        norm = np.linalg.norm(batch[:, OBS.slices["q"]], axis=1)
+        if (np.abs(norm - 1.0) > UNIT_SLACK).any():
+            rows = np.flatnonzero(np.abs(norm - 1.0) > UNIT_SLACK).tolist()
+            raise ValueError(
+                f"observation row(s) {rows}: the attitude q is not a unit quaternion (norm "
+                f"{norm[rows[0]]:.3g}); the controller's state is unchanged"
+            )
     return batch, single

@@ -54,7 +54,7 @@ from quad_env.plant import coerce_params
 
 TRAIN_HINT = (
     "train one with `python -m train --env-id quad_env/Flip-v1 --total-timesteps 200000` "
-    "(see README, Training)"
+    "(see docs/training.md)"
 )
 
 #: What to do when the RL extra is missing.
@@ -405,7 +405,16 @@ class SB3Controller(BatchController):
         meta_file = folder / "metadata.json"
         self.metadata: dict[str, Any] = {}
         if meta_file.is_file():  # a run of python -m train
-            self.metadata = json.loads(meta_file.read_text())
+            try:
+                meta = json.loads(meta_file.read_text())
+            except ValueError as exc:
+                raise ValueError(f"{meta_file} is not JSON ({exc}); {TRAIN_HINT}") from None
+            if not isinstance(meta, dict) or not meta:
+                raise ValueError(
+                    f"{meta_file} holds {type(meta).__name__} {str(meta)[:40]!r}, not the "
+                    f"metadata of a run (a JSON object); {TRAIN_HINT}"
+                )
+            self.metadata = meta
             layout = self.metadata.get("observation_layout")
             if layout != LAYOUT_VERSION or self.metadata.get("obs_dim") != OBS_DIM:
                 raise ValueError(

@@ -13,8 +13,10 @@ import csv
 import json
 import os
 import shutil
+import signal
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -37,8 +39,11 @@ from evaluate.runner import (
     run_cells,
 )
 from evaluate.scenarios import SCENARIOS
+from quad_env.owned import FolderInUse, foreign_entries, locked, owned_entries, replace_entries
 
 DEFAULT_CONTROLLERS = ("tabulated", "geometric", "pid", "ppo", "ppo-general")
+#: The most episodes one run flies (each episode's metrics stay in memory).
+MAX_EPISODES = 1_000_000
 
 COLUMNS = (
     ("success", "success_rate", "{:.0%}"),
@@ -127,7 +132,7 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
         for c in missing:
             print(
                 f"note: no shipped model for {c!r} at {SHIPPED[c]}; train it with the command "
-                "in README (Training). Running without it.",
+                "in its model card (README.md there). Running without it.",
                 file=sys.stderr,
             )
     for c in args.controllers:
@@ -138,17 +143,33 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
         if c in SHIPPED and not (SHIPPED[c] / "model.zip").exists():
             p.error(
                 f"no trained model for {c!r} at {SHIPPED[c]}; train one with the command "
-                "in README (Training), or pass sb3:PATH"
+                "in its model card (README.md there), or pass sb3:PATH"
             )
+    for what in ("controllers", "scenarios"):
+        names = getattr(args, what)
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            p.error(f"--{what} names {twice} more than once; name each once")
     if args.episodes is not None and args.episodes < 1:
         p.error("--episodes must be >= 1")
+    per = [args.episodes or SCENARIOS[s].episodes for s in args.scenarios]
+    if sum(per) * len(args.controllers) > MAX_EPISODES:
+        p.error(
+            f"this run would fly {sum(per) * len(args.controllers):,} episodes; one run takes "
+            f"at most {MAX_EPISODES:,} (every episode's metrics stay in memory): run the sweep "
+            "in parts (fewer scenarios or controllers per run)"
+        )
     if not args.output.strip():
         p.error("--output must name a folder (it would write into the current one)")
     problem = check_output(Path(args.output))
     if problem:
         p.error(problem)
-    if args.workers < 1:
-        p.error("--workers must be >= 1")
+    cores = os.cpu_count() or 1
+    if not 1 <= args.workers <= cores:
+        p.error(
+            f"--workers must be in [1, {cores}] (this machine's cores; more processes only "
+            "compete for them); use --backend ray for more"
+        )
     if args.ray_address and args.backend != "ray":
         p.error("--ray-address needs --backend ray")
     if args.backend == "ray":
@@ -161,6 +182,28 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     return args
 
 
+#: The marker's name for what this command wrote (:mod:`quad_env.owned`).
+TOOL = "quad-evaluate"
+#: What a run of quad-evaluate writes, to recognise a folder written before the marker.
+LEGACY_PATTERNS = ("metrics.json", "metrics.csv", "report.html", "*.png", "*.gif")
+
+
+def earlier_run(folder: Path) -> list[str] | None:
+    """The entries of an earlier run of quad-evaluate in ``folder`` (by its marker, or, for a
+    folder written before the marker, by its own ``metrics.json``); None if it holds none."""
+    entries = owned_entries(folder, TOOL)
+    if entries is not None:
+        return entries
+    try:
+        legacy = json.loads((folder / "metrics.json").read_text())
+    except (OSError, ValueError):
+        return None
+    command = legacy.get("config", {}).get("command", "") if isinstance(legacy, dict) else ""
+    if not (isinstance(command, str) and command.startswith("python -m evaluate")):
+        return None  # another tool's metrics.json
+    return sorted({p.name for pattern in LEGACY_PATTERNS for p in folder.glob(pattern)})
+
+
 def check_output(folder: Path) -> str | None:
     """Why ``folder`` cannot take the run's files (checked before any episode runs), or None."""
     if folder.exists() and not folder.is_dir():
@@ -168,10 +211,10 @@ def check_output(folder: Path) -> str | None:
     here = Path.cwd().resolve()
     if folder.resolve() in (here, *here.parents):
         return f"--output {folder} is the folder you are in (a run replaces its folder)"
-    if folder.is_dir() and any(folder.iterdir()) and not (folder / "metrics.json").exists():
+    if foreign_entries(folder) and earlier_run(folder) is None:
         return (
             f"--output {folder} holds files that are not an earlier run of quad-evaluate "
-            "(a run replaces its folder); pass a new or empty folder"
+            "(a run replaces its own files there); pass a new or empty folder"
         )
     try:
         folder.mkdir(parents=True, exist_ok=True)
@@ -332,6 +375,27 @@ def _draw(task: tuple[Any, Any, str, Path]) -> Path:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminated) if main_thread else None
+    try:
+        with locked(Path(args.output), "python -m evaluate"):
+            return run(args, argv)
+    except FolderInUse as exc:
+        print(f"quad-evaluate: --output {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _terminated(signum: int, frame: Any) -> None:
+    """SIGTERM (a scheduler's stop, ``kill``) ends the run as Ctrl-C does: the finished cells
+    are written, marked incomplete."""
+    raise KeyboardInterrupt
+
+
+def run(args: argparse.Namespace, argv: list[str] | None) -> int:
+    """The run of ``main``, with its output folder locked."""
     one_torch_thread()  # one decision at a time: more torch threads only add overhead
     cells = make_cells(args.controllers, args.scenarios, args.plant, args.episodes)
     total = sum(len(c.seeds) for c in cells)
@@ -361,17 +425,25 @@ def main(argv: list[str] | None = None) -> int:
         "command": "python -m evaluate " + " ".join(sys.argv[1:] if argv is None else argv),
         "complete": complete,
     }
+    if not results:  # nothing finished: the earlier run stays as it was
+        print(f"quad-evaluate: no cell finished; {folder}/ is left as it was", file=sys.stderr)
+        return 130
     summary = summarise(results)
-    with staging(folder) as tmp:  # one complete run replaces the folder, or nothing does
+    with staging(folder) as tmp:  # the finished run replaces the earlier one's files
+        paths: list[Path] = []
+        if not args.no_plots:
+            try:
+                paths = write_plots(results, summary, tmp, args.workers)
+            except KeyboardInterrupt:  # the episodes are kept; the figures are not all there
+                complete = config["complete"] = False
+                config["figures"] = "interrupted"
+                paths = sorted(tmp.glob("*.png")) + sorted(tmp.glob("*.gif"))
+                print("quad-evaluate: interrupted while drawing; writing the episodes without "
+                      "the remaining figures", file=sys.stderr)  # fmt: skip
         write_outputs(results, summary, tmp, config)
-        paths = (
-            [] if args.no_plots or not results else write_plots(results, summary, tmp, args.workers)
-        )
-        if results:
-            head, rows, verdicts = table_rows(summary)
-            write_report(head, rows, verdicts, paths, tmp, config)
-    if results:
-        print_table(summary, args.markdown)
+        head, rows, verdicts = table_rows(summary)
+        write_report(head, rows, verdicts, paths, tmp, config)
+    print_table(summary, args.markdown)
     if paths:
         print(f"{len(paths)} figures in {folder}/")
     mark = "" if complete else ", INCOMPLETE"
@@ -398,8 +470,8 @@ def finished_cells(results: list[Result], cells: list[Cell]) -> list[Result]:
 
 @contextlib.contextmanager
 def staging(folder: Path) -> Iterator[Path]:
-    """A fresh sibling folder to write the run into; on success it replaces ``folder``
-    (whose files from an earlier run are dropped, never mixed in); on failure or Ctrl-C it
+    """A fresh sibling folder to write the run into; on success its files take the place of
+    the earlier run's in ``folder`` (only those: nothing else there is touched); on failure it
     is removed and ``folder`` is left as it was."""
     folder.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
@@ -408,10 +480,7 @@ def staging(folder: Path) -> Iterator[Path]:
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    old = folder.with_name(f".{folder.name}.old-{os.getpid()}")
-    os.replace(folder, old)
-    os.replace(tmp, folder)
-    shutil.rmtree(old, ignore_errors=True)
+    replace_entries(folder, tmp, TOOL, earlier_run(folder) or [])
 
 
 if __name__ == "__main__":

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import multiprocessing as mp
+import signal
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, replace
 from typing import Any
@@ -215,6 +216,13 @@ def one_torch_thread() -> None:
     torch.set_num_threads(1)
 
 
+def _worker_start() -> None:
+    """A pool worker: one torch thread, and SIGTERM's default action (the pool ends its
+    workers with it; only the main process turns it into an interrupt)."""
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    one_torch_thread()
+
+
 class Interrupted(Exception):
     """Ctrl-C during the episodes; ``results`` holds those that finished, in order."""
 
@@ -259,7 +267,7 @@ def run_cells(
             yield from ((i, run_cell(c)) for i, c in enumerate(cells))
         else:
             order = sorted(range(len(cells)), key=lambda i: -cost(cells[i]))
-            with mp.get_context("fork").Pool(workers, initializer=one_torch_thread) as pool:
+            with mp.get_context("fork").Pool(workers, initializer=_worker_start) as pool:
                 yield from pool.imap_unordered(_indexed, [(i, cells[i]) for i in order])
 
     def stream() -> Iterable[Result]:

@@ -260,7 +260,7 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
                 f"action must have shape (4,) (one value in [-1, 1] per rotor), got shape {a.shape}"
             )
         sensors = self._sensors
-        if not (sensors.idle or np.all(np.isfinite(a))):  # else the kernel refuses it
+        if not np.all(np.isfinite(a)):  # before anything random (noise, wind, kicks) advances
             raise ValueError(
                 f"action contains NaN or inf ({a.tolist()}); the state is unchanged. "
                 "Pass finite values in [-1, 1]."

@@ -62,7 +62,7 @@ class PlantConfig:
             raise ValueError(f"physics_substeps must be an integer >= 1, got {substeps!r}")
         if not 1 <= substeps <= 1000:
             raise ValueError(f"physics_substeps must be in [1, 1000], got {substeps}")
-        std = check_number("gyro_noise_std", self.gyro_noise_std, 0.0, 10.0, unit="rad/s")
+        std = check_number("gyro_noise_std", self.gyro_noise_std, 0.0, 1.0, unit="rad/s")
         object.__setattr__(self, "gyro_noise_std", std)
         randomize = VehicleRandomization.coerce(self.randomize)
         if randomize is not None:

@@ -19,6 +19,8 @@ from quad_env.params import PARAM_FIELDS, QuadrotorParams, check_can_hover
 from quad_env.task import coerce_config
 
 #: Fields drawn as factors of the nominal value, in the order they are drawn.
+#: The largest gyro noise a draw may give, rad/s (a MEMS gyro's is about 0.01).
+MAX_GYRO_NOISE = 1.0
 FACTOR_FIELDS = ("mass", "Ix", "Iy", "Iz", "L", "kt", "kc", "motor_tau")
 
 Range = tuple[float, float] | None
@@ -59,21 +61,26 @@ class VehicleRandomization:
             if value is None:
                 continue
             ok = isinstance(value, (tuple, list)) and len(value) == 2
+            # numbers only: a bool or a string is no factor (float("0.8") and True would pass)
+            ok = ok and all(
+                isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+                for v in value
+            )
             if ok:
-                try:
-                    lo, hi = float(value[0]), float(value[1])
-                except (TypeError, ValueError):
-                    ok = False
+                lo, hi = float(value[0]), float(value[1])
             if ok:
                 positive = f.name in ("mass", "Ix", "Iy", "Iz", "L", "kt")
                 ok = bool(np.isfinite([lo, hi]).all()) and (lo > 0 if positive else lo >= 0)
                 ok = ok and lo <= hi
+                ok = ok and (f.name != "gyro_noise_std" or hi <= MAX_GYRO_NOISE)
             if not ok:
                 what = "rad/s" if f.name == "gyro_noise_std" else "factors of the nominal value"
                 raise ValueError(
                     f"randomize.{f.name}={value!r} is invalid: give (low, high) with "
                     f"0 {'<' if f.name in ('mass', 'Ix', 'Iy', 'Iz', 'L', 'kt') else '<='} "
-                    f"low <= high, finite ({what}), or None"
+                    f"low <= high, finite numbers ({what}"
+                    + (f", at most {MAX_GYRO_NOISE}" if f.name == "gyro_noise_std" else "")
+                    + "), or None"
                 )
             object.__setattr__(self, f.name, (lo, hi))
 

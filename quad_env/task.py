@@ -123,7 +123,9 @@ def check_state(state: Any, params: QuadrotorParams, n: int | None = None) -> np
     if arr.ndim == 1:
         arr = arr[None]
     want = f"({STATE_DIM},)" if n is None else f"({STATE_DIM},) or ({n}, {STATE_DIM})"
-    if arr.ndim != 2 or arr.shape[1] != STATE_DIM or (n is not None and arr.shape[0] not in (1, n)):
+    rows = arr.shape[0] if arr.ndim == 2 else -1
+    rows_ok = rows == 1 if n is None else rows in (1, n)
+    if arr.ndim != 2 or arr.shape[1] != STATE_DIM or not rows_ok:
         raise ValueError(
             f"options['state'] must have shape {want} "
             f"[p(3), v(3), q(4, w first), Ω(3), ω_rotors(4)], got shape {np.shape(state)}"

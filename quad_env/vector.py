@@ -362,7 +362,7 @@ class QuadrotorVectorEnv(VectorEnv):
             a = a.copy()
             a[ended] = 0.0  # their actions are ignored, as SyncVectorEnv ignores them
         sensors = self._sensors
-        if not (sensors.idle or np.isfinite(a).all()):  # else the kernel refuses them
+        if not np.isfinite(a).all():  # before anything random (noise, wind, kicks) advances
             self._refuse(a)
         k_next = self._k + 1
         refs = self._references(k_next)

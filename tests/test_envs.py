@@ -204,7 +204,7 @@ def test_unknown_keyword_and_plant_name_raise():
     [
         ({"physics_substeps": 0}, "physics_substeps must be in"),
         ({"physics_substeps": 2.5}, "physics_substeps must be an integer"),
-        ({"gyro_noise_std": -1.0}, r"gyro_noise_std must be a finite number in \[0, 10\]"),
+        ({"gyro_noise_std": -1.0}, r"gyro_noise_std must be a finite number in \[0, 1\]"),
         ({"gyro_noise_std": None}, "gyro_noise_std must be a finite number.*got None"),
         ({"flip_start": "soon"}, "flip_start must be a finite number.*got 'soon'"),
         ({"altitude": None}, "altitude must be a finite number"),

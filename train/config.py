@@ -199,12 +199,16 @@ def parse_args(argv: list[str] | None = None) -> Args:
             parser.add_argument(option, type=kind, nargs="+", default=[], help=docs[f.name])
             continue
         choices = {"algo": ALGOS, "backend": BACKENDS}.get(f.name)
+        # a switch alone means true (--resume), as the CLI's own hints write it; a value
+        # (--resume true, --tensorboard false) still works
+        flag = {"nargs": "?", "const": True} if str(f.type) == "bool" else {}
         parser.add_argument(
             option,
             type=kinds[str(f.type)],
             default=f.default,
             help=docs.get(f.name, ""),
             choices=choices,
+            **flag,
         )
     ns = parser.parse_args(argv)
     try:

@@ -62,13 +62,51 @@ class Linear:
         return progress_remaining * self.start
 
 
+#: The valid range of the numeric hyperparameters: (low, high, low allowed, whole number).
+BOUNDS: dict[str, tuple[float, float, bool, bool]] = {
+    "learning_rate": (0.0, 1.0, True, False),  # 0: the weights stay (a fine-tune's check)
+    "gamma": (0.0, 1.0, False, False),
+    "gae_lambda": (0.0, 1.0, True, False),
+    "clip_range": (0.0, 10.0, False, False),
+    "ent_coef": (0.0, 10.0, True, False),
+    "vf_coef": (0.0, 100.0, True, False),
+    "max_grad_norm": (0.0, 1e6, False, False),
+    "tau": (0.0, 1.0, False, False),
+    "n_steps": (2, 1e7, True, True),
+    "batch_size": (2, 1e7, True, True),
+    "n_epochs": (1, 1e4, True, True),
+    "buffer_size": (1, 1e9, True, True),
+    "learning_starts": (0, 1e9, True, True),
+    "train_freq": (1, 1e6, True, True),
+    "gradient_steps": (1, 1e4, True, True),
+}
+
+
+def check_bounds(key: str, value: Any) -> None:
+    """``ValueError`` when ``value`` is no number in :data:`BOUNDS`' range for ``key``."""
+    low, high, inclusive, whole = BOUNDS[key]
+    number = isinstance(value, (int, float)) and not isinstance(value, bool)
+    ok = number and (value >= low if inclusive else value > low) and value <= high
+    ok = ok and (not whole or float(value).is_integer())
+    if not ok:
+        kind = "a whole number" if whole else "a number"
+        bracket = "[" if inclusive else "("
+        raise ValueError(
+            f"hyperparameter {key}={value!r}: give {kind} in {bracket}{low:g}, {high:g}]"
+        )
+
+
 def resolve(hyper: dict[str, Any]) -> dict[str, Any]:
     """The keyword arguments of the SB3 algorithm for ``hyper`` (the JSON form, as the run's
     config and metadata store it): each ``"lin_<x>"`` of :data:`SCHEDULED` becomes
     :class:`Linear`; a string anywhere else, or one that is not ``lin_`` and a positive
-    number, is refused."""
+    number, is refused, and so is a number outside its range (:data:`BOUNDS`)."""
     out = dict(hyper)
     for key, value in hyper.items():
+        if key in BOUNDS and not isinstance(value, str):
+            check_bounds(key, value)
+            if BOUNDS[key][3]:
+                out[key] = int(value)
         if not isinstance(value, str) or key == "policy":
             continue
         number = value[4:] if value.startswith("lin_") else ""

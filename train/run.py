@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import secrets
 import shlex
 import shutil
@@ -20,6 +21,7 @@ import numpy as np
 from controllers.history import PER_STEP
 from controllers.sb3 import NORMALIZATION_FILE, read_normalization, save_normalization
 from quad_env.observation import OBS, OBS_DIM
+from quad_env.owned import owned_entries, remove_entries, write_marker
 from train.config import Args
 from train.hyperparams import HYPERPARAMS, resolve
 
@@ -288,9 +290,59 @@ def init_metadata(args: Args) -> dict[str, Any] | None:
     return {"folder": args.init_from, **{k: meta[k] for k in keep if k in meta}}
 
 
+#: The marker's name for what a training run wrote (:mod:`quad_env.owned`).
+TOOL = "quad-train"
+#: Every entry a run writes into its folder: all that ``--overwrite`` may remove there.
+RUN_ENTRIES = (
+    RUN_CONFIG, CHECKPOINT, CHECKPOINT_NORMALIZATION, "checkpoint.partial.zip", "model.zip",
+    "model.partial.zip", NORMALIZATION_FILE, NORMALIZATION_FILE + ".tmp", "metadata.json",
+    "metadata.json.tmp", "evaluations.npz", "best_model.zip", "training_curve.png",
+    "tensorboard", SNAPSHOTS,
+)  # fmt: skip
+#: A snapshot's folder name: the steps, ten digits (``.partial`` while it is written).
+SNAPSHOT_NAME = re.compile(r"\d{10}(\.partial)?")
+
+
+def run_entries(folder: Path) -> list[str] | None:
+    """What a training run wrote into ``folder`` (by its marker, or for a run written before
+    the marker, by its run_config.json or metadata.json); None if it is no run."""
+    entries = owned_entries(folder, TOOL)
+    if entries is not None:
+        return entries
+    try:
+        meta = json.loads((folder / "metadata.json").read_text())
+        command = meta.get("command", "") if isinstance(meta, dict) else ""
+        legacy = str(command).startswith("python -m train")
+    except (OSError, ValueError):
+        legacy = False
+    if legacy or (folder / RUN_CONFIG).is_file():
+        return [name for name in RUN_ENTRIES if (folder / name).exists()]
+    return None
+
+
+def snapshot_entries(folder: Path) -> list[str]:
+    """The snapshots a run wrote into a snapshot folder (nothing else there is a snapshot)."""
+    if not folder.is_dir():
+        return []
+    names = (p.name for p in folder.iterdir() if p.is_dir())
+    return sorted(n for n in names if SNAPSHOT_NAME.fullmatch(n))
+
+
+def _inside(path: Path, folder: Path) -> bool:
+    path, folder = path.resolve(), folder.resolve()
+    return path == folder or folder in path.parents
+
+
 def run_folder(args: Args, name: str, hyper: dict[str, Any]) -> Path:
-    """The run folder, confined to --output-dir, checked against --overwrite / --resume."""
+    """The run folder, confined to --output-dir, checked against --overwrite / --resume.
+
+    ``--overwrite`` replaces only what a run wrote: the entries of :data:`RUN_ENTRIES` in a
+    folder that is a run, and the snapshots in ``--snapshot-dir``; it refuses a folder that is
+    no run and a ``--snapshot-dir`` that holds the runs, the current folder or ``--init-from``.
+    """
     out = Path(args.output_dir)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--output-dir {out} is a file, not a folder")
     folder = out / name
     if folder.resolve().parent != out.resolve():
         raise ValueError(f"run folder {folder} would lie outside --output-dir {out}")
@@ -309,12 +361,32 @@ def run_folder(args: Args, name: str, hyper: dict[str, Any]) -> Path:
             f"{folder} exists; pass --overwrite to replace it, --resume to continue it, or "
             "another --run-name"
         )
+    elif folder.exists() and run_entries(folder) is None:
+        raise FileExistsError(
+            f"{folder} exists and is not a run of python -m train, so --overwrite leaves it "
+            "alone; pass another --run-name"
+        )
     snaps = Path(args.snapshot_dir) if args.snapshot_dir else None
-    if snaps is not None and snaps.exists() and any(snaps.iterdir()) and not args.resume:
-        if not args.overwrite:
+    if snaps is not None:
+        here = Path.cwd().resolve()
+        if snaps.resolve() in (here, *here.parents) or _inside(out, snaps):
+            raise ValueError(
+                f"--snapshot-dir {snaps} holds the current folder or --output-dir {out}; "
+                "pass a folder of its own for the snapshots"
+            )
+        if snaps.exists() and any(snaps.iterdir()) and not args.resume and not args.overwrite:
             raise FileExistsError(
-                f"--snapshot-dir {snaps} holds files; pass --overwrite to replace them, "
-                "--resume to continue the run, or another --snapshot-dir"
+                f"--snapshot-dir {snaps} holds files; pass --overwrite to replace its "
+                "snapshots, --resume to continue the run, or another --snapshot-dir"
+            )
+    if args.init_from and args.overwrite and not args.resume:
+        source = Path(args.init_from)
+        doomed = [folder] if folder.exists() else []
+        doomed += [snaps / s for s in snapshot_entries(snaps)] if snaps is not None else []
+        if any(_inside(source, d) for d in doomed):
+            raise ValueError(
+                f"--init-from {source} lies in what --overwrite would replace; copy it "
+                "elsewhere first or pass another --run-name / --snapshot-dir"
             )
     return folder
 
@@ -515,11 +587,12 @@ def train(args: Args, argv: list[str] | None = None) -> Path:
             raise ValueError(f"--hyperparams for {args.algo}: {exc}") from exc
         if args.init_from:
             start_from(model, venv, Path(args.init_from), args.history)
-        if folder.exists():  # --overwrite, checked in run_folder
-            shutil.rmtree(folder)
-        if args.snapshot_dir and Path(args.snapshot_dir).exists():  # --overwrite too
-            shutil.rmtree(args.snapshot_dir)
-        folder.mkdir(parents=True)
+        if folder.exists():  # --overwrite, checked in run_folder: only what a run wrote
+            remove_entries(folder, run_entries(folder) or [])
+        if args.snapshot_dir:  # --overwrite too: only the snapshots
+            remove_entries(Path(args.snapshot_dir), snapshot_entries(Path(args.snapshot_dir)))
+        folder.mkdir(parents=True, exist_ok=True)
+        write_marker(folder, TOOL, RUN_ENTRIES)
         write_json(folder / RUN_CONFIG, _config(args, hyper))
     evaluation, checkpoint = _callbacks(folder, args, venv, eval_env)
 

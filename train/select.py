@@ -197,6 +197,8 @@ def main(argv: list[str] | None = None) -> int:
     for flag, path in (("--out", args.out), ("--export", args.export)):
         if path is not None and path.exists():
             parser.error(f"{flag} {path} exists; give another path (nothing is overwritten)")
+        if path is not None and not path.parent.is_dir():  # found now, not after validating
+            parser.error(f"{flag} {path}: the folder {path.parent} does not exist; create it first")
     try:
         folders = [f for run in args.runs for f in snapshot_folders(run)]
         config = run_config(args.task_from or args.runs[0])

@@ -189,7 +189,8 @@ def test_a_second_run_replaces_the_first_whole_and_an_interrupt_keeps_finished_c
     assert (out / "geometric_fig7_roll.png").exists()
     assert main([*SMALL, "--output", str(out), "--no-plots"]) == 0
     assert not (out / "geometric_fig7_roll.png").exists()  # no figure of the old run left
-    assert sorted(p.name for p in out.iterdir()) == ["metrics.csv", "metrics.json", "report.html"]
+    names = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))  # bookkeeping
+    assert names == ["metrics.csv", "metrics.json", "report.html"]
 
     real = runner.run_cell
     calls = []

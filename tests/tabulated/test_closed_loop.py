@@ -9,7 +9,7 @@ from controllers.rollout import rollout
 from controllers.tabulated.error_adaptation import ErrorAdaptation
 from controllers.tabulated.internal_reference import InternalReference
 from controllers.tabulated.motor_lag import M_RESPONSE, MotorLagObserver
-from quad_env import QuadrotorParams, rotations
+from quad_env import OBS, QuadrotorParams, rotations
 
 
 def episode(env, ctrl, seed=0):
@@ -114,7 +114,7 @@ def test_batched_observations_give_the_same_actions_as_single_ones():
         for i in range(3):
             a, _ = single[i].predict(obs[i])
             np.testing.assert_array_equal(a, actions[i])
-        obs = obs + 0.001
+        obs = np.clip(obs + 0.001, OBS.low, OBS.high)  # a nearby observation, within bounds
 
 
 def test_reset_forgets_the_episode():

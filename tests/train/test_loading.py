@@ -97,7 +97,8 @@ def test_a_pickled_schedule_is_replaced_not_unpickled(plain_zips, tmp_path):
         warnings.simplefilter("ignore")
         ctrl = controllers.make(f"sb3:{crafted}")
     assert not marker.exists()
-    assert ctrl.predict(np.zeros(37, dtype=np.float32))[0].shape == (4,)
+    level = gym.make("quad_env/Flip-v1").reset(seed=0)[0]
+    assert ctrl.predict(level)[0].shape == (4,)
 
 
 def test_an_unknown_pickled_entry_is_refused_unless_trusted(plain_zips, tmp_path):

@@ -56,7 +56,8 @@ def test_smoke_run_writes_a_model_that_loads_and_acts(smoke_runs):
     assert meta["algo"] == "ppo" and meta["total_timesteps"] == 2048 and meta["seed"] == 3
     action, env = first_action(folder)
     assert action.shape == (4,) and env.action_space.contains(action)
-    batch, _ = controllers.make(f"sb3:{folder}").predict(np.zeros((3, 37), dtype=np.float32))
+    level = gym.make("quad_env/Flip-v1").reset(seed=0)[0]
+    batch, _ = controllers.make(f"sb3:{folder}").predict(np.stack([level] * 3))
     assert batch.shape == (3, 4)
 
 

@@ -1,0 +1,116 @@
+"""python -m evaluate never loses work: only its own files are replaced, one run at a time."""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+from pathlib import Path
+
+import pytest
+
+import evaluate.__main__ as cli
+from evaluate import runner
+from quad_env import owned
+
+SMALL = ["--controllers", "geometric", "--scenarios", "paper-flip", "--episodes", "2"]
+
+
+def listing(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir() if p.name not in owned.BOOKKEEPING)
+
+
+def test_another_tools_metrics_json_is_not_taken_for_an_earlier_run(tmp_path, capsys):
+    folder = tmp_path / "theirs"
+    folder.mkdir()
+    (folder / "metrics.json").write_text(json.dumps({"accuracy": 0.9}))
+    (folder / "model.ckpt").write_text("weights")
+    with pytest.raises(SystemExit):
+        cli.main([*SMALL, "--output", str(folder)])
+    assert "not an earlier run of quad-evaluate" in capsys.readouterr().err
+    assert listing(folder) == ["metrics.json", "model.ckpt"]
+    assert json.loads((folder / "metrics.json").read_text()) == {"accuracy": 0.9}
+
+
+def test_a_new_run_replaces_the_earlier_runs_files_and_nothing_else(tmp_path):
+    out = tmp_path / "run"
+    assert cli.main([*SMALL, "--output", str(out)]) == 0
+    assert "geometric_fig7_roll.png" in listing(out)
+    (out / "my_notes.txt").write_text("keep me")
+    assert cli.main([*SMALL, "--output", str(out), "--no-plots"]) == 0
+    # the earlier run's figures are gone, the user's notes stay
+    assert listing(out) == ["metrics.csv", "metrics.json", "my_notes.txt", "report.html"]
+    assert owned.owned_entries(out, cli.TOOL) == ["metrics.csv", "metrics.json", "report.html"]
+
+
+def _hold(folder: str, ready, release) -> None:  # pragma: no cover - in a child process
+    with owned.locked(Path(folder), "python -m evaluate"):
+        ready.set()
+        release.wait(60)
+
+
+def test_a_second_evaluate_into_the_same_folder_stops_at_once(tmp_path, capsys):
+    out = tmp_path / "run"
+    ctx = mp.get_context("fork")
+    ready, release = ctx.Event(), ctx.Event()
+    first = ctx.Process(target=_hold, args=(str(out), ready, release))
+    first.start()
+    try:
+        assert ready.wait(30)
+        assert cli.main([*SMALL, "--output", str(out)]) == 2
+    finally:
+        release.set()
+        first.join(30)
+    assert f"being written by another python -m evaluate (pid {first.pid})" in (
+        capsys.readouterr().err
+    )
+    assert listing(out) == []  # the second wrote nothing
+
+
+def test_ctrl_c_before_any_cell_finished_keeps_the_earlier_run(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "run"
+    assert cli.main([*SMALL, "--output", str(out), "--no-plots"]) == 0
+    before = {name: (out / name).read_bytes() for name in listing(out)}
+
+    def interrupted(cell):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(runner, "run_cell", interrupted)
+    assert cli.main([*SMALL, "--output", str(out), "--workers", "1"]) == 130
+    assert "left as it was" in capsys.readouterr().err
+    assert {name: (out / name).read_bytes() for name in listing(out)} == before
+
+
+def test_ctrl_c_while_drawing_keeps_every_finished_episode(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "run"
+
+    def drawing_interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "write_plots", drawing_interrupted)
+    assert cli.main([*SMALL, "--output", str(out), "--workers", "1"]) == 130
+    data = json.loads((out / "metrics.json").read_text())
+    assert data["config"]["complete"] is False and data["config"]["figures"] == "interrupted"
+    assert len(data["episodes"]) == 2  # both episodes kept
+    assert "interrupted while drawing" in capsys.readouterr().err
+
+
+def test_sigterm_ends_a_run_as_ctrl_c_does(tmp_path, monkeypatch):
+    import signal
+
+    out = tmp_path / "run"
+    real = runner.run_cell
+    calls = []
+
+    def terminated_at_second(cell):  # SIGTERM arrives while the second cell runs
+        calls.append(signal.getsignal(signal.SIGTERM))
+        if len(calls) == 2:
+            signal.raise_signal(signal.SIGTERM)
+        return real(cell)
+
+    monkeypatch.setattr(runner, "run_cell", terminated_at_second)
+    args = ["--controllers", "geometric", "hover", "--scenarios", "paper-flip", "--episodes", "2"]
+    assert cli.main([*args, "--output", str(out), "--no-plots", "--workers", "1"]) == 130
+    data = json.loads((out / "metrics.json").read_text())
+    assert data["config"]["complete"] is False
+    assert {ep["controller"] for ep in data["episodes"]} == {"geometric"}
+    assert signal.getsignal(signal.SIGTERM) is not cli._terminated  # restored after the run
