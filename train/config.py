@@ -201,14 +201,15 @@ def parse_args(argv: list[str] | None = None) -> Args:
         choices = {"algo": ALGOS, "backend": BACKENDS}.get(f.name)
         # a switch alone means true (--resume), as the CLI's own hints write it; a value
         # (--resume true, --tensorboard false) still works
-        flag = {"nargs": "?", "const": True} if str(f.type) == "bool" else {}
+        switch = str(f.type) == "bool"
         parser.add_argument(
             option,
             type=kinds[str(f.type)],
             default=f.default,
             help=docs.get(f.name, ""),
             choices=choices,
-            **flag,
+            nargs="?" if switch else None,
+            const=True if switch else None,
         )
     ns = parser.parse_args(argv)
     try:

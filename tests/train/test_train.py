@@ -390,3 +390,12 @@ def test_init_from_starts_from_the_run_and_refuses_one_that_does_not_fit(
         assert code == 2
         assert "--init-from" in capsys.readouterr().err
         assert not root.exists()
+
+
+def test_boolean_options_work_as_switches_as_the_ctrl_c_hint_writes_them():
+    from train.config import parse_args
+
+    assert parse_args(["--resume", "--run-name", "x"]).resume is True
+    assert parse_args(["--overwrite"]).overwrite is True
+    assert parse_args(["--tensorboard", "false"]).tensorboard is False
+    assert parse_args([]).overwrite is False
