@@ -59,8 +59,9 @@ TRAIN_HINT = (
 
 #: What to do when the RL extra is missing.
 EXTRA_HINT = (
-    "Stable-Baselines3 and PyTorch are not installed; they come with the project's train extra: "
-    "pip install 'quad-attitude[train]' (make setup installs it, with the CPU torch wheel)"
+    "Stable-Baselines3 and PyTorch are not installed; they come with the project's train "
+    "extra. In the project's checkout: make setup; or pip install torch==2.13.0 first (the "
+    "CPU wheel: an unpinned torch pulls a multi-GB CUDA build), then pip install -e '.[train]'"
 )
 
 #: The observation normalisation of a run folder, strict JSON (:func:`save_normalization`).
@@ -112,6 +113,21 @@ def trusted(trust_pickle: bool | None) -> bool:
 
 def _constant(_: float) -> float:
     return 0.0
+
+
+def _normalization_evidence(folder: Path, model_file: Path) -> str | None:
+    """Why the run of ``model_file`` had an observation normalisation (another pickle beside
+    it, an rl-zoo3 config that normalises), or None when nothing says so."""
+    places = (folder, folder / model_file.stem)
+    others = sorted(p.name for d in places if d.is_dir() for p in d.glob("*.pkl"))
+    if others:
+        return f"the run keeps {others} (a VecNormalize saved under another name?)"
+    for d in places:
+        config = d / "config.yml"
+        normalizes = r"-\s*normalize\s*\n\s*-\s+(?!false\b)\S"  # rl-zoo3's YAML pairs
+        if config.is_file() and re.search(normalizes, config.read_text()):
+            return f"{config} says it was trained with `normalize`"
+    return None
 
 
 def _refuse(path: Path, what: str) -> ValueError:
@@ -469,6 +485,15 @@ class SB3Controller(BatchController):
                     "once with `python -m train.normalization FOLDER --trust-pickle`)",
                 )
             return _pickled_normalization(found, dim)
+        expected = _normalization_evidence(folder, model_file)
+        if expected:
+            raise FileNotFoundError(
+                f"{model_file}: {expected}, but no {NORMALIZATION_FILE} or {PICKLE_FILE} "
+                "where the loader looks; the policy would get raw observations. If a pickle "
+                f"holds the run's VecNormalize, name it {PICKLE_FILE} (next to the model or "
+                f"in {folder / model_file.stem}) and convert it once with `python -m "
+                "train.normalization FOLDER --trust-pickle`."
+            )
         if self.metadata:  # python -m train always normalises the observations
             raise FileNotFoundError(
                 f"{folder} has no {NORMALIZATION_FILE}: the policy was trained on normalised "

@@ -62,6 +62,26 @@ COLUMNS = (
 )
 
 
+#: What each column of the table means (the report's and the docs' legend).
+LEGEND: dict[str, str] = {
+    "scenario": "the scenario (evaluate/scenarios.py; python -m evaluate --help lists them)",
+    "controller": "the controller, built for the scenario's nominal vehicle",
+    "success": "episodes with the flip completed (through inverted, every turn), no crash, final "
+    "attitude error ≤ 5° and altitude error ≤ 0.5 m; Wilson 95 % interval",
+    "RMS err°": "root-mean-square geodesic attitude error over the episode, degrees",
+    "max err°": "largest attitude error, degrees",
+    "final err°": "attitude error at the last step, degrees",
+    "alt. loss m": "deepest point below the start altitude, m",
+    "limit loss m": "the least altitude loss physics allows for that flip (– where unknown), m",
+    "flip s": "flip duration (for a limit search: the shortest completed on every seed), s",
+    "/limit": "flip duration over the physical limit of that flip",
+    "settle s": "time to stay within 2° after the reference stops moving (inf: never), s",
+    "at limit": "share of steps with a rotor command at 0 or ω_max",
+    "effort T": "mean nominal thrust Σ(ω/ω_max)²",
+    "µs/step med": "median decision time per observation of the batch, µs (throughput)",
+    "µs max": "largest decision time per observation of the batch, µs",
+}
+
 #: Columns shown with their bootstrap 95 % interval of the mean.
 WITH_INTERVAL = ("rms_error_deg_mean", "altitude_loss_m_mean")
 
@@ -402,7 +422,9 @@ def run(args: argparse.Namespace, argv: list[str] | None) -> int:
     from rich.progress import track
 
     def progress(stream: Any, total: int) -> Any:
-        return track(stream, total=total, description="episodes", transient=True)
+        if sys.stderr.isatty():
+            return track(stream, total=total, description="episodes", transient=True)
+        return piped_progress(stream, total)
 
     t0 = time.perf_counter()
     complete = True
@@ -442,7 +464,7 @@ def run(args: argparse.Namespace, argv: list[str] | None) -> int:
                       "the remaining figures", file=sys.stderr)  # fmt: skip
         write_outputs(results, summary, tmp, config)
         head, rows, verdicts = table_rows(summary)
-        write_report(head, rows, verdicts, paths, tmp, config)
+        write_report(head, rows, verdicts, paths, tmp, config, LEGEND)
     print_table(summary, args.markdown)
     if paths:
         print(f"{len(paths)} figures in {folder}/")
@@ -452,6 +474,20 @@ def run(args: argparse.Namespace, argv: list[str] | None) -> int:
         f"({time.perf_counter() - t0:.0f} s, {len(results)} of {total} episodes{mark})"
     )
     return 0 if complete else 130
+
+
+def piped_progress(stream: Iterator[Any], total: int, every: float = 0.1) -> Iterator[Any]:
+    """``stream``, with a line on stderr at every ``every`` of ``total`` (for a log file or a
+    pipe, where a progress bar shows nothing)."""
+    t0, next_mark, done = time.perf_counter(), every, 0
+    for item in stream:
+        done += 1
+        if total and done / total >= next_mark - 1e-9:
+            print(f"quad-evaluate: {done:,} of {total:,} episodes ({done / total:.0%}, "
+                  f"{time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)  # fmt: skip
+            while done / total >= next_mark - 1e-9:
+                next_mark += every
+        yield item
 
 
 def finished_cells(results: list[Result], cells: list[Cell]) -> list[Result]:

@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from evaluate.__main__ import table_rows
+from evaluate.__main__ import LEGEND, table_rows
 from quad_env.cache import write_text
 
 #: Scenario families of the headline table, in order; a scenario in none of them is counted
@@ -164,6 +164,12 @@ def results_page(document: dict[str, Any], figures: list[str]) -> str:
         "## Verdicts",
         "",
         *(f"- {line}" for line in verdicts),
+        "",
+        "## Columns",
+        "",
+        "| column | meaning |",
+        "|---|---|",
+        *(f"| {name} | {meaning} |" for name, meaning in LEGEND.items()),
         "",
     ]
     if figures:

@@ -27,8 +27,10 @@ def write_report(
     figures: list[Path],
     folder: Path,
     config: dict[str, Any],
+    legend: dict[str, str] | None = None,
 ) -> Path:
-    """Write ``folder/report.html`` from the printed table and the run's figure files."""
+    """Write ``folder/report.html`` from the printed table, the run's figure files and the
+    columns' ``legend`` (header → meaning)."""
     e = html.escape
     table = "<tr>" + "".join(f"<th>{e(h)}</th>" for h in head) + "</tr>\n"
     table += "".join(
@@ -52,6 +54,8 @@ def write_report(
 <table>
 {table}</table>
 <ul>{"".join(f"<li>{e(v)}</li>" for v in verdicts)}</ul>
+<h2>Columns</h2>
+<dl>{"".join(f"<dt>{e(k)}</dt><dd>{e(v)}</dd>" for k, v in (legend or {}).items())}</dl>
 <h2>Figures</h2>
 {images}</body></html>
 """

@@ -31,14 +31,15 @@ def write_text(path: Path, text: str) -> None:
         raise
 
 
-def write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
+def write_npz(path: Path, arrays: dict[str, np.ndarray], compressed: bool = False) -> None:
     """Write ``arrays`` to ``path`` atomically (readers never see half a file; a failed write
-    leaves nothing behind), mode per umask."""
+    leaves nothing behind), mode per umask; ``compressed``: deflated (smaller, for shipping)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz.tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **arrays)  # type: ignore[arg-type]
+            save = np.savez_compressed if compressed else np.savez
+            save(fh, **arrays)  # type: ignore[arg-type]
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a cache is shared like any file

@@ -243,8 +243,10 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
     def check_time_limit(self, max_episode_steps: int | None) -> None:
         """``ValueError`` if the task cannot be done within ``max_episode_steps`` (None: none).
 
-        The vector env calls it with its limit; ``gym.make`` applies the limit in a wrapper
-        the env cannot see, so there it is the caller's to respect (see the task's page).
+        The vector env calls it with its limit when it is made, and checks at every reset
+        that reset options do not move a flip past it. ``gym.make`` applies the limit in a
+        wrapper the env cannot see (Gymnasium gives the unwrapped env no time limit), so there
+        it is the caller's to respect (see the task's page).
         """
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:

@@ -1,4 +1,11 @@
-"""``python -m quad_env.plan``: plan a flip, or a bank of durations, and print what it is."""
+"""``python -m quad_env.plan``: plan a flip, or a bank of durations, and print what it is.
+
+``--ship-bank`` writes the plans the package ships (``quad_env/data/plans``): every planned
+flip of the default task mix (one and two rolls and pitches, from the shortest plan to
+1.5 s, every period) of the paper's vehicle on both plants, with their shortest durations.
+To make them anew: ``rm -r quad_env/data/plans`` and run it with an empty
+``QUAD_CACHE_DIR`` (about 760 solves).
+"""
 
 from __future__ import annotations
 
@@ -7,10 +14,12 @@ import sys
 
 from quad_env.params import QuadrotorParams
 from quad_env.planner import (
+    BANK_DIR,
     OBJECTIVE,
     grid_durations,
     plan_bank,
     plan_flip,
+    ship_bank,
     shortest_duration,
 )
 from quad_env.plant import PLANTS
@@ -25,13 +34,24 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--axis", default="x", help="x, y or degrees from x toward y")
     parser.add_argument("--turns", type=int, default=1)
     parser.add_argument("--duration", type=float, default=1.0, help="s (whole periods)")
-    parser.add_argument("--plant", choices=PLANTS, default="full")
+    parser.add_argument("--plant", choices=PLANTS, default=None, help="full (default) or ideal")
     parser.add_argument("--objective", choices=("band", "loss", "time"), default=OBJECTIVE)
     parser.add_argument("--vehicle", default="paper", help="a QuadrotorParams preset")
     parser.add_argument(
         "--bank", nargs=2, type=float, metavar=("LOW", "HIGH"), help="plan every duration"
     )
+    parser.add_argument(
+        "--ship-bank",
+        action="store_true",
+        help=f"write the default task mix's plans of the paper's vehicle into {BANK_DIR}",
+    )
     args = parser.parse_args(argv)
+    if args.ship_bank:
+        for plant in [args.plant] if args.plant else PLANTS:
+            written = ship_bank(default_mix_requests(plant), QuadrotorParams(), plant)
+            print(f"{plant} plant: {len(written)} entries written to {BANK_DIR}")
+        return 0
+    args.plant = args.plant or "full"
     try:
         axis: str | float = args.axis
         if args.axis not in FLIP_AXES:
@@ -57,6 +77,21 @@ def main(argv: list[str] | None = None) -> int:
             f"{p.altitude_band:15.4f}  {p.solve_time:7.2f}"
         )
     return 0
+
+
+def default_mix_requests(plant: str) -> list[tuple[str, int, list[float]]]:
+    """(axis, turns, durations) of every planned flip kind of the default task mix."""
+    from quad_env.envs.mix import LONGEST_FLIP
+
+    params = QuadrotorParams()
+    return [
+        (
+            axis,
+            turns,
+            grid_durations(shortest_duration(axis, turns, params, plant), LONGEST_FLIP).tolist(),
+        )
+        for axis, turns in (("x", 1), ("y", 1), ("x", 2), ("y", 2))
+    ]
 
 
 if __name__ == "__main__":

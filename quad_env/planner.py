@@ -20,10 +20,13 @@ So the plan is what the nominal plant does under its commands, open loop.
 
 Plans are cached on disk (``$QUAD_CACHE_DIR`` or ``~/.cache/quad_attitude``, ``plans/``)
 under a hash of (vehicle, plant, axis, turns, duration, objective, margin, ``PLAN_VERSION``),
-and per process. A cached plan is re-simulated and re-checked on load; one that fails is
-solved again. :func:`plan_bank` precomputes the plans of a range of durations (RL training
-with random durations then never solves one per episode); no plan is ever interpolated
-between durations. ``python -m quad_env.plan --help`` plans from the command line.
+and per process; so is a duration with no plan. Where the cache has no entry the shipped
+bank (:data:`BANK_DIR`) is read. A plan is re-simulated and re-checked when first used in a
+process; one that fails is solved again. :func:`feasible_durations` tells the durations of a
+range that have a plan (known by key, or solved once), so RL training with random durations
+never solves one per episode; :func:`plan_bank` plans a range at once; no plan is ever
+interpolated between durations. ``python -m quad_env.plan --help`` plans from the command
+line.
 """
 
 from __future__ import annotations
@@ -57,6 +60,9 @@ RESIMULATION_SUBSTEPS = 4
 END_TOLERANCE = {"turns": 1e-4, "rate": 2e-3, "z": 2e-3, "vz": 2e-3, "vh": 1e-2}
 
 LIMITS_FILE = Path(__file__).parent / "data" / "flip_limits.json"
+#: The plans shipped with the package (the default mix of the paper's vehicle on both plants,
+#: written by ``python -m quad_env.plan --ship-bank``): read when the cache has no entry.
+BANK_DIR = Path(__file__).parent / "data" / "plans"
 
 
 def physical_limits() -> dict:
@@ -277,6 +283,12 @@ def _vehicle(params: QuadrotorParams) -> dict:
     return {k: float(v) for k, v in asdict(params).items()}
 
 
+def _entry(name: str, key: str) -> dict[str, np.ndarray] | None:
+    """The entry ``name`` holding ``key``: from the cache, else from the shipped bank."""
+    entry = _read(cache_dir() / "plans" / name, key)
+    return entry if entry is not None else _read(BANK_DIR / name, key)
+
+
 def _read(path: Path, key: str) -> dict[str, np.ndarray] | None:
     """The cache entry at ``path`` if it holds ``key``; None if missing or another key; a
     corrupt entry warns and reads as missing."""
@@ -301,6 +313,54 @@ class InfeasiblePlan(ValueError):
     """No plan meets the request (IPOPT's status in the message)."""
 
 
+def _plan_key(
+    steps: int, axis: float, n_flips: int, params: QuadrotorParams, plant: str, objective: str,
+    margin: float,
+) -> str:  # fmt: skip
+    """The cache key of a plan request."""
+    return _key(
+        kind="plan", vehicle=_vehicle(params), plant=plant, axis=round(axis, 9),
+        n_flips=n_flips, steps=steps, objective=objective, margin=margin,
+    )  # fmt: skip
+
+
+def _shortest_key(axis: float, n_flips: int, params: QuadrotorParams, plant: str) -> str:
+    """The cache key of a shortest-duration request."""
+    return _key(
+        kind="shortest", vehicle=_vehicle(params), plant=plant, axis=round(axis, 9), n=n_flips
+    )
+
+
+def ship_bank(
+    requests: Iterable[tuple[str | float, int, Iterable[float]]],
+    params: QuadrotorParams,
+    plant: str,
+    dest: Path = BANK_DIR,
+) -> list[Path]:
+    """Copy the cache entries of ``requests`` — (axis, n_flips, durations), planned or solved
+    now — and of their shortest durations into ``dest`` (the shipped bank); returns them."""
+    written = []
+    for axis, n_flips, durations in requests:
+        angle = _check(axis, n_flips, plant, OBJECTIVE)
+        feasible_durations(durations, axis, n_flips, params, plant)  # solve what is missing
+        names = [f"shortest-{_shortest_key(angle, n_flips, params, plant)}.npz"]
+        names += [
+            f"flip-{_plan_key(round(d / TS), angle, n_flips, params, plant, OBJECTIVE, MARGIN)}.npz"
+            for d in durations
+        ]
+        for name in names:
+            source = cache_dir() / "plans" / name
+            if not source.is_file():  # already shipped, not in this cache
+                continue
+            dest.mkdir(parents=True, exist_ok=True)
+            with np.load(source) as f:
+                arrays = dict(f)
+            arrays.pop("solve_time", None)  # the shipped bank says what, not how long
+            write_npz(dest / name, arrays, compressed=True)
+            written.append(dest / name)
+    return written
+
+
 def _solve_commands(
     steps: int,
     axis: float,
@@ -311,23 +371,36 @@ def _solve_commands(
     margin: float,
     use_cache: bool = True,
 ) -> tuple[np.ndarray, float, float]:
-    """Commands of the plan, the margin they keep and the solve time (cached on disk)."""
+    """Commands of the plan, the margin they keep and the solve time (cached on disk, and
+    so is a duration the solver finds no plan for)."""
+    key = _plan_key(steps, axis, n_flips, params, plant, objective, margin)
+    path = cache_dir() / "plans" / f"flip-{key}.npz"
+    entry = _entry(path.name, key) if use_cache else None
+    if entry is not None and "infeasible" in entry:  # the solver found none: not tried again
+        raise InfeasiblePlan(str(entry["infeasible"]))
+    if entry is not None:
+        return entry["commands"], float(entry["margin"]), float(entry.get("solve_time", 0.0))
+    try:
+        return _solve_and_cache(path, key, steps, axis, n_flips, params, plant, objective, margin)
+    except InfeasiblePlan as exc:
+        _write(path, key, {"infeasible": np.array(str(exc))})
+        raise
+
+
+def _solve_and_cache(
+    path: Path,
+    key: str,
+    steps: int,
+    axis: float,
+    n_flips: int,
+    params: QuadrotorParams,
+    plant: str,
+    objective: str,
+    margin: float,
+) -> tuple[np.ndarray, float, float]:
+    """:func:`_solve_commands`'s solve, written to the cache at ``path`` under ``key``."""
     from quad_env import flip_ocp
 
-    key = _key(
-        kind="plan",
-        vehicle=_vehicle(params),
-        plant=plant,
-        axis=round(axis, 9),
-        n_flips=n_flips,
-        steps=steps,
-        objective=objective,
-        margin=margin,
-    )
-    path = cache_dir() / "plans" / f"flip-{key}.npz"
-    entry = _read(path, key) if use_cache else None
-    if entry is not None:
-        return entry["commands"], float(entry["margin"]), float(entry["solve_time"])
     motor = plant == "full"
     angle = np.radians(axis)
     duration = steps * TS
@@ -371,11 +444,9 @@ def _check(axis: str | float, n_flips: int, plant: str, objective: str) -> float
 def _shortest(axis: float, n_flips: int, params: QuadrotorParams, plant: str) -> float:
     from quad_env import flip_ocp
 
-    key = _key(
-        kind="shortest", vehicle=_vehicle(params), plant=plant, axis=round(axis, 9), n=n_flips
-    )
+    key = _shortest_key(axis, n_flips, params, plant)
     path = cache_dir() / "plans" / f"shortest-{key}.npz"
-    entry = _read(path, key)
+    entry = _entry(path.name, key)
     if entry is not None:
         return float(entry["duration"])
     motor = plant == "full"
@@ -524,6 +595,15 @@ def plan_flip(
     params = params or QuadrotorParams()
     if objective == "time":
         return _plan(0, angle, int(n_flips), params, plant, objective)
+    steps = _checked_steps(duration, axis, angle, int(n_flips), params, plant)
+    return _plan(steps, angle, int(n_flips), params, plant, objective)
+
+
+def _checked_steps(
+    duration: float, axis: str | float, angle: float, n_flips: int, params: QuadrotorParams,
+    plant: str,
+) -> int:  # fmt: skip
+    """``duration`` in control periods, refused unless whole and at least the shortest plan."""
     if not np.isfinite(duration):
         raise ValueError(f"flip_duration must be finite, got {duration!r}")
     steps = round(float(duration) / TS)
@@ -532,14 +612,31 @@ def plan_flip(
             f"a planned flip lasts a whole number of control periods ({TS} s): got "
             f"flip_duration={duration!r}, use {steps * TS:.2f}"
         )
-    shortest = _shortest(angle, int(n_flips), params, plant)
+    shortest = _shortest(angle, n_flips, params, plant)
     if steps * TS < shortest - 1e-9:
         raise ValueError(
             f"a planned {n_flips}-turn flip about {axis!r} needs flip_duration >= "
             f"{shortest:.2f} s on the {plant} plant (the shortest that ends at rest within "
             f"the rotor limits), got {duration!r}"
         )
-    return _plan(steps, angle, int(n_flips), params, plant, objective)
+    return steps
+
+
+def plans_for(
+    requests: Iterable[tuple[float, int, float]], params: QuadrotorParams, plant: str
+) -> dict[tuple[float, int, float], FlipPlan]:
+    """The plans of ``(axis in degrees, n_flips, duration)`` requests (checked as by
+    :func:`plan_flip`); those this process has not flown yet are re-simulated together, one
+    batch per axis and turns, as a batch of episodes first meets them."""
+    requests = list(dict.fromkeys(requests))
+    groups: dict[tuple[float, int], list[int]] = {}
+    for degrees, turns, duration in requests:
+        key = (round(duration / TS), degrees, turns, params, plant, OBJECTIVE)
+        if key not in _PLANS and key not in _INFEASIBLE:
+            groups.setdefault((degrees, turns), []).append(key[0])
+    for (degrees, turns), steps in groups.items():
+        _plan_many(steps, degrees, turns, params, plant, OBJECTIVE, progress=False)
+    return {r: plan_flip(r[2], r[0], r[1], params, plant) for r in requests}
 
 
 def plan_bank(
@@ -576,6 +673,35 @@ def plan_bank(
         except InfeasiblePlan:
             if not skip_infeasible:
                 raise
+    return out
+
+
+def feasible_durations(
+    durations: Iterable[float],
+    axis: str | float = "x",
+    n_flips: int = 1,
+    params: QuadrotorParams | None = None,
+    plant: str = "full",
+    progress: bool = True,
+) -> list[float]:
+    """Those of ``durations`` (whole numbers of control periods, from the shortest plan on)
+    the solver finds a plan for: known by key from the cache or the shipped bank, solved (and
+    cached) where unknown. Nothing is re-simulated here: each plan is re-simulated and checked
+    when it is first flown (:func:`plan_flip`), so a known bank costs no solve and no
+    simulation up front."""
+    from tqdm.auto import tqdm
+
+    angle = _check(axis, n_flips, plant, OBJECTIVE)
+    vehicle = params or QuadrotorParams()
+    out = []
+    wanted = [round(float(d), 6) for d in durations]
+    for d in tqdm(wanted, desc="planning flips", unit="plan", disable=not progress, leave=False):
+        steps = _checked_steps(d, axis, angle, int(n_flips), vehicle, plant)
+        try:
+            _solve_commands(steps, angle, int(n_flips), vehicle, plant, OBJECTIVE, MARGIN)
+        except InfeasiblePlan:
+            continue
+        out.append(d)
     return out
 
 

@@ -177,3 +177,20 @@ def test_a_vehicle_that_cannot_hover_is_refused():
     weak = QuadrotorParams().replace(kt=1e-7)
     with pytest.raises(ValueError, match="hover"):
         gym.make("quad_env/Flip-v1", params=weak)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "options", "match"),
+    [
+        ({"max_episode_steps": 50}, None, "pass max_episode_steps >= 300"),
+        ({}, {"flip_start": 2.5}, r"sub-env\(s\) \[0, 1\] move past the time limit"),
+        ({}, {"flip_duration": 2.8}, "move past the time limit"),
+    ],
+)
+def test_the_vector_env_refuses_a_flip_that_outlasts_its_time_limit(kwargs, options, match):
+    with pytest.raises(ValueError, match=match):
+        venv = gym.make_vec("quad_env/Flip-v1", num_envs=2, vectorization_mode="vector_entry_point",
+                            **kwargs)  # fmt: skip
+        venv.reset(seed=0, options=options)
+    ok = gym.make_vec("quad_env/Flip-v1", num_envs=2, vectorization_mode="vector_entry_point")
+    assert ok.reset(seed=0, options={"flip_start": 1.0})  # a later flip that still fits

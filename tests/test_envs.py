@@ -362,3 +362,21 @@ def test_env_pages_follow_gymnasium_section_order():
         for name in OBS.names:
             assert f"| {name} |" in doc
         assert "lost_track" in doc and "√(θ/π)" in doc
+
+
+def test_a_tool_that_takes_only_an_id_string_finds_the_envs_by_module_and_id():
+    # Gymnasium 1.x reads no entry points: "module:id" imports quad_env first, in a process
+    # that never imported it (CleanRL's --env-id, SB3's make_vec_env)
+    import subprocess
+    import sys
+
+    code = (
+        "import gymnasium as gym, sys\n"
+        "assert 'quad_env' not in sys.modules\n"
+        "from stable_baselines3.common.env_util import make_vec_env\n"
+        "env = gym.make('quad_env:quad_env/Hover-v1')\n"
+        "venv = make_vec_env('quad_env:quad_env/Flip-v1', n_envs=2)\n"
+        "print(env.spec.id, venv.num_envs, venv.reset().shape)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["quad_env/Hover-v1", "2", "(2,", "37)"]

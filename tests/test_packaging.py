@@ -84,7 +84,7 @@ print("evaluate", code)
     )
     assert out.returncode == 0, out.stderr[-3000:]
     assert "ppo: Stable-Baselines3 and PyTorch are not installed" in out.stdout
-    assert "pip install 'quad-attitude[train]'" in out.stdout
+    assert "pip install torch==2.13.0 first" in out.stdout
     assert "evaluate 0" in out.stdout and (tmp_path / "out" / "metrics.json").exists()
 
 
@@ -96,7 +96,7 @@ def test_train_without_sb3_names_the_extra(tmp_path):
     )
     assert out.returncode == 2
     assert out.stderr.startswith("error: Stable-Baselines3 and PyTorch are not installed")
-    assert "pip install 'quad-attitude[train]'" in out.stderr and "Traceback" not in out.stderr
+    assert "pip install -e '.[train]'" in out.stderr and "Traceback" not in out.stderr
 
 
 def test_plain_install_finds_the_shipped_policy(tmp_path):
@@ -122,3 +122,21 @@ def test_plain_install_finds_the_shipped_policy(tmp_path):
     )
     assert out.returncode == 0, out.stderr
     assert out.stdout.startswith(str(target)) and out.stdout.split()[1:] == ["True", "True"]
+
+
+@pytest.mark.parametrize("name", ["evaluate", "train"])
+def test_a_namesake_module_that_shadows_ours_is_named_not_run(name, tmp_path):
+    # Hugging Face's `evaluate` installed over this project's: the console script says so
+    fake = tmp_path / name
+    fake.mkdir()
+    (fake / "__init__.py").write_text("HF = True\n")
+    code = (
+        f"import sys; sys.path.insert(0, {str(tmp_path)!r}); "
+        f"import quad_attitude; quad_attitude.{name}()"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path)
+    assert out.returncode == 1
+    assert (
+        f"the module {name!r} found at {fake / '__init__.py'} is not quad-attitude's" in out.stderr
+    )
+    assert "Traceback" not in out.stderr

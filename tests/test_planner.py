@@ -18,8 +18,9 @@ FREE_END = flip_ocp.EndConditions(altitude=False, hover_rotors=False)
 
 @pytest.fixture
 def fresh_cache(tmp_path, monkeypatch):
-    """An empty plan cache, on disk and in the process."""
+    """An empty plan cache, on disk and in the process, and no shipped bank."""
     monkeypatch.setenv("QUAD_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(planner, "BANK_DIR", tmp_path / "no-shipped-bank")
     planner.clear_plans()
     planner._shortest.cache_clear()
     yield tmp_path
@@ -273,3 +274,23 @@ def test_planner_cli_prints_the_plan_and_refuses_bad_input(capsys):
     assert "needs flip_duration" in capsys.readouterr().err
     assert plan.main(["--axis", "q"]) == 2
     assert "axis must be 'x', 'y' or an angle" in capsys.readouterr().err
+
+
+def test_a_duration_without_a_plan_is_cached_as_such_and_never_solved_again(
+    fresh_cache, monkeypatch
+):
+    calls = []
+    real = planner._solve_and_cache
+
+    def infeasible_at_64(path, key, steps, *args):
+        calls.append(steps)
+        if steps == 64:
+            raise planner.InfeasiblePlan("no 0.64 s plan (test)")
+        return real(path, key, steps, *args)
+
+    monkeypatch.setattr(planner, "_solve_and_cache", infeasible_at_64)
+    found = planner.feasible_durations([0.62, 0.64, 0.66], "x", 1, None, "ideal", progress=False)
+    assert found == [0.62, 0.66] and calls.count(64) == 1
+    planner.clear_plans()  # a new process: only the disk remembers
+    again = planner.feasible_durations([0.62, 0.64, 0.66], "x", 1, None, "ideal", progress=False)
+    assert again == [0.62, 0.66] and calls.count(64) == 1  # read, not solved

@@ -181,6 +181,12 @@ def validate(args: Args) -> dict[str, Any]:
     import quad_env  # noqa: F401  (registers the tasks)
 
     if args.env_id not in HYPERPARAMS:
+        newer = args.env_id.rsplit("-v", 1)[0] + "-v1"
+        if args.env_id.endswith("-v0") and newer in HYPERPARAMS:
+            raise ValueError(
+                f"{args.env_id} was replaced by {newer} in quad-attitude 0.2.0 (its reward "
+                f"changed; the observation layout is the same): pass --env-id {newer}"
+            )
         raise ValueError(f"unknown task {args.env_id!r}; tasks: {sorted(HYPERPARAMS)}")
     hyper = dict(HYPERPARAMS[args.env_id][args.algo])
     hyper.update(args.hyperparams_dict())

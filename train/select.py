@@ -68,11 +68,25 @@ def run_config(run: Path) -> dict[str, Any]:
 
 
 def task_of(config: dict[str, Any]) -> dict[str, Any]:
-    """The env id and keyword arguments (episode length included) of a run's config."""
+    """The env id and keyword arguments (episode length included) of a run's config.
+
+    A run of a ``-v0`` id that ``-v1`` replaced (only the reward changed) validates on the
+    ``-v1`` id: the success rule judges the flight, not the reward.
+    """
+    import gymnasium as gym
+
+    import quad_env  # noqa: F401  (registers the ids)
+
     kwargs = dict(config["env_kwargs"])
     if config.get("max_episode_steps"):
         kwargs["max_episode_steps"] = config["max_episode_steps"]
-    return {"env_id": config["env_id"], "env_kwargs": kwargs}
+    env_id = config["env_id"]
+    newer = env_id.rsplit("-v", 1)[0] + "-v1"
+    if env_id not in gym.registry and env_id.endswith("-v0") and newer in gym.registry:
+        print(f"note: {env_id} was replaced by {newer} (its reward only); validating on it",
+              file=sys.stderr)  # fmt: skip
+        env_id = newer
+    return {"env_id": env_id, "env_kwargs": kwargs}
 
 
 def origin_metadata(snapshot: Path, task_run: Path) -> dict[str, Any]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import warnings
 from typing import Any
 
@@ -10,7 +11,13 @@ import numpy as np
 from quad_env.dynamics import hover_state
 from quad_env.env import QuadrotorEnv, env_doc
 from quad_env.params import TS, QuadrotorParams
-from quad_env.planner import InfeasiblePlan, grid_durations, plan_bank, plan_flip
+from quad_env.planner import (
+    InfeasiblePlan,
+    feasible_durations,
+    grid_durations,
+    plan_bank,
+    plans_for,
+)
 from quad_env.plant import RATE_LIMIT, coerce_params
 from quad_env.references import (
     FLIP_AXES,
@@ -61,6 +68,7 @@ class FlipTask:
         plant: str = "full",
         params: QuadrotorParams | None = None,
         duration_step: float = TS,
+        warn_infeasible: bool = True,
     ) -> None:
         if reference not in REFERENCES:
             raise ValueError(f"reference must be one of {list(REFERENCES)}, got {reference!r}")
@@ -89,22 +97,26 @@ class FlipTask:
             keep = np.ones(durations.size, dtype=bool)
             for ax in self.axis_choices:
                 for n in self.flip_choices:
-                    # fails early (with the shortest duration possible); a range is planned
-                    # once for every duration it can draw (the bank), leaving out those the
-                    # solver finds no plan for
-                    many = durations.size > 1
-                    bank = plan_bank(
-                        durations, ax, n, params, plant, progress=many, skip_infeasible=many
-                    )
-                    keep &= np.isin(np.round(durations, 6), list(bank))
+                    # fails early (with the shortest duration possible). One duration is
+                    # planned and checked now; a range is known by key (cache or shipped
+                    # bank) or solved, once for every duration it can draw, leaving out those
+                    # the solver finds no plan for; each is re-simulated when first flown
+                    if durations.size == 1:
+                        found = list(plan_bank(durations, ax, n, params, plant, progress=False))
+                    else:
+                        found = feasible_durations(durations, ax, n, params, plant)
+                    keep &= np.isin(np.round(durations, 6), found)
             if not keep.any():
                 raise InfeasiblePlan(f"no planned flip of any duration in {self.duration_range}")
             if not keep.all():
-                warnings.warn(
+                left_out = (
                     f"no plan for the flip durations {np.round(durations[~keep], 2).tolist()} s "
-                    f"(axis {axis!r}, n_flips {n_flips!r}); they are left out of the draw",
-                    stacklevel=3,
+                    f"(axis {axis!r}, n_flips {n_flips!r}); they are left out of the draw"
                 )
+                if warn_infeasible:
+                    warnings.warn(left_out, stacklevel=3)
+                else:
+                    logging.getLogger(__name__).info(left_out)
             self.duration_grid = durations[keep]
         self.flip_start, self.altitude = flip_start, altitude
         self._starts: dict[QuadrotorParams, np.ndarray] = {}
@@ -177,6 +189,11 @@ class FlipTask:
             rows[i] = self.check(**{**drawn, **options})
         return np.tile(self._start(params), (n, 1)), rows
 
+    def episode_end(self, task_params: np.ndarray) -> float:
+        """When the reference stops moving (the flip's end), s, for a row of task parameters."""
+        row = np.asarray(task_params).reshape(-1)
+        return float(row[FLIP_START] + row[FLIP_DURATION])
+
     def _draw_duration(self, rng: np.random.Generator) -> float:
         """Uniform on [low, high]; for planned flips, uniform on the durations planned in
         advance (every ``duration_step`` from low)."""
@@ -226,14 +243,17 @@ def planned_reference(
     vz, az = np.zeros(n), np.zeros(n)
     thrust = np.full(n, params.mass * params.g)
     keys = task_params[:, [AXIS, N_FLIPS, FLIP_DURATION]]
+    flights = []
     for key in np.unique(keys, axis=0):
         rows = np.flatnonzero(np.all(keys == key, axis=1))
-        degrees, turns, duration = float(key[0]), int(key[1]), float(key[2])
+        request = (float(key[0]), int(key[1]), float(key[2]))
         tau = t[rows] - task_params[rows, FLIP_START]
-        during = rows[(tau >= 0.0) & (tau <= duration)]
-        if during.size == 0:
-            continue
-        plan = plan_flip(duration, degrees, turns, params, plant)
+        during = rows[(tau >= 0.0) & (tau <= request[2])]
+        if during.size:
+            flights.append((request, during))
+    plans = plans_for((request for request, _ in flights), params, plant)
+    for request, during in flights:
+        plan = plans[request]
         p = plan.sample(t[during] - task_params[during, FLIP_START])
         q[during], omega[during], domega[during] = p["q"], p["omega"], p["domega"]
         z[during] += p["z"]

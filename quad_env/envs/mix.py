@@ -68,9 +68,10 @@ def default_tasks(
 
     def planned(axis: str, turns: int) -> FlipTask:
         low = shortest_duration(axis, turns, params, plant)
+        # the mix documents that a duration without a plan is left out: no warning for it
         return FlipTask(
             axis, turns, FLIP_START, (low, LONGEST_FLIP), altitude, "planned", plant, params,
-            duration_step,
+            duration_step, warn_infeasible=False,
         )  # fmt: skip
 
     builders: dict[str, Callable[[], Task]] = {
@@ -149,6 +150,13 @@ class MixTask:
             states[i], rows[i, 0], rows[i, 1 : 1 + tp.shape[1]] = state[0], k, tp[0]
         return states, rows
 
+    def episode_end(self, task_params: np.ndarray) -> float:
+        """When the episode's task stops its reference moving, s (0 for one that never
+        does: tracking and hover are done by the time limit)."""
+        _, task, own = self.split(np.asarray(task_params).reshape(-1))
+        end = getattr(task, "episode_end", None)
+        return float(end(own)) if end is not None else 0.0
+
     def split(self, row: np.ndarray) -> tuple[str, Task, np.ndarray]:
         """The task name, the task and its own parameters of one episode's row."""
         k = int(row[0])
@@ -224,8 +232,10 @@ TaskMixEnv.__doc__ = env_doc(
     | altitude | 2.5 | altitude set point, m |
     | duration_step | 0.01 | planned flips: the durations planned and drawn lie this far apart, s |
 
-    A task left out of ``weights`` or at 0 is never drawn. The first env of a nominal vehicle
-    plans every planned duration (about 380 with the defaults); they are then cached on disk.
+    A task left out of ``weights`` or at 0 is never drawn. The planned flips of the paper's
+    vehicle ship with the package (``quad_env.planner.BANK_DIR``); for another nominal vehicle
+    the first env plans every planned duration (about 380 with the defaults), then cached on
+    disk. A duration the solver finds no plan for is left out of the draw.
 
     ``reset(options={"task": name})`` flies that task. ``env.unwrapped.task.split(row)``
     names the task of an episode's task-parameter row. Registered with

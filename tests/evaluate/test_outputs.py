@@ -114,3 +114,18 @@ def test_sigterm_ends_a_run_as_ctrl_c_does(tmp_path, monkeypatch):
     assert data["config"]["complete"] is False
     assert {ep["controller"] for ep in data["episodes"]} == {"geometric"}
     assert signal.getsignal(signal.SIGTERM) is not cli._terminated  # restored after the run
+
+
+def test_progress_is_a_line_per_tenth_when_output_is_piped(capsys):
+    assert list(cli.piped_progress(iter(range(20)), 20)) == list(range(20))
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) == 10 and lines[0].startswith("quad-evaluate: 2 of 20 episodes (10%")
+    assert "20 of 20 episodes (100%" in lines[-1]
+
+
+def test_the_report_explains_every_column(tmp_path):
+    out = tmp_path / "run"
+    assert cli.main([*SMALL, "--output", str(out), "--no-plots"]) == 0
+    report = (out / "report.html").read_text()
+    for column in cli.LEGEND:
+        assert f"<dt>{column}</dt>" in report.replace("&#x27;", "'"), column

@@ -178,3 +178,26 @@ def test_converter_writes_the_json_the_loader_reads_and_never_overwrites(shipped
     (shipped_copy / PICKLE_FILE).write_bytes(b"")
     with pytest.raises(SystemExit):
         convert([str(shipped_copy), "--trust-pickle"])  # normalization.json exists already
+
+
+@pytest.mark.parametrize("evidence", ["other pickle", "rl-zoo3 config"])
+def test_a_normalisation_that_is_expected_but_not_found_is_refused(plain_zips, tmp_path, evidence):
+    # an rl-zoo3 run folder <run>/<env>.zip + <run>/<env>/, its VecNormalize under another name
+    run = tmp_path / "run"
+    (run / "model").mkdir(parents=True)
+    shutil.copy(plain_zips["ppo"], run / "model.zip")
+    if evidence == "other pickle":
+        (run / "model" / "vec_normalize_final.pkl").write_bytes(b"not read")
+        match = r"vec_normalize_final\.pkl"
+    else:
+        (run / "model" / "config.yml").write_text(
+            "!!python/object/apply:collections.OrderedDict\n- - - n_timesteps\n    - 1000\n"
+            "  - - normalize\n    - true\n"
+        )
+        match = "trained with `normalize`"
+    with pytest.raises(FileNotFoundError, match=match):
+        controllers.make(f"sb3:{run / 'model.zip'}")
+    (run / "model" / "config.yml").write_text("- - normalize\n    - false\n")
+    if evidence == "rl-zoo3 config":  # a run that did not normalise loads, with the warning
+        with pytest.warns(UserWarning, match="raw observations"):
+            controllers.make(f"sb3:{run / 'model.zip'}")

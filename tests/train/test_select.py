@@ -141,3 +141,11 @@ def test_the_final_evaluation_judges_as_the_selection_does():
     assert got["mean_return"] == pytest.approx(final["mean_return"], rel=1e-3)
     # measured: 0.7 for both (the final evaluation's old rule, no crash and every turn flown, 0.8)
     assert 0.0 < final["success_rate"] < 1.0
+
+
+def test_the_shipped_v0_policy_is_validated_on_the_v1_task(tmp_path, capsys):
+    # ppo_flip was trained on quad_env/Flip-v0, which v1 replaced (the reward only)
+    out = tmp_path / "sel.json"
+    assert main([str(controllers.shipped_path("ppo")), "--episodes", "2", "--out", str(out)]) == 0
+    assert "validating on it" in capsys.readouterr().err
+    assert json.loads(out.read_text())["task"]["env_id"] == "quad_env/Flip-v1"

@@ -1,0 +1,73 @@
+"""The shipped plan bank: the default mix makes without a solve, and holds what a solve gives."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import quad_env  # noqa: F401  (registers the ids)
+from quad_env import QuadrotorParams, flip_ocp, planner
+from quad_env.params import TS
+from quad_env.plan import default_mix_requests
+
+
+@pytest.fixture
+def empty_cache(tmp_path, monkeypatch):
+    """A new, empty plan cache and a process that has planned nothing yet."""
+    monkeypatch.setenv("QUAD_CACHE_DIR", str(tmp_path))
+    planner.clear_plans()
+    planner._shortest.cache_clear()
+    yield tmp_path
+    planner.clear_plans()
+    planner._shortest.cache_clear()
+
+
+def no_solve(*args, **kwargs):
+    raise AssertionError("the solver ran: the shipped bank should have held this plan")
+
+
+@pytest.mark.parametrize("plant", ["full", "ideal"])
+def test_the_default_mix_makes_and_flies_from_the_shipped_bank_without_a_solve(
+    plant, empty_cache, monkeypatch
+):
+    monkeypatch.setattr(flip_ocp, "solve", no_solve)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the default mix gives no warning either
+        env = gym.make("quad_env/TaskMix-v1", plant=plant)
+    for name in ("planned-roll", "planned-pitch", "planned-double-roll", "planned-double-pitch"):
+        task = env.unwrapped.task
+        grid = task.tasks[task.names.index(name)].duration_grid
+        assert grid.size > 50  # every period from the shortest plan to 1.5 s, less what has none
+        obs, _ = env.reset(seed=1, options={"task": name})
+        assert np.isfinite(obs).all()
+    assert not any(empty_cache.rglob("*.npz"))  # nothing had to be solved or written
+
+
+def test_the_bank_knows_which_durations_have_no_plan(empty_cache, monkeypatch):
+    monkeypatch.setattr(flip_ocp, "solve", no_solve)
+    for plant in ("full", "ideal"):
+        for axis, turns, durations in default_mix_requests(plant):
+            found = planner.feasible_durations(durations, axis, turns, None, plant, progress=False)
+            assert 0.9 * len(durations) <= len(found) <= len(durations), (plant, axis, turns)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("axis", "turns", "duration", "plant"),
+    [("x", 1, 0.41, "full"), ("y", 1, 1.0, "full"), ("x", 2, 0.8, "ideal")],
+)
+def test_a_shipped_plan_is_what_a_fresh_solve_gives(axis, turns, duration, plant, empty_cache):
+    params = QuadrotorParams()
+    angle = planner._check(axis, turns, plant, planner.OBJECTIVE)
+    steps = round(duration / TS)
+    key = planner._plan_key(steps, angle, turns, params, plant, planner.OBJECTIVE, planner.MARGIN)
+    with np.load(planner.BANK_DIR / f"flip-{key}.npz") as shipped:
+        assert str(shipped["key"]) == key
+        commands = shipped["commands"]
+    fresh, _, _ = planner._solve_commands(
+        steps, angle, turns, params, plant, planner.OBJECTIVE, planner.MARGIN, use_cache=False
+    )
+    np.testing.assert_allclose(fresh, commands, atol=1e-6)
