@@ -344,10 +344,9 @@ def ship_bank(
         angle = _check(axis, n_flips, plant, OBJECTIVE)
         feasible_durations(durations, axis, n_flips, params, plant)  # solve what is missing
         names = [f"shortest-{_shortest_key(angle, n_flips, params, plant)}.npz"]
-        names += [
-            f"flip-{_plan_key(round(d / TS), angle, n_flips, params, plant, OBJECTIVE, MARGIN)}.npz"
-            for d in durations
-        ]
+        for d in durations:
+            key = _plan_key(round(d / TS), angle, n_flips, params, plant, OBJECTIVE, MARGIN)
+            names += [f"flip-{key}.npz", f"noplan-{key}.npz"]
         for name in names:
             source = cache_dir() / "plans" / name
             if not source.is_file():  # already shipped, not in this cache
@@ -375,16 +374,24 @@ def _solve_commands(
     so is a duration the solver finds no plan for)."""
     key = _plan_key(steps, axis, n_flips, params, plant, objective, margin)
     path = cache_dir() / "plans" / f"flip-{key}.npz"
-    entry = _entry(path.name, key) if use_cache else None
-    if entry is not None and "infeasible" in entry:  # the solver found none: not tried again
-        raise InfeasiblePlan(str(entry["infeasible"]))
-    if entry is not None:
-        return entry["commands"], float(entry["margin"]), float(entry.get("solve_time", 0.0))
+    if use_cache:
+        none = _entry(f"noplan-{key}.npz", key)
+        if none is not None:  # the solver found none: not tried again
+            raise InfeasiblePlan(str(none["infeasible"]))
+        entry = _entry(path.name, key)
+        if entry is not None:
+            return entry["commands"], float(entry["margin"]), float(entry.get("solve_time", 0.0))
     try:
         return _solve_and_cache(path, key, steps, axis, n_flips, params, plant, objective, margin)
     except InfeasiblePlan as exc:
-        _write(path, key, {"infeasible": np.array(str(exc))})
+        _write(path.with_name(f"noplan-{key}.npz"), key, {"infeasible": np.array(str(exc))})
         raise
+
+
+def _known(name: str) -> bool:
+    """Whether the cache or the shipped bank holds an entry of that name (its name is its
+    key's hash; the content is checked when it is read)."""
+    return (cache_dir() / "plans" / name).is_file() or (BANK_DIR / name).is_file()
 
 
 def _solve_and_cache(
@@ -697,6 +704,12 @@ def feasible_durations(
     wanted = [round(float(d), 6) for d in durations]
     for d in tqdm(wanted, desc="planning flips", unit="plan", disable=not progress, leave=False):
         steps = _checked_steps(d, axis, angle, int(n_flips), vehicle, plant)
+        key = _plan_key(steps, angle, int(n_flips), vehicle, plant, OBJECTIVE, MARGIN)
+        if _known(f"flip-{key}.npz"):
+            out.append(d)
+            continue
+        if _known(f"noplan-{key}.npz"):
+            continue
         try:
             _solve_commands(steps, angle, int(n_flips), vehicle, plant, OBJECTIVE, MARGIN)
         except InfeasiblePlan:

@@ -201,6 +201,7 @@ def test_a_duration_range_steps_and_leaves_out_what_the_solver_cannot_plan(monke
 
     planner.clear_plans()
     monkeypatch.setattr(planner, "_solve_commands", failing)
+    monkeypatch.setattr(planner, "_known", lambda name: False)  # every request reaches the solver
     kwargs = {"reference": "planned", "flip_duration": (0.6, 0.68), "duration_step": 0.02}
     with pytest.warns(UserWarning, match=r"no plan for the flip durations \[0.64\] s"):
         env = gym.make("quad_env/Flip-v1", **kwargs)
