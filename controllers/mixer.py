@@ -27,6 +27,12 @@ class Mixer:
     def __init__(self, params: QuadrotorParams) -> None:
         self.params = params
         self.matrix = mixer_matrix(params)
+        if params.kc <= 0.0 or np.linalg.cond(self.matrix) > 1e12:
+            raise ValueError(
+                f"the nominal vehicle's rotors cannot make every torque (kc = {params.kc:g}: "
+                "no yaw torque), so eq. (2) has no inverse; the classical controllers need "
+                "kc > 0 (the tabulated controller searches the rotor box instead)"
+            )
         self.inverse = np.linalg.inv(self.matrix)
         self.s_max = params.omega_max**2
 

@@ -68,6 +68,8 @@ EXTRA_HINT = (
 NORMALIZATION_FILE = "normalization.json"
 #: SB3's pickled VecNormalize, read only with ``trust_pickle``.
 PICKLE_FILE = "vecnormalize.pkl"
+#: The ``format`` of :data:`NORMALIZATION_FILE` this loader reads.
+NORMALIZATION_FORMAT = "quad_attitude.normalization.v1"
 #: Environment variable that, set to 1, makes ``trust_pickle`` the default.
 TRUST_ENV = "QUAD_TRUST_PICKLE"
 
@@ -297,7 +299,7 @@ def save_normalization(norm: Any, path: Path) -> None:
     """A VecNormalize's statistics (observations, and returns) as strict JSON at ``path``,
     replaced whole; with the observation entries the policy never sees (``hidden``)."""
     payload: dict[str, Any] = {
-        "format": "quad_attitude.normalization.v1",
+        "format": NORMALIZATION_FORMAT,
         "norm_obs": bool(norm.norm_obs),
         "norm_reward": bool(norm.norm_reward),
         "mean": np.asarray(norm.obs_rms.mean, dtype=float).tolist(),
@@ -324,7 +326,16 @@ def read_normalization(path: Path, dim: int = OBS_DIM) -> dict[str, Any]:
     """:func:`save_normalization`'s file, checked: finite statistics of ``dim`` entries (the
     policy's input: the observation and its history)."""
 
+    def number(v: Any) -> bool:
+        if isinstance(v, np.ndarray):  # an entry this function already read
+            return v.dtype.kind == "f"
+        return isinstance(v, (int, float)) and not isinstance(v, bool)
+
     def finite(value: Any, shape: tuple[int, ...]) -> np.ndarray:
+        # JSON numbers only: a string ("3.0") or a bool is no statistic
+        items = value if isinstance(value, list) else [value]
+        if not all(number(v) for v in items):
+            raise ValueError(f"an entry that is not a number: {str(value)[:60]}")
         arr = np.asarray(value, dtype=float)
         if arr.shape != shape or not np.all(np.isfinite(arr)):
             raise ValueError(f"malformed entry of shape {arr.shape}")
@@ -332,12 +343,17 @@ def read_normalization(path: Path, dim: int = OBS_DIM) -> dict[str, Any]:
 
     try:
         norm = json.loads(path.read_text())
+        if not isinstance(norm, dict):
+            raise TypeError(f"a {type(norm).__name__}, not an object")
+        if norm.get("format") != NORMALIZATION_FORMAT:
+            raise ValueError(f"format {norm.get('format')!r}, not {NORMALIZATION_FORMAT!r}")
+        if norm.get("norm_obs") is not True:  # python -m train always normalises observations
+            raise ValueError(f"norm_obs is {norm.get('norm_obs')!r}; this loader needs true")
         for key, shape in (("mean", (dim,)), ("var", (dim,)), ("count", ())):
             norm[key] = finite(norm[key], shape)
         for key in ("epsilon", "clip_obs", "count", "ret_mean", "ret_var", "ret_count"):
             if key in norm:
                 norm[key] = float(finite(norm[key], ()))
-        norm["norm_obs"] = bool(norm["norm_obs"])
         hidden = norm.get("hidden", [])
         if not (
             isinstance(hidden, list)

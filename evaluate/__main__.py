@@ -261,7 +261,8 @@ def strict(value: Any) -> Any:
 NULL_MEANS = (
     "null: the metric does not apply to the scenario (e.g. flip metrics of a tracking test) "
     "or is unbounded (settling_time_s of an episode that never settled or ended early, "
-    "shortest_flip_s when no duration was completed)"
+    "shortest_flip_s when no duration was completed); each summary cell's 'unbounded' lists "
+    "its metrics that are +inf"
 )
 
 
@@ -345,7 +346,16 @@ def write_outputs(results: list[Result], summary: dict, folder: Path, config: di
         for r in results
     ]
     episodes = strict(episodes)  # CSV and JSON alike: an empty cell / null where no number
-    document = {"config": config, "null": NULL_MEANS, "episodes": episodes, "summary": summary}
+    # which nulls of a cell are +inf ("never settled", "no duration completed"), so that a
+    # reader of the file can tell them from the metrics that do not apply
+    marked = {
+        s: {
+            c: {**agg, "unbounded": [k for k, v in agg.items() if v == np.inf]}
+            for c, agg in by.items()
+        }
+        for s, by in summary.items()
+    }
+    document = {"config": config, "null": NULL_MEANS, "episodes": episodes, "summary": marked}
     (folder / "metrics.json").write_text(json.dumps(strict(document), indent=1, allow_nan=False))
     with open(folder / "metrics.csv", "w", newline="") as fh:
         fields = list(dict.fromkeys(k for ep in episodes for k in ep))

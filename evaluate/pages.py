@@ -67,7 +67,8 @@ SUMMARY = "summary.json"
 REGENERATE = "make results"
 
 
-#: Metrics whose null in metrics.json means unbounded (``NULL_MEANS`` of evaluate): +inf.
+#: Metrics whose null means unbounded (``NULL_MEANS`` of evaluate) in a metrics.json written
+#: before the summary's cells listed them (``"unbounded"``): +inf.
 UNBOUNDED = ("settling_time_s", "shortest_flip_s")
 
 
@@ -75,15 +76,17 @@ def decode(summary: dict[str, dict[str, dict[str, Any]]]) -> dict[str, dict[str,
     """A summary read from strict JSON with its nulls as evaluate meant them: +inf for an
     unbounded metric, NaN for one that does not apply."""
 
-    def value(key: str, v: Any) -> float:
-        if v is None:
-            return float("inf") if key.startswith(UNBOUNDED) else float("nan")
-        return float(v)
+    def cell(agg: dict[str, Any]) -> dict[str, float]:
+        marked = agg.get("unbounded")  # the run says which nulls are +inf
+        out = {}
+        for k, v in agg.items():
+            if k == "unbounded":
+                continue
+            inf = k in marked if marked is not None else k.startswith(UNBOUNDED)
+            out[k] = (float("inf") if inf else float("nan")) if v is None else float(v)
+        return out
 
-    return {
-        s: {c: {k: value(k, v) for k, v in agg.items()} for c, agg in by_c.items()}
-        for s, by_c in summary.items()
-    }
+    return {s: {c: cell(agg) for c, agg in by_c.items()} for s, by_c in summary.items()}
 
 
 def family(scenario: str) -> str:

@@ -194,3 +194,33 @@ def test_the_vector_env_refuses_a_flip_that_outlasts_its_time_limit(kwargs, opti
         venv.reset(seed=0, options=options)
     ok = gym.make_vec("quad_env/Flip-v1", num_envs=2, vectorization_mode="vector_entry_point")
     assert ok.reset(seed=0, options={"flip_start": 1.0})  # a later flip that still fits
+
+
+@pytest.mark.parametrize(
+    ("edit", "match"),
+    [
+        ({"norm_obs": False}, "norm_obs is False"),
+        ({"norm_obs": "no"}, "norm_obs is 'no'"),
+        ({"format": "someone.else.v9"}, "format 'someone.else.v9'"),
+        ({"clip_obs": "10"}, "not a number"),
+        ({"count": True}, "not a number"),
+    ],
+)
+def test_a_tampered_normalisation_is_refused(edit, match, tmp_path):
+    import json
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(controllers.shipped_path("ppo-general"), run)
+    norm = json.loads((run / "normalization.json").read_text())
+    norm.update(edit)
+    (run / "normalization.json").write_text(json.dumps(norm))
+    with pytest.raises(ValueError, match=match):
+        controllers.make(f"sb3:{run}", gym.make("quad_env/Flip-v1"))
+
+
+@pytest.mark.parametrize("name", ["geometric", "pid"])
+def test_a_classical_controller_refuses_a_vehicle_without_yaw_torque(name):
+    env = gym.make("quad_env/Flip-v1", params=QuadrotorParams().replace(kc=0.0))
+    with pytest.raises(ValueError, match=r"kc = 0: no yaw torque"):
+        controllers.make(name, env)

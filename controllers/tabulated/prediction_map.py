@@ -133,6 +133,58 @@ class GridSpec:
                 raise ValueError(f"GridSpec.{name} must be an integer >= 2, got {value!r}")
 
 
+def integrate_points(
+    table: str,
+    points: np.ndarray,
+    params: QuadrotorParams,
+    spec: GridSpec,
+    motor_tau: float | None,
+) -> np.ndarray:
+    """The values of ``table``'s grid ``points``, each integrated over one Ts by RK4
+    (``spec.rk4_substeps`` steps): the map's offline build, and its check of a loaded map."""
+    h = TS / spec.rk4_substeps
+    n = points.shape[0]
+    if table == "rotation":  # (Ω, Γ) → (Ω_{k+1}, e_R^{k+1}), from R_k = I
+        body = np.zeros((n, 13))
+        body[:, 6] = 1.0
+        body[:, 10:13] = points[:, :3]
+        wrench = np.zeros((n, 4))
+        wrench[:, 1:] = points[:, 3:]
+        for _ in range(spec.rk4_substeps):
+            body = rk4(lambda x: body_derivative(x, wrench, params), body, h)
+            body[:, 6:10] /= np.linalg.norm(body[:, 6:10], axis=1, keepdims=True)
+        dr = quat_to_matrix(body[:, 6:10])  # R_{k+1} with R_k = I
+        skew = 0.5 * (np.swapaxes(dr, 1, 2) - dr)
+        e_r = np.stack([skew[:, 2, 1], skew[:, 0, 2], skew[:, 1, 0]], axis=1)
+        return np.concatenate([body[:, 10:13], e_r], axis=1)
+    if table == "vertical":  # (R(9), f) → v_z^{k+1} − v_z^k
+        body = np.zeros((n, 13))
+        tilt = np.arccos(np.clip(points[:, 0], -1.0, 1.0))
+        body[:, 6] = np.cos(tilt / 2)
+        body[:, 7] = np.sin(tilt / 2)
+        wrench = np.zeros((n, 4))
+        wrench[:, 0] = points[:, 1]
+        for _ in range(spec.rk4_substeps):
+            body = rk4(lambda x: body_derivative(x, wrench, params), body, h)
+        return body[:, 5:6]
+    if table == "motor" and motor_tau:  # (ω/ω_max, ω_c²/ω_max²) → mean ω²/ω_max² over Ts
+        omega = points[:, 0].copy()
+        cmd = np.sqrt(points[:, 1])
+        x = np.stack([omega, np.zeros_like(omega)], axis=1)
+
+        def f(y: np.ndarray) -> np.ndarray:
+            return np.stack([motor_derivative(y[:, 0], cmd, motor_tau), y[:, 0] ** 2 / TS], 1)
+
+        for _ in range(spec.rk4_substeps):
+            x = rk4(f, x, h)
+        return x[:, 1:2]
+    raise ValueError(f"unknown table {table!r}")
+
+
+#: Grid points of the rotation table a loaded map recomputes (all of the small tables are).
+CHECKED_POINTS = 4096
+
+
 class PredictionMap:
     """The tabulated one-step prediction of the quadrotor's attitude and vertical dynamics.
 
@@ -160,6 +212,30 @@ class PredictionMap:
         self.build_seconds = build_seconds
         #: [f, Γx, Γy, Γz] = wrench_matrix @ u, u = (ω/ω_max)²
         self.wrench_matrix = mixer_matrix(params) * params.omega_max**2
+
+    def tables(self) -> dict[str, KuhnGrid]:
+        """The map's tables by name (``motor`` only when the rotors lag)."""
+        out = {"rotation": self.rotation, "vertical": self.vertical}
+        if self.motor is not None:
+            out["motor"] = self.motor
+        return out
+
+    def check_entries(self, key: str) -> None:
+        """``ValueError`` unless a sample of the tables is what the dynamics give: every point
+        of the small tables and :data:`CHECKED_POINTS` of the rotation table (chosen from the
+        key, so no edit can know them in advance) integrated again. A cache whose checksum was
+        recomputed after an edit is caught here."""
+        rng = np.random.default_rng(int(key[:12], 16))
+        for name, table in self.tables().items():
+            points = table.points()
+            rows = np.arange(points.shape[0])
+            if rows.size > CHECKED_POINTS:
+                rows = rng.choice(rows.size, CHECKED_POINTS, replace=False)
+            want = integrate_points(name, points[rows], self.params, self.spec, self.motor_tau)
+            got = table.values.reshape(points.shape[0], -1)[rows]
+            scale = np.abs(want).max() + 1e-300
+            if not np.allclose(got, want, rtol=1e-9, atol=1e-12 * scale):
+                raise ValueError(f"its {name} table is not what the dynamics give (tampered)")
 
     # -- building ------------------------------------------------------------------------
     @staticmethod
@@ -190,7 +266,6 @@ class PredictionMap:
         """Integrate every grid point over Ts by RK4 (vectorised over the grid)."""
         spec = spec or GridSpec()
         t0 = time.perf_counter()
-        h = TS / spec.rk4_substeps
         bar = tqdm(
             total=3 if motor_tau else 2,
             desc="prediction map",
@@ -200,59 +275,8 @@ class PredictionMap:
         )
 
         pmap = cls.build_empty(params, spec, motor_tau)  # the grids; the values come next
-
-        # rotation table over (Ω, Γ)
-        def rotate(points: np.ndarray) -> np.ndarray:
-            n = points.shape[0]
-            body = np.zeros((n, 13))
-            body[:, 6] = 1.0
-            body[:, 10:13] = points[:, :3]
-            wrench = np.zeros((n, 4))
-            wrench[:, 1:] = points[:, 3:]
-            for _ in range(spec.rk4_substeps):
-                body = rk4(lambda x: body_derivative(x, wrench, params), body, h)
-                body[:, 6:10] /= np.linalg.norm(body[:, 6:10], axis=1, keepdims=True)
-            dr = quat_to_matrix(body[:, 6:10])  # R_{k+1} with R_k = I
-            skew = 0.5 * (np.swapaxes(dr, 1, 2) - dr)
-            e_r = np.stack([skew[:, 2, 1], skew[:, 0, 2], skew[:, 1, 0]], axis=1)
-            return np.concatenate([body[:, 10:13], e_r], axis=1)
-
-        pmap.rotation.values[:] = rotate(pmap.rotation.points())
-        bar.update()
-
-        # vertical table over (R(9), f)
-        def climb(points: np.ndarray) -> np.ndarray:
-            n = points.shape[0]
-            body = np.zeros((n, 13))
-            tilt = np.arccos(np.clip(points[:, 0], -1.0, 1.0))
-            body[:, 6] = np.cos(tilt / 2)
-            body[:, 7] = np.sin(tilt / 2)
-            wrench = np.zeros((n, 4))
-            wrench[:, 0] = points[:, 1]
-            for _ in range(spec.rk4_substeps):
-                body = rk4(lambda x: body_derivative(x, wrench, params), body, h)
-            return body[:, 5:6]
-
-        pmap.vertical.values[:] = climb(pmap.vertical.points())
-        bar.update()
-
-        if pmap.motor is not None and motor_tau:
-
-            def lag(points: np.ndarray) -> np.ndarray:
-                omega = points[:, 0].copy()
-                cmd = np.sqrt(points[:, 1])
-                x = np.stack([omega, np.zeros_like(omega)], axis=1)
-
-                def f(y: np.ndarray) -> np.ndarray:
-                    return np.stack(
-                        [motor_derivative(y[:, 0], cmd, motor_tau), y[:, 0] ** 2 / TS], 1
-                    )
-
-                for _ in range(spec.rk4_substeps):
-                    x = rk4(f, x, h)
-                return x[:, 1:2]
-
-            pmap.motor.values[:] = lag(pmap.motor.points())
+        for name, table in pmap.tables().items():
+            table.values[:] = integrate_points(name, table.points(), params, spec, motor_tau)
             bar.update()
         bar.close()
         pmap.build_seconds = time.perf_counter() - t0
@@ -333,6 +357,7 @@ class PredictionMap:
                     raise ValueError("bad motor table")
                 empty.motor.values[:] = mot
             empty.build_seconds = float(data["build_seconds"])
+        empty.check_entries(key)
         return empty
 
     @classmethod

@@ -59,6 +59,15 @@ def test_nulls_read_back_as_evaluate_meant_them():
     )
     assert decoded["s"]["c"]["settling_time_s_mean"] == math.inf  # never settled
     assert math.isnan(decoded["s"]["c"]["flip_duration_s_mean"])  # does not apply
+    # a run that lists its unbounded metrics: a limit search that completed no duration
+    cell = {
+        "flip_duration_s_mean": None,
+        "rms_error_deg_mean": None,
+        "unbounded": ["flip_duration_s_mean"],
+    }
+    marked = pages.decode({"s": {"c": cell}})["s"]["c"]
+    assert marked["flip_duration_s_mean"] == math.inf and math.isnan(marked["rms_error_deg_mean"])
+    assert "unbounded" not in marked
 
 
 def run_folder(tmp_path: Path, complete: bool = True) -> Path:

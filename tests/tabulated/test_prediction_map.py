@@ -116,3 +116,21 @@ def test_bad_grid_spec_raises():
         GridSpec(rate_points=1)
     with pytest.raises(ValueError, match=r"GridSpec\.rate_limit"):
         GridSpec(rate_limit=-1.0)
+
+
+@pytest.mark.parametrize("table", ["rotation", "vertical", "motor"])
+def test_a_map_edited_with_its_checksum_recomputed_is_rebuilt(table, tmp_path):
+    # the audit's tamper: edit the tables, write a matching checksum; the load recomputes a
+    # sample of entries from the dynamics and refuses what they do not give
+    from controllers.tabulated.prediction_map import _checksum
+
+    spec = GridSpec(rate_points=5, tilt_points=5, thrust_points=5, motor_points=5, rk4_substeps=2)
+    first = PredictionMap.load_or_build(P, spec, 0.02, cache_dir=tmp_path, progress=False)
+    (path,) = tmp_path.glob("prediction-map-*.npz")
+    data = {k: v for k, v in np.load(path).items() if k != "checksum"}
+    data[table] = data[table] * 1.01  # every entry 1 % off
+    data["checksum"] = np.array(_checksum(data))
+    np.savez(path, **data)
+    with pytest.warns(UserWarning, match=f"its {table} table is not what the dynamics give"):
+        rebuilt = PredictionMap.load_or_build(P, spec, 0.02, cache_dir=tmp_path, progress=False)
+    np.testing.assert_array_equal(rebuilt.tables()[table].values, first.tables()[table].values)
