@@ -381,8 +381,33 @@ def _solve_commands(
         entry = _entry(path.name, key)
         if entry is not None:
             return entry["commands"], float(entry["margin"]), float(entry.get("solve_time", 0.0))
+    from quad_env import flip_ocp
+
     try:
-        return _solve_and_cache(path, key, steps, axis, n_flips, params, plant, objective, margin)
+        motor = plant == "full"
+        angle = np.radians(axis)
+        duration = steps * TS
+        sol = flip_ocp.solve(params, motor, angle, n_flips, objective, margin, duration)
+        solve_time = sol.solve_time
+        used = margin
+        if not sol.success:  # too short for the margin: keep the largest margin the duration has
+            reserve = flip_ocp.solve(params, motor, angle, n_flips, "reserve", margin, duration)
+            solve_time += reserve.solve_time
+            found = -reserve.objective
+            if not reserve.success or found < 0.0:
+                raise InfeasiblePlan(f"no {duration:g} s plan: IPOPT {reserve.status}")
+            used = max(0.0, 0.999 * found)
+            sol = flip_ocp.solve(params, motor, angle, n_flips, objective, used, duration)
+            solve_time += sol.solve_time
+            if not sol.success:
+                raise InfeasiblePlan(f"no {duration:g} s plan at margin {used:.4f}: {sol.status}")
+        arrays = {
+            "commands": sol.commands,
+            "margin": np.array(used),
+            "solve_time": np.array(solve_time),
+        }
+        _write(path, key, arrays)
+        return sol.commands, used, solve_time
     except InfeasiblePlan as exc:
         _write(path.with_name(f"noplan-{key}.npz"), key, {"infeasible": np.array(str(exc))})
         raise
@@ -392,46 +417,6 @@ def _known(name: str) -> bool:
     """Whether the cache or the shipped bank holds an entry of that name (its name is its
     key's hash; the content is checked when it is read)."""
     return (cache_dir() / "plans" / name).is_file() or (BANK_DIR / name).is_file()
-
-
-def _solve_and_cache(
-    path: Path,
-    key: str,
-    steps: int,
-    axis: float,
-    n_flips: int,
-    params: QuadrotorParams,
-    plant: str,
-    objective: str,
-    margin: float,
-) -> tuple[np.ndarray, float, float]:
-    """:func:`_solve_commands`'s solve, written to the cache at ``path`` under ``key``."""
-    from quad_env import flip_ocp
-
-    motor = plant == "full"
-    angle = np.radians(axis)
-    duration = steps * TS
-    sol = flip_ocp.solve(params, motor, angle, n_flips, objective, margin, duration)
-    solve_time = sol.solve_time
-    used = margin
-    if not sol.success:  # too short for the margin: keep the largest margin the duration has
-        reserve = flip_ocp.solve(params, motor, angle, n_flips, "reserve", margin, duration)
-        solve_time += reserve.solve_time
-        found = -reserve.objective
-        if not reserve.success or found < 0.0:
-            raise InfeasiblePlan(f"no {duration:g} s plan: IPOPT {reserve.status}")
-        used = max(0.0, 0.999 * found)
-        sol = flip_ocp.solve(params, motor, angle, n_flips, objective, used, duration)
-        solve_time += sol.solve_time
-        if not sol.success:
-            raise InfeasiblePlan(f"no {duration:g} s plan at margin {used:.4f}: {sol.status}")
-    arrays = {
-        "commands": sol.commands,
-        "margin": np.array(used),
-        "solve_time": np.array(solve_time),
-    }
-    _write(path, key, arrays)
-    return sol.commands, used, solve_time
 
 
 def _check(axis: str | float, n_flips: int, plant: str, objective: str) -> float:

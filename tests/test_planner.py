@@ -281,15 +281,17 @@ def test_a_duration_without_a_plan_is_cached_as_such_and_never_solved_again(
     fresh_cache, monkeypatch
 ):
     calls = []
-    real = planner._solve_and_cache
+    real = flip_ocp.solve
 
-    def infeasible_at_64(path, key, steps, *args):
+    def infeasible_at_64(*args, **kwargs):
+        duration = args[6] if len(args) > 6 else kwargs.get("duration")
+        steps = round(duration / 0.01) if duration else None  # None: the shortest's solve
         calls.append(steps)
         if steps == 64:
             raise planner.InfeasiblePlan("no 0.64 s plan (test)")
-        return real(path, key, steps, *args)
+        return real(*args, **kwargs)
 
-    monkeypatch.setattr(planner, "_solve_and_cache", infeasible_at_64)
+    monkeypatch.setattr(flip_ocp, "solve", infeasible_at_64)
     found = planner.feasible_durations([0.62, 0.64, 0.66], "x", 1, None, "ideal", progress=False)
     assert found == [0.62, 0.66] and calls.count(64) == 1
     planner.clear_plans()  # a new process: only the disk remembers

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-import multiprocessing as mp
+import os
 from pathlib import Path
 
 import pytest
@@ -42,27 +42,12 @@ def test_a_new_run_replaces_the_earlier_runs_files_and_nothing_else(tmp_path):
     assert owned.owned_entries(out, cli.TOOL) == ["metrics.csv", "metrics.json", "report.html"]
 
 
-def _hold(folder: str, ready, release) -> None:  # pragma: no cover - in a child process
-    with owned.locked(Path(folder), "python -m evaluate"):
-        ready.set()
-        release.wait(60)
-
-
 def test_a_second_evaluate_into_the_same_folder_stops_at_once(tmp_path, capsys):
     out = tmp_path / "run"
-    ctx = mp.get_context("fork")
-    ready, release = ctx.Event(), ctx.Event()
-    first = ctx.Process(target=_hold, args=(str(out), ready, release))
-    first.start()
-    try:
-        assert ready.wait(30)
+    with owned.locked(out, "python -m evaluate"):  # a first run holds the folder (flock)
         assert cli.main([*SMALL, "--output", str(out)]) == 2
-    finally:
-        release.set()
-        first.join(30)
-    assert f"being written by another python -m evaluate (pid {first.pid})" in (
-        capsys.readouterr().err
-    )
+    err = capsys.readouterr().err
+    assert f"being written by another python -m evaluate (pid {os.getpid()})" in err
     assert listing(out) == []  # the second wrote nothing
 
 
