@@ -194,10 +194,13 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
         p.error("--ray-address needs --backend ray")
     if args.backend == "ray":
         try:
-            from evaluate.distributed import import_ray
+            from evaluate.distributed import check_reachable, import_ray
 
             import_ray()
-        except ImportError as exc:
+            address = args.ray_address or os.environ.get("RAY_ADDRESS")
+            if address:
+                check_reachable(address)  # before any episode, not after minutes of waiting
+        except (ImportError, ValueError) as exc:
             p.error(str(exc))
     return args
 

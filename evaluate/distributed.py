@@ -10,6 +10,7 @@ come back in the order of the cells. Every node needs this project installed (``
 from __future__ import annotations
 
 import os
+import socket
 from collections.abc import Callable, Iterator
 from typing import Any
 
@@ -27,11 +28,29 @@ def import_ray() -> Any:
     return ray
 
 
+def check_reachable(address: str, timeout: float = 5.0) -> None:
+    """``ValueError`` at once when nothing answers at a ``host:port`` address (``ray.init``
+    would otherwise wait minutes); ``"auto"`` and other forms are left to Ray."""
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    if not sep or not port.isdigit():
+        return
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+    except OSError as exc:
+        raise ValueError(
+            f"nothing answers at the Ray address {address} ({exc.strerror or exc}): start the "
+            f"head there (`ray start --head --port={port}`), or fix --ray-address / "
+            "$RAY_ADDRESS (unset both for a local Ray on this machine)"
+        ) from None
+
+
 def connect(address: str | None) -> Any:
     """Ray, initialised: the cluster at ``address`` / ``$RAY_ADDRESS``, else a local one."""
     ray = import_ray()
     if not ray.is_initialized():
         address = address or os.environ.get("RAY_ADDRESS") or None
+        if address is not None:
+            check_reachable(address)
         # the tasks see the driver's choice to trust pickles (controllers.sb3)
         env_vars = {TRUST_ENV: os.environ[TRUST_ENV]} if TRUST_ENV in os.environ else {}
         runtime_env = {"env_vars": env_vars} if env_vars else None

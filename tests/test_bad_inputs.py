@@ -224,3 +224,26 @@ def test_a_classical_controller_refuses_a_vehicle_without_yaw_torque(name):
     env = gym.make("quad_env/Flip-v1", params=QuadrotorParams().replace(kc=0.0))
     with pytest.raises(ValueError, match=r"kc = 0: no yaw torque"):
         controllers.make(name, env)
+
+
+def free_port() -> int:
+    import socket
+
+    with socket.socket() as s:  # bound and closed: nothing listens there now (loopback only)
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_a_ray_address_where_nothing_listens_is_refused_at_once(tmp_path, capsys, monkeypatch):
+    from evaluate.__main__ import main
+
+    address = f"127.0.0.1:{free_port()}"
+    with pytest.raises(SystemExit):
+        main(["--backend", "ray", "--ray-address", address, "--controllers", "geometric",
+              "--scenarios", "paper-flip", "--output", str(tmp_path / "out")])  # fmt: skip
+    assert f"nothing answers at the Ray address {address}" in capsys.readouterr().err
+    monkeypatch.setenv("RAY_ADDRESS", address)  # the environment's address is checked too
+    with pytest.raises(SystemExit):
+        main(["--backend", "ray", "--controllers", "geometric", "--scenarios", "paper-flip",
+              "--output", str(tmp_path / "out")])  # fmt: skip
+    assert "nothing answers" in capsys.readouterr().err

@@ -114,14 +114,17 @@ def test_plain_install_finds_the_shipped_policy(tmp_path):
     out = run_python(
         """
         import controllers
+        from quad_env.planner import BANK_DIR
         path = controllers.shipped_path("ppo")
-        print(path, (path / "model.zip").exists(), (path / "metadata.json").exists())
+        print(path, (path / "model.zip").exists(), (path / "metadata.json").exists(),
+              (path / "README.md").exists(), len(list(BANK_DIR.glob("*.npz"))) > 700)
         """,
         tmp_path,
         {"PYTHONPATH": str(target)},
     )
     assert out.returncode == 0, out.stderr
-    assert out.stdout.startswith(str(target)) and out.stdout.split()[1:] == ["True", "True"]
+    # the policy, its metadata and model card, and the shipped plan bank are installed
+    assert out.stdout.startswith(str(target)) and out.stdout.split()[1:] == ["True"] * 4
 
 
 @pytest.mark.parametrize("name", ["evaluate", "train"])
