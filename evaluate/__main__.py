@@ -464,20 +464,31 @@ def run(args: argparse.Namespace, argv: list[str] | None) -> int:
         print(f"quad-evaluate: no cell finished; {folder}/ is left as it was", file=sys.stderr)
         return 130
     summary = summarise(results)
-    with staging(folder) as tmp:  # the finished run replaces the earlier one's files
-        paths: list[Path] = []
-        if not args.no_plots:
-            try:
-                paths = write_plots(results, summary, tmp, args.workers)
-            except KeyboardInterrupt:  # the episodes are kept; the figures are not all there
-                complete = config["complete"] = False
-                config["figures"] = "interrupted"
-                paths = sorted(tmp.glob("*.png")) + sorted(tmp.glob("*.gif"))
-                print("quad-evaluate: interrupted while drawing; writing the episodes without "
-                      "the remaining figures", file=sys.stderr)  # fmt: skip
-        write_outputs(results, summary, tmp, config)
-        head, rows, verdicts = table_rows(summary)
-        write_report(head, rows, verdicts, paths, tmp, config, LEGEND)
+    status = 0 if complete else 130
+    try:
+        with staging(folder) as tmp:  # the finished run replaces the earlier one's files
+            paths: list[Path] = []
+            if not args.no_plots:
+                try:
+                    paths = write_plots(results, summary, tmp, args.workers)
+                except (KeyboardInterrupt, OSError) as exc:  # the episodes are kept
+                    stopped = isinstance(exc, KeyboardInterrupt)
+                    complete = config["complete"] = complete and not stopped
+                    config["figures"] = "interrupted" if stopped else f"not written: {exc}"
+                    status = 130 if stopped else 1
+                    paths = sorted(tmp.glob("*.png")) + sorted(tmp.glob("*.gif"))
+                    print("quad-evaluate: " + ("interrupted while drawing" if stopped else
+                          f"could not write the figures ({exc})") + "; writing the episodes "
+                          "without the remaining figures", file=sys.stderr)  # fmt: skip
+            write_outputs(results, summary, tmp, config)
+            head, rows, verdicts = table_rows(summary)
+            write_report(head, rows, verdicts, paths, tmp, config, LEGEND)
+    except OSError as exc:  # a full disk, a folder gone: nothing half-written is left
+        print_table(summary, args.markdown)
+        print(f"quad-evaluate: could not write the run into {folder}/ ({exc}); the folder is "
+              "left as it was. Free space (or pass another --output) and rerun.",
+              file=sys.stderr)  # fmt: skip
+        return 1
     print_table(summary, args.markdown)
     if paths:
         print(f"{len(paths)} figures in {folder}/")
@@ -486,7 +497,7 @@ def run(args: argparse.Namespace, argv: list[str] | None) -> int:
         f"report.html, metrics.json and metrics.csv in {folder}/ "
         f"({time.perf_counter() - t0:.0f} s, {len(results)} of {total} episodes{mark})"
     )
-    return 0 if complete else 130
+    return status
 
 
 def piped_progress(stream: Iterator[Any], total: int, every: float = 0.1) -> Iterator[Any]:

@@ -114,3 +114,31 @@ def test_the_report_explains_every_column(tmp_path):
     report = (out / "report.html").read_text()
     for column in cli.LEGEND:
         assert f"<dt>{column}</dt>" in report.replace("&#x27;", "'"), column
+
+
+def test_a_full_disk_while_drawing_keeps_the_episodes(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "run"
+
+    def disk_full(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(cli, "write_plots", disk_full)
+    assert cli.main([*SMALL, "--output", str(out), "--workers", "1"]) == 1
+    assert "could not write the figures" in capsys.readouterr().err
+    data = json.loads((out / "metrics.json").read_text())
+    assert data["config"]["figures"].startswith("not written") and len(data["episodes"]) == 2
+
+
+def test_a_run_that_cannot_be_written_leaves_the_earlier_one(tmp_path, monkeypatch, capsys):
+    out = tmp_path / "run"
+    assert cli.main([*SMALL, "--output", str(out), "--no-plots"]) == 0
+    before = (out / "metrics.json").read_bytes()
+
+    def disk_full(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(cli, "write_outputs", disk_full)
+    assert cli.main([*SMALL, "--output", str(out), "--no-plots"]) == 1
+    assert "the folder is left as it was" in capsys.readouterr().err
+    assert (out / "metrics.json").read_bytes() == before
+    assert not list(tmp_path.glob(".run.*"))  # no staging folder left behind
