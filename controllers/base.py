@@ -7,6 +7,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from quad_env import OBS, OBS_DIM
+from quad_env.jit import njit
 
 
 @runtime_checkable
@@ -112,6 +113,29 @@ class BatchController:
 BOUND_SLACK = 1e-4
 #: A unit quaternion's norm may differ from 1 by this much (rounding, noise) before refusal.
 UNIT_SLACK = 0.05
+# the bounds with their slack, and the attitude's columns, computed once (a hot path)
+_LOW, _HIGH = OBS.low - BOUND_SLACK, OBS.high + BOUND_SLACK
+_Q = OBS.slices["q"]
+
+
+@njit
+def _first_fault(batch, low, high, q0, q1, unit_slack):  # pragma: no cover - compiled
+    """0 when every row is finite, within [low, high] and has a unit attitude q = row[q0:q1];
+    else 1 (an entry is NaN, inf or outside the bounds: NaN fails both comparisons) or 3 (not
+    a unit quaternion). One compiled pass, so the check costs a decision almost nothing."""
+    for i in range(batch.shape[0]):
+        inside = True
+        for j in range(batch.shape[1]):  # no branch in the loop: it vectorises
+            x = batch[i, j]
+            inside &= (x >= low[j]) & (x <= high[j])
+        if not inside:
+            return 1
+        n2 = 0.0
+        for j in range(q0, q1):
+            n2 += batch[i, j] * batch[i, j]
+        if abs(np.sqrt(n2) - 1.0) > unit_slack:
+            return 3
+    return 0
 
 
 def as_batch(obs: np.ndarray, obs_dim: int) -> tuple[np.ndarray, bool]:
@@ -131,7 +155,13 @@ def as_batch(obs: np.ndarray, obs_dim: int) -> tuple[np.ndarray, bool]:
         raise ValueError(
             f"observation must have shape ({obs_dim},) or (n, {obs_dim}), got {arr.shape}"
         )
-    if not np.isfinite(batch).all():
+    if obs_dim == OBS_DIM:
+        fault = _first_fault(batch, _LOW, _HIGH, _Q.start, _Q.stop, UNIT_SLACK)
+    else:
+        fault = 0 if np.isfinite(batch).all() else 1
+    if fault == 0:
+        return batch, single
+    if not np.isfinite(batch).all():  # the slow path: say what is wrong, and where
         bad = ~np.isfinite(batch)
         rows = np.flatnonzero(bad.any(axis=1)).tolist()
         fields = [name for name in OBS.names if bad[:, OBS.slices[name]].any()]
@@ -140,8 +170,8 @@ def as_batch(obs: np.ndarray, obs_dim: int) -> tuple[np.ndarray, bool]:
             "controller's state is unchanged. Pass finite observations (the quad_env envs "
             "never return others)."
         )
-    if obs_dim == OBS.dim:
-        outside = (batch < OBS.low - BOUND_SLACK) | (batch > OBS.high + BOUND_SLACK)
+    if obs_dim == OBS_DIM:
+        outside = (batch < _LOW) | (batch > _HIGH)
         if outside.any():
             rows = np.flatnonzero(outside.any(axis=1)).tolist()
             fields = [name for name in OBS.names if outside[:, OBS.slices[name]].any()]
@@ -150,7 +180,8 @@ def as_batch(obs: np.ndarray, obs_dim: int) -> tuple[np.ndarray, bool]:
                 f"field(s) {fields} (quad_env.OBS.low/high); the controller's state is "
                 "unchanged. Pass observations of a quad_env env."
             )
-        norm = np.linalg.norm(batch[:, OBS.slices["q"]], axis=1)
+        q = batch[:, _Q]
+        norm = np.sqrt(np.einsum("ij,ij->i", q, q))
         if (np.abs(norm - 1.0) > UNIT_SLACK).any():
             rows = np.flatnonzero(np.abs(norm - 1.0) > UNIT_SLACK).tolist()
             raise ValueError(

@@ -262,7 +262,9 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
                 f"action must have shape (4,) (one value in [-1, 1] per rotor), got shape {a.shape}"
             )
         sensors = self._sensors
-        if not np.all(np.isfinite(a)):  # before anything random (noise, wind, kicks) advances
+        # refused before anything random (noise, wind, kicks) advances; with none of them the
+        # kernel refuses it and leaves the state unchanged
+        if not ((sensors.idle and not self._disturb.active) or np.all(np.isfinite(a))):
             raise ValueError(
                 f"action contains NaN or inf ({a.tolist()}); the state is unchanged. "
                 "Pass finite values in [-1, 1]."

@@ -373,7 +373,9 @@ class QuadrotorVectorEnv(VectorEnv):
             a = a.copy()
             a[ended] = 0.0  # their actions are ignored, as SyncVectorEnv ignores them
         sensors = self._sensors
-        if not np.isfinite(a).all():  # before anything random (noise, wind, kicks) advances
+        # refused before anything random (noise, wind, kicks) advances; with none of them the
+        # kernel refuses them and changes no state
+        if not ((sensors.idle and not self._disturb.active) or np.isfinite(a).all()):
             self._refuse(a)
         k_next = self._k + 1
         refs = self._references(k_next)
