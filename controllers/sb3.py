@@ -50,6 +50,7 @@ from controllers.history import History, check_steps, input_bounds, input_dim
 from controllers.latency import DelayPredictor
 from controllers.tabulated.motor_lag import MotorLagObserver
 from quad_env import LAYOUT_VERSION, OBS_DIM, QuadrotorParams
+from quad_env.cache import write_text
 from quad_env.plant import coerce_params
 
 TRAIN_HINT = (
@@ -317,9 +318,7 @@ def save_normalization(norm: Any, path: Path) -> None:
         payload["ret_var"] = float(np.asarray(ret.var, dtype=float))
         payload["ret_count"] = float(ret.count)
     text = json.dumps(payload, indent=1, allow_nan=False)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    write_text(path, text)
 
 
 def read_normalization(path: Path, dim: int = OBS_DIM) -> dict[str, Any]:

@@ -20,6 +20,7 @@ import numpy as np
 
 from controllers.history import PER_STEP
 from controllers.sb3 import NORMALIZATION_FILE, read_normalization, save_normalization
+from quad_env.cache import write_text
 from quad_env.observation import OBS, OBS_DIM
 from quad_env.owned import owned_entries, remove_entries, write_marker
 from train.config import Args
@@ -70,9 +71,7 @@ def _commit() -> dict[str, Any]:
 def write_json(path: Path, payload: dict[str, Any]) -> None:
     """Strict JSON (no NaN or infinity), written whole or not at all."""
     text = json.dumps(payload, indent=2, allow_nan=False)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text + "\n")
-    os.replace(tmp, path)
+    write_text(path, text + "\n")
 
 
 def _finite(x: float) -> float | None:
