@@ -16,7 +16,7 @@ from quad_env.observation import OBS, REF_DIM
 from quad_env.params import TS, QuadrotorParams
 from quad_env.plant import PlantBatch, PlantConfig
 from quad_env.randomization import VehicleRandomization, vehicle_info, vehicle_row
-from quad_env.reward import REWARD_DOC, REWARD_TERMS, RewardWeights
+from quad_env.reward import REWARD_DOC, REWARD_KEYS, RewardWeights
 from quad_env.sensors import SensorModel, Sensors
 from quad_env.task import Task, check_number, check_options, check_state, reference_info
 from quad_env.wind import WindModel
@@ -150,6 +150,7 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
         self._started = False
         self._ended = ""
         self._vehicle = self.config.params
+        self._vehicle_info: dict[str, float] = {}
         self._trail: list[np.ndarray] = []
         self._renderer: Any = None
 
@@ -209,6 +210,7 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
         self._task_params = ep.task_params[None]
         self._plant.state[0] = ep.state
         self._vehicle = ep.vehicle
+        self._vehicle_info = ep.info()
         if self.config.randomize is not None:
             self._plant.set_vehicle(self._row, [ep.vehicle])
         steps = round(self.horizon / TS) + 2
@@ -236,8 +238,10 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
             "crashed": bool(flags[_kernel.F_CRASHED]),
             "diverged": bool(flags[_kernel.F_DIVERGED]),
             "lost_track": bool(flags[_kernel.F_LOST]),
-            "vehicle": ep.info(),
+            "vehicle": dict(self._vehicle_info),
         }
+        # the keys of a step's info, as Minari's record_infos needs: no step yet, so no reward
+        info.update(dict.fromkeys(REWARD_KEYS, 0.0))
         return self._plant.obs[0].copy(), info
 
     def check_time_limit(self, max_episode_steps: int | None) -> None:
@@ -301,9 +305,9 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
             "crashed": crashed,
             "diverged": diverged,
             "lost_track": lost,
+            "vehicle": dict(self._vehicle_info),
         }
-        for name, value in zip(REWARD_TERMS, terms, strict=True):
-            info["reward_" + name] = value
+        info.update(zip(REWARD_KEYS, terms, strict=True))
         terminated = crashed or diverged or lost
         if terminated:
             self._ended = "crashed" if crashed else "diverged" if diverged else "lost_track"
@@ -371,8 +375,10 @@ _ARGUMENTS_DOC = """
 
     ``info``: ``"state"`` (the true 17-vector), ``"reference"`` (dict with ``"q"``,
     ``"omega"``, ``"domega"``, ``"z"``, ``"vz"``, ``"vector"``), ``"t"``, ``"crashed"``,
-    ``"diverged"``, ``"lost_track"``, after a step the reward terms ``"reward_<name>"``, and
-    after a reset ``"vehicle"`` (every field of the true vehicle and its gyro noise std).
+    ``"diverged"``, ``"lost_track"``, the reward terms ``"reward_<name>"`` (zeros after a
+    reset) and ``"vehicle"`` (every field of the episode's true vehicle and its gyro noise
+    std). A reset's info and a step's have the same keys and types, as dataset recorders
+    (Minari's ``record_infos``) need.
     ``env.unwrapped.state`` is a copy of the plant state; ``reset(options={"state": s})``
     sets it (17 numbers, unit quaternion). ``env.unwrapped.wind`` is the world air velocity
     the vehicle flies in (m/s).

@@ -11,6 +11,8 @@ from quad_env.task import check_number, coerce_config
 
 #: Reward terms in the order the kernel writes them; the env names them ``reward_<name>``.
 REWARD_TERMS = ("alive", "attitude", "rate", "altitude", "smoothness", "crash")
+#: The info keys of the terms (``info["reward_<term>"]``).
+REWARD_KEYS = tuple("reward_" + name for name in REWARD_TERMS)
 
 #: Index of each weight in :meth:`RewardWeights.as_array` (the layout the kernel reads).
 W_ALIVE, W_ATTITUDE, W_RATE, W_RATE_SCALE, W_ALTITUDE, W_ALTITUDE_SCALE, W_SMOOTH, W_CRASH = range(

@@ -25,7 +25,7 @@ from quad_env.observation import REF_DIM, REF_LAYOUT
 from quad_env.params import TS
 from quad_env.plant import PlantBatch
 from quad_env.randomization import VEHICLE_KEYS
-from quad_env.reward import REWARD_TERMS
+from quad_env.reward import REWARD_KEYS
 from quad_env.sensors import Sensors
 from quad_env.task import check_options, check_state
 
@@ -102,6 +102,7 @@ class QuadrotorVectorEnv(VectorEnv):
         self._rngs: list[np.random.Generator | None] = [None] * n
         self._seeds: list[int | None] = [None] * n
         self._vehicles = [self.config.params] * n
+        self._vehicle_table = np.zeros((len(VEHICLE_KEYS), n))  # info["vehicle"], per column
         self._k = np.zeros(n, dtype=np.int64)
         self._task_params = np.zeros((n, 0))
         self._refs = np.zeros((n, REF_DIM))
@@ -273,8 +274,11 @@ class QuadrotorVectorEnv(VectorEnv):
         self._task_params[idx] = tp
         if self.config.randomize is not None:
             self._plant.set_vehicle(idx, [ep.vehicle for ep in episodes])
+        table = self._vehicle_table.copy()  # replaced: earlier infos hold views of it
         for i, ep in zip(idx, episodes, strict=True):
             self._vehicles[i] = ep.vehicle
+            table[:, i] = ep.info_row()
+        self._vehicle_table = table
         self._k[idx] = 0
         self._plant.last_action[idx] = self.config.params.hover_action
         self._update_sharing(idx)
@@ -322,10 +326,10 @@ class QuadrotorVectorEnv(VectorEnv):
         else:
             rows = self._check_mask(mask)
         idx = np.flatnonzero(rows)
-        episodes = self._reset_rows(idx, seeds, opts)
+        self._reset_rows(idx, seeds, opts)
         self._autoreset[idx] = False
         self._started = True
-        info = self._info(rows, mask is None, None, rows, episodes)
+        info = self._info(rows, mask is None, None)
         return self._plant.obs.copy(), info
 
     def _check_mask(self, mask: Any) -> np.ndarray:
@@ -410,15 +414,15 @@ class QuadrotorVectorEnv(VectorEnv):
             terminated[ended] = False
             truncated[ended] = False
             done[ended] = False
-            episodes = self._reset_rows(np.flatnonzero(ended), None, {})
-            info = self._info(every, True, stepping, ended.copy(), episodes)
+            self._reset_rows(np.flatnonzero(ended), None, {})
+            info = self._info(every, True, stepping)
         elif mode is AutoresetMode.SAME_STEP and done.any():
             final_obs = np.full(n, None, dtype=object)
             for i in np.flatnonzero(done):
                 final_obs[i] = self._plant.obs[i].copy()
             final_info = self._info(done, False, done)
-            episodes = self._reset_rows(np.flatnonzero(done), None, {})
-            info = self._info(every, True, ~done, done, episodes)
+            self._reset_rows(np.flatnonzero(done), None, {})
+            info = self._info(every, True, ~done)
             info["final_obs"], info["_final_obs"] = final_obs, done.copy()
             info["final_info"], info["_final_info"] = final_info, done.copy()
         else:
@@ -435,30 +439,24 @@ class QuadrotorVectorEnv(VectorEnv):
         )
 
     # -- info, as SyncVectorEnv builds it from the sub-envs' info dicts ------------------------
-    def _info(
-        self,
-        rows: np.ndarray,
-        every: bool,
-        stepped: np.ndarray | None,
-        reset: np.ndarray | None = None,
-        episodes: list[Episode] | None = None,
-    ) -> dict[str, Any]:
+    def _info(self, rows: np.ndarray, every: bool, stepped: np.ndarray | None) -> dict[str, Any]:
         """The info SyncVectorEnv would return: the sub-envs ``rows`` (all if ``every``)
-        report the common entries (a step's and a reset's alike, read after any reset), those
-        ``stepped`` the reward terms of their step, those ``reset`` the vehicle of their new
-        episode.
+        report every entry (a step's and a reset's have the same keys, read after any reset):
+        those ``stepped`` the reward terms of their step (the others, just reset, zeros) and
+        each the vehicle of its episode.
 
-        Every array is fresh (the info may keep it; ``self._refs`` is replaced, never written
-        in place, once it went into an info), and the keys of one group share one mask. The
-        whole layout is written once below; partial groups then zero what is outside them.
+        Every array is fresh or replaced, never written in place, once it went into an info
+        (``self._refs``, ``self._vehicle_table``), and the keys of one group share one mask.
+        The whole layout is written once below; partial groups then zero what is outside them.
         """
         plant = self._plant
         refs = self._refs if every else self._refs.copy()
         cols = refs.T.copy()  # one transposing copy, then a disjoint block of it per field
         flags = plant.flags.T.copy()
         terms = plant.terms.T.copy()
+        vehicle = self._vehicle_table if every else self._vehicle_table.copy()
         state, t = plant.state.copy(), self._k * TS
-        m, r = rows, (rows if stepped is None else stepped)
+        m = rows
         info: dict[str, Any] = {
             "state": state,
             "_state": m,
@@ -485,25 +483,22 @@ class QuadrotorVectorEnv(VectorEnv):
             "_diverged": m,
             "lost_track": flags[_F2],
             "_lost_track": m,
+            "vehicle": {
+                **dict(zip(VEHICLE_KEYS, vehicle, strict=True)),
+                **dict.fromkeys(_VEHICLE_MASKS, m),
+            },
+            "_vehicle": m,
         }
-        for j, key in enumerate(_REWARD_KEYS):
-            info[key], info["_" + key] = terms[j], r
+        for j, key in enumerate(REWARD_KEYS):
+            info[key], info["_" + key] = terms[j], m
         if not every:  # absent entries read 0 in Gymnasium's batched info
             outside = ~rows
             state[outside], t[outside], refs[outside] = 0.0, 0.0, 0.0
-            cols[:, outside], flags[:, outside] = 0.0, False
-        whole = every and stepped is rows
-        if stepped is None or not (whole or stepped.any()):
-            for key in _REWARD_KEYS:
-                del info[key], info["_" + key]
-        elif not whole:
+            cols[:, outside], flags[:, outside], vehicle[:, outside] = 0.0, False, 0.0
+        if stepped is None:
+            terms[:] = 0.0
+        elif not (every and stepped is rows):
             terms[:, ~stepped] = 0.0
-        if reset is not None and episodes:
-            table = np.zeros((len(VEHICLE_KEYS), self.num_envs))
-            table[:, np.flatnonzero(reset)] = np.array([ep.info_row() for ep in episodes]).T
-            group = dict(zip(VEHICLE_KEYS, table, strict=True))
-            group.update(dict.fromkeys(_VEHICLE_MASKS, reset))
-            info["vehicle"], info["_vehicle"] = group, reset
         return info
 
     def render(self) -> tuple[np.ndarray, ...] | None:  # type: ignore[override]
@@ -523,7 +518,6 @@ class QuadrotorVectorEnv(VectorEnv):
         )
 
 
-_REWARD_KEYS = tuple("reward_" + name for name in REWARD_TERMS)
 _VEHICLE_MASKS = tuple("_" + key for key in VEHICLE_KEYS)
 _F0, _F1, _F2 = _kernel.F_CRASHED, _kernel.F_DIVERGED, _kernel.F_LOST
 _REF_Q, _REF_OMEGA, _REF_DOMEGA = _REF["q_ref"], _REF["omega_ref"], _REF["domega_ref"]

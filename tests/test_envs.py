@@ -82,6 +82,31 @@ def test_reward_is_the_sum_of_its_info_terms(env_id):
             break
 
 
+def _same_structure(a, b, where="info"):
+    """Minari's ``record_infos`` rule: the same keys, types and array shapes, nested."""
+    assert a.keys() == b.keys(), f"{where}: {sorted(set(a) ^ set(b))}"
+    for key in a:
+        x, y = a[key], b[key]
+        assert type(x) is type(y), f"{where}[{key!r}]: {type(x)} vs {type(y)}"
+        if isinstance(x, dict):
+            _same_structure(x, y, f"{where}[{key!r}]")
+        elif isinstance(x, np.ndarray):
+            assert (x.shape, x.dtype) == (y.shape, y.dtype), f"{where}[{key!r}]"
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_reset_and_step_infos_have_one_structure_for_dataset_recorders(env_id):
+    env = gym.make(env_id, randomize={"mass": (0.9, 1.1)})
+    _, first = env.reset(seed=3)
+    assert all(first["reward_" + name] == 0.0 for name in quad_env.REWARD_TERMS)
+    _, _, _, _, info = env.step(env.action_space.sample())
+    _same_structure(first, info)
+    assert info["vehicle"] == first["vehicle"]  # the episode's vehicle, at every step
+    info["vehicle"]["mass"] = -1.0  # a copy: the next step's is its own
+    _, _, _, _, later = env.step(env.action_space.sample())
+    assert later["vehicle"] == first["vehicle"]
+
+
 def test_reward_terms_match_their_equation():
     env = gym.make("quad_env/AttitudeTracking-v1")
     env.reset(seed=0)

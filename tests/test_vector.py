@@ -174,7 +174,8 @@ def test_vector_env_truncates_and_autoresets_next_step():
     _obs, reward, term, trunc, info = venv.step(a)
     np.testing.assert_array_equal(reward, 0.0)
     np.testing.assert_array_equal(info["t"], 0.0)
-    assert not trunc.any() and info["_vehicle"].all() and "reward_alive" not in info
+    assert not trunc.any() and info["_vehicle"].all() and info["_reward_alive"].all()
+    np.testing.assert_array_equal(info["reward_alive"], 0.0)  # a reset's terms: no step yet
 
 
 def test_vector_env_bad_input():
