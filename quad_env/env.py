@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import inspect
+import sys
 from dataclasses import dataclass
 from typing import Any
 
@@ -79,6 +80,52 @@ def valid_kwargs(cls: type) -> list[str]:
     return sorted(names)
 
 
+def late_rows(task: Task, task_params: np.ndarray, max_episode_steps: int | None) -> list[int]:
+    """The rows of ``task_params`` whose reference still moves after ``max_episode_steps``
+    (a flip that the time limit would cut off); none without a limit or an end."""
+    end = getattr(task, "episode_end", None)
+    if max_episode_steps is None or end is None:
+        return []
+    limit = max_episode_steps * TS + 1e-9
+    return [i for i, row in enumerate(np.atleast_2d(task_params)) if end(row) > limit]
+
+
+def late_message(which: str, max_episode_steps: int) -> str:
+    """The error for :func:`late_rows`: what moved past the limit and what to pass instead."""
+    return (
+        f"the reset options make the reference of {which} move past the time limit of "
+        f"{max_episode_steps * TS:g} s (max_episode_steps={max_episode_steps}): the flip would "
+        "be cut off; pass an earlier flip_start or a shorter flip_duration"
+    )
+
+
+def wrapping_time_limit(env: gym.Env, depth: int = 16) -> int | None:  # type: ignore[type-arg]
+    """The ``max_episode_steps`` of the ``TimeLimit`` wrapper whose ``reset`` is calling
+    ``env.reset`` (None when no TimeLimit wraps it).
+
+    ``gym.make`` puts its time limit in a wrapper and gives the unwrapped env none (its spec
+    says ``max_episode_steps=None``), and Gymnasium refuses ``additional_wrappers`` on ids
+    with a vector entry point, so the env finds the wrapper on the call stack: the frames
+    above its ``reset`` up to ``depth``, through its wrappers' methods (and the functions
+    they call, such as the env checker's), ending at the first frame of anything else.
+    """
+    frame = sys._getframe(1)
+    for _ in range(depth):
+        if frame is None:
+            return None
+        owner = frame.f_locals.get("self")
+        if isinstance(owner, gym.wrappers.TimeLimit) and owner.unwrapped is env:
+            return int(owner._max_episode_steps)
+        if (
+            owner is not None
+            and owner is not env
+            and not (isinstance(owner, gym.Wrapper) and owner.unwrapped is env)
+        ):
+            return None
+        frame = frame.f_back
+    return None
+
+
 class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
     """Base of the quadrotor envs: the plant, the step, the observation, reward and rendering.
 
@@ -151,6 +198,7 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
         self._ended = ""
         self._vehicle = self.config.params
         self._vehicle_info: dict[str, float] = {}
+        self.time_limit: int | None = None  # max_episode_steps of a TimeLimit above, if any
         self._trail: list[np.ndarray] = []
         self._renderer: Any = None
 
@@ -206,7 +254,13 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         opts = check_options(options, self.task.option_keys)
+        if not self._started or opts:  # the limit of gym.make (or any TimeLimit above)
+            limit = wrapping_time_limit(self)
+            if limit != self.time_limit:
+                self.set_time_limit(limit)
         ep = draw_episode(self.np_random, self.task, self.config, opts)
+        if opts and late_rows(self.task, ep.task_params, self.time_limit):
+            raise ValueError(late_message("this episode", self.time_limit or 0))
         self._task_params = ep.task_params[None]
         self._plant.state[0] = ep.state
         self._vehicle = ep.vehicle
@@ -247,11 +301,16 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
     def check_time_limit(self, max_episode_steps: int | None) -> None:
         """``ValueError`` if the task cannot be done within ``max_episode_steps`` (None: none).
 
-        The vector env calls it with its limit when it is made, and checks at every reset
-        that reset options do not move a flip past it. ``gym.make`` applies the limit in a
-        wrapper the env cannot see (Gymnasium gives the unwrapped env no time limit), so there
-        it is the caller's to respect (see the task's page).
+        The vector env calls it with its limit when it is made; the single env at its first
+        reset with the limit of the ``TimeLimit`` wrapper above it (``gym.make``'s, found by
+        :func:`wrapping_time_limit`). Both then check at every reset that reset options do
+        not move a flip past it.
         """
+
+    def set_time_limit(self, max_episode_steps: int | None) -> None:
+        """Check and keep the time limit of the episodes (None: none), for the resets."""
+        self.check_time_limit(max_episode_steps)
+        self.time_limit = max_episode_steps
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if not self._started:

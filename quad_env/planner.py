@@ -685,22 +685,28 @@ def feasible_durations(
 
     angle = _check(axis, n_flips, plant, OBJECTIVE)
     vehicle = params or QuadrotorParams()
-    out = []
-    wanted = [round(float(d), 6) for d in durations]
-    for d in tqdm(wanted, desc="planning flips", unit="plan", disable=not progress, leave=False):
+    found: dict[float, bool] = {}
+    unknown = []
+    for d in (round(float(d), 6) for d in durations):
         steps = _checked_steps(d, axis, angle, int(n_flips), vehicle, plant)
         key = _plan_key(steps, angle, int(n_flips), vehicle, plant, OBJECTIVE, MARGIN)
         if _known(f"flip-{key}.npz"):
-            out.append(d)
-            continue
-        if _known(f"noplan-{key}.npz"):
-            continue
+            found[d] = True
+        elif _known(f"noplan-{key}.npz"):
+            found[d] = False
+        else:
+            found[d] = False
+            unknown.append((d, steps))
+    # the progress bar only for what must be solved (a known bank shows none)
+    for d, steps in tqdm(
+        unknown, desc="planning flips", unit="plan", disable=not (progress and unknown), leave=False
+    ):
         try:
             _solve_commands(steps, angle, int(n_flips), vehicle, plant, OBJECTIVE, MARGIN)
         except InfeasiblePlan:
             continue
-        out.append(d)
-    return out
+        found[d] = True
+    return [d for d, ok in found.items() if ok]
 
 
 def grid_durations(low: float, high: float, step: float = TS) -> np.ndarray:

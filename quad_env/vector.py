@@ -20,7 +20,7 @@ from gymnasium.vector.utils import batch_space
 
 from quad_env import _kernel
 from quad_env.disturbances import Disturbances
-from quad_env.env import Episode, QuadrotorEnv, draw_episode
+from quad_env.env import Episode, QuadrotorEnv, draw_episode, late_message, late_rows
 from quad_env.observation import REF_DIM, REF_LAYOUT
 from quad_env.params import TS
 from quad_env.plant import PlantBatch
@@ -257,17 +257,11 @@ class QuadrotorVectorEnv(VectorEnv):
             row_opts = opts if states is None else {**opts, "state": states[i]}
             episodes.append(draw_episode(self._rng(i), self.task, self.config, row_opts))
         tp = np.array([ep.task_params for ep in episodes])
-        end = getattr(self.task, "episode_end", None)
-        if opts and end is not None and self.max_episode_steps is not None:  # options move it
-            limit = self.max_episode_steps * TS
-            late = [int(i) for i, row in zip(idx, tp, strict=True) if end(row) > limit + 1e-9]
+        if opts:  # options can move a flip past the time limit
+            late = late_rows(self.task, tp, self.max_episode_steps)
             if late:
-                raise ValueError(
-                    f"the reset options make the reference of sub-env(s) {late} move past the "
-                    f"time limit of {limit:g} s (max_episode_steps={self.max_episode_steps}): "
-                    "the flip would be cut off; pass an earlier flip_start or a shorter "
-                    "flip_duration"
-                )
+                which = f"sub-env(s) {[int(idx[i]) for i in late]}"
+                raise ValueError(late_message(which, self.max_episode_steps or 0))
         if self._task_params.shape[1] != tp.shape[1]:
             self._task_params = np.zeros((self.num_envs, tp.shape[1]))
         self._plant.state[idx] = np.array([ep.state for ep in episodes])

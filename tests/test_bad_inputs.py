@@ -197,6 +197,29 @@ def test_the_vector_env_refuses_a_flip_that_outlasts_its_time_limit(kwargs, opti
 
 
 @pytest.mark.parametrize(
+    ("env_id", "kwargs", "options", "match"),
+    [
+        ("quad_env/Flip-v1", {"max_episode_steps": 50}, None, "pass max_episode_steps >= 300"),
+        ("quad_env/TaskMix-v1", {"max_episode_steps": 100}, None, "max_episode_steps >= 350"),
+        ("quad_env/Flip-v1", {}, {"flip_start": 2.5}, "this episode move past the time limit"),
+        ("quad_env/Flip-v1", {"max_episode_steps": 250}, {"flip_start": 1.6}, "of 2.5 s"),
+    ],
+)
+def test_gym_make_refuses_a_flip_that_outlasts_its_time_limit(env_id, kwargs, options, match):
+    """gym.make's TimeLimit is not the unwrapped env's; the env reads it at the reset."""
+    with pytest.raises(ValueError, match=match):
+        gym.make(env_id, **kwargs).reset(seed=0, options=options)
+    env = gym.make("quad_env/Flip-v1", max_episode_steps=250)
+    env.reset(seed=0, options={"flip_start": 0.9})  # ends at 1.9 s < 2.5 s
+    assert env.unwrapped.time_limit == 250
+    env = gym.make("quad_env/Flip-v1", max_episode_steps=-1)  # no limit: nothing to cut
+    env.reset(seed=0, options={"flip_start": 20.0})
+    sync = gym.make_vec("quad_env/Flip-v1", num_envs=2, vectorization_mode="sync")
+    with pytest.raises(ValueError, match="move past the time limit"):
+        sync.reset(seed=0, options={"flip_start": 2.5})
+
+
+@pytest.mark.parametrize(
     ("edit", "match"),
     [
         ({"norm_obs": False}, "norm_obs is False"),
