@@ -70,3 +70,52 @@ def draw_frame(state: np.ndarray, ref_q: np.ndarray, trail: np.ndarray, arm: flo
         b = _project(centre + 0.3 * rot[:, axis], centre)[0]
         _line(img, origin, b, colour, 3)
     return img
+
+
+#: Matplotlib's backends that draw no window (a machine without a display gets ``agg``).
+NON_INTERACTIVE = ("agg", "cairo", "pdf", "pgf", "ps", "svg", "template")
+
+
+class Window:
+    """The window of ``render_mode="human"``: each frame shown by matplotlib, ``fps`` a second.
+
+    Made where matplotlib has no interactive backend (no display), it raises ``ValueError``
+    saying what to use instead.
+    """
+
+    def __init__(self, fps: float) -> None:
+        import matplotlib
+
+        backend = matplotlib.get_backend().lower()
+        if backend in NON_INTERACTIVE:
+            raise ValueError(
+                f"render_mode='human' opens a window, but matplotlib has no interactive "
+                f"backend here (it uses {backend!r}: no display). Pass render_mode='rgb_array' "
+                "and keep or save the frames env.render() returns (e.g. "
+                "gymnasium.wrappers.RecordVideo), or run where a display is and set MPLBACKEND "
+                "to an interactive backend (TkAgg, QtAgg)"
+            )
+        self.fps = fps
+        self._figure: object = None
+        self._image: object = None
+
+    def show(self, frame: np.ndarray) -> None:
+        """Draw ``frame`` (H, W, 3) and let the window's event loop run for one period."""
+        import matplotlib.pyplot as plt
+
+        if self._image is None or not plt.fignum_exists(self._figure.number):  # type: ignore[attr-defined]
+            self._figure, ax = plt.subplots(figsize=(4, 4))
+            ax.set_axis_off()
+            self._image = ax.imshow(frame)
+            self._figure.tight_layout()  # type: ignore[attr-defined]
+        else:
+            self._image.set_data(frame)  # type: ignore[attr-defined]
+        plt.pause(1.0 / self.fps)
+
+    def close(self) -> None:
+        """Close the window (if open)."""
+        if self._figure is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._figure)  # type: ignore[arg-type]
+            self._figure = self._image = None
