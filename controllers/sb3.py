@@ -193,6 +193,21 @@ def detect_algorithm(model_file: Path, data: dict[str, Any]) -> str:
     return algos[0]
 
 
+def load_model(algo_cls: Any, model_file: Path, **kwargs: Any) -> Any:
+    """``algo_cls.load(model_file, **kwargs)`` (SB3's), a zip whose weights cannot be read
+    refused in one error saying so (torch's own advises ``weights_only=False``, which would
+    run what the file holds)."""
+    try:
+        return algo_cls.load(model_file, **kwargs)
+    except (pickle.UnpicklingError, RuntimeError, EOFError, zipfile.BadZipFile, KeyError) as exc:
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:160]
+        raise ValueError(
+            f"{model_file}: its weights (policy.pth in the zip) cannot be read ({first}). The "
+            "file is damaged or was not written by Stable-Baselines3's save; use an intact copy "
+            "of it (or train again)"
+        ) from None
+
+
 def safe_objects(
     model_file: Path, data: dict[str, Any], algo: str, trust: bool, history: int = 0
 ) -> dict[str, Any]:
@@ -476,7 +491,9 @@ class SB3Controller(BatchController):
             )
         objects = safe_objects(model_file, data, algo, trust, self.steps)
         self.algo = algo
-        self.model = _algorithms()[algo].load(model_file, device="cpu", custom_objects=objects)
+        self.model = load_model(
+            _algorithms()[algo], model_file, device="cpu", custom_objects=objects
+        )
         self.mean, self.std, self.clip = self._normalization(folder, model_file, trust)
         self.deterministic = deterministic
 

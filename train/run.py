@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import pickle
 import os
 import re
 import secrets
@@ -281,8 +282,11 @@ def start_from(model: Any, venv: Any, folder: Path, history: int) -> None:
             else:
                 raise ValueError(f"its {key} has shape {tuple(value.shape)}, ours {ours.shape}")
         model.policy.load_state_dict(state)
-    except (KeyError, ValueError, RuntimeError) as exc:
-        raise ValueError(f"--init-from {folder}: {exc}") from exc
+    except (KeyError, ValueError, RuntimeError, EOFError, pickle.UnpicklingError) as exc:
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:160]
+        raise ValueError(
+            f"--init-from {folder}: its model.zip cannot be read or does not fit ({first})"
+        ) from None
     restore_normalization(venv, folder / NORMALIZATION_FILE, shorter)
 
 
@@ -537,7 +541,7 @@ def _load_checkpoint(
 ) -> Any:
     """The run's checkpoint, nothing in it unpickled (controllers.sb3.safe_objects), its
     schedules rebuilt from the run's hyperparameters."""
-    from controllers.sb3 import detect_algorithm, read_zip, safe_objects
+    from controllers.sb3 import detect_algorithm, load_model, read_zip, safe_objects
 
     file = folder / CHECKPOINT
     data = read_zip(file)
@@ -546,7 +550,13 @@ def _load_checkpoint(
     for key, default in (("clip_range", 0.2), ("clip_range_vf", None), ("learning_rate", None)):
         if key in objects:
             objects[key] = rebuilt.get(key, default)
-    model = algo_cls.load(file, env=venv, device="cpu", custom_objects=objects)
+    try:
+        model = load_model(algo_cls, file, env=venv, device="cpu", custom_objects=objects)
+    except ValueError as exc:
+        raise ValueError(
+            f"--resume: {exc}; the run cannot continue from it: start it again with "
+            "--overwrite (or --init-from an intact run)"
+        ) from None
     restore_normalization(venv, folder / CHECKPOINT_NORMALIZATION)
     return model
 

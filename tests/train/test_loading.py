@@ -147,6 +147,15 @@ def test_a_run_without_its_normalisation_fails_loudly(shipped_copy):
         controllers.make(f"sb3:{shipped_copy}")
 
 
+def test_a_zip_whose_weights_are_garbage_is_refused_in_one_clear_error(shipped_copy):
+    from tests.train.test_train import _garble_weights
+
+    _garble_weights(shipped_copy / "model.zip")
+    with pytest.raises(ValueError, match=r"policy\.pth in the zip\) cannot be read") as err:
+        controllers.make(f"sb3:{shipped_copy}")
+    assert "weights_only=False" not in str(err.value)
+
+
 def test_a_pickled_normalisation_is_refused_unless_trusted(shipped_copy, tmp_path):
     marker = tmp_path / "ran"
     (shipped_copy / NORMALIZATION_FILE).unlink()

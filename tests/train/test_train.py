@@ -182,8 +182,20 @@ def test_default_run_names_are_unique():
     assert len({run_name(Args()) for _ in range(50)}) == 50
 
 
+def _garble_weights(model_zip):
+    """The zip with its policy.pth replaced by bytes that are no torch file."""
+    import zipfile
+
+    with zipfile.ZipFile(model_zip) as archive:
+        entries = {n: archive.read(n) for n in archive.namelist()}
+    entries["policy.pth"] = b"not a torch file" * 8
+    with zipfile.ZipFile(model_zip, "w") as archive:
+        for name, blob in entries.items():
+            archive.writestr(name, blob)
+
+
 @pytest.mark.slow
-def test_ctrl_c_saves_a_checkpoint_that_resume_continues(tmp_path):
+def test_ctrl_c_saves_a_checkpoint_that_resume_continues(tmp_path, capsys):
     import signal
     import subprocess
     import sys
@@ -206,6 +218,13 @@ def test_ctrl_c_saves_a_checkpoint_that_resume_continues(tmp_path):
     assert (root / "r" / "checkpoint.zip").exists() and not (root / "r" / "model.zip").exists()
     stopped = json.loads((root / "r" / "checkpoint_normalization.json").read_text())["count"]
     assert main([*args, "--total-timesteps", "4096", "--resume", "true", "--seed", "4"]) == 2
+    intact = (root / "r" / "checkpoint.zip").read_bytes()
+    _garble_weights(root / "r" / "checkpoint.zip")
+    assert main([*args, "--total-timesteps", "4096", "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert "policy.pth in the zip) cannot be read" in err and "--overwrite" in err
+    assert "weights_only=False" not in err  # torch's advice would run what the file holds
+    (root / "r" / "checkpoint.zip").write_bytes(intact)
     assert main([*args, "--total-timesteps", "4096", "--resume", "true"]) == 0
     meta = _strict((root / "r" / "metadata.json").read_text())
     assert meta["resumed_at"] > 0 and meta["num_timesteps"] >= 4096
