@@ -201,7 +201,7 @@ def test_render_human_shows_each_frame_in_a_window_or_says_why_it_cannot(monkeyp
     import matplotlib.pyplot as plt
 
     monkeypatch.setattr(matplotlib, "get_backend", lambda: "agg")  # a machine without display
-    with pytest.raises(ValueError, match="no interactive backend.*render_mode='rgb_array'"):
+    with pytest.raises(ValueError, match=r"no interactive backend.*render_mode='rgb_array'"):
         gym.make("quad_env/Flip-v1", render_mode="human")
     with pytest.raises(ValueError, match="'human' is the single env's"):
         gym.make_vec("quad_env/Flip-v1", 2, vectorization_mode="vector_entry_point",
