@@ -133,7 +133,7 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
     assembled by :func:`env_doc`.
     """
 
-    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 100}  # noqa: RUF012
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 100}  # noqa: RUF012
 
     #: Episode length used to pre-tabulate the reference, s (registration sets the time limit).
     horizon: float = 10.0
@@ -200,11 +200,7 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
         self._vehicle_info: dict[str, float] = {}
         self.time_limit: int | None = None  # max_episode_steps of a TimeLimit above, if any
         self._trail: list[np.ndarray] = []
-        self._window: Any = None
-        if render_mode == "human":
-            from quad_env.render import Window
-
-            self._window = Window(self.metadata["render_fps"])  # refused without a display
+        self._renderer: Any = None
 
     # -- plant access ---------------------------------------------------------------------
     @property
@@ -300,8 +296,6 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
         }
         # the keys of a step's info, as Minari's record_infos needs: no step yet, so no reward
         info.update(dict.fromkeys(REWARD_KEYS, 0.0))
-        if self._window is not None:
-            self.render()
         return self._plant.obs[0].copy(), info
 
     def check_time_limit(self, max_episode_steps: int | None) -> None:
@@ -376,34 +370,17 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
         terminated = crashed or diverged or lost
         if terminated:
             self._ended = "crashed" if crashed else "diverged" if diverged else "lost_track"
-        if self._window is not None:
-            self.render()
         return self._plant.obs[0].copy(), reward, terminated, False, info
 
     def render(self) -> np.ndarray | None:  # type: ignore[override]
-        """An RGB frame (H, W, 3) uint8 of the body axes and the recent path (rgb_array);
-        with ``render_mode="human"`` the frame goes to the window (shown at every step and
-        reset, as Gymnasium's human mode does) and None is returned."""
+        """An RGB frame (H, W, 3) uint8 of the body axes and the recent path (rgb_array)."""
         if self.render_mode is None:
             gym.logger.warn("render() called with render_mode=None; pass render_mode='rgb_array'")
             return None
-        frame = self._rgb_frame()
-        if self._window is None:
-            return frame
-        self._window.show(frame)
-        return None
-
-    def _rgb_frame(self) -> np.ndarray:
         from quad_env.render import draw_frame
 
         ref_q = self.reference_at(self._k)[:4]
         return draw_frame(self._plant.state[0], ref_q, np.array(self._trail), self.params.L)
-
-    def close(self) -> None:
-        """Close the window of ``render_mode="human"`` (if any)."""
-        if self._window is not None:
-            self._window.close()
-        super().close()
 
 
 # -- the documentation page of each env ------------------------------------------------------
@@ -453,8 +430,7 @@ _ARGUMENTS_DOC = """
     |       |      | force N, torque N m, duration s) |
     | reward_weights | RewardWeights() | weights of the reward above (or a dict of them) |
     | max_attitude_error | None | end the episode (``lost_track``) once θ exceeds it, rad |
-    | render_mode | None | "rgb_array": body axes and recent path, 400×400; "human": |
-    |             |      | the same in a matplotlib window (needs a display) |
+    | render_mode | None | "rgb_array": body axes and recent path, 400×400 |
 
     ``info``: ``"state"`` (the true 17-vector), ``"reference"`` (dict with ``"q"``,
     ``"omega"``, ``"domega"``, ``"z"``, ``"vz"``, ``"vector"``), ``"t"``, ``"crashed"``,

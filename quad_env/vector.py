@@ -79,22 +79,13 @@ class QuadrotorVectorEnv(VectorEnv):
         if mode not in _MODES:
             raise ValueError(f"autoreset_mode must be one of {sorted(_MODES)}, got {mode!r}")
         self.max_episode_steps = check_max_episode_steps(max_episode_steps)
-        if render_mode == "human":
-            raise ValueError(
-                "the vector env renders render_mode='rgb_array' (one frame per sub-env from "
-                "render()); 'human' is the single env's (gym.make(id, render_mode='human'))"
-            )
         self.single_env = env_class(render_mode=render_mode, **kwargs)  # validates the kwargs
         self.single_env.check_time_limit(self.max_episode_steps)
         self.task = self.single_env.task
         self.config = self.single_env.config
         self.num_envs = n = int(num_envs)
         self.autoreset_mode = _MODES[mode]
-        self.metadata = {
-            **self.single_env.metadata,
-            "render_modes": ["rgb_array"],
-            "autoreset_mode": self.autoreset_mode,
-        }
+        self.metadata = {**self.single_env.metadata, "autoreset_mode": self.autoreset_mode}
         self.render_mode = render_mode
         self.single_action_space = self.single_env.action_space
         self.single_observation_space = self.single_env.observation_space

@@ -196,30 +196,6 @@ def test_render_rgb_array_draws_a_frame():
     assert red.any()  # the body x axis
 
 
-def test_render_human_shows_each_frame_in_a_window_or_says_why_it_cannot(monkeypatch):
-    import matplotlib
-    import matplotlib.pyplot as plt
-
-    monkeypatch.setattr(matplotlib, "get_backend", lambda: "agg")  # a machine without display
-    with pytest.raises(ValueError, match=r"no interactive backend.*render_mode='rgb_array'"):
-        gym.make("quad_env/Flip-v1", render_mode="human")
-    with pytest.raises(ValueError, match="'human' is the single env's"):
-        gym.make_vec("quad_env/Flip-v1", 2, vectorization_mode="vector_entry_point",
-                     render_mode="human")  # fmt: skip
-    shown = []
-    monkeypatch.setattr(matplotlib, "get_backend", lambda: "TkAgg")
-    monkeypatch.setattr(plt, "pause", lambda dt: shown.append(dt))
-    env = gym.make("quad_env/Flip-v1", render_mode="human")
-    env.reset(seed=0)
-    for _ in range(3):
-        env.step(np.array([0.6, 0.6, 0.2, 0.2]))
-    assert env.render() is None and shown == [0.01] * 5  # reset, 3 steps, render: 100 fps
-    image = env.unwrapped._window._image.get_array()
-    np.testing.assert_array_equal(image, env.unwrapped._rgb_frame())
-    env.close()
-    assert env.unwrapped._window._figure is None
-
-
 # -- bad input: one clear error each ----------------------------------------------------
 def test_nan_action_raises_and_leaves_state_unchanged():
     env = gym.make("quad_env/Hover-v1")
