@@ -1,10 +1,11 @@
 """Trained Stable-Baselines3 policies behind the controller protocol: ``make("sb3:PATH", env)``.
 
 PATH is a run folder of ``python -m train`` (``model.zip``, ``normalization.json``,
-``metadata.json``), a ``.zip`` inside one, or a zip saved by plain SB3 or rl-zoo3 (PPO, A2C,
-SAC or TD3 with an ``MlpPolicy``). The observation normalisation saved with the model is
-applied again here, and a model whose observation or action space is not this quad_env's is
-refused.
+``metadata.json``), a ``.zip`` inside one, an rl-zoo3 run folder (``logs/ppo/<env>_1``: its
+final ``<env>.zip``, and ``<env>/vecnormalize.pkl``), or a zip saved by plain SB3 or rl-zoo3
+(PPO, A2C, SAC or TD3 with an ``MlpPolicy``) or by SBX (PPO or SAC: :mod:`controllers.sbx`).
+The observation normalisation saved with the model is applied again here, and a model whose
+observation or action space is not this quad_env's is refused.
 
 Loading never runs code from the files. An SB3 zip stores some entries pickled
 (cloudpickle: the policy class, the spaces, the schedules, training buffers); SB3's own
@@ -15,10 +16,12 @@ class's name), by an inert stand-in (schedules and buffers are not used for infe
 for entries such as ``policy_kwargs`` that name an optimiser or activation class, by reading
 the pickle as plain data only (:func:`data_only_loads`: every opcode that calls code is
 refused, and only PyTorch layer and optimiser classes are resolved); the weights are read by
-``torch.load(weights_only=True)``. Any other pickled entry, and a normalisation stored only
-as a pickle (``vecnormalize.pkl``), are refused unless the caller passes
-``trust_pickle=True`` (``python -m evaluate --trust-pickle``, or ``QUAD_TRUST_PICKLE=1``),
-which unpickles them: do that only for files you made or trust.
+``torch.load(weights_only=True)``. A normalisation stored as SB3's pickled VecNormalize
+(``vecnormalize.pkl``) and an SBX policy are read as inert records
+(:mod:`controllers.inert`: nothing they name is imported or called). Any other pickled entry
+is refused unless the caller passes ``trust_pickle=True`` (``python -m evaluate
+--trust-pickle``, or ``QUAD_TRUST_PICKLE=1``), which unpickles it: do that only for files
+you made or trust.
 
 Like the classical controllers, a loaded policy acts through the delay predictor
 (:mod:`controllers.latency`, ``latency=``): it estimates the loop's latency and the rotors'
@@ -48,6 +51,8 @@ import numpy as np
 from controllers.base import BatchController
 from controllers.history import History, check_steps, input_bounds, input_dim
 from controllers.latency import DelayPredictor
+from controllers.sbx import is_sbx
+from controllers.sbx import read_policy as read_sbx_policy
 from controllers.tabulated.motor_lag import MotorLagObserver
 from quad_env import LAYOUT_VERSION, OBS_DIM, QuadrotorParams
 from quad_env.cache import write_text
@@ -219,24 +224,7 @@ def safe_objects(
     """
     import gymnasium as gym
 
-    obs_shape = _space_shape(model_file, data, "observation_space")
-    act_shape = _space_shape(model_file, data, "action_space")
-    dim = input_dim(history)
-    if obs_shape != (dim,) or act_shape != (4,):
-        with_history = f" with a history of {history} steps" if history else ""
-        raise ValueError(
-            f"{model_file}: trained for observations {obs_shape} and actions {act_shape}; "
-            f"this quad_env has ({dim},) ({LAYOUT_VERSION}{with_history}) and (4,). Retrain "
-            f"it on a quad_env task (or state its --history in metadata.json): {TRAIN_HINT}"
-        )
-    obs_space = gym.spaces.Box(*input_bounds(history), dtype=np.float32)
-    for side, ours in (("low", obs_space.low), ("high", obs_space.high)):
-        stated = _bounds(data["observation_space"].get(side))
-        if stated is not None and (stated.shape != ours.shape or not np.allclose(stated, ours)):
-            raise ValueError(
-                f"{model_file}: its observation space's {side} bounds are not those of "
-                f"{LAYOUT_VERSION}: trained on another observation layout; {TRAIN_HINT}"
-            )
+    obs_space = check_spaces(model_file, data, history)
     algo_cls = _algorithms()[algo]
     objects: dict[str, Any] = {
         "observation_space": obs_space,
@@ -261,6 +249,33 @@ def safe_objects(
                         model_file, f"its entry {key!r} is pickled, and not as plain data ({exc})"
                     ) from None
     return objects
+
+
+def check_spaces(model_file: Path, data: dict[str, Any], history: int = 0) -> Any:
+    """This quad_env's observation space (a gymnasium Box), once the zip's ``data`` states
+    that its model was trained for it (shape and bounds, ``history`` steps of actions and
+    rates after it) and for the rotor box; ``ValueError`` otherwise."""
+    import gymnasium as gym
+
+    obs_shape = _space_shape(model_file, data, "observation_space")
+    act_shape = _space_shape(model_file, data, "action_space")
+    dim = input_dim(history)
+    if obs_shape != (dim,) or act_shape != (4,):
+        with_history = f" with a history of {history} steps" if history else ""
+        raise ValueError(
+            f"{model_file}: trained for observations {obs_shape} and actions {act_shape}; "
+            f"this quad_env has ({dim},) ({LAYOUT_VERSION}{with_history}) and (4,). Retrain "
+            f"it on a quad_env task (or state its --history in metadata.json): {TRAIN_HINT}"
+        )
+    obs_space = gym.spaces.Box(*input_bounds(history), dtype=np.float32)
+    for side, ours in (("low", obs_space.low), ("high", obs_space.high)):
+        stated = _bounds(data["observation_space"].get(side))
+        if stated is not None and (stated.shape != ours.shape or not np.allclose(stated, ours)):
+            raise ValueError(
+                f"{model_file}: its observation space's {side} bounds are not those of "
+                f"{LAYOUT_VERSION}: trained on another observation layout; {TRAIN_HINT}"
+            )
+    return obs_space
 
 
 #: Pickle opcodes that only build plain data (no call, no object state set): what
@@ -401,6 +416,44 @@ def normalization_arrays(norm: dict[str, Any], dim: int) -> tuple[np.ndarray, np
     return mean, std, clip
 
 
+#: The class an SB3 VecNormalize pickle names (:func:`read_vecnormalize`).
+VECNORMALIZE = "stable_baselines3.common.vec_env.vec_normalize.VecNormalize"
+
+
+def read_vecnormalize(path: Path, dim: int = OBS_DIM) -> dict[str, Any]:
+    """The observation statistics of SB3's pickled VecNormalize (rl-zoo3's
+    ``vecnormalize.pkl``), as :func:`read_normalization` gives them, read as inert records
+    (:mod:`controllers.inert`): nothing the pickle names is imported or called."""
+    from controllers.inert import Inert, InertReader, recorded_state
+
+    try:
+        with open(path, "rb") as fh:
+            norm = InertReader(fh).load()
+        if not (isinstance(norm, Inert) and norm.name == VECNORMALIZE):
+            raise ValueError(f"it holds {norm!r}, not a VecNormalize")
+        state = recorded_state(norm)
+        rms = recorded_state(state["obs_rms"])
+        mean = np.asarray(rms["mean"], dtype=float)
+        var = np.asarray(rms["var"], dtype=float)
+        out = {
+            "mean": mean,
+            "var": var,
+            "epsilon": float(state.get("epsilon", 1e-8)),
+            "clip_obs": float(state.get("clip_obs", 10.0)),
+            "norm_obs": state.get("norm_obs", True) is True,
+            "hidden": [],
+        }
+    except (OSError, EOFError, pickle.UnpicklingError, KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"{path}: not a readable VecNormalize of SB3 ({exc})") from None
+    if mean.shape != (dim,) or var.shape != (dim,):
+        raise ValueError(f"{path}: statistics of shape {mean.shape}, this quad_env has ({dim},)")
+    finite = np.isfinite(mean).all() and np.isfinite(var).all()
+    epsilon, clip = float(out["epsilon"]), float(out["clip_obs"])  # type: ignore[arg-type]
+    if not finite or np.any(var < 0) or epsilon < 0 or not clip > 0:
+        raise ValueError(f"{path}: malformed normalisation statistics")
+    return out
+
+
 def load_pickled_vecnormalize(path: Path) -> Any:
     """SB3's pickled VecNormalize: unpickling runs what the file holds, so only for a file
     the user vouched for (``trust_pickle``, ``--trust-pickle``)."""
@@ -413,6 +466,27 @@ def _pickled_normalization(path: Path, dim: int) -> tuple[np.ndarray, np.ndarray
     if not norm.norm_obs:
         return np.zeros(dim), np.ones(dim), np.inf
     return norm.obs_rms.mean, np.sqrt(norm.obs_rms.var + norm.epsilon), norm.clip_obs
+
+
+def model_in(path: Path) -> tuple[Path, Path]:
+    """``(folder, model zip)`` of a run folder: ``model.zip`` (``python -m train``), or
+    rl-zoo3's final ``<env>.zip`` (the zip beside an ``<env>/`` folder of its settings);
+    ``FileNotFoundError`` naming the zips there when it is neither."""
+    if (path / "model.zip").is_file():
+        return path, path / "model.zip"
+    zips = sorted(path.glob("*.zip")) if path.is_dir() else []
+    zoo = [z for z in zips if (path / z.stem / "config.yml").is_file()]
+    if len(zoo) == 1:
+        return path, zoo[0]
+    if zips:
+        names = ", ".join(f"sb3:{z}" for z in zips)
+        raise FileNotFoundError(
+            f"{path} holds no model.zip and no rl-zoo3 run's final model (<env>.zip beside "
+            f"<env>/config.yml); name the zip to load: {names}"
+        )
+    raise FileNotFoundError(
+        f"no trained model at {path} (expected {path / 'model.zip'}); {TRAIN_HINT}"
+    )
 
 
 class SB3Controller(BatchController):
@@ -441,13 +515,7 @@ class SB3Controller(BatchController):
     ) -> None:
         path = Path(path)
         trust = trusted(trust_pickle)
-        folder, model_file = (
-            (path.parent, path) if path.suffix == ".zip" else (path, path / "model.zip")
-        )
-        if not model_file.is_file():
-            raise FileNotFoundError(
-                f"no trained model at {path} (expected {model_file}); {TRAIN_HINT}"
-            )
+        folder, model_file = (path.parent, path) if path.suffix == ".zip" else model_in(path)
         meta_file = folder / "metadata.json"
         self.metadata: dict[str, Any] = {}
         if meta_file.is_file():  # a run of python -m train
@@ -483,40 +551,43 @@ class SB3Controller(BatchController):
         self._history: History | None = None
         self._starting = np.zeros(0, dtype=bool)
         data = read_zip(model_file)
-        algo = detect_algorithm(model_file, data)
-        if self.metadata and self.metadata.get("algo") not in (None, algo):
-            raise ValueError(
-                f"{meta_file} says {self.metadata.get('algo')!r} but {model_file} holds a "
-                f"{algo} policy"
+        if is_sbx(data):  # SBX (JAX): its actor's weights, evaluated in NumPy
+            check_spaces(model_file, data, self.steps)
+            self.model: Any = read_sbx_policy(model_file, data)
+            self.algo = "sbx-" + self.model.kind
+        else:
+            algo = detect_algorithm(model_file, data)
+            if self.metadata and self.metadata.get("algo") not in (None, algo):
+                raise ValueError(
+                    f"{meta_file} says {self.metadata.get('algo')!r} but {model_file} holds a "
+                    f"{algo} policy"
+                )
+            objects = safe_objects(model_file, data, algo, trust, self.steps)
+            self.algo = algo
+            self.model = load_model(
+                _algorithms()[algo], model_file, device="cpu", custom_objects=objects
             )
-        objects = safe_objects(model_file, data, algo, trust, self.steps)
-        self.algo = algo
-        self.model = load_model(
-            _algorithms()[algo], model_file, device="cpu", custom_objects=objects
-        )
         self.mean, self.std, self.clip = self._normalization(folder, model_file, trust)
         self.deterministic = deterministic
 
     def _normalization(
         self, folder: Path, model_file: Path, trust: bool
     ) -> tuple[np.ndarray, np.ndarray, float]:
-        json_file = folder / NORMALIZATION_FILE
         dim = input_dim(self.steps)
-        if json_file.is_file():
+        # next to the model, or in rl-zoo3's <run>/<env>/ beside <run>/<env>.zip
+        places = (folder, folder / model_file.stem)
+        json_file = next(
+            (p / NORMALIZATION_FILE for p in places if (p / NORMALIZATION_FILE).is_file()), None
+        )
+        if json_file is not None:
             norm = read_normalization(json_file, dim)
             self.hidden = norm["hidden"]
             return normalization_arrays(norm, dim)
-        # a pickled VecNormalize: vecnormalize.pkl in the folder, or rl-zoo3's <folder>/<env>/
-        pickles = (folder / PICKLE_FILE, folder / model_file.stem / PICKLE_FILE)
-        found = next((p for p in pickles if p.is_file()), None)
-        if found is not None:
-            if not trust:
-                raise _refuse(
-                    found,
-                    "the observation normalisation is stored only as a pickle (convert it "
-                    "once with `python -m train.normalization FOLDER --trust-pickle`)",
-                )
-            return _pickled_normalization(found, dim)
+        found = next((p / PICKLE_FILE for p in places if (p / PICKLE_FILE).is_file()), None)
+        if found is not None:  # SB3's pickled VecNormalize: read as inert records
+            if trust:
+                return _pickled_normalization(found, dim)
+            return normalization_arrays(read_vecnormalize(found, dim), dim)
         expected = _normalization_evidence(folder, model_file)
         if expected:
             raise FileNotFoundError(

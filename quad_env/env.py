@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import inspect
 import sys
+import types
 from dataclasses import dataclass
 from typing import Any
 
@@ -109,7 +110,7 @@ def wrapping_time_limit(env: gym.Env, depth: int = 16) -> int | None:  # type: i
     above its ``reset`` up to ``depth``, through its wrappers' methods (and the functions
     they call, such as the env checker's), ending at the first frame of anything else.
     """
-    frame = sys._getframe(1)
+    frame: types.FrameType | None = sys._getframe(1)
     for _ in range(depth):
         if frame is None:
             return None

@@ -67,7 +67,7 @@ def test_ideal_plant_matches_solve_ivp_over_2s():
 
 def test_hover_speed_holds_hover_exactly():
     for plant in quad_env.PLANTS:
-        env = gym.make("quad_env/Flip-v1", plant=plant, flip_start=10.0)
+        env = gym.make("quad_env/Flip-v1", plant=plant, flip_start=10.0, max_episode_steps=-1)
         env.reset(seed=0)
         x0 = env.unwrapped.state
         a = np.full(4, P.hover_action)

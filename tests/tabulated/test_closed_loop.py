@@ -54,9 +54,10 @@ def test_adaptation_cuts_altitude_error_of_a_heavier_vehicle(plant):
     heavy = QuadrotorParams().replace(mass=1.2 * 0.506)
     errors = {}
     for alpha in (0.0, 0.1):
-        env = gym.make(
-            "quad_env/Flip-v1", plant=plant, params=heavy, flip_start=50.0, max_episode_steps=600
-        )
+        env = gym.make(  # a level hold at 2.5 m from rest, 6 s
+            "quad_env/Hover-v1", plant=plant, params=heavy, max_tilt=0.0, max_rate=0.0,
+            altitude=2.5, max_episode_steps=600,
+        )  # fmt: skip
         ctrl = controllers.make(
             "tabulated",
             env,

@@ -47,11 +47,11 @@ def rewrite_data(zip_path: Path, edit) -> None:
 
 @pytest.fixture(scope="module")
 def plain_zips(tmp_path_factory):
-    """Zips saved by plain SB3 (no metadata, no normalisation) on the flip task."""
+    """Zips saved by plain SB3 (no metadata, no normalisation) on the hover task."""
     from stable_baselines3 import A2C, PPO, SAC, TD3
 
     root = tmp_path_factory.mktemp("plain")
-    env = gym.make("quad_env/Flip-v1", max_episode_steps=20)
+    env = gym.make("quad_env/Hover-v1", max_episode_steps=20)
 
     def small():  # fresh each time: SB3 adds its own entries to policy_kwargs
         return {"policy_kwargs": {"net_arch": [16]}, "seed": 0, "device": "cpu"}
@@ -156,11 +156,31 @@ def test_a_zip_whose_weights_are_garbage_is_refused_in_one_clear_error(shipped_c
     assert "weights_only=False" not in str(err.value)
 
 
-def test_a_pickled_normalisation_is_refused_unless_trusted(shipped_copy, tmp_path):
-    marker = tmp_path / "ran"
+def _vecnormalize_pickle(path):
+    """SB3's own VecNormalize over the flip env, its statistics moved by 40 steps, saved."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    norm = VecNormalize(DummyVecEnv([lambda: gym.make("quad_env/Flip-v1")]), clip_obs=7.0)
+    norm.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        norm.step(rng.uniform(-1, 1, (1, 4)))
+    norm.save(str(path))
+
+
+def test_a_pickled_normalisation_is_read_as_inert_records(shipped_copy, tmp_path):
+    """rl-zoo3's vecnormalize.pkl loads without trust: the statistics SB3's own unpickling
+    gives, and a crafted pickle in its place never runs."""
     (shipped_copy / NORMALIZATION_FILE).unlink()
+    _vecnormalize_pickle(shipped_copy / PICKLE_FILE)
+    inert = controllers.make(f"sb3:{shipped_copy}")
+    trusted = controllers.make(f"sb3:{shipped_copy}", trust_pickle=True)  # pickle.load
+    np.testing.assert_array_equal(inert.mean, trusted.mean)
+    np.testing.assert_array_equal(inert.std, trusted.std)
+    assert inert.clip == trusted.clip == 7.0 and np.ptp(inert.mean) > 0
+    marker = tmp_path / "ran"
     (shipped_copy / PICKLE_FILE).write_bytes(pickle.dumps(Payload(marker)))
-    with pytest.raises(ValueError, match=r"stored only as a pickle.*trust_pickle=True"):
+    with pytest.raises(ValueError, match=r"not a readable VecNormalize.*not a VecNormalize"):
         controllers.make(f"sb3:{shipped_copy}")
     assert not marker.exists()
 
