@@ -1,6 +1,6 @@
 """Folders the project writes into: a marker naming what it wrote, and a lock while it writes.
 
-A command that fills a folder (``python -m evaluate --output``, a training run) records in
+A command that fills a folder (``python -m evaluate --output DIR``, a training run) records in
 :data:`MARKER` which tool wrote it and which entries are its own. It removes only those
 entries when it replaces its earlier output, never anything else in the folder, and holds an
 exclusive lock (:data:`LOCK`, ``flock``) while it writes, so a second command into the same

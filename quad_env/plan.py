@@ -1,10 +1,11 @@
 """``python -m quad_env.plan``: plan a flip, or a bank of durations, and print what it is.
 
 ``--ship-bank`` writes the plans the package ships (``quad_env/data/plans``): every planned
-flip of the default task mix (one and two rolls and pitches, from the shortest plan to
-1.5 s, every period) of the paper's vehicle on both plants, with their shortest durations.
-To make them anew: ``rm -r quad_env/data/plans`` and run it with an empty
-``QUAD_CACHE_DIR`` (about 760 solves).
+flip of the task mixes of :data:`SHIPPED_MIXES` (one and two rolls and pitches, from the
+shortest plan to 1.5 s) with their shortest durations: the default mix of the paper's vehicle
+on both plants (every period), and the mix the shipped general policy trains on. To make them
+anew: ``rm -r quad_env/data/plans`` and run it with an empty ``QUAD_CACHE_DIR`` (about 860
+solves).
 """
 
 from __future__ import annotations
@@ -43,13 +44,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--ship-bank",
         action="store_true",
-        help=f"write the default task mix's plans of the paper's vehicle into {BANK_DIR}",
+        help=f"write the plans of the shipped task mixes (SHIPPED_MIXES) into {BANK_DIR}",
     )
     args = parser.parse_args(argv)
     if args.ship_bank:
-        for plant in [args.plant] if args.plant else PLANTS:
-            written = ship_bank(default_mix_requests(plant), QuadrotorParams(), plant)
-            print(f"{plant} plant: {len(written)} entries written to {BANK_DIR}")
+        for fields, plant, step in SHIPPED_MIXES:
+            if args.plant and plant != args.plant:
+                continue
+            params = QuadrotorParams().replace(**fields)
+            written = ship_bank(mix_requests(params, plant, step), params, plant)
+            print(f"{fields or 'paper vehicle'}, {plant} plant, every {step:g} s: "
+                  f"{len(written)} entries written to {BANK_DIR}")  # fmt: skip
         return 0
     args.plant = args.plant or "full"
     try:
@@ -79,19 +84,39 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def default_mix_requests(plant: str) -> list[tuple[str, int, list[float]]]:
-    """(axis, turns, durations) of every planned flip kind of the default task mix."""
+#: The task mixes whose plans the package ships: (nominal vehicle's fields other than the
+#: paper's, plant, duration_step). The paper's vehicle on both plants at every period, and
+#: the mix of ``models/ppo_general`` (its rotor drag; ``tests/test_plan_bank.py`` checks that
+#: every shipped policy's TaskMix is here), so that making it solves nothing.
+SHIPPED_MIXES: tuple[tuple[dict[str, float], str, float], ...] = (
+    ({}, "full", 0.01),
+    ({}, "ideal", 0.01),
+    ({"rotor_drag_xy": 0.000133, "rotor_drag_z": 9.8e-05}, "full", 0.04),
+)
+
+
+def mix_requests(
+    params: QuadrotorParams, plant: str, duration_step: float = 0.01
+) -> list[tuple[str, int, list[float]]]:
+    """(axis, turns, durations) of every planned flip kind of a task mix of ``params``: from
+    the shortest plan to the longest flip, ``duration_step`` apart (as the mix draws them)."""
     from quad_env.envs.mix import LONGEST_FLIP
 
-    params = QuadrotorParams()
     return [
         (
             axis,
             turns,
-            grid_durations(shortest_duration(axis, turns, params, plant), LONGEST_FLIP).tolist(),
+            grid_durations(
+                shortest_duration(axis, turns, params, plant), LONGEST_FLIP, duration_step
+            ).tolist(),
         )
         for axis, turns in (("x", 1), ("y", 1), ("x", 2), ("y", 2))
     ]
+
+
+def default_mix_requests(plant: str) -> list[tuple[str, int, list[float]]]:
+    """(axis, turns, durations) of every planned flip kind of the default task mix."""
+    return mix_requests(QuadrotorParams(), plant)
 
 
 if __name__ == "__main__":

@@ -71,3 +71,31 @@ def test_a_shipped_plan_is_what_a_fresh_solve_gives(axis, turns, duration, plant
         steps, angle, turns, params, plant, planner.OBJECTIVE, planner.MARGIN, use_cache=False
     )
     np.testing.assert_allclose(fresh, commands, atol=1e-6)
+
+
+def test_every_shipped_policys_task_mix_is_in_the_bank(empty_cache, monkeypatch):
+    """Making a shipped policy's training task (its rotor drag, its duration step) solves
+    nothing: train.select --task-from, the printed commands and evaluations start at once."""
+    import dataclasses
+    import json
+    from pathlib import Path
+
+    from quad_env.plan import SHIPPED_MIXES
+
+    monkeypatch.setattr(flip_ocp, "solve", no_solve)
+    paper = dataclasses.asdict(QuadrotorParams())
+    metas = sorted((Path(__file__).parents[1] / "models").glob("*/metadata.json"))
+    mixes = [json.loads(m.read_text()) for m in metas]
+    mixes = [m for m in mixes if m["env_id"] == "quad_env/TaskMix-v1"]
+    assert mixes  # models/ppo_general
+    for meta in mixes:
+        kwargs = meta["env_kwargs"]
+        params = QuadrotorParams().replace(**kwargs.get("params", {}))
+        fields = {k: v for k, v in dataclasses.asdict(params).items() if v != paper[k]}
+        entry = (fields, kwargs.get("plant", "full"), kwargs.get("duration_step", TS))
+        assert any(entry[0] == f and entry[1] == p and np.isclose(entry[2], s)
+                   for f, p, s in SHIPPED_MIXES), entry  # fmt: skip
+        made = {k: kwargs[k] for k in ("params", "duration_step") if k in kwargs}
+        env = gym.make("quad_env/TaskMix-v1", **made)
+        env.reset(seed=0, options={"task": "planned-double-pitch"})
+    assert not any(empty_cache.rglob("*.npz"))

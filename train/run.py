@@ -195,12 +195,16 @@ def validate(args: Args) -> dict[str, Any]:
     except ValueError as exc:
         raise ValueError(f"--hyperparams: {exc}") from exc
     kwargs = args.env_kwargs_dict()
-    try:
-        env = gym.make(args.env_id, **kwargs)
+    try:  # with the run's time limit: a flip it would cut off is refused here
+        env = gym.make(args.env_id, max_episode_steps=args.max_episode_steps or None, **kwargs)
         env.reset(seed=0)
         env.close()
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"--env-kwargs {json.dumps(kwargs)} for {args.env_id}: {exc}") from exc
+        if "max_episode_steps=" in str(exc):  # the time limit, not the kwargs
+            what = f"--max-episode-steps {args.max_episode_steps or '(the default)'}"
+        else:
+            what = f"--env-kwargs {json.dumps(kwargs)}"
+        raise ValueError(f"{what} for {args.env_id}: {exc}") from exc
     if args.init_from:
         init_source(args, hyper)
     return hyper
