@@ -34,6 +34,6 @@ def train() -> None:
 def evaluate() -> None:
     """``quad-evaluate``: ``python -m evaluate``."""
     _ours("evaluate")
-    from evaluate.__main__ import main
+    from evaluate.__main__ import cli
 
-    sys.exit(main())
+    sys.exit(cli())

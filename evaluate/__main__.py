@@ -396,7 +396,9 @@ def write_plots(results: list[Result], summary: dict, folder: Path, workers: int
     if workers > 1 and len(tasks) > 1:
         import multiprocessing as mp
 
-        with mp.get_context("fork").Pool(workers) as pool:
+        from evaluate.runner import quiet_worker
+
+        with mp.get_context("fork").Pool(workers, initializer=quiet_worker) as pool:
             return paths + pool.map(_draw, tasks)
     return paths + [_draw(t) for t in tasks]
 
@@ -410,6 +412,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _terminated) if main_thread else None
+    interrupt = signal.getsignal(signal.SIGINT) if main_thread else None
     try:
         with locked(Path(args.output), "python -m evaluate"):
             return run(args, argv)
@@ -419,12 +422,30 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if main_thread:
             signal.signal(signal.SIGTERM, previous)
+            signal.signal(signal.SIGINT, interrupt)
 
 
 def _terminated(signum: int, frame: Any) -> None:
     """SIGTERM (a scheduler's stop, ``kill``) ends the run as Ctrl-C does: the finished cells
     are written, marked incomplete."""
     raise KeyboardInterrupt
+
+
+def _hold_interrupts() -> None:
+    """After the first Ctrl-C (or SIGTERM): what finished is being written, and more of them
+    only say so; they no longer interrupt (a write cut short would lose the episodes)."""
+    if threading.current_thread() is not threading.main_thread():
+        return
+    said = []
+
+    def again(signum: int, frame: Any) -> None:
+        if not said:
+            said.append(signum)
+            print("quad-evaluate: still writing the episodes that finished; it takes a "
+                  "moment (Ctrl-C again does not stop it)", file=sys.stderr)  # fmt: skip
+
+    signal.signal(signal.SIGINT, again)
+    signal.signal(signal.SIGTERM, again)
 
 
 def run(args: argparse.Namespace, argv: list[str] | None) -> int:
@@ -447,6 +468,7 @@ def run(args: argparse.Namespace, argv: list[str] | None) -> int:
         print(f"quad-evaluate: {exc}", file=sys.stderr)
         return 2
     except Interrupted as stop:  # keep the cells whose every episode finished
+        _hold_interrupts()
         results, complete = finished_cells(stop.results, cells), False
         print(f"quad-evaluate: interrupted; writing the {len(results)} episodes of the "
               "finished cells as an incomplete run", file=sys.stderr)  # fmt: skip
@@ -473,6 +495,8 @@ def run(args: argparse.Namespace, argv: list[str] | None) -> int:
                     paths = write_plots(results, summary, tmp, args.workers)
                 except (KeyboardInterrupt, OSError) as exc:  # the episodes are kept
                     stopped = isinstance(exc, KeyboardInterrupt)
+                    if stopped:
+                        _hold_interrupts()
                     complete = config["complete"] = complete and not stopped
                     config["figures"] = "interrupted" if stopped else f"not written: {exc}"
                     status = 130 if stopped else 1
@@ -543,5 +567,14 @@ def staging(folder: Path) -> Iterator[Path]:
     replace_entries(folder, tmp, TOOL, earlier_run(folder) or [])
 
 
+def cli() -> int:
+    """``python -m evaluate`` and ``quad-evaluate``: :func:`main`, then the process exits
+    with Ctrl-C ignored (one during its shutdown would print a traceback and no more)."""
+    status = main()
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return status
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(cli())

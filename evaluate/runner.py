@@ -216,10 +216,18 @@ def one_torch_thread() -> None:
     torch.set_num_threads(1)
 
 
-def _worker_start() -> None:
-    """A pool worker: one torch thread, and SIGTERM's default action (the pool ends its
-    workers with it; only the main process turns it into an interrupt)."""
+def quiet_worker() -> None:
+    """A pool worker's signals: SIGTERM's default action (the pool ends its workers with it)
+    and Ctrl-C ignored. A terminal sends Ctrl-C to the whole process group; only the main
+    process turns it into an interrupt (and ends the pool): a worker that died of it would
+    leave the pool waiting for its task."""
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _worker_start() -> None:
+    """An episode worker: :func:`quiet_worker`, and one torch thread."""
+    quiet_worker()
     one_torch_thread()
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 from pathlib import Path
 
 import pytest
@@ -142,3 +143,40 @@ def test_a_run_that_cannot_be_written_leaves_the_earlier_one(tmp_path, monkeypat
     assert "the folder is left as it was" in capsys.readouterr().err
     assert (out / "metrics.json").read_bytes() == before
     assert not list(tmp_path.glob(".run.*"))  # no staging folder left behind
+
+
+@pytest.mark.slow
+def test_ctrl_c_twice_to_the_process_group_with_workers_ends_cleanly(tmp_path):
+    """A terminal's Ctrl-C reaches every process of the group: the workers ignore it, the
+    main process writes the finished cells, and a second one neither stops that nor prints
+    a traceback (nor hangs the pool of the figures)."""
+    import os
+    import subprocess
+    import sys
+    import threading
+    import time
+
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "evaluate", "--controllers", "geometric", "pid", "--scenarios",
+         "paper-flip", "robust-flip", "--episodes", "100", "--workers", "2", "--output",
+         str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+    )  # fmt: skip
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True)
+    reader.start()
+    deadline = time.time() + 120
+    while not any("(60%" in line for line in lines) and time.time() < deadline:
+        time.sleep(0.05)  # three of the four cells have finished
+    os.killpg(proc.pid, signal.SIGINT)
+    time.sleep(0.3)
+    os.killpg(proc.pid, signal.SIGINT)
+    stdout, _ = proc.communicate(timeout=120)
+    reader.join(timeout=5)
+    err = "".join(lines)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "Process ForkPoolWorker" not in err, err
+    assert "INCOMPLETE" in stdout
+    summary = json.loads((out / "metrics.json").read_text())
+    assert summary["config"]["complete"] is False
