@@ -120,11 +120,28 @@ SMALL = {"--total-timesteps": "512", "--n-envs": "2", "--eval-freq": "256", "--e
          "--episodes": "1"}  # fmt: skip
 
 
+#: The options a small budget adds to a command that does not give them.
+ADDED = {
+    "train": [
+        "--total-timesteps",
+        "--n-envs",
+        "--eval-freq",
+        "--eval-episodes",
+        "--final-episodes",
+    ],
+    "evaluate": ["--episodes"],
+    "train.select": ["--episodes"],
+}
+
+
 def small_budget(argv: list[str]) -> list[str]:
     out = list(argv)
     for i, word in enumerate(out[:-1]):
         if word in SMALL:
             out[i + 1] = SMALL[word]
+    for option in ADDED.get(out[2], []):
+        if option not in out:
+            out += [option, SMALL[option]]
     return out
 
 
@@ -136,19 +153,20 @@ def test_the_printed_training_selection_and_evaluation_commands_run(tmp_path):
     )
     ran = set()
     todo = [c for _, c in COMMANDS if c.startswith("python -m ") and "--help" not in c]
-    todo = [c for c in todo if "HEAD_IP" not in c and HISTORY not in c and "FOLDER" not in c]
+    todo = [c for c in todo if not any(x in c for x in ("HEAD_IP", HISTORY, "FOLDER", "{"))]
+    todo = [c for c in todo if len(c.split()) > 3 or c.split()[-1] in ("train", "evaluate")]
     # the shipped policies' commands first: later ones start from (or select) their runs
     todo.sort(key=lambda c: ("--output-dir models" not in c, "train.select" in c))
     for command in todo:
         argv = small_budget(_argv(command))
         if argv[2] == "evaluate":
             argv += ["--output", str(tmp_path / f"eval{len(ran)}")]
-            if "--episodes" not in argv:
-                argv += ["--episodes", "1"]
         key = " ".join(argv)
         if key in ran or argv[2] not in ("train", "train.select", "evaluate"):
             continue
         ran.add(key)
+        if argv[2] == "train" and "--run-name" not in argv:  # one folder per command
+            argv += ["--run-name", f"command{len(ran)}"]
         out = subprocess.run(
             [sys.executable, *argv[1:]], cwd=tmp_path, capture_output=True, text=True, timeout=600
         )
