@@ -600,9 +600,10 @@ def _checked_steps(
         raise ValueError(f"flip_duration must be finite, got {duration!r}")
     steps = round(float(duration) / TS)
     if abs(steps * TS - duration) > 1e-9:
+        nearest = max(steps, 1) * TS  # the nearest whole number of periods, at least one
         raise ValueError(
             f"a planned flip lasts a whole number of control periods ({TS} s): got "
-            f"flip_duration={duration!r}, use {steps * TS:.2f}"
+            f"flip_duration={duration!r}, use {nearest:.2f}"
         )
     shortest = _shortest(angle, n_flips, params, plant)
     if steps * TS < shortest - 1e-9:
