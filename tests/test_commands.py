@@ -153,18 +153,22 @@ def test_the_printed_training_selection_and_evaluation_commands_run(tmp_path):
     )
     ran = set()
     todo = [c for _, c in COMMANDS if c.startswith("python -m ") and "--help" not in c]
-    todo = [c for c in todo if not any(x in c for x in ("HEAD_IP", HISTORY, "FOLDER", "{"))]
+    todo = [c for c in todo if not any(x in c for x in ("HEAD_IP", HISTORY, "FOLDER"))]
+    todo = [c for c in todo if not re.search(r"\{[a-z_]+\}", c)]  # a format string's field
     todo = [c for c in todo if len(c.split()) > 3 or c.split()[-1] in ("train", "evaluate")]
     # the shipped policies' commands first: later ones start from (or select) their runs
     todo.sort(key=lambda c: ("--output-dir models" not in c, "train.select" in c))
     for command in todo:
         argv = small_budget(_argv(command))
-        if argv[2] == "evaluate":
-            argv += ["--output", str(tmp_path / f"eval{len(ran)}")]
+        if argv[2] == "evaluate" and "--output" in argv:  # each run into a folder of its own
+            at = argv.index("--output")
+            del argv[at : at + 2]
         key = " ".join(argv)
         if key in ran or argv[2] not in ("train", "train.select", "evaluate"):
             continue
         ran.add(key)
+        if argv[2] == "evaluate":
+            argv += ["--output", str(tmp_path / f"eval{len(ran)}")]
         if argv[2] == "train" and "--run-name" not in argv:  # one folder per command
             argv += ["--run-name", f"command{len(ran)}"]
         out = subprocess.run(
