@@ -1,9 +1,10 @@
 """Pickles read as inert records: every class or function a pickle names is recorded, none
 is imported or called, so reading one runs no code from it.
 
-:class:`InertReader` resolves only NumPy's array and dtype builders (they build arrays from
-bytes and run nothing else); any other name becomes a fresh subclass of :class:`Inert`,
-whose instances keep the arguments they were "called" with and the state they were given.
+:class:`InertReader` resolves only NumPy's dtype and an empty-array stand-in for its array
+builder (arrays are then filled from the pickle's bytes); any other name becomes a fresh
+subclass of :class:`Inert`, whose instances keep the arguments they were "called" with and
+the state they were given.
 This is the restriction of ``find_class`` the ``pickle`` documentation recommends, taken to
 the end: a reader of the records then picks the arrays it needs out of them.
 """
@@ -12,6 +13,8 @@ from __future__ import annotations
 
 import pickle
 from typing import Any
+
+import numpy as np
 
 
 class Inert:
@@ -52,24 +55,27 @@ class Inert:
 
 class InertReader(pickle.Unpickler):
     """Reads any pickle into :class:`Inert` records; only NumPy's array and dtype builders
-    are resolved (they build arrays from bytes and run nothing else)."""
-
-    REAL = frozenset(
-        {
-            ("numpy._core.multiarray", "_reconstruct"),
-            ("numpy.core.multiarray", "_reconstruct"),
-            ("numpy", "ndarray"),
-            ("numpy", "dtype"),
-        }
-    )
+    are resolved, and those only in the form that builds an array from the pickle's own
+    bytes: the array pickle's ``_reconstruct(ndarray, shape, dtype)`` gives an empty array
+    whatever it is asked (its state then sets shape, dtype and data, which must fit the
+    bytes), and ``ndarray`` itself is a mere record, so nothing can allocate more memory than
+    the file holds."""
 
     def find_class(self, module: str, name: str) -> Any:
-        if (module, name) in self.REAL:
-            return super().find_class(module, name)
+        if module in ("numpy._core.multiarray", "numpy.core.multiarray") and name == "_reconstruct":
+            return _empty_array
+        if (module, name) == ("numpy", "dtype"):
+            return np.dtype
         return type("Inert", (Inert,), {"name": f"{module}.{name}"})
 
     def persistent_load(self, pid: Any) -> Any:
         return Inert(pid)
+
+
+def _empty_array(*args: Any) -> np.ndarray:
+    """NumPy's array pickle starts from ``_reconstruct(ndarray, (0,), b"b")``; its
+    ``__setstate__`` then gives the shape, dtype and bytes."""
+    return np.empty(0, dtype=np.uint8)
 
 
 def recorded_state(obj: Any) -> dict[str, Any]:

@@ -436,7 +436,7 @@ def _hold_interrupts() -> None:
     only say so; they no longer interrupt (a write cut short would lose the episodes)."""
     if threading.current_thread() is not threading.main_thread():
         return
-    said = []
+    said: list[int] = []
 
     def again(signum: int, frame: Any) -> None:
         if not said:

@@ -183,6 +183,16 @@ def test_a_pickled_normalisation_is_read_as_inert_records(shipped_copy, tmp_path
     with pytest.raises(ValueError, match=r"not a readable VecNormalize.*not a VecNormalize"):
         controllers.make(f"sb3:{shipped_copy}")
     assert not marker.exists()
+    (shipped_copy / PICKLE_FILE).write_bytes(pickle.dumps(Huge()))  # 8 TB if it were called
+    with pytest.raises(ValueError, match="not a VecNormalize"):
+        controllers.make(f"sb3:{shipped_copy}")
+
+
+class Huge:
+    """Unpickling this would allocate 8 TB through numpy.ndarray."""
+
+    def __reduce__(self):
+        return (np.ndarray, ((10**12,),))
 
 
 def test_converter_writes_the_json_the_loader_reads_and_never_overwrites(shipped_copy, tmp_path):
