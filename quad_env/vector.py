@@ -103,6 +103,7 @@ class QuadrotorVectorEnv(VectorEnv):
         self._seeds: list[int | None] = [None] * n
         self._vehicles = [self.config.params] * n
         self._vehicle_table = np.zeros((len(VEHICLE_KEYS), n))  # info["vehicle"], per column
+        self._vehicle_group: dict[str, np.ndarray] | None = None  # views of it, made once
         self._k = np.zeros(n, dtype=np.int64)
         self._task_params = np.zeros((n, 0))
         self._refs = np.zeros((n, REF_DIM))
@@ -273,6 +274,7 @@ class QuadrotorVectorEnv(VectorEnv):
             self._vehicles[i] = ep.vehicle
             table[:, i] = ep.info_row()
         self._vehicle_table = table
+        self._vehicle_group = None
         self._k[idx] = 0
         self._plant.last_action[idx] = self.config.params.hover_action
         self._update_sharing(idx)
@@ -440,7 +442,8 @@ class QuadrotorVectorEnv(VectorEnv):
         each the vehicle of its episode.
 
         Every array is fresh or replaced, never written in place, once it went into an info
-        (``self._refs``, ``self._vehicle_table``), and the keys of one group share one mask.
+        (``self._refs``, ``self._vehicle_table`` and the group of views and mask made of it
+        once per reset), and the keys of one group share one mask.
         The whole layout is written once below; partial groups then zero what is outside them.
         """
         plant = self._plant
@@ -448,7 +451,20 @@ class QuadrotorVectorEnv(VectorEnv):
         cols = refs.T.copy()  # one transposing copy, then a disjoint block of it per field
         flags = plant.flags.T.copy()
         terms = plant.terms.T.copy()
-        vehicle = self._vehicle_table if every else self._vehicle_table.copy()
+        if every:  # one group per episode start: the same views and mask until a reset
+            if self._vehicle_group is None:
+                table, whole = self._vehicle_table, np.ones(self.num_envs, dtype=np.bool_)
+                self._vehicle_group = {
+                    **dict(zip(VEHICLE_KEYS, table, strict=True)),
+                    **dict.fromkeys(_VEHICLE_MASKS, whole),
+                }
+            group = dict(self._vehicle_group)
+        else:
+            vehicle = self._vehicle_table.copy()
+            group = {
+                **dict(zip(VEHICLE_KEYS, vehicle, strict=True)),
+                **dict.fromkeys(_VEHICLE_MASKS, rows),
+            }
         state, t = plant.state.copy(), self._k * TS
         m = rows
         info: dict[str, Any] = {
@@ -477,14 +493,11 @@ class QuadrotorVectorEnv(VectorEnv):
             "_diverged": m,
             "lost_track": flags[_F2],
             "_lost_track": m,
-            "vehicle": {
-                **dict(zip(VEHICLE_KEYS, vehicle, strict=True)),
-                **dict.fromkeys(_VEHICLE_MASKS, m),
-            },
+            "vehicle": group,
             "_vehicle": m,
         }
-        for j, key in enumerate(REWARD_KEYS):
-            info[key], info["_" + key] = terms[j], m
+        for j, (key, mask) in enumerate(_REWARD_MASKS):
+            info[key], info[mask] = terms[j], m
         if not every:  # absent entries read 0 in Gymnasium's batched info
             outside = ~rows
             state[outside], t[outside], refs[outside] = 0.0, 0.0, 0.0
@@ -513,6 +526,7 @@ class QuadrotorVectorEnv(VectorEnv):
 
 
 _VEHICLE_MASKS = tuple("_" + key for key in VEHICLE_KEYS)
+_REWARD_MASKS = tuple((key, "_" + key) for key in REWARD_KEYS)
 _F0, _F1, _F2 = _kernel.F_CRASHED, _kernel.F_DIVERGED, _kernel.F_LOST
 _REF_Q, _REF_OMEGA, _REF_DOMEGA = _REF["q_ref"], _REF["omega_ref"], _REF["domega_ref"]
 _REF_Z, _REF_VZ = _REF["z_ref"].start, _REF["vz_ref"].start
