@@ -205,7 +205,12 @@ def load_model(algo_cls: Any, model_file: Path, **kwargs: Any) -> Any:
     try:
         return algo_cls.load(model_file, **kwargs)
     except (pickle.UnpicklingError, RuntimeError, EOFError, zipfile.BadZipFile, KeyError) as exc:
-        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:160]
+        # torch's message for a file it will not read advises weights_only=False: not shown
+        first = (
+            "not a torch file it reads safely"
+            if isinstance(exc, pickle.UnpicklingError)
+            else (str(exc).strip().splitlines() or [type(exc).__name__])[0][:160]
+        )
         raise ValueError(
             f"{model_file}: its weights (policy.pth in the zip) cannot be read ({first}). The "
             "file is damaged or was not written by Stable-Baselines3's save; use an intact copy "

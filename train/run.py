@@ -287,7 +287,11 @@ def start_from(model: Any, venv: Any, folder: Path, history: int) -> None:
                 raise ValueError(f"its {key} has shape {tuple(value.shape)}, ours {ours.shape}")
         model.policy.load_state_dict(state)
     except (KeyError, ValueError, RuntimeError, EOFError, pickle.UnpicklingError) as exc:
-        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:160]
+        first = (
+            "its weights are not a torch file read safely"
+            if isinstance(exc, pickle.UnpicklingError)
+            else (str(exc).strip().splitlines() or [type(exc).__name__])[0][:160]
+        )
         raise ValueError(
             f"--init-from {folder}: its model.zip cannot be read or does not fit ({first})"
         ) from None

@@ -153,7 +153,7 @@ def test_a_zip_whose_weights_are_garbage_is_refused_in_one_clear_error(shipped_c
     _garble_weights(shipped_copy / "model.zip")
     with pytest.raises(ValueError, match=r"policy\.pth in the zip\) cannot be read") as err:
         controllers.make(f"sb3:{shipped_copy}")
-    assert "weights_only=False" not in str(err.value)
+    assert "weights_only" not in str(err.value)  # torch's advice would run what the file holds
 
 
 def _vecnormalize_pickle(path):

@@ -223,7 +223,7 @@ def test_ctrl_c_saves_a_checkpoint_that_resume_continues(tmp_path, capsys):
     assert main([*args, "--total-timesteps", "4096", "--resume"]) == 2
     err = capsys.readouterr().err
     assert "policy.pth in the zip) cannot be read" in err and "--overwrite" in err
-    assert "weights_only=False" not in err  # torch's advice would run what the file holds
+    assert "weights_only" not in err  # torch's advice would run what the file holds
     (root / "r" / "checkpoint.zip").write_bytes(intact)
     assert main([*args, "--total-timesteps", "4096", "--resume", "true"]) == 0
     meta = _strict((root / "r" / "metadata.json").read_text())
