@@ -198,21 +198,28 @@ def detect_algorithm(model_file: Path, data: dict[str, Any]) -> str:
     return algos[0]
 
 
+#: What reading a model zip's weights raises when the file is damaged or not SB3's.
+UNREADABLE = (pickle.UnpicklingError, RuntimeError, EOFError, zipfile.BadZipFile, KeyError)
+
+
+def why_unreadable(exc: BaseException) -> str:
+    """One line on an :data:`UNREADABLE` error; torch's for a file it will not read advises
+    ``weights_only=False`` (which would run what the file holds), so it is not quoted."""
+    if isinstance(exc, pickle.UnpicklingError):
+        return "not a torch file it reads safely"
+    return (str(exc).strip().splitlines() or [type(exc).__name__])[0][:160]
+
+
 def load_model(algo_cls: Any, model_file: Path, **kwargs: Any) -> Any:
     """``algo_cls.load(model_file, **kwargs)`` (SB3's), a zip whose weights cannot be read
     refused in one error saying so (torch's own advises ``weights_only=False``, which would
     run what the file holds)."""
     try:
         return algo_cls.load(model_file, **kwargs)
-    except (pickle.UnpicklingError, RuntimeError, EOFError, zipfile.BadZipFile, KeyError) as exc:
-        # torch's message for a file it will not read advises weights_only=False: not shown
-        first = (
-            "not a torch file it reads safely"
-            if isinstance(exc, pickle.UnpicklingError)
-            else (str(exc).strip().splitlines() or [type(exc).__name__])[0][:160]
-        )
+    except UNREADABLE as exc:
         raise ValueError(
-            f"{model_file}: its weights (policy.pth in the zip) cannot be read ({first}). The "
+            f"{model_file}: its weights (policy.pth in the zip) cannot be read "
+            f"({why_unreadable(exc)}). The "
             "file is damaged or was not written by Stable-Baselines3's save; use an intact copy "
             "of it (or train again)"
         ) from None

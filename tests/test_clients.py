@@ -2,12 +2,11 @@
 folders, a CleanRL-style script through ``quad_env.launch``, Minari's DataCollector."""
 
 import base64
-import json
 import os
 import pickle
+import shutil
 import subprocess
 import sys
-import zipfile
 from pathlib import Path
 
 import gymnasium as gym
@@ -16,30 +15,15 @@ import pytest
 
 import controllers
 from controllers.tabulated.motor_lag import MotorLagObserver
+from tests.train.test_loading import Payload, rewrite_data
 
 SBX = Path(__file__).parent / "data" / "sbx"
 OFF = MotorLagObserver(enabled=False)  # the policy's own response, nothing predicted
 
 
-class Payload:
-    """Unpickling this creates ``marker``: a stand-in for code a crafted file would run."""
-
-    def __init__(self, marker: Path) -> None:
-        self.marker = marker
-
-    def __reduce__(self):
-        return (open, (str(self.marker), "w"))
-
-
 def _edit_data(src: Path, dst: Path, edit) -> None:
-    with zipfile.ZipFile(src) as archive:
-        entries = {n: archive.read(n) for n in archive.namelist()}
-    data = json.loads(entries["data"])
-    edit(data)
-    entries["data"] = json.dumps(data).encode()
-    with zipfile.ZipFile(dst, "w") as archive:
-        for name, blob in entries.items():
-            archive.writestr(name, blob)
+    shutil.copy(src, dst)
+    rewrite_data(dst, edit)
 
 
 # -- SBX -----------------------------------------------------------------------------------

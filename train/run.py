@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import pickle
 import re
 import secrets
 import shlex
@@ -20,7 +19,13 @@ from typing import Any
 import numpy as np
 
 from controllers.history import PER_STEP
-from controllers.sb3 import NORMALIZATION_FILE, read_normalization, save_normalization
+from controllers.sb3 import (
+    NORMALIZATION_FILE,
+    UNREADABLE,
+    read_normalization,
+    save_normalization,
+    why_unreadable,
+)
 from quad_env.cache import write_text
 from quad_env.observation import OBS, OBS_DIM
 from quad_env.owned import owned_entries, remove_entries, write_marker
@@ -286,14 +291,10 @@ def start_from(model: Any, venv: Any, folder: Path, history: int) -> None:
             else:
                 raise ValueError(f"its {key} has shape {tuple(value.shape)}, ours {ours.shape}")
         model.policy.load_state_dict(state)
-    except (KeyError, ValueError, RuntimeError, EOFError, pickle.UnpicklingError) as exc:
-        first = (
-            "its weights are not a torch file read safely"
-            if isinstance(exc, pickle.UnpicklingError)
-            else (str(exc).strip().splitlines() or [type(exc).__name__])[0][:160]
-        )
+    except (ValueError, *UNREADABLE) as exc:
         raise ValueError(
-            f"--init-from {folder}: its model.zip cannot be read or does not fit ({first})"
+            f"--init-from {folder}: its model.zip cannot be read or does not fit "
+            f"({why_unreadable(exc)})"
         ) from None
     restore_normalization(venv, folder / NORMALIZATION_FILE, shorter)
 
