@@ -73,13 +73,29 @@ def test_the_pages_and_hints_print_commands():
 IDS = [f"{where}:{i}" for i, (where, _) in enumerate(COMMANDS)]
 
 
-def _answers_help(module: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True, text=True)
+def _answers_help(module: str, monkeypatch, capsys) -> int:
+    """``python -m module --help``, run in this process: its exit status."""
+    import runpy
+
+    from evaluate.__main__ import parse
+    from train.config import parse_args
+
+    parsers = {"evaluate": parse, "train": parse_args}  # imported already: no second run
+    monkeypatch.setattr(sys, "argv", [module, "--help"])
+    try:
+        if module in parsers:
+            parsers[module](["--help"])
+        else:
+            runpy.run_module(module, run_name="__main__", alter_sys=False)
+    except SystemExit as stop:
+        capsys.readouterr()
+        return int(stop.code or 0)
+    return 0
 
 
 @pytest.mark.parametrize(("where", "command"), COMMANDS, ids=IDS)
 def test_every_printed_command_names_a_real_cli_and_its_arguments_pass_its_checks(
-    where, command, monkeypatch
+    where, command, monkeypatch, capsys
 ):
     monkeypatch.chdir(ROOT)  # the pages' paths are the checkout's
     if command.startswith(FOREIGN) or "HEAD_IP" in command:
@@ -91,8 +107,7 @@ def test_every_printed_command_names_a_real_cli_and_its_arguments_pass_its_check
     assert argv[:2] == ["python", "-m"], f"{where}: not a command of this project: {command}"
     module, args = argv[2], argv[3:]
     if "--help" in args:  # every module answers it
-        out = _answers_help(module)
-        assert out.returncode == 0, f"{where}: {command}: {out.stderr[-500:]}"
+        assert _answers_help(module, monkeypatch, capsys) == 0, f"{where}: {command}"
         return
     if module == "train":
         from train.config import parse_args
@@ -109,8 +124,7 @@ def test_every_printed_command_names_a_real_cli_and_its_arguments_pass_its_check
 
         parse(args)
     else:  # the smaller CLIs: the module is there and answers --help
-        out = _answers_help(module)
-        assert out.returncode == 0, f"{where}: {command}: {out.stderr[-500:]}"
+        assert _answers_help(module, monkeypatch, capsys) == 0, f"{where}: {command}"
 
 
 # -- the slow half: run them, small budgets ----------------------------------------------------
