@@ -36,7 +36,7 @@ def test_sbx_policies_act_as_sbx_does_without_jax(algo):
         policy = controllers.make(f"sb3:{SBX / f'{algo}.zip'}", env, latency=OFF)
     assert policy.algo == f"sbx-{algo}"
     actions, _ = policy.predict(expected["obs"].astype(np.float32))
-    np.testing.assert_allclose(actions, expected[algo], atol=1e-5)  # measured 3e-7
+    np.testing.assert_allclose(actions, expected[algo], atol=1e-6)  # measured 1.8e-7, 7.8e-8
 
 
 def test_sbx_policies_load_where_jax_cannot_be_imported():
