@@ -85,7 +85,8 @@ def _answers_help(module: str, monkeypatch, capsys) -> int:
     try:
         if module in parsers:
             parsers[module](["--help"])
-        else:
+        else:  # run as a fresh __main__, as python -m does (not the module imported already)
+            monkeypatch.delitem(sys.modules, module, raising=False)
             runpy.run_module(module, run_name="__main__", alter_sys=False)
     except SystemExit as stop:
         capsys.readouterr()
