@@ -99,7 +99,10 @@ def _run(args, cwd):
 @pytest.mark.slow
 def test_rl_zoo3_trains_enjoys_and_records_and_its_run_folder_loads(tmp_path):
     """The documented commands, as printed (docs/getting-started.md), then ``sb3:<run>``."""
-    pytest.importorskip("rl_zoo3")
+    import importlib.util
+
+    if importlib.util.find_spec("rl_zoo3") is None:  # not imported here: it patches TimeLimit
+        pytest.skip("rl_zoo3 is not installed (make setup installs it)")
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 

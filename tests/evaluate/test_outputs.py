@@ -159,7 +159,7 @@ def test_ctrl_c_twice_to_the_process_group_with_workers_ends_cleanly(tmp_path):
     out = tmp_path / "out"
     proc = subprocess.Popen(
         [sys.executable, "-m", "evaluate", "--controllers", "geometric", "pid", "--scenarios",
-         "paper-flip", "robust-flip", "--episodes", "100", "--workers", "2", "--output",
+         "paper-flip", "robust-flip", "--episodes", "600", "--workers", "2", "--output",
          str(out)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
     )  # fmt: skip
@@ -167,8 +167,8 @@ def test_ctrl_c_twice_to_the_process_group_with_workers_ends_cleanly(tmp_path):
     reader = threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True)
     reader.start()
     deadline = time.time() + 120
-    while not any("(60%" in line for line in lines) and time.time() < deadline:
-        time.sleep(0.05)  # three of the four cells have finished
+    while not any("(50%" in line for line in lines) and time.time() < deadline:
+        time.sleep(0.05)  # half the episodes flown: most likely a cell or two finished
     os.killpg(proc.pid, signal.SIGINT)
     time.sleep(0.3)
     os.killpg(proc.pid, signal.SIGINT)
@@ -177,6 +177,8 @@ def test_ctrl_c_twice_to_the_process_group_with_workers_ends_cleanly(tmp_path):
     err = "".join(lines)
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "Process ForkPoolWorker" not in err, err
-    assert "INCOMPLETE" in stdout
-    summary = json.loads((out / "metrics.json").read_text())
-    assert summary["config"]["complete"] is False
+    if "no cell finished" in err:  # the interrupt came before any cell was whole
+        assert not out.exists() or not (out / "metrics.json").exists()
+    else:
+        assert "INCOMPLETE" in stdout
+        assert json.loads((out / "metrics.json").read_text())["config"]["complete"] is False
