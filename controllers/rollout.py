@@ -112,7 +112,7 @@ def _batch_rollout(env: Any, controller: Any, seeds: list[int], states: Any) -> 
     live = np.ones(n, dtype=bool)
     length = np.zeros(n, dtype=np.int64)
     failed = np.zeros(n, dtype=bool)
-    task_params = np.array(env.unwrapped._task_params, dtype=float)
+    task_params = np.atleast_2d(np.array(env.unwrapped.task_params, dtype=float))  # (n, k)
     keys = ("t", "state", "q_ref", "z_ref", "action", "reward")
     log: dict[str, list[np.ndarray]] = {k: [] for k in keys}
     us: list[float] = []

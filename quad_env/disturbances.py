@@ -140,11 +140,6 @@ class Disturbances:
         if self._turbulent and rows.size:
             turbulence_step(self._z, self._coef, self._streams, self._mean, rows, self.wind)
 
-    def attach(self, plant: Any) -> None:
-        """Let ``plant`` (a :class:`quad_env.plant.PlantBatch`) integrate with these arrays."""
-        if self.active:
-            plant.wind, plant.ext, plant.arm = self.wind, self.ext, self.arm
-
     def air_velocity(self) -> np.ndarray:
         """Each env's air velocity over the last RK4 step (n, 3), m/s (a copy)."""
         if self.wind_model is None:

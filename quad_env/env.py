@@ -5,7 +5,6 @@ from __future__ import annotations
 import inspect
 import sys
 import types
-from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
@@ -13,57 +12,16 @@ import numpy as np
 from gymnasium.error import ResetNeeded
 
 from quad_env import _kernel
-from quad_env.disturbances import Disturbances, KickModel
-from quad_env.observation import OBS, REF_DIM
+from quad_env.disturbances import KickModel
+from quad_env.observation import OBS
 from quad_env.params import TS, QuadrotorParams
-from quad_env.plant import PlantBatch, PlantConfig
-from quad_env.randomization import VehicleRandomization, vehicle_info, vehicle_row
+from quad_env.pipeline import Pipeline
+from quad_env.plant import PlantConfig
+from quad_env.randomization import VehicleRandomization
 from quad_env.reward import REWARD_DOC, REWARD_KEYS, RewardWeights
-from quad_env.sensors import SensorModel, Sensors
-from quad_env.task import Task, check_number, check_options, check_state, reference_info
+from quad_env.sensors import SensorModel
+from quad_env.task import Task, check_number, check_options, reference_info
 from quad_env.wind import WindModel
-
-#: Steps of reference computed at a time past the pre-tabulated horizon (bounded memory).
-REFERENCE_CHUNK = 1000
-
-
-@dataclass(frozen=True)
-class Episode:
-    """The draws that start one episode of one env (identical in the single and vector env)."""
-
-    state: np.ndarray
-    """Initial plant state (17,)."""
-    task_params: np.ndarray
-    """The task's parameters of the episode (k,)."""
-    vehicle: QuadrotorParams
-    """The true vehicle simulated (the nominal one without ``randomize``)."""
-    gyro_noise_std: float
-    """Std of the gyro noise, rad/s."""
-
-    def info(self) -> dict[str, float]:
-        """``info["vehicle"]`` of the reset."""
-        return vehicle_info(self.vehicle, self.gyro_noise_std)
-
-    def info_row(self) -> np.ndarray:
-        """The values of :meth:`info` in the order of ``VEHICLE_KEYS`` (read-only)."""
-        return vehicle_row(self.vehicle, self.gyro_noise_std)
-
-
-def draw_episode(
-    rng: np.random.Generator, task: Task, config: PlantConfig, options: dict[str, Any]
-) -> Episode:
-    """One episode's draws, in a fixed order: the task's sample, then the true vehicle.
-
-    ``options`` are checked reset options (``"state"`` replaces the sampled state).
-    """
-    opts = dict(options)
-    user_state = opts.pop("state", None)
-    states, task_params = task.sample(rng, 1, config.params, opts)
-    vehicle, std = config.params, config.gyro_noise_std
-    if config.randomize is not None:
-        vehicle, std = config.randomize.draw(rng, config.params, std)
-    state = states[0] if user_state is None else check_state(user_state, config.params)[0]
-    return Episode(state, task_params[0], vehicle, std)
 
 
 def valid_kwargs(cls: type) -> list[str]:
@@ -178,29 +136,30 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
                 "max_attitude_error", max_attitude_error, 0.0, np.pi, low_open=True, unit="rad"
             )
         self.max_attitude_error = max_attitude_error
-        self._plant = PlantBatch(1, self.config, self.reward_weights, max_attitude_error)
         self.sensor_model = SensorModel.coerce(sensors)
-        self._sensors = Sensors(1, self.sensor_model, self.params.hover_action)
         self.wind_model = WindModel.coerce(wind)
         if self.wind_model is not None:
             self.wind_model.check(self.params)
         self.kick_model = KickModel.coerce(kicks)
-        self._disturb = Disturbances(
-            1, self.wind_model, self.kick_model, self.config.physics_substeps
+        self.pipeline = Pipeline(
+            1,
+            task,
+            self.config,
+            self.reward_weights,
+            max_attitude_error,
+            self.sensor_model,
+            self.wind_model,
+            self.kick_model,
+            self.horizon,
+            render=render_mode is not None,
         )
-        self._disturb.attach(self._plant)
+        """The batch of one this env steps (plant, sensors, disturbances, references)."""
         self._row = np.zeros(1, dtype=np.int64)
         self._action = np.zeros((1, 4))
-        self._task_params = np.zeros((1, 0))
-        self._table = np.zeros((0, REF_DIM))
-        self._extra: tuple[int, np.ndarray] | None = None
-        self._k = 0
         self._started = False
         self._ended = ""
-        self._vehicle = self.config.params
         self._vehicle_info: dict[str, float] = {}
         self.time_limit: int | None = None  # max_episode_steps of a TimeLimit above, if any
-        self._trail: list[np.ndarray] = []
         self._renderer: Any = None
 
     # -- plant access ---------------------------------------------------------------------
@@ -212,12 +171,12 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
     @property
     def wind(self) -> np.ndarray:
         """The world air velocity the vehicle flies in now (the last RK4 step's), m/s, (3,)."""
-        return self._disturb.air_velocity()[0]
+        return self.pipeline.disturbances.air_velocity()[0]
 
     @property
     def vehicle(self) -> QuadrotorParams:
         """The true vehicle of this episode (``params`` unless ``randomize`` is set)."""
-        return self._vehicle
+        return self.pipeline.vehicles[0]
 
     @property
     def plant(self) -> str:
@@ -227,12 +186,17 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
     @property
     def state(self) -> np.ndarray:
         """A copy of the plant state ``[p, v, q (w first), Ω, ω_rotors]``, shape (17,)."""
-        return self._plant.state[0].copy()
+        return self.pipeline.plant.state[0].copy()
+
+    @property
+    def task_params(self) -> np.ndarray:
+        """A copy of the task's parameters of this episode, shape (k,)."""
+        return self.pipeline.task_params[0].copy()
 
     @property
     def time(self) -> float:
         """Time since the reset, s."""
-        return self._k * TS
+        return float(self.pipeline.k[0]) * TS
 
     def reference_at(self, k: int) -> np.ndarray:
         """The task's reference vector at step k of this episode, shape (REF_DIM,).
@@ -240,14 +204,7 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
         Steps past the pre-tabulated horizon are computed a chunk at a time and only the
         latest chunk is kept, so memory stays bounded however long an episode runs.
         """
-        if k < self._table.shape[0]:
-            return self._table[k]
-        start = k - (k - self._table.shape[0]) % REFERENCE_CHUNK
-        if self._extra is None or self._extra[0] != start:
-            t = np.arange(start, start + REFERENCE_CHUNK) * TS
-            tp = np.repeat(self._task_params, REFERENCE_CHUNK, axis=0)
-            self._extra = (start, self.task.reference(t, tp, self.params))
-        return self._extra[1][k - start]
+        return self.pipeline.references(np.array([k]), self._row)[0]
 
     # -- Gymnasium API --------------------------------------------------------------------
     def reset(
@@ -259,36 +216,17 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
             limit = wrapping_time_limit(self)
             if limit != self.time_limit:
                 self.set_time_limit(limit)
-        ep = draw_episode(self.np_random, self.task, self.config, opts)
-        if opts and late_rows(self.task, ep.task_params, self.time_limit):
+        pipe, rngs = self.pipeline, [self.np_random]
+        episodes = pipe.draw(rngs, self._row, opts)
+        if opts and late_rows(self.task, episodes.task_params, self.time_limit):
             raise ValueError(late_message("this episode", self.time_limit or 0))
-        self._task_params = ep.task_params[None]
-        self._plant.state[0] = ep.state
-        self._vehicle = ep.vehicle
-        self._vehicle_info = ep.info()
-        if self.config.randomize is not None:
-            self._plant.set_vehicle(self._row, [ep.vehicle])
-        steps = round(self.horizon / TS) + 2
-        t = np.arange(steps) * TS
-        self._table = self.task.reference(
-            t, np.repeat(self._task_params, steps, axis=0), self.params
-        )
-        self._extra = None
-        self._k = 0
+        pipe.reset_rows(rngs, self._row, episodes)
+        self._vehicle_info = episodes.info(0)
         self._started, self._ended = True, ""
-        self._plant.last_action[:] = self.params.hover_action
-        self._trail = [self._plant.state[0, :3].copy()]
-        rngs = [self.np_random]
-        self._sensors.restart(self._row, np.array([ep.gyro_noise_std]), rngs)
-        self._plant.noise[:] = 0.0
-        self._sensors.rate_noise(rngs, self._plant.noise, self._row, walk=False)
-        self._plant.observe(self._table[0][None])
-        self._sensors.observe(rngs, self._plant.obs, self._row, reset=True)
-        self._disturb.restart(rngs, self._row)
-        flags = self._plant.flags[0]
+        flags = pipe.plant.flags[0]
         info = {
-            "state": self._plant.state[0].copy(),
-            "reference": reference_info(self._table[0]),
+            "state": pipe.plant.state[0].copy(),
+            "reference": reference_info(pipe.refs[0]),
             "t": 0.0,
             "crashed": bool(flags[_kernel.F_CRASHED]),
             "diverged": bool(flags[_kernel.F_DIVERGED]),
@@ -297,7 +235,7 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
         }
         # the keys of a step's info, as Minari's record_infos needs: no step yet, so no reward
         info.update(dict.fromkeys(REWARD_KEYS, 0.0))
-        return self._plant.obs[0].copy(), info
+        return pipe.plant.obs[0].copy(), info
 
     def check_time_limit(self, max_episode_steps: int | None) -> None:
         """``ValueError`` if the task cannot be done within ``max_episode_steps`` (None: none).
@@ -312,6 +250,7 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
         """Check and keep the time limit of the episodes (None: none), for the resets."""
         self.check_time_limit(max_episode_steps)
         self.time_limit = max_episode_steps
+        self.pipeline.max_steps = max_episode_steps
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if not self._started:
@@ -325,43 +264,23 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ValueError(
                 f"action must have shape (4,) (one value in [-1, 1] per rotor), got shape {a.shape}"
             )
-        sensors = self._sensors
-        # refused before anything random (noise, wind, kicks) advances; with none of them the
-        # kernel refuses it and leaves the state unchanged
-        if not ((sensors.idle and not self._disturb.active) or np.all(np.isfinite(a))):
-            raise ValueError(
-                f"action contains NaN or inf ({a.tolist()}); the state is unchanged. "
-                "Pass finite values in [-1, 1]."
-            )
         self._action[0] = a
-        ref = self.reference_at(self._k + 1)
-        applied = self._action
-        if not sensors.idle:
-            rngs = [self.np_random]
-            sensors.rate_noise(rngs, self._plant.noise, self._row, walk=True)
-            applied = sensors.delayed_actions(self._action, self._row)
-        if self._disturb.active:
-            self._disturb.step([self.np_random], self._row)
-        if not self._plant.step(applied, ref[None]):
+        pipe = self.pipeline
+        if not pipe.step([self.np_random], self._action, self._row):
             raise ValueError(
                 f"action contains NaN or inf ({a.tolist()}); the state is unchanged. "
                 "Pass finite values in [-1, 1]."
             )
-        if not sensors.idle:
-            sensors.observe(rngs, self._plant.obs, self._row, reset=False)
-        self._k += 1
-        if self.render_mode is not None:
-            self._trail.append(self._plant.state[0, :3].copy())
-            del self._trail[:-300]
-        terms = self._plant.terms[0].tolist()
+        plant = pipe.plant
+        terms = plant.terms[0].tolist()
         reward = terms.pop()
-        flags = self._plant.flags[0]
+        flags = plant.flags[0]
         crashed, diverged = bool(flags[_kernel.F_CRASHED]), bool(flags[_kernel.F_DIVERGED])
         lost = bool(flags[_kernel.F_LOST])
         info: dict[str, Any] = {
-            "state": self._plant.state[0].copy(),
-            "reference": reference_info(ref),
-            "t": self._k * TS,
+            "state": plant.state[0].copy(),
+            "reference": reference_info(pipe.refs[0]),
+            "t": float(pipe.k[0]) * TS,
             "crashed": crashed,
             "diverged": diverged,
             "lost_track": lost,
@@ -371,7 +290,7 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
         terminated = crashed or diverged or lost
         if terminated:
             self._ended = "crashed" if crashed else "diverged" if diverged else "lost_track"
-        return self._plant.obs[0].copy(), reward, terminated, False, info
+        return plant.obs[0].copy(), reward, terminated, False, info
 
     def render(self) -> np.ndarray | None:  # type: ignore[override]
         """An RGB frame (H, W, 3) uint8 of the body axes and the recent path (rgb_array)."""
@@ -380,8 +299,9 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
             return None
         from quad_env.render import draw_frame
 
-        ref_q = self.reference_at(self._k)[:4]
-        return draw_frame(self._plant.state[0], ref_q, np.array(self._trail), self.params.L)
+        pipe = self.pipeline
+        ref_q = pipe.refs[0, :4]
+        return draw_frame(pipe.plant.state[0], ref_q, np.array(pipe.trails[0]), self.params.L)
 
 
 # -- the documentation page of each env ------------------------------------------------------

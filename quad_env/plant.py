@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from quad_env import _kernel
+from quad_env.disturbances import Disturbances
 from quad_env.dynamics import STATE_DIM
 from quad_env.observation import OBS
 from quad_env.params import PRESETS, TS, QuadrotorParams, check_can_hover
@@ -103,11 +104,6 @@ class PlantBatch:
         self.obs = np.zeros((n, OBS.dim), dtype=np.float32)
         self.terms = np.zeros((n, len(REWARD_TERMS) + 1))  # the terms, then the reward
         self.flags = np.zeros((n, _kernel.N_FLAGS), dtype=np.bool_)
-        # wind (n, substeps, 3), external wrench (n, 6) and centre-of-pressure height, set by
-        # quad_env.disturbances.Disturbances; 0 rows: still air, no wrench (the plain kernel)
-        self.wind = np.zeros((0, config.physics_substeps, 3))
-        self.ext = np.zeros((0, _kernel.N_E))
-        self.arm = 0.0
 
     def set_vehicle(self, rows: np.ndarray, params: list[QuadrotorParams]) -> None:
         """Simulate the vehicles ``params`` in ``rows`` (indices) from now on."""
@@ -159,8 +155,10 @@ class PlantBatch:
             flags,
         )
 
-    def step(self, actions: np.ndarray, refs: np.ndarray) -> bool:
-        """One control step of every vehicle; False (nothing changed) on a non-finite action."""
+    def step(self, actions: np.ndarray, refs: np.ndarray, air: Disturbances) -> bool:
+        """One control step of every vehicle in the wind and external wrench of ``air`` (its
+        arrays have 0 rows when it is off: still air, no wrench); False (nothing changed) on
+        a non-finite action."""
         return bool(
             _kernel.env_step(
                 actions,
@@ -171,9 +169,9 @@ class PlantBatch:
                 TS,
                 self.config.physics_substeps,
                 self.config.motor,
-                self.wind,
-                self.ext,
-                self.arm,
+                air.wind,
+                air.ext,
+                air.arm,
                 refs,
                 self.noise,
                 self.weights,

@@ -37,11 +37,15 @@ def pack_reference(
     out[:, _R["q_ref"]] = q
     out[:, _R["omega_ref"]] = omega
     out[:, _R["domega_ref"]] = domega
-    out[:, _R["torque_ref"]] = inertia * domega - np.cross(inertia * omega, omega)
-    out[:, _R["z_ref"]] = np.reshape(np.broadcast_to(z, (n,)), (n, 1))
-    out[:, _R["vz_ref"]] = np.reshape(np.broadcast_to(vz, (n,)), (n, 1))
-    out[:, _R["az_ref"]] = np.reshape(np.broadcast_to(az, (n,)), (n, 1))
-    out[:, _R["thrust_ref"]] = np.reshape(np.broadcast_to(thrust, (n,)), (n, 1))
+    # J Ω̇ − (J Ω) × Ω, the cross product written out (as np.cross computes it)
+    h = inertia * omega
+    torque = out[:, _R["torque_ref"]]
+    np.multiply(inertia, domega, out=torque)
+    torque[:, 0] -= h[:, 1] * omega[:, 2] - h[:, 2] * omega[:, 1]
+    torque[:, 1] -= h[:, 2] * omega[:, 0] - h[:, 0] * omega[:, 2]
+    torque[:, 2] -= h[:, 0] * omega[:, 1] - h[:, 1] * omega[:, 0]
+    for name, value in (("z_ref", z), ("vz_ref", vz), ("az_ref", az), ("thrust_ref", thrust)):
+        out[:, _R[name].start] = value  # a number or one per row
     return out
 
 

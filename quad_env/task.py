@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import fields
 from typing import Any, Protocol, TypeVar
 
@@ -19,14 +20,16 @@ class Task(Protocol):
     #: Option keys ``reset(options=...)`` accepts besides ``"state"``.
     option_keys: tuple[str, ...]
 
-    #: Whether :meth:`sample` draws from the generator when given no options (if not, every
-    #: episode starts alike and a batch of them is drawn once).
+    #: Whether :meth:`sample` draws from the generators when given no options (if not,
+    #: every episode starts alike).
     random: bool
 
     def sample(
-        self, rng: np.random.Generator, n: int, params: QuadrotorParams, options: dict[str, Any]
+        self, rngs: Sequence[np.random.Generator], params: QuadrotorParams, options: dict[str, Any]
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Initial states (n, 17) and per-episode task parameters (n, k)."""
+        """One episode per generator, drawn in batch: initial states (n, 17) and task
+        parameters (n, k). Row i draws from ``rngs[i]`` only, in the same order whatever n,
+        so an episode does not depend on the batch it is drawn in."""
         ...
 
     def reference(
@@ -34,6 +37,20 @@ class Task(Protocol):
     ) -> np.ndarray:
         """Reference vectors (n, REF_DIM) at times t (n,) for task parameters (n, k)."""
         ...
+
+
+def uniform(low: float, high: float, u: np.ndarray) -> np.ndarray:
+    """``Generator.uniform(low, high)`` of the standard uniforms ``u`` (``rng.random()``):
+    the same numbers, bit for bit, so a batch of raw draws replaces a call per episode."""
+    return low + (high - low) * u
+
+
+def standard_uniforms(rngs: Sequence[np.random.Generator], width: int) -> np.ndarray:
+    """``width`` standard uniforms from each generator, in its order: (len(rngs), width)."""
+    out = np.empty((len(rngs), width))
+    for i, rng in enumerate(rngs):
+        out[i] = rng.random(width)
+    return out
 
 
 def check_number(

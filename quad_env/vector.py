@@ -4,7 +4,7 @@ It returns what ``gym.make_vec(id, N, vectorization_mode="sync")`` returns for t
 options and actions — observations, rewards, flags and the info dicts with their ``_key``
 masks — in every autoreset mode of Gymnasium 1.x, because each sub-env keeps its own random
 generator (seeded as Gymnasium seeds sub-envs) and draws its episodes and noise through the
-same code as the single env (:func:`quad_env.env.draw_episode`, :class:`GyroNoise`).
+same pipeline as the single env (:class:`quad_env.pipeline.Pipeline`, a batch of n).
 """
 
 from __future__ import annotations
@@ -19,15 +19,13 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from quad_env import _kernel
-from quad_env.disturbances import Disturbances
-from quad_env.env import Episode, QuadrotorEnv, draw_episode, late_message, late_rows
-from quad_env.observation import REF_DIM, REF_LAYOUT
+from quad_env.env import QuadrotorEnv, late_message, late_rows
+from quad_env.observation import REF_LAYOUT
 from quad_env.params import TS
-from quad_env.plant import PlantBatch
+from quad_env.pipeline import Pipeline
 from quad_env.randomization import VEHICLE_KEYS
 from quad_env.reward import REWARD_KEYS
-from quad_env.sensors import Sensors
-from quad_env.task import check_options, check_state
+from quad_env.task import check_options
 
 _MODES = {m.value: m for m in AutoresetMode}
 _REF = REF_LAYOUT.slices
@@ -91,45 +89,48 @@ class QuadrotorVectorEnv(VectorEnv):
         self.single_observation_space = self.single_env.observation_space
         self.action_space = batch_space(self.single_action_space, n)
         self.observation_space = batch_space(self.single_observation_space, n)
-        self._plant = PlantBatch(
-            n, self.config, self.single_env.reward_weights, self.single_env.max_attitude_error
+        one = self.single_env
+        self.pipeline = Pipeline(
+            n,
+            self.task,
+            self.config,
+            one.reward_weights,
+            one.max_attitude_error,
+            one.sensor_model,
+            one.wind_model,
+            one.kick_model,
+            one.horizon,
+            render=render_mode is not None,
         )
-        self._sensors = Sensors(n, self.single_env.sensor_model, self.config.params.hover_action)
-        self._disturb = Disturbances(
-            n, self.single_env.wind_model, self.single_env.kick_model, self.config.physics_substeps
-        )
-        self._disturb.attach(self._plant)
+        """The batch of ``num_envs`` this env steps (plant, sensors, disturbances, references)."""
+        self.pipeline.max_steps = self.max_episode_steps
         self._rngs: list[np.random.Generator | None] = [None] * n
         self._seeds: list[int | None] = [None] * n
-        self._vehicles = [self.config.params] * n
-        self._vehicle_table = np.zeros((len(VEHICLE_KEYS), n))  # info["vehicle"], per column
         self._vehicle_group: dict[str, np.ndarray] | None = None  # views of it, made once
-        self._k = np.zeros(n, dtype=np.int64)
-        self._task_params = np.zeros((n, 0))
-        self._refs = np.zeros((n, REF_DIM))
-        self._shared_table: np.ndarray | None = None
-        self._shared_row = np.zeros(0)
-        self._tables: np.ndarray | None = None  # (n, steps, REF_DIM) once rows differ
         self._autoreset = np.zeros(n, dtype=np.bool_)
         self._started = False
         self._user_attrs: dict[str, list[Any]] = {}
-        self._trails: list[list[np.ndarray]] = [[] for _ in range(n)]
 
     # -- per-sub-env attributes ---------------------------------------------------------------
     @property
     def state(self) -> np.ndarray:
         """A copy of every plant state, (num_envs, 17)."""
-        return self._plant.state.copy()
+        return self.pipeline.plant.state.copy()
 
     @property
     def wind(self) -> np.ndarray:
         """Each sub-env's world air velocity now (the last RK4 step's), m/s, (N, 3)."""
-        return self._disturb.air_velocity()
+        return self.pipeline.disturbances.air_velocity()
 
     @property
     def vehicles(self) -> tuple:
         """The true vehicle of each sub-env's episode."""
-        return tuple(self._vehicles)
+        return tuple(self.pipeline.vehicles)
+
+    @property
+    def task_params(self) -> np.ndarray:
+        """A copy of each sub-env's task parameters this episode, (num_envs, k)."""
+        return self.pipeline.task_params.copy()
 
     def _rng(self, i: int) -> np.random.Generator:
         if self._rngs[i] is None:  # as gym.Env.np_random: seeded from entropy on first use
@@ -158,13 +159,13 @@ class QuadrotorVectorEnv(VectorEnv):
         if name in self._user_attrs:
             return tuple(self._user_attrs[name])
         if name == "state":
-            return tuple(self._plant.state.copy())
+            return tuple(self.pipeline.plant.state.copy())
         if name == "vehicle":
-            return tuple(self._vehicles)
+            return tuple(self.pipeline.vehicles)
         if name == "wind":
-            return tuple(self._disturb.air_velocity())
+            return tuple(self.pipeline.disturbances.air_velocity())
         if name == "time":
-            return tuple(float(k * TS) for k in self._k)
+            return tuple(float(k * TS) for k in self.pipeline.k)
         if name in ("np_random", "np_random_seed"):
             return getattr(self, name)
         if not hasattr(self.single_env, name):
@@ -191,106 +192,27 @@ class QuadrotorVectorEnv(VectorEnv):
             )
         self._user_attrs[name] = list(values)
 
-    # -- references -------------------------------------------------------------------------
-    def _update_sharing(self, idx: np.ndarray) -> None:
-        """Keep one reference table for all sub-envs while their task parameters agree, and
-        one per sub-env once they differ.
-
-        ``idx`` are the sub-envs whose parameters just changed: while a table is shared only
-        they need comparing with it, and only their own tables need computing.
-        """
-        tp = self._task_params
-        if self._shared_table is not None:
-            if tp.shape[1] == 0 or bool(np.all(tp[idx] == self._shared_row)):
-                return
-            self._shared_table = None
-            idx = np.arange(self.num_envs)  # every sub-env needs its own table now
-        elif tp.shape[1] == 0 or bool(np.all(tp == tp[:1])):
-            steps = self._table_steps()
-            self._shared_row = tp[0].copy()
-            self._shared_table = self.task.reference(
-                np.arange(steps) * TS, np.repeat(tp[:1], steps, axis=0), self.config.params
-            )
-            return
-        steps = self._table_steps()
-        if self._tables is None or self._tables.shape[1] != steps:
-            self._tables = np.zeros((self.num_envs, steps, REF_DIM))
-        t = np.tile(np.arange(steps) * TS, idx.size)
-        table = self.task.reference(t, np.repeat(tp[idx], steps, axis=0), self.config.params)
-        self._tables[idx] = table.reshape(idx.size, steps, REF_DIM)
-
-    def _table_steps(self) -> int:
-        """Steps of reference tabulated per episode: the horizon or the time limit, + 2."""
-        steps = round(self.single_env.horizon / TS) + 2
-        if self.max_episode_steps is not None:
-            steps = max(steps, self.max_episode_steps + 2)
-        return steps
-
-    def _references(self, k: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
-        """Reference vectors at steps k of the envs idx (all envs when None)."""
-        table = self._shared_table
-        if table is not None:
-            if int(k.max()) < table.shape[0]:
-                return table[k]
-        elif self._tables is not None and int(k.max()) < self._tables.shape[1]:
-            return self._tables[np.arange(self.num_envs) if idx is None else idx, k]
-        tp = self._task_params if idx is None else self._task_params[idx]
-        return self.task.reference(k * TS, tp, self.config.params)
-
     # -- resets -----------------------------------------------------------------------------
     def _reset_rows(
         self, idx: np.ndarray, seeds: list[int | None] | None, options: dict[str, Any]
-    ) -> list[Episode]:
-        """Fresh episodes for the sub-envs ``idx``, observation written; their draws."""
+    ) -> None:
+        """Fresh episodes for the sub-envs ``idx``, drawn in one batch, observation written."""
         opts = check_options(options, self.task.option_keys) if options else {}
-        states = None
-        if "state" in opts:
-            states = check_state(opts.pop("state"), self.config.params, self.num_envs)
-        episodes: list[Episode] = []
-        alike = not (opts or states is not None or self.task.random or self.config.randomize)
-        for i in idx:
+        for i in idx.tolist():
             if seeds is not None and seeds[i] is not None:
                 self._rngs[i], self._seeds[i] = seeding.np_random(seeds[i])
-            if alike and episodes:  # nothing is drawn: every new episode is the first one
+            else:
                 self._rng(i)
-                episodes.append(episodes[0])
-                continue
-            row_opts = opts if states is None else {**opts, "state": states[i]}
-            episodes.append(draw_episode(self._rng(i), self.task, self.config, row_opts))
-        tp = np.array([ep.task_params for ep in episodes])
+        rngs: list[np.random.Generator] = self._rngs  # type: ignore[assignment]
+        pipe = self.pipeline
+        episodes = pipe.draw(rngs, idx, opts)
         if opts:  # options can move a flip past the time limit
-            late = late_rows(self.task, tp, self.max_episode_steps)
+            late = late_rows(self.task, episodes.task_params, self.max_episode_steps)
             if late:
                 which = f"sub-env(s) {[int(idx[i]) for i in late]}"
                 raise ValueError(late_message(which, self.max_episode_steps or 0))
-        if self._task_params.shape[1] != tp.shape[1]:
-            self._task_params = np.zeros((self.num_envs, tp.shape[1]))
-        self._plant.state[idx] = np.array([ep.state for ep in episodes])
-        self._task_params[idx] = tp
-        if self.config.randomize is not None:
-            self._plant.set_vehicle(idx, [ep.vehicle for ep in episodes])
-        table = self._vehicle_table.copy()  # replaced: earlier infos hold views of it
-        for i, ep in zip(idx, episodes, strict=True):
-            self._vehicles[i] = ep.vehicle
-            table[:, i] = ep.info_row()
-        self._vehicle_table = table
+        pipe.reset_rows(rngs, idx, episodes)
         self._vehicle_group = None
-        self._k[idx] = 0
-        self._plant.last_action[idx] = self.config.params.hover_action
-        self._update_sharing(idx)
-        refs = self._references(self._k[idx], idx)
-        self._sensors.restart(idx, np.array([ep.gyro_noise_std for ep in episodes]), self._rngs)
-        self._plant.noise[idx] = 0.0
-        self._sensors.rate_noise(self._rngs, self._plant.noise, idx, walk=False)
-        self._plant.observe(refs, idx)
-        self._sensors.observe(self._rngs, self._plant.obs, idx, reset=True)
-        self._disturb.restart(self._rngs, idx)
-        self._refs = self._refs.copy()  # the last info may hold the old array
-        self._refs[idx] = refs
-        if self.render_mode is not None:
-            for i in idx:
-                self._trails[i] = [self._plant.state[i, :3].copy()]
-        return episodes
 
     def reset(
         self,
@@ -316,9 +238,7 @@ class QuadrotorVectorEnv(VectorEnv):
         mask = opts.pop("reset_mask", None)
         if mask is None:
             rows = np.ones(n, dtype=np.bool_)
-            self._shared_table = None
-            self._task_params = np.zeros((n, 0))
-            self._plant.flags[:] = False
+            self.pipeline.plant.flags[:] = False
         else:
             rows = self._check_mask(mask)
         idx = np.flatnonzero(rows)
@@ -326,7 +246,7 @@ class QuadrotorVectorEnv(VectorEnv):
         self._autoreset[idx] = False
         self._started = True
         info = self._info(rows, mask is None, None)
-        return self._plant.obs.copy(), info
+        return self.pipeline.plant.obs.copy(), info
 
     def _check_mask(self, mask: Any) -> np.ndarray:
         n = self.num_envs
@@ -372,38 +292,20 @@ class QuadrotorVectorEnv(VectorEnv):
         if restart:
             a = a.copy()
             a[ended] = 0.0  # their actions are ignored, as SyncVectorEnv ignores them
-        sensors = self._sensors
-        # refused before anything random (noise, wind, kicks) advances; with none of them the
-        # kernel refuses them and changes no state
-        if not ((sensors.idle and not self._disturb.active) or np.isfinite(a).all()):
+        pipe = self.pipeline
+        # every generator exists once every sub-env was reset
+        rngs: list[np.random.Generator] = self._rngs  # type: ignore[assignment]
+        if not pipe.step(rngs, a, np.flatnonzero(stepping)):
             self._refuse(a)
-        k_next = self._k + 1
-        refs = self._references(k_next)
-        applied = a
-        if not sensors.idle:
-            rows = np.flatnonzero(stepping)
-            sensors.rate_noise(self._rngs, self._plant.noise, rows, walk=True)
-            applied = sensors.delayed_actions(a, rows)
-        if self._disturb.active:
-            self._disturb.step(self._rngs, np.flatnonzero(stepping))
-        if not self._plant.step(applied, refs):
-            self._refuse(a)
-        if not sensors.idle:
-            sensors.observe(self._rngs, self._plant.obs, rows, reset=False)
-        self._k = k_next
-        self._refs = refs
-        if self.render_mode is not None:
-            for i in np.flatnonzero(stepping):
-                self._trails[i].append(self._plant.state[i, :3].copy())
-                del self._trails[i][:-300]
-        rewards = self._plant.terms[:, _kernel.T_TOTAL].copy()
-        flags = self._plant.flags
+        plant = pipe.plant
+        rewards = plant.terms[:, _kernel.T_TOTAL].copy()
+        flags = plant.flags
         terminated = flags[:, _kernel.F_CRASHED] | flags[:, _kernel.F_DIVERGED]
         terminated |= flags[:, _kernel.F_LOST]
         if self.max_episode_steps is None:
             truncated = np.zeros(n, dtype=np.bool_)
         else:
-            truncated = self._k >= self.max_episode_steps
+            truncated = pipe.k >= self.max_episode_steps
         done = terminated | truncated
         if restart:
             rewards[ended] = 0.0
@@ -415,7 +317,7 @@ class QuadrotorVectorEnv(VectorEnv):
         elif mode is AutoresetMode.SAME_STEP and done.any():
             final_obs = np.full(n, None, dtype=object)
             for i in np.flatnonzero(done):
-                final_obs[i] = self._plant.obs[i].copy()
+                final_obs[i] = plant.obs[i].copy()
             final_info = self._info(done, False, done)
             self._reset_rows(np.flatnonzero(done), None, {})
             info = self._info(every, True, ~done)
@@ -424,7 +326,7 @@ class QuadrotorVectorEnv(VectorEnv):
         else:
             info = self._info(every, True, every)
         self._autoreset = done
-        return self._plant.obs.copy(), rewards, terminated, truncated, info
+        return plant.obs.copy(), rewards, terminated, truncated, info
 
     @staticmethod
     def _refuse(actions: np.ndarray) -> None:
@@ -442,30 +344,31 @@ class QuadrotorVectorEnv(VectorEnv):
         each the vehicle of its episode.
 
         Every array is fresh or replaced, never written in place, once it went into an info
-        (``self._refs``, ``self._vehicle_table`` and the group of views and mask made of it
+        (``pipeline.refs``, ``pipeline.vehicle_table`` and the group of views and mask made of it
         once per reset), and the keys of one group share one mask.
         The whole layout is written once below; partial groups then zero what is outside them.
         """
-        plant = self._plant
-        refs = self._refs if every else self._refs.copy()
+        pipe = self.pipeline
+        plant = pipe.plant
+        refs = pipe.refs if every else pipe.refs.copy()
         cols = refs.T.copy()  # one transposing copy, then a disjoint block of it per field
         flags = plant.flags.T.copy()
         terms = plant.terms.T.copy()
         if every:  # one group per episode start: the same views and mask until a reset
             if self._vehicle_group is None:
-                table, whole = self._vehicle_table, np.ones(self.num_envs, dtype=np.bool_)
+                table, whole = pipe.vehicle_table, np.ones(self.num_envs, dtype=np.bool_)
                 self._vehicle_group = {
                     **dict(zip(VEHICLE_KEYS, table, strict=True)),
                     **dict.fromkeys(_VEHICLE_MASKS, whole),
                 }
             group = dict(self._vehicle_group)
         else:
-            vehicle = self._vehicle_table.copy()
+            vehicle = pipe.vehicle_table.copy()
             group = {
                 **dict(zip(VEHICLE_KEYS, vehicle, strict=True)),
                 **dict.fromkeys(_VEHICLE_MASKS, rows),
             }
-        state, t = plant.state.copy(), self._k * TS
+        state, t = plant.state.copy(), pipe.k * TS
         m = rows
         info: dict[str, Any] = {
             "state": state,
@@ -514,11 +417,12 @@ class QuadrotorVectorEnv(VectorEnv):
             return None
         from quad_env.render import draw_frame
 
+        pipe = self.pipeline
         return tuple(
             draw_frame(
-                self._plant.state[i],
-                self._refs[i, _REF["q_ref"]],
-                np.array(self._trails[i]),
+                pipe.plant.state[i],
+                pipe.refs[i, _REF["q_ref"]],
+                np.array(pipe.trails[i]),
                 self.config.params.L,
             )
             for i in range(self.num_envs)

@@ -323,15 +323,16 @@ def test_step_before_reset_and_after_termination_raise():
 def test_reference_memory_stays_bounded_without_a_reset():
     env = quad_env.FlipEnv()  # no time limit: the episode goes on past its tabulated horizon
     env.reset(seed=0, options={"state": dynamics.hover_state(P, 90.0)})
-    tabulated = env._table.shape[0]
+    pipe = env.pipeline
+    tabulated = pipe._shared_table.shape[0]
     a = np.full(4, P.hover_action)
     for _ in range(3 * 1000 + tabulated):
         _, _, term, _, info = env.step(a)
     assert not term
-    assert env._table.shape[0] == tabulated and env._extra[1].shape[0] == 1000
+    assert pipe._shared_table.shape[0] == tabulated and pipe._extra[1].shape[0] == 1000
     # past the table the reference is the task's reference, computed for that step
     t = env.time
-    ref = env.task.reference(np.array([t]), env._task_params, P)[0]
+    ref = env.task.reference(np.array([t]), env.task_params[None], P)[0]
     np.testing.assert_array_equal(info["reference"]["vector"], ref)
 
 

@@ -54,7 +54,7 @@ def test_attitude_tracking_defaults_stay_the_papers_test_and_ranges_draw_sines()
     firsts = set()
     for seed in range(5):
         _, info = sines.reset(seed=seed)
-        row = sines.unwrapped._task_params[0]
+        row = sines.unwrapped.task_params
         assert np.all((row[0:3] >= 0.1) & (row[0:3] <= 0.6)) and row[3] == 1.0
         firsts.add(tuple(np.round(info["reference"]["q"], 9)))
     assert len(firsts) == 5
@@ -120,11 +120,11 @@ def test_mix_draws_tasks_with_their_weights_and_forces_one_by_option():
     names = []
     for seed in range(400):
         env.reset(seed=seed)
-        names.append(task.split(env.unwrapped._task_params[0])[0])
+        names.append(task.split(env.unwrapped.task_params)[0])
     share = names.count("tracking") / len(names)
     assert abs(share - 0.75) < 0.08  # binomial sd 0.022
     env.reset(seed=0, options={"task": "hover"})
-    assert task.split(env.unwrapped._task_params[0])[0] == "hover"
+    assert task.split(env.unwrapped.task_params)[0] == "hover"
     with pytest.raises(ValueError, match="options\\['task'\\]"):
         env.reset(options={"task": "recovery"})
     with pytest.raises(ValueError, match="unknown task"):
@@ -143,7 +143,7 @@ def test_mix_references_are_those_of_the_single_task_envs():
     task = env.unwrapped.task
     for seed in range(6):
         env.reset(seed=seed, options={"task": "planned-roll"})
-        _, _, own = task.split(env.unwrapped._task_params[0])
+        _, _, own = task.split(env.unwrapped.task_params)
         flip = gym.make(
             "quad_env/Flip-v1",
             reference="planned",

@@ -185,7 +185,7 @@ def test_a_duration_range_draws_only_planned_durations():
     drawn = set()
     for seed in range(30):
         env.reset(seed=seed)
-        drawn.add(round(float(env.unwrapped._task_params[0, 3]), 6))
+        drawn.add(round(float(env.unwrapped.task_params[3]), 6))
     assert drawn <= {0.6, 0.61, 0.62, 0.63, 0.64, 0.65} and len(drawn) >= 4
 
 
@@ -209,7 +209,7 @@ def test_a_duration_range_steps_and_leaves_out_what_the_solver_cannot_plan(monke
     drawn = set()
     for seed in range(30):
         env.reset(seed=seed)
-        drawn.add(round(float(env.unwrapped._task_params[0, 3]), 6))
+        drawn.add(round(float(env.unwrapped.task_params[3]), 6))
     assert drawn == {0.6, 0.62, 0.66, 0.68}
     with pytest.raises(planner.InfeasiblePlan, match=r"0\.64"):
         plan_flip(0.64)

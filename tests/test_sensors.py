@@ -116,7 +116,7 @@ def test_drawn_delays_are_uniform_per_episode_and_each_delays_by_its_draw():
         sensors={"observation_delay": (0, 3), "action_delay": (1, 2)},
     )
     venv.reset(seed=1)
-    sensors = venv.unwrapped._sensors
+    sensors = venv.unwrapped.pipeline.sensors
     delays = sensors.obs_delay.copy()
     assert set(delays.tolist()) == {0, 1, 2, 3}
     assert set(sensors.act_delay.tolist()) == {1, 2}

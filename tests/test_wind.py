@@ -154,7 +154,7 @@ def test_a_kick_changes_momentum_by_force_times_duration():
     kicked = 0
     for _ in range(200):
         env.step(np.full(4, p.hover_action))
-        f = env._disturb.ext[0, :3]
+        f = env.pipeline.disturbances.ext[0, :3]
         if f.any():
             kicked += 1
             np.testing.assert_allclose(np.linalg.norm(f), 0.8, rtol=1e-12)

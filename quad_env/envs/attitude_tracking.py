@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -10,7 +11,7 @@ from quad_env.dynamics import hover_state
 from quad_env.env import QuadrotorEnv, env_doc
 from quad_env.params import QuadrotorParams
 from quad_env.references import PAPER_ALTITUDE, tracking_reference
-from quad_env.task import check_number, check_range
+from quad_env.task import check_number, check_range, standard_uniforms, uniform
 from quad_env.vector import VectorEntryPoint
 
 #: The paper's phases of roll, pitch and yaw: ``y_di = A sin(w t − i)``, i = 1, 2, 3.
@@ -47,16 +48,19 @@ class TrackingTask:
         self.random = phases == "random" or any(lo < hi for lo, hi in ranges)
 
     def sample(
-        self, rng: np.random.Generator, n: int, params: QuadrotorParams, options: dict[str, Any]
+        self, rngs: Sequence[np.random.Generator], params: QuadrotorParams, options: dict[str, Any]
     ) -> tuple[np.ndarray, np.ndarray]:
+        n = len(rngs)
         states = np.tile(hover_state(params, self.altitude), (n, 1))
         if not self.random:
             return states, np.zeros((n, 0))
+        # per episode, in this order: three amplitudes, the frequency (, three phases)
+        u = standard_uniforms(rngs, 7 if self.phases == "random" else 4)
         rows = np.empty((n, len(TASK_PARAMS)))
-        rows[:, 0:3] = rng.uniform(*self.amplitude, size=(n, 3))
-        rows[:, 3] = rng.uniform(*self.frequency, size=n)
+        rows[:, 0:3] = uniform(*self.amplitude, u[:, 0:3])
+        rows[:, 3] = uniform(*self.frequency, u[:, 3])
         if self.phases == "random":
-            rows[:, 4:7] = rng.uniform(0.0, 2 * np.pi, size=(n, 3))
+            rows[:, 4:7] = uniform(0.0, 2 * np.pi, u[:, 4:7])
         else:
             rows[:, 4:7] = PAPER_PHASES
         return states, rows

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import warnings
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -160,11 +161,9 @@ class FlipTask:
         return np.array([degrees, n_flips, flip_start, flip_duration, altitude], dtype=float)
 
     def sample(
-        self, rng: np.random.Generator, n: int, params: QuadrotorParams, options: dict[str, Any]
+        self, rngs: Sequence[np.random.Generator], params: QuadrotorParams, options: dict[str, Any]
     ) -> tuple[np.ndarray, np.ndarray]:
-        def pick(choices: list) -> Any:
-            return choices[int(rng.integers(len(choices)))] if len(choices) > 1 else choices[0]
-
+        n = len(rngs)
         low, high = self.duration_range
         fixed = len(self.axis_choices) == len(self.flip_choices) == 1 and low == high
         if fixed and not options:  # nothing to draw: the row validated at construction
@@ -178,7 +177,11 @@ class FlipTask:
             self._fixed = row
             return np.tile(self._start(params), (n, 1)), np.tile(row, (n, 1))
         rows = np.empty((n, len(TASK_PARAMS)))
-        for i in range(n):  # the generator is only drawn from where a parameter is random
+        for i, rng in enumerate(rngs):  # drawn only where a parameter is random
+
+            def pick(choices: list, rng: np.random.Generator = rng) -> Any:
+                return choices[int(rng.integers(len(choices)))] if len(choices) > 1 else choices[0]
+
             drawn: dict[str, Any] = {
                 "axis": pick(self.axis_choices),
                 "n_flips": pick(self.flip_choices),

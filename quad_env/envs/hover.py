@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -12,7 +13,7 @@ from quad_env.observation import REF_LAYOUT
 from quad_env.params import QuadrotorParams
 from quad_env.references import PAPER_ALTITUDE, hover_reference, reorientation_reference
 from quad_env.rotations import quat_conj, quat_exp, quat_log, quat_mul
-from quad_env.task import check_number, check_range
+from quad_env.task import check_number, check_range, standard_uniforms, uniform
 from quad_env.vector import VectorEntryPoint
 
 #: Columns of a hover episode's task parameters: the altitude set point and heading, then,
@@ -50,24 +51,32 @@ class HoverTask:
             else check_range("recovery_time", recovery_time, 0.05, 20, unit="s")
         )
 
+    @property
+    def steady(self) -> bool:
+        """The reference does not change with time (level hover) unless it recovers in T."""
+        return self.recovery_time is None
+
     def sample(
-        self, rng: np.random.Generator, n: int, params: QuadrotorParams, options: dict[str, Any]
+        self, rngs: Sequence[np.random.Generator], params: QuadrotorParams, options: dict[str, Any]
     ) -> tuple[np.ndarray, np.ndarray]:
+        n = len(rngs)
+        # per episode, in this order: heading, tilt direction, tilt, three rates (, T)
+        u = standard_uniforms(rngs, 6 if self.recovery_time is None else 7)
         states = np.tile(hover_state(params, self.altitude), (n, 1))
-        yaw = rng.uniform(-np.pi, np.pi, size=n)
+        yaw = uniform(-np.pi, np.pi, u[:, 0])
         heading = np.zeros((n, 3))
         heading[:, 2] = yaw
-        direction = rng.uniform(-np.pi, np.pi, size=n)
-        tilt = self.max_tilt * np.sqrt(rng.uniform(0.0, 1.0, size=n))
+        direction = uniform(-np.pi, np.pi, u[:, 1])
+        tilt = self.max_tilt * np.sqrt(uniform(0.0, 1.0, u[:, 2]))
         tilt_vec = np.stack([np.cos(direction), np.sin(direction), np.zeros(n)], 1) * tilt[:, None]
         states[:, QUAT] = quat_mul(quat_exp(tilt_vec), quat_exp(heading))
-        states[:, RATE] = rng.uniform(-self.max_rate, self.max_rate, size=(n, 3))
+        states[:, RATE] = uniform(-self.max_rate, self.max_rate, u[:, 3:6])
         rows = np.stack([np.full(n, self.altitude), yaw], axis=1)
         if self.recovery_time is None:
             return states, rows
         level = quat_exp(heading)
         tilt_body = quat_log(quat_mul(quat_conj(level), states[:, QUAT]))
-        duration = rng.uniform(*self.recovery_time, size=n)
+        duration = uniform(*self.recovery_time, u[:, 6])
         return states, np.concatenate([rows, tilt_body, duration[:, None]], axis=1)
 
     def reference(

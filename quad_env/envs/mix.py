@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -16,7 +16,7 @@ from quad_env.params import TS, QuadrotorParams
 from quad_env.planner import shortest_duration
 from quad_env.plant import coerce_params
 from quad_env.references import PAPER_ALTITUDE
-from quad_env.task import Task, check_number
+from quad_env.task import Task, check_number, standard_uniforms
 from quad_env.vector import VectorEntryPoint
 
 #: Start of every flip of the mix, s (as in Flip-v1).
@@ -129,25 +129,29 @@ class MixTask:
         self.tasks = [tasks[name] for name in self.names]
         self.probabilities = np.array([weights[name] for name in self.names], dtype=float)
         self.probabilities /= self.probabilities.sum()
+        self._cdf = self.probabilities.cumsum()
+        self._cdf /= self._cdf[-1]
         probe = np.random.default_rng(0)
-        self.widths = [t.sample(probe, 1, params, {})[1].shape[1] for t in self.tasks]
+        self.widths = [t.sample([probe], params, {})[1].shape[1] for t in self.tasks]
         self.width = 1 + max(self.widths)
 
     def sample(
-        self, rng: np.random.Generator, n: int, params: QuadrotorParams, options: dict[str, Any]
+        self, rngs: Sequence[np.random.Generator], params: QuadrotorParams, options: dict[str, Any]
     ) -> tuple[np.ndarray, np.ndarray]:
+        n = len(rngs)
         opts = dict(options)
         if "task" in opts:
             name = opts.pop("task")
             if name not in self.names:
                 raise ValueError(f"options['task'] must be one of {self.names}, got {name!r}")
             kinds = np.full(n, self.names.index(name))
-        else:
-            kinds = rng.choice(len(self.names), size=n, p=self.probabilities)
+        else:  # what rng.choice(len(names), p=probabilities) draws, one uniform each
+            kinds = self._cdf.searchsorted(standard_uniforms(rngs, 1)[:, 0], side="right")
         states, rows = np.empty((n, 17)), np.zeros((n, self.width))
-        for i, k in enumerate(kinds):
-            state, tp = self.tasks[k].sample(rng, 1, params, opts)
-            states[i], rows[i, 0], rows[i, 1 : 1 + tp.shape[1]] = state[0], k, tp[0]
+        for k in np.unique(kinds).tolist():  # each task's episodes in one batch
+            which = np.flatnonzero(kinds == k)
+            state, tp = self.tasks[k].sample([rngs[i] for i in which.tolist()], params, opts)
+            states[which], rows[which, 0], rows[which, 1 : 1 + tp.shape[1]] = state, k, tp
         return states, rows
 
     def episode_end(self, task_params: np.ndarray) -> float:

@@ -328,7 +328,7 @@ def test_robust_scenarios_draw_the_vehicles_and_latencies_they_describe(
         v = info["vehicle"]
         factors.append([v[k] / getattr(nominal, k) for k in ("mass", "Ix", "Iy", "Iz")])
         taus.append(v["motor_tau"])
-        sensors = env.unwrapped._sensors
+        sensors = env.unwrapped.pipeline.sensors
         delays.add((int(sensors.obs_delay[0]), int(sensors.act_delay[0])))
     factors = np.array(factors)
     assert factors.min() >= 1 - spread - 1e-12 and factors.max() <= 1 + spread + 1e-12
