@@ -21,8 +21,8 @@ import gymnasium as gym
 import numpy as np
 
 import controllers
+from controllers.estimation.motor_lag import MotorLagObserver
 from controllers.rollout import rollout
-from controllers.tabulated.motor_lag import MotorLagObserver
 from evaluate.metrics import wilson_interval
 from evaluate.runner import episode_result
 from evaluate.scenarios import SCENARIOS

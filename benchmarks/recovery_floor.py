@@ -1,7 +1,7 @@
 """The least altitude a recovery from hanging inverted can lose, beside what the controllers lose.
 
 Run: ``.venv/bin/python benchmarks/recovery_floor.py``. The floor is the flip OCP
-(:mod:`quad_env.flip_ocp`, the planner's problem: motor lag, the rotor box with no margin,
+(:mod:`quad_env.planning.flip_ocp`, the planner's problem: motor lag, the rotor box with no margin,
 the planar rigid body) started at rest at φ = π about x or y with the rotors at hover speed
 and ended at rest and level, the altitude free, objective "loss" (the depth below the
 start), over every duration from 0.20 to 1.00 s in 0.05 s steps; the smallest depth is the

@@ -6,7 +6,7 @@ Run: ``.venv/bin/python benchmarks/tabulated_controller.py [--plant full|ideal]`
 * the time of one decision for one observation over 2,000 steps of 1 s flips (median and
   maximum, through ``predict`` and for the compiled step alone), with the walk's iterations;
 * the same figures for an *online* controller that solves the same one-step problem, eq. (9),
-  every step by RK4 integration of the model (:func:`quad_env.dynamics.integrate`) inside
+  every step by RK4 integration of the model (:func:`quad_env.sim.dynamics.integrate`) inside
   ``scipy.optimize.minimize`` (L-BFGS-B, bounds = the rotor box), with the same observer,
   internal references and adaptation (the compiled blocks of the tabulated controller);
 * both controllers' tracking errors on the paper's two tests.
@@ -39,7 +39,7 @@ from controllers.tabulated.observer import X_RATE, X_ROTOR, X_SIZE, X_VZ, observ
 from controllers.tabulated.prediction_map import PredictionMap
 from controllers.tabulated.simplex_search import DIAGNOSTICS
 from quad_env import OBS_DIM, TS, dynamics, rotations
-from quad_env.jit import njit as _jit
+from quad_env.infra.jit import njit as _jit
 
 
 class OnlineController:

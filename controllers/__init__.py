@@ -14,6 +14,11 @@ import gymnasium as gym
 
 from controllers.base import Controller
 from controllers.hover import HoverController
+from quad_env.infra.moved import MovedModules
+
+#: Module paths before ``controllers/estimation`` (the model cards quoted them) and now.
+MOVED_MODULES = {"tabulated.motor_lag": "estimation.motor_lag", "latency": "estimation.latency"}
+__getattr__ = MovedModules("controllers", MOVED_MODULES).install()
 
 
 def env_model(env: Any) -> tuple[Any, str | None]:

@@ -7,7 +7,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from quad_env import OBS, OBS_DIM
-from quad_env.jit import njit
+from quad_env.infra.jit import njit
 
 
 @runtime_checkable

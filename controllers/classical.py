@@ -12,12 +12,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.base import BatchController
-from controllers.latency import DelayPredictor
+from controllers.estimation.latency import DelayPredictor
+from controllers.estimation.motor_lag import MotorLagObserver
 from controllers.mixer import Mixer
-from controllers.tabulated.motor_lag import MotorLagObserver
 from quad_env import OBS, TS, QuadrotorParams
-from quad_env.dynamics import mixer_matrix
-from quad_env.rotations import quat_to_matrix
+from quad_env.sim.dynamics import mixer_matrix
+from quad_env.sim.rotations import quat_to_matrix
 
 
 @dataclass

@@ -31,9 +31,9 @@ from controllers.classical import (
     VehicleGains,
     relative_rates,
 )
-from controllers.tabulated.motor_lag import MotorLagObserver
+from controllers.estimation.motor_lag import MotorLagObserver
 from quad_env import QuadrotorParams
-from quad_env.rotations import quat_conj, quat_log, quat_mul, vee
+from quad_env.sim.rotations import quat_conj, quat_log, quat_mul, vee
 
 #: Attitude error functions: the rotation vector (default) or Lee 2010's sin θ n.
 ERROR_FUNCTIONS = ("log", "lee2010")

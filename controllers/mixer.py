@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from quad_env import QuadrotorParams
-from quad_env.dynamics import mixer_matrix
+from quad_env.sim.dynamics import mixer_matrix
 
 
 class Mixer:

@@ -37,8 +37,8 @@ import numpy as np
 
 from controllers.base import BatchController
 from quad_env import OBS, PLANTS, TS, QuadrotorParams
-from quad_env.dynamics import mixer_matrix
-from quad_env.rotations import quat_exp, quat_mul
+from quad_env.sim.dynamics import mixer_matrix
+from quad_env.sim.rotations import quat_exp, quat_mul
 
 #: Positions in the model state.
 S_Q, S_RATE, S_Z, S_VZ, S_ROTOR = slice(0, 4), slice(4, 7), 7, 8, slice(9, 13)

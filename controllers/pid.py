@@ -23,9 +23,9 @@ from controllers.classical import (
     VehicleGains,
     relative_rates,
 )
-from controllers.tabulated.motor_lag import MotorLagObserver
+from controllers.estimation.motor_lag import MotorLagObserver
 from quad_env import TS, QuadrotorParams
-from quad_env.rotations import quat_conj, quat_mul
+from quad_env.sim.rotations import quat_conj, quat_mul
 
 
 @dataclass(frozen=True)

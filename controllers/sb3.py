@@ -24,9 +24,9 @@ is refused unless the caller passes ``trust_pickle=True`` (``python -m evaluate
 you made or trust.
 
 Like the classical controllers, a loaded policy acts through the delay predictor
-(:mod:`controllers.latency`, ``latency=``): it estimates the loop's latency and the rotors'
-lag from the measured rotor speeds and, where it finds a delay, the policy decides on the
-observation predicted that far ahead for the nominal vehicle; commands to rotors slower or
+(:mod:`controllers.estimation.latency`, ``latency=``): it estimates the loop's latency and
+the rotors' lag from the measured rotor speeds and, where it finds a delay, the policy decides
+on the observation predicted that far ahead for the nominal vehicle; commands to rotors slower or
 faster than the nominal ones are corrected so that they respond with the lag the policy
 trained on. Without latency and with nominal rotors it changes nothing.
 ``latency=MotorLagObserver(enabled=False)`` gives the policy's own response.
@@ -49,14 +49,14 @@ from typing import Any
 import numpy as np
 
 from controllers.base import BatchController
+from controllers.estimation.latency import DelayPredictor
+from controllers.estimation.motor_lag import MotorLagObserver
 from controllers.history import History, check_steps, input_bounds, input_dim
-from controllers.latency import DelayPredictor
 from controllers.sbx import is_sbx
 from controllers.sbx import read_policy as read_sbx_policy
-from controllers.tabulated.motor_lag import MotorLagObserver
 from quad_env import LAYOUT_VERSION, OBS_DIM, QuadrotorParams
-from quad_env.cache import write_text
-from quad_env.plant import coerce_params
+from quad_env.infra.cache import write_text
+from quad_env.sim.params import coerce_params
 
 TRAIN_HINT = (
     "train one with `python -m train --env-id quad_env/Flip-v1 --total-timesteps 200000` "

@@ -39,7 +39,13 @@ from evaluate.runner import (
     run_cells,
 )
 from evaluate.scenarios import SCENARIOS
-from quad_env.owned import FolderInUse, foreign_entries, locked, owned_entries, replace_entries
+from quad_env.infra.owned import (
+    FolderInUse,
+    foreign_entries,
+    locked,
+    owned_entries,
+    replace_entries,
+)
 
 DEFAULT_CONTROLLERS = ("tabulated", "geometric", "pid", "ppo", "ppo-general")
 #: The most episodes one run flies (each episode's metrics stay in memory).
@@ -194,7 +200,7 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
         p.error("--ray-address needs --backend ray")
     if args.backend == "ray":
         try:
-            from evaluate.distributed import check_reachable, import_ray
+            from controllers.distributed import check_reachable, import_ray
 
             import_ray()
             address = args.ray_address or os.environ.get("RAY_ADDRESS")
@@ -205,7 +211,7 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     return args
 
 
-#: The marker's name for what this command wrote (:mod:`quad_env.owned`).
+#: The marker's name for what this command wrote (:mod:`quad_env.infra.owned`).
 TOOL = "quad-evaluate"
 #: What a run of quad-evaluate writes, to recognise a folder written before the marker.
 LEGACY_PATTERNS = ("metrics.json", "metrics.csv", "report.html", "*.png", "*.gif")

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from evaluate.__main__ import LEGEND, table_rows
-from quad_env.cache import write_text
+from quad_env.infra.cache import write_text
 
 #: Scenario families of the headline table, in order; a scenario in none of them is counted
 #: under :data:`OTHER`.

@@ -11,9 +11,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.animation import FuncAnimation, PillowWriter
 
-from evaluate.metrics import Trajectory
+from controllers.rollout import Trajectory
 from quad_env import QuadrotorParams
-from quad_env.rotations import body_z_axis, quat_to_matrix, quat_to_rpy
+from quad_env.sim.rotations import body_z_axis, quat_to_matrix, quat_to_rpy
 
 DPI = 110
 

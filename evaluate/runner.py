@@ -12,11 +12,12 @@ import gymnasium as gym
 
 import controllers
 import quad_env  # noqa: F401  (registers the ids)
-from controllers.rollout import rollout
-from evaluate.metrics import Trajectory, episode_metrics
+from controllers.distributed import one_torch_thread
+from controllers.rollout import Trajectory, rollout
+from evaluate.metrics import episode_metrics
 from evaluate.scenarios import SCENARIOS, Scenario
 from quad_env import TS, QuadrotorParams
-from quad_env.planner import physical_limits, shortest_duration
+from quad_env.planning.planner import physical_limits, shortest_duration
 
 #: The shipped RL policies (controller name → run folder), found wherever the package is.
 SHIPPED = {name: controllers.shipped_path(name) for name in controllers.SHIPPED}
@@ -167,8 +168,9 @@ ZERO_LOSS_FROM = physical_limits()["roll_altitude_loss_end_at_rest"][
 def shortest_flip(cell: Cell, sc: Scenario, upper: float = 1.5):
     """Bisection on the planned flip's duration, in whole control periods: the shortest one
     the controller completes on every seed of the cell (the episodes of that duration are
-    returned), from the planner's shortest plan (:func:`quad_env.planner.shortest_duration`,
-    which ends at rest like the physical limit it is compared with) up to ``upper``.
+    returned), from the planner's shortest plan
+    (:func:`quad_env.planning.planner.shortest_duration`, which ends at rest like the
+    physical limit it is compared with) up to ``upper``.
     """
     axis, turns = sc.flip_axis or "x", sc.n_flips
     low = round(shortest_duration(axis, turns, sc.vehicle, cell.plant) / TS)
@@ -204,16 +206,6 @@ def shortest_flip(cell: Cell, sc: Scenario, upper: float = 1.5):
     for r in best:
         r.metrics["shortest_flip_s"] = round(high * TS, 6)
     return best
-
-
-def one_torch_thread() -> None:
-    """Compute with one torch thread (PyTorch would use every core in each worker), if torch
-    is installed at all: classical and tabulated runs do not need it."""
-    try:
-        import torch
-    except ImportError:
-        return
-    torch.set_num_threads(1)
 
 
 def quiet_worker() -> None:
@@ -259,7 +251,7 @@ def run_cells(
 ) -> list[Result]:
     """Every cell's episodes, in the order of the cells; ``workers`` > 1 runs the cells in as
     many processes (the costliest first, so the workers finish together),
-    ``backend="ray"`` as Ray tasks (see :mod:`evaluate.distributed`).
+    ``backend="ray"`` as Ray tasks (see :mod:`controllers.distributed`).
 
     A KeyboardInterrupt becomes :class:`Interrupted` with the results finished so far.
     """
@@ -268,7 +260,7 @@ def run_cells(
 
     def batches() -> Iterable[tuple[int, list[Result]]]:
         if backend == "ray":
-            from evaluate.distributed import ray_map
+            from controllers.distributed import ray_map
 
             yield from enumerate(ray_map(run_cell, cells, ray_address))
         elif workers <= 1:

@@ -20,7 +20,7 @@ import numpy as np
 
 from quad_env import TS, QuadrotorParams, VehicleRandomization, dynamics, rotations
 from quad_env.envs.flip import FlipTask
-from quad_env.plant import coerce_params
+from quad_env.sim.params import coerce_params
 
 
 def scaled_rotor_drag(vehicle: QuadrotorParams, source: QuadrotorParams) -> QuadrotorParams:

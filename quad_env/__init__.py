@@ -9,26 +9,57 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from quad_env.jit import drop_stale_cache
+from quad_env.infra.jit import drop_stale_cache
+from quad_env.infra.moved import MovedModules
 
 drop_stale_cache(Path(__file__).parent)  # before the kernel is compiled or loaded
 
 import gymnasium as gym  # noqa: E402
 
-from quad_env.disturbances import KickModel  # noqa: E402
-from quad_env.env import QuadrotorEnv  # noqa: E402
+from quad_env.disturbances.kicks import KickModel  # noqa: E402
+from quad_env.disturbances.randomization import VehicleRandomization  # noqa: E402
+from quad_env.disturbances.wind import WindModel  # noqa: E402
 from quad_env.envs.attitude_tracking import AttitudeTrackingEnv  # noqa: E402
+from quad_env.envs.base import QuadrotorEnv  # noqa: E402
+from quad_env.envs.config import PlantConfig  # noqa: E402
 from quad_env.envs.flip import FlipEnv  # noqa: E402
 from quad_env.envs.hover import HoverEnv  # noqa: E402
 from quad_env.envs.mix import TaskMixEnv  # noqa: E402
-from quad_env.observation import LAYOUT_VERSION, OBS, OBS_DIM, REF_DIM, REF_LAYOUT  # noqa: E402
-from quad_env.params import TS, QuadrotorParams  # noqa: E402
-from quad_env.plant import PLANTS, PlantConfig  # noqa: E402
-from quad_env.randomization import VehicleRandomization  # noqa: E402
-from quad_env.reward import REWARD_TERMS, RewardWeights  # noqa: E402
-from quad_env.sensors import SensorModel  # noqa: E402
-from quad_env.vector import QuadrotorVectorEnv, VectorEntryPoint  # noqa: E402
-from quad_env.wind import WindModel  # noqa: E402
+from quad_env.envs.vector import QuadrotorVectorEnv, VectorEntryPoint  # noqa: E402
+from quad_env.sim.observation import LAYOUT_VERSION, OBS, OBS_DIM, REF_DIM, REF_LAYOUT  # noqa: E402
+from quad_env.sim.params import TS, QuadrotorParams  # noqa: E402
+from quad_env.sim.plant import PLANTS  # noqa: E402
+from quad_env.sim.reward import REWARD_TERMS, RewardWeights  # noqa: E402
+from quad_env.sim.sensors import SensorModel  # noqa: E402
+
+#: The module paths of the flat layout before the subpackages, and where each lives now:
+#: ``import quad_env.rotations`` and ``from quad_env import dynamics`` keep working.
+MOVED_MODULES: dict[str, str] = {
+    "params": "sim.params",
+    "rotations": "sim.rotations",
+    "dynamics": "sim.dynamics",
+    "observation": "sim.observation",
+    "reward": "sim.reward",
+    "prng": "sim.prng",
+    "sensors": "sim.sensors",
+    "plant": "sim.plant",
+    "_kernel": "sim._kernel",
+    "wind": "disturbances.wind",
+    "randomization": "disturbances.randomization",
+    "references": "planning.references",
+    "flip_ocp": "planning.flip_ocp",
+    "planner": "planning.planner",
+    "env": "envs.base",
+    "vector": "envs.vector",
+    "task": "envs.task",
+    "render": "envs.render",
+    "cache": "infra.cache",
+    "owned": "infra.owned",
+    "jit": "infra.jit",
+}
+
+
+__getattr__ = MovedModules("quad_env", MOVED_MODULES).install()
 
 __version__ = "0.3.0"
 

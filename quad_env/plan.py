@@ -13,8 +13,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from quad_env.params import QuadrotorParams
-from quad_env.planner import (
+from quad_env.planning.planner import (
     BANK_DIR,
     OBJECTIVE,
     grid_durations,
@@ -23,8 +22,9 @@ from quad_env.planner import (
     ship_bank,
     shortest_duration,
 )
-from quad_env.plant import PLANTS
-from quad_env.references import FLIP_AXES, axis_degrees
+from quad_env.planning.references import FLIP_AXES, axis_degrees
+from quad_env.sim.params import QuadrotorParams
+from quad_env.sim.plant import PLANTS
 
 
 def main(argv: list[str] | None = None) -> int:

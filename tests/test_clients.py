@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import controllers
-from controllers.tabulated.motor_lag import MotorLagObserver
+from controllers.estimation.motor_lag import MotorLagObserver
 from tests.train.test_loading import Payload, rewrite_data
 
 SBX = Path(__file__).parent / "data" / "sbx"

@@ -84,7 +84,7 @@ def test_zero_torque_tumbling_conserves_angular_momentum_and_energy():
     inertia = P.inertia
 
     def momentum_energy(s):
-        r = quad_env.rotations.quat_to_matrix(s[6:10])
+        r = quad_env.sim.rotations.quat_to_matrix(s[6:10])
         return r @ (inertia * s[10:13]), 0.5 * s[10:13] @ (inertia * s[10:13])
 
     h0, e0 = momentum_energy(x0)

@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 
 import controllers
-from controllers.latency import DelayPredictor
+from controllers.estimation.latency import DelayPredictor
+from controllers.estimation.motor_lag import MotorLagObserver
 from controllers.rollout import rollout
-from controllers.tabulated.motor_lag import MotorLagObserver
-from evaluate.metrics import flip_completed
 from quad_env import OBS, QuadrotorParams
+from quad_env.envs.flip import flip_completed
 
 P = QuadrotorParams()
 
@@ -111,7 +111,7 @@ def test_commands_to_faster_rotors_are_eased_only_when_asked(slow_faster):
     # every rotor from 0.5 to 0.7 of ω_max (the slow ones' sped-up command, 0.85, unclipped).
     # A rotor of response b then reaches r + b (c_sent − r); the nominal one r + b_m (c − r)
     # (closed form of the lag)
-    from controllers.tabulated.motor_lag import M_RESPONSE, model_response
+    from controllers.estimation.motor_lag import M_RESPONSE, model_response
 
     pred = DelayPredictor(P, slow_faster=slow_faster)
     pred.allocate(3)

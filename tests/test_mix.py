@@ -9,9 +9,9 @@ from hypothesis import strategies as st
 import quad_env
 from quad_env import OBS, QuadrotorParams
 from quad_env.envs.mix import DEFAULT_WEIGHTS
-from quad_env.planner import simulate, simulate_many
-from quad_env.references import reorientation_reference, tracking_reference
-from quad_env.rotations import geodesic_angle, quat_conj, quat_exp, quat_mul, rpy_to_quat
+from quad_env.planning.planner import simulate, simulate_many
+from quad_env.planning.references import reorientation_reference, tracking_reference
+from quad_env.sim.rotations import geodesic_angle, quat_conj, quat_exp, quat_mul, rpy_to_quat
 
 P = QuadrotorParams()
 #: Cheap mixes for tests: no planning, or three planned durations.

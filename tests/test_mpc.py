@@ -7,8 +7,8 @@ import pytest
 import controllers
 from controllers.mpc import S_Q, S_RATE, S_ROTOR, S_VZ, S_Z, MPCController, MPCWeights
 from controllers.rollout import rollout
-from evaluate.metrics import flip_completed
 from quad_env import OBS, QuadrotorParams, dynamics, rotations
+from quad_env.envs.flip import flip_completed
 
 P = QuadrotorParams()
 

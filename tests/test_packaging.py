@@ -101,7 +101,8 @@ def test_train_without_sb3_names_the_extra(tmp_path):
 
 def test_plain_install_finds_the_shipped_policy(tmp_path):
     source, target = tmp_path / "src", tmp_path / "site"
-    skip = (".venv", ".git", "build", "results", "runs", "*.egg-info", "*cache*", "tests")
+    skip = (".venv", ".git", "build", "results", "runs", "*.egg-info", "__pycache__", ".*_cache")
+    skip += (".hypothesis", "tests")
     shutil.copytree(ROOT, source, ignore=shutil.ignore_patterns(*skip))  # builds leave build/
     build = subprocess.run(
         [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation",
@@ -114,7 +115,7 @@ def test_plain_install_finds_the_shipped_policy(tmp_path):
     out = run_python(
         """
         import controllers
-        from quad_env.planner import BANK_DIR
+        from quad_env.planning.planner import BANK_DIR
         path = controllers.shipped_path("ppo")
         print(path, (path / "model.zip").exists(), (path / "metadata.json").exists(),
               (path / "README.md").exists(), len(list(BANK_DIR.glob("*.npz"))) > 700)

@@ -10,8 +10,8 @@ import pytest
 
 import quad_env  # noqa: F401  (registers the ids)
 from quad_env import QuadrotorParams, flip_ocp, planner
-from quad_env.params import TS
 from quad_env.plan import default_mix_requests
+from quad_env.sim.params import TS
 
 
 @pytest.fixture

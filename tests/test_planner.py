@@ -9,7 +9,7 @@ import controllers
 from controllers.rollout import rollout
 from quad_env import QuadrotorParams, flip_ocp, plan, planner, rotations
 from quad_env.envs.flip import flip_completed, flip_turns
-from quad_env.planner import MARGIN, physical_limits, plan_flip, shortest_duration
+from quad_env.planning.planner import MARGIN, physical_limits, plan_flip, shortest_duration
 
 P = QuadrotorParams()
 START = 0.5
@@ -82,7 +82,7 @@ def test_the_plans_own_commands_fly_the_plan_open_loop(plant, axis, turns, durat
 
 
 def _hover(z: float) -> np.ndarray:
-    from quad_env.dynamics import hover_state
+    from quad_env.sim.dynamics import hover_state
 
     return hover_state(P, z)
 

@@ -3,7 +3,7 @@
 import numpy as np
 from scipy import stats
 
-from quad_env.prng import normals
+from quad_env.sim.prng import normals
 
 
 def draw(seed, n=1_000_000):

@@ -8,7 +8,7 @@ import controllers
 import quad_env
 from controllers.rollout import rollout
 from quad_env import QuadrotorParams, rotations
-from quad_env.planner import plan_flip
+from quad_env.planning.planner import plan_flip
 
 G = 9.81
 

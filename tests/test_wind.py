@@ -9,9 +9,9 @@ import pytest
 from scipy import signal
 
 from quad_env import TS, KickModel, QuadrotorParams, WindModel, _kernel, dynamics
-from quad_env.disturbances import Disturbances
-from quad_env.rotations import quat_to_matrix
-from quad_env.wind import TURBULENCE_PRESETS, dryden_psd, dryden_scales
+from quad_env.disturbances.batch import Disturbances
+from quad_env.disturbances.wind import TURBULENCE_PRESETS, dryden_psd, dryden_scales
+from quad_env.sim.rotations import quat_to_matrix
 
 CF = QuadrotorParams.preset("crazyflie")
 DRAGGY = QuadrotorParams().replace(drag_xy=0.12, drag_z=0.2, rotor_drag_xy=1e-4, rotor_drag_z=5e-5)

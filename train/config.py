@@ -118,7 +118,7 @@ class Args:
             raise ValueError(f"--seed must be in [0, 2**32), got {self.seed}")
         if not (self.max_wall_minutes >= 0 and self.max_wall_minutes < float("inf")):
             raise ValueError("--max-wall-minutes must be a finite number >= 0 (0: no limit)")
-        from quad_env.observation import OBS
+        from quad_env.sim.observation import OBS
 
         OBS.indices(self.hide_obs)  # ValueError names the valid fields
         from controllers.history import check_steps

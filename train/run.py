@@ -26,9 +26,9 @@ from controllers.sb3 import (
     save_normalization,
     why_unreadable,
 )
-from quad_env.cache import write_text
-from quad_env.observation import OBS, OBS_DIM
-from quad_env.owned import owned_entries, remove_entries, write_marker
+from quad_env.infra.cache import write_text
+from quad_env.infra.owned import owned_entries, remove_entries, write_marker
+from quad_env.sim.observation import OBS, OBS_DIM
 from train.config import Args
 from train.hyperparams import HYPERPARAMS, resolve
 
@@ -119,8 +119,8 @@ def evaluate_success(model_dir: Path, args: Args, episodes: int, seed: int) -> d
     import gymnasium as gym
 
     import controllers
+    from controllers.episode import episode_metrics
     from controllers.rollout import rollout
-    from evaluate.metrics import episode_metrics
 
     kwargs = args.env_kwargs_dict()
     if args.max_episode_steps:
@@ -308,7 +308,7 @@ def init_metadata(args: Args) -> dict[str, Any] | None:
     return {"folder": args.init_from, **{k: meta[k] for k in keep if k in meta}}
 
 
-#: The marker's name for what a training run wrote (:mod:`quad_env.owned`).
+#: The marker's name for what a training run wrote (:mod:`quad_env.infra.owned`).
 TOOL = "quad-train"
 #: Every entry a run writes into its folder: all that ``--overwrite`` may remove there.
 RUN_ENTRIES = (
@@ -702,7 +702,7 @@ def sweep(args: Args, argv: list[str] | None = None) -> list[Path]:
         run_folder(one, name, validate(one))  # refuse now, before any seed trains
         jobs.append((one, list(argv or [])))
     if args.backend == "ray":
-        from evaluate.distributed import ray_map
+        from controllers.distributed import ray_map
 
         return list(ray_map(_train_seed, jobs, args.ray_address or None))
     return [_train_seed(job) for job in jobs]

@@ -150,9 +150,9 @@ def validate_snapshot(
     mix. The policy acts through the delay predictor, as evaluate flies it; ``alone``: on
     the observations as measured."""
     import controllers
+    from controllers.episode import episode_metrics
+    from controllers.estimation.motor_lag import MotorLagObserver
     from controllers.rollout import rollout
-    from controllers.tabulated.motor_lag import MotorLagObserver
-    from evaluate.metrics import episode_metrics
 
     env, one = envs
     seeds = list(range(seed, seed + env.num_envs))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from quad_env.jit import drop_stale_cache
+from quad_env.infra.jit import drop_stale_cache
 
-drop_stale_cache(Path(__file__).parent)
+here = Path(__file__).parent
+drop_stale_cache(here, here.parent / "estimation")  # its search calls the lag observer

@@ -14,7 +14,7 @@ from collections import namedtuple
 import numpy as np
 
 from controllers.tabulated.kuhn import Grid
-from quad_env.jit import njit as _jit
+from quad_env.infra.jit import njit as _jit
 
 #: What one evaluation of the outputs reads and writes.
 #:

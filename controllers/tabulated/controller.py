@@ -40,10 +40,7 @@ from typing import Any
 import numpy as np
 
 from controllers.base import BatchController
-from controllers.tabulated.delay import predict_ahead
-from controllers.tabulated.error_adaptation import ErrorAdaptation, adapt
-from controllers.tabulated.internal_reference import InternalReference, reference_targets
-from controllers.tabulated.motor_lag import (
+from controllers.estimation.motor_lag import (
     M_DELAY,
     MAX_DELAY,
     S_B_MODEL,
@@ -57,6 +54,9 @@ from controllers.tabulated.motor_lag import (
     model_response,
     update_response,
 )
+from controllers.tabulated.delay import predict_ahead
+from controllers.tabulated.error_adaptation import ErrorAdaptation, adapt
+from controllers.tabulated.internal_reference import InternalReference, reference_targets
 from controllers.tabulated.observer import (
     F_THRUST_REF,
     X_ROTOR,
@@ -69,7 +69,7 @@ from controllers.tabulated.outputs import evaluate, flatten, map_context, unflat
 from controllers.tabulated.prediction_map import GridSpec, PredictionMap
 from controllers.tabulated.simplex_search import DIAGNOSTICS, SimplexSearch, diagnostics, search
 from quad_env import OBS, PLANTS, QuadrotorParams
-from quad_env.jit import njit as _jit
+from quad_env.infra.jit import njit as _jit
 
 #: Reference time constants per plant (see the module docstring).
 DEFAULT_REFERENCE = {

@@ -35,7 +35,7 @@ from controllers.tabulated.observer import (
 )
 from controllers.tabulated.prediction_map import map_outputs
 from quad_env import TS
-from quad_env.jit import njit as _jit
+from quad_env.infra.jit import njit as _jit
 
 
 @_jit

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quad_env.jit import njit as _jit
+from quad_env.infra.jit import njit as _jit
 
 
 @_jit

@@ -26,7 +26,7 @@ from controllers.tabulated.observer import (
     field,
 )
 from quad_env import TS
-from quad_env.jit import njit as _jit
+from quad_env.infra.jit import njit as _jit
 
 #: Entries of the decays array: e^{−Ts/τ} of the attitude, rate and vertical references.
 D_ATTITUDE, D_RATE, D_VERTICAL = 0, 1, 2

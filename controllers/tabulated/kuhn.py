@@ -15,8 +15,8 @@ from collections import namedtuple
 
 import numpy as np
 
-from quad_env.jit import njit as _jit
-from quad_env.jit import njit_inline as _jit_inline
+from quad_env.infra.jit import njit as _jit
+from quad_env.infra.jit import njit_inline as _jit_inline
 
 #: A grid's arrays as the compiled code reads them (:meth:`KuhnGrid.tables`): corner ``lo``
 #: (d,), ``step`` (d,), points per axis ``npts`` (d,), C-order ``strides`` (d,) and

@@ -11,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from quad_env import OBS
-from quad_env.jit import njit as _jit
-from quad_env.jit import njit_inline as _jit_inline
+from quad_env.infra.jit import njit as _jit
+from quad_env.infra.jit import njit_inline as _jit_inline
 
 #: The observation fields the compiled step reads.
 FIELDS = (

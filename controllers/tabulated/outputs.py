@@ -17,7 +17,7 @@ from controllers.tabulated.context import Context, flatten, unflatten
 from controllers.tabulated.kuhn import Grid
 from controllers.tabulated.observer import X_SIZE
 from controllers.tabulated.prediction_map import map_outputs
-from quad_env.jit import njit_inline as _jit_inline
+from quad_env.infra.jit import njit_inline as _jit_inline
 
 __all__ = [
     "AFFINE",

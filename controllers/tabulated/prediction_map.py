@@ -1,7 +1,7 @@
 """PredictionMap: the one-step map p(x_k, u_k) of the attitude and vertical dynamics (eq. 3, 12).
 
 Built offline (paper section 3.1): every point of a regular grid over the joint state × input
-space is integrated over one sample period Ts by RK4 with :mod:`quad_env.dynamics`, and the
+space is integrated over one sample period Ts by RK4 with :mod:`quad_env.sim.dynamics`, and the
 results are stored in Kuhn-interpolated tables. The structure of eq. (3) keeps them small:
 
 * ``rotation``: (Ω_k, Γ_k) ∈ R⁶ → (Ω_{k+1}, e_R^{k+1}) — Euler's equation depends on the body
@@ -39,16 +39,16 @@ from controllers.tabulated.context import unflatten
 from controllers.tabulated.kuhn import KuhnGrid, interp_2d, interp_point
 from controllers.tabulated.observer import X_RATE, X_ROTOR, X_SIZE, X_TILT, X_VZ
 from quad_env import TS, QuadrotorParams
-from quad_env.cache import cache_dir, write_npz
-from quad_env.dynamics import body_derivative, mixer_matrix, motor_derivative, rk4
-from quad_env.jit import njit as _jit
-from quad_env.jit import njit_inline as _jit_inline
-from quad_env.rotations import quat_to_matrix
+from quad_env.infra.cache import cache_dir, write_npz
+from quad_env.infra.jit import njit as _jit
+from quad_env.infra.jit import njit_inline as _jit_inline
+from quad_env.sim.dynamics import body_derivative, mixer_matrix, motor_derivative, rk4
+from quad_env.sim.rotations import quat_to_matrix
 
 #: Bump when the way tables are built changes: old cache files are then rebuilt.
 CODE_VERSION = "prediction-map-2"
 #: Parameters the tables do not depend on (the prediction integrates the rigid body without
-#: the rotor speeds' drag, :func:`quad_env.dynamics.body_derivative` with ``rotor_sum=None``).
+#: the rotor speeds' drag, :func:`quad_env.sim.dynamics.body_derivative` with ``rotor_sum=None``).
 NOT_IN_MAP = ("rotor_drag_xy", "rotor_drag_z")
 
 

@@ -36,8 +36,8 @@ import numpy as np
 
 from controllers.tabulated.kuhn import locate, pivot, simplex_vertices
 from controllers.tabulated.outputs import affine_context, evaluate, flatten, unflatten
-from quad_env.jit import njit as _jit
-from quad_env.jit import njit_inline as _jit_inline
+from quad_env.infra.jit import njit as _jit
+from quad_env.infra.jit import njit_inline as _jit_inline
 
 #: Barycentric weights above −TOL count as non-negative.
 TOL = 1e-10

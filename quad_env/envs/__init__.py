@@ -1,1 +1,1 @@
-"""The task environments, one per file: attitude tracking, flip and hover recovery."""
+"""The Gymnasium API: the env base, its step pipeline, the vector env and the task envs."""

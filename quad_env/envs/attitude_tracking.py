@@ -7,12 +7,13 @@ from typing import Any
 
 import numpy as np
 
-from quad_env.dynamics import hover_state
-from quad_env.env import QuadrotorEnv, env_doc
-from quad_env.params import QuadrotorParams
-from quad_env.references import PAPER_ALTITUDE, tracking_reference
-from quad_env.task import check_number, check_range, standard_uniforms, uniform
-from quad_env.vector import VectorEntryPoint
+from quad_env.envs.base import QuadrotorEnv, env_doc
+from quad_env.envs.task import standard_uniforms, uniform
+from quad_env.envs.vector import VectorEntryPoint
+from quad_env.infra.checks import check_number, check_range
+from quad_env.planning.references import PAPER_ALTITUDE, tracking_reference
+from quad_env.sim.dynamics import hover_state
+from quad_env.sim.params import QuadrotorParams
 
 #: The paper's phases of roll, pitch and yaw: ``y_di = A sin(w t − i)``, i = 1, 2, 3.
 PAPER_PHASES = (1.0, 2.0, 3.0)

@@ -9,18 +9,17 @@ from typing import Any
 
 import numpy as np
 
-from quad_env.dynamics import hover_state
-from quad_env.env import QuadrotorEnv, env_doc
-from quad_env.params import TS, QuadrotorParams
-from quad_env.planner import (
+from quad_env.envs.base import QuadrotorEnv, env_doc
+from quad_env.envs.vector import VectorEntryPoint
+from quad_env.infra.checks import check_number, check_range
+from quad_env.planning.planner import (
     InfeasiblePlan,
     feasible_durations,
     grid_durations,
     plan_bank,
     plans_for,
 )
-from quad_env.plant import RATE_LIMIT, coerce_params
-from quad_env.references import (
+from quad_env.planning.references import (
     FLIP_AXES,
     PAPER_ALTITUDE,
     axis_degrees,
@@ -28,11 +27,13 @@ from quad_env.references import (
     flip_reference,
     pack_reference,
 )
-from quad_env.rotations import body_z_axis, quat_to_matrix
-from quad_env.task import check_number, check_range
-from quad_env.vector import VectorEntryPoint
+from quad_env.sim.dynamics import hover_state
+from quad_env.sim.params import TS, QuadrotorParams, coerce_params
+from quad_env.sim.plant import RATE_LIMIT
+from quad_env.sim.rotations import body_z_axis, quat_to_matrix
 
-#: Flip references: the paper's (altitude set point held) or planned (:mod:`quad_env.planner`).
+#: Flip references: the paper's (altitude set point held) or planned
+#: (:mod:`quad_env.planning.planner`).
 REFERENCES = ("paper", "planned")
 
 #: Time given after the flip to settle, s (sets the registered episode length with the defaults).
@@ -233,7 +234,7 @@ class FlipTask:
 def planned_reference(
     t: np.ndarray, task_params: np.ndarray, params: QuadrotorParams, plant: str = "full"
 ) -> np.ndarray:
-    """References of :func:`quad_env.planner.plan_flip` for ``plant``: hover, the plan,
+    """References of :func:`quad_env.planning.planner.plan_flip` for ``plant``: hover, the plan,
     hover again.
 
     The thrust feed-forward is m g in hover and the plan's thrust during the flip.
@@ -317,7 +318,7 @@ FlipEnv.__doc__ = env_doc(
     100 rad/s at which an episode ends as diverged. The altitude set point stays fixed (the
     paper's reference), so following the flip costs altitude; no thrust feed-forward is given.
 
-    ``reference="planned"`` follows instead the manoeuvre of ``quad_env.planner.plan_flip``
+    ``reference="planned"`` follows instead the manoeuvre of ``quad_env.planning.planner.plan_flip``
     — the optimal-control plan of the nominal vehicle on the env's plant (smallest altitude
     band, ends at rest and level where it started, rotors within 5 % of their limits when the
     duration allows) — with its own attitude, rates, angular acceleration, altitude,

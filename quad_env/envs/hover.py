@@ -7,14 +7,15 @@ from typing import Any
 
 import numpy as np
 
-from quad_env.dynamics import QUAT, RATE, hover_state
-from quad_env.env import QuadrotorEnv, env_doc
-from quad_env.observation import REF_LAYOUT
-from quad_env.params import QuadrotorParams
-from quad_env.references import PAPER_ALTITUDE, hover_reference, reorientation_reference
-from quad_env.rotations import quat_conj, quat_exp, quat_log, quat_mul
-from quad_env.task import check_number, check_range, standard_uniforms, uniform
-from quad_env.vector import VectorEntryPoint
+from quad_env.envs.base import QuadrotorEnv, env_doc
+from quad_env.envs.task import standard_uniforms, uniform
+from quad_env.envs.vector import VectorEntryPoint
+from quad_env.infra.checks import check_number, check_range
+from quad_env.planning.references import PAPER_ALTITUDE, hover_reference, reorientation_reference
+from quad_env.sim.dynamics import QUAT, RATE, hover_state
+from quad_env.sim.observation import REF_LAYOUT
+from quad_env.sim.params import QuadrotorParams
+from quad_env.sim.rotations import quat_conj, quat_exp, quat_log, quat_mul
 
 #: Columns of a hover episode's task parameters: the altitude set point and heading, then,
 #: with a ``recovery_time``, the initial tilt as a body rotation vector and its duration.

@@ -7,17 +7,17 @@ from typing import Any
 
 import numpy as np
 
-from quad_env.env import QuadrotorEnv, env_doc
 from quad_env.envs.attitude_tracking import TrackingTask
+from quad_env.envs.base import QuadrotorEnv, env_doc
 from quad_env.envs.flip import SETTLE_TIME, FlipTask
 from quad_env.envs.hover import HoverTask
-from quad_env.observation import REF_DIM
-from quad_env.params import TS, QuadrotorParams
-from quad_env.planner import shortest_duration
-from quad_env.plant import coerce_params
-from quad_env.references import PAPER_ALTITUDE
-from quad_env.task import Task, check_number, standard_uniforms
-from quad_env.vector import VectorEntryPoint
+from quad_env.envs.task import Task, standard_uniforms
+from quad_env.envs.vector import VectorEntryPoint
+from quad_env.infra.checks import check_number
+from quad_env.planning.planner import shortest_duration
+from quad_env.planning.references import PAPER_ALTITUDE
+from quad_env.sim.observation import REF_DIM
+from quad_env.sim.params import TS, QuadrotorParams, coerce_params
 
 #: Start of every flip of the mix, s (as in Flip-v1).
 FLIP_START = 0.5
@@ -237,9 +237,9 @@ TaskMixEnv.__doc__ = env_doc(
     | duration_step | 0.01 | planned flips: the durations planned and drawn lie this far apart, s |
 
     A task left out of ``weights`` or at 0 is never drawn. The planned flips of the paper's
-    vehicle ship with the package (``quad_env.planner.BANK_DIR``); for another nominal vehicle
-    the first env plans every planned duration (about 380 with the defaults), then cached on
-    disk. A duration the solver finds no plan for is left out of the draw.
+    vehicle ship with the package (``quad_env.planning.planner.BANK_DIR``); for another
+    nominal vehicle the first env plans every planned duration (about 380 with the defaults),
+    then cached on disk. A duration the solver finds no plan for is left out of the draw.
 
     ``reset(options={"task": name})`` flies that task. ``env.unwrapped.task.split(row)``
     names the task of an episode's task-parameter row. Registered with

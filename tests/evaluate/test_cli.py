@@ -132,7 +132,7 @@ def test_missing_model_file_says_how_to_train(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_limit_flip_bisects_to_a_completed_planned_flip():
-    from quad_env.planner import shortest_duration
+    from quad_env.planning.planner import shortest_duration
 
     results = run_cell(Cell("geometric", "limit-flip", (0, 1, 2), "full"))
     assert len(results) == 3
@@ -150,7 +150,7 @@ def test_limit_flip_on_the_ideal_plant_searches_the_ideal_plants_durations():
     # rotors without lag flip faster than the full plant's shortest plan (0.41 s); the
     # search failed there, planning its trial durations on the full plant
     from evaluate.runner import flip_limit
-    from quad_env.planner import shortest_duration
+    from quad_env.planning.planner import shortest_duration
 
     (res,) = run_cell(Cell("geometric", "limit-flip", (0,), "ideal"))
     limit = flip_limit("x", "ideal")  # instant rotors, ending at rest (the shared table)

@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
+from controllers.rollout import Trajectory
 from evaluate import metrics
-from evaluate.metrics import Trajectory, episode_metrics
+from evaluate.metrics import episode_metrics
 from quad_env import QuadrotorParams, dynamics, rotations
 
 P = QuadrotorParams()

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 import controllers
+from controllers.estimation.motor_lag import M_RESPONSE, MotorLagObserver
 from controllers.rollout import rollout
 from controllers.tabulated.error_adaptation import ErrorAdaptation
 from controllers.tabulated.internal_reference import InternalReference
-from controllers.tabulated.motor_lag import M_RESPONSE, MotorLagObserver
 from quad_env import OBS, QuadrotorParams, rotations
 
 

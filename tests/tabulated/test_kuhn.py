@@ -7,7 +7,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from controllers.tabulated.kuhn import KuhnGrid, interp_2d, pivot, simplex_vertices
-from quad_env.jit import njit
+from quad_env.infra.jit import njit
 
 
 @st.composite

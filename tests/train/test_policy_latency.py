@@ -4,12 +4,12 @@ import gymnasium as gym
 import numpy as np
 
 import controllers
+from controllers.estimation.motor_lag import MotorLagObserver
 from controllers.rollout import rollout
-from controllers.tabulated.motor_lag import MotorLagObserver
-from evaluate.metrics import flip_completed
 from evaluate.runner import episode_result
 from evaluate.scenarios import DRAG_VEHICLE, SCENARIOS
 from quad_env import QuadrotorParams
+from quad_env.envs.flip import flip_completed
 
 RAW = MotorLagObserver(enabled=False)
 

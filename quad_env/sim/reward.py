@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from quad_env.task import check_number, coerce_config
+from quad_env.infra.checks import check_number, coerce_config
 
 #: Reward terms in the order the kernel writes them; the env names them ``reward_<name>``.
 REWARD_TERMS = ("alive", "attitude", "rate", "altitude", "smoothness", "crash")

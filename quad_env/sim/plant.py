@@ -1,20 +1,16 @@
-"""The simulated plant: its validated configuration and the batch of arrays the kernel steps."""
+"""The simulated plant: the batch of arrays the compiled kernel steps, and its limits."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any
+from typing import Protocol
 
 import numpy as np
 
-from quad_env import _kernel
-from quad_env.disturbances import Disturbances
-from quad_env.dynamics import STATE_DIM
-from quad_env.observation import OBS
-from quad_env.params import PRESETS, TS, QuadrotorParams, check_can_hover
-from quad_env.randomization import VehicleRandomization
-from quad_env.reward import REWARD_TERMS, RewardWeights
-from quad_env.task import check_number
+from quad_env.sim import _kernel
+from quad_env.sim.dynamics import STATE_DIM
+from quad_env.sim.observation import OBS
+from quad_env.sim.params import TS, QuadrotorParams
+from quad_env.sim.reward import REWARD_TERMS, RewardWeights
 
 PLANTS = ("full", "ideal")
 
@@ -24,56 +20,40 @@ RATE_LIMIT, SPEED_LIMIT, POSITION_LIMIT = 100.0, 30.0, 100.0
 GROUND_Z = 0.0
 
 
-def coerce_params(value: Any) -> QuadrotorParams:
-    """``None`` (paper Table 2), a :class:`QuadrotorParams`, a dict of its fields, or the
-    name of a preset (``QuadrotorParams.preset``)."""
-    if value is None:
-        return QuadrotorParams()
-    if isinstance(value, QuadrotorParams):
-        return value
-    if isinstance(value, dict):
-        return QuadrotorParams().replace(**value)
-    if isinstance(value, str):
-        return QuadrotorParams.preset(value)
-    raise ValueError(
-        "params must be a quad_env.QuadrotorParams (e.g. QuadrotorParams().replace(mass=0.6)), "
-        f"a dict of its fields (e.g. {{'mass': 0.6}}), a preset name ({sorted(PRESETS)}) or "
-        f"None, got {type(value).__name__}"
-    )
-
-
-@dataclass(frozen=True)
-class PlantConfig:
-    """Which plant is simulated and how (validated keyword arguments of every env)."""
-
-    plant: str = "full"
-    params: QuadrotorParams = field(default_factory=QuadrotorParams)
-    """The nominal vehicle."""
-    physics_substeps: int = 4
-    gyro_noise_std: float = 0.0
-    randomize: VehicleRandomization | None = None
-
-    def __post_init__(self) -> None:
-        if self.plant not in PLANTS:
-            raise ValueError(f"unknown plant {self.plant!r}; valid plants: {list(PLANTS)}")
-        object.__setattr__(self, "params", coerce_params(self.params))
-        check_can_hover(self.params)
-        substeps = self.physics_substeps
-        if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)):
-            raise ValueError(f"physics_substeps must be an integer >= 1, got {substeps!r}")
-        if not 1 <= substeps <= 1000:
-            raise ValueError(f"physics_substeps must be in [1, 1000], got {substeps}")
-        std = check_number("gyro_noise_std", self.gyro_noise_std, 0.0, 1.0, unit="rad/s")
-        object.__setattr__(self, "gyro_noise_std", std)
-        randomize = VehicleRandomization.coerce(self.randomize)
-        if randomize is not None:
-            randomize.check(self.params)
-        object.__setattr__(self, "randomize", randomize)
+class Plant(Protocol):
+    """What the batch needs of a plant configuration (``quad_env.envs.config.PlantConfig``)."""
 
     @property
-    def motor(self) -> bool:
-        """Whether rotor speeds follow the first-order motor model (the ``"full"`` plant)."""
-        return self.plant == "full"
+    def params(self) -> QuadrotorParams: ...
+    @property
+    def physics_substeps(self) -> int: ...
+    @property
+    def motor(self) -> bool: ...
+
+
+class Air(Protocol):
+    """What a step needs of the disturbances (``quad_env.disturbances.batch.Disturbances``):
+    wind (n, substeps, 3), external wrench (n, 6) and centre-of-pressure height; 0 rows:
+    still air, no wrench."""
+
+    wind: np.ndarray
+    ext: np.ndarray
+    arm: float
+
+
+def integrate(
+    state: np.ndarray,
+    cmd: np.ndarray,
+    params: np.ndarray,
+    dt: float,
+    substeps: int,
+    motor: bool,
+) -> np.ndarray:
+    """The plant's compiled RK4 integration of states (n, 17) under rotor commands (n, 4)
+    in still air, for vehicles ``params`` (one row, or one per state, ``as_array`` order);
+    the new states (in place)."""
+    _kernel.integrate(state, cmd, params, dt, substeps, motor, *_kernel.STILL_AIR)
+    return state
 
 
 class PlantBatch:
@@ -85,7 +65,7 @@ class PlantBatch:
     """
 
     def __init__(
-        self, n: int, config: PlantConfig, weights: RewardWeights, max_attitude_error: float | None
+        self, n: int, config: Plant, weights: RewardWeights, max_attitude_error: float | None
     ) -> None:
         p = config.params
         lost = np.inf if max_attitude_error is None else float(max_attitude_error)
@@ -155,7 +135,7 @@ class PlantBatch:
             flags,
         )
 
-    def step(self, actions: np.ndarray, refs: np.ndarray, air: Disturbances) -> bool:
+    def step(self, actions: np.ndarray, refs: np.ndarray, air: Air) -> bool:
         """One control step of every vehicle in the wind and external wrench of ``air`` (its
         arrays have 0 rows when it is off: still air, no wrench); False (nothing changed) on
         a non-finite action."""

@@ -25,9 +25,10 @@ Each component is white noise through the Dryden forming filter
 ``H_u = σ √(2τ) / (1 + τ s)``, ``H_v = σ √τ (1 + √3 τ s) / (1 + τ s)²`` (τ = L / V), realised
 as two first-order lags in series and discretised exactly for noise held over each RK4 step
 of length h_s (one standard normal per component and step, from the env's own stream of
-:mod:`quad_env.prng`, seeded from ``env.np_random`` at every reset): the spectrum is the Dryden one
-to O((h_s ω)²) (within 1 % for ω h_s < 0.25, i.e. below 16 Hz at the default 400 Hz physics
-rate; the sampled process aliases above) and the variance σ² to O((h_s/τ)²). Episodes start
+:mod:`quad_env.sim.prng`, seeded from ``env.np_random`` at every reset): the spectrum is the
+Dryden one to O((h_s ω)²) (within 1 % for ω h_s < 0.25, i.e. below 16 Hz at the default
+400 Hz physics rate; the sampled process aliases above) and the variance σ² to O((h_s/τ)²).
+Episodes start
 from the stationary distribution.
 """
 
@@ -39,10 +40,10 @@ from typing import Any
 
 import numpy as np
 
-from quad_env.jit import njit
-from quad_env.params import QuadrotorParams
-from quad_env.prng import normal
-from quad_env.task import check_number, coerce_config
+from quad_env.infra.checks import check_number, coerce_config
+from quad_env.infra.jit import njit
+from quad_env.sim.params import QuadrotorParams
+from quad_env.sim.prng import normal
 
 #: W20 (wind speed at 20 ft) of the MIL-F-8785C intensity levels, m/s (15, 30, 45 knots).
 TURBULENCE_PRESETS = {"light": 15 * 0.514444, "moderate": 30 * 0.514444, "severe": 45 * 0.514444}
@@ -240,7 +241,7 @@ def turbulence_step(z, coef, streams, mean, rows, wind):  # pragma: no cover - c
     air velocity of each RK4 step into ``wind`` (n, substeps, 3), world frame.
 
     Each env draws one standard normal per component and RK4 step from its own stream
-    ``streams[i]`` (:mod:`quad_env.prng`).
+    ``streams[i]`` (:mod:`quad_env.sim.prng`).
     """
     substeps = wind.shape[1]
     for r in range(rows.shape[0]):

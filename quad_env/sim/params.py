@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -189,3 +190,21 @@ def check_can_hover(params: QuadrotorParams, what: str = "params") -> None:
             f"{params.max_thrust:.4g} N is not above its weight m g = {weight:.4g} N "
             "(thrust-to-weight must exceed 1); raise kt or omega_max, or lower mass"
         )
+
+
+def coerce_params(value: Any) -> QuadrotorParams:
+    """``None`` (paper Table 2), a :class:`QuadrotorParams`, a dict of its fields, or the
+    name of a preset (``QuadrotorParams.preset``)."""
+    if value is None:
+        return QuadrotorParams()
+    if isinstance(value, QuadrotorParams):
+        return value
+    if isinstance(value, dict):
+        return QuadrotorParams().replace(**value)
+    if isinstance(value, str):
+        return QuadrotorParams.preset(value)
+    raise ValueError(
+        "params must be a quad_env.QuadrotorParams (e.g. QuadrotorParams().replace(mass=0.6)), "
+        f"a dict of its fields (e.g. {{'mass': 0.6}}), a preset name ({sorted(PRESETS)}) or "
+        f"None, got {type(value).__name__}"
+    )

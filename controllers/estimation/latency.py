@@ -1,11 +1,11 @@
 """DelayPredictor: the classical controllers' view of the state their command will meet.
 
-The same estimate as the tabulated controller's (:mod:`controllers.tabulated.motor_lag`):
+The same estimate as the tabulated controller's (:mod:`controllers.estimation.motor_lag`):
 the rotors' response b and the loop's delay d (measurement and actuator latency together,
 0 … MAX_DELAY periods) from the measured rotor speeds and the commands sent. With d > 0 the
 observation is replaced by the one predicted d steps ahead: the nominal vehicle, with
 rotors of the estimated time constant τ̂ = −Ts / ln(1 − b̂), integrated by RK4 (the env's
-compiled twin of :func:`quad_env.dynamics.integrate`) under the commands still in flight,
+compiled twin of :func:`quad_env.sim.dynamics.integrate`) under the commands still in flight,
 and the reference advanced by its own rates and accelerations. With d = 0 (the estimate
 when there is no latency) the observation passes unchanged, so the controllers' nominal
 behaviour is theirs.
@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.tabulated.motor_lag import (
+from controllers.estimation.motor_lag import (
     M_DELAY,
     M_RESPONSE,
     MAX_DELAY,
@@ -24,9 +24,10 @@ from controllers.tabulated.motor_lag import (
     model_response,
     update_rows,
 )
-from quad_env import OBS, TS, QuadrotorParams, _kernel, dynamics
-from quad_env.params import PARAM_FIELDS
-from quad_env.rotations import quat_conj, quat_exp, quat_log, quat_mul
+from quad_env import OBS, TS, QuadrotorParams, dynamics
+from quad_env.sim.params import PARAM_FIELDS
+from quad_env.sim.plant import integrate
+from quad_env.sim.rotations import quat_conj, quat_exp, quat_log, quat_mul
 
 _TAU = PARAM_FIELDS.index("motor_tau")
 #: Smallest rotor time constant the prediction integrates, s (1/8 of a control period).
@@ -137,7 +138,7 @@ class DelayPredictor:
             go = delay > s
             cmd = sent[np.arange(n), np.maximum(delay - s, 0)] * p.omega_max
             moved = state.copy()  # the env's compiled RK4 (equal to dynamics.integrate)
-            _kernel.integrate(moved, cmd, vehicle, TS, substeps, True, *_kernel.STILL_AIR)
+            integrate(moved, cmd, vehicle, TS, substeps, True)
             state = np.where(go[:, None], moved, state)
         t = (delay * TS)[:, None]
         rate_ref, accel_ref = OBS.get(obs, "omega_ref"), OBS.get(obs, "domega_ref")

@@ -1,8 +1,8 @@
-"""numba twin of :mod:`quad_env.dynamics` plus the fused observation/reward kernel of the envs.
+"""numba twin of :mod:`quad_env.sim.dynamics` plus the fused observation/reward kernel of the envs.
 
 Scalar loops over the batch, compiled once and cached on disk. ``integrate`` must agree with
-:func:`quad_env.dynamics.integrate` to rounding (a test checks it); ``observe`` writes the
-observation in the order of :data:`quad_env.observation.OBS`.
+:func:`quad_env.sim.dynamics.integrate` to rounding (a test checks it); ``observe`` writes the
+observation in the order of :data:`quad_env.sim.observation.OBS`.
 """
 
 from __future__ import annotations
@@ -11,12 +11,12 @@ import math
 
 import numpy as np
 
-from quad_env.dynamics import POS, QUAT, RATE, ROTORS, STATE_DIM, VEL
-from quad_env.jit import njit as _jit
-from quad_env.jit import njit_inline as _jit_inline
-from quad_env.observation import OBS, REF_DIM, REF_LAYOUT
-from quad_env.params import PARAM_FIELDS
-from quad_env.reward import (
+from quad_env.infra.jit import njit as _jit
+from quad_env.infra.jit import njit_inline as _jit_inline
+from quad_env.sim.dynamics import POS, QUAT, RATE, ROTORS, STATE_DIM, VEL
+from quad_env.sim.observation import OBS, REF_DIM, REF_LAYOUT
+from quad_env.sim.params import PARAM_FIELDS
+from quad_env.sim.reward import (
     REWARD_TERMS,
     W_ALIVE,
     W_ALTITUDE,
@@ -318,7 +318,7 @@ def observe(
     """Observation, reward terms and failure flags of every env after a step.
 
     ``refs`` (n, REF_DIM) physical reference vectors; ``noise`` (n, 3) gyro noise added to the
-    observed Ω; ``weights`` indexed by ``W_*`` (:mod:`quad_env.reward`); ``limits`` by
+    observed Ω; ``weights`` indexed by ``W_*`` (:mod:`quad_env.sim.reward`); ``limits`` by
     ``L_*``. Writes ``obs_out`` (n, OBS_DIM) float32 in the layout of ``OBS``, ``terms_out``
     (n, 7) indexed by ``T_*`` (the terms of REWARD_TERMS, then their sum), ``flags_out``
     (n, 3) indexed by ``F_*``.

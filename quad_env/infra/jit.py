@@ -50,20 +50,24 @@ def njit_inline(fn: Callable) -> Any:
     return _compile(fn, inline="always")
 
 
-def drop_stale_cache(package_dir: Path) -> None:
-    """Remove numba's cache files of ``package_dir`` when any ``*.py`` in it changed."""
+def drop_stale_cache(package_dir: Path, *also: Path) -> None:
+    """Remove numba's cache files of ``package_dir`` and its subpackages (and of the folders
+    ``also``, whose compiled functions its own call) when any ``*.py`` in them changed."""
     digest = hashlib.sha256()
-    for path in sorted(package_dir.glob("*.py")):
-        digest.update(path.read_bytes())
-    cache = package_dir / "__pycache__"
-    stamp = cache / "numba-sources.sha256"
+    dirs = (package_dir, *also)
+    for folder in dirs:
+        for path in sorted(folder.rglob("*.py")):
+            digest.update(f"{folder.name}/{path.relative_to(folder)}".encode())
+            digest.update(path.read_bytes())
+    stamp = package_dir / "__pycache__" / "numba-sources.sha256"
     try:
         if stamp.exists() and stamp.read_text() == digest.hexdigest():
             return
-        cache.mkdir(exist_ok=True)
-        for pattern in ("*.nbi", "*.nbc"):
-            for old in cache.glob(pattern):
-                old.unlink()
+        for cache in (c for folder in dirs for c in folder.rglob("__pycache__")):
+            for pattern in ("*.nbi", "*.nbc"):
+                for old in cache.glob(pattern):
+                    old.unlink()
+        stamp.parent.mkdir(exist_ok=True)
         stamp.write_text(digest.hexdigest())
     except OSError:  # a read-only install: numba then caches elsewhere or not at all
         pass

@@ -3,15 +3,15 @@
 The plant state is 17 numbers ``[p(3), v(3), q(4, w first), Ω(3), ω_rotors(4)]`` (world frame
 z up for p and v, body frame for Ω). These NumPy functions are the reference implementation
 shared by everything that simulates (the map builder included); the environments run the
-numba twin in :mod:`quad_env._kernel`, which the tests compare against them.
+numba twin in :mod:`quad_env.sim._kernel`, which the tests compare against them.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from quad_env.params import PARAM_FIELDS, TS, QuadrotorParams
-from quad_env.rotations import quat_mul, quat_to_matrix
+from quad_env.sim.params import PARAM_FIELDS, TS, QuadrotorParams
+from quad_env.sim.rotations import quat_mul, quat_to_matrix
 
 STATE_DIM = 17
 POS = slice(0, 3)

@@ -19,12 +19,12 @@ from typing import Any
 
 import numpy as np
 
-from quad_env._kernel import rotation_error
-from quad_env.jit import njit
-from quad_env.observation import OBS
-from quad_env.params import TS
-from quad_env.rotations import quat_exp, quat_mul
-from quad_env.task import check_number, coerce_config
+from quad_env.infra.checks import check_number, coerce_config
+from quad_env.infra.jit import njit
+from quad_env.sim._kernel import rotation_error
+from quad_env.sim.observation import OBS
+from quad_env.sim.params import TS
+from quad_env.sim.rotations import quat_exp, quat_mul
 
 #: Steps of noise drawn at a time (1 s at the control rate).
 BLOCK = 100

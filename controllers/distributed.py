@@ -1,4 +1,4 @@
-"""The Ray backend of evaluate: each (scenario, controller, seed range) cell as one Ray task.
+"""Ray: closed-loop jobs (evaluate's cells, train's seeds) as Ray tasks on a cluster or locally.
 
 ``--backend ray`` connects to the cluster at ``--ray-address`` (or ``$RAY_ADDRESS``); without
 either it starts a local Ray instance on this machine's loopback. Every task flies its cell
@@ -15,6 +15,16 @@ from collections.abc import Callable, Iterator
 from typing import Any
 
 from controllers.sb3 import TRUST_ENV
+
+
+def one_torch_thread() -> None:
+    """Compute with one torch thread (PyTorch would use every core in each worker), if torch
+    is installed at all: classical and tabulated runs do not need it."""
+    try:
+        import torch
+    except ImportError:
+        return
+    torch.set_num_threads(1)
 
 
 def import_ray() -> Any:
@@ -87,7 +97,5 @@ def ray_map(fn: Callable[[Any], Any], items: list[Any], address: str | None) -> 
 
 
 def _call(fn: Callable[[Any], Any], item: Any) -> Any:
-    from evaluate.runner import one_torch_thread
-
     one_torch_thread()
     return fn(item)

@@ -6,7 +6,7 @@ import itertools
 
 import numpy as np
 
-from quad_env.rotations import quat_to_matrix
+from quad_env.sim.rotations import quat_to_matrix
 
 SIZE = 400
 PIXELS_PER_METRE = 400.0

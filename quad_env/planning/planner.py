@@ -1,6 +1,6 @@
 """Planned flips: optimal-control plans of n turns about a body axis, cached, tabulated.
 
-A plan is the solution of the flip's optimal-control problem (:mod:`quad_env.flip_ocp`:
+A plan is the solution of the flip's optimal-control problem (:mod:`quad_env.planning.flip_ocp`:
 direct multiple shooting with CasADi + IPOPT on the nominal vehicle, motor lag included for
 the full plant): rotor commands for every control period of the flip, from hover at rest to
 rest, level, at the start altitude, rotors within ``MARGIN`` of 0 and ω_max, the body
@@ -13,7 +13,7 @@ it leaves (``FlipPlan.margin``), down to the physical limit with rotors back at 
 shorter requests are refused with the shortest feasible duration. Durations are whole numbers
 of control periods (the plan's commands are the env's actions, held over each period).
 
-The commands are re-simulated by the env's own physics (:func:`quad_env.dynamics.rk4_step`,
+The commands are re-simulated by the env's own physics (:func:`quad_env.sim.dynamics.rk4_step`,
 4 RK4 steps per period) and tabulated at every RK4 step: attitude, body rate and angular
 acceleration, altitude, vertical velocity and acceleration, thrust and torque, rotor speeds.
 So the plan is what the nominal plant does under its commands, open loop.
@@ -42,11 +42,11 @@ from pathlib import Path
 
 import numpy as np
 
-from quad_env import dynamics
-from quad_env.cache import cache_dir, write_npz
-from quad_env.params import TS, QuadrotorParams
-from quad_env.plant import PLANTS
-from quad_env.references import axis_degrees, axis_unit
+from quad_env.infra.cache import cache_dir, write_npz
+from quad_env.planning.references import axis_degrees, axis_unit
+from quad_env.sim import dynamics
+from quad_env.sim.params import TS, QuadrotorParams
+from quad_env.sim.plant import PLANTS
 
 #: Rotor commands and speeds stay within [MARGIN, 1 − MARGIN] ω_max when the duration allows.
 MARGIN = 0.05
@@ -59,10 +59,10 @@ RESIMULATION_SUBSTEPS = 4
 #: A re-simulated plan must end this close to its goal (turns, rad/s, m, m/s).
 END_TOLERANCE = {"turns": 1e-4, "rate": 2e-3, "z": 2e-3, "vz": 2e-3, "vh": 1e-2}
 
-LIMITS_FILE = Path(__file__).parent / "data" / "flip_limits.json"
+LIMITS_FILE = Path(__file__).parent.parent / "data" / "flip_limits.json"
 #: The plans shipped with the package (the default mix of the paper's vehicle on both plants,
 #: written by ``python -m quad_env.plan --ship-bank``): read when the cache has no entry.
-BANK_DIR = Path(__file__).parent / "data" / "plans"
+BANK_DIR = Path(__file__).parent.parent / "data" / "plans"
 
 
 def physical_limits() -> dict:
@@ -271,7 +271,7 @@ def _ends_well(plan: FlipPlan) -> bool:
 
 
 def _key(**fields) -> str:
-    from quad_env.flip_ocp import LEAD, RATE, SMOOTHING, SUBSTEPS
+    from quad_env.planning.flip_ocp import LEAD, RATE, SMOOTHING, SUBSTEPS
 
     settings = {"smoothing": SMOOTHING, "lead": LEAD, "rate": RATE, "substeps": SUBSTEPS}
     fields = {"version": PLAN_VERSION, **settings, **fields}
@@ -381,7 +381,7 @@ def _solve_commands(
         entry = _entry(path.name, key)
         if entry is not None:
             return entry["commands"], float(entry["margin"]), float(entry.get("solve_time", 0.0))
-    from quad_env import flip_ocp
+    from quad_env.planning import flip_ocp
 
     try:
         motor = plant == "full"
@@ -420,7 +420,7 @@ def _known(name: str) -> bool:
 
 
 def _check(axis: str | float, n_flips: int, plant: str, objective: str) -> float:
-    from quad_env.flip_ocp import OBJECTIVES
+    from quad_env.planning.flip_ocp import OBJECTIVES
 
     angle = axis_degrees(axis)
     if isinstance(n_flips, bool) or not isinstance(n_flips, (int, np.integer)) or n_flips < 1:
@@ -434,7 +434,7 @@ def _check(axis: str | float, n_flips: int, plant: str, objective: str) -> float
 
 @functools.lru_cache(maxsize=64)
 def _shortest(axis: float, n_flips: int, params: QuadrotorParams, plant: str) -> float:
-    from quad_env import flip_ocp
+    from quad_env.planning import flip_ocp
 
     key = _shortest_key(axis, n_flips, params, plant)
     path = cache_dir() / "plans" / f"shortest-{key}.npz"

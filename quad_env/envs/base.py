@@ -11,17 +11,18 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.error import ResetNeeded
 
-from quad_env import _kernel
-from quad_env.disturbances import KickModel
-from quad_env.observation import OBS
-from quad_env.params import TS, QuadrotorParams
-from quad_env.pipeline import Pipeline
-from quad_env.plant import PlantConfig
-from quad_env.randomization import VehicleRandomization
-from quad_env.reward import REWARD_DOC, REWARD_KEYS, RewardWeights
-from quad_env.sensors import SensorModel
-from quad_env.task import Task, check_number, check_options, reference_info
-from quad_env.wind import WindModel
+from quad_env.disturbances.kicks import KickModel
+from quad_env.disturbances.randomization import VehicleRandomization
+from quad_env.disturbances.wind import WindModel
+from quad_env.envs.config import PlantConfig
+from quad_env.envs.pipeline import Pipeline
+from quad_env.envs.task import Task, check_options, reference_info
+from quad_env.infra.checks import check_number
+from quad_env.sim import _kernel
+from quad_env.sim.observation import OBS
+from quad_env.sim.params import TS, QuadrotorParams
+from quad_env.sim.reward import REWARD_DOC, REWARD_KEYS, RewardWeights
+from quad_env.sim.sensors import SensorModel
 
 
 def valid_kwargs(cls: type) -> list[str]:
@@ -88,7 +89,7 @@ def wrapping_time_limit(env: gym.Env, depth: int = 16) -> int | None:  # type: i
 class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
     """Base of the quadrotor envs: the plant, the step, the observation, reward and rendering.
 
-    Subclasses supply a :class:`quad_env.task.Task`; the documentation page of each env is
+    Subclasses supply a :class:`quad_env.envs.task.Task`; the documentation page of each env is
     assembled by :func:`env_doc`.
     """
 
@@ -297,7 +298,7 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
         if self.render_mode is None:
             gym.logger.warn("render() called with render_mode=None; pass render_mode='rgb_array'")
             return None
-        from quad_env.render import draw_frame
+        from quad_env.envs.render import draw_frame
 
         pipe = self.pipeline
         ref_q = pipe.refs[0, :4]

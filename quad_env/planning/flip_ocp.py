@@ -15,14 +15,14 @@ The transcription (one shooting node per control period, or per T/N when the dur
   (``d_xy`` across the body, ``d_z`` along b_z), ``J_n φ̈ = Γ·n`` with ``J_n = nᵀJn``, the
   first-order motor lag on the full plant and rotors at the commanded speed on the ideal one;
   RK4 over each interval (``SUBSTEPS`` steps). The plan is then re-simulated by the env's own
-  3-D physics (:func:`quad_env.dynamics.rk4_step`, 4 steps per control period) and tabulated
+  3-D physics (:func:`quad_env.sim.dynamics.rk4_step`, 4 steps per control period) and tabulated
   from that, so a plan is what the plant does under its commands.
 - **Planar rotation** needs the rotors to give exactly the torque ``J n φ̈ − (Jn × n) φ̇²``,
   i.e. ``Γ·p = J_np φ̈`` and ``Γ_z = J_np φ̇²`` with ``J_np = (I_y − I_x) cos a sin a``. For
   the principal axes (x: roll, y: pitch) J_np = 0 and both hold at every node: the rotors
   pair up and the 3-D re-simulation stays in the plane to rounding. For another axis the
   residuals w integrate to zero over every interval (no off-axis angular momentum gained
-  per period; :attr:`quad_env.planner.FlipPlan.off_plane` is the angle left off the plane).
+  per period; :attr:`quad_env.planning.planner.FlipPlan.off_plane` is the angle left off the plane).
 - **Controls**: the rotor commands ``u ∈ [margin, 1 − margin]⁴`` (ratios of ω_max), held over
   each interval (zero-order hold, the env's action).
 - **Start**: hover at rest (rotors at the hover speed). **End**: at rest and level — v = 0,
@@ -53,8 +53,8 @@ from typing import Any
 
 import numpy as np
 
-from quad_env.dynamics import mixer_matrix
-from quad_env.params import TS, QuadrotorParams
+from quad_env.sim.dynamics import mixer_matrix
+from quad_env.sim.params import TS, QuadrotorParams
 
 #: RK4 steps per interval in the OCP (the re-simulation takes the env's 4).
 SUBSTEPS = 2

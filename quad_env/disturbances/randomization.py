@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from quad_env.params import PARAM_FIELDS, QuadrotorParams, check_can_hover
-from quad_env.task import coerce_config
+from quad_env.infra.checks import coerce_config
+from quad_env.sim.params import PARAM_FIELDS, QuadrotorParams, check_can_hover
 
 #: Fields drawn as factors of the nominal value, in the order they are drawn.
 #: The largest gyro noise a draw may give, rad/s (a MEMS gyro's is about 0.01).

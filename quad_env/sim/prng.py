@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from quad_env.jit import njit, njit_inline
+from quad_env.infra.jit import njit, njit_inline
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)

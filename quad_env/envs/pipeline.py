@@ -1,7 +1,7 @@
 """The one step pipeline of n quadrotors: episode draws, references, sensors, disturbances, plant.
 
-Both Gymnasium faces are views of a :class:`Pipeline`: :class:`quad_env.env.QuadrotorEnv` is
-a batch of one and :class:`quad_env.vector.QuadrotorVectorEnv` a batch of ``num_envs``. The
+Both Gymnasium faces are views of a :class:`Pipeline`: :class:`quad_env.envs.base.QuadrotorEnv` is
+a batch of one and :class:`quad_env.envs.vector.QuadrotorVectorEnv` a batch of ``num_envs``. The
 pipeline owns every array it steps; each env adds only its API (checks, info, autoreset).
 Each row draws from its own generator (the env passes them in, indexed by row), so a row of
 the batch sees what a single env with the same seed sees.
@@ -15,15 +15,17 @@ from typing import Any
 
 import numpy as np
 
-from quad_env.disturbances import Disturbances, KickModel
-from quad_env.observation import REF_DIM
-from quad_env.params import TS, QuadrotorParams
-from quad_env.plant import PlantBatch, PlantConfig
-from quad_env.randomization import VEHICLE_KEYS, vehicle_info, vehicle_row
-from quad_env.reward import RewardWeights
-from quad_env.sensors import SensorModel, Sensors
-from quad_env.task import Task, check_state
-from quad_env.wind import WindModel
+from quad_env.disturbances.batch import Disturbances
+from quad_env.disturbances.kicks import KickModel
+from quad_env.disturbances.randomization import VEHICLE_KEYS, vehicle_info, vehicle_row
+from quad_env.disturbances.wind import WindModel
+from quad_env.envs.config import PlantConfig
+from quad_env.envs.task import Task, check_state
+from quad_env.sim.observation import REF_DIM
+from quad_env.sim.params import TS, QuadrotorParams
+from quad_env.sim.plant import PlantBatch
+from quad_env.sim.reward import RewardWeights
+from quad_env.sim.sensors import SensorModel, Sensors
 
 #: Reference entries (rows × steps) computed at a time past the tabulated horizon, so that
 #: memory stays bounded however long an episode runs (1000 steps for a single env).

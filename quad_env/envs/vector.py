@@ -4,7 +4,7 @@ It returns what ``gym.make_vec(id, N, vectorization_mode="sync")`` returns for t
 options and actions — observations, rewards, flags and the info dicts with their ``_key``
 masks — in every autoreset mode of Gymnasium 1.x, because each sub-env keeps its own random
 generator (seeded as Gymnasium seeds sub-envs) and draws its episodes and noise through the
-same pipeline as the single env (:class:`quad_env.pipeline.Pipeline`, a batch of n).
+same pipeline as the single env (:class:`quad_env.envs.pipeline.Pipeline`, a batch of n).
 """
 
 from __future__ import annotations
@@ -18,14 +18,14 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from quad_env import _kernel
-from quad_env.env import QuadrotorEnv, late_message, late_rows
-from quad_env.observation import REF_LAYOUT
-from quad_env.params import TS
-from quad_env.pipeline import Pipeline
-from quad_env.randomization import VEHICLE_KEYS
-from quad_env.reward import REWARD_KEYS
-from quad_env.task import check_options
+from quad_env.disturbances.randomization import VEHICLE_KEYS
+from quad_env.envs.base import QuadrotorEnv, late_message, late_rows
+from quad_env.envs.pipeline import Pipeline
+from quad_env.envs.task import check_options
+from quad_env.sim import _kernel
+from quad_env.sim.observation import REF_LAYOUT
+from quad_env.sim.params import TS
+from quad_env.sim.reward import REWARD_KEYS
 
 _MODES = {m.value: m for m in AutoresetMode}
 _REF = REF_LAYOUT.slices
@@ -415,7 +415,7 @@ class QuadrotorVectorEnv(VectorEnv):
         """One RGB frame per sub-env (``render_mode="rgb_array"``)."""
         if self.render_mode is None:
             return None
-        from quad_env.render import draw_frame
+        from quad_env.envs.render import draw_frame
 
         pipe = self.pipeline
         return tuple(

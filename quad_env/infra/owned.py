@@ -17,7 +17,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
-from quad_env.cache import write_text
+from quad_env.infra.cache import write_text
 
 #: What a folder's owner wrote: ``{"tool": ..., "entries": [...]}``.
 MARKER = ".quad-attitude-owner.json"

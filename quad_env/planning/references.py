@@ -1,7 +1,7 @@
 """Reference generators of the paper's tests, vectorised over time: RPY tracking, flips, hover.
 
 Each returns reference vectors of shape (n, REF_DIM) in the layout
-:data:`quad_env.observation.REF_LAYOUT` (physical units): desired attitude, body rates and
+:data:`quad_env.sim.observation.REF_LAYOUT` (physical units): desired attitude, body rates and
 angular acceleration (exact derivatives, not finite differences), the torque feed-forward
 ``J Ω̇_r − (J Ω_r) × Ω_r``, and the vertical set point. Thrust feed-forward is zero (none).
 """
@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from quad_env.observation import REF_DIM, REF_LAYOUT
-from quad_env.params import QuadrotorParams
-from quad_env.rotations import quat_exp, quat_mul, rpy_to_quat
+from quad_env.sim.observation import REF_DIM, REF_LAYOUT
+from quad_env.sim.params import QuadrotorParams
+from quad_env.sim.rotations import quat_exp, quat_mul, rpy_to_quat
 
 #: Altitude of the paper's tests, m.
 PAPER_ALTITUDE = 2.5

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from quad_env import TS
-from quad_env.jit import njit as _jit
+from quad_env.infra.jit import njit as _jit
 
 #: Longest loop delay the observer considers, control periods (40 ms): two steps of
 #: measurement and two of actuator latency, the widest robust scenarios'.

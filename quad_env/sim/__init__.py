@@ -1,0 +1,1 @@
+"""The plant: parameters, rotations, dynamics, the compiled kernel, sensors, observation, reward."""
