@@ -41,7 +41,7 @@ from quad_env.sim.dynamics import mixer_matrix
 from quad_env.sim.rotations import quat_exp, quat_mul
 
 #: Positions in the model state.
-S_Q, S_RATE, S_Z, S_VZ, S_ROTOR = slice(0, 4), slice(4, 7), 7, 8, slice(9, 13)
+MPC_Q, MPC_RATE, MPC_Z, MPC_VZ, MPC_ROTOR = slice(0, 4), slice(4, 7), 7, 8, slice(9, 13)
 
 
 @dataclass(frozen=True)
@@ -123,8 +123,8 @@ class MPCController(BatchController):
         u = ca.SX.sym("u", 4)
 
         def f(y):
-            q, rate = y[S_Q], y[S_RATE]
-            r = y[S_ROTOR] if self.motor else u
+            q, rate = y[MPC_Q], y[MPC_RATE]
+            r = y[MPC_ROTOR] if self.motor else u
             wrench = ca.mtimes(m_mix, (p.omega_max * r) ** 2)
             j_rate = inertia * rate
             rate_dot = (ca.cross(j_rate, rate) + wrench[1:]) / inertia
@@ -132,9 +132,9 @@ class MPCController(BatchController):
             q_dot = 0.5 * ca.vertcat(-ca.dot(v, rate), w * rate + ca.cross(v, rate))
             r33 = 1 - 2 * (q[1] ** 2 + q[2] ** 2)
             vz_dot = wrench[0] * r33 / p.mass - p.g
-            parts = [q_dot, rate_dot, y[S_VZ], vz_dot]
+            parts = [q_dot, rate_dot, y[MPC_VZ], vz_dot]
             if self.motor:
-                parts.append((u - y[S_ROTOR]) / p.motor_tau)
+                parts.append((u - y[MPC_ROTOR]) / p.motor_tau)
             return ca.vertcat(*parts)
 
         h = TS / self.substeps
@@ -167,13 +167,13 @@ class MPCController(BatchController):
             cost += wt.command_change * ca.sumsqr(us[:, k] - last)
             last = us[:, k]
             x, qr = xs[:, k + 1], q_r[:, k + 1]
-            q = x[S_Q]
+            q = x[MPC_Q]
             # vec(q_r* ⊗ q), doubled: the rotation vector of the error for small errors
             err = 2 * (qr[0] * q[1:] - q[0] * qr[1:] - ca.cross(qr[1:], q[1:]))
             cost += wt.attitude * ca.sumsqr(err)
-            cost += wt.rate * ca.sumsqr(x[S_RATE] - rate_r[:, k + 1])
-            cost += wt.altitude * (x[S_Z] - z_r[0, k + 1]) ** 2
-            cost += wt.vertical_speed * (x[S_VZ] - z_r[1, k + 1]) ** 2
+            cost += wt.rate * ca.sumsqr(x[MPC_RATE] - rate_r[:, k + 1])
+            cost += wt.altitude * (x[MPC_Z] - z_r[0, k + 1]) ** 2
+            cost += wt.vertical_speed * (x[MPC_VZ] - z_r[1, k + 1]) ** 2
         variables = ca.vertcat(ca.vec(xs), ca.vec(us))
         parameters = ca.vertcat(x0, ca.vec(q_r), ca.vec(rate_r), ca.vec(z_r), u_prev)
         nlp = {"x": variables, "p": parameters, "f": cost, "g": ca.vertcat(*constraints)}
@@ -232,12 +232,12 @@ class MPCController(BatchController):
     def initial_state(self, obs: np.ndarray) -> np.ndarray:
         """The model state of an observation."""
         x = np.empty(self.nx)
-        x[S_Q] = OBS.get(obs, "q")
-        x[S_RATE] = OBS.get(obs, "omega")
-        x[S_Z] = OBS.get(obs, "pos")[2]
-        x[S_VZ] = OBS.get(obs, "vel")[2]
+        x[MPC_Q] = OBS.get(obs, "q")
+        x[MPC_RATE] = OBS.get(obs, "omega")
+        x[MPC_Z] = OBS.get(obs, "pos")[2]
+        x[MPC_VZ] = OBS.get(obs, "vel")[2]
         if self.motor:
-            x[S_ROTOR] = OBS.get(obs, "rotor")
+            x[MPC_ROTOR] = OBS.get(obs, "rotor")
         return x
 
     def _decide(self, i: int, obs: np.ndarray) -> np.ndarray:

@@ -13,6 +13,7 @@ from matplotlib.animation import FuncAnimation, PillowWriter
 
 from controllers.rollout import Trajectory
 from quad_env import QuadrotorParams
+from quad_env.sim.dynamics import QUAT, ROTORS
 from quad_env.sim.rotations import body_z_axis, quat_to_matrix, quat_to_rpy
 
 DPI = 110
@@ -38,7 +39,7 @@ def _sphere(ax) -> None:
 
 def fig5_rpy(tr: Trajectory, name: str, folder: Path) -> Path:
     """Fig. 5: roll, pitch, yaw and their references (paper test 1)."""
-    rpy = np.degrees(quat_to_rpy(tr.state[:, 6:10]))
+    rpy = np.degrees(quat_to_rpy(tr.state[:, QUAT]))
     ref = np.degrees(quat_to_rpy(tr.q_ref))
     fig, axes = plt.subplots(3, 1, figsize=(7, 6), sharex=True)
     for i, (ax, label) in enumerate(zip(axes, ("roll", "pitch", "yaw"), strict=True)):
@@ -57,7 +58,7 @@ def _axis_path(tr: Trajectory, name: str, folder: Path, file: str, title: str) -
     ax = fig.add_subplot(projection="3d")
     _sphere(ax)
     ref = body_z_axis(tr.q_ref)
-    got = body_z_axis(tr.state[:, 6:10])
+    got = body_z_axis(tr.state[:, QUAT])
     ax.plot(*ref.T, "k--", lw=1, label="reference")
     ax.plot(*got.T, lw=1.5, label=name)
     ax.legend(fontsize=8)
@@ -85,7 +86,7 @@ def fig7_roll(tr: Trajectory, name: str, folder: Path) -> Path:
     """Fig. 7: roll angle (unwrapped) and its reference during the flip."""
     fig, ax = plt.subplots(figsize=(7, 3.2))
     ax.plot(tr.t, _unwrapped_roll(tr.q_ref), "k--", lw=1, label="reference")
-    ax.plot(tr.t, _unwrapped_roll(tr.state[:, 6:10]), lw=1.2, label=name)
+    ax.plot(tr.t, _unwrapped_roll(tr.state[:, QUAT]), lw=1.2, label=name)
     ax.set_xlabel("t (s)")
     ax.set_ylabel("roll (deg)")
     ax.grid(alpha=0.3)
@@ -121,7 +122,7 @@ def fig9_altitude(tr: Trajectory, name: str, folder: Path) -> Path:
 def fig10_rotors(tr: Trajectory, name: str, folder: Path) -> Path:
     """Fig. 10: rotor nominal speeds ω_i/ω_max."""
     fig, ax = plt.subplots(figsize=(7, 3.2))
-    ratio = tr.state[:, 13:17] / tr.omega_max
+    ratio = tr.state[:, ROTORS] / tr.omega_max
     for i in range(4):
         ax.plot(tr.t, ratio[:, i], lw=1, label=f"ω{i + 1}/ω_max")
     ax.set_ylim(-0.05, 1.05)
@@ -134,7 +135,7 @@ def fig10_rotors(tr: Trajectory, name: str, folder: Path) -> Path:
 
 def fig11_inputs(tr: Trajectory, name: str, folder: Path) -> Path:
     """Fig. 11: nominal inputs T = f/(kt ω²max), G1..G3 = Γ/(kt L ω²max), Γz/(kc ω²max)."""
-    s = (tr.state[:, 13:17] / tr.omega_max) ** 2
+    s = (tr.state[:, ROTORS] / tr.omega_max) ** 2
     t_nom = s.sum(axis=1)
     g1 = s[:, 0] + s[:, 1] - s[:, 2] - s[:, 3]
     g2 = -s[:, 0] + s[:, 1] + s[:, 2] - s[:, 3]

@@ -147,8 +147,8 @@ class Scenario:
         axis = rng.normal(size=3)
         axis[2] = 0.0
         axis /= np.linalg.norm(axis)
-        state[6:10] = rotations.quat_exp(axis * np.radians(rng.uniform(0.0, 1.0)))
-        state[10:13] = rng.uniform(-0.05, 0.05, size=3)
+        state[dynamics.QUAT] = rotations.quat_exp(axis * np.radians(rng.uniform(0.0, 1.0)))
+        state[dynamics.RATE] = rng.uniform(-0.05, 0.05, size=3)
         return state
 
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import controllers
-from controllers.mpc import S_Q, S_RATE, S_ROTOR, S_VZ, S_Z, MPCController, MPCWeights
+from controllers.mpc import MPC_Q, MPC_RATE, MPC_ROTOR, MPC_VZ, MPC_Z, MPCController, MPCWeights
 from controllers.rollout import rollout
 from quad_env import OBS, QuadrotorParams, dynamics, rotations
 from quad_env.envs.flip import flip_completed
@@ -37,14 +37,14 @@ def test_model_step_matches_a_fine_integration_of_the_plant(motor):
         worst = np.maximum(
             worst,
             [
-                np.abs(y[S_RATE] - after[10:13]).max(),
-                np.abs(y[S_VZ] - after[5]) + np.abs(y[S_Z] - after[2]),
-                np.abs(rotations.geodesic_angle(y[S_Q] / np.linalg.norm(y[S_Q]), after[6:10])),
+                np.abs(y[MPC_RATE] - after[10:13]).max(),
+                np.abs(y[MPC_VZ] - after[5]) + np.abs(y[MPC_Z] - after[2]),
+                np.abs(rotations.geodesic_angle(y[MPC_Q] / np.linalg.norm(y[MPC_Q]), after[6:10])),
             ],
         )
         if motor:
             # one RK4 step of the lag: |1 − h/τ + … − e^{−h/τ}| = 2.8e-4 of the command step
-            np.testing.assert_allclose(y[S_ROTOR], after[13:] / P.omega_max, atol=3e-4)
+            np.testing.assert_allclose(y[MPC_ROTOR], after[13:] / P.omega_max, atol=3e-4)
     print(f"one-step model error (rate rad/s, vertical m/s + m, attitude rad): {worst}")
     # one RK4 step against 50, measured: with the motor lag 2.2e-3 rad/s, 1.2e-4, 6.4e-5 rad
     # (the lag's h/τ = 0.5 dominates); rotors following the command 1.2e-6, 4e-7, 4.5e-7

@@ -63,13 +63,12 @@ def test_a_shipped_plan_is_what_a_fresh_solve_gives(axis, turns, duration, plant
     params = QuadrotorParams()
     angle = planner._check(axis, turns, plant, planner.OBJECTIVE)
     steps = round(duration / TS)
-    key = planner._plan_key(steps, angle, turns, params, plant, planner.OBJECTIVE, planner.MARGIN)
+    request = planner.PlanRequest(steps, angle, turns, params, plant)
+    key = request.cache_key()
     with np.load(planner.BANK_DIR / f"flip-{key}.npz") as shipped:
         assert str(shipped["key"]) == key
         commands = shipped["commands"]
-    fresh, _, _ = planner._solve_commands(
-        steps, angle, turns, params, plant, planner.OBJECTIVE, planner.MARGIN, use_cache=False
-    )
+    fresh, _, _ = planner._solve_commands(request, use_cache=False)
     np.testing.assert_allclose(fresh, commands, atol=1e-6)
 
 

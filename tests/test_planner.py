@@ -194,10 +194,10 @@ def test_a_duration_range_steps_and_leaves_out_what_the_solver_cannot_plan(monke
     left out of the draw with a warning (and not solved again), the rest still fly."""
     solve = planner._solve_commands
 
-    def failing(steps, *args, **kwargs):
-        if steps == 64:
+    def failing(request, *args, **kwargs):
+        if request.steps == 64:
             raise planner.InfeasiblePlan("no 0.64 s plan (test)")
-        return solve(steps, *args, **kwargs)
+        return solve(request, *args, **kwargs)
 
     planner.clear_plans()
     monkeypatch.setattr(planner, "_solve_commands", failing)

@@ -101,14 +101,14 @@ def make_vec_env(args: Args, n_envs: int, seed: int):
 def episode_task(task: Any, row: np.ndarray) -> tuple[str, float | None, int]:
     """The task of an episode from its task parameters: its name in a mix (``"task"``
     otherwise) and, for a flip, its axis in degrees and its turns (``None, 0`` otherwise)."""
-    from quad_env.envs.flip import FlipTask
+    from quad_env.envs.flip import AXIS, N_FLIPS, FlipTask
     from quad_env.envs.mix import MixTask
 
     name = "task"
     if isinstance(task, MixTask):
         name, task, row = task.split(row)
     if isinstance(task, FlipTask):
-        return name, float(row[0]), int(row[1])
+        return name, float(row[AXIS]), int(row[N_FLIPS])
     return name, None, 0
 
 

@@ -25,6 +25,7 @@ from controllers.estimation.motor_lag import (
     update_rows,
 )
 from quad_env import OBS, TS, QuadrotorParams, dynamics
+from quad_env.sim.dynamics import POS, QUAT, RATE, ROTORS, VEL
 from quad_env.sim.params import PARAM_FIELDS
 from quad_env.sim.plant import integrate
 from quad_env.sim.rotations import quat_conj, quat_exp, quat_log, quat_mul
@@ -122,11 +123,11 @@ class DelayPredictor:
         p = self.params
         n = obs.shape[0]
         state = np.zeros((n, dynamics.STATE_DIM))
-        state[:, 0:3] = OBS.get(obs, "pos")
-        state[:, 3:6] = OBS.get(obs, "vel")
-        state[:, 6:10] = OBS.get(obs, "q")
-        state[:, 10:13] = OBS.get(obs, "omega")
-        state[:, 13:17] = OBS.get(obs, "rotor") * p.omega_max
+        state[:, POS] = OBS.get(obs, "pos")
+        state[:, VEL] = OBS.get(obs, "vel")
+        state[:, QUAT] = OBS.get(obs, "q")
+        state[:, RATE] = OBS.get(obs, "omega")
+        state[:, ROTORS] = OBS.get(obs, "rotor") * p.omega_max
         vehicle = np.tile(p.as_array(), (n, 1))
         # rotors faster than RK4 can follow at h = TS/2 (the ideal plant's: b̂ = 1) are
         # given τ̂ >= TS/8 (within e^-8 of the command after a period) and RK4 steps of at
@@ -147,12 +148,12 @@ class DelayPredictor:
         vz_ref = OBS.get(obs, "vz_ref")
         az_ref = OBS.get(obs, "az_ref")
         fields = {
-            "pos": state[:, 0:3],
-            "vel": state[:, 3:6],
-            "q": state[:, 6:10],
-            "omega": state[:, 10:13],
-            "rotor": state[:, 13:17] / p.omega_max,
-            "rot_err": quat_log(quat_mul(quat_conj(q_ref), state[:, 6:10])),
+            "pos": state[:, POS],
+            "vel": state[:, VEL],
+            "q": state[:, QUAT],
+            "omega": state[:, RATE],
+            "rotor": state[:, ROTORS] / p.omega_max,
+            "rot_err": quat_log(quat_mul(quat_conj(q_ref), state[:, QUAT])),
             "q_ref": q_ref,
             "omega_ref": rate_ref + accel_ref * t,
             "z_ref": z_ref + vz_ref * t + 0.5 * az_ref * t**2,

@@ -60,13 +60,13 @@ class MotorLagObserver:
     """Decide for the state predicted at the estimated delay (:mod:`delay`)."""
 
     def settings(self, b_model: float, on: bool) -> np.ndarray:
-        """The array the compiled step reads, laid out by the ``S_*`` constants."""
+        """The array the compiled step reads, laid out by the ``LAG_*`` constants."""
         out = np.empty(5)
-        out[S_ON] = 1.0 if (on and self.enabled) else 0.0
-        out[S_B_MODEL] = b_model
-        out[S_FORGETTING] = self.forgetting
-        out[S_EXCITATION] = self.min_excitation
-        out[S_COMPENSATE] = 1.0 if self.compensate_delay else 0.0
+        out[LAG_ON] = 1.0 if (on and self.enabled) else 0.0
+        out[LAG_B_MODEL] = b_model
+        out[LAG_FORGETTING] = self.forgetting
+        out[LAG_EXCITATION] = self.min_excitation
+        out[LAG_COMPENSATE] = 1.0 if self.compensate_delay else 0.0
         return out
 
     def __post_init__(self) -> None:
@@ -77,7 +77,7 @@ class MotorLagObserver:
 
 
 #: Entries of the settings array the compiled step reads (:meth:`MotorLagObserver.settings`).
-S_ON, S_B_MODEL, S_FORGETTING, S_EXCITATION, S_COMPENSATE = range(5)
+LAG_ON, LAG_B_MODEL, LAG_FORGETTING, LAG_EXCITATION, LAG_COMPENSATE = range(5)
 
 
 def model_response(motor_tau: float) -> float:

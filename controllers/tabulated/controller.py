@@ -41,13 +41,13 @@ import numpy as np
 
 from controllers.base import BatchController
 from controllers.estimation.motor_lag import (
+    LAG_B_MODEL,
+    LAG_COMPENSATE,
+    LAG_EXCITATION,
+    LAG_FORGETTING,
+    LAG_ON,
     M_DELAY,
     MAX_DELAY,
-    S_B_MODEL,
-    S_COMPENSATE,
-    S_EXCITATION,
-    S_FORGETTING,
-    S_ON,
     MotorLagObserver,
     command_for,
     initial_state,
@@ -58,7 +58,7 @@ from controllers.tabulated.delay import predict_ahead
 from controllers.tabulated.error_adaptation import ErrorAdaptation, adapt
 from controllers.tabulated.internal_reference import InternalReference, reference_targets
 from controllers.tabulated.observer import (
-    F_THRUST_REF,
+    FIELD_THRUST_REF,
     X_ROTOR,
     X_VZ,
     field,
@@ -107,7 +107,7 @@ def decide_batch(
     each row's controller state (``u_prev``, ``p_prev``, ``has_prev``, the motor observer's
     ``motor_rows``, ``rotor_prev`` and the commands sent ``sent_prev``) updated in place.
 
-    ``motor_args`` are :meth:`MotorLagObserver.settings` (``S_*`` entries: off, the commands
+    ``motor_args`` are :meth:`MotorLagObserver.settings` (``LAG_*`` entries: off, the commands
     go out as found and no delay is estimated).
 
     The rows share the context (the map's tables and scratch, flat: :func:`context.flatten`);
@@ -132,14 +132,14 @@ def decide_batch(
         # a planned manoeuvre (thrust feed-forward given) makes its vertical target reachable
         weight[3] = (
             vertical_weights[1]
-            if field(obs, idx, scale, F_THRUST_REF, 0) > 0.0
+            if field(obs, idx, scale, FIELD_THRUST_REF, 0) > 0.0
             else vertical_weights[0]
         )
         z = observe_outputs(obs, idx, scale, xs)
         for j in range(4):
             measured[j] = xs[X_ROTOR + j]
-        on = motor_args[S_ON] > 0.0
-        b_model = motor_args[S_B_MODEL]
+        on = motor_args[LAG_ON] > 0.0
+        b_model = motor_args[LAG_B_MODEL]
         b_true = b_model
         if has_prev[i, 0] and on:
             b_true = update_response(
@@ -148,12 +148,12 @@ def decide_batch(
                 rotor_prev[i],
                 sent_prev[i],
                 b_model,
-                motor_args[S_FORGETTING],
-                motor_args[S_EXCITATION],
+                motor_args[LAG_FORGETTING],
+                motor_args[LAG_EXCITATION],
             )
         for d in range(MAX_DELAY, 0, -1):  # the commands of d steps ago at entry d
             sent_prev[i, d] = sent_prev[i, d - 1]
-        delay = int(motor_rows[i, M_DELAY]) if on and motor_args[S_COMPENSATE] > 0.0 else 0
+        delay = int(motor_rows[i, M_DELAY]) if on and motor_args[LAG_COMPENSATE] > 0.0 else 0
         if has_prev[i, 0]:
             adapt(eps, p_prev[i], xs[: X_VZ + 1], alpha)  # measured [Ω, v_z]
         seen = obs

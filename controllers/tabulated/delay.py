@@ -18,16 +18,16 @@ from __future__ import annotations
 import numpy as np
 
 from controllers.tabulated.observer import (
-    F_AZ_REF,
-    F_DOMEGA_REF,
-    F_OMEGA,
-    F_OMEGA_REF,
-    F_POS,
-    F_ROT_ERR,
-    F_ROTOR,
-    F_VEL,
-    F_VZ_REF,
-    F_Z_REF,
+    FIELD_AZ_REF,
+    FIELD_DOMEGA_REF,
+    FIELD_OMEGA,
+    FIELD_OMEGA_REF,
+    FIELD_POS,
+    FIELD_ROT_ERR,
+    FIELD_ROTOR,
+    FIELD_VEL,
+    FIELD_VZ_REF,
+    FIELD_Z_REF,
     X_RATE,
     X_ROTOR,
     X_VZ,
@@ -68,28 +68,28 @@ def predict_ahead(
         for j in range(3):
             rate_now = xs[X_RATE + j]
             rate_next = out[j] / weight[j]
-            rate_ref = field(obs, idx, scale, F_OMEGA_REF, j)
-            accel_ref = field(obs, idx, scale, F_DOMEGA_REF, j)
-            err = field(obs, idx, scale, F_ROT_ERR, j)
+            rate_ref = field(obs, idx, scale, FIELD_OMEGA_REF, j)
+            accel_ref = field(obs, idx, scale, FIELD_DOMEGA_REF, j)
+            err = field(obs, idx, scale, FIELD_ROT_ERR, j)
             err += TS * (0.5 * (rate_now + rate_next) - rate_ref - 0.5 * TS * accel_ref)
-            _put(obs, idx, scale, F_ROT_ERR, j, err)
-            _put(obs, idx, scale, F_OMEGA_REF, j, rate_ref + TS * accel_ref)
-            _put(obs, idx, scale, F_OMEGA, j, rate_next)
+            _put(obs, idx, scale, FIELD_ROT_ERR, j, err)
+            _put(obs, idx, scale, FIELD_OMEGA_REF, j, rate_ref + TS * accel_ref)
+            _put(obs, idx, scale, FIELD_OMEGA, j, rate_next)
             xs[X_RATE + j] = rate_next
         vz_next = out[3] / weight[3]
         z += 0.5 * TS * (xs[X_VZ] + vz_next)
         xs[X_VZ] = vz_next
-        _put(obs, idx, scale, F_VEL, 2, vz_next)
-        _put(obs, idx, scale, F_POS, 2, z)
-        vz_ref = field(obs, idx, scale, F_VZ_REF, 0)
-        az_ref = field(obs, idx, scale, F_AZ_REF, 0)
-        z_ref = field(obs, idx, scale, F_Z_REF, 0)
-        _put(obs, idx, scale, F_Z_REF, 0, z_ref + TS * vz_ref + 0.5 * TS * TS * az_ref)
-        _put(obs, idx, scale, F_VZ_REF, 0, vz_ref + TS * az_ref)
+        _put(obs, idx, scale, FIELD_VEL, 2, vz_next)
+        _put(obs, idx, scale, FIELD_POS, 2, z)
+        vz_ref = field(obs, idx, scale, FIELD_VZ_REF, 0)
+        az_ref = field(obs, idx, scale, FIELD_AZ_REF, 0)
+        z_ref = field(obs, idx, scale, FIELD_Z_REF, 0)
+        _put(obs, idx, scale, FIELD_Z_REF, 0, z_ref + TS * vz_ref + 0.5 * TS * TS * az_ref)
+        _put(obs, idx, scale, FIELD_VZ_REF, 0, vz_ref + TS * az_ref)
         for j in range(4):  # the rotors, at the estimated response
             r = xs[X_ROTOR + j] + b_true * (c[j] - xs[X_ROTOR + j])
             xs[X_ROTOR + j] = r
-            _put(obs, idx, scale, F_ROTOR, j, r)
+            _put(obs, idx, scale, FIELD_ROTOR, j, r)
         if s == 0:
             for j in range(3):
                 first[j] = xs[X_RATE + j]

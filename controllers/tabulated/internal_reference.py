@@ -15,12 +15,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.tabulated.observer import (
-    F_AZ_REF,
-    F_DOMEGA_REF,
-    F_OMEGA_REF,
-    F_ROT_ERR,
-    F_VZ_REF,
-    F_Z_REF,
+    FIELD_AZ_REF,
+    FIELD_DOMEGA_REF,
+    FIELD_OMEGA_REF,
+    FIELD_ROT_ERR,
+    FIELD_VZ_REF,
+    FIELD_Z_REF,
     X_RATE,
     X_VZ,
     field,
@@ -55,9 +55,9 @@ def reference_targets(obs, idx, scale, xs, z, decays, alt, weight, target):  # p
     with x_c,k+1 − x_c,k taken from the reference's acceleration (δRᵀ Ω̇_r, a_{z,r}) over
     the step.
     """
-    e0 = field(obs, idx, scale, F_ROT_ERR, 0)
-    e1 = field(obs, idx, scale, F_ROT_ERR, 1)
-    e2 = field(obs, idx, scale, F_ROT_ERR, 2)
+    e0 = field(obs, idx, scale, FIELD_ROT_ERR, 0)
+    e1 = field(obs, idx, scale, FIELD_ROT_ERR, 1)
+    e2 = field(obs, idx, scale, FIELD_ROT_ERR, 2)
     ang = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
     k = 0.5 if ang < 1e-9 else math.sin(0.5 * ang) / ang
     dw, dx, dy, dz = math.cos(0.5 * ang), k * e0, k * e1, k * e2
@@ -77,16 +77,16 @@ def reference_targets(obs, idx, scale, xs, z, decays, alt, weight, target):  # p
         rate_r = 0.0
         accel_r = 0.0
         for i in range(3):
-            rate_r += rot[i, j] * field(obs, idx, scale, F_OMEGA_REF, i)
-            accel_r += rot[i, j] * field(obs, idx, scale, F_DOMEGA_REF, i)
+            rate_r += rot[i, j] * field(obs, idx, scale, FIELD_OMEGA_REF, i)
+            accel_r += rot[i, j] * field(obs, idx, scale, FIELD_DOMEGA_REF, i)
         rate_c = rate_r - gain * err[j]
         step = reference_step(xs[X_RATE + j], rate_c, decays[D_RATE])
         target[j] = weight[j] * (step + TS * accel_r)
-    vz_r = field(obs, idx, scale, F_VZ_REF, 0)
+    vz_r = field(obs, idx, scale, FIELD_VZ_REF, 0)
     vz = xs[X_VZ]
-    z_r = field(obs, idx, scale, F_Z_REF, 0)
+    z_r = field(obs, idx, scale, FIELD_Z_REF, 0)
     v_c = vz_r + alt[K_Z] * (z_r - z) + alt[K_V] * (vz_r - vz)
-    accel_z = field(obs, idx, scale, F_AZ_REF, 0)
+    accel_z = field(obs, idx, scale, FIELD_AZ_REF, 0)
     target[3] = weight[3] * (reference_step(vz, v_c, decays[D_VERTICAL]) + TS * accel_z)
 
 

@@ -1,7 +1,7 @@
 """Observer/Sensors (Figure 3): the outputs x_s the tabulated controller reads from an observation.
 
-The compiled step reads observation fields by name: :data:`FIELDS` lists them, ``F_*`` is each
-one's number in that list, and :func:`field_offsets` gives their offsets in the flat
+The compiled step reads observation fields by name: :data:`FIELDS` lists them, ``FIELD_*`` is
+each one's number in that list, and :func:`field_offsets` gives their offsets in the flat
 observation (from :data:`quad_env.OBS`, so a reordered layout cannot be misread). The measured
 outputs ``x_s`` are one array laid out by the ``X_*`` constants below.
 """
@@ -30,9 +30,17 @@ FIELDS = (
     "az_ref",
     "thrust_ref",
 )
-F_Q, F_OMEGA, F_VEL, F_POS, F_ROTOR, F_ROT_ERR = range(6)
-F_Q_REF, F_OMEGA_REF, F_DOMEGA_REF, F_Z_REF, F_VZ_REF, F_AZ_REF, F_THRUST_REF = range(6, 13)
-assert FIELDS[F_ROT_ERR] == "rot_err" and FIELDS[F_THRUST_REF] == "thrust_ref"
+FIELD_Q, FIELD_OMEGA, FIELD_VEL, FIELD_POS, FIELD_ROTOR, FIELD_ROT_ERR = range(6)
+(
+    FIELD_Q_REF,
+    FIELD_OMEGA_REF,
+    FIELD_DOMEGA_REF,
+    FIELD_Z_REF,
+    FIELD_VZ_REF,
+    FIELD_AZ_REF,
+    FIELD_THRUST_REF,
+) = range(6, 13)
+assert FIELDS[FIELD_ROT_ERR] == "rot_err" and FIELDS[FIELD_THRUST_REF] == "thrust_ref"
 
 #: x_s, the measured outputs: Ω_k (3, rad/s), v_z (m/s), R_k(9) = cos(tilt), ω_k/ω_max (4).
 X_RATE, X_VZ, X_TILT, X_ROTOR = 0, 3, 4, 5
@@ -46,19 +54,19 @@ def field_offsets() -> np.ndarray:
 
 @_jit_inline
 def field(obs, idx, scale, f, j):  # pragma: no cover - compiled
-    """Entry j of observation field f (an ``F_*`` number), in physical units."""
+    """Entry j of observation field f (a ``FIELD_*`` number), in physical units."""
     return obs[idx[f] + j] * scale[idx[f] + j]
 
 
 @_jit
 def observe_outputs(obs, idx, scale, xs):  # pragma: no cover - compiled
     """xs (X_SIZE,) ← the measured outputs of the observation; returns the altitude z, m."""
-    qx = field(obs, idx, scale, F_Q, 1)
-    qy = field(obs, idx, scale, F_Q, 2)
+    qx = field(obs, idx, scale, FIELD_Q, 1)
+    qy = field(obs, idx, scale, FIELD_Q, 2)
     for j in range(3):
-        xs[X_RATE + j] = field(obs, idx, scale, F_OMEGA, j)
-    xs[X_VZ] = field(obs, idx, scale, F_VEL, 2)
+        xs[X_RATE + j] = field(obs, idx, scale, FIELD_OMEGA, j)
+    xs[X_VZ] = field(obs, idx, scale, FIELD_VEL, 2)
     xs[X_TILT] = 1.0 - 2.0 * (qx * qx + qy * qy)
     for j in range(4):
-        xs[X_ROTOR + j] = field(obs, idx, scale, F_ROTOR, j)
-    return field(obs, idx, scale, F_POS, 2)
+        xs[X_ROTOR + j] = field(obs, idx, scale, FIELD_ROTOR, j)
+    return field(obs, idx, scale, FIELD_POS, 2)

@@ -42,8 +42,20 @@ from quad_env import TS, QuadrotorParams
 from quad_env.infra.cache import cache_dir, write_npz
 from quad_env.infra.jit import njit as _jit
 from quad_env.infra.jit import njit_inline as _jit_inline
-from quad_env.sim.dynamics import body_derivative, mixer_matrix, motor_derivative, rk4
+from quad_env.sim.dynamics import (
+    QUAT,
+    RATE,
+    ROTORS,
+    VEL,
+    body_derivative,
+    mixer_matrix,
+    motor_derivative,
+    rk4,
+)
 from quad_env.sim.rotations import quat_to_matrix
+
+#: The vertical velocity column of the state.
+VZ = VEL.start + 2
 
 #: Bump when the way tables are built changes: old cache files are then rebuilt.
 CODE_VERSION = "prediction-map-2"
@@ -145,28 +157,28 @@ def integrate_points(
     h = TS / spec.rk4_substeps
     n = points.shape[0]
     if table == "rotation":  # (Ω, Γ) → (Ω_{k+1}, e_R^{k+1}), from R_k = I
-        body = np.zeros((n, 13))
-        body[:, 6] = 1.0
-        body[:, 10:13] = points[:, :3]
+        body = np.zeros((n, ROTORS.start))  # the rigid body: the state without the rotors
+        body[:, QUAT.start] = 1.0
+        body[:, RATE] = points[:, :3]
         wrench = np.zeros((n, 4))
         wrench[:, 1:] = points[:, 3:]
         for _ in range(spec.rk4_substeps):
             body = rk4(lambda x: body_derivative(x, wrench, params), body, h)
-            body[:, 6:10] /= np.linalg.norm(body[:, 6:10], axis=1, keepdims=True)
-        dr = quat_to_matrix(body[:, 6:10])  # R_{k+1} with R_k = I
+            body[:, QUAT] /= np.linalg.norm(body[:, QUAT], axis=1, keepdims=True)
+        dr = quat_to_matrix(body[:, QUAT])  # R_{k+1} with R_k = I
         skew = 0.5 * (np.swapaxes(dr, 1, 2) - dr)
         e_r = np.stack([skew[:, 2, 1], skew[:, 0, 2], skew[:, 1, 0]], axis=1)
-        return np.concatenate([body[:, 10:13], e_r], axis=1)
+        return np.concatenate([body[:, RATE], e_r], axis=1)
     if table == "vertical":  # (R(9), f) → v_z^{k+1} − v_z^k
-        body = np.zeros((n, 13))
+        body = np.zeros((n, ROTORS.start))
         tilt = np.arccos(np.clip(points[:, 0], -1.0, 1.0))
-        body[:, 6] = np.cos(tilt / 2)
-        body[:, 7] = np.sin(tilt / 2)
+        body[:, QUAT.start] = np.cos(tilt / 2)  # tilted about body x
+        body[:, QUAT.start + 1] = np.sin(tilt / 2)
         wrench = np.zeros((n, 4))
         wrench[:, 0] = points[:, 1]
         for _ in range(spec.rk4_substeps):
             body = rk4(lambda x: body_derivative(x, wrench, params), body, h)
-        return body[:, 5:6]
+        return body[:, VZ : VZ + 1]
     if table == "motor" and motor_tau:  # (ω/ω_max, ω_c²/ω_max²) → mean ω²/ω_max² over Ts
         omega = points[:, 0].copy()
         cmd = np.sqrt(points[:, 1])

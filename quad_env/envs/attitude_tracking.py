@@ -19,6 +19,8 @@ from quad_env.sim.params import QuadrotorParams
 PAPER_PHASES = (1.0, 2.0, 3.0)
 #: Columns of a random tracking episode's task parameters (none when nothing is random).
 TASK_PARAMS = ("amp_roll", "amp_pitch", "amp_yaw", "frequency", "ph_roll", "ph_pitch", "ph_yaw")
+#: Columns of the task parameters: the three amplitudes, the frequency, the three phases.
+AMPLITUDES, FREQUENCY, PHASES = slice(0, 3), 3, slice(4, 7)
 
 
 class TrackingTask:
@@ -58,12 +60,12 @@ class TrackingTask:
         # per episode, in this order: three amplitudes, the frequency (, three phases)
         u = standard_uniforms(rngs, 7 if self.phases == "random" else 4)
         rows = np.empty((n, len(TASK_PARAMS)))
-        rows[:, 0:3] = uniform(*self.amplitude, u[:, 0:3])
-        rows[:, 3] = uniform(*self.frequency, u[:, 3])
+        rows[:, AMPLITUDES] = uniform(*self.amplitude, u[:, 0:3])
+        rows[:, FREQUENCY] = uniform(*self.frequency, u[:, 3])
         if self.phases == "random":
-            rows[:, 4:7] = uniform(0.0, 2 * np.pi, u[:, 4:7])
+            rows[:, PHASES] = uniform(0.0, 2 * np.pi, u[:, 4:7])
         else:
-            rows[:, 4:7] = PAPER_PHASES
+            rows[:, PHASES] = PAPER_PHASES
         return states, rows
 
     def reference(
@@ -79,7 +81,12 @@ class TrackingTask:
             )
         tp = task_params
         return tracking_reference(
-            t, params, tp[:, 0:3], tp[:, 4:7], tp[:, 3:4], altitude=self.altitude
+            t,
+            params,
+            tp[:, AMPLITUDES],
+            tp[:, PHASES],
+            tp[:, FREQUENCY, None],
+            altitude=self.altitude,
         )
 
 

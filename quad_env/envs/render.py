@@ -6,6 +6,7 @@ import itertools
 
 import numpy as np
 
+from quad_env.sim.dynamics import QUAT
 from quad_env.sim.rotations import quat_to_matrix
 
 SIZE = 400
@@ -57,7 +58,7 @@ def draw_frame(state: np.ndarray, ref_q: np.ndarray, trail: np.ndarray, arm: flo
         pts = _project(trail, centre)
         for a, b in itertools.pairwise(pts):
             _line(img, a, b, (90, 90, 90), 1)
-    rot = quat_to_matrix(state[6:10])
+    rot = quat_to_matrix(state[QUAT])
     ref_rot = quat_to_matrix(ref_q)
     origin = _project(centre, centre)[0]
     tip = _project(centre + 0.35 * ref_rot[:, 2], centre)[0]

@@ -32,6 +32,7 @@ line.
 from __future__ import annotations
 
 import collections
+import dataclasses
 import functools
 import hashlib
 import json
@@ -45,6 +46,7 @@ import numpy as np
 from quad_env.infra.cache import cache_dir, write_npz
 from quad_env.planning.references import axis_degrees, axis_unit
 from quad_env.sim import dynamics
+from quad_env.sim.dynamics import POS, QUAT, RATE, VEL
 from quad_env.sim.params import TS, QuadrotorParams
 from quad_env.sim.plant import PLANTS
 
@@ -220,44 +222,42 @@ def simulate_many(
 
 
 def _tabulate(
+    request: PlanRequest,
     commands: np.ndarray,
-    params: QuadrotorParams,
-    plant: str,
-    axis: float,
-    n_flips: int,
-    objective: str,
     margin: float,
     solve_time: float,
     sim: dict[str, np.ndarray] | None = None,
 ) -> FlipPlan:
-    """The plan of ``commands``, re-simulated (or from ``sim``, their :func:`simulate`)."""
+    """The plan of ``commands`` for ``request``, re-simulated (or from ``sim``, their
+    :func:`simulate`)."""
+    params, plant, axis = request.params, request.plant, request.axis
     if sim is None:
         sim = simulate(commands, params, plant)
     s, rotor, d = sim["state"], sim["rotor"], sim["deriv"]
     n = axis_unit(axis)
-    q = s[:, 6:10]
+    q = s[:, QUAT]
     angle = np.unwrap(2 * np.arctan2(q[:, 1:4] @ n, q[:, 0]))
     sq = (rotor * params.omega_max) ** 2
     wrench = sq @ dynamics.mixer_matrix(params).T
     return FlipPlan(
         duration=commands.shape[0] * TS,
         axis=axis,
-        n_flips=n_flips,
+        n_flips=request.n_flips,
         plant=plant,
-        objective=objective,
+        objective=request.objective,
         margin=margin,
         commands=commands,
         t=sim["t"],
         q=q,
-        omega=s[:, 10:13],
-        domega=d[:, 10:13],
+        omega=s[:, RATE],
+        domega=d[:, RATE],
         angle=angle,
-        rate=s[:, 10:13] @ n,
-        accel=d[:, 10:13] @ n,
-        z=s[:, 2],
-        vz=s[:, 5],
-        az=d[:, 5],
-        vh=np.linalg.norm(s[:, 3:5], axis=1),
+        rate=s[:, RATE] @ n,
+        accel=d[:, RATE] @ n,
+        z=s[:, POS.start + 2],
+        vz=s[:, VEL.start + 2],
+        az=d[:, VEL.start + 2],
+        vh=np.linalg.norm(s[:, VEL][:, :2], axis=1),
         thrust=wrench[:, 0],
         torque=wrench[:, 1:],
         rotor=rotor,
@@ -313,15 +313,31 @@ class InfeasiblePlan(ValueError):
     """No plan meets the request (IPOPT's status in the message)."""
 
 
-def _plan_key(
-    steps: int, axis: float, n_flips: int, params: QuadrotorParams, plant: str, objective: str,
-    margin: float,
-) -> str:  # fmt: skip
-    """The cache key of a plan request."""
-    return _key(
-        kind="plan", vehicle=_vehicle(params), plant=plant, axis=round(axis, 9),
-        n_flips=n_flips, steps=steps, objective=objective, margin=margin,
-    )  # fmt: skip
+@dataclass(frozen=True)
+class PlanRequest:
+    """One plan asked of the planner: a flip of ``n_flips`` turns about body ``axis``
+    (degrees from x toward y) lasting ``steps`` control periods, for the nominal vehicle
+    ``params`` on ``plant``, by ``objective``. Checked by the public functions; hashable, it
+    names the plan in this process and (:meth:`cache_key`) on disk."""
+
+    steps: int
+    axis: float
+    n_flips: int
+    params: QuadrotorParams
+    plant: str
+    objective: str = OBJECTIVE
+
+    def lasting(self, steps: int) -> PlanRequest:
+        """The same flip lasting ``steps`` periods."""
+        return dataclasses.replace(self, steps=steps)
+
+    def cache_key(self, margin: float = MARGIN) -> str:
+        """The key of its commands in the disk cache and the shipped bank."""
+        return _key(
+            kind="plan", vehicle=_vehicle(self.params), plant=self.plant,
+            axis=round(self.axis, 9), n_flips=self.n_flips, steps=self.steps,
+            objective=self.objective, margin=margin,
+        )  # fmt: skip
 
 
 def _shortest_key(axis: float, n_flips: int, params: QuadrotorParams, plant: str) -> str:
@@ -345,7 +361,7 @@ def ship_bank(
         feasible_durations(durations, axis, n_flips, params, plant)  # solve what is missing
         names = [f"shortest-{_shortest_key(angle, n_flips, params, plant)}.npz"]
         for d in durations:
-            key = _plan_key(round(d / TS), angle, n_flips, params, plant, OBJECTIVE, MARGIN)
+            key = PlanRequest(round(d / TS), angle, n_flips, params, plant).cache_key()
             names += [f"flip-{key}.npz", f"noplan-{key}.npz"]
         for name in names:
             source = cache_dir() / "plans" / name
@@ -361,18 +377,13 @@ def ship_bank(
 
 
 def _solve_commands(
-    steps: int,
-    axis: float,
-    n_flips: int,
-    params: QuadrotorParams,
-    plant: str,
-    objective: str,
-    margin: float,
-    use_cache: bool = True,
+    request: PlanRequest, margin: float = MARGIN, use_cache: bool = True
 ) -> tuple[np.ndarray, float, float]:
     """Commands of the plan, the margin they keep and the solve time (cached on disk, and
     so is a duration the solver finds no plan for)."""
-    key = _plan_key(steps, axis, n_flips, params, plant, objective, margin)
+    steps, axis, n_flips = request.steps, request.axis, request.n_flips
+    params, plant, objective = request.params, request.plant, request.objective
+    key = request.cache_key(margin)
     path = cache_dir() / "plans" / f"flip-{key}.npz"
     if use_cache:
         none = _entry(f"noplan-{key}.npz", key)
@@ -478,12 +489,12 @@ def shortest_duration(
 
 
 #: The plans of this process, newest last, at most :data:`PLANS_KEPT` (a bank is planned once).
-_PLANS: collections.OrderedDict[tuple, FlipPlan] = collections.OrderedDict()
+_PLANS: collections.OrderedDict[PlanRequest, FlipPlan] = collections.OrderedDict()
 PLANS_KEPT = 1024
 
 
-#: Plans this process found infeasible: key → the reason (not solved again).
-_INFEASIBLE: dict[tuple, str] = {}
+#: Plans this process found infeasible: request → the reason (not solved again).
+_INFEASIBLE: dict[PlanRequest, str] = {}
 
 
 def clear_plans() -> None:
@@ -492,7 +503,7 @@ def clear_plans() -> None:
     _INFEASIBLE.clear()
 
 
-def _remember(key: tuple, plan: FlipPlan) -> FlipPlan:
+def _remember(key: PlanRequest, plan: FlipPlan) -> FlipPlan:
     _PLANS[key] = plan
     _PLANS.move_to_end(key)
     while len(_PLANS) > PLANS_KEPT:
@@ -500,10 +511,7 @@ def _remember(key: tuple, plan: FlipPlan) -> FlipPlan:
     return plan
 
 
-def _plan(
-    steps: int, axis: float, n_flips: int, params: QuadrotorParams, plant: str, objective: str
-) -> FlipPlan:
-    key = (steps, axis, n_flips, params, plant, objective)
+def _plan(key: PlanRequest) -> FlipPlan:
     cached = _PLANS.get(key)
     if cached is not None:
         _PLANS.move_to_end(key)
@@ -511,65 +519,52 @@ def _plan(
     if key in _INFEASIBLE:
         raise InfeasiblePlan(_INFEASIBLE[key])
     try:
-        return _remember(key, _solve_plan(*key))
+        return _remember(key, _solve_plan(key))
     except InfeasiblePlan as exc:
         _INFEASIBLE[key] = str(exc)
         raise
 
 
-def _solve_plan(
-    steps: int, axis: float, n_flips: int, params: QuadrotorParams, plant: str, objective: str
-) -> FlipPlan:
+def _solve_plan(request: PlanRequest) -> FlipPlan:
     """The checked plan (commands from the disk cache, else solved)."""
-    if objective == "time":
-        steps = round(_shortest(axis, n_flips, params, plant) / TS)
-        objective = OBJECTIVE
+    if request.objective == "time":
+        r = request
+        steps = round(_shortest(r.axis, r.n_flips, r.params, r.plant) / TS)
+        request = dataclasses.replace(request, steps=steps, objective=OBJECTIVE)
     for use_cache in (True, False):  # a cached plan that fails the check is never trusted
-        commands, margin, solve_time = _solve_commands(
-            steps, axis, n_flips, params, plant, objective, MARGIN, use_cache
-        )
-        plan = _tabulate(commands, params, plant, axis, n_flips, objective, margin, solve_time)
+        commands, margin, solve_time = _solve_commands(request, MARGIN, use_cache)
+        plan = _tabulate(request, commands, margin, solve_time)
         if _ends_well(plan):
             return plan
     raise InfeasiblePlan(
-        f"the {steps * TS:g} s plan does not end at rest when re-simulated: {plan.end_error}"
+        f"the {request.steps * TS:g} s plan does not end at rest when re-simulated: "
+        f"{plan.end_error}"
     )
 
 
-def _plan_many(
-    all_steps: list[int],
-    axis: float,
-    n_flips: int,
-    params: QuadrotorParams,
-    plant: str,
-    objective: str,
-    progress: bool,
-) -> None:
-    """Plans of several durations not yet in this process, their commands re-simulated as
-    one batch (:func:`simulate_many`); a plan that fails the check is left to :func:`_plan`."""
+def _plan_many(requests: list[PlanRequest], progress: bool) -> None:
+    """Plans of several durations of one flip not yet in this process, their commands
+    re-simulated as one batch (:func:`simulate_many`); a plan that fails the check is left to
+    :func:`_plan`."""
     from tqdm.auto import tqdm
 
-    def key(steps: int) -> tuple:
-        return (steps, axis, n_flips, params, plant, objective)
-
-    todo = [s for s in all_steps if key(s) not in _PLANS and key(s) not in _INFEASIBLE]
-    if len(todo) < 2 or objective == "time":
+    todo = [r for r in requests if r not in _PLANS and r not in _INFEASIBLE]
+    if len(todo) < 2 or todo[0].objective == "time":
         return
     solved, kept = [], []
-    for s in tqdm(todo, desc="planning flips", unit="plan", disable=not progress, leave=False):
+    for r in tqdm(todo, desc="planning flips", unit="plan", disable=not progress, leave=False):
         try:
-            solved.append(_solve_commands(s, axis, n_flips, params, plant, objective, MARGIN))
-            kept.append(s)
+            solved.append(_solve_commands(r))
+            kept.append(r)
         except InfeasiblePlan as exc:
-            _INFEASIBLE[key(s)] = str(exc)
+            _INFEASIBLE[r] = str(exc)
     if not kept:
         return
-    todo = kept
-    sims = simulate_many([c for c, _, _ in solved], params, plant)
-    for steps, (commands, margin, solve_time), sim in zip(todo, solved, sims, strict=True):
-        plan = _tabulate(commands, params, plant, axis, n_flips, objective, margin, solve_time, sim)
+    sims = simulate_many([c for c, _, _ in solved], kept[0].params, kept[0].plant)
+    for r, (commands, margin, solve_time), sim in zip(kept, solved, sims, strict=True):
+        plan = _tabulate(r, commands, margin, solve_time, sim)
         if _ends_well(plan):
-            _remember(key(steps), plan)
+            _remember(r, plan)
 
 
 def plan_flip(
@@ -586,9 +581,9 @@ def plan_flip(
     angle = _check(axis, n_flips, plant, objective)
     params = params or QuadrotorParams()
     if objective == "time":
-        return _plan(0, angle, int(n_flips), params, plant, objective)
+        return _plan(PlanRequest(0, angle, int(n_flips), params, plant, objective))
     steps = _checked_steps(duration, axis, angle, int(n_flips), params, plant)
-    return _plan(steps, angle, int(n_flips), params, plant, objective)
+    return _plan(PlanRequest(steps, angle, int(n_flips), params, plant, objective))
 
 
 def _checked_steps(
@@ -622,13 +617,13 @@ def plans_for(
     :func:`plan_flip`); those this process has not flown yet are re-simulated together, one
     batch per axis and turns, as a batch of episodes first meets them."""
     requests = list(dict.fromkeys(requests))
-    groups: dict[tuple[float, int], list[int]] = {}
+    groups: dict[tuple[float, int], list[PlanRequest]] = {}
     for degrees, turns, duration in requests:
-        key = (round(duration / TS), degrees, turns, params, plant, OBJECTIVE)
+        key = PlanRequest(round(duration / TS), degrees, turns, params, plant)
         if key not in _PLANS and key not in _INFEASIBLE:
-            groups.setdefault((degrees, turns), []).append(key[0])
-    for (degrees, turns), steps in groups.items():
-        _plan_many(steps, degrees, turns, params, plant, OBJECTIVE, progress=False)
+            groups.setdefault((degrees, turns), []).append(key)
+    for group in groups.values():
+        _plan_many(group, progress=False)
     return {r: plan_flip(r[2], r[0], r[1], params, plant) for r in requests}
 
 
@@ -658,7 +653,8 @@ def plan_bank(
             for d in wanted
             if np.isfinite(d) and d >= shortest - 1e-9 and abs(round(d / TS) * TS - d) <= 1e-9
         ]
-        _plan_many(grid, angle, int(n_flips), vehicle, plant, objective, progress)
+        flip = PlanRequest(0, angle, int(n_flips), vehicle, plant, objective)
+        _plan_many([flip.lasting(steps) for steps in grid], progress)
     out = {}
     for d in tqdm(wanted, desc="planning flips", unit="plan", disable=not progress, leave=False):
         try:
@@ -690,20 +686,21 @@ def feasible_durations(
     unknown = []
     for d in (round(float(d), 6) for d in durations):
         steps = _checked_steps(d, axis, angle, int(n_flips), vehicle, plant)
-        key = _plan_key(steps, angle, int(n_flips), vehicle, plant, OBJECTIVE, MARGIN)
+        request = PlanRequest(steps, angle, int(n_flips), vehicle, plant)
+        key = request.cache_key()
         if _known(f"flip-{key}.npz"):
             found[d] = True
         elif _known(f"noplan-{key}.npz"):
             found[d] = False
         else:
             found[d] = False
-            unknown.append((d, steps))
+            unknown.append((d, request))
     # the progress bar only for what must be solved (a known bank shows none)
-    for d, steps in tqdm(
+    for d, request in tqdm(
         unknown, desc="planning flips", unit="plan", disable=not (progress and unknown), leave=False
     ):
         try:
-            _solve_commands(steps, angle, int(n_flips), vehicle, plant, OBJECTIVE, MARGIN)
+            _solve_commands(request)
         except InfeasiblePlan:
             continue
         found[d] = True
