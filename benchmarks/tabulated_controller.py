@@ -70,23 +70,24 @@ class OnlineController:
 
     def predict(self, obs: np.ndarray, state=None, episode_start=None, deterministic=True):
         tab = self.tab
+        cfg = tab._settings[0]  # the tabulated controller's settings record
+        idx, scale = cfg["idx"], cfg["scale"]
         xs = np.zeros(X_SIZE)
-        z = observe_outputs(obs.astype(np.float64), tab._idx, tab._scale, xs)
+        z = observe_outputs(obs.astype(np.float64), idx, scale, xs)
         if self.pred is not None:
             adapt(self.eps, self.pred, xs[: X_VZ + 1], tab.adaptation.alpha)
         target = np.empty(4)
-        tab._weights[3] = tab._vertical_weights[
-            1 if quad_env.OBS.get(obs, "thrust_ref")[0] > 0 else 0
-        ]
+        w = tab._weights.copy()
+        w[3] = cfg["vertical_weights"][1 if quad_env.OBS.get(obs, "thrust_ref")[0] > 0 else 0]
         reference_targets(
             obs.astype(np.float64),
-            tab._idx,
-            tab._scale,
+            idx,
+            scale,
             xs,
             z,
-            tab._decays,
-            tab._altitude_gains,
-            tab._weights,
+            cfg["decays"],
+            cfg["altitude_gains"],
+            w,
             target,
         )
         plant = np.zeros(17)
@@ -94,7 +95,6 @@ class OnlineController:
         plant[6:10] = quad_env.OBS.get(obs, "q")
         plant[10:13] = xs[X_RATE : X_RATE + 3]
         plant[13:] = xs[X_ROTOR : X_ROTOR + 4] * self.params.omega_max
-        w = tab._weights
 
         def cost(u: np.ndarray) -> float:
             r = target - w * (self.outputs(plant, u) - self.eps)

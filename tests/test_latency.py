@@ -33,7 +33,7 @@ def test_the_delay_and_the_lag_are_estimated(name, obs_delay, act_delay, factor)
     kwargs = {"progress": False} if name == "tabulated" else {}
     ctrl = controllers.make(name, env, **kwargs)
     rollout(env, ctrl, [0])
-    state = ctrl._motor[0] if name == "tabulated" else ctrl.latency.states[0]
+    state = ctrl.row_state["motor"][0] if name == "tabulated" else ctrl.latency.states[0]
     b_true = 1 - np.exp(-0.01 / (factor * P.motor_tau))  # closed form of the first-order lag
     print(f"{name} {obs_delay}+{act_delay}, τ×{factor}: d̂ {state[-1]:.0f}, b̂ {state[-2]:.5f}")
     assert state[-1] == obs_delay + act_delay

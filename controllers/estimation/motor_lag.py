@@ -78,6 +78,7 @@ class MotorLagObserver:
 
 #: Entries of the settings array the compiled step reads (:meth:`MotorLagObserver.settings`).
 LAG_ON, LAG_B_MODEL, LAG_FORGETTING, LAG_EXCITATION, LAG_COMPENSATE = range(5)
+N_LAG = 5
 
 
 def model_response(motor_tau: float) -> float:

@@ -47,7 +47,9 @@ from controllers.estimation.motor_lag import (
     LAG_FORGETTING,
     LAG_ON,
     M_DELAY,
+    M_SIZE,
     MAX_DELAY,
+    N_LAG,
     MotorLagObserver,
     command_for,
     initial_state,
@@ -60,12 +62,13 @@ from controllers.tabulated.internal_reference import InternalReference, referenc
 from controllers.tabulated.observer import (
     FIELD_THRUST_REF,
     X_ROTOR,
+    X_SIZE,
     X_VZ,
     field,
     field_offsets,
     observe_outputs,
 )
-from controllers.tabulated.outputs import evaluate, flatten, map_context, unflatten
+from controllers.tabulated.outputs import evaluate, map_model, unpack
 from controllers.tabulated.prediction_map import GridSpec, PredictionMap
 from controllers.tabulated.simplex_search import DIAGNOSTICS, SimplexSearch, diagnostics, search
 from quad_env import OBS, PLANTS, QuadrotorParams
@@ -78,110 +81,144 @@ DEFAULT_REFERENCE = {
 }
 
 
+#: One row's controller state between decisions, a named record per row of the batch: the
+#: measured outputs ``xs`` (:mod:`observer`), the adaptation ε̄ ``eps``, the output weights,
+#: the previous input ``u`` and prediction ``pred``, whether there is one (``has_prev``), the
+#: motor-lag observer's state ``motor`` (:mod:`motor_lag`), the rotor speeds last measured and
+#: the commands sent in the last MAX_DELAY + 1 steps (newest first).
+ROW_STATE = np.dtype(
+    [
+        ("xs", np.float64, (X_SIZE,)),
+        ("eps", np.float64, (4,)),
+        ("weight", np.float64, (4,)),
+        ("u", np.float64, (4,)),
+        ("pred", np.float64, (4,)),
+        ("has_prev", np.bool_),
+        ("motor", np.float64, (M_SIZE,)),
+        ("rotor_prev", np.float64, (4,)),
+        ("sent", np.float64, (MAX_DELAY + 1, 4)),
+    ],
+    align=True,
+)
+
+
+def settings_dtype(n_fields: int, obs_dim: int) -> np.dtype:
+    """The record of a controller's fixed settings: the observation's field offsets and
+    scales, the internal reference's decays and altitude gains, α, the search's divisions
+    and limits, the vertical weights (tracking, planned) and the motor observer's settings."""
+    return np.dtype(
+        [
+            ("idx", np.int64, (n_fields,)),
+            ("scale", np.float64, (obs_dim,)),
+            ("decays", np.float64, (3,)),
+            ("altitude_gains", np.float64, (2,)),
+            ("alpha", np.float64),
+            ("divisions", np.int64),
+            ("limits", np.int64, (3,)),
+            ("vertical_weights", np.float64, (2,)),
+            ("motor", np.float64, (N_LAG,)),
+        ],
+        align=True,
+    )
+
+
 @_jit
-def decide_batch(
-    batch,
-    idx,
-    scale,
-    flat_ctx,
-    xs_rows,
-    eps_rows,
-    weight_rows,
-    decays,
-    alt,
-    alpha,
-    n_div,
-    limits,
-    vertical_weights,
-    u_prev,
-    p_prev,
-    has_prev,
-    motor_rows,
-    rotor_prev,
-    sent_prev,
-    motor_args,
-    actions,
-    diag,
-):  # pragma: no cover - compiled
-    """One step of Figure 3 for every row of ``batch`` (n, obs_dim), in one compiled loop;
-    each row's controller state (``u_prev``, ``p_prev``, ``has_prev``, the motor observer's
-    ``motor_rows``, ``rotor_prev`` and the commands sent ``sent_prev``) updated in place.
+def decide_batch(reals, ints, settings, rows, batch, actions, diag):  # pragma: no cover
+    """One step of Figure 3 for every row of ``batch`` (n, obs_dim), in one compiled loop.
 
-    ``motor_args`` are :meth:`MotorLagObserver.settings` (``LAG_*`` entries: off, the commands
-    go out as found and no delay is estimated).
-
-    The rows share the context (the map's tables and scratch, flat: :func:`context.flatten`);
-    each row's own part of it (the outputs ``xs``, the adaptation ``eps``, the weights) lives
-    in ``*_rows`` (n, ·) and is swapped in for its decision.
+    ``reals``, ``ints``: the packed prediction map (:func:`context.pack`, read only);
+    ``settings``: one record of :func:`settings_dtype`; ``rows``: one :data:`ROW_STATE`
+    record per row, read and updated in place; ``actions`` (n, 4) and the search's
+    ``diag`` written. The motor settings (``LAG_*``) off: the commands go out as found and
+    no delay is estimated.
     """
-    ctx = unflatten(flat_ctx)
-    xs = ctx.xs
-    eps = ctx.eps
-    weight = ctx.weight
+    cfg = settings[0]
+    idx = cfg.idx.copy()
+    scale = cfg.scale.copy()
+    decays = cfg.decays.copy()
+    alt = cfg.altitude_gains.copy()
+    limits = cfg.limits.copy()
+    motor_args = cfg.motor.copy()
+    alpha = cfg.alpha
+    n_div = cfg.divisions
+    xs = np.empty(X_SIZE)
+    eps = np.empty(4)
+    weight = np.empty(4)
+    ctx = unpack(reals, ints, xs, eps, weight)
+    u_prev = np.empty(4)
+    p_prev = np.empty(4)
+    motor = np.empty(M_SIZE)
+    rotor_prev = np.empty(4)
+    sent = np.empty((MAX_DELAY + 1, 4))
     target = np.empty(4)
     u = np.empty(4)
     pred = np.empty(4)
     measured = np.empty(4)
     first = np.empty(4)
     ahead = np.empty(batch.shape[1])
+    on = motor_args[LAG_ON] > 0.0
+    b_model = motor_args[LAG_B_MODEL]
     for i in range(batch.shape[0]):
+        row = rows[i]
+        xs[:] = row.xs
+        eps[:] = row.eps
+        weight[:] = row.weight
+        u_prev[:] = row.u
+        p_prev[:] = row.pred
+        motor[:] = row.motor
+        rotor_prev[:] = row.rotor_prev
+        sent[:, :] = row.sent
+        has_prev = row.has_prev
         obs = batch[i]
-        xs[:] = xs_rows[i]
-        eps[:] = eps_rows[i]
-        weight[:] = weight_rows[i]
         # a planned manoeuvre (thrust feed-forward given) makes its vertical target reachable
-        weight[3] = (
-            vertical_weights[1]
-            if field(obs, idx, scale, FIELD_THRUST_REF, 0) > 0.0
-            else vertical_weights[0]
-        )
+        vertical = cfg.vertical_weights[1 if field(obs, idx, scale, FIELD_THRUST_REF, 0) > 0 else 0]
+        weight[3] = vertical
         z = observe_outputs(obs, idx, scale, xs)
         for j in range(4):
             measured[j] = xs[X_ROTOR + j]
-        on = motor_args[LAG_ON] > 0.0
-        b_model = motor_args[LAG_B_MODEL]
         b_true = b_model
-        if has_prev[i, 0] and on:
+        if has_prev and on:
             b_true = update_response(
-                motor_rows[i],
+                motor,
                 measured,
-                rotor_prev[i],
-                sent_prev[i],
+                rotor_prev,
+                sent,
                 b_model,
                 motor_args[LAG_FORGETTING],
                 motor_args[LAG_EXCITATION],
             )
         for d in range(MAX_DELAY, 0, -1):  # the commands of d steps ago at entry d
-            sent_prev[i, d] = sent_prev[i, d - 1]
-        delay = int(motor_rows[i, M_DELAY]) if on and motor_args[LAG_COMPENSATE] > 0.0 else 0
-        if has_prev[i, 0]:
-            adapt(eps, p_prev[i], xs[: X_VZ + 1], alpha)  # measured [Ω, v_z]
+            for j in range(4):
+                sent[d, j] = sent[d - 1, j]
+        delay = int(motor[M_DELAY]) if on and motor_args[LAG_COMPENSATE] > 0.0 else 0
+        if has_prev:
+            adapt(eps, p_prev, xs[: X_VZ + 1], alpha)  # measured [Ω, v_z]
         seen = obs
         if delay > 0:  # decide for the state the command will meet (delay.py)
             ahead[:] = obs
-            z = predict_ahead(
-                ctx, ahead, idx, scale, z, sent_prev[i], delay, b_model, b_true, first
-            )
+            z = predict_ahead(ctx, ahead, idx, scale, z, sent, delay, b_model, b_true, first)
             seen = ahead
         reference_targets(seen, idx, scale, xs, z, decays, alt, weight, target)
-        search(ctx, u_prev[i], target, n_div, limits, u, diag)
+        search(ctx, u_prev, target, n_div, limits, u, diag)
         evaluate(ctx, u, pred)  # Prediction M at the chosen input, kept for the adaptation
         for j in range(4):
             if delay > 0:  # the next measurement shows the first step of the commands in flight
-                p_prev[i, j] = first[j] + eps[j]
+                row.pred[j] = first[j] + eps[j]
             else:
-                p_prev[i, j] = pred[j] / weight[j] + eps[j]
-            u_prev[i, j] = u[j]
+                row.pred[j] = pred[j] / weight[j] + eps[j]
+            row.u[j] = u[j]
             c = math.sqrt(max(u[j], 0.0))
             if on:  # at the rotor speed the command meets
                 c = command_for(c, xs[X_ROTOR + j], b_model, b_true)
-            rotor_prev[i, j] = measured[j]
-            sent_prev[i, 0, j] = c
+            row.rotor_prev[j] = measured[j]
+            sent[0, j] = c
             actions[i, j] = 2.0 * c - 1.0
-        has_prev[i, 0] = True
-        xs_rows[i] = xs
-        eps_rows[i] = eps
-        weight_rows[i] = weight
+        row.has_prev = True
+        row.xs[:] = xs
+        row.eps[:] = eps
+        row.weight[:] = weight
+        row.motor[:] = motor
+        row.sent[:, :] = sent
 
 
 class TabulatedController(BatchController):
@@ -243,31 +280,29 @@ class TabulatedController(BatchController):
         if not (np.isfinite(planned_vertical_weight) and planned_vertical_weight > 0):
             raise ValueError("planned_vertical_weight must be a positive number")
         self._weights = weights.copy()
-        self._vertical_weights = np.array([weights[3], planned_vertical_weight])
-        self._idx = field_offsets()
-        self._scale = OBS.scale
-        self._decays = self.reference.decays()
-        self._altitude_gains = self.reference.altitude_gains()
+        self._model = map_model(self.map)
+        idx = field_offsets()
+        settings = np.zeros(1, dtype=settings_dtype(idx.size, OBS.dim))
+        settings["idx"] = idx
+        settings["scale"] = OBS.scale
+        settings["decays"] = self.reference.decays()
+        settings["altitude_gains"] = self.reference.altitude_gains()
+        settings["alpha"] = self.adaptation.alpha
+        settings["divisions"] = self.search.divisions
+        settings["limits"] = self._limits
+        settings["vertical_weights"] = (weights[3], planned_vertical_weight)
+        settings["motor"] = self._motor_args
+        self._settings = settings
         self._n = 0
         self._diag = np.zeros(DIAGNOSTICS)
         self.reset()
 
     def _allocate(self, n: int) -> None:
         self._n = n
-        hover = (self.params.hover_omega / self.params.omega_max) ** 2
-        self._u = np.full((n, 4), hover)
-        self._eps = np.zeros((n, 4))
-        self._pred = np.zeros((n, 4))
-        self._has_prev = np.zeros((n, 1), dtype=np.bool_)
-        ctx = map_context(self.map, np.zeros(4), self._weights)  # shared by the rows
-        self._ctx = flatten(ctx)
-        self._xs = np.tile(ctx.xs, (n, 1))
-        self._w = np.tile(ctx.weight, (n, 1))
-        self._motor = np.tile(initial_state(self._b_model), (n, 1))
-        self._rotor_prev = np.zeros((n, 4))
-        # the env's commands before the first decision are hover (its action-delay buffer too)
-        hover_ratio = self.params.hover_omega / self.params.omega_max
-        self._sent_prev = np.full((n, MAX_DELAY + 1, 4), hover_ratio)
+        state = np.zeros(n, dtype=ROW_STATE)
+        state["weight"] = self._weights
+        self._state = state
+        self.reset_rows(np.arange(n))
 
     def reset(self) -> None:
         """Start of an episode: forget the previous input, prediction and adaptation."""
@@ -275,12 +310,19 @@ class TabulatedController(BatchController):
         self._allocate(max(self._n, 1))
 
     def reset_rows(self, rows: np.ndarray) -> None:
-        hover = (self.params.hover_omega / self.params.omega_max) ** 2
-        self._u[rows] = hover
-        self._eps[rows] = 0.0
-        self._has_prev[rows] = False
-        self._motor[rows] = initial_state(self._b_model)
-        self._sent_prev[rows] = self.params.hover_omega / self.params.omega_max
+        p = self.params
+        state = self._state
+        state["u"][rows] = (p.hover_omega / p.omega_max) ** 2
+        state["eps"][rows] = 0.0
+        state["has_prev"][rows] = False
+        state["motor"][rows] = initial_state(self._b_model)
+        # the env's commands before the first decision are hover (its action-delay buffer too)
+        state["sent"][rows] = p.hover_omega / p.omega_max
+
+    @property
+    def row_state(self) -> np.ndarray:
+        """A copy of every row's controller state (:data:`ROW_STATE` records)."""
+        return self._state.copy()
 
     def decide_row(self, i: int, obs: np.ndarray, action: np.ndarray, diag: np.ndarray) -> None:
         """The compiled Figure 3 step for row i of the batch: action (4,), diagnostics (5,)."""
@@ -291,38 +333,10 @@ class TabulatedController(BatchController):
     def _decide(
         self, batch: np.ndarray, rows: slice | None, actions: np.ndarray, diag: np.ndarray
     ) -> None:
-        """decide_batch for the rows ``rows`` of the state (None: all of them, unsliced)."""
-        state: tuple[np.ndarray, ...] = (
-            self._xs, self._eps, self._w, self._u, self._pred, self._has_prev, self._motor,
-            self._rotor_prev, self._sent_prev,
-        )  # fmt: skip
-        if rows is not None:
-            state = tuple(a[rows] for a in state)
-        xs, eps, w, u, pred, has_prev, motor, rotor_prev, sent_prev = state
-        decide_batch(
-            batch,
-            self._idx,
-            self._scale,
-            self._ctx,
-            xs,
-            eps,
-            w,
-            self._decays,
-            self._altitude_gains,
-            self.adaptation.alpha,
-            self.search.divisions,
-            self._limits,
-            self._vertical_weights,
-            u,
-            pred,
-            has_prev,
-            motor,
-            rotor_prev,
-            sent_prev,
-            self._motor_args,
-            actions,
-            diag,
-        )
+        """decide_batch for the rows ``rows`` of the state (None: all of them)."""
+        model = self._model
+        state = self._state if rows is None else self._state[rows]  # a view: updated in place
+        decide_batch(model.reals, model.ints, self._settings, state, batch, actions, diag)
 
     def prepare(self, n: int) -> None:
         if n != self._n:

@@ -6,16 +6,16 @@ once for both kinds): ``kind`` selects ``AFFINE`` (y = A u + b, for tests and us
 ``MAP`` (the tabulated prediction of the quadrotor with its error correction and output
 weights, :func:`controllers.tabulated.prediction_map.map_outputs`).
 
-The context's type and its flat form for the Python boundary are in :mod:`context`.
+The context's type and its packed form for the Python boundary are in :mod:`context`:
+:func:`map_model` and :func:`affine_model` build the packed model of each kind.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from controllers.tabulated.context import Context, flatten, unflatten
+from controllers.tabulated.context import Context, PackedModel, pack, unpack
 from controllers.tabulated.kuhn import Grid
-from controllers.tabulated.observer import X_SIZE
 from controllers.tabulated.prediction_map import map_outputs
 from quad_env.infra.jit import njit_inline as _jit_inline
 
@@ -23,11 +23,11 @@ __all__ = [
     "AFFINE",
     "MAP",
     "Context",
-    "affine_context",
+    "PackedModel",
+    "affine_model",
     "evaluate",
-    "flatten",
-    "map_context",
-    "unflatten",
+    "map_model",
+    "unpack",
 ]
 
 AFFINE, MAP = 0, 1
@@ -53,49 +53,49 @@ def evaluate(ctx, u, out):  # pragma: no cover - compiled
         map_outputs(ctx, u, out)
 
 
-def map_context(pmap, eps: np.ndarray, weights: np.ndarray) -> Context:
-    """Context of a :class:`PredictionMap`; ``eps`` (4,) is read at every call (shared)."""
+def map_model(pmap) -> PackedModel:
+    """The packed model of a :class:`PredictionMap`, made once per map: its tables then live
+    in the packed buffer (the map's grids read views of it, so memory is not doubled)."""
+    model = getattr(pmap, "_packed", None)
+    if model is not None:
+        return model
     use_motor = pmap.motor is not None
-    motor = pmap.motor if use_motor else pmap.vertical  # typed like a table, never read
-    return Context(
-        MAP,
-        np.zeros((1, 1)),
-        np.zeros(1),
-        pmap.rotation.tables(),
-        pmap.vertical.tables(),
-        motor.tables(),
-        use_motor,
-        pmap.wrench_matrix,
-        np.zeros(X_SIZE),
-        eps,
-        np.asarray(weights, dtype=float),
-        None,
+    motor = pmap.motor.tables() if use_motor else no_table(2)
+    model = pack(
+        Context(
+            MAP,
+            np.zeros((1, 1)),
+            np.zeros(1),
+            pmap.rotation.tables(),
+            pmap.vertical.tables(),
+            motor,
+            use_motor,
+            pmap.wrench_matrix,
+            None,
+            None,
+            None,
+            None,
+        )
     )
+    names = ("rotation", "vertical") + (("motor",) if use_motor else ())
+    for name in names:  # the grids' values become views of the packed copy
+        getattr(pmap, name).values = model.view(f"{name}.values")
+    pmap._packed = model
+    return model
 
 
-_UNUSED: list[Grid] = []
+def no_table(dim: int) -> Grid:
+    """The tables of a model that has none (an affine map; a map without a motor table):
+    ``dim`` axes and no values (packed in a few bytes; the compiled code never reads them)."""
+    lo, step = np.zeros(dim), np.ones(dim)
+    return Grid(lo, step, np.ones(dim, np.int64), np.zeros(dim, np.int64), np.zeros((0, 1)))
 
 
-def affine_context(a: np.ndarray, b: np.ndarray) -> Context:
-    """Context of the affine map y = A u + b."""
-    if not _UNUSED:  # tables of the map branch (never read), made once
-        from controllers.tabulated.kuhn import KuhnGrid
-
-        two = KuhnGrid([0.0, 0.0], [1.0, 1.0], [2, 2], np.zeros((2, 2, 1)))
-        six = KuhnGrid([0.0] * 6, [1.0] * 6, [2] * 6, np.zeros((2,) * 6 + (1,)))
-        _UNUSED.extend([six.tables(), two.tables()])
-    g6, g2 = _UNUSED
-    return Context(
-        AFFINE,
-        np.ascontiguousarray(a, dtype=float),
-        np.ascontiguousarray(b, dtype=float),
-        g6,
-        g2,
-        g2,
-        False,
-        np.zeros((4, 4)),
-        np.zeros(X_SIZE),
-        np.zeros(4),
-        np.ones(4),
-        None,
+def affine_model(a: np.ndarray, b: np.ndarray) -> PackedModel:
+    """The packed model of the affine map y = A u + b (it has no tables)."""
+    a = np.ascontiguousarray(a, dtype=float)
+    b = np.ascontiguousarray(b, dtype=float)
+    empty6, empty2, wrench = no_table(6), no_table(2), np.zeros((4, 4))
+    return pack(
+        Context(AFFINE, a, b, empty6, empty2, empty2, False, wrench, None, None, None, None)
     )

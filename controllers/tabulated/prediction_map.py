@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from controllers.tabulated.context import unflatten
+from controllers.tabulated.context import unpack
 from controllers.tabulated.kuhn import KuhnGrid, interp_2d, interp_point
 from controllers.tabulated.observer import X_RATE, X_ROTOR, X_SIZE, X_TILT, X_VZ
 from quad_env import TS, QuadrotorParams
@@ -102,8 +102,8 @@ def map_outputs(ctx, u, out):  # pragma: no cover - compiled
 
 
 @_jit
-def _predict_rows(flat, xs_rows, u_rows, out):  # pragma: no cover - compiled
-    ctx = unflatten(flat)
+def _predict_rows(reals, ints, xs_rows, u_rows, out):  # pragma: no cover - compiled
+    ctx = unpack(reals, ints, np.zeros(X_SIZE), np.zeros(4), np.ones(4))
     for n in range(xs_rows.shape[0]):
         ctx.xs[:] = xs_rows[n]
         map_outputs(ctx, u_rows[n], out[n])
@@ -416,8 +416,7 @@ class PredictionMap:
         ``rate`` Ω_k (n, 3), ``vz`` (n,), ``tilt_cos`` R_k(9) (n,), ``u`` (n, 4) squared
         nominal rotor commands, ``rotor_ratio`` ω_k/ω_max (n, 4) (needed with a motor table).
         """
-        from controllers.tabulated.context import flatten
-        from controllers.tabulated.outputs import map_context
+        from controllers.tabulated.outputs import map_model
 
         u = np.ascontiguousarray(np.atleast_2d(u), dtype=float)
         n = u.shape[0]
@@ -430,7 +429,8 @@ class PredictionMap:
         if rotor_ratio is not None:
             xs[:, X_ROTOR : X_ROTOR + 4] = np.atleast_2d(rotor_ratio)
         out = np.empty((n, 4))
-        _predict_rows(flatten(map_context(self, np.zeros(4), np.ones(4))), xs, u, out)
+        model = map_model(self)
+        _predict_rows(model.reals, model.ints, xs, u, out)
         return out
 
 

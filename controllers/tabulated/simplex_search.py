@@ -30,12 +30,14 @@ The outputs at a vertex come from :func:`controllers.tabulated.outputs.evaluate`
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from typing import Any
 
 import numpy as np
 
 from controllers.tabulated.kuhn import locate, pivot, simplex_vertices
-from controllers.tabulated.outputs import affine_context, evaluate, flatten, unflatten
+from controllers.tabulated.observer import X_SIZE
+from controllers.tabulated.outputs import PackedModel, affine_model, evaluate, unpack
 from quad_env.infra.jit import njit as _jit
 from quad_env.infra.jit import njit_inline as _jit_inline
 
@@ -255,15 +257,27 @@ def _sort_by(order, count, weight):  # pragma: no cover - compiled
         order[b + 1] = key
 
 
+#: The arrays of a walk: the current simplex (its base vertex, permutation, vertices and
+#: their outputs ``y``), an input's scratch ``u``, the keys of the simplices visited, and the
+#: candidate simplex being tried (``new_*``).
+Walk = namedtuple("Walk", "base perm verts y u visited new_base new_perm new_verts")
+
+
 @_jit_inline
 def _move(ctx, order, n_cand, walk, n_div, n_visited):  # pragma: no cover - compiled
     """Pivot across the first candidate facet that stays in the box and is new; True if done.
 
-    ``walk`` holds the walk's arrays: (base, perm, verts, y, u, visited, new_base, new_perm,
-    new_verts). The new simplex's key goes into visited[n_visited]; the outputs are shifted with the
-    vertices and only the new vertex is evaluated.
+    ``walk`` holds the walk's arrays (:data:`Walk`). The new simplex's key goes into
+    visited[n_visited]; the outputs are shifted with the vertices and only the new vertex is
+    evaluated.
     """
-    base, perm, verts, y, u, visited, new_base, new_perm, new_verts = walk
+    base, perm, verts, y, u = walk.base, walk.perm, walk.verts, walk.y, walk.u
+    visited, new_base, new_perm, new_verts = (
+        walk.visited,
+        walk.new_base,
+        walk.new_perm,
+        walk.new_verts,
+    )
     d = base.shape[0]
     nv = d + 1
     m = y.shape[1]
@@ -542,7 +556,7 @@ def search(ctx, u_start, target, n_div, limits, u_out, diag):  # pragma: no cove
     order = np.empty(nv, dtype=np.int64)
     gain = np.empty((m, d))
     offset = np.empty(m)
-    walk = (base, perm, verts, y, u, visited, new_base, new_perm, new_verts)
+    walk = Walk(base, perm, verts, y, u, visited, new_base, new_perm, new_verts)
     allowed = walk_steps
     while True:
         # the paper's walk: across the facet of the most negative weight, while there is one
@@ -632,8 +646,9 @@ def search(ctx, u_start, target, n_div, limits, u_out, diag):  # pragma: no cove
 
 
 @_jit
-def _search_flat(flat, u_start, target, n_div, limits, u_out, diag):  # pragma: no cover
-    search(unflatten(flat), u_start, target, n_div, limits, u_out, diag)
+def _search_packed(reals, ints, u_start, target, n_div, limits, u_out, diag):  # pragma: no cover
+    ctx = unpack(reals, ints, np.zeros(X_SIZE), np.zeros(4), np.ones(4))
+    search(ctx, u_start, target, n_div, limits, u_out, diag)
 
 
 class SimplexSearch:
@@ -672,15 +687,18 @@ class SimplexSearch:
         """(max_evaluations, walk_steps, max_jumps), as the compiled :func:`search` reads them."""
         return np.array([self.max_evaluations, self.walk_steps, self.max_jumps], dtype=np.int64)
 
-    def solve(self, ctx: Any, u_start: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, dict]:
+    def solve(
+        self, model: PackedModel, u_start: np.ndarray, target: np.ndarray
+    ) -> tuple[np.ndarray, dict]:
         """The input minimising ||target − outputs(u)|| over the box, and diagnostics.
 
-        ``ctx`` is an output model from :mod:`controllers.tabulated.outputs`.
+        ``model`` is a packed output model from :mod:`controllers.tabulated.outputs`.
         """
         u = np.empty(np.size(u_start))
         diag = np.empty(DIAGNOSTICS)
-        _search_flat(
-            flatten(ctx),
+        _search_packed(
+            model.reals,
+            model.ints,
             np.asarray(u_start, dtype=float),
             np.asarray(target, dtype=float),
             self.divisions,
@@ -694,4 +712,4 @@ class SimplexSearch:
         self, a: np.ndarray, b: np.ndarray, u_start: np.ndarray, target: np.ndarray
     ) -> tuple[np.ndarray, dict]:
         """:meth:`solve` for the affine map y = A u + b."""
-        return self.solve(affine_context(a, b), u_start, target)
+        return self.solve(affine_model(a, b), u_start, target)

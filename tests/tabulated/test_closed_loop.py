@@ -80,7 +80,7 @@ def test_motor_observer_estimates_the_true_lag(factor):
     ctrl = controllers.make("tabulated", env, progress=False)
     episode(env, ctrl)
     b_true = 1 - np.exp(-0.01 / (factor * QuadrotorParams().motor_tau))
-    b_hat = ctrl._motor[0, M_RESPONSE]
+    b_hat = ctrl.row_state["motor"][0, M_RESPONSE]
     print(f"τ × {factor}: b̂ {b_hat:.4f}, closed form {b_true:.4f}")
     assert b_hat == pytest.approx(b_true, rel=0.02)  # measured within 0.1 %
 
