@@ -115,9 +115,10 @@ class Pipeline:
         self.config = config
         self.horizon = horizon
         self.max_steps: int | None = None
-        self.plant = PlantBatch(n, config, weights, max_attitude_error)
-        self.sensors = Sensors(n, sensors, config.params.hover_action)
         self.disturbances = Disturbances(n, wind, kicks, config.physics_substeps)
+        arm = self.disturbances.arm
+        self.plant = PlantBatch(n, config, weights, max_attitude_error, arm)
+        self.sensors = Sensors(n, sensors, config.params.hover_action)
         self.k = np.zeros(n, dtype=np.int64)
         """Control steps since each row's reset."""
         self.task_params = np.zeros((n, 0))

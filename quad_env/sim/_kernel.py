@@ -64,6 +64,22 @@ N_C = 16
 E_FORCE, E_TORQUE = 0, 3
 N_E = 6
 
+#: The fixed settings of a batch's steps, one record: control period ``dt`` (s), RK4
+#: ``substeps`` per period, whether the rotors lag (``motor``), the centre-of-pressure height
+#: ``arm`` (m) of the wind's torque, the reward ``weights`` (``W_*``) and the episode
+#: ``limits`` (``L_*``).
+SETTINGS = np.dtype(
+    [
+        ("dt", np.float64),
+        ("substeps", np.int64),
+        ("motor", np.bool_),
+        ("arm", np.float64),
+        ("weights", np.float64, (W_CRASH + 1,)),
+        ("limits", np.float64, (N_LIMITS,)),
+    ],
+    align=True,
+)
+
 #: ``wind, ext, arm`` of :func:`integrate` for still air and no external wrench.
 STILL_AIR = (np.zeros((0, 1, 3)), np.zeros((0, N_E)), 0.0)
 
@@ -303,26 +319,18 @@ def _put(obs, j, value):  # pragma: no cover - compiled
 
 @_jit
 def observe(
-    states,
-    refs,
-    noise,
-    action,
-    prev_action,
-    params,
-    weights,
-    limits,
-    obs_out,
-    terms_out,
-    flags_out,
+    states, refs, noise, action, prev_action, params, settings, obs_out, terms_out, flags_out
 ):  # pragma: no cover - compiled
     """Observation, reward terms and failure flags of every env after a step.
 
     ``refs`` (n, REF_DIM) physical reference vectors; ``noise`` (n, 3) gyro noise added to the
-    observed Ω; ``weights`` indexed by ``W_*`` (:mod:`quad_env.sim.reward`); ``limits`` by
-    ``L_*``. Writes ``obs_out`` (n, OBS_DIM) float32 in the layout of ``OBS``, ``terms_out``
-    (n, 7) indexed by ``T_*`` (the terms of REWARD_TERMS, then their sum), ``flags_out``
-    (n, 3) indexed by ``F_*``.
+    observed Ω; ``settings`` one :data:`SETTINGS` record (its weights indexed by ``W_*``,
+    :mod:`quad_env.sim.reward`, its limits by ``L_*``). Writes ``obs_out`` (n, OBS_DIM)
+    float32 in the layout of ``OBS``, ``terms_out`` (n, 7) indexed by ``T_*`` (the terms of
+    REWARD_TERMS, then their sum), ``flags_out`` (n, 3) indexed by ``F_*``.
     """
+    weights = settings[0].weights.copy()
+    limits = settings[0].limits.copy()
     n = states.shape[0]
     for i in range(n):
         s = states[i]
@@ -396,28 +404,14 @@ def observe(
 
 @_jit
 def env_step(
-    actions,
-    last_action,
-    cmds,
-    states,
-    params,
-    dt,
-    substeps,
-    motor,
-    wind,
-    ext,
-    arm,
-    refs,
-    noise,
-    weights,
-    limits,
-    obs_out,
-    terms_out,
-    flags_out,
-):  # pragma: no cover - compiled
+    actions, last_action, cmds, states, params, wind, ext, refs, noise, settings, obs_out,
+    terms_out, flags_out,
+):  # pragma: no cover - compiled  # fmt: skip
     """One control step of n envs: check, clip and map the actions, integrate, observe.
 
-    ``wind``, ``ext`` and ``arm`` as in :func:`integrate`. Returns False, changing nothing,
+    ``wind`` and ``ext`` as in :func:`integrate`, ``settings`` one :data:`SETTINGS` record
+    (dt, substeps, motor and arm of :func:`integrate`; the weights and limits of
+    :func:`observe`). Returns False, changing nothing,
     if any action entry is NaN or infinite. Otherwise ``last_action`` (n, 4) holds the
     clipped actions afterwards (the smoothness term compares against its previous content)
     and ``cmds`` the rotor-speed commands ω_max (a + 1)/2.
@@ -435,19 +429,10 @@ def env_step(
             a = min(max(actions[i, j], -1.0), 1.0)
             clipped[i, j] = a
             cmds[i, j] = omega_max * (a + 1.0) * 0.5
-    integrate(states, cmds, params, dt, substeps, motor, wind, ext, arm)
+    cfg = settings[0]
+    integrate(states, cmds, params, cfg.dt, cfg.substeps, cfg.motor, wind, ext, cfg.arm)
     observe(
-        states,
-        refs,
-        noise,
-        clipped,
-        last_action,
-        params,
-        weights,
-        limits,
-        obs_out,
-        terms_out,
-        flags_out,
+        states, refs, noise, clipped, last_action, params, settings, obs_out, terms_out, flags_out
     )
     for i in range(n):
         for j in range(4):

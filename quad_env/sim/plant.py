@@ -33,12 +33,10 @@ class Plant(Protocol):
 
 class Air(Protocol):
     """What a step needs of the disturbances (``quad_env.disturbances.batch.Disturbances``):
-    wind (n, substeps, 3), external wrench (n, 6) and centre-of-pressure height; 0 rows:
-    still air, no wrench."""
+    wind (n, substeps, 3) and external wrench (n, 6); 0 rows: still air, no wrench."""
 
     wind: np.ndarray
     ext: np.ndarray
-    arm: float
 
 
 def integrate(
@@ -65,7 +63,12 @@ class PlantBatch:
     """
 
     def __init__(
-        self, n: int, config: Plant, weights: RewardWeights, max_attitude_error: float | None
+        self,
+        n: int,
+        config: Plant,
+        weights: RewardWeights,
+        max_attitude_error: float | None,
+        arm: float = 0.0,
     ) -> None:
         p = config.params
         lost = np.inf if max_attitude_error is None else float(max_attitude_error)
@@ -77,6 +80,13 @@ class PlantBatch:
         limits[_kernel.L_POSITION], limits[_kernel.L_GROUND] = POSITION_LIMIT, GROUND_Z
         limits[_kernel.L_ATTITUDE] = lost
         self.limits = limits
+        settings = np.zeros(1, dtype=_kernel.SETTINGS)
+        settings["dt"], settings["substeps"] = TS, config.physics_substeps
+        settings["motor"], settings["arm"] = config.motor, arm
+        settings["weights"], settings["limits"] = self.weights, limits
+        self.settings = settings
+        """The kernel's fixed settings (one ``_kernel.SETTINGS`` record): period, substeps,
+        motor lag, the wind's torque arm ``arm`` (m), reward weights and limits."""
         self.state = np.zeros((n, STATE_DIM))
         self.last_action = np.full((n, 4), p.hover_action)
         self.cmd = np.zeros((n, 4))
@@ -128,8 +138,7 @@ class PlantBatch:
             last,
             last,
             params,
-            self.weights,
-            self.limits,
+            self.settings,
             obs,
             terms,
             flags,
@@ -137,8 +146,8 @@ class PlantBatch:
 
     def step(self, actions: np.ndarray, refs: np.ndarray, air: Air) -> bool:
         """One control step of every vehicle in the wind and external wrench of ``air`` (its
-        arrays have 0 rows when it is off: still air, no wrench); False (nothing changed) on
-        a non-finite action."""
+        arrays have 0 rows when it is off: still air, no wrench; the wind's torque arm is the
+        plant's ``arm``); False (nothing changed) on a non-finite action."""
         return bool(
             _kernel.env_step(
                 actions,
@@ -146,16 +155,11 @@ class PlantBatch:
                 self.cmd,
                 self.state,
                 self.params,
-                TS,
-                self.config.physics_substeps,
-                self.config.motor,
                 air.wind,
                 air.ext,
-                air.arm,
                 refs,
                 self.noise,
-                self.weights,
-                self.limits,
+                self.settings,
                 self.obs,
                 self.terms,
                 self.flags,
