@@ -51,6 +51,7 @@ class HoverTask:
             if recovery_time is None
             else check_range("recovery_time", recovery_time, 0.05, 20, unit="s")
         )
+        self._starts: dict[QuadrotorParams, np.ndarray] = {}
 
     @property
     def steady(self) -> bool:
@@ -63,7 +64,10 @@ class HoverTask:
         n = len(rngs)
         # per episode, in this order: heading, tilt direction, tilt, three rates (, T)
         u = standard_uniforms(rngs, 6 if self.recovery_time is None else 7)
-        states = np.tile(hover_state(params, self.altitude), (n, 1))
+        start = self._starts.get(params)
+        if start is None:  # params are frozen: one hover state per vehicle
+            start = self._starts[params] = hover_state(params, self.altitude)
+        states = np.repeat(start[None], n, axis=0)
         yaw = uniform(-np.pi, np.pi, u[:, 0])
         heading = np.zeros((n, 3))
         heading[:, 2] = yaw

@@ -150,13 +150,18 @@ class Pipeline:
 
     def _tabulate(self, idx: np.ndarray) -> None:
         """Keep one reference table for all rows while their task parameters agree, and one
-        per row once they differ; ``idx`` are the rows whose parameters just changed."""
+        per row once they differ (until a reset of every row); ``idx`` are the rows whose
+        parameters just changed."""
         tp, steps = self.task_params, self.table_steps()
+        every = idx.size == self.n
         shared = self._shared_table
         if shared is not None and shared.shape[0] == steps:
             if tp.shape[1] == self._shared_row.size and bool(np.all(tp[idx] == self._shared_row)):
                 return  # the new episodes have the shared table's parameters
-        if tp.shape[1] == 0 or bool(np.all(tp == tp[:1])):
+        per_row = self._tables is not None and self._tables.shape[1] == steps
+        if (shared is not None or every or not per_row) and (
+            tp.shape[1] == 0 or bool(np.all(tp == tp[:1]))
+        ):
             self._shared_row = tp[0].copy()
             self._shared_table = self.task.reference(
                 np.arange(steps) * TS, np.repeat(tp[:1], steps, axis=0), self.config.params
@@ -166,9 +171,15 @@ class Pipeline:
         if shared is not None:
             self._shared_table = None
             idx = np.arange(self.n)  # every row needs its own table now
-        if self._tables is None or self._tables.shape[1] != steps:
+        if not per_row:
             self._tables = np.zeros((self.n, steps, REF_DIM))
             idx = np.arange(self.n)
+        assert self._tables is not None
+        if steps == 1:
+            self._tables[idx, 0] = self.task.reference(
+                np.zeros(idx.size), tp[idx], self.config.params
+            )
+            return
         t = np.tile(np.arange(steps) * TS, idx.size)
         table = self.task.reference(t, np.repeat(tp[idx], steps, axis=0), self.config.params)
         self._tables[idx] = table.reshape(idx.size, steps, REF_DIM)
@@ -217,7 +228,7 @@ class Pipeline:
         states = None
         if "state" in opts:
             states = check_state(opts.pop("state"), self.config.params, self.n)[idx]
-        return draw_episodes([rngs[i] for i in idx], self.task, self.config, opts, states)
+        return draw_episodes([rngs[i] for i in idx.tolist()], self.task, self.config, opts, states)
 
     def reset_rows(
         self, rngs: list[np.random.Generator], idx: np.ndarray, episodes: Episodes

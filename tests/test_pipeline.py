@@ -1,0 +1,101 @@
+"""The step pipeline: episodes drawn in batch are the episodes drawn one at a time, the single
+env is a batch of one, and the reference tables follow the rows' task parameters."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+import quad_env
+from quad_env.envs.pipeline import Pipeline
+from quad_env.envs.task import standard_uniforms, uniform
+
+P = quad_env.QuadrotorParams()
+
+finite = st.floats(-1e6, 1e6, allow_nan=False)
+
+
+@given(low=finite, width=st.floats(0.0, 1e6), seed=st.integers(0, 2**32 - 1))
+def test_uniform_of_standard_uniforms_is_generator_uniform_bit_for_bit(low, width, seed):
+    """``Generator.uniform(low, high)`` is ``low + (high − low) u`` of the next double u: a
+    batch of raw draws transformed at once gives the numbers a call per episode gives."""
+    high = low + width
+    want = np.random.default_rng(seed).uniform(low, high, size=5)
+    got = uniform(low, high, standard_uniforms([np.random.default_rng(seed)], 5)[0])
+    assert np.array_equal(got, want)
+
+
+def one_task(env_id: str, **kwargs):
+    return gym.make(env_id, **kwargs).unwrapped
+
+
+TASKS = [
+    ("quad_env/Hover-v1", {}),
+    ("quad_env/Hover-v1", {"recovery_time": (0.5, 2.0), "max_tilt": 3.0}),
+    ("quad_env/AttitudeTracking-v1", {"phases": "random", "amplitude": (0.2, 0.6)}),
+    ("quad_env/Flip-v1", {"axis": "random", "n_flips": (1, 2), "flip_duration": (0.8, 1.5)}),
+    ("quad_env/TaskMix-v1", {}),
+]
+
+
+@pytest.mark.parametrize(("env_id", "kwargs"), TASKS)
+def test_a_batch_of_episodes_is_the_episodes_drawn_one_at_a_time(env_id, kwargs):
+    """Row i of a batch draws from generator i only, in the same order whatever the batch:
+    the batch's states and task parameters equal n draws of one, and every generator ends
+    in the same state."""
+    env = one_task(env_id, **kwargs)
+    task = env.task
+    seeds = list(range(40))
+    batch = [np.random.default_rng(s) for s in seeds]
+    states, params = task.sample(batch, P, {})
+    for i, s in enumerate(seeds):
+        rng = np.random.default_rng(s)
+        one_state, one_params = task.sample([rng], P, {})
+        np.testing.assert_array_equal(states[i], one_state[0])
+        np.testing.assert_array_equal(params[i], one_params[0])
+        assert rng.bit_generator.state == batch[i].bit_generator.state
+    assert states.shape == (len(seeds), 17) and params.shape[0] == len(seeds)
+
+
+def test_the_single_env_is_a_batch_of_one_and_the_vector_env_a_batch_of_n():
+    single = quad_env.HoverEnv()
+    vector = gym.make_vec("quad_env/Hover-v1", 3, vectorization_mode="vector_entry_point")
+    assert isinstance(single.pipeline, Pipeline) and single.pipeline.n == 1
+    assert isinstance(vector.unwrapped.pipeline, Pipeline) and vector.unwrapped.pipeline.n == 3
+
+
+def test_steady_references_are_tabulated_once_per_row():
+    """Level hover does not change with time: one reference row per sub-env, read at every
+    step, equal to the task's reference at any time."""
+    venv = gym.make_vec("quad_env/Hover-v1", 4, vectorization_mode="vector_entry_point")
+    venv.reset(seed=0)
+    pipe = venv.unwrapped.pipeline
+    assert pipe.steady and pipe.table_steps() == 1
+    for _ in range(3):
+        venv.step(np.zeros((4, 4)))
+    t = np.full(4, 0.03)
+    np.testing.assert_array_equal(pipe.refs, venv.unwrapped.task.reference(t, pipe.task_params, P))
+    recovery = gym.make_vec(
+        "quad_env/Hover-v1", 2, vectorization_mode="vector_entry_point", recovery_time=1.0
+    )
+    assert not recovery.unwrapped.pipeline.steady  # its reference turns the vehicle level
+
+
+def test_rows_share_a_table_until_their_parameters_differ():
+    """Equal task parameters share one table; a reset that draws different ones gives every
+    row its own; a reset of every row back to equal ones shares again."""
+    venv = gym.make_vec("quad_env/Flip-v1", 3, vectorization_mode="vector_entry_point")
+    venv.reset(seed=0)
+    pipe = venv.unwrapped.pipeline
+    assert pipe._shared_table is not None and pipe._tables is None
+    mask = np.array([True, False, False])
+    venv.reset(options={"reset_mask": mask, "flip_duration": 0.8})
+    assert pipe._shared_table is None and pipe._tables is not None
+    k = pipe.k.copy() + 1
+    want = venv.unwrapped.task.reference(k * quad_env.TS, pipe.task_params, P)
+    np.testing.assert_array_equal(pipe.references(k), want)
+    venv.reset(seed=1)
+    assert pipe._shared_table is not None
