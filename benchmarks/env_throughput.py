@@ -6,6 +6,8 @@ default physics sub-stepping (4 RK4 steps per 10 ms) and for one RK4 step per co
 
 * one env through ``gym.make`` (all of Gymnasium's default wrappers), steps/s;
 * the native vector env at 1, 64 and 1024 envs, env-steps/s;
+* the vector env at 1024 envs of Flip, AttitudeTracking and Hover under seeded random actions
+  (autoreset on: episodes end, and new ones are drawn and started, all the time), env-steps/s;
 * the pure-NumPy twin of the dynamics at 1024 envs, env-steps/s (integration alone);
 * the error after an aggressive 2 s manoeuvre against ``scipy.integrate.solve_ivp``
   (DOP853, rtol 1e-10) of the same model.
@@ -158,15 +160,49 @@ def integration_error(plant: str, substeps: int) -> tuple[float, float, float]:
     return worst_p, worst_q, peak
 
 
-RATE_ROWS = ["one env via gym.make"] + [f"vector env, {n} envs" for n in (1, 64, 1024)]
+#: The ids whose resets are measured (the newest version of each this quad_env has).
+RESET_IDS = [
+    max(i for i in gym.registry if i.startswith(f"quad_env/{name}-v"))
+    for name in ("Flip", "AttitudeTracking", "Hover")
+]
+RATE_ROWS = (
+    ["one env via gym.make"]
+    + [f"vector env, {n} envs" for n in (1, 64, 1024)]
+    + [f"with resets: {i.split('/')[1]}, 1024" for i in RESET_IDS]
+)
+
+
+def resets_rate(env_id: str, substeps: int, steps: int, repeats: int) -> tuple[float, int]:
+    """Env-steps/s of 1024 sub-envs under seeded random actions (autoreset on), which end
+    episodes all the time (crashes at random moments), and the episode ends counted: the
+    cost of drawing and starting episodes beside that of stepping."""
+    n = 1024
+    venv = gym.make_vec(
+        env_id, num_envs=n, vectorization_mode="vector_entry_point", physics_substeps=substeps
+    )
+    actions = [np.random.default_rng(k).uniform(-1, 1, (n, 4)) for k in range(50)]
+    rates, ends = [], 0
+    for _ in range(repeats):
+        venv.reset(seed=0)
+        for a in actions:  # warm-up: the ends spread out
+            venv.step(a)
+        ends = 0
+        t0 = time.perf_counter()
+        for k in range(steps):
+            _, _, term, trunc, _ = venv.step(actions[k % 50])
+            ends += int((term | trunc).sum())
+        rates.append(steps * n / (time.perf_counter() - t0))
+    return statistics.median(rates), ends
 
 
 def rates(steps: int, repeats: int) -> dict[str, list[float]]:
     """Every throughput row, for 4 and 1 RK4 substeps."""
     out = {RATE_ROWS[0]: [single_env_rate(s, steps, repeats) for s in (4, 1)]}
-    for n, row in zip((1, 64, 1024), RATE_ROWS[1:], strict=True):
+    for n, row in zip((1, 64, 1024), RATE_ROWS[1:4], strict=True):
         n_steps = max(200, 200_000 // n) if n > 1 else steps
         out[row] = [vector_env_rate(n, s, n_steps, repeats) for s in (4, 1)]
+    for env_id, row in zip(RESET_IDS, RATE_ROWS[4:], strict=True):
+        out[row] = [resets_rate(env_id, s, 400, repeats)[0] for s in (4, 1)]
     return out
 
 

@@ -124,7 +124,8 @@ class Pipeline:
         self.task_params = np.zeros((n, 0))
         """Each row's task parameters (n, k)."""
         self.refs = np.zeros((n, REF_DIM))
-        """Each row's reference now (replaced, never written in place, once it was read)."""
+        """Each row's reference now (replaced, never written in place, once it was read; for
+        a batch of one a view of the reference table: copy it before handing it out)."""
         self.vehicles: list[QuadrotorParams] = [config.params] * n
         self.vehicle_table = np.zeros((len(VEHICLE_KEYS), n))
         """``info["vehicle"]`` of every row, a column each (replaced at every reset)."""
@@ -186,16 +187,17 @@ class Pipeline:
 
     def references(self, k: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
         """Reference vectors (a new array) at steps ``k`` of the rows ``idx`` (all if None)."""
+        table = self._shared_table
         if self.steady:  # one step per table: every row's reference now
-            if self._tables is not None and self._shared_table is None:
+            if table is None and self._tables is not None:
                 return self._tables[:, 0].copy() if idx is None else self._tables[idx, 0]
             k = np.zeros_like(k)
-        table = self._shared_table
+        last = int(k[0]) if k.size == 1 else int(k.max())  # (a batch of one: no reduction)
         if table is not None:
-            if int(k.max()) < table.shape[0]:
-                return table[k]
+            if last < table.shape[0]:
+                return table[last : last + 1].copy() if k.size == 1 else table[k]
             return self._chunk(k)
-        if self._tables is not None and int(k.max()) < self._tables.shape[1]:
+        if self._tables is not None and last < self._tables.shape[1]:
             return self._tables[np.arange(self.n) if idx is None else idx, k]
         tp = self.task_params if idx is None else self.task_params[idx]
         return self.task.reference(k * TS, tp, self.config.params)
@@ -260,7 +262,7 @@ class Pipeline:
         plant.observe(refs, None if idx.size == self.n else idx)
         sensors.observe(rngs, plant.obs, idx, reset=True)
         self.disturbances.restart(rngs, idx)
-        self.refs = self.refs.copy()  # the last info may hold the old array
+        self.refs = self.refs.copy()  # the last info may hold the old array (or the table)
         self.refs[idx] = refs
         if self._render:
             for i in idx.tolist():
@@ -273,8 +275,17 @@ class Pipeline:
         sensors, disturbances = self.sensors, self.disturbances
         if not (sensors.idle and not disturbances.active) and not np.isfinite(actions).all():
             return False  # refused before anything random advances
-        k_next = self.k + 1
-        refs = self.references(k_next)
+        if self.n == 1:  # a batch of one (the single env): no array arithmetic on the counter
+            one = int(self.k[0]) + 1
+            table = self._shared_table
+            step = 0 if self.steady else one
+            if table is not None and step < table.shape[0]:
+                refs = table[step : step + 1]  # a view: who hands it out copies it
+            else:
+                refs = self.references(np.array([one]))
+        else:
+            k_next = self.k + 1
+            refs = self.references(k_next)
         applied = actions
         if not sensors.idle:
             sensors.rate_noise(rngs, self.plant.noise, rows, walk=True)
@@ -285,7 +296,10 @@ class Pipeline:
             return False  # the kernel refused it (no noise or disturbance was drawn)
         if not sensors.idle:
             sensors.observe(rngs, self.plant.obs, rows, reset=False)
-        self.k = k_next
+        if self.n == 1:
+            self.k[0] = one
+        else:
+            self.k = k_next
         self.refs = refs
         if self._render:
             for i in rows.tolist():

@@ -350,7 +350,7 @@ class QuadrotorVectorEnv(VectorEnv):
         """
         pipe = self.pipeline
         plant = pipe.plant
-        refs = pipe.refs if every else pipe.refs.copy()
+        refs = pipe.refs if every and pipe.n > 1 else pipe.refs.copy()  # (one row: a view)
         cols = refs.T.copy()  # one transposing copy, then a disjoint block of it per field
         flags = plant.flags.T.copy()
         terms = plant.terms.T.copy()
