@@ -30,13 +30,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
-import subprocess
-import sys
-import tempfile
 import time
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -263,31 +258,20 @@ def wind_cost(repeats: int, substeps: int = 4) -> None:
 
 def compare(baseline: str, steps: int, repeats: int) -> None:
     """Throughput of revision ``baseline`` and of the working tree, interleaved, with ratios."""
-    root = Path(__file__).resolve().parent.parent
-    with tempfile.TemporaryDirectory() as tmp:
-        base = Path(tmp) / "baseline"
-        subprocess.run(
-            ["git", "-C", str(root), "worktree", "add", "--detach", str(base), baseline],
-            check=True,
-            capture_output=True,
-        )
-        try:
-            runs: dict[str, list[dict[str, list[float]]]] = {"baseline": [], "this tree": []}
-            for _ in range(repeats):
-                for name, tree in (("baseline", base), ("this tree", root)):
-                    env = {**os.environ, "PYTHONPATH": str(tree)}
-                    cmd = [sys.executable, __file__, "--worker", "--steps", str(steps)]
-                    out = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True)
-                    runs[name].append(json.loads(out.stdout.splitlines()[-1]))
-        finally:
-            subprocess.run(["git", "-C", str(root), "worktree", "remove", "--force", str(base)])
+    from _trees import ROOT, baseline_tree, worker
+
+    runs: dict[str, list[dict[str, list[float]]]] = {"baseline": [], "this tree": []}
+    with baseline_tree(baseline) as base:
+        for _ in range(repeats):
+            for name, tree in (("baseline", base), ("this tree", ROOT)):
+                runs[name].append(worker(__file__, tree, ["--steps", str(steps)]))
     print(f"throughput, median of {repeats} interleaved runs: baseline {baseline} vs this tree\n")
-    print(f"{'what':30s} {'substeps':>8s} {'baseline':>12s} {'this tree':>12s} {'ratio':>6s}")
+    print(f"{'what':38s} {'substeps':>8s} {'baseline':>12s} {'this tree':>12s} {'ratio':>6s}")
     for row in RATE_ROWS:
         for j, sub in enumerate((4, 1)):
             b = statistics.median(r[row][j] for r in runs["baseline"])
             c = statistics.median(r[row][j] for r in runs["this tree"])
-            print(f"{row:30s} {sub:8d} {b:12,.0f} {c:12,.0f} {c / b:6.2f}")
+            print(f"{row:38s} {sub:8d} {b:12,.0f} {c:12,.0f} {c / b:6.2f}")
 
 
 def main() -> None:

@@ -59,34 +59,27 @@ def main() -> None:
     parser.add_argument("--controllers", nargs="+", default=list(CONTROLLERS))
     args = parser.parse_args()
     scenarios = tuple(args.scenarios)
-    root = Path(__file__).resolve().parent.parent
-    with tempfile.TemporaryDirectory() as tmp:
-        base = Path(tmp) / "baseline"
-        subprocess.run(
-            ["git", "-C", str(root), "worktree", "add", "--detach", str(base), args.baseline],
-            check=True,
-            capture_output=True,
+    from _trees import ROOT as root
+    from _trees import baseline_tree
+
+    with tempfile.TemporaryDirectory() as tmp, baseline_tree(args.baseline) as base:
+        print(
+            f"episodes/s of python -m evaluate ({', '.join(scenarios)}; {args.episodes} "
+            f"episodes each, 1 worker), median of {args.repeats}: {args.baseline} vs this "
+            "tree\n"
         )
-        try:
-            print(
-                f"episodes/s of python -m evaluate ({', '.join(scenarios)}; {args.episodes} "
-                f"episodes each, 1 worker), median of {args.repeats}: {args.baseline} vs this "
-                "tree\n"
-            )
-            print(f"{'controller':12s} {'baseline':>10s} {'this tree':>10s} {'ratio':>7s}")
-            for c in args.controllers:  # warm up: numba's cache of each tree, the map caches
+        print(f"{'controller':12s} {'baseline':>10s} {'this tree':>10s} {'ratio':>7s}")
+        for c in args.controllers:  # warm up: numba's cache of each tree, the map caches
+            for name, tree in (("base", base), ("new", root)):
+                timed_run(tree, c, 1, Path(tmp) / f"warm-{name}-{c}", scenarios)
+        for c in args.controllers:
+            rates: dict[str, list[float]] = {"base": [], "new": []}
+            for k in range(args.repeats):
                 for name, tree in (("base", base), ("new", root)):
-                    timed_run(tree, c, 1, Path(tmp) / f"warm-{name}-{c}", scenarios)
-            for c in args.controllers:
-                rates: dict[str, list[float]] = {"base": [], "new": []}
-                for k in range(args.repeats):
-                    for name, tree in (("base", base), ("new", root)):
-                        out = Path(tmp) / f"{name}-{c}-{k}"
-                        rates[name].append(timed_run(tree, c, args.episodes, out, scenarios))
-                b, n = statistics.median(rates["base"]), statistics.median(rates["new"])
-                print(f"{c:12s} {b:10.1f} {n:10.1f} {n / b:6.1f}×")
-        finally:
-            subprocess.run(["git", "-C", str(root), "worktree", "remove", "--force", str(base)])
+                    out = Path(tmp) / f"{name}-{c}-{k}"
+                    rates[name].append(timed_run(tree, c, args.episodes, out, scenarios))
+            b, n = statistics.median(rates["base"]), statistics.median(rates["new"])
+            print(f"{c:12s} {b:10.1f} {n:10.1f} {n / b:6.1f}×")
 
 
 if __name__ == "__main__":

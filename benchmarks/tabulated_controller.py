@@ -11,6 +11,11 @@ Run: ``.venv/bin/python benchmarks/tabulated_controller.py [--plant full|ideal]`
   internal references and adaptation (the compiled blocks of the tabulated controller);
 * both controllers' tracking errors on the paper's two tests.
 
+``--baseline REV`` times the decision of this tree and of the git revision REV side by side
+(a temporary worktree, ``--repeats`` rounds of one fresh process per tree in turn): the
+compiled step alone and through ``predict`` over the same flip, median and maximum, and
+the tracking error, which must agree.
+
 ``--tail 100000`` prints instead the p50/p99/p99.9/max of the decision time over that many
 decisions of flips of every kind (the paper's "completely bounded" execution time), beside
 the same figures for a fixed amount of work (what the machine adds) and the map reads per
@@ -21,10 +26,12 @@ from __future__ import annotations
 
 import argparse
 import gc
+import json
 import math
 import statistics
 import tempfile
 import time
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -40,6 +47,8 @@ from controllers.tabulated.prediction_map import PredictionMap
 from controllers.tabulated.simplex_search import DIAGNOSTICS
 from quad_env import OBS_DIM, TS, dynamics, rotations
 from quad_env.infra.jit import njit as _jit
+
+ROOT = Path(__file__).resolve().parent.parent
 
 
 class OnlineController:
@@ -264,8 +273,47 @@ def tail_latency(plant: str, decisions: int) -> None:
         )
 
 
+def decision_times(plant: str, steps: int) -> dict[str, float]:
+    """One round of ``--baseline``: the decision times of the quad_env/controllers on the
+    path (compiled step alone; through ``predict``) and the tracking error of a flip."""
+    flip = gym.make("quad_env/Flip-v1", plant=plant)
+    tab = controllers.make("tabulated", flip, progress=False)
+    kernel_times(tab, flip, 200)  # warm-up (compiled code loaded, caches touched)
+    med, mx, _ = kernel_times(tab, flip, steps)
+    f = run(flip, tab, steps)
+    return {
+        "compiled median": med,
+        "compiled max": mx,
+        "predict median": f["median_us"],
+        "predict max": f["max_us"],
+        "flip max error deg": f["max_deg"],
+    }
+
+
+def compare(revision: str, plant: str, steps: int, repeats: int) -> None:
+    """Decision times of ``revision`` and of this tree, interleaved, with their ratios."""
+    from _trees import baseline_tree, worker
+
+    runs: dict[str, list[dict[str, float]]] = {"baseline": [], "this tree": []}
+    with baseline_tree(revision) as base:
+        for _ in range(repeats + 1):  # the first round compiles each tree's code: dropped
+            for name, tree in (("baseline", base), ("this tree", ROOT)):
+                runs[name].append(worker(__file__, tree, ["--plant", plant, "--steps", str(steps)]))
+    print(
+        f"tabulated decision ({plant} plant, {steps} steps of a 1 s flip), µs, median of "
+        f"{repeats} interleaved runs: baseline {revision} vs this tree\n"
+    )
+    print(f"{'what':22s} {'baseline':>10s} {'this tree':>10s} {'ratio':>6s}")
+    for key in runs["baseline"][0]:
+        b = statistics.median(r[key] for r in runs["baseline"][1:])
+        c = statistics.median(r[key] for r in runs["this tree"][1:])
+        print(f"{key:22s} {b:10.2f} {c:10.2f} {c / b:6.2f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--baseline", metavar="REV", help="time beside this git revision")
+    parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--plant", default="full", choices=quad_env.PLANTS)
     parser.add_argument("--repeats", type=int, default=3, help="fresh map builds to time")
     parser.add_argument("--steps", type=int, default=2000, help="decisions to time")
@@ -276,6 +324,12 @@ def main() -> None:
     )  # fmt: skip
     args = parser.parse_args()
     plant = args.plant
+    if args.worker:  # one round of --baseline for the packages on PYTHONPATH, as JSON
+        print(json.dumps(decision_times(plant, args.steps)))
+        return
+    if args.baseline:
+        compare(args.baseline, plant, args.steps, args.repeats)
+        return
     if args.tail:
         tail_latency(plant, args.tail)
         return

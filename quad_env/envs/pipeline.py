@@ -229,7 +229,8 @@ class Pipeline:
         opts = dict(options)
         states = None
         if "state" in opts:
-            states = check_state(opts.pop("state"), self.config.params, self.n)[idx]
+            rows = None if self.n == 1 else self.n  # one env: a state is (17,)
+            states = check_state(opts.pop("state"), self.config.params, rows)[idx]
         return draw_episodes([rngs[i] for i in idx.tolist()], self.task, self.config, opts, states)
 
     def reset_rows(
