@@ -245,8 +245,16 @@ def check_output(folder: Path) -> str | None:
             f"--output {folder} holds files that are not an earlier run of quad-evaluate "
             "(a run replaces its own files there); pass a new or empty folder"
         )
+    if not folder.exists():  # checked without making it: a refused command leaves nothing
+        parent = folder.absolute().parent
+        while not parent.exists():
+            parent = parent.parent
+        if not (parent.is_dir() and os.access(parent, os.W_OK | os.X_OK)):
+            return (
+                f"--output {folder} cannot be made in {parent} (not writable); pass another folder"
+            )
+        return None
     try:
-        folder.mkdir(parents=True, exist_ok=True)
         probe = folder / ".quad-evaluate-write-test"
         probe.write_text("")
         probe.unlink()

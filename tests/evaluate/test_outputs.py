@@ -182,3 +182,21 @@ def test_ctrl_c_twice_to_the_process_group_with_workers_ends_cleanly(tmp_path):
     else:
         assert "INCOMPLETE" in stdout
         assert json.loads((out / "metrics.json").read_text())["config"]["complete"] is False
+
+
+def test_checking_the_arguments_makes_no_folder(tmp_path):
+    """``parse`` checks that ``--output`` can be written without making it: a command that
+    is refused (or only checked, as the docs' commands are in the tests) leaves nothing."""
+    target = tmp_path / "new" / "run"
+    cli.parse(["--output", str(target)])
+    assert not (tmp_path / "new").exists()
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        if os.access(locked, os.W_OK):  # root writes anywhere: nothing to refuse
+            pytest.skip("this user can write into a read-only folder")
+        with pytest.raises(SystemExit):
+            cli.parse(["--output", str(locked / "run")])
+    finally:
+        locked.chmod(0o700)
