@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from quad_env import REF_LAYOUT, QuadrotorParams
 from quad_env import references as refs
@@ -74,3 +76,16 @@ def test_hover_reference_is_level_at_heading():
     r = refs.hover_reference(np.zeros(3), P, 2.0, np.array([0.0, 1.0, -2.0]))
     np.testing.assert_allclose(rot.quat_to_rpy(r[:, S["q_ref"]])[:, 2], [0.0, 1.0, -2.0])
     np.testing.assert_allclose(r[:, S["z_ref"]], 2.0)
+
+
+@given(yaw=st.floats(-np.pi, np.pi), altitude=st.floats(0.1, 50.0), n=st.integers(1, 5))
+def test_the_hover_set_point_is_the_packed_reference_of_a_level_attitude(yaw, altitude, n):
+    """hover_reference writes its vector directly: the same numbers, bit for bit, as
+    pack_reference of the level attitude at that heading with zero rates."""
+    half = np.full(n, 0.5 * yaw)
+    q = np.zeros((n, 4))
+    q[:, 0], q[:, 3] = np.cos(half), np.sin(half)
+    zeros = np.zeros((n, 3))
+    want = refs.pack_reference(q, zeros, zeros, P, altitude)
+    got = refs.hover_reference(np.zeros(n), P, altitude, np.full(n, yaw))
+    assert np.array_equal(got, want) and not np.signbit(got[want == 0]).any()

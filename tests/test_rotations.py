@@ -88,3 +88,34 @@ def test_geodesic_angle_small_angles_are_accurate():
 def test_body_z_axis_is_third_column():
     q = unit(np.array([0.3, -0.2, 0.8, 0.1]))
     np.testing.assert_allclose(rot.body_z_axis(q), rot.quat_to_matrix(q)[:, 2], atol=1e-15)
+
+
+@given(
+    st.integers(0, 2**32 - 1),
+    st.sampled_from([(), (1,), (5,), (2, 3)]),
+    st.sampled_from([1e-12, 1e-6, 1.0, 10.0]),
+)
+def test_exp_and_product_are_the_textbook_formulas_bit_for_bit(seed, shape, scale):
+    """quat_exp and quat_mul write into one array instead of stacking: the same numbers as
+    the formulas stacked (np.linalg.norm for the angle), signs of zero included."""
+    g = np.random.default_rng(seed)
+    v = g.normal(size=(*shape, 3)) * scale
+    angle = np.linalg.norm(v, axis=-1, keepdims=True)
+    small = angle < 1e-8
+    k = np.where(small, 0.5 - angle**2 / 48.0, np.sin(0.5 * angle) / np.where(small, 1.0, angle))
+    want = np.concatenate([np.cos(0.5 * angle), k * v], axis=-1)
+    got = rot.quat_exp(v)
+    assert np.array_equal(got, want) and np.array_equal(np.signbit(got), np.signbit(want))
+    p, q = g.normal(size=(*shape, 4)), g.normal(size=(4,))
+    pw, px, py, pz = (p[..., i] for i in range(4))
+    qw, qx, qy, qz = q
+    want = np.stack(
+        [
+            pw * qw - px * qx - py * qy - pz * qz,
+            pw * qx + px * qw + py * qz - pz * qy,
+            pw * qy - px * qz + py * qw + pz * qx,
+            pw * qz + px * qy - py * qx + pz * qw,
+        ],
+        axis=-1,
+    )
+    assert np.array_equal(rot.quat_mul(p, q), want)

@@ -73,10 +73,13 @@ class HoverTask:
         heading[:, 2] = yaw
         direction = uniform(-np.pi, np.pi, u[:, 1])
         tilt = self.max_tilt * np.sqrt(uniform(0.0, 1.0, u[:, 2]))
-        tilt_vec = np.stack([np.cos(direction), np.sin(direction), np.zeros(n)], 1) * tilt[:, None]
+        tilt_vec = np.zeros((n, 3))  # (cos, sin, 0) of the direction, times the tilt (≥ 0)
+        tilt_vec[:, 0] = np.cos(direction) * tilt
+        tilt_vec[:, 1] = np.sin(direction) * tilt
         states[:, QUAT] = quat_mul(quat_exp(tilt_vec), quat_exp(heading))
         states[:, RATE] = uniform(-self.max_rate, self.max_rate, u[:, 3:6])
-        rows = np.stack([np.full(n, self.altitude), yaw], axis=1)
+        rows = np.empty((n, 2))
+        rows[:, ALTITUDE], rows[:, YAW] = self.altitude, yaw
         if self.recovery_time is None:
             return states, rows
         level = quat_exp(heading)

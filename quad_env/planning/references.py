@@ -185,11 +185,11 @@ def hover_reference(
     """Level attitude at heading ``yaw``, zero rates, altitude held: the hover set point."""
     n = np.asarray(t).shape[0]
     half = 0.5 * np.broadcast_to(np.asarray(yaw, dtype=float), (n,))
-    q = np.zeros((n, 4))
-    q[:, 0] = np.cos(half)
-    q[:, 3] = np.sin(half)
-    zeros = np.zeros((n, 3))
-    return pack_reference(q, zeros, zeros, params, altitude)
+    out = np.zeros((n, REF_DIM))  # rates, accelerations, torque and thrust feed-forward: 0
+    out[:, _R["q_ref"].start] = np.cos(half)
+    out[:, _R["q_ref"].start + 3] = np.sin(half)
+    out[:, _R["z_ref"].start] = altitude
+    return out
 
 
 def reorientation_reference(

@@ -34,15 +34,12 @@ def quat_mul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     q = np.asarray(q, dtype=float)
     pw, px, py, pz = p[..., 0], p[..., 1], p[..., 2], p[..., 3]
     qw, qx, qy, qz = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    return np.stack(
-        [
-            pw * qw - px * qx - py * qy - pz * qz,
-            pw * qx + px * qw + py * qz - pz * qy,
-            pw * qy - px * qz + py * qw + pz * qx,
-            pw * qz + px * qy - py * qx + pz * qw,
-        ],
-        axis=-1,
-    )
+    out = np.empty(np.broadcast_shapes(p.shape, q.shape))
+    out[..., 0] = pw * qw - px * qx - py * qy - pz * qz
+    out[..., 1] = pw * qx + px * qw + py * qz - pz * qy
+    out[..., 2] = pw * qy - px * qz + py * qw + pz * qx
+    out[..., 3] = pw * qz + px * qy - py * qx + pz * qw
+    return out
 
 
 def quat_conj(q: np.ndarray) -> np.ndarray:
@@ -136,13 +133,16 @@ def matrix_to_quat(m: np.ndarray) -> np.ndarray:
 def quat_exp(rotvec: np.ndarray) -> np.ndarray:
     """Exponential map: the unit quaternion of a rotation vector θ·n, (..., 3) → (..., 4)."""
     rotvec = np.asarray(rotvec, dtype=float)
-    angle = np.linalg.norm(rotvec, axis=-1, keepdims=True)
+    angle = np.sqrt(np.add.reduce(rotvec * rotvec, axis=-1, keepdims=True))  # the 2-norm
     half = 0.5 * angle
     # sin(θ/2)/θ, with its Taylor series near 0 so that tiny rotations stay exact
     small = angle < 1e-8
     safe = np.where(small, 1.0, angle)
     k = np.where(small, 0.5 - angle**2 / 48.0, np.sin(half) / safe)
-    return np.concatenate([np.cos(half), k * rotvec], axis=-1)
+    out = np.empty((*rotvec.shape[:-1], 4))
+    out[..., :1] = np.cos(half)
+    out[..., 1:] = k * rotvec
+    return out
 
 
 def quat_log(q: np.ndarray) -> np.ndarray:
