@@ -188,19 +188,30 @@ class Pipeline:
     def references(self, k: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
         """Reference vectors (a new array) at steps ``k`` of the rows ``idx`` (all if None)."""
         table = self._shared_table
+        if k.size == 1:  # one row (a batch of one, a single reset): no reduction
+            row = self._shared_row_at(int(k[0]))
+            if row is not None:
+                return row.copy()
         if self.steady:  # one step per table: every row's reference now
             if table is None and self._tables is not None:
                 return self._tables[:, 0].copy() if idx is None else self._tables[idx, 0]
             k = np.zeros_like(k)
-        last = int(k[0]) if k.size == 1 else int(k.max())  # (a batch of one: no reduction)
+        last = int(k.max())
         if table is not None:
-            if last < table.shape[0]:
-                return table[last : last + 1].copy() if k.size == 1 else table[k]
-            return self._chunk(k)
+            return table[k] if last < table.shape[0] else self._chunk(k)
         if self._tables is not None and last < self._tables.shape[1]:
             return self._tables[np.arange(self.n) if idx is None else idx, k]
         tp = self.task_params if idx is None else self.task_params[idx]
         return self.task.reference(k * TS, tp, self.config.params)
+
+    def _shared_row_at(self, k: int) -> np.ndarray | None:
+        """The shared table's reference at step k as a (1, REF_DIM) view, or None when rows
+        have their own tables or k lies past the shared one."""
+        table = self._shared_table
+        step = 0 if self.steady else k
+        if table is None or step >= table.shape[0]:
+            return None
+        return table[step : step + 1]
 
     def _chunk(self, k: np.ndarray) -> np.ndarray:
         """Past the shared table: the shared reference a chunk of steps at a time (only the
@@ -278,11 +289,8 @@ class Pipeline:
             return False  # refused before anything random advances
         if self.n == 1:  # a batch of one (the single env): no array arithmetic on the counter
             one = int(self.k[0]) + 1
-            table = self._shared_table
-            step = 0 if self.steady else one
-            if table is not None and step < table.shape[0]:
-                refs = table[step : step + 1]  # a view: who hands it out copies it
-            else:
+            refs = self._shared_row_at(one)  # a view: who hands it out copies it
+            if refs is None:
                 refs = self.references(np.array([one]))
         else:
             k_next = self.k + 1
