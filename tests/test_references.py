@@ -88,4 +88,4 @@ def test_the_hover_set_point_is_the_packed_reference_of_a_level_attitude(yaw, al
     zeros = np.zeros((n, 3))
     want = refs.pack_reference(q, zeros, zeros, P, altitude)
     got = refs.hover_reference(np.zeros(n), P, altitude, np.full(n, yaw))
-    assert np.array_equal(got, want) and not np.signbit(got[want == 0]).any()
+    assert np.array_equal(got, want) and np.array_equal(np.signbit(got), np.signbit(want))
