@@ -63,15 +63,19 @@ class Measured:
 
 #: ω_n of the attitude laws tuned on the paper's vehicle (``benchmarks/tune_classical.py``).
 TUNED_NATURAL_FREQUENCY = 30.0
-#: ω_n τ_motor of those gains (motor τ = 0.02 s): the attitude loop stays this fraction of
-#: the motors' bandwidth on a vehicle with slower motors.
-MOTOR_BANDWIDTH_RATIO = 0.6
+#: The motor time constant of the vehicle those gains were tuned on (the paper's), s.
+TUNED_MOTOR_TAU = 0.02
+#: ω_n τ_motor of those gains: the attitude loop stays this fraction of the motors'
+#: bandwidth on a vehicle with slower motors.
+MOTOR_BANDWIDTH_RATIO = TUNED_NATURAL_FREQUENCY * TUNED_MOTOR_TAU
 
 
 def attitude_natural_frequency(params: QuadrotorParams) -> float:
     """ω_n for ``params``: the tuned 30 rad/s, lowered to 0.6/τ_motor for slower motors.
 
-    A Crazyflie (τ = 0.072 s) gets 8.3 rad/s; at 30 rad/s its motor lag makes the loop unstable.
+    A Crazyflie (τ = 0.072 s) gets 8.3 rad/s. Its commands are shaped to the tuned motors' lag
+    (:class:`ClassicalController`), but only as far as the rotor box allows: at 30 rad/s its
+    planned limit flips, which saturate the rotors, fail.
     """
     tau = params.motor_tau
     if tau <= 0.0:
@@ -210,7 +214,12 @@ class ClassicalController(BatchController):
     ) -> None:
         self.params = params or QuadrotorParams()
         self.altitude = altitude or AltitudeLoop()
-        self.latency = DelayPredictor(self.params, latency)
+        # rotors slower than those the gains were tuned on are driven to respond like them
+        # while the command lies inside the rotor box (lag shaping, :meth:`DelayPredictor.send`)
+        tau = self.params.motor_tau
+        self.latency = DelayPredictor(
+            self.params, latency, target_tau=min(tau, TUNED_MOTOR_TAU) if tau > 0 else None
+        )
         self.mixer = Mixer(self.params)
         self.braking = BrakingLimit(self.params)
         self.inertia = self.params.inertia

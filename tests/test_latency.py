@@ -8,8 +8,9 @@ import controllers
 from controllers.estimation.latency import DelayPredictor
 from controllers.estimation.motor_lag import MotorLagObserver
 from controllers.rollout import rollout
-from quad_env import OBS, QuadrotorParams
+from quad_env import OBS, QuadrotorParams, rotations
 from quad_env.envs.flip import flip_completed
+from quad_env.sim.dynamics import QUAT
 
 P = QuadrotorParams()
 
@@ -128,3 +129,46 @@ def test_commands_to_faster_rotors_are_eased_only_when_asked(slow_faster):
         np.testing.assert_allclose(reached[0], nominal, rtol=1e-6)
     else:
         np.testing.assert_allclose(sent[0], 0.7, rtol=1e-6)  # left as it is
+
+
+def test_commands_are_shaped_to_the_target_lag():
+    # rows: rotors of the modelled response, and rotors twice as slow; the controller asks
+    # 0.5 → 0.55 of ω_max (unclipped after shaping). With target_tau = τ_m / 3 each row's
+    # rotors then reach r + b_t (c − r) after one period, b_t = 1 − e^{−Ts/τ_t} (closed form)
+    from controllers.estimation.motor_lag import M_RESPONSE, model_response
+
+    pred = DelayPredictor(P, target_tau=P.motor_tau / 3)
+    pred.allocate(2)
+    b = np.array([model_response(P.motor_tau), model_response(2 * P.motor_tau)])
+    pred.states[:, M_RESPONSE] = b
+    seen = np.zeros((2, OBS.dim))
+    seen[:, OBS.slices["rotor"]] = 0.5
+    sent = (pred.send(np.full((2, 4), 2 * 0.55 - 1), seen).astype(float) + 1) / 2
+    reached = 0.5 + b[:, None] * (sent - 0.5)
+    np.testing.assert_allclose(reached, 0.5 + model_response(P.motor_tau / 3) * 0.05, rtol=1e-5)
+    # a target slower than the rotors leaves the faster rotors' commands as they are
+    slow = DelayPredictor(P, target_tau=3 * P.motor_tau)
+    np.testing.assert_allclose(
+        (slow.send(np.full((1, 4), 0.1), seen[:1]).astype(float) + 1) / 2, 0.55, rtol=1e-6
+    )
+    for bad in (0.0, -0.01, float("nan")):
+        with pytest.raises(ValueError, match="target_tau must be a time constant"):
+            DelayPredictor(P, target_tau=bad)
+
+
+@pytest.mark.parametrize("name", ["geometric", "pid"])
+def test_slow_rotors_are_driven_like_the_tuned_ones_on_a_limit_flip(name):
+    # The Crazyflie's motors (τ = 0.072 s) are 3.6× slower than the paper vehicle's the gains
+    # were tuned on. Its planned 720° roll at 1.1× its own limit (0.77 s): without lag shaping
+    # both laws fell to the ground (2.5 m) at every duration up to 1.5 s; with it they complete
+    # it on every seed, losing at most 0.38 m (geometric) / 0.33 m (PID) on 10 seeds.
+    env = gym.make_vec(
+        "quad_env/Flip-v1", num_envs=3, vectorization_mode="vector_entry_point",
+        params="crazyflie", reference="planned", n_flips=2, flip_duration=0.77,
+    )  # fmt: skip
+    ctrl = controllers.make(name, env)
+    for tr in rollout(env, ctrl, [0, 1, 2]):
+        errors = np.degrees(rotations.geodesic_angle(tr.state[:, QUAT], tr.q_ref))
+        assert not tr.failed and flip_completed(tr.state[:, QUAT], "x", 2)
+        assert errors[-1] < 1.0
+        assert tr.z_start - tr.state[:, 2].min() < 1.2

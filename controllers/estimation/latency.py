@@ -8,7 +8,8 @@ rotors of the estimated time constant τ̂ = −Ts / ln(1 − b̂), integrated b
 compiled twin of :func:`quad_env.sim.dynamics.integrate`) under the commands still in flight,
 and the reference advanced by its own rates and accelerations. With d = 0 (the estimate
 when there is no latency) the observation passes unchanged, so the controllers' nominal
-behaviour is theirs.
+behaviour is theirs. The commands sent are shaped by the same estimate so that the rotors
+respond as those the controller's gains were tuned for (:meth:`DelayPredictor.send`).
 """
 
 from __future__ import annotations
@@ -43,12 +44,16 @@ class DelayPredictor:
         params: QuadrotorParams,
         observer: MotorLagObserver | None = None,
         slow_faster: bool = False,
+        target_tau: float | None = None,
     ) -> None:
         self.params = params
         self.observer = observer or MotorLagObserver()
         self.slow_faster = slow_faster
         tau = params.motor_tau if params.motor_tau > 0 else 0.02
         self.b_model = model_response(tau)
+        if target_tau is not None and not (target_tau > 0.0 and np.isfinite(target_tau)):
+            raise ValueError(f"target_tau must be a time constant > 0 s, got {target_tau!r}")
+        self.b_target = self.b_model if target_tau is None else model_response(target_tau)
         self.hover = params.hover_omega / params.omega_max
         self.allocate(1)
 
@@ -97,22 +102,22 @@ class DelayPredictor:
 
     def send(self, actions: np.ndarray, seen: np.ndarray) -> np.ndarray:
         """The actions to send for the controller's ``actions`` (n, 4) in [-1, 1], decided on
-        the observations ``seen`` (those :meth:`observe` returned), then recorded. Where the
-        rotors are slower than the nominal ones (b̂ < b_m) each command is corrected so that
-        they do what nominal ones would, the lag the gains are tuned for; faster rotors (the
-        ideal plant's follow the command at once) are left as they are, unless
-        ``slow_faster``: then their commands are eased so that they too respond as the
-        nominal ones (for a policy that learnt the nominal lag and overdrives faster rotors)."""
+        the observations ``seen`` (those :meth:`observe` returned), then recorded.
+
+        Each command is shaped so that rotors of the estimated response b̂ respond as rotors of
+        the target response b_t would (the nominal rotors' unless ``target_tau`` was given):
+        ``c_sent = r + (b_t / b̂) (c − r)``, r the measured speed, clipped to [0, 1] — by the
+        closed form of the first-order lag the rotors then reach ``r + b_t (c − r)`` after one
+        period. Rotors slower than the target are sped up; faster ones (the ideal plant's
+        follow the command at once) are left as they are, unless ``slow_faster``: then their
+        commands are eased too (for a policy that learnt the nominal lag and overdrives faster
+        rotors). Nothing is shaped while the observer is disabled."""
         c = np.clip((np.asarray(actions, dtype=float) + 1.0) / 2.0, 0.0, 1.0)
-        if self.slow_faster:
-            off = self.response != self.b_model
-        else:
-            off = self.response < self.b_model
-        if self.observer.enabled and np.any(off):
+        ratio = self.b_target / self.response
+        if not self.slow_faster:
+            ratio = np.maximum(1.0, ratio)
+        if self.observer.enabled and np.any(ratio != 1.0):
             r = OBS.get(seen, "rotor")
-            ratio = self.b_model / self.response
-            if not self.slow_faster:
-                ratio = np.maximum(1.0, ratio)
             c = np.clip(r + ratio[:, None] * (c - r), 0.0, 1.0)
         self.sent[:, 0] = c
         return (2.0 * c - 1.0).astype(np.float32)
