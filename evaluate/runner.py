@@ -188,9 +188,9 @@ ZERO_LOSS_FROM = physical_limits()["roll_altitude_loss_end_at_rest"][
 
 
 def shortest_flip(cell: Cell, sc: Scenario, upper: float = 1.5):
-    """Bisection on the planned flip's duration, in whole control periods: the shortest one
-    the controller completes on every seed of the cell (the episodes of that duration are
-    returned), from the planner's shortest plan
+    """Search on the planned flip's duration, in whole control periods (exponential from the
+    shortest, then bisection): the shortest one the controller completes on every seed of the
+    cell (the episodes of that duration are returned), from the planner's shortest plan
     (:func:`quad_env.planning.planner.shortest_duration`, which ends at rest like the
     physical limit it is compared with) up to ``upper``.
     """
@@ -218,6 +218,16 @@ def shortest_flip(cell: Cell, sc: Scenario, upper: float = 1.5):
     if completed(first):
         best, high = first, low
     else:
+        # exponential search up from the plan's shortest (controllers that complete a flip
+        # complete it near there), then bisection of the last bracket
+        step = 1
+        while low + step < high:
+            res = attempt(low + step)
+            if completed(res):
+                best, high = res, low + step
+                break
+            low += step
+            step *= 2
         while high - low > 1:  # low fails, high completes
             mid = (low + high) // 2
             res = attempt(mid)

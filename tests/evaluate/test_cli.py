@@ -5,6 +5,8 @@ import json
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import controllers
 from evaluate.__main__ import main
@@ -365,3 +367,38 @@ def test_generalization_scenarios_draw_what_they_describe():
     assert max(tilts) > 160.0 and SCENARIOS["recovery-any-attitude"].episode_steps == 500
     for name in ("weak-rotor-hover", "recovery-any-attitude"):  # the env draws the start
         assert SCENARIOS[name].initial_state(0) is None
+
+
+@given(st.integers(0, 130))
+@settings(max_examples=60, deadline=None)
+def test_the_limit_search_finds_the_shortest_completed_duration(margin):
+    # a stand-in for the episodes: every seed completes exactly the durations from the plan's
+    # shortest + margin periods on (monotone, as the search assumes); the search must return
+    # that duration (or inf beyond 1.5 s) in a few trials: high, low, then an exponential
+    # search and a bisection of its last bracket (2 + 2 log2(margin) + 1 at most)
+    from evaluate import runner
+    from evaluate.runner import Result
+    from quad_env import TS
+    from quad_env.planning.planner import shortest_duration
+
+    sc = runner.SCENARIOS["limit-flip"]
+    low = round(shortest_duration("x") / TS)
+    target = low + margin
+    trials = []
+
+    def fly(cell, trial):
+        steps = round(trial.env_kwargs["flip_duration"] / TS)
+        trials.append(steps)
+        ok = float(steps >= target)
+        return [Result(job, {"success": ok}, None) for job in cell.jobs()]
+
+    cell = Cell("geometric", "limit-flip", (0, 1), "full")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(runner, "fly", fly)
+        results = runner.shortest_flip(cell, sc)
+    high = round(1.5 / TS)
+    if target > high:
+        assert trials == [high] and results[0].metrics["shortest_flip_s"] == float("inf")
+        return
+    assert results[0].metrics["shortest_flip_s"] == pytest.approx(target * TS)
+    assert len(trials) <= 3 + 2 * max(1, int(np.ceil(np.log2(max(margin, 1))))) + 1
