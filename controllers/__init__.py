@@ -144,18 +144,26 @@ def make(name: str, env: gym.Env | None = None, **kwargs: Any) -> Controller:
     policies, see :data:`SHIPPED`), and ``"sb3:PATH"`` for a policy trained by
     ``python -m train`` (PATH its run folder or model ``.zip``) or a zip of plain SB3 /
     rl-zoo3 (:mod:`controllers.sb3`: nothing in it is unpickled unless ``trust_pickle=True``).
-    The ``sb3:`` and shipped policies need the ``train`` extra.
+    The ``sb3:`` and shipped policies need the ``train`` extra. ``"c:DIR"`` is a controller
+    exported as C by ``python -m controllers.export`` into DIR, compiled for this machine
+    (:mod:`controllers.export.host`); it must have been exported for the env's nominal vehicle.
     """
     if not isinstance(name, str):
         raise ValueError(
             f"controller name must be a string, got {name!r}; valid names: "
-            f"{sorted(CONTROLLERS)} or 'sb3:PATH'"
+            f"{sorted(CONTROLLERS)}, 'sb3:PATH' or 'c:DIR'"
         )
     if name.startswith("sb3:"):
         return _make_sb3(name[4:], env, **kwargs)
+    if name.startswith("c:"):
+        from controllers.export.host import CController
+
+        kwargs.setdefault("params", _env_params(env))
+        return CController(name[2:], **kwargs)
     if name not in CONTROLLERS:
         raise ValueError(
-            f"unknown controller {name!r}; valid names: {sorted(CONTROLLERS)} or 'sb3:PATH'"
+            f"unknown controller {name!r}; valid names: {sorted(CONTROLLERS)}, 'sb3:PATH' or "
+            "'c:DIR'"
         )
     return CONTROLLERS[name](env, **kwargs)
 

@@ -101,7 +101,8 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
         nargs="+",
         default=None,
         metavar="NAME",
-        help=f"controllers: {valid_ctrl} or sb3:PATH (default: {' '.join(DEFAULT_CONTROLLERS)})",
+        help=f"controllers: {valid_ctrl}, sb3:PATH or c:DIR (a C export, python -m "
+        f"controllers.export) (default: {' '.join(DEFAULT_CONTROLLERS)})",
     )
     p.add_argument(
         "--scenarios",
@@ -165,8 +166,13 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     for c in args.controllers:
         if c.startswith("sb3:"):
             continue
+        if c.startswith("c:"):
+            _check_export(p, c[2:], args.scenarios)
+            continue
         if c not in valid_ctrl:
-            p.error(f"unknown controller {c!r}; valid controllers: {valid_ctrl} or sb3:PATH")
+            p.error(
+                f"unknown controller {c!r}; valid controllers: {valid_ctrl}, sb3:PATH or c:DIR"
+            )
         if c in SHIPPED and not (SHIPPED[c] / "model.zip").exists():
             p.error(
                 f"no trained model for {c!r} at {SHIPPED[c]}; train one with the command "
@@ -393,7 +399,7 @@ def write_plots(results: list[Result], summary: dict, folder: Path, workers: int
         if r.trajectory is not None:
             first.setdefault((r.job.controller, r.job.scenario), r)
     for (name, scenario), r in first.items():
-        label = name.replace("sb3:", "").replace("/", "_")
+        label = name.replace("sb3:", "").replace("c:", "c_").replace("/", "_")
         figures: tuple = ()
         if scenario == "paper-tracking":
             figures = (plots.fig5_rpy, plots.fig6_e3)
@@ -421,6 +427,25 @@ def write_plots(results: list[Result], summary: dict, folder: Path, workers: int
 def _draw(task: tuple[Any, Any, str, Path]) -> Path:
     figure, trajectory, label, folder = task
     return figure(trajectory, label, folder)
+
+
+
+def _check_export(p: argparse.ArgumentParser, folder: str, scenarios: list[str]) -> None:
+    """A ``c:DIR`` controller: a readable export whose vehicle is every scenario's."""
+    from controllers.export import read_manifest
+    from quad_env.sim.params import coerce_params
+
+    try:
+        vehicle = coerce_params(read_manifest(folder)["vehicle"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        p.error(f"c:{folder}: {exc}")
+    other = [s for s in scenarios if SCENARIOS[s].vehicle != vehicle]
+    if other:
+        p.error(
+            f"c:{folder} was exported for one nominal vehicle, and {len(other)} of the "
+            f"scenarios fly another ({', '.join(other[:4])}{', ...' if len(other) > 4 else ''});"
+            " name only the scenarios of its vehicle with --scenarios, or export one per vehicle"
+        )
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,151 @@
+"""Export of controllers as portable C99 (``python -m controllers.export``), and its manifest.
+
+``export(name, out, params=...)`` writes ``<prefix>.h``, ``<prefix>.c`` and ``manifest.json``
+into the folder ``out``: one header and one source per controller, no dynamic allocation, only
+``<math.h>``, every constant of the vehicle and the gains in the header, one state struct,
+``<prefix>_reset(state)`` and ``<prefix>_decide(observation, state, action)``. The manifest
+says what was exported (controller, vehicle, observation layout, precision) and holds the
+SHA-256 of both files, so a loader can refuse a corrupt export or one for another vehicle or
+layout (:mod:`controllers.export.host`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from quad_env import LAYOUT_VERSION, OBS_DIM, QuadrotorParams
+
+#: Controllers that export, and the C prefix of their functions.
+EXPORTABLE = {"geometric": "quad_geometric", "pid": "quad_pid"}
+#: Precisions of the exported arithmetic.
+PRECISIONS = ("float", "double")
+MANIFEST = "manifest.json"
+#: What ``manifest.json``'s ``format`` says; a loader refuses anything else.
+FORMAT = "quad-attitude-c-export-1"
+
+
+def sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def build(name: str, params: QuadrotorParams, **kwargs: Any) -> Any:
+    """The Python controller ``name`` for the nominal vehicle ``params`` (what is exported)."""
+    import controllers
+
+    if name not in EXPORTABLE:
+        raise ValueError(f"cannot export {name!r}; exportable: {sorted(EXPORTABLE)}")
+    return controllers.make(name, None, params=params, **kwargs)
+
+
+def export(
+    name: str,
+    out: str | Path,
+    params: QuadrotorParams | None = None,
+    real: str = "float",
+    overwrite: bool = False,
+    command: str | None = None,
+    **kwargs: Any,
+) -> Path:
+    """Write controller ``name`` for the nominal vehicle ``params`` (default: the paper's) as
+    C into the folder ``out``; returns it. ``real``: ``"float"`` (default, for a
+    single-precision FPU) or ``"double"``. An existing ``out`` is replaced only if it holds
+    an earlier export (its manifest) and ``overwrite``; anything else there is refused, and
+    nothing is half written (the files are written next to it, then moved in place).
+    ``command``: what the manifest records as the command that made it."""
+    from controllers.export import classical
+
+    if real not in PRECISIONS:
+        raise ValueError(f"real must be one of {list(PRECISIONS)}, got {real!r}")
+    params = params or QuadrotorParams()
+    ctrl = build(name, params, **kwargs)
+    out = Path(out)
+    _check_target(out, overwrite)
+    prefix = EXPORTABLE[name]
+    files = {
+        f"{prefix}.h": classical.header(prefix, ctrl, real),
+        f"{prefix}.c": classical.source(prefix),
+    }
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}-", dir=out.parent))
+    try:
+        for file, text in files.items():
+            (staging / file).write_text(text)
+        manifest = {
+            "format": FORMAT,
+            "controller": name,
+            "prefix": prefix,
+            "real": real,
+            "observation_layout": LAYOUT_VERSION,
+            "obs_dim": OBS_DIM,
+            "vehicle": dataclasses.asdict(params),
+            "files": {file: sha256(staging / file) for file in files},
+            "command": command or f"controllers.export.export({name!r}, {str(out)!r}, ...)",
+        }
+        (staging / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
+        if out.exists():
+            shutil.rmtree(out)
+        os.replace(staging, out)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return out
+
+
+def _check_target(out: Path, overwrite: bool) -> None:
+    if not out.exists():
+        return
+    if not out.is_dir():
+        raise FileExistsError(f"{out} exists and is not a folder; give --out a new folder")
+    entries = list(out.iterdir())
+    if not entries:
+        return
+    if not (out / MANIFEST).is_file():
+        raise FileExistsError(
+            f"{out} is not empty and holds no export ({MANIFEST}); nothing was written. "
+            "Give --out a new or empty folder."
+        )
+    if not overwrite:
+        raise FileExistsError(
+            f"{out} holds an earlier export; pass --overwrite (overwrite=True) to replace it"
+        )
+    known = set(read_manifest(out).get("files", {})) | {MANIFEST}
+    others = sorted(e.name for e in entries if e.name not in known)
+    if others:
+        raise FileExistsError(
+            f"{out} holds files that are not the export's ({', '.join(others[:5])}); "
+            "nothing was written. Move them away or give --out a new folder."
+        )
+
+
+def read_manifest(folder: str | Path) -> dict[str, Any]:
+    """The manifest of the export in ``folder``, checked: its format, and that every file
+    it names is there with the hash it records."""
+    folder = Path(folder)
+    path = folder / MANIFEST
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"{folder} holds no {MANIFEST}: not an export of `python -m controllers.export`"
+        )
+    try:
+        manifest = json.loads(path.read_text())
+    except ValueError as exc:
+        raise ValueError(f"{path} is not JSON ({exc}); export again") from None
+    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+        raise ValueError(f"{path} is not a manifest of format {FORMAT!r}; export again")
+    for file, digest in manifest.get("files", {}).items():
+        target = folder / file
+        if not target.is_file():
+            raise FileNotFoundError(f"{target} is missing from the export; export again")
+        if sha256(target) != digest:
+            raise ValueError(
+                f"{target} differs from the file that was exported (SHA-256 mismatch: "
+                "edited or corrupt); export again"
+            )
+    return manifest

@@ -1,0 +1,63 @@
+"""``python -m controllers.export NAME --out DIR``: write a controller as portable C99."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+
+from controllers.export import EXPORTABLE, PRECISIONS, export
+from quad_env.sim.params import coerce_params
+from quad_env.sim.presets import PRESET_NAMES
+
+
+def parse(argv: list[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(
+        prog="python -m controllers.export",
+        description="Write a controller for one nominal vehicle as portable C99 (one header, "
+        "one source, manifest.json): no dynamic allocation, only math.h. Compile it with "
+        "any C99 compiler; `controllers.make('c:DIR', env)` flies it from Python.",
+    )
+    p.add_argument("name", help=f"the controller: {', '.join(sorted(EXPORTABLE))}")
+    p.add_argument("--out", required=True, help="the folder to write (new or empty)")
+    p.add_argument(
+        "--vehicle",
+        default=None,
+        help=f"the nominal vehicle: a preset ({', '.join(sorted(PRESET_NAMES))}) or a JSON "
+        "object of QuadrotorParams fields (default: the paper's)",
+    )
+    p.add_argument(
+        "--real", default="float", choices=PRECISIONS, help="arithmetic (default: float)"
+    )
+    p.add_argument("--overwrite", action="store_true", help="replace an earlier export in --out")
+    args = p.parse_args(argv)
+    if args.name not in EXPORTABLE:
+        p.error(f"cannot export {args.name!r}; exportable: {', '.join(sorted(EXPORTABLE))}")
+    try:
+        vehicle = args.vehicle
+        if vehicle is not None and vehicle.lstrip().startswith("{"):
+            vehicle = json.loads(vehicle)
+        args.params = coerce_params(vehicle)
+    except ValueError as exc:
+        p.error(f"--vehicle: {exc}")
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse(argv)
+    try:
+        command = shlex.join(["python", "-m", "controllers.export", *(argv or sys.argv[1:])])
+        out = export(
+            args.name, args.out, args.params, args.real, args.overwrite, command=command
+        )
+    except (FileExistsError, ValueError) as exc:
+        print(f"python -m controllers.export: error: {exc}", file=sys.stderr)
+        return 2
+    files = sorted(p.name for p in out.iterdir())
+    print(f"{args.name} for {args.vehicle or 'the paper vehicle'} ({args.real}): {', '.join(files)} in {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,160 @@
+"""C export of the classical controllers: parity with Python, refusals, the CLI, the build."""
+
+import json
+import shutil
+import subprocess
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import controllers
+from controllers.export import export, read_manifest
+from controllers.export.__main__ import main
+from controllers.export.host import CController, compiler
+from evaluate.scenarios import ROBUST_WIDE_ENV
+from quad_env import QuadrotorParams
+
+pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
+
+#: The flights replayed: paper, planned, planned limit 720° and the wide robust flips (a
+#: vehicle with drag, ±40 % mass and inertia, 0.5–4× slower motors, wind, 0–2 steps of
+#: each latency), 8 seeds each: about 10,500 decisions.
+FLIGHTS = [
+    {},
+    {"reference": "planned"},
+    {"reference": "planned", "n_flips": 2, "flip_duration": 0.6},
+    {**ROBUST_WIDE_ENV, "reference": "planned"},
+    dict(ROBUST_WIDE_ENV),
+]
+
+
+def replay(name, folder, kwargs, seeds):
+    """The Python controller flies; the export (a folder, or a function of the env's nominal
+    vehicle giving one) decides on the same observations. Both action sequences (T, 4)."""
+    env = gym.make("quad_env/Flip-v1", **kwargs)
+    if callable(folder):
+        folder = folder(env.unwrapped.params)
+    ours, theirs = [], []
+    for seed in seeds:
+        py = controllers.make(name, env)
+        c = controllers.make(f"c:{folder}", env)
+        obs, _ = env.reset(seed=seed)
+        start = np.array([True])
+        for k in range(400):
+            a_py, _ = py.predict(obs, episode_start=start if k == 0 else None)
+            a_c, _ = c.predict(obs, episode_start=start if k == 0 else None)
+            ours.append(a_py)
+            theirs.append(a_c)
+            obs, _, term, trunc, _ = env.step(a_py)
+            if term or trunc:
+                break
+    return np.array(ours), np.array(theirs)
+
+
+@pytest.fixture(scope="module")
+def exports(tmp_path_factory):
+    """(name, real) → a function of the nominal vehicle giving its export (made once)."""
+    root = tmp_path_factory.mktemp("exports")
+    made = {}
+
+    def exported(name, real):
+        def folder(params=None):
+            params = params or QuadrotorParams()
+            key = (name, real, params)
+            if key not in made:
+                made[key] = export(name, root / f"{name}-{real}-{len(made)}", params, real)
+            return made[key]
+
+        return folder
+
+    return {(n, r): exported(n, r) for n in ("geometric", "pid") for r in ("float", "double")}
+
+
+@pytest.mark.parametrize("name", ["geometric", "pid"])
+def test_the_export_decides_what_the_python_controller_decides(exports, name):
+    # measured on 10,500 decisions (max |Δa| away from zero speed / max |Δ(ω/ω_max)²| of all):
+    # double 1.2e-5 / 7.6e-6 (the Python controller rounds its mixer's commands to float32,
+    # and the rotor-lag estimate carries that on), float 5.3e-5 / 3.4e-5 (the issue's bound
+    # is 1e-4). Within 3e-4 ω_max of
+    # zero speed (a thrust below 1e-7 of the rotor's maximum) √ magnifies the float32
+    # rounding of ω²: up to 2.2e-4 in a there (the geometric 720° roll), 5e-8 in thrust
+    worst = {}
+    for real in ("float", "double"):
+        ours, theirs = [], []
+        for kwargs in FLIGHTS:
+            a, b = replay(name, exports[name, real], kwargs, range(8))
+            ours.append(a)
+            theirs.append(b)
+        ours, theirs = np.concatenate(ours), np.concatenate(theirs)
+        assert len(ours) >= 10_000
+        gap = np.abs(ours - theirs)
+        near_zero = np.minimum(ours, theirs) <= -1 + 6e-4
+        thrust = np.abs(((ours + 1) / 2) ** 2 - ((theirs + 1) / 2) ** 2)
+        worst[real] = (float(gap[~near_zero].max()), float(thrust.max()))
+    print(f"{name}: max |Δa| away from zero speed, max |Δ thrust share| {worst}")
+    assert worst["float"][0] <= 1e-4 and worst["float"][1] <= 1e-4
+    assert worst["double"][0] <= 5e-5 and worst["double"][1] <= 5e-5
+
+
+def test_the_float_export_does_no_double_arithmetic(exports):
+    # a single-precision FPU (Cortex-M4F) would emulate every double operation in software
+    for name in ("geometric", "pid"):
+        folder = exports[name, "float"]()
+        cmd = [compiler(), "-std=c99", "-O2", "-Wall", "-Wextra", "-pedantic",
+               "-Wdouble-promotion", "-Werror", "-c", f"quad_{name}.c", "-o", "/dev/null"]  # fmt: skip
+        done = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, check=False)
+        assert done.returncode == 0, done.stderr
+
+
+def test_a_vehicle_export_flies_its_vehicle_and_is_refused_by_another(tmp_path):
+    folder = export("geometric", tmp_path / "cf", params=QuadrotorParams.preset("crazyflie"))
+    env = gym.make("quad_env/Flip-v1", params="crazyflie", reference="planned")
+    py, c = replay("geometric", folder, {"params": "crazyflie", "reference": "planned"}, [0])
+    assert np.abs(py - c).max() < 1e-5
+    with pytest.raises(ValueError, match="another nominal vehicle than the env's: mass"):
+        controllers.make(f"c:{folder}", gym.make("quad_env/Flip-v1"))
+    assert controllers.make(f"c:{folder}", env).params == QuadrotorParams.preset("crazyflie")
+
+
+def test_a_corrupt_or_foreign_export_is_refused(exports, tmp_path):
+    folder = shutil.copytree(exports["pid", "float"](), tmp_path / "copy")
+    source = folder / "quad_pid.c"
+    source.write_text(source.read_text().replace("0.05", "0.06", 1))
+    with pytest.raises(ValueError, match="SHA-256 mismatch"):
+        CController(folder)
+    folder = shutil.copytree(exports["pid", "float"](), tmp_path / "layout")
+    manifest = json.loads((folder / "manifest.json").read_text())
+    manifest["observation_layout"] = "quad_env.obs.v0"
+    (folder / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(ValueError, match="observation layout 'quad_env.obs.v0'"):
+        CController(folder)
+    (folder / "manifest.json").unlink()
+    with pytest.raises(FileNotFoundError, match="not an export"):
+        CController(folder)
+
+
+def test_the_cli_writes_an_export_and_never_loses_a_file(tmp_path, capsys):
+    out = tmp_path / "x500"
+    assert main(["geometric", "--out", str(out), "--vehicle", "x500"]) == 0
+    manifest = read_manifest(out)
+    assert manifest["command"].endswith("geometric --out " + str(out) + " --vehicle x500")
+    assert QuadrotorParams(**manifest["vehicle"]) == QuadrotorParams.preset("x500")
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert main(["pid", "--out", str(out)]) == 2  # an earlier export, no --overwrite
+    assert "pass --overwrite" in capsys.readouterr().err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    (out / "notes.txt").write_text("mine")
+    assert main(["pid", "--out", str(out), "--overwrite"]) == 2  # a file not of the export
+    assert "notes.txt" in capsys.readouterr().err and (out / "notes.txt").read_text() == "mine"
+    (out / "notes.txt").unlink()
+    assert main(["pid", "--out", str(out), "--overwrite"]) == 0
+    assert read_manifest(out)["controller"] == "pid"
+    theirs = tmp_path / "theirs"
+    theirs.mkdir()
+    (theirs / "main.c").write_text("int main(void) { return 0; }")
+    assert main(["pid", "--out", str(theirs)]) == 2
+    assert sorted(p.name for p in theirs.iterdir()) == ["main.c"]
+    with pytest.raises(SystemExit):
+        main(["tabulated", "--out", str(tmp_path / "t")])
+    assert "exportable: geometric, pid" in capsys.readouterr().err
