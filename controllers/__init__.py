@@ -147,6 +147,8 @@ def make(name: str, env: gym.Env | None = None, **kwargs: Any) -> Controller:
     The ``sb3:`` and shipped policies need the ``train`` extra. ``"c:DIR"`` is a controller
     exported as C by ``python -m controllers.export`` into DIR, compiled for this machine
     (:mod:`controllers.export.host`); it must have been exported for the env's nominal vehicle.
+    ``"c:geometric"`` / ``"c:pid"`` (no such folder) export that controller for the env's
+    nominal vehicle into the cache first (``"c:geometric-double"``: in double precision).
     """
     if not isinstance(name, str):
         raise ValueError(
@@ -156,10 +158,19 @@ def make(name: str, env: gym.Env | None = None, **kwargs: Any) -> Controller:
     if name.startswith("sb3:"):
         return _make_sb3(name[4:], env, **kwargs)
     if name.startswith("c:"):
-        from controllers.export.host import CController
+        from pathlib import Path
+
+        from controllers.export import EXPORTABLE
+        from controllers.export.host import CController, cached_export
 
         kwargs.setdefault("params", _env_params(env))
-        return CController(name[2:], **kwargs)
+        target = name[2:]
+        base, _, real = target.partition("-")
+        if base in EXPORTABLE and real in ("", "double") and not Path(target).exists():
+            # exported for the env's vehicle on first use
+            params = kwargs["params"] or _default_params()
+            target = str(cached_export(base, params, real or "float"))
+        return CController(target, **kwargs)
     if name not in CONTROLLERS:
         raise ValueError(
             f"unknown controller {name!r}; valid names: {sorted(CONTROLLERS)}, 'sb3:PATH' or "
@@ -178,3 +189,9 @@ __all__ = [
     "shipped_path",
     "with_env_model",
 ]
+
+
+def _default_params() -> Any:
+    from quad_env import QuadrotorParams
+
+    return QuadrotorParams()

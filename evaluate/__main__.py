@@ -26,6 +26,7 @@ import numpy as np
 
 import controllers
 import quad_env
+from controllers.export import EXPORTABLE
 from controllers.sb3 import TRUST_ENV
 from evaluate.metrics import aggregate, verdict
 from evaluate.report import write_report
@@ -101,8 +102,9 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
         nargs="+",
         default=None,
         metavar="NAME",
-        help=f"controllers: {valid_ctrl}, sb3:PATH or c:DIR (a C export, python -m "
-        f"controllers.export) (default: {' '.join(DEFAULT_CONTROLLERS)})",
+        help=f"controllers: {valid_ctrl}, sb3:PATH, c:DIR (a C export of python -m "
+        "controllers.export) or c:geometric, c:pid (exported for each scenario's vehicle; "
+        f"c:pid-double: in double precision) (default: {' '.join(DEFAULT_CONTROLLERS)})",
     )
     p.add_argument(
         "--scenarios",
@@ -167,12 +169,12 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
         if c.startswith("sb3:"):
             continue
         if c.startswith("c:"):
-            _check_export(p, c[2:], args.scenarios)
+            base, _, real = c[2:].partition("-")
+            if not (base in EXPORTABLE and real in ("", "double") and not Path(c[2:]).exists()):
+                _check_export(p, c[2:], args.scenarios)
             continue
         if c not in valid_ctrl:
-            p.error(
-                f"unknown controller {c!r}; valid controllers: {valid_ctrl}, sb3:PATH or c:DIR"
-            )
+            p.error(f"unknown controller {c!r}; valid controllers: {valid_ctrl}, sb3:PATH or c:DIR")
         if c in SHIPPED and not (SHIPPED[c] / "model.zip").exists():
             p.error(
                 f"no trained model for {c!r} at {SHIPPED[c]}; train one with the command "
@@ -427,7 +429,6 @@ def write_plots(results: list[Result], summary: dict, folder: Path, workers: int
 def _draw(task: tuple[Any, Any, str, Path]) -> Path:
     figure, trajectory, label, folder = task
     return figure(trajectory, label, folder)
-
 
 
 def _check_export(p: argparse.ArgumentParser, folder: str, scenarios: list[str]) -> None:

@@ -74,11 +74,9 @@ def exports(tmp_path_factory):
 @pytest.mark.parametrize("name", ["geometric", "pid"])
 def test_the_export_decides_what_the_python_controller_decides(exports, name):
     # measured on 10,500 decisions (max |Δa| away from zero speed / max |Δ(ω/ω_max)²| of all):
-    # double 1.2e-5 / 7.6e-6 (the Python controller rounds its mixer's commands to float32,
-    # and the rotor-lag estimate carries that on), float 5.3e-5 / 3.4e-5 (the bound
-    # is 1e-4). Within 3e-4 ω_max of
-    # zero speed (a thrust below 1e-7 of the rotor's maximum) √ magnifies the float32
-    # rounding of ω²: up to 2.2e-4 in a there (the geometric 720° roll), 5e-8 in thrust
+    # double 0 / 0 (bit for bit), float 5.3e-5 / 3.4e-5 (the bound is 1e-4). Within
+    # 3e-4 ω_max of zero speed (a thrust below 1e-7 of the rotor's maximum) √ magnifies the
+    # float32 rounding of ω²: up to 2.2e-4 in a there (the geometric 720° roll), 5e-8 in thrust
     worst = {}
     for real in ("float", "double"):
         ours, theirs = [], []
@@ -94,15 +92,15 @@ def test_the_export_decides_what_the_python_controller_decides(exports, name):
         worst[real] = (float(gap[~near_zero].max()), float(thrust.max()))
     print(f"{name}: max |Δa| away from zero speed, max |Δ thrust share| {worst}")
     assert worst["float"][0] <= 1e-4 and worst["float"][1] <= 1e-4
-    assert worst["double"][0] <= 5e-5 and worst["double"][1] <= 5e-5
+    assert worst["double"] == (0.0, 0.0)
 
 
 def test_the_float_export_does_no_double_arithmetic(exports):
     # a single-precision FPU (Cortex-M4F) would emulate every double operation in software
     for name in ("geometric", "pid"):
         folder = exports[name, "float"]()
-        cmd = [compiler(), "-std=c99", "-O2", "-Wall", "-Wextra", "-pedantic",
-               "-Wdouble-promotion", "-Werror", "-c", f"quad_{name}.c", "-o", "/dev/null"]  # fmt: skip
+        flags = ["-std=c99", "-O2", "-Wall", "-Wextra", "-pedantic", "-Wdouble-promotion"]
+        cmd = [compiler(), *flags, "-Werror", "-c", f"quad_{name}.c", "-o", "/dev/null"]
         done = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, check=False)
         assert done.returncode == 0, done.stderr
 
@@ -127,7 +125,7 @@ def test_a_corrupt_or_foreign_export_is_refused(exports, tmp_path):
     manifest = json.loads((folder / "manifest.json").read_text())
     manifest["observation_layout"] = "quad_env.obs.v0"
     (folder / "manifest.json").write_text(json.dumps(manifest))
-    with pytest.raises(ValueError, match="observation layout 'quad_env.obs.v0'"):
+    with pytest.raises(ValueError, match=r"observation layout 'quad_env\.obs\.v0'"):
         CController(folder)
     (folder / "manifest.json").unlink()
     with pytest.raises(FileNotFoundError, match="not an export"):
@@ -158,3 +156,35 @@ def test_the_cli_writes_an_export_and_never_loses_a_file(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["tabulated", "--out", str(tmp_path / "t")])
     assert "exportable: geometric, pid" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_every_default_scenario_flies_the_same_with_the_export(tmp_path):
+    # python -m evaluate, every default scenario and seed, each controller beside its export
+    # for the scenario's vehicle: the double export gives the same metrics bit for bit; the
+    # float one the same success but in 1 (geometric) and 3 (PID) of 8,296 episodes, all
+    # marginal flights of drawn vehicles (final error within 2° of the 5° threshold)
+    import csv
+
+    from evaluate.__main__ import main as evaluate
+
+    names = ["geometric", "pid"]
+    exported = [f"c:{n}{r}" for n in names for r in ("", "-double")]
+    args = ["--controllers", *names, *exported, "--no-plots", "--output", str(tmp_path)]
+    assert evaluate(args) == 0
+    with open(tmp_path / "metrics.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    by = {(r["controller"], r["scenario"], r["seed"]): r for r in rows}
+    timing = {"decision_median_us", "decision_max_us"}
+    for name in names:
+        own = {k[1:]: r for k, r in by.items() if k[0] == name}
+        assert len(own) == 8296
+        double = {k[1:]: r for k, r in by.items() if k[0] == f"c:{name}-double"}
+        single = {k[1:]: r for k, r in by.items() if k[0] == f"c:{name}"}
+        for key, row in own.items():
+            assert {k: v for k, v in row.items() if k not in timing | {"controller"}} == {
+                k: v for k, v in double[key].items() if k not in timing | {"controller"}
+            }
+        differ = [key for key, row in own.items() if row["success"] != single[key]["success"]]
+        print(f"{name}: float export differs in success on {len(differ)} episodes: {differ}")
+        assert len(differ) <= 15

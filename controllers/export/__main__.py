@@ -48,14 +48,13 @@ def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
     try:
         command = shlex.join(["python", "-m", "controllers.export", *(argv or sys.argv[1:])])
-        out = export(
-            args.name, args.out, args.params, args.real, args.overwrite, command=command
-        )
+        out = export(args.name, args.out, args.params, args.real, args.overwrite, command=command)
     except (FileExistsError, ValueError) as exc:
         print(f"python -m controllers.export: error: {exc}", file=sys.stderr)
         return 2
     files = sorted(p.name for p in out.iterdir())
-    print(f"{args.name} for {args.vehicle or 'the paper vehicle'} ({args.real}): {', '.join(files)} in {out}")
+    vehicle = args.vehicle or "the paper vehicle"
+    print(f"{args.name} for {vehicle} ({args.real}): {', '.join(files)} in {out}")
     return 0
 
 

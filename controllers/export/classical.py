@@ -7,12 +7,12 @@ from pathlib import Path
 import numpy as np
 
 from controllers.classical import ClassicalController
+from controllers.estimation.latency import MIN_TAU
 from controllers.estimation.motor_lag import (
     MAX_DELAY,
     RESPONSE_TOLERANCE,
     SWITCH_RATIO,
 )
-from controllers.estimation.latency import MIN_TAU
 from controllers.geometric import GeometricController
 from controllers.pid import PIDController
 from quad_env import OBS, TS
@@ -92,7 +92,8 @@ def header(prefix: str, ctrl: ClassicalController, real: str) -> str:
     for key, value in constants(ctrl).items():
         lines.append(f"#define {p}_{key} (({p}_real){literal(float(value))})")
     inverse = ctrl.mixer.inverse
-    rows = ", ".join("{" + ", ".join(f"({p}_real){literal(v)}" for v in row) + "}" for row in inverse)
+    cells = [", ".join(f"({p}_real){literal(v)}" for v in row) for row in inverse]
+    rows = ", ".join("{" + row + "}" for row in cells)
     lines += [
         f"#define {p}_MIXER_INVERSE {{{rows}}}",
         "",
@@ -105,7 +106,7 @@ def header(prefix: str, ctrl: ClassicalController, real: str) -> str:
         "    int delay, has_prev, saturated, has_last_rate;",
         f"}} {p}_state;",
         "",
-        f"/* A new episode (every row of the state to its initial value). */",
+        "/* A new episode (every row of the state to its initial value). */",
         f"void {p}_reset({p}_state *state);",
         "/* One decision: the env's observation (its layout, manifest.json) → the rotor",
         " * commands a = 2 ω/ω_max − 1 in [-1, 1]. */",

@@ -73,7 +73,8 @@ def build_library(folder: Path, manifest: dict[str, Any]) -> Path:
             shutil.copy(folder / file, work / file)
         (work / "host_shim.c").write_text(shim)
         sources = [str(work / f) for f in manifest["files"] if f.endswith(".c")]
-        cmd = [compiler(), *CFLAGS, "-o", str(work / "lib.so"), *sources, str(work / "host_shim.c"), "-lm"]
+        shim_file = str(work / "host_shim.c")
+        cmd = [compiler(), *CFLAGS, "-o", str(work / "lib.so"), *sources, shim_file, "-lm"]
         done = subprocess.run(cmd, capture_output=True, text=True, check=False)
         if done.returncode != 0:
             raise RuntimeError(f"compiling the export in {folder} failed:\n{done.stderr[-2000:]}")
@@ -81,6 +82,27 @@ def build_library(folder: Path, manifest: dict[str, Any]) -> Path:
     finally:
         shutil.rmtree(work, ignore_errors=True)
     return target
+
+
+def cached_export(name: str, params: QuadrotorParams, real: str = "float") -> Path:
+    """The export of controller ``name`` for ``params`` in the cache (made on first use)."""
+    from controllers.export import export
+
+    digest = hashlib.sha256(repr((name, real, dataclasses.astuple(params))).encode()).hexdigest()
+    folder = cache_dir() / "c-exports" / f"{name}-{real}-{digest[:16]}"
+    try:
+        read_manifest(folder)
+        return folder
+    except (OSError, ValueError):
+        pass
+    staging = folder.with_name(f"{folder.name}.{os.getpid()}")
+    export(name, staging, params, real, overwrite=True)
+    try:
+        os.replace(staging, folder)  # another process may have made it meanwhile
+    except OSError:
+        shutil.rmtree(staging, ignore_errors=True)
+        read_manifest(folder)
+    return folder
 
 
 class CController(BatchController):
@@ -91,7 +113,8 @@ class CController(BatchController):
     def __init__(self, path: str | Path, params: QuadrotorParams | None = None) -> None:
         folder = Path(path)
         manifest = read_manifest(folder)
-        if manifest.get("observation_layout") != LAYOUT_VERSION or manifest.get("obs_dim") != OBS_DIM:
+        layout = manifest.get("observation_layout")
+        if layout != LAYOUT_VERSION or manifest.get("obs_dim") != OBS_DIM:
             raise ValueError(
                 f"the export in {folder} reads observation layout "
                 f"{manifest.get('observation_layout')!r} (obs_dim {manifest.get('obs_dim')}), "
@@ -151,7 +174,7 @@ class CController(BatchController):
         n = obs.shape[0]
         actions = np.empty((n, 4), dtype=self.real)
         pointer = ctypes.POINTER(self._ctype)
-        self._lib.host_decide(
-            obs.ctypes.data_as(pointer), self._states.ctypes.data, actions.ctypes.data_as(pointer), n
-        )
+        states = self._states.ctypes.data
+        out = actions.ctypes.data_as(pointer)
+        self._lib.host_decide(obs.ctypes.data_as(pointer), states, out, n)
         return actions.astype(np.float32)

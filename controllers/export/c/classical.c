@@ -397,7 +397,8 @@ void PREFIX_decide(const PREFIX_real observation[PREFIX_OBS_DIM], PREFIX_state *
     real ratio = (real)PREFIX_B_TARGET / st->response;
     if (ratio < 1) ratio = 1;
     for (int j = 0; j < 4; j++) {
-        real c = clampr((raw[j] + 1) / 2, 0, 1);
+        /* the mixer's command is an env action, single precision (as in Python) */
+        real c = clampr(((real)(float)raw[j] + 1) / 2, 0, 1);
         if (PREFIX_OBSERVER && ratio != 1) {
             real r = get(obs, PREFIX_F_ROTOR + j, PREFIX_S_ROTOR);
             c = clampr(r + ratio * (c - r), 0, 1);
