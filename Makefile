@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: setup test test-all evaluate results lint format bench docs docs-check clean
+.PHONY: setup test test-all evaluate results lint format bench export-target docs docs-check clean
 
 setup: $(STAMP)
 
@@ -71,6 +71,24 @@ docs-check: docs
 
 bench: setup
 	$(BIN)/python benchmarks/env_throughput.py
+
+# The C exports on the Crazyflie 2.1's instruction set: sizes for a Cortex-M4F and
+# instructions per decision under QEMU. Installs Debian's cross compiler and QEMU if missing
+# (apt-get, as root or through sudo).
+ARM_PACKAGES := gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm
+export-target: setup
+	@if ! command -v arm-none-eabi-gcc >/dev/null || ! command -v qemu-system-arm >/dev/null \
+	    || [ ! -f /usr/lib/arm-none-eabi/newlib/libm.a ]; then \
+	  if ! command -v apt-get >/dev/null; then \
+	    echo "export-target needs $(ARM_PACKAGES) (Debian packages); install them" >&2; exit 1; \
+	  fi; \
+	  SUDO=; [ "$$(id -u)" = 0 ] || SUDO="sudo -n"; \
+	  echo "installing $(ARM_PACKAGES)"; \
+	  $$SUDO apt-get install -y --no-install-recommends $(ARM_PACKAGES) || { \
+	    echo "could not install $(ARM_PACKAGES): run as root, or install them yourself" >&2; \
+	    exit 1; }; \
+	fi
+	$(BIN)/python benchmarks/c_export.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache build *.egg-info

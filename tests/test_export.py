@@ -188,3 +188,23 @@ def test_every_default_scenario_flies_the_same_with_the_export(tmp_path):
         differ = [key for key, row in own.items() if row["success"] != single[key]["success"]]
         print(f"{name}: float export differs in success on {len(differ)} episodes: {differ}")
         assert len(differ) <= 15
+
+
+@pytest.mark.skipif(
+    shutil.which("arm-none-eabi-gcc") is None or shutil.which("qemu-system-arm") is None,
+    reason="no Cortex-M toolchain and QEMU (make export-target installs them)",
+)
+def test_the_export_runs_on_a_cortex_m4_as_on_the_host():
+    # measured (geometric, paper vehicle, 900 decisions): object .text 5,584 B, .rodata 76 B,
+    # state 188 B; instructions median 1,844, max 16,767 (4 steps of latency predicted);
+    # target and host actions equal but for one libm rounding (2.4e-7)
+    from controllers.export.target import measure
+
+    r = measure("geometric", QuadrotorParams())
+    print(r)
+    assert r["decisions"] == 900
+    assert r["object"][".text"] < 20_000 and r["object"][".data"] == r["object"][".bss"] == 0
+    assert r["state_bytes"] < 600
+    assert r["instructions"]["median"] < 6_000 and r["instructions"]["max"] < 50_000
+    assert r["instructions"]["max"] > 5 * r["instructions"]["median"]  # the prediction's cost
+    assert r["target_vs_host"] < 1e-5 and r["host_vs_python"] < 1e-4

@@ -115,17 +115,21 @@ def test_plain_install_finds_the_shipped_policy(tmp_path):
     out = run_python(
         """
         import controllers
+        from controllers.export import classical, target
         from quad_env.planning.planner import BANK_DIR
         path = controllers.shipped_path("ppo")
         print(path, (path / "model.zip").exists(), (path / "metadata.json").exists(),
-              (path / "README.md").exists(), len(list(BANK_DIR.glob("*.npz"))) > 700)
+              (path / "README.md").exists(), len(list(BANK_DIR.glob("*.npz"))) > 700,
+              classical.SOURCE.is_file(),
+              all((target.HARNESS / f).is_file() for f in ("startup.c", "timing.c", "image.ld")))
         """,
         tmp_path,
         {"PYTHONPATH": str(target)},
     )
     assert out.returncode == 0, out.stderr
-    # the policy, its metadata and model card, and the shipped plan bank are installed
-    assert out.stdout.startswith(str(target)) and out.stdout.split()[1:] == ["True"] * 4
+    # the policy, its metadata and model card, the shipped plan bank and the C sources of
+    # the exports are installed
+    assert out.stdout.startswith(str(target)) and out.stdout.split()[1:] == ["True"] * 6
 
 
 @pytest.mark.parametrize("name", ["evaluate", "train"])

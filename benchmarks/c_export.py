@@ -1,0 +1,40 @@
+"""The exported C controllers on the Crazyflie's instruction set: sizes and instructions per
+decision (``controllers.export.target``), for each exportable controller and vehicle.
+
+Run: ``make export-target`` (installs the cross compiler and QEMU, Debian), or
+``.venv/bin/python benchmarks/c_export.py [--vehicles paper crazyflie]`` once they are
+installed. Instruction counts are deterministic (QEMU ``-icount``): one run is the measurement.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from controllers.export import EXPORTABLE
+from controllers.export.target import measure
+from quad_env.sim.params import coerce_params
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--vehicles", nargs="+", default=["paper", "crazyflie"])
+    args = p.parse_args()
+    print(
+        "| controller | vehicle | .text B | .rodata B | state B | image .text B | "
+        "instructions median / p99 / max | worst µs at 168 MHz | target vs host |Δa| |"
+    )
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|")
+    for name in sorted(EXPORTABLE):
+        for vehicle in args.vehicles:
+            r = measure(name, coerce_params(vehicle))
+            i, o = r["instructions"], r["object"]
+            print(
+                f"| {name} | {vehicle} | {o['.text']} | {o['.rodata']} | {r['state_bytes']} | "
+                f"{r['image'].get('.text', 0)} | {i['median']:.0f} / {i['p99']:.0f} / "
+                f"{i['max']:.0f} | {i['max_us_at_168MHz']:.1f} | {r['target_vs_host']:.1e} |",
+                flush=True,
+            )
+
+
+if __name__ == "__main__":
+    main()
