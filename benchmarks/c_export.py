@@ -18,22 +18,24 @@ from quad_env.sim.params import coerce_params
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--vehicles", nargs="+", default=["paper", "crazyflie"])
+    p.add_argument("--policies", nargs="*", default=["ppo", "ppo-general"])
     args = p.parse_args()
     print(
         "| controller | vehicle | .text B | .rodata B | state B | image .text B | "
         "instructions median / p99 / max | worst µs at 168 MHz | target vs host |Δa| |"
     )
     print("|---|---|---:|---:|---:|---:|---:|---:|---:|")
-    for name in sorted(EXPORTABLE):
-        for vehicle in args.vehicles:
-            r = measure(name, coerce_params(vehicle))
-            i, o = r["instructions"], r["object"]
-            print(
-                f"| {name} | {vehicle} | {o['.text']} | {o['.rodata']} | {r['state_bytes']} | "
-                f"{r['image'].get('.text', 0)} | {i['median']:.0f} / {i['p99']:.0f} / "
-                f"{i['max']:.0f} | {i['max_us_at_168MHz']:.1f} | {r['target_vs_host']:.1e} |",
-                flush=True,
-            )
+    cells = [(n, v) for n in sorted(EXPORTABLE) for v in args.vehicles]
+    cells += [(n, "paper") for n in args.policies]  # the vehicle they were trained for
+    for name, vehicle in cells:
+        r = measure(name, coerce_params(vehicle))
+        i, o = r["instructions"], r["object"]
+        print(
+            f"| {name} | {vehicle} | {o['.text']} | {o['.rodata']} | {r['state_bytes']} | "
+            f"{r['image'].get('.text', 0)} | {i['median']:.0f} / {i['p99']:.0f} / "
+            f"{i['max']:.0f} | {i['max_us_at_168MHz']:.1f} | {r['target_vs_host']:.1e} |",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

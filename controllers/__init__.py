@@ -147,8 +147,9 @@ def make(name: str, env: gym.Env | None = None, **kwargs: Any) -> Controller:
     The ``sb3:`` and shipped policies need the ``train`` extra. ``"c:DIR"`` is a controller
     exported as C by ``python -m controllers.export`` into DIR, compiled for this machine
     (:mod:`controllers.export.host`); it must have been exported for the env's nominal vehicle.
-    ``"c:geometric"`` / ``"c:pid"`` (no such folder) export that controller for the env's
-    nominal vehicle into the cache first (``"c:geometric-double"``: in double precision).
+    ``"c:geometric"``, ``"c:pid"``, ``"c:ppo-general"``, ``"c:sb3:PATH"`` (no such folder)
+    export that controller for the env's nominal vehicle into the cache first
+    (``"c:geometric-double"``: in double precision).
     """
     if not isinstance(name, str):
         raise ValueError(
@@ -160,16 +161,17 @@ def make(name: str, env: gym.Env | None = None, **kwargs: Any) -> Controller:
     if name.startswith("c:"):
         from pathlib import Path
 
-        from controllers.export import EXPORTABLE
+        from controllers.export import exportable
         from controllers.export.host import CController, cached_export
 
         kwargs.setdefault("params", _env_params(env))
         target = name[2:]
-        base, _, real = target.partition("-")
-        if base in EXPORTABLE and real in ("", "double") and not Path(target).exists():
+        base = target.removesuffix("-double")
+        if exportable(base) and not Path(target).exists():
             # exported for the env's vehicle on first use
             params = kwargs["params"] or _default_params()
-            target = str(cached_export(base, params, real or "float"))
+            real = "double" if target.endswith("-double") else "float"
+            target = str(cached_export(base, params, real))
         return CController(target, **kwargs)
     if name not in CONTROLLERS:
         raise ValueError(

@@ -26,7 +26,7 @@ import numpy as np
 
 import controllers
 import quad_env
-from controllers.export import EXPORTABLE
+from controllers.export import exportable
 from controllers.sb3 import TRUST_ENV
 from evaluate.metrics import aggregate, verdict
 from evaluate.report import write_report
@@ -103,8 +103,9 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
         default=None,
         metavar="NAME",
         help=f"controllers: {valid_ctrl}, sb3:PATH, c:DIR (a C export of python -m "
-        "controllers.export) or c:geometric, c:pid (exported for each scenario's vehicle; "
-        f"c:pid-double: in double precision) (default: {' '.join(DEFAULT_CONTROLLERS)})",
+        "controllers.export) or c:NAME (NAME exported for each scenario's vehicle, e.g. "
+        "c:pid, c:ppo-general; c:pid-double in double precision) (default: "
+        f"{' '.join(DEFAULT_CONTROLLERS)})",
     )
     p.add_argument(
         "--scenarios",
@@ -169,8 +170,7 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
         if c.startswith("sb3:"):
             continue
         if c.startswith("c:"):
-            base, _, real = c[2:].partition("-")
-            if not (base in EXPORTABLE and real in ("", "double") and not Path(c[2:]).exists()):
+            if not (exportable(c[2:].removesuffix("-double")) and not Path(c[2:]).exists()):
                 _check_export(p, c[2:], args.scenarios)
             continue
         if c not in valid_ctrl:

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import controllers
+from controllers.estimation.motor_lag import MotorLagObserver
 from controllers.export import export, read_manifest
 from controllers.export.__main__ import main
 from controllers.export.host import CController, compiler
@@ -29,7 +30,7 @@ FLIGHTS = [
 ]
 
 
-def replay(name, folder, kwargs, seeds):
+def replay(name, folder, kwargs, seeds, **make):
     """The Python controller flies; the export (a folder, or a function of the env's nominal
     vehicle giving one) decides on the same observations. Both action sequences (T, 4)."""
     env = gym.make("quad_env/Flip-v1", **kwargs)
@@ -37,7 +38,7 @@ def replay(name, folder, kwargs, seeds):
         folder = folder(env.unwrapped.params)
     ours, theirs = [], []
     for seed in seeds:
-        py = controllers.make(name, env)
+        py = controllers.make(name, env, **make)
         c = controllers.make(f"c:{folder}", env)
         obs, _ = env.reset(seed=seed)
         start = np.array([True])
@@ -155,7 +156,7 @@ def test_the_cli_writes_an_export_and_never_loses_a_file(tmp_path, capsys):
     assert sorted(p.name for p in theirs.iterdir()) == ["main.c"]
     with pytest.raises(SystemExit):
         main(["tabulated", "--out", str(tmp_path / "t")])
-    assert "exportable: geometric, pid" in capsys.readouterr().err
+    assert "exportable: geometric, pid, ppo, ppo-general, sb3:PATH" in capsys.readouterr().err
 
 
 @pytest.mark.slow
@@ -208,3 +209,50 @@ def test_the_export_runs_on_a_cortex_m4_as_on_the_host():
     assert r["instructions"]["median"] < 6_000 and r["instructions"]["max"] < 50_000
     assert r["instructions"]["max"] > 5 * r["instructions"]["median"]  # the prediction's cost
     assert r["target_vs_host"] < 1e-5 and r["host_vs_python"] < 1e-4
+
+
+def test_a_policy_export_decides_what_the_policy_decides(tmp_path):
+    # ppo-general (a 37-256-256-4 tanh network): acting alone, on every flight, and with the
+    # delay predictor on the flights without latency, the export's actions equal the policy's
+    # but for float32 summation order (measured at most 1.2e-6). With latency the predictor
+    # feeds the network's 1e-6 back into its estimate of the rotors' lag, which amplifies it
+    # over tens of steps (an open-loop replay drifts); flown closed loop the export gives
+    # the same outcomes (the slow test below)
+    alone = MotorLagObserver(enabled=False)
+    gaps = []
+    for i, kwargs in enumerate(FLIGHTS):
+        env = gym.make("quad_env/Flip-v1", **kwargs)
+        params = env.unwrapped.params
+        folder = export("ppo-general", tmp_path / f"alone-{i}", params, latency=alone)
+        assert read_manifest(folder)["predictor"] is False
+        a, b = replay("ppo-general", folder, kwargs, range(8), latency=alone)
+        gaps.append(np.abs(a - b).max())
+        if "sensors" not in kwargs:
+            folder = export("ppo-general", tmp_path / f"with-{i}", params)
+            a, b = replay("ppo-general", folder, kwargs, range(2))
+            gaps.append(np.abs(a - b).max())
+    print(f"ppo-general: max |Δa| per flight {gaps}")
+    assert max(gaps) < 1e-5
+
+
+@pytest.mark.slow
+def test_policy_exports_fly_the_robust_scenarios_as_the_policies(tmp_path):
+    # with the delay predictor, 3,200 episodes each of the paper, planned and robust flips:
+    # the same success on every one (measured for ppo and ppo-general)
+    import csv
+
+    from evaluate.__main__ import main as evaluate
+
+    scenarios = ["paper-flip", "planned-flip", "robust-flip", "robust-planned-flip"]
+    scenarios += ["robust-wide-flip"]
+    names = ["ppo-general", "c:ppo-general", "ppo", "c:ppo"]
+    argv = ["--controllers", *names, "--scenarios", *scenarios, "--no-plots", "--output"]
+    assert evaluate([*argv, str(tmp_path)]) == 0
+    with open(tmp_path / "metrics.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    by = {(r["controller"], r["scenario"], r["seed"]): r["success"] for r in rows}
+    for name in ("ppo-general", "ppo"):
+        own = {k[1:]: v for k, v in by.items() if k[0] == name}
+        assert len(own) == 3200
+        differ = [k for k, v in own.items() if v != by[("c:" + name, *k)]]
+        assert len(differ) <= 5, differ

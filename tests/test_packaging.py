@@ -120,7 +120,7 @@ def test_plain_install_finds_the_shipped_policy(tmp_path):
         path = controllers.shipped_path("ppo")
         print(path, (path / "model.zip").exists(), (path / "metadata.json").exists(),
               (path / "README.md").exists(), len(list(BANK_DIR.glob("*.npz"))) > 700,
-              classical.SOURCE.is_file(),
+              all(part.is_file() for part in classical.SOURCES),
               all((target.HARNESS / f).is_file() for f in ("startup.c", "timing.c", "image.ld")))
         """,
         tmp_path,

@@ -22,7 +22,8 @@ from typing import Any
 
 from quad_env import LAYOUT_VERSION, OBS_DIM, QuadrotorParams
 
-#: Controllers that export, and the C prefix of their functions.
+#: The model-based controllers that export, and the C prefix of their functions; learned
+#: policies (``sb3:PATH`` and the shipped names) export too (:mod:`controllers.export.policy`).
 EXPORTABLE = {"geometric": "quad_geometric", "pid": "quad_pid"}
 #: Precisions of the exported arithmetic.
 PRECISIONS = ("float", "double")
@@ -35,12 +36,26 @@ def sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+def is_policy(name: str) -> bool:
+    """Whether ``name`` is a learned policy (``sb3:PATH`` or a shipped one)."""
+    from controllers import SHIPPED
+
+    return name.startswith("sb3:") or name in SHIPPED
+
+
+def exportable(name: str) -> bool:
+    return name in EXPORTABLE or is_policy(name)
+
+
 def build(name: str, params: QuadrotorParams, **kwargs: Any) -> Any:
     """The Python controller ``name`` for the nominal vehicle ``params`` (what is exported)."""
     import controllers
 
-    if name not in EXPORTABLE:
-        raise ValueError(f"cannot export {name!r}; exportable: {sorted(EXPORTABLE)}")
+    if not exportable(name):
+        raise ValueError(
+            f"cannot export {name!r}; exportable: {sorted(EXPORTABLE)}, the shipped policies "
+            f"{sorted(controllers.SHIPPED)} and sb3:PATH"
+        )
     return controllers.make(name, None, params=params, **kwargs)
 
 
@@ -59,7 +74,7 @@ def export(
     an earlier export (its manifest) and ``overwrite``; anything else there is refused, and
     nothing is half written (the files are written next to it, then moved in place).
     ``command``: what the manifest records as the command that made it."""
-    from controllers.export import classical
+    from controllers.export import classical, policy
 
     if real not in PRECISIONS:
         raise ValueError(f"real must be one of {list(PRECISIONS)}, got {real!r}")
@@ -67,11 +82,18 @@ def export(
     ctrl = build(name, params, **kwargs)
     out = Path(out)
     _check_target(out, overwrite)
-    prefix = EXPORTABLE[name]
-    files = {
-        f"{prefix}.h": classical.header(prefix, ctrl, real),
-        f"{prefix}.c": classical.source(prefix),
-    }
+    if is_policy(name):
+        prefix = policy.prefix_of(name)
+        files = {
+            f"{prefix}.h": policy.header(prefix, ctrl, real),
+            f"{prefix}.c": policy.source(prefix, ctrl, real),
+        }
+    else:
+        prefix = EXPORTABLE[name]
+        files = {
+            f"{prefix}.h": classical.header(prefix, ctrl, real),
+            f"{prefix}.c": classical.source(prefix),
+        }
     out.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{out.name}-", dir=out.parent))
     try:
@@ -85,6 +107,7 @@ def export(
             "observation_layout": LAYOUT_VERSION,
             "obs_dim": OBS_DIM,
             "vehicle": dataclasses.asdict(params),
+            "predictor": bool(ctrl.latency.observer.enabled),
             "files": {file: sha256(staging / file) for file in files},
             "command": command or f"controllers.export.export({name!r}, {str(out)!r}, ...)",
         }

@@ -7,7 +7,8 @@ import json
 import shlex
 import sys
 
-from controllers.export import EXPORTABLE, PRECISIONS, export
+from controllers.estimation.motor_lag import MotorLagObserver
+from controllers.export import EXPORTABLE, PRECISIONS, export, exportable
 from quad_env.sim.params import coerce_params
 from quad_env.sim.presets import PRESET_NAMES
 
@@ -19,7 +20,11 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
         "one source, manifest.json): no dynamic allocation, only math.h. Compile it with "
         "any C99 compiler; `controllers.make('c:DIR', env)` flies it from Python.",
     )
-    p.add_argument("name", help=f"the controller: {', '.join(sorted(EXPORTABLE))}")
+    p.add_argument(
+        "name",
+        help=f"the controller: {', '.join(sorted(EXPORTABLE))}, a shipped policy (ppo, "
+        "ppo-general) or sb3:PATH (a PPO / A2C MlpPolicy)",
+    )
     p.add_argument("--out", required=True, help="the folder to write (new or empty)")
     p.add_argument(
         "--vehicle",
@@ -30,10 +35,18 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument(
         "--real", default="float", choices=PRECISIONS, help="arithmetic (default: float)"
     )
+    p.add_argument(
+        "--no-predictor",
+        action="store_true",
+        help="leave out the delay predictor (the controller acts on the observation as measured)",
+    )
     p.add_argument("--overwrite", action="store_true", help="replace an earlier export in --out")
     args = p.parse_args(argv)
-    if args.name not in EXPORTABLE:
-        p.error(f"cannot export {args.name!r}; exportable: {', '.join(sorted(EXPORTABLE))}")
+    if not exportable(args.name):
+        p.error(
+            f"cannot export {args.name!r}; exportable: {', '.join(sorted(EXPORTABLE))}, "
+            "ppo, ppo-general, sb3:PATH"
+        )
     try:
         vehicle = args.vehicle
         if vehicle is not None and vehicle.lstrip().startswith("{"):
@@ -48,7 +61,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
     try:
         command = shlex.join(["python", "-m", "controllers.export", *(argv or sys.argv[1:])])
-        out = export(args.name, args.out, args.params, args.real, args.overwrite, command=command)
+        kwargs = {"latency": MotorLagObserver(enabled=False)} if args.no_predictor else {}
+        out = export(args.name, args.out, args.params, args.real, args.overwrite, command, **kwargs)
     except (FileExistsError, ValueError) as exc:
         print(f"python -m controllers.export: error: {exc}", file=sys.stderr)
         return 2

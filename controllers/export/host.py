@@ -88,8 +88,16 @@ def cached_export(name: str, params: QuadrotorParams, real: str = "float") -> Pa
     """The export of controller ``name`` for ``params`` in the cache (made on first use)."""
     from controllers.export import export
 
-    digest = hashlib.sha256(repr((name, real, dataclasses.astuple(params))).encode()).hexdigest()
-    folder = cache_dir() / "c-exports" / f"{name}-{real}-{digest[:16]}"
+    key: tuple[Any, ...] = (name, real, dataclasses.astuple(params))
+    if name.startswith("sb3:"):  # the model's content, not only its path
+        from controllers.sb3 import model_in
+
+        path = Path(name[4:])
+        model = path if path.suffix == ".zip" else model_in(path)[1]
+        key += (hashlib.sha256(model.read_bytes()).hexdigest(),)
+    digest = hashlib.sha256(repr(key).encode()).hexdigest()
+    label = name.replace("sb3:", "sb3_").replace("/", "_")[-40:]
+    folder = cache_dir() / "c-exports" / f"{label}-{real}-{digest[:16]}"
     try:
         read_manifest(folder)
         return folder
