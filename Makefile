@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	# torch first and pinned: an unpinned torch pulls a multi-GB CUDA build.
 	$(BIN)/python -m pip install --quiet torch==2.13.0
-	$(BIN)/python -m pip install --quiet -e ".[test,train,ray,docs,clients]"
+	$(BIN)/python -m pip install --quiet -e ".[test,train,export,ray,docs,clients]"
 	touch $(STAMP)
 
 # One pytest worker per core (pytest-xdist); the 15 slowest tests are printed after the run.

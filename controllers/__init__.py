@@ -162,7 +162,7 @@ def make(name: str, env: gym.Env | None = None, **kwargs: Any) -> Controller:
         from pathlib import Path
 
         from controllers.export import exportable
-        from controllers.export.host import CController, cached_export
+        from controllers.export.host import cached_export, load
 
         kwargs.setdefault("params", _env_params(env))
         target = name[2:]
@@ -172,7 +172,7 @@ def make(name: str, env: gym.Env | None = None, **kwargs: Any) -> Controller:
             params = kwargs["params"] or _default_params()
             real = "double" if target.endswith("-double") else "float"
             target = str(cached_export(base, params, real))
-        return CController(target, **kwargs)
+        return load(target, **kwargs)
     if name not in CONTROLLERS:
         raise ValueError(
             f"unknown controller {name!r}; valid names: {sorted(CONTROLLERS)}, 'sb3:PATH' or "

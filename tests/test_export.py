@@ -256,3 +256,20 @@ def test_policy_exports_fly_the_robust_scenarios_as_the_policies(tmp_path):
         assert len(own) == 3200
         differ = [k for k, v in own.items() if v != by[("c:" + name, *k)]]
         assert len(differ) <= 5, differ
+
+
+def test_a_policy_exports_to_onnx_and_flies_as_the_policy(tmp_path, capsys):
+    # the network alone (normalisation, actor, clipping), run by onnxruntime: measured at
+    # most 1.2e-6 from the policy alone over the replayed flights
+    pytest.importorskip("onnxruntime")
+    out = tmp_path / "onnx"
+    assert main(["ppo-general", "--out", str(out), "--format", "onnx"]) == 0
+    manifest = read_manifest(out)
+    assert manifest["kind"] == "onnx" and manifest["predictor"] is False
+    assert list(manifest["files"]) == ["quad_ppo_general.onnx"]
+    alone = MotorLagObserver(enabled=False)
+    a, b = replay("ppo-general", out, {"reference": "planned"}, range(2), latency=alone)
+    assert np.abs(a - b).max() < 1e-5
+    assert main(["pid", "--out", str(tmp_path / "pid"), "--format", "onnx"]) == 2
+    assert "only learned policies export to ONNX" in capsys.readouterr().err
+    assert not (tmp_path / "pid").exists()

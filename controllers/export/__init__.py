@@ -27,6 +27,8 @@ from quad_env import LAYOUT_VERSION, OBS_DIM, QuadrotorParams
 EXPORTABLE = {"geometric": "quad_geometric", "pid": "quad_pid"}
 #: Precisions of the exported arithmetic.
 PRECISIONS = ("float", "double")
+#: What an export is written as: C99 (every controller), ONNX (learned policies).
+FORMATS = ("c", "onnx")
 MANIFEST = "manifest.json"
 #: What ``manifest.json``'s ``format`` says; a loader refuses anything else.
 FORMAT = "quad-attitude-c-export-1"
@@ -66,6 +68,7 @@ def export(
     real: str = "float",
     overwrite: bool = False,
     command: str | None = None,
+    fmt: str = "c",
     **kwargs: Any,
 ) -> Path:
     """Write controller ``name`` for the nominal vehicle ``params`` (default: the paper's) as
@@ -73,7 +76,9 @@ def export(
     single-precision FPU) or ``"double"``. An existing ``out`` is replaced only if it holds
     an earlier export (its manifest) and ``overwrite``; anything else there is refused, and
     nothing is half written (the files are written next to it, then moved in place).
-    ``command``: what the manifest records as the command that made it."""
+    ``command``: what the manifest records as the command that made it. ``fmt="onnx"``
+    writes a learned policy's network (normalisation and clipping included, no delay
+    predictor) as ONNX instead, checked against the policy with onnxruntime."""
     from controllers.export import classical, policy
 
     if real not in PRECISIONS:
@@ -82,6 +87,12 @@ def export(
     ctrl = build(name, params, **kwargs)
     out = Path(out)
     _check_target(out, overwrite)
+    if fmt not in FORMATS:
+        raise ValueError(f"fmt must be one of {list(FORMATS)}, got {fmt!r}")
+    if fmt == "onnx":
+        if not is_policy(name):
+            raise ValueError(f"only learned policies export to ONNX; {name!r} exports as C")
+        return _export_onnx(name, ctrl, params, out, command)
     if is_policy(name):
         prefix = policy.prefix_of(name)
         files = {
@@ -101,6 +112,7 @@ def export(
             (staging / file).write_text(text)
         manifest = {
             "format": FORMAT,
+            "kind": "c",
             "controller": name,
             "prefix": prefix,
             "real": real,
@@ -119,6 +131,59 @@ def export(
         shutil.rmtree(staging, ignore_errors=True)
         raise
     return out
+
+
+def _write(out: Path, write: Any, manifest: dict[str, Any]) -> Path:
+    """Files written by ``write(staging)`` (their names → text or None if written) and the
+    manifest, moved to ``out`` in one step."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}-", dir=out.parent))
+    try:
+        files = write(staging)
+        manifest = {**manifest, "files": {f: sha256(staging / f) for f in files}}
+        (staging / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
+        if out.exists():
+            shutil.rmtree(out)
+        os.replace(staging, out)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return out
+
+
+def _export_onnx(
+    name: str, ctrl: Any, params: QuadrotorParams, out: Path, command: str | None
+) -> Path:
+    import gymnasium as gym
+    import numpy as np
+
+    from controllers.export import onnx
+    from controllers.export.policy import prefix_of
+
+    file = f"{prefix_of(name)}.onnx"
+    env = gym.make("quad_env/TaskMix-v1", params=params)
+    observations = np.stack([env.reset(seed=seed)[0] for seed in range(64)])
+
+    def write(staging: Path) -> list[str]:
+        onnx.write(ctrl, staging / file)
+        gap = onnx.check(ctrl, staging / file, observations)
+        if gap > onnx.TOLERANCE:
+            raise ValueError(f"the ONNX model's actions differ from the policy's by {gap:.1e}")
+        return [file]
+
+    manifest = {
+        "format": FORMAT,
+        "kind": "onnx",
+        "controller": name,
+        "prefix": prefix_of(name),
+        "real": "float",
+        "observation_layout": LAYOUT_VERSION,
+        "obs_dim": OBS_DIM,
+        "vehicle": dataclasses.asdict(params),
+        "predictor": False,
+        "command": command or f"controllers.export.export({name!r}, {str(out)!r}, fmt='onnx')",
+    }
+    return _write(out, write, manifest)
 
 
 def _check_target(out: Path, overwrite: bool) -> None:

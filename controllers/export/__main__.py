@@ -8,7 +8,7 @@ import shlex
 import sys
 
 from controllers.estimation.motor_lag import MotorLagObserver
-from controllers.export import EXPORTABLE, PRECISIONS, export, exportable
+from controllers.export import EXPORTABLE, FORMATS, PRECISIONS, export, exportable
 from quad_env.sim.params import coerce_params
 from quad_env.sim.presets import PRESET_NAMES
 
@@ -34,6 +34,12 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     )
     p.add_argument(
         "--real", default="float", choices=PRECISIONS, help="arithmetic (default: float)"
+    )
+    p.add_argument(
+        "--format",
+        default="c",
+        choices=FORMATS,
+        help="c (default; every controller) or onnx (a learned policy's network alone)",
     )
     p.add_argument(
         "--no-predictor",
@@ -62,8 +68,17 @@ def main(argv: list[str] | None = None) -> int:
     try:
         command = shlex.join(["python", "-m", "controllers.export", *(argv or sys.argv[1:])])
         kwargs = {"latency": MotorLagObserver(enabled=False)} if args.no_predictor else {}
-        out = export(args.name, args.out, args.params, args.real, args.overwrite, command, **kwargs)
-    except (FileExistsError, ValueError) as exc:
+        out = export(
+            args.name,
+            args.out,
+            args.params,
+            args.real,
+            args.overwrite,
+            command,
+            args.format,
+            **kwargs,
+        )
+    except (FileExistsError, ValueError, RuntimeError) as exc:
         print(f"python -m controllers.export: error: {exc}", file=sys.stderr)
         return 2
     files = sorted(p.name for p in out.iterdir())

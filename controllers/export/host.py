@@ -113,6 +113,53 @@ def cached_export(name: str, params: QuadrotorParams, real: str = "float") -> Pa
     return folder
 
 
+def load(path: str | Path, params: QuadrotorParams | None = None) -> BatchController:
+    """The controller exported into ``path``: compiled C, or an ONNX policy."""
+    if read_manifest(path).get("kind") == "onnx":
+        return OnnxController(path, params)
+    return CController(path, params)
+
+
+def _checked(folder: Path, params: QuadrotorParams | None) -> tuple[dict, QuadrotorParams]:
+    """The export's manifest and vehicle, refused for another layout or nominal vehicle."""
+    manifest = read_manifest(folder)
+    layout = manifest.get("observation_layout")
+    if layout != LAYOUT_VERSION or manifest.get("obs_dim") != OBS_DIM:
+        raise ValueError(
+            f"the export in {folder} reads observation layout {layout!r} (obs_dim "
+            f"{manifest.get('obs_dim')}), this quad_env writes {LAYOUT_VERSION!r} "
+            f"({OBS_DIM}); export it again"
+        )
+    vehicle = coerce_params(manifest["vehicle"])
+    if params is not None and params != vehicle:
+        changed = [
+            f"{k} {getattr(vehicle, k)!r} (env: {getattr(params, k)!r})"
+            for k in (f.name for f in dataclasses.fields(params))
+            if getattr(vehicle, k) != getattr(params, k)
+        ]
+        raise ValueError(
+            f"the export in {folder} was made for another nominal vehicle than the env's: "
+            f"{', '.join(changed[:4])}; export it for this vehicle "
+            f"(python -m controllers.export {manifest['controller']} --vehicle ...)"
+        )
+    return manifest, vehicle
+
+
+class OnnxController(BatchController):
+    """A policy exported as ONNX (``--format onnx``), run by onnxruntime: the policy alone."""
+
+    def __init__(self, path: str | Path, params: QuadrotorParams | None = None) -> None:
+        from controllers.export.onnx import OnnxPolicy
+
+        folder = Path(path)
+        self.manifest, self.params = _checked(folder, params)
+        self.name = f"c:{folder}"
+        self.policy = OnnxPolicy(folder / next(iter(self.manifest["files"])))
+
+    def act(self, batch: np.ndarray, deterministic: bool) -> np.ndarray:
+        return self.policy.act(batch).astype(np.float32)
+
+
 class CController(BatchController):
     """An exported controller (folder ``path``) compiled for this machine, one state per row."""
 
@@ -120,26 +167,7 @@ class CController(BatchController):
 
     def __init__(self, path: str | Path, params: QuadrotorParams | None = None) -> None:
         folder = Path(path)
-        manifest = read_manifest(folder)
-        layout = manifest.get("observation_layout")
-        if layout != LAYOUT_VERSION or manifest.get("obs_dim") != OBS_DIM:
-            raise ValueError(
-                f"the export in {folder} reads observation layout "
-                f"{manifest.get('observation_layout')!r} (obs_dim {manifest.get('obs_dim')}), "
-                f"this quad_env writes {LAYOUT_VERSION!r} ({OBS_DIM}); export it again"
-            )
-        vehicle = coerce_params(manifest["vehicle"])
-        if params is not None and params != vehicle:
-            changed = [
-                f"{k} {getattr(vehicle, k)!r} (env: {getattr(params, k)!r})"
-                for k in (f.name for f in dataclasses.fields(params))
-                if getattr(vehicle, k) != getattr(params, k)
-            ]
-            raise ValueError(
-                f"the export in {folder} was made for another nominal vehicle than the env's: "
-                f"{', '.join(changed[:4])}; export it for this vehicle "
-                f"(python -m controllers.export {manifest['controller']} --vehicle ...)"
-            )
+        manifest, vehicle = _checked(folder, params)
         self.params = vehicle
         self.manifest = manifest
         self.name = f"c:{folder}"
