@@ -273,3 +273,11 @@ def test_a_policy_exports_to_onnx_and_flies_as_the_policy(tmp_path, capsys):
     assert main(["pid", "--out", str(tmp_path / "pid"), "--format", "onnx"]) == 2
     assert "only learned policies export to ONNX" in capsys.readouterr().err
     assert not (tmp_path / "pid").exists()
+
+
+def test_the_worked_example_flies_a_paper_flip_from_a_c_loop(tmp_path, capsys):
+    from controllers.export.example import main as example
+
+    folder = export("pid", tmp_path / "pid")
+    assert example([str(folder)]) == 0
+    assert "300 periods, flip completed" in capsys.readouterr().out
