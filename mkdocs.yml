@@ -35,6 +35,7 @@ nav:
       - The tabulated controller: tabulated.md
       - Classical, MPC and learned: controllers.md
       - The planner and the physical limits: planner.md
+      - Export to C: export.md
   - Training:
       - Training: training.md
       - Shipped policies: models.md
