@@ -105,37 +105,36 @@ def export(
             f"{prefix}.h": classical.header(prefix, ctrl, real),
             f"{prefix}.c": classical.source(prefix),
         }
-    out.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}-", dir=out.parent))
-    try:
+
+    def write(staging: Path) -> list[str]:
         for file, text in files.items():
             (staging / file).write_text(text)
-        manifest = {
-            "format": FORMAT,
-            "kind": "c",
-            "controller": name,
-            "prefix": prefix,
-            "real": real,
-            "observation_layout": LAYOUT_VERSION,
-            "obs_dim": OBS_DIM,
-            "vehicle": dataclasses.asdict(params),
-            "predictor": bool(ctrl.latency.observer.enabled),
-            "files": {file: sha256(staging / file) for file in files},
-            "command": command or f"controllers.export.export({name!r}, {str(out)!r}, ...)",
-        }
-        (staging / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
-        if out.exists():
-            shutil.rmtree(out)
-        os.replace(staging, out)
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
-    return out
+        return list(files)
+
+    manifest = _manifest(name, "c", prefix, real, params, ctrl.latency.observer.enabled)
+    manifest["command"] = command or f"controllers.export.export({name!r}, {str(out)!r}, ...)"
+    return _write(out, write, manifest)
+
+
+def _manifest(
+    name: str, kind: str, prefix: str, real: str, params: QuadrotorParams, predictor: bool
+) -> dict[str, Any]:
+    return {
+        "format": FORMAT,
+        "kind": kind,
+        "controller": name,
+        "prefix": prefix,
+        "real": real,
+        "observation_layout": LAYOUT_VERSION,
+        "obs_dim": OBS_DIM,
+        "vehicle": dataclasses.asdict(params),
+        "predictor": bool(predictor),
+    }
 
 
 def _write(out: Path, write: Any, manifest: dict[str, Any]) -> Path:
-    """Files written by ``write(staging)`` (their names → text or None if written) and the
-    manifest, moved to ``out`` in one step."""
+    """The files ``write(staging)`` writes (it returns their names) and the manifest (with
+    their hashes), moved to ``out`` in one step."""
     out.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{out.name}-", dir=out.parent))
     try:
@@ -171,18 +170,9 @@ def _export_onnx(
             raise ValueError(f"the ONNX model's actions differ from the policy's by {gap:.1e}")
         return [file]
 
-    manifest = {
-        "format": FORMAT,
-        "kind": "onnx",
-        "controller": name,
-        "prefix": prefix_of(name),
-        "real": "float",
-        "observation_layout": LAYOUT_VERSION,
-        "obs_dim": OBS_DIM,
-        "vehicle": dataclasses.asdict(params),
-        "predictor": False,
-        "command": command or f"controllers.export.export({name!r}, {str(out)!r}, fmt='onnx')",
-    }
+    manifest = _manifest(name, "onnx", prefix_of(name), "float", params, False)
+    default = f"controllers.export.export({name!r}, {str(out)!r}, fmt='onnx')"
+    manifest["command"] = command or default
     return _write(out, write, manifest)
 
 
