@@ -281,3 +281,18 @@ def test_the_worked_example_flies_a_paper_flip_from_a_c_loop(tmp_path, capsys):
     folder = export("pid", tmp_path / "pid")
     assert example([str(folder)]) == 0
     assert "300 periods, flip completed" in capsys.readouterr().out
+
+
+def test_the_cached_export_follows_the_controller(tmp_path, monkeypatch):
+    # c:NAME's export is kept under the hash of what it holds: a new version of the gains
+    # gives a new export, never the stale one
+    from controllers import classical
+    from controllers.export.host import cached_export
+
+    monkeypatch.setenv("QUAD_CACHE_DIR", str(tmp_path))
+    first = cached_export("pid", QuadrotorParams())
+    assert cached_export("pid", QuadrotorParams()) == first
+    monkeypatch.setattr(classical, "TUNED_NATURAL_FREQUENCY", 25.0)
+    second = cached_export("pid", QuadrotorParams())
+    assert second != first
+    assert "quad_pid_K_Q ((quad_pid_real)13.88888" in (second / "quad_pid.h").read_text()

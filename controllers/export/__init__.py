@@ -79,8 +79,6 @@ def export(
     ``command``: what the manifest records as the command that made it. ``fmt="onnx"``
     writes a learned policy's network (normalisation and clipping included, no delay
     predictor) as ONNX instead, checked against the policy with onnxruntime."""
-    from controllers.export import classical, policy
-
     if real not in PRECISIONS:
         raise ValueError(f"real must be one of {list(PRECISIONS)}, got {real!r}")
     params = params or QuadrotorParams()
@@ -93,18 +91,7 @@ def export(
         if not is_policy(name):
             raise ValueError(f"only learned policies export to ONNX; {name!r} exports as C")
         return _export_onnx(name, ctrl, params, out, command)
-    if is_policy(name):
-        prefix = policy.prefix_of(name)
-        files = {
-            f"{prefix}.h": policy.header(prefix, ctrl, real),
-            f"{prefix}.c": policy.source(prefix, ctrl, real),
-        }
-    else:
-        prefix = EXPORTABLE[name]
-        files = {
-            f"{prefix}.h": classical.header(prefix, ctrl, real),
-            f"{prefix}.c": classical.source(prefix),
-        }
+    prefix, files = render(name, ctrl, real)
 
     def write(staging: Path) -> list[str]:
         for file, text in files.items():
@@ -114,6 +101,23 @@ def export(
     manifest = _manifest(name, "c", prefix, real, params, ctrl.latency.observer.enabled)
     manifest["command"] = command or f"controllers.export.export({name!r}, {str(out)!r}, ...)"
     return _write(out, write, manifest)
+
+
+def render(name: str, ctrl: Any, real: str) -> tuple[str, dict[str, str]]:
+    """The C prefix and files (name → text) of controller ``ctrl`` (called ``name``)."""
+    from controllers.export import classical, policy
+
+    if is_policy(name):
+        prefix = policy.prefix_of(name)
+        return prefix, {
+            f"{prefix}.h": policy.header(prefix, ctrl, real),
+            f"{prefix}.c": policy.source(prefix, ctrl, real),
+        }
+    prefix = EXPORTABLE[name]
+    return prefix, {
+        f"{prefix}.h": classical.header(prefix, ctrl, real),
+        f"{prefix}.c": classical.source(prefix),
+    }
 
 
 def _manifest(

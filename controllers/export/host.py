@@ -85,17 +85,13 @@ def build_library(folder: Path, manifest: dict[str, Any]) -> Path:
 
 
 def cached_export(name: str, params: QuadrotorParams, real: str = "float") -> Path:
-    """The export of controller ``name`` for ``params`` in the cache (made on first use)."""
-    from controllers.export import export
+    """The export of controller ``name`` for ``params`` in the cache, kept under the hash of
+    what it holds (so a new version of the controller, its gains or a policy's weights makes
+    a new one, never a stale one)."""
+    from controllers.export import build, export, render
 
-    key: tuple[Any, ...] = (name, real, dataclasses.astuple(params))
-    if name.startswith("sb3:"):  # the model's content, not only its path
-        from controllers.sb3 import model_in
-
-        path = Path(name[4:])
-        model = path if path.suffix == ".zip" else model_in(path)[1]
-        key += (hashlib.sha256(model.read_bytes()).hexdigest(),)
-    digest = hashlib.sha256(repr(key).encode()).hexdigest()
+    _, files = render(name, build(name, params), real)
+    digest = hashlib.sha256("\0".join([real, *files.values()]).encode()).hexdigest()
     label = name.replace("sb3:", "sb3_").replace("/", "_")[-40:]
     folder = cache_dir() / "c-exports" / f"{label}-{real}-{digest[:16]}"
     try:
