@@ -159,19 +159,15 @@ def make(name: str, env: gym.Env | None = None, **kwargs: Any) -> Controller:
     if name.startswith("sb3:"):
         return _make_sb3(name[4:], env, **kwargs)
     if name.startswith("c:"):
-        from pathlib import Path
-
-        from controllers.export import exportable
+        from controllers.export import on_the_fly
         from controllers.export.host import cached_export, load
+        from quad_env.sim.params import coerce_params
 
         kwargs.setdefault("params", _env_params(env))
         target = name[2:]
-        base = target.removesuffix("-double")
-        if exportable(base) and not Path(target).exists():
-            # exported for the env's vehicle on first use
-            params = kwargs["params"] or _default_params()
-            real = "double" if target.endswith("-double") else "float"
-            target = str(cached_export(base, params, real))
+        named = on_the_fly(target)
+        if named is not None:  # exported for the env's vehicle on first use
+            target = str(cached_export(named[0], coerce_params(kwargs["params"]), named[1]))
         return load(target, **kwargs)
     if name not in CONTROLLERS:
         raise ValueError(
@@ -191,9 +187,3 @@ __all__ = [
     "shipped_path",
     "with_env_model",
 ]
-
-
-def _default_params() -> Any:
-    from quad_env import QuadrotorParams
-
-    return QuadrotorParams()

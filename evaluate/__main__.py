@@ -26,7 +26,7 @@ import numpy as np
 
 import controllers
 import quad_env
-from controllers.export import exportable
+from controllers.export import on_the_fly
 from controllers.sb3 import TRUST_ENV
 from evaluate.metrics import aggregate, verdict
 from evaluate.report import write_report
@@ -170,7 +170,7 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
         if c.startswith("sb3:"):
             continue
         if c.startswith("c:"):
-            if not (exportable(c[2:].removesuffix("-double")) and not Path(c[2:]).exists()):
+            if on_the_fly(c[2:]) is None:
                 _check_export(p, c[2:], args.scenarios)
             continue
         if c not in valid_ctrl:

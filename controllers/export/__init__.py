@@ -49,6 +49,15 @@ def exportable(name: str) -> bool:
     return name in EXPORTABLE or is_policy(name)
 
 
+def on_the_fly(target: str) -> tuple[str, str] | None:
+    """For ``c:TARGET``: (controller, precision) when TARGET names an exportable controller
+    (``pid``, ``ppo-general``, ``pid-double``, ...) rather than an existing folder, else None."""
+    base = target.removesuffix("-double")
+    if not exportable(base) or Path(target).exists():
+        return None
+    return base, "double" if target.endswith("-double") else "float"
+
+
 def build(name: str, params: QuadrotorParams, **kwargs: Any) -> Any:
     """The Python controller ``name`` for the nominal vehicle ``params`` (what is exported)."""
     import controllers
