@@ -1,21 +1,21 @@
 """The tabulated controller's prediction map: its size against flight quality.
 
 Run: ``.venv/bin/python benchmarks/map_size.py [--episodes 40] [--plot PATH]``. For each grid
-(points per body-rate axis; the other axes at their defaults) and each storage of the
-tables' values (float64 as today; float32; 16-bit, each output column scaled to its own range:
-``lo + q (hi − lo) / 65535``), the map is built for the paper's vehicle on the full plant, its
-values rounded to that storage (the controller then reads the rounded values: what a C table of
-that type would hold), and the controller flies the paper, planned and robust flips of the
-default evaluation (the first ``--episodes`` seeds each). Prints the map's bytes in that storage,
-the success and the RMS attitude error per scenario (and on the planned 720° roll at the paper
-vehicle's 0.60 s limit, the fastest rates); ``--plot`` draws size against error.
+(points per body-rate axis; the other axes at their defaults) and each storage of the tables'
+values (float64 as today; float32; 16 bits, each output column in signed levels of its own
+largest magnitude, :func:`~controllers.tabulated.prediction_map.quantize`), the map is built
+for the paper's vehicle on the full plant, the controller reads its values as a table of that
+storage holds them (its ``storage`` option: what the C export's tables hold) and flies the
+paper, planned and robust flips of the default evaluation (the first ``--episodes`` seeds
+each). Prints the bytes of the values the controller reads in that storage (what the C export
+holds), the success and the RMS attitude error per scenario (and on the planned 720° roll at
+the paper vehicle's 0.60 s limit, the fastest rates); ``--plot`` draws size against error.
 Deterministic: one run is the measurement.
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
 
 import gymnasium as gym
 import numpy as np
@@ -30,62 +30,36 @@ SCENARIO_NAMES = ("paper-flip", "planned-flip", "robust-flip", "robust-planned-f
 #: Beyond the default scenarios: the planned 720° roll at the vehicle's limit (0.60 s), the
 #: fastest rates the map must cover.
 LIMIT_720 = {"reference": "planned", "n_flips": 2, "flip_duration": 0.6}
-STORAGES = {"float64": 8, "float32": 4, "int16": 2}
+#: Bytes per value of each storage.
+BYTES = {"float64": 8, "float32": 4, "int16": 2}
 
 
-def rounded(values: np.ndarray, storage: str) -> np.ndarray:
-    """``values`` (n, m) as a table of that storage would hold them."""
-    if storage == "float64":
-        return values
-    if storage == "float32":
-        return values.astype(np.float32).astype(np.float64)
-    lo, hi = values.min(axis=0), values.max(axis=0)
-    span = np.where(hi > lo, hi - lo, 1.0)
-    q = np.round((values - lo) / span * 65535.0)
-    return lo + q * span / 65535.0
-
-
-@contextlib.contextmanager
-def stored_as(storage: str):
-    """Every prediction map loaded inside holds its values rounded to ``storage``."""
-    original = PredictionMap.load_or_build.__func__  # type: ignore[attr-defined]
-
-    def load(cls, *args, **kwargs):
-        pmap = original(cls, *args, **kwargs)
-        for grid in (pmap.rotation, pmap.vertical, pmap.motor):
-            if grid is not None:
-                grid.values = np.ascontiguousarray(rounded(grid.values, storage))
-        return pmap
-
-    PredictionMap.load_or_build = classmethod(load)  # type: ignore[method-assign]
-    try:
-        yield
-    finally:
-        PredictionMap.load_or_build = classmethod(original)  # type: ignore[method-assign]
+def read_values(pmap: PredictionMap) -> int:
+    """Values of the map the controller reads (what an export holds): every table's but
+    the rotation table's e_R columns, which the one-step search does not read."""
+    n = pmap.rotation.values.shape[0] * 3 + pmap.vertical.values.size
+    return n + (pmap.motor.values.size if pmap.motor is not None else 0)
 
 
 def fly(grid: GridSpec, storage: str, episodes: int) -> dict:
     out: dict = {}
-    with stored_as(storage):
-        for name in SCENARIO_NAMES:
-            sc = SCENARIOS["planned-double-flip" if name == "limit-720" else name]
-            kwargs = {**sc.env_kwargs, **LIMIT_720} if name == "limit-720" else sc.env_kwargs
-            env = gym.make_vec(
-                sc.env_id, num_envs=episodes, vectorization_mode="vector_entry_point",
-                max_episode_steps=sc.episode_steps, **kwargs,
-            )  # fmt: skip
-            nominal = gym.make(sc.env_id, params=sc.vehicle)
-            ctrl = controllers.make("tabulated", nominal, grid=grid, progress=False)
-            trs = rollout(env, ctrl, list(range(episodes)))
-            metrics = [episode_metrics(t, sc.flip_axis, sc.n_flips, sc.flip_end) for t in trs]
-            out[name] = (
-                float(np.mean([m["success"] for m in metrics])),
-                float(np.mean([m["rms_error_deg"] for m in metrics])),
-            )
-            if "bytes" not in out:
-                m = ctrl.map
-                n = sum(g.values.size for g in (m.rotation, m.vertical, m.motor) if g is not None)
-                out["bytes"] = n * STORAGES[storage]
+    for name in SCENARIO_NAMES:
+        sc = SCENARIOS["planned-double-flip" if name == "limit-720" else name]
+        kwargs = {**sc.env_kwargs, **LIMIT_720} if name == "limit-720" else sc.env_kwargs
+        env = gym.make_vec(
+            sc.env_id, num_envs=episodes, vectorization_mode="vector_entry_point",
+            max_episode_steps=sc.episode_steps, **kwargs,
+        )  # fmt: skip
+        nominal = gym.make(sc.env_id, params=sc.vehicle)
+        ctrl = controllers.make("tabulated", nominal, grid=grid, storage=storage, progress=False)
+        trs = rollout(env, ctrl, list(range(episodes)))
+        metrics = [episode_metrics(t, sc.flip_axis, sc.n_flips, sc.flip_end) for t in trs]
+        out[name] = (
+            float(np.mean([m["success"] for m in metrics])),
+            float(np.mean([m["rms_error_deg"] for m in metrics])),
+        )
+        if "bytes" not in out:
+            out["bytes"] = read_values(ctrl.map) * BYTES[storage]
     return out
 
 
@@ -100,7 +74,7 @@ def main() -> None:
     print("|---:|---|---:|" + "---:|" * len(SCENARIO_NAMES))
     rows = []
     for points in args.rate_points:
-        for storage in STORAGES:
+        for storage in BYTES:
             r = fly(GridSpec(rate_points=points), storage, args.episodes)
             rows.append((points, storage, r))
             cells = " | ".join(f"{r[s][0]:.0%} · {r[s][1]:.2f}" for s in SCENARIO_NAMES)
@@ -114,7 +88,7 @@ def main() -> None:
         fig, axes = plt.subplots(1, len(SCENARIO_NAMES), figsize=(16, 3.4), sharey=True)
         today = next(r for points, s, r in rows if s == "float64")  # the first grid's
         for ax, name in zip(axes, SCENARIO_NAMES, strict=True):
-            for storage, marker in zip(STORAGES, "os^", strict=True):
+            for storage, marker in zip(BYTES, "os^", strict=True):
                 mine = [r for _, s, r in rows if s == storage]
                 pts = [(r["bytes"] / 1024, r[name][1] / today[name][1], r[name][0]) for r in mine]
                 kb, ratio, ok = (np.array(v) for v in zip(*pts, strict=True))

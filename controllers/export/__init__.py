@@ -24,7 +24,12 @@ from quad_env import LAYOUT_VERSION, OBS_DIM, QuadrotorParams
 
 #: The model-based controllers that export, and the C prefix of their functions; learned
 #: policies (``sb3:PATH`` and the shipped names) export too (:mod:`controllers.export.policy`).
-EXPORTABLE = {"geometric": "quad_geometric", "pid": "quad_pid"}
+EXPORTABLE = {"tabulated": "quad_tabulated", "geometric": "quad_geometric", "pid": "quad_pid"}
+#: The prediction map a tabulated export holds unless told otherwise: 3 points per body-rate
+#: axis and 16-bit values, 7.4 KB of tables for the paper's vehicle (the smallest map of
+#: benchmarks/map_size.py that keeps every flight; the Python default, 21 points in float64,
+#: holds 5.7 MB of them).
+TABULATED_MAP = {"rate_points": 3, "storage": "int16"}
 #: Precisions of the exported arithmetic.
 PRECISIONS = ("float", "double")
 #: What an export is written as: C99 (every controller), ONNX (learned policies).
@@ -67,6 +72,12 @@ def build(name: str, params: QuadrotorParams, **kwargs: Any) -> Any:
             f"cannot export {name!r}; exportable: {sorted(EXPORTABLE)}, the shipped policies "
             f"{sorted(controllers.SHIPPED)} and sb3:PATH"
         )
+    if name == "tabulated":
+        from controllers.tabulated.prediction_map import GridSpec
+
+        kwargs.setdefault("grid", GridSpec(rate_points=TABULATED_MAP["rate_points"]))
+        kwargs.setdefault("storage", TABULATED_MAP["storage"])
+        kwargs.setdefault("progress", False)
     return controllers.make(name, None, params=params, **kwargs)
 
 
@@ -107,14 +118,31 @@ def export(
             (staging / file).write_text(text)
         return list(files)
 
-    manifest = _manifest(name, "c", prefix, real, params, ctrl.latency.observer.enabled)
+    manifest = _manifest(name, "c", prefix, real, params, _predictor(ctrl))
+    if name == "tabulated":
+        from controllers.export import tabulated
+
+        manifest["map"] = {
+            "grid": dataclasses.asdict(ctrl.map.spec),
+            "storage": ctrl.map.storage,
+            "bytes": tabulated.map_bytes(ctrl),
+        }
     manifest["command"] = command or f"controllers.export.export({name!r}, {str(out)!r}, ...)"
     return _write(out, write, manifest)
 
 
+def _predictor(ctrl: Any) -> bool:
+    """Whether the export estimates the rotors' lag and the loop's delay online."""
+    from controllers.export import tabulated
+
+    if hasattr(ctrl, "latency"):
+        return bool(ctrl.latency.observer.enabled)
+    return tabulated.observer_on(ctrl)
+
+
 def render(name: str, ctrl: Any, real: str) -> tuple[str, dict[str, str]]:
     """The C prefix and files (name → text) of controller ``ctrl`` (called ``name``)."""
-    from controllers.export import classical, policy
+    from controllers.export import classical, policy, tabulated
 
     if is_policy(name):
         prefix = policy.prefix_of(name)
@@ -123,6 +151,11 @@ def render(name: str, ctrl: Any, real: str) -> tuple[str, dict[str, str]]:
             f"{prefix}.c": policy.source(prefix, ctrl, real),
         }
     prefix = EXPORTABLE[name]
+    if name == "tabulated":
+        return prefix, {
+            f"{prefix}.h": tabulated.header(prefix, ctrl, real),
+            f"{prefix}.c": tabulated.source(prefix, ctrl),
+        }
     return prefix, {
         f"{prefix}.h": classical.header(prefix, ctrl, real),
         f"{prefix}.c": classical.source(prefix),

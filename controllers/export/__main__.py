@@ -8,7 +8,15 @@ import shlex
 import sys
 
 from controllers.estimation.motor_lag import MotorLagObserver
-from controllers.export import EXPORTABLE, FORMATS, PRECISIONS, export, exportable
+from controllers.export import (
+    EXPORTABLE,
+    FORMATS,
+    PRECISIONS,
+    TABULATED_MAP,
+    export,
+    exportable,
+)
+from controllers.tabulated.prediction_map import STORAGES, GridSpec
 from quad_env.sim.params import coerce_params
 from quad_env.sim.presets import PRESET_NAMES
 
@@ -44,7 +52,22 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument(
         "--no-predictor",
         action="store_true",
-        help="leave out the delay predictor (the controller acts on the observation as measured)",
+        help="leave out the delay predictor / motor-lag observer (the controller acts on the "
+        "observation as measured and sends its commands as found)",
+    )
+    p.add_argument(
+        "--rate-points",
+        type=int,
+        default=None,
+        help="tabulated: points per body-rate axis of the prediction map (default "
+        f"{TABULATED_MAP['rate_points']}; the Python controller's default map has 21)",
+    )
+    p.add_argument(
+        "--storage",
+        default=None,
+        choices=STORAGES,
+        help=f"tabulated: how the map's values are held (default {TABULATED_MAP['storage']}: "
+        "16 bits per value)",
     )
     p.add_argument("--overwrite", action="store_true", help="replace an earlier export in --out")
     args = p.parse_args(argv)
@@ -60,6 +83,10 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
         args.params = coerce_params(vehicle)
     except ValueError as exc:
         p.error(f"--vehicle: {exc}")
+    if args.name != "tabulated" and (args.rate_points is not None or args.storage is not None):
+        p.error("--rate-points and --storage are settings of the tabulated controller's map")
+    if args.rate_points is not None and args.rate_points < 2:
+        p.error(f"--rate-points must be an integer >= 2, got {args.rate_points}")
     return args
 
 
@@ -67,7 +94,14 @@ def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
     try:
         command = shlex.join(["python", "-m", "controllers.export", *(argv or sys.argv[1:])])
-        kwargs = {"latency": MotorLagObserver(enabled=False)} if args.no_predictor else {}
+        kwargs: dict = {}
+        if args.no_predictor:
+            key = "motor_observer" if args.name == "tabulated" else "latency"
+            kwargs[key] = MotorLagObserver(enabled=False)
+        if args.rate_points is not None:
+            kwargs["grid"] = GridSpec(rate_points=args.rate_points)
+        if args.storage is not None:
+            kwargs["storage"] = args.storage
         out = export(
             args.name,
             args.out,

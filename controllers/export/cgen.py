@@ -8,12 +8,19 @@ from pathlib import Path
 import numpy as np
 
 from controllers.estimation.latency import MIN_TAU, DelayPredictor
-from controllers.estimation.motor_lag import MAX_DELAY, RESPONSE_TOLERANCE, SWITCH_RATIO
+from controllers.estimation.motor_lag import (
+    MAX_DELAY,
+    RESPONSE_TOLERANCE,
+    SWITCH_RATIO,
+    MotorLagObserver,
+)
 from quad_env import OBS, TS, QuadrotorParams
 
 C_DIR = Path(__file__).with_name("c")
-#: The shared part of every source: rotations, the observation, the delay predictor.
+#: The shared part of every source: the observation, the motor-lag and delay observer.
 COMMON = C_DIR / "common.c"
+#: The delay predictor every controller but the tabulated one acts through.
+PREDICTOR = C_DIR / "predictor.c"
 
 
 def literal(x: float) -> str:
@@ -34,36 +41,55 @@ def array(prefix: str, values: np.ndarray) -> str:
     return "{" + ", \\\n    ".join(array(prefix, row) for row in values) + "}"
 
 
-def predictor_constants(params: QuadrotorParams, latency: DelayPredictor) -> dict[str, float]:
-    """The vehicle's and the delay predictor's constants, by name (without the prefix)."""
-    p, obs = params, latency.observer
+def observer_constants(observer: MotorLagObserver, b_model: float) -> dict[str, float]:
+    """The sample period, the observation's scales and the motor-lag observer's constants
+    (what :file:`common.c` reads), by name (without the prefix)."""
     out = {
-        "TS": TS,
-        "MASS": p.mass, "IX": p.Ix, "IY": p.Iy, "IZ": p.Iz, "L": p.L, "KT": p.kt, "KC": p.kc,
-        "OMEGA_MAX": p.omega_max, "G": p.g, "DRAG_XY": p.drag_xy, "DRAG_Z": p.drag_z,
-        "ROTOR_DRAG_XY": p.rotor_drag_xy, "ROTOR_DRAG_Z": p.rotor_drag_z,
-        "MAX_THRUST": p.max_thrust,
-        "B_MODEL": latency.b_model, "B_TARGET": latency.b_target, "HOVER_RATIO": latency.hover,
-        "MIN_TAU": MIN_TAU, "FORGETTING": obs.forgetting, "EXCITATION": obs.min_excitation,
-        "RESPONSE_TOLERANCE": RESPONSE_TOLERANCE, "SWITCH_RATIO": SWITCH_RATIO,
+        "TS": TS, "B_MODEL": b_model, "FORGETTING": observer.forgetting,
+        "EXCITATION": observer.min_excitation, "RESPONSE_TOLERANCE": RESPONSE_TOLERANCE,
+        "SWITCH_RATIO": SWITCH_RATIO,
     }  # fmt: skip
     for name in OBS.names:
         out[f"S_{name.upper()}"] = float(OBS.field(name).scale)
     return out
 
 
+def predictor_constants(params: QuadrotorParams, latency: DelayPredictor) -> dict[str, float]:
+    """The vehicle's and the delay predictor's constants, by name (without the prefix)."""
+    p = params
+    out = observer_constants(latency.observer, latency.b_model)
+    out.update({
+        "MASS": p.mass, "IX": p.Ix, "IY": p.Iy, "IZ": p.Iz, "L": p.L, "KT": p.kt, "KC": p.kc,
+        "OMEGA_MAX": p.omega_max, "G": p.g, "DRAG_XY": p.drag_xy, "DRAG_Z": p.drag_z,
+        "ROTOR_DRAG_XY": p.rotor_drag_xy, "ROTOR_DRAG_Z": p.rotor_drag_z,
+        "MAX_THRUST": p.max_thrust, "B_TARGET": latency.b_target, "HOVER_RATIO": latency.hover,
+        "MIN_TAU": MIN_TAU,
+    })  # fmt: skip
+    return out
+
+
+def predictor_flags(latency: DelayPredictor) -> dict[str, int]:
+    """The delay predictor's switches, as the header's integer defines."""
+    obs = latency.observer
+    return {
+        "OBSERVER": int(obs.enabled),
+        "COMPENSATE_DELAY": int(obs.compensate_delay),
+        "SLOW_FASTER": int(latency.slow_faster),
+    }
+
+
 def header(
     prefix: str,
     title: str,
-    latency: DelayPredictor,
     real: str,
     defines: dict[str, int],
     constants: dict[str, float],
     arrays: dict[str, str],
     state: list[str],
 ) -> str:
-    """The header: the API, the state struct (the predictor's fields and ``state``), the
-    ``defines`` (integers), the ``constants`` and the initialisers ``arrays``."""
+    """The header: the API, the state struct (the observer's fields and ``state``), the
+    ``defines`` (integers: ``OBSERVER`` and ``COMPENSATE_DELAY`` among them), the
+    ``constants`` and the initialisers ``arrays``."""
     p = prefix
     lines = [
         f"/* {p}: {title}, portable C99.",
@@ -75,9 +101,6 @@ def header(
         f"#define {p}_DOUBLE {1 if real == 'double' else 0}",
         f"#define {p}_OBS_DIM {OBS.dim}",
         f"#define {p}_MAX_DELAY {MAX_DELAY}",
-        f"#define {p}_OBSERVER {1 if latency.observer.enabled else 0}",
-        f"#define {p}_COMPENSATE_DELAY {1 if latency.observer.compensate_delay else 0}",
-        f"#define {p}_SLOW_FASTER {1 if latency.slow_faster else 0}",
     ]
     lines += [f"#define {p}_{key} {value}" for key, value in defines.items()]
     lines += [f"#define {p}_F_{name.upper()} {OBS.slices[name].start}" for name in OBS.names]
@@ -87,7 +110,7 @@ def header(
     lines += [f"#define {p}_{key} {value}" for key, value in arrays.items()]
     lines += [
         "",
-        "/* Everything a decision carries to the next: the delay predictor's sums and the",
+        "/* Everything a decision carries to the next: the motor-lag observer's sums and the",
         " * commands in flight, and the controller's own. Set by reset() before the first",
         " * decision. */",
         "typedef struct {",
@@ -110,6 +133,8 @@ def header(
     return "\n".join(lines)
 
 
-def source(prefix: str, part: Path) -> str:
-    """The C source (the shared part, then ``part``), its names prefixed."""
-    return "\n".join(f.read_text() for f in (COMMON, part)).replace("PREFIX", prefix)
+def source(prefix: str, *parts: Path | str) -> str:
+    """The C source: the shared part, then each of ``parts`` (a file, or generated text), its
+    names prefixed."""
+    texts = [COMMON.read_text()] + [p.read_text() if isinstance(p, Path) else p for p in parts]
+    return "\n".join(texts).replace("PREFIX", prefix)

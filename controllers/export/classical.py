@@ -7,7 +7,7 @@ from controllers.export import cgen
 from controllers.geometric import GeometricController
 from controllers.pid import PIDController
 
-SOURCES = (cgen.COMMON, cgen.C_DIR / "classical.c")
+SOURCES = (cgen.COMMON, cgen.PREDICTOR, cgen.C_DIR / "classical.c")
 
 
 def constants(ctrl: ClassicalController) -> dict[str, float]:
@@ -43,9 +43,8 @@ def header(prefix: str, ctrl: ClassicalController, real: str) -> str:
     return cgen.header(
         prefix,
         f"the {'geometric' if law else 'pid'} attitude controller of quad-attitude for one vehicle",
-        ctrl.latency,
         real,
-        {"LAW_GEOMETRIC": int(law)},
+        {**cgen.predictor_flags(ctrl.latency), "LAW_GEOMETRIC": int(law)},
         constants(ctrl),
         {"MIXER_INVERSE": cgen.array(prefix, ctrl.mixer.inverse)},
         [
@@ -57,4 +56,4 @@ def header(prefix: str, ctrl: ClassicalController, real: str) -> str:
 
 def source(prefix: str) -> str:
     """The C source, its names prefixed."""
-    return cgen.source(prefix, SOURCES[1])
+    return cgen.source(prefix, *SOURCES[1:])

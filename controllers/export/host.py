@@ -86,12 +86,15 @@ def build_library(folder: Path, manifest: dict[str, Any]) -> Path:
 
 def cached_export(name: str, params: QuadrotorParams, real: str = "float") -> Path:
     """The export of controller ``name`` for ``params`` in the cache, kept under the hash of
-    what it holds (so a new version of the controller, its gains or a policy's weights makes
-    a new one, never a stale one)."""
+    what it holds and the vehicle it is for (so a new version of the controller, its gains or
+    a policy's weights makes a new one, never a stale one)."""
     from controllers.export import build, export, render
 
     _, files = render(name, build(name, params), real)
-    digest = hashlib.sha256("\0".join([real, *files.values()]).encode()).hexdigest()
+    # the vehicle too: the manifest names it, and a controller may not read all of it (the
+    # tabulated map leaves out the rotor drag)
+    vehicle = repr(dataclasses.astuple(params))
+    digest = hashlib.sha256("\0".join([real, vehicle, *files.values()]).encode()).hexdigest()
     label = name.replace("sb3:", "sb3_").replace("/", "_")[-40:]
     folder = cache_dir() / "c-exports" / f"{label}-{real}-{digest[:16]}"
     try:

@@ -70,9 +70,12 @@ def header(prefix: str, ctrl: SB3Controller, real: str) -> str:
     return cgen.header(
         prefix,
         "a learned attitude controller of quad-attitude (an SB3 policy) for one vehicle",
-        ctrl.latency,
         real,
-        {"N_LAYERS": len(net), "MAX_WIDTH": max(max(w.shape) for w, _, _ in net)},
+        {
+            **cgen.predictor_flags(ctrl.latency),
+            "N_LAYERS": len(net),
+            "MAX_WIDTH": max(max(w.shape) for w, _, _ in net),
+        },
         cgen.predictor_constants(ctrl.params, ctrl.latency),
         {},
         [],
@@ -109,5 +112,4 @@ def source(prefix: str, ctrl: SB3Controller, real: str) -> str:
         f"static const int {p}_ACTIVATION[{n}] = {{{', '.join(str(a) for _, _, a in net)}}};",
         "",
     ]
-    common = cgen.COMMON.read_text().replace("PREFIX", p)
-    return common + "\n" + "\n".join(tables) + "\n" + SOURCE.read_text().replace("PREFIX", p)
+    return cgen.source(p, cgen.PREDICTOR, "\n".join(tables), SOURCE)

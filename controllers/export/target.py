@@ -176,7 +176,7 @@ def flights(name: str, params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     longest integration), flown by the Python controller ``name``."""
     import gymnasium as gym
 
-    import controllers
+    from controllers.export import build
     from quad_env.planning.planner import shortest_duration
 
     limit = shortest_duration("x", 1, params, "full")
@@ -186,7 +186,7 @@ def flights(name: str, params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     observations, starts, actions = [], [], []
     for kwargs in ({}, planned, late):
         env = gym.make("quad_env/Flip-v1", params=params, **kwargs)
-        ctrl = controllers.make(name, env)
+        ctrl = build(name, params)  # what is exported (the tabulated one: its map)
         obs, _ = env.reset(seed=0)
         steps = (env.spec.max_episode_steps if env.spec else None) or 1000
         for k in range(steps):
@@ -231,11 +231,13 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(
         prog="python -m controllers.export.target", description=__doc__.split("\n\n")[0]
     )
-    p.add_argument("name", help="geometric, pid, ppo, ppo-general or sb3:PATH")
+    p.add_argument("name", help="tabulated, geometric, pid, ppo, ppo-general or sb3:PATH")
     p.add_argument("--vehicle", default=None, help="a preset (default: the paper's vehicle)")
     args = p.parse_args(argv)
     if not exportable(args.name):
-        p.error(f"cannot export {args.name!r}: geometric, pid, ppo, ppo-general or sb3:PATH")
+        p.error(
+            f"cannot export {args.name!r}: tabulated, geometric, pid, ppo, ppo-general or sb3:PATH"
+        )
     try:
         r = measure(args.name, coerce_params(args.vehicle))
     except RuntimeError as exc:

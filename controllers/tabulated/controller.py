@@ -69,7 +69,7 @@ from controllers.tabulated.observer import (
     observe_outputs,
 )
 from controllers.tabulated.outputs import evaluate, map_model, unpack
-from controllers.tabulated.prediction_map import GridSpec, PredictionMap
+from controllers.tabulated.prediction_map import STORAGES, GridSpec, PredictionMap
 from controllers.tabulated.simplex_search import DIAGNOSTICS, SimplexSearch, diagnostics, search
 from quad_env import OBS, PLANTS, QuadrotorParams
 from quad_env.infra.jit import njit as _jit
@@ -238,6 +238,7 @@ class TabulatedController(BatchController):
     | motor_observer | MotorLagObserver() | online estimate of the rotors' lag (full plant) |
     | output_weights | (1, 1, 1, 1) | W on (Ω_x, Ω_y, Ω_z in rad/s, v_z in m/s) |
     | planned_vertical_weight | 20 | W on v_z while the task gives a thrust feed-forward |
+    | storage | "float64" | the map's values as "float64", "float32" or "int16" tables hold them |
     | cache_dir | None | prediction-map cache folder (default ``$QUAD_CACHE_DIR``) |
     """
 
@@ -256,6 +257,7 @@ class TabulatedController(BatchController):
         motor_observer: MotorLagObserver | None = None,
         output_weights: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0),
         planned_vertical_weight: float = 20.0,
+        storage: str = "float64",
         cache_dir: str | None = None,
         progress: bool = True,
     ) -> None:
@@ -276,7 +278,11 @@ class TabulatedController(BatchController):
         observe = tau is not None
         self._b_model = model_response(tau) if tau is not None else 1.0
         self._motor_args = self.motor_observer.settings(self._b_model, observe)
+        if storage not in STORAGES:
+            raise ValueError(f"storage must be one of {list(STORAGES)}, got {storage!r}")
         self.map = PredictionMap.load_or_build(self.params, grid, tau, cache_dir, progress)
+        if storage != "float64":
+            self.map = self.map.stored_as(storage)
         if not (np.isfinite(planned_vertical_weight) and planned_vertical_weight > 0):
             raise ValueError("planned_vertical_weight must be a positive number")
         self._weights = weights.copy()

@@ -228,6 +228,36 @@ def integrate_points(
 
 #: Grid points of the rotation table a loaded map recomputes (all of the small tables are).
 CHECKED_POINTS = 4096
+#: How a map's values can be held: float64 (as built), float32, or 16 bits per value with each
+#: output column scaled to its own largest magnitude (:func:`quantize`), as an exported C
+#: table holds them.
+STORAGES = ("float64", "float32", "int16")
+#: Largest level of a 16-bit value.
+INT16_LEVELS = 32767
+
+
+def quantize(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``values`` (n, m) as signed 16-bit levels: (step (m,), q (n, m) int16) with the value
+    held ``q * step``, ``step = max |value| / 32767`` per column (0 for a zero column), q the
+    nearest level. Levels about zero (not about the column's lowest value) keep a value's
+    relative precision when it is read in single precision: ``lo + q (hi − lo)`` would lose
+    to the cancellation |lo| · 6e-8 of every value near zero."""
+    step = np.abs(values).max(axis=0) / INT16_LEVELS
+    safe = np.where(step > 0, step, 1.0)
+    q = np.where(step > 0, np.rint(values / safe), 0.0)
+    return step, np.clip(q, -INT16_LEVELS, INT16_LEVELS).astype(np.int16)
+
+
+def stored(values: np.ndarray, storage: str) -> np.ndarray:
+    """``values`` (n, m) as a table of ``storage`` (:data:`STORAGES`) holds them, float64."""
+    if storage == "float64":
+        return values
+    if storage == "float32":
+        return values.astype(np.float32).astype(np.float64)
+    if storage == "int16":
+        step, q = quantize(values)
+        return q.astype(np.float64) * step
+    raise ValueError(f"storage must be one of {list(STORAGES)}, got {storage!r}")
 
 
 class PredictionMap:
@@ -255,8 +285,32 @@ class PredictionMap:
         self.vertical = vertical
         self.motor = motor
         self.build_seconds = build_seconds
+        #: How the values are held (:data:`STORAGES`; see :meth:`stored_as`).
+        self.storage = "float64"
+        #: For 16-bit storage, each table's (step, levels) of :func:`quantize`.
+        self.levels: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         #: [f, Γx, Γy, Γz] = wrench_matrix @ u, u = (ω/ω_max)²
         self.wrench_matrix = mixer_matrix(params) * params.omega_max**2
+
+    def stored_as(self, storage: str) -> PredictionMap:
+        """A copy of this map whose values are what a table of ``storage`` holds
+        (:func:`stored`); the map itself (and its cache) is left as built."""
+        if storage not in STORAGES:
+            raise ValueError(f"storage must be one of {list(STORAGES)}, got {storage!r}")
+        grids, levels = {}, {}
+        for name, grid in self.tables().items():
+            values = stored(grid.values, storage)
+            if storage == "int16":
+                levels[name] = quantize(grid.values)
+            shape = (*grid.npts.tolist(), values.shape[1])
+            grids[name] = KuhnGrid(grid.lo, grid.hi, grid.npts, values.reshape(shape))
+        out = PredictionMap(
+            self.params, self.spec, self.motor_tau, grids["rotation"], grids["vertical"],
+            grids.get("motor"), self.build_seconds,
+        )  # fmt: skip
+        out.storage = storage
+        out.levels = levels
+        return out
 
     def tables(self) -> dict[str, KuhnGrid]:
         """The map's tables by name (``motor`` only when the rotors lag)."""

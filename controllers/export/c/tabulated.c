@@ -1,0 +1,685 @@
+/* The paper's tabulated one-step prediction-map controller (Figure 3): the map's tables read
+ * on their Kuhn simplices, the simplex search of eq. (9), the error adaptation of eq. (10),
+ * the internal references of eq. (7), the motor-lag observer and the delay compensation
+ * through the map: controllers/tabulated/{kuhn,prediction_map,simplex_search,
+ * error_adaptation,internal_reference,delay,controller}.py, step for step. The tables, the
+ * functions that read their values and their grids come before this part. */
+
+#define D 4         /* inputs u = (ω/ω_max)² */
+#define M 4         /* outputs y = [Ω_{k+1}, v_z^{k+1}] */
+#define NV (D + 1)  /* vertices of a simplex */
+#define X_RATE 0
+#define X_VZ 3
+#define X_TILT 4
+#define X_ROTOR 5
+#define X_SIZE 9
+#define TOL ((real)1e-10)
+
+/* What one evaluation of the outputs reads (outputs.py: Context): the measured outputs, ε̄
+ * and the output weights W. */
+typedef struct {
+    real xs[X_SIZE], eps[4], weight[4];
+} context;
+
+/* ---- Kuhn interpolation (kuhn.py) ------------------------------------------------------- */
+static void locate(int d, const real *x, const real *lo, const real *step, const int *npts,
+                   int *cell, real *frac, int *perm) {
+    for (int i = 0; i < d; i++) {
+        real t = (x[i] - lo[i]) / step[i];
+        int top = npts[i] - 1;
+        if (!(t > 0)) t = 0; /* also catches NaN */
+        else if (t > (real)top) t = (real)top;
+        int c = (int)t;
+        if (c > top - 1) c = top - 1;
+        cell[i] = c;
+        frac[i] = t - (real)c;
+        perm[i] = i;
+    }
+    for (int i = 1; i < d; i++) { /* the axes by decreasing fractional part */
+        int k = perm[i], j = i - 1;
+        while (j >= 0 && frac[perm[j]] < frac[k]) { perm[j + 1] = perm[j]; j--; }
+        perm[j + 1] = k;
+    }
+}
+
+/* Ω_{k+1} (3) from the rotation table at (Ω_k, Γ) */
+static void rotation_read(const real q[6], real out[3]) {
+    int cell[6], perm[6];
+    real frac[6];
+    locate(6, q, ROTATION_LO, ROTATION_STEP, ROTATION_NPTS, cell, frac, perm);
+    long flat = 0;
+    for (int i = 0; i < 6; i++) flat += (long)cell[i] * ROTATION_STRIDES[i];
+    real w = 1 - frac[perm[0]];
+    for (int k = 0; k < 3; k++) out[k] = w * rotation_value(flat, k);
+    for (int j = 0; j < 6; j++) {
+        int axis = perm[j];
+        flat += ROTATION_STRIDES[axis];
+        w = frac[axis] - (j + 1 < 6 ? frac[perm[j + 1]] : (real)0);
+        for (int k = 0; k < 3; k++) out[k] += w * rotation_value(flat, k);
+    }
+}
+
+static void axis_of(real x, real lo, real step, int n, int *cell, real *frac) {
+    real t = (x - lo) / step;
+    int top = n - 1;
+    if (!(t > 0)) t = 0;
+    else if (t > (real)top) t = (real)top;
+    int c = (int)t;
+    if (c > top - 1) c = top - 1;
+    *cell = c;
+    *frac = t - (real)c;
+}
+
+/* a 2-D table with one output (kuhn.py: interp_2d); value(i) reads entry i */
+static real read_2d(real (*value)(long), const real lo[2], const real step[2], const int npts[2],
+                    const long strides[2], real x0, real x1) {
+    int c0, c1;
+    real f0, f1;
+    axis_of(x0, lo[0], step[0], npts[0], &c0, &f0);
+    axis_of(x1, lo[1], step[1], npts[1], &c1, &f1);
+    long s0 = strides[0], s1 = strides[1], flat = c0 * s0 + c1 * s1;
+    if (f0 >= f1)
+        return (1 - f0) * value(flat) + (f0 - f1) * value(flat + s0) + f1 * value(flat + s0 + s1);
+    return (1 - f1) * value(flat) + (f1 - f0) * value(flat + s1) + f0 * value(flat + s0 + s1);
+}
+
+/* ---- Prediction M (prediction_map.py: map_outputs) -------------------------------------- */
+static void map_outputs(const context *cx, const real u[4], real out[4]) {
+    static const real wrench[4][4] = PREFIX_WRENCH;
+    real ueff[4], q6[6], o3[3], thrust = 0;
+    for (int i = 0; i < 4; i++)
+        ueff[i] = PREFIX_USE_MOTOR ? read_2d(motor_value, MOTOR_LO, MOTOR_STEP, MOTOR_NPTS,
+                                             MOTOR_STRIDES, cx->xs[X_ROTOR + i], u[i])
+                                   : u[i];
+    for (int r = 0; r < 4; r++) {
+        real s = 0;
+        for (int i = 0; i < 4; i++) s += wrench[r][i] * ueff[i];
+        if (r == 0) thrust = s;
+        else q6[2 + r] = s;
+    }
+    for (int j = 0; j < 3; j++) q6[j] = cx->xs[X_RATE + j];
+    rotation_read(q6, o3);
+    real dvz = read_2d(vertical_value, VERTICAL_LO, VERTICAL_STEP, VERTICAL_NPTS,
+                       VERTICAL_STRIDES, cx->xs[X_TILT], thrust);
+    for (int j = 0; j < 3; j++) out[j] = cx->weight[j] * (o3[j] - cx->eps[j]);
+    out[3] = cx->weight[3] * (cx->xs[X_VZ] + dvz - cx->eps[3]);
+}
+
+/* ---- the simplex search of eq. (9) (simplex_search.py) ---------------------------------- */
+static int gauss_solve(real a[4][4], real b[4], int n) {
+    real scale = 0;
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < n; j++) scale = maxr(scale, R_FABS(a[i][j]));
+    if (scale == 0) return 0;
+    for (int col = 0; col < n; col++) {
+        int best = col;
+        for (int r = col + 1; r < n; r++)
+            if (R_FABS(a[r][col]) > R_FABS(a[best][col])) best = r;
+        if (R_FABS(a[best][col]) <= (real)1e-13 * scale) return 0;
+        if (best != col) {
+            for (int j = 0; j < n; j++) { real t = a[col][j]; a[col][j] = a[best][j]; a[best][j] = t; }
+            real t = b[col]; b[col] = b[best]; b[best] = t;
+        }
+        for (int r = col + 1; r < n; r++) {
+            real f = a[r][col] / a[col][col];
+            if (f != 0) {
+                for (int j = col; j < n; j++) a[r][j] -= f * a[col][j];
+                b[r] -= f * b[col];
+            }
+        }
+    }
+    for (int col = n - 1; col >= 0; col--) {
+        real s = b[col];
+        for (int j = col + 1; j < n; j++) s -= a[col][j] * b[j];
+        b[col] = s / a[col][col];
+    }
+    return 1;
+}
+
+/* least-squares barycentric weights of target on the affine hull of y[members[:count]] */
+static int affine_weights(real y[NV][M], const int *members, int count, const real target[M],
+                          real lam[NV], real mat[4][4], real rhs[4]) {
+    for (int i = 0; i < NV; i++) lam[i] = 0;
+    int base = members[0];
+    if (count == 1) { lam[base] = 1; return 1; }
+    int k = count - 1;
+    if (k == M) {
+        for (int r = 0; r < M; r++) {
+            for (int c = 0; c < k; c++) mat[r][c] = y[members[c + 1]][r] - y[base][r];
+            rhs[r] = target[r] - y[base][r];
+        }
+    } else {
+        for (int r = 0; r < k; r++) {
+            int a = members[r + 1];
+            for (int c = 0; c < k; c++) {
+                int b = members[c + 1];
+                real s = 0;
+                for (int t = 0; t < M; t++) s += (y[a][t] - y[base][t]) * (y[b][t] - y[base][t]);
+                mat[r][c] = s;
+            }
+            real s = 0;
+            for (int t = 0; t < M; t++) s += (y[a][t] - y[base][t]) * (target[t] - y[base][t]);
+            rhs[r] = s;
+        }
+    }
+    if (!gauss_solve(mat, rhs, k)) return 0;
+    real total = 0;
+    for (int c = 0; c < k; c++) { lam[members[c + 1]] = rhs[c]; total += rhs[c]; }
+    lam[base] = 1 - total;
+    return 1;
+}
+
+/* the point of conv(y) nearest to target, over every face: weights into lam, the distance */
+static real project_on_simplex(real y[NV][M], const real target[M], real lam[NV],
+                               real work[NV], int members[NV], real mat[4][4], real rhs[4]) {
+    real gram[NV][NV], p[NV];
+    for (int i = 0; i < NV; i++) {
+        real s = 0;
+        for (int t = 0; t < M; t++) s += y[i][t] * target[t];
+        p[i] = s;
+        for (int j = i; j < NV; j++) {
+            s = 0;
+            for (int t = 0; t < M; t++) s += y[i][t] * y[j][t];
+            gram[i][j] = s;
+            gram[j][i] = s;
+        }
+    }
+    real best = INFINITY;
+    for (int mask = 1; mask < (1 << NV); mask++) {
+        int count = 0;
+        for (int i = 0; i < NV; i++)
+            if (mask & (1 << i)) members[count++] = i;
+        int k = count - 1;
+        if (k == M) {
+            if (!affine_weights(y, members, count, target, work, mat, rhs)) continue;
+        } else {
+            int base = members[0];
+            for (int r = 0; r < k; r++) {
+                int a = members[r + 1];
+                for (int c = 0; c < k; c++) {
+                    int b = members[c + 1];
+                    mat[r][c] = gram[a][b] - gram[a][base] - gram[b][base] + gram[base][base];
+                }
+                rhs[r] = p[a] - p[base] - gram[a][base] + gram[base][base];
+            }
+            if (k > 0 && !gauss_solve(mat, rhs, k)) continue;
+            real total = 0;
+            for (int c = 0; c < k; c++) { work[members[c + 1]] = rhs[c]; total += rhs[c]; }
+            work[base] = 1 - total;
+        }
+        int ok = 1;
+        for (int i = 0; i < count; i++)
+            if (work[members[i]] < -TOL) ok = 0;
+        if (!ok) continue;
+        real dist = 0;
+        for (int t = 0; t < M; t++) {
+            real s = -target[t];
+            for (int i = 0; i < count; i++) s += work[members[i]] * y[members[i]][t];
+            dist += s * s;
+        }
+        if (dist < best) {
+            best = dist;
+            for (int i = 0; i < NV; i++) lam[i] = 0;
+            for (int i = 0; i < count; i++) lam[members[i]] = maxr(work[members[i]], 0);
+        }
+    }
+    real total = 0;
+    for (int i = 0; i < NV; i++) total += lam[i];
+    for (int i = 0; i < NV; i++) lam[i] /= total;
+    return R_SQRT(maxr(best, 0));
+}
+
+static long long key_of(const int base[D], const int perm[D]) {
+    long long k = 0;
+    for (int i = 0; i < D; i++) k = k * (PREFIX_DIVISIONS + 1) + base[i];
+    for (int i = 0; i < D; i++) k = k * D + perm[i];
+    return k;
+}
+
+static int seen(const long long *keys, int count, long long key) {
+    for (int v = 0; v < count; v++)
+        if (keys[v] == key) return 1;
+    return 0;
+}
+
+static void evaluate_vertex(const context *cx, const int vertex[D], real u[D], real out[M]) {
+    for (int i = 0; i < D; i++) u[i] = (real)vertex[i] / (real)PREFIX_DIVISIONS;
+    map_outputs(cx, u, out);
+}
+
+static void sort_by(int *order, int count, const real *weight) {
+    for (int a = 1; a < count; a++) {
+        int key = order[a], b = a - 1;
+        while (b >= 0 && weight[order[b]] > weight[key]) { order[b + 1] = order[b]; b--; }
+        order[b + 1] = key;
+    }
+}
+
+/* Freudenthal pivot across the facet opposite vertex j (kuhn.py: pivot) */
+static void pivot(int base[D], int perm[D], int j) {
+    if (0 < j && j < D) {
+        int t = perm[j - 1]; perm[j - 1] = perm[j]; perm[j] = t;
+    } else if (j == 0) {
+        int first = perm[0];
+        base[first] += 1;
+        for (int i = 0; i < D - 1; i++) perm[i] = perm[i + 1];
+        perm[D - 1] = first;
+    } else {
+        int last = perm[D - 1];
+        base[last] -= 1;
+        for (int i = D - 1; i > 0; i--) perm[i] = perm[i - 1];
+        perm[0] = last;
+    }
+}
+
+static void simplex_vertices(const int base[D], const int perm[D], int out[NV][D]) {
+    for (int i = 0; i < D; i++) out[0][i] = base[i];
+    for (int j = 0; j < D; j++) {
+        for (int i = 0; i < D; i++) out[j + 1][i] = out[j][i];
+        out[j + 1][perm[j]] += 1;
+    }
+}
+
+/* A walk's arrays (simplex_search.py: Walk). */
+typedef struct {
+    int base[D], perm[D], verts[NV][D];
+    real y[NV][M], u[D];
+    long long visited[PREFIX_MAX_READS + 1];
+} walk;
+
+/* pivot across the first candidate facet that stays in the box and is new; 1 if done */
+static int move(const context *cx, const int *order, int n_cand, walk *w, int n_visited) {
+    int new_base[D], new_perm[D], new_verts[NV][D];
+    for (int c = 0; c < n_cand; c++) {
+        int j = order[c];
+        for (int i = 0; i < D; i++) { new_base[i] = w->base[i]; new_perm[i] = w->perm[i]; }
+        pivot(new_base, new_perm, j);
+        simplex_vertices(new_base, new_perm, new_verts);
+        int inside = 1;
+        for (int v = 0; v < NV; v++)
+            for (int i = 0; i < D; i++)
+                if (new_verts[v][i] < 0 || new_verts[v][i] > PREFIX_DIVISIONS) inside = 0;
+        if (!inside) continue;
+        long long key = key_of(new_base, new_perm);
+        if (seen(w->visited, n_visited, key)) continue;
+        w->visited[n_visited] = key;
+        int fresh;
+        if (j == 0) {
+            for (int v = 0; v < NV - 1; v++)
+                for (int t = 0; t < M; t++) w->y[v][t] = w->y[v + 1][t];
+            fresh = NV - 1;
+        } else if (j == NV - 1) {
+            for (int v = NV - 1; v > 0; v--)
+                for (int t = 0; t < M; t++) w->y[v][t] = w->y[v - 1][t];
+            fresh = 0;
+        } else {
+            fresh = j;
+        }
+        for (int i = 0; i < D; i++) { w->base[i] = new_base[i]; w->perm[i] = new_perm[i]; }
+        memcpy(w->verts, new_verts, sizeof new_verts);
+        evaluate_vertex(cx, w->verts[fresh], w->u, w->y[fresh]);
+        return 1;
+    }
+    return 0;
+}
+
+/* y ≈ gain u + offset through the simplex's vertex outputs */
+static void affine_model(real y[NV][M], int verts[NV][D], const int perm[D], real gain[M][D],
+                         real offset[M]) {
+    const real n_div = (real)PREFIX_DIVISIONS;
+    for (int j = 1; j <= D; j++) {
+        int col = perm[j - 1];
+        for (int t = 0; t < M; t++) gain[t][col] = n_div * (y[j][t] - y[j - 1][t]);
+    }
+    for (int t = 0; t < M; t++) {
+        real s = y[0][t];
+        for (int i = 0; i < D; i++) s -= gain[t][i] * (real)verts[0][i] / n_div;
+        offset[t] = s;
+    }
+}
+
+/* min xᵀ G x + 2 gᵀ x over [0, 1]^d by a primal active set from the box's centre */
+static int box_active_set(real gram[D][D], const real g[D], real x[D], int state[D],
+                          real mat[4][4], real rhs[4], real grad[D], real step[D]) {
+    real scale = 0;
+    for (int i = 0; i < D; i++) {
+        x[i] = (real)0.5;
+        state[i] = 0;
+        scale = maxr(maxr(scale, R_FABS(gram[i][i])), R_FABS(g[i]));
+    }
+    real tol = (real)1e-12 * (scale + 1);
+    for (int it = 0; it < 4 * D; it++) {
+        for (int i = 0; i < D; i++) {
+            real s = g[i];
+            for (int j = 0; j < D; j++) s += gram[i][j] * x[j];
+            grad[i] = s;
+        }
+        int k = 0;
+        for (int i = 0; i < D; i++) {
+            if (state[i] != 0) continue;
+            int q = 0;
+            for (int j = 0; j < D; j++)
+                if (state[j] == 0) mat[k][q++] = gram[i][j];
+            rhs[k] = -grad[i];
+            k++;
+        }
+        if (k > 0 && !gauss_solve(mat, rhs, k)) return 0;
+        real size = 0;
+        int r = 0;
+        for (int i = 0; i < D; i++) {
+            step[i] = 0;
+            if (state[i] == 0) { step[i] = rhs[r]; size = maxr(size, R_FABS(rhs[r])); r++; }
+        }
+        if (size <= (real)1e-13) { /* at the minimiser of this face: the bounds' multipliers */
+            int worst = -1;
+            real most = -tol;
+            for (int i = 0; i < D; i++) {
+                if (state[i] == 0) continue;
+                real v = state[i] == 1 ? grad[i] : -grad[i];
+                if (v < most) { most = v; worst = i; }
+            }
+            if (worst < 0) return 1;
+            state[worst] = 0;
+            continue;
+        }
+        real alpha = 1;
+        int block = -1;
+        for (int i = 0; i < D; i++) {
+            if (step[i] < 0 && -x[i] > alpha * step[i]) { alpha = -x[i] / step[i]; block = i; }
+            else if (step[i] > 0 && 1 - x[i] < alpha * step[i]) { alpha = (1 - x[i]) / step[i]; block = i; }
+        }
+        for (int i = 0; i < D; i++) x[i] += alpha * step[i];
+        if (block >= 0) {
+            x[block] = step[block] < 0 ? (real)0 : (real)1;
+            state[block] = step[block] < 0 ? 1 : 2;
+        }
+    }
+    return 0;
+}
+
+/* argmin ||gain u + offset − target|| over u ∈ [0, 1]^d, exactly: the active set, else every
+ * assignment of the coordinates to a bound or free */
+static void box_least_squares(real gain[M][D], const real offset[M], const real target[M],
+                              real u_out[D], real mat[4][4], real rhs[4]) {
+    real gram[D][D], g[D], residual[M], c0 = 0;
+    for (int t = 0; t < M; t++) { residual[t] = offset[t] - target[t]; c0 += residual[t] * residual[t]; }
+    for (int i = 0; i < D; i++) {
+        real s = 0;
+        for (int t = 0; t < M; t++) s += gain[t][i] * residual[t];
+        g[i] = s;
+        for (int j = i; j < D; j++) {
+            s = 0;
+            for (int t = 0; t < M; t++) s += gain[t][i] * gain[t][j];
+            gram[i][j] = s;
+            gram[j][i] = s;
+        }
+    }
+    int state[D] = {0}, free_[D];
+    real cand[D], grad[D];
+    if (box_active_set(gram, g, cand, state, mat, rhs, grad, u_out)) {
+        for (int i = 0; i < D; i++) u_out[i] = cand[i];
+        return;
+    }
+    real best = INFINITY;
+    int total = 1;
+    for (int i = 0; i < D; i++) total *= 3;
+    for (int code = 0; code < total; code++) {
+        int c = code, k = 0;
+        for (int i = 0; i < D; i++) {
+            state[i] = c % 3; /* 0 free, 1 at 0, 2 at 1 */
+            c /= 3;
+            if (state[i] == 0) free_[k++] = i;
+            else cand[i] = state[i] == 1 ? (real)0 : (real)1;
+        }
+        if (k > 0) {
+            for (int r = 0; r < k; r++) {
+                int fr = free_[r];
+                for (int q = 0; q < k; q++) mat[r][q] = gram[fr][free_[q]];
+                real s = -g[fr];
+                for (int i = 0; i < D; i++)
+                    if (state[i] == 2) s -= gram[fr][i];
+                rhs[r] = s;
+            }
+            if (!gauss_solve(mat, rhs, k)) continue;
+            int inside = 1;
+            for (int r = 0; r < k; r++) {
+                if (rhs[r] < (real)-1e-12 || rhs[r] > (real)(1 + 1e-12)) inside = 0;
+                cand[free_[r]] = minr(maxr(rhs[r], 0), 1);
+            }
+            if (!inside) continue;
+        }
+        real value = c0;
+        for (int i = 0; i < D; i++) {
+            value += 2 * g[i] * cand[i];
+            for (int j = 0; j < D; j++) value += cand[i] * gram[i][j] * cand[j];
+        }
+        if (value < best) {
+            best = value;
+            for (int i = 0; i < D; i++) u_out[i] = cand[i];
+        }
+    }
+}
+
+static void combine(const real lam[NV], int verts[NV][D], real u[D]) {
+    for (int i = 0; i < D; i++) {
+        real s = 0;
+        for (int j = 0; j < NV; j++) s += lam[j] * (real)verts[j][i];
+        u[i] = s / (real)PREFIX_DIVISIONS;
+    }
+}
+
+/* walk from the simplex of u_start toward target; the input into u_out */
+static void search(const context *cx, const real u_start[D], const real target[M], real u_out[D]) {
+    static const real lo[D] = {0, 0, 0, 0};
+    static const int npts[D] = {PREFIX_DIVISIONS + 1, PREFIX_DIVISIONS + 1, PREFIX_DIVISIONS + 1,
+                                PREFIX_DIVISIONS + 1};
+    const real step1 = (real)1 / (real)PREFIX_DIVISIONS;
+    const real step[D] = {step1, step1, step1, step1};
+    walk w;
+    real frac[D];
+    locate(D, u_start, lo, step, npts, w.base, frac, w.perm);
+    simplex_vertices(w.base, w.perm, w.verts);
+    for (int j = 0; j < NV; j++) evaluate_vertex(cx, w.verts[j], w.u, w.y[j]);
+    int reads = NV;
+    real lam[NV], plam[NV], work[NV], mat[4][4], rhs[4], best_u[D] = {0}, gain[M][D], offset[M];
+    int members[NV], order[NV], new_base[D], new_perm[D];
+    for (int j = 0; j < NV; j++) members[j] = j;
+    int n_visited = 1;
+    w.visited[0] = key_of(w.base, w.perm);
+    long long jumped[PREFIX_MAX_JUMPS + 1];
+    jumped[0] = w.visited[0];
+    int n_jumps = 0, reachable = 0, capped = 0, allowed = PREFIX_WALK_STEPS;
+    real best_dist = INFINITY;
+    for (;;) {
+        int steps = 0; /* the paper's walk: across the facet of the most negative weight */
+        for (;;) {
+            int ok = affine_weights(w.y, members, NV, target, lam, mat, rhs);
+            if (ok) {
+                real low = lam[0];
+                for (int j = 1; j < NV; j++) low = minr(low, lam[j]);
+                if (low >= -TOL) {
+                    reachable = 1;
+                    combine(lam, w.verts, best_u);
+                    best_dist = 0;
+                    break;
+                }
+            }
+            if (reads >= PREFIX_MAX_READS) { capped = 1; break; }
+            if (steps >= allowed) break; /* still far: leave it to the quasi-gradient */
+            int n_cand = 0;
+            if (ok) {
+                for (int j = 0; j < NV; j++)
+                    if (lam[j] < -TOL) order[n_cand++] = j;
+                sort_by(order, n_cand, lam);
+            }
+            if (!move(cx, order, n_cand, &w, n_visited)) break; /* blocked by the box */
+            n_visited++;
+            reads++;
+            steps++;
+        }
+        if (reachable) break;
+        /* the quasi-gradient: the nearest point of this output simplex, then the minimiser of
+         * the simplex's affine model over the whole box */
+        real dist = project_on_simplex(w.y, target, plam, work, members, mat, rhs);
+        for (int j = 0; j < NV; j++) members[j] = j;
+        if (dist < best_dist) { best_dist = dist; combine(plam, w.verts, best_u); }
+        if (capped) break;
+        affine_model(w.y, w.verts, w.perm, gain, offset);
+        box_least_squares(gain, offset, target, w.u, mat, rhs);
+        allowed = PREFIX_WALK_STEPS;
+        for (int i = 0; i < D; i++)
+            if (w.u[i] <= (real)1e-12 || w.u[i] >= (real)(1 - 1e-12)) allowed = 0;
+        locate(D, w.u, lo, step, npts, new_base, frac, new_perm);
+        int same = 1;
+        for (int i = 0; i < D; i++)
+            if (new_base[i] != w.base[i] || new_perm[i] != w.perm[i]) same = 0;
+        if (same) break; /* the minimiser is in this simplex: its projection is the answer */
+        long long key = key_of(new_base, new_perm);
+        if (seen(jumped, n_jumps + 1, key)) break; /* the local models send it back and forth */
+        if (n_jumps >= PREFIX_MAX_JUMPS || reads + NV > PREFIX_MAX_READS) { capped = 1; break; }
+        jumped[++n_jumps] = key;
+        for (int i = 0; i < D; i++) { w.base[i] = new_base[i]; w.perm[i] = new_perm[i]; }
+        simplex_vertices(w.base, w.perm, w.verts);
+        for (int j = 0; j < NV; j++) evaluate_vertex(cx, w.verts[j], w.u, w.y[j]);
+        reads += NV;
+        if (!seen(w.visited, n_visited, key)) w.visited[n_visited++] = key;
+    }
+    for (int i = 0; i < D; i++) u_out[i] = minr(maxr(best_u[i], 0), 1);
+}
+
+/* ---- the internal references of eq. (7) (internal_reference.py: reference_targets) ------- */
+static void reference_targets(const real *obs, const context *cx, real z, real target[4]) {
+    real e[3];
+    for (int j = 0; j < 3; j++) e[j] = get(obs, PREFIX_F_ROT_ERR + j, PREFIX_S_ROT_ERR);
+    real ang = R_SQRT(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]);
+    real k = ang < (real)1e-9 ? (real)0.5 : R_SIN((real)0.5 * ang) / ang;
+    real dw = R_COS((real)0.5 * ang), dx = k * e[0], dy = k * e[1], dz = k * e[2];
+    real rot[3][3];
+    rot[0][0] = 1 - 2 * (dy * dy + dz * dz);
+    rot[0][1] = 2 * (dx * dy - dw * dz);
+    rot[0][2] = 2 * (dx * dz + dw * dy);
+    rot[1][0] = 2 * (dx * dy + dw * dz);
+    rot[1][1] = 1 - 2 * (dx * dx + dz * dz);
+    rot[1][2] = 2 * (dy * dz - dw * dx);
+    rot[2][0] = 2 * (dx * dz - dw * dy);
+    rot[2][1] = 2 * (dy * dz + dw * dx);
+    rot[2][2] = 1 - 2 * (dx * dx + dy * dy);
+    real gain = (1 - PREFIX_DECAY_ATTITUDE) / PREFIX_TS;
+    for (int j = 0; j < 3; j++) {
+        real rate_r = 0, accel_r = 0;
+        for (int i = 0; i < 3; i++) {
+            rate_r += rot[i][j] * get(obs, PREFIX_F_OMEGA_REF + i, PREFIX_S_OMEGA_REF);
+            accel_r += rot[i][j] * get(obs, PREFIX_F_DOMEGA_REF + i, PREFIX_S_DOMEGA_REF);
+        }
+        real rate_c = rate_r - gain * e[j];
+        real next = PREFIX_DECAY_RATE * (cx->xs[X_RATE + j] - rate_c) + rate_c;
+        target[j] = cx->weight[j] * (next + PREFIX_TS * accel_r);
+    }
+    real vz_r = get(obs, PREFIX_F_VZ_REF, PREFIX_S_VZ_REF), vz = cx->xs[X_VZ];
+    real z_r = get(obs, PREFIX_F_Z_REF, PREFIX_S_Z_REF);
+    real v_c = vz_r + PREFIX_K_Z * (z_r - z) + PREFIX_K_V * (vz_r - vz);
+    real accel_z = get(obs, PREFIX_F_AZ_REF, PREFIX_S_AZ_REF);
+    target[3] = cx->weight[3] * (PREFIX_DECAY_VERTICAL * (vz - v_c) + v_c + PREFIX_TS * accel_z);
+}
+
+/* ---- the loop's delay: the state the command will meet, through the map (delay.py) ------- */
+static real predict_through_map(context *cx, real *obs, real z, const real in_flight[][4],
+                                int delay, real b_true, real first[4]) {
+    const real b_model = PREFIX_B_MODEL, ts = PREFIX_TS;
+    real *xs = cx->xs;
+    real u[4], out[4];
+    for (int s = 0; s < delay; s++) {
+        const real *c = in_flight[delay - s];
+        for (int j = 0; j < 4; j++) {
+            real r = xs[X_ROTOR + j];
+            real equivalent = minr(1, maxr(0, r + (b_true / b_model) * (c[j] - r)));
+            u[j] = equivalent * equivalent;
+        }
+        map_outputs(cx, u, out);
+        for (int j = 0; j < 3; j++) {
+            real rate_now = xs[X_RATE + j], rate_next = out[j] / cx->weight[j];
+            real rate_ref = get(obs, PREFIX_F_OMEGA_REF + j, PREFIX_S_OMEGA_REF);
+            real accel_ref = get(obs, PREFIX_F_DOMEGA_REF + j, PREFIX_S_DOMEGA_REF);
+            real err = get(obs, PREFIX_F_ROT_ERR + j, PREFIX_S_ROT_ERR);
+            err += ts * ((real)0.5 * (rate_now + rate_next) - rate_ref - (real)0.5 * ts * accel_ref);
+            put(obs, PREFIX_F_ROT_ERR + j, PREFIX_S_ROT_ERR, err);
+            put(obs, PREFIX_F_OMEGA_REF + j, PREFIX_S_OMEGA_REF, rate_ref + ts * accel_ref);
+            put(obs, PREFIX_F_OMEGA + j, PREFIX_S_OMEGA, rate_next);
+            xs[X_RATE + j] = rate_next;
+        }
+        real vz_next = out[3] / cx->weight[3];
+        z += (real)0.5 * ts * (xs[X_VZ] + vz_next);
+        xs[X_VZ] = vz_next;
+        put(obs, PREFIX_F_VEL + 2, PREFIX_S_VEL, vz_next);
+        put(obs, PREFIX_F_POS + 2, PREFIX_S_POS, z);
+        real vz_ref = get(obs, PREFIX_F_VZ_REF, PREFIX_S_VZ_REF);
+        real az_ref = get(obs, PREFIX_F_AZ_REF, PREFIX_S_AZ_REF);
+        real z_ref = get(obs, PREFIX_F_Z_REF, PREFIX_S_Z_REF);
+        put(obs, PREFIX_F_Z_REF, PREFIX_S_Z_REF, z_ref + ts * vz_ref + (real)0.5 * ts * ts * az_ref);
+        put(obs, PREFIX_F_VZ_REF, PREFIX_S_VZ_REF, vz_ref + ts * az_ref);
+        for (int j = 0; j < 4; j++) { /* the rotors, at the estimated response */
+            real r = xs[X_ROTOR + j] + b_true * (c[j] - xs[X_ROTOR + j]);
+            xs[X_ROTOR + j] = r;
+            put(obs, PREFIX_F_ROTOR + j, PREFIX_S_ROTOR, r);
+        }
+        if (s == 0) {
+            for (int j = 0; j < 3; j++) first[j] = xs[X_RATE + j];
+            first[3] = vz_next;
+        }
+    }
+    return z;
+}
+
+/* ---- one step of Figure 3 (controller.py: decide_batch) --------------------------------- */
+void PREFIX_reset(PREFIX_state *st) {
+    memset(st, 0, sizeof *st);
+    st->response = PREFIX_B_MODEL;
+    for (int j = 0; j < 4; j++) st->u[j] = PREFIX_U_HOVER;
+    for (int d = 0; d <= MAXD; d++)
+        for (int j = 0; j < 4; j++) st->sent[d][j] = PREFIX_HOVER_RATIO;
+}
+
+void PREFIX_decide(const PREFIX_real observation[N_OBS], PREFIX_state *st, PREFIX_real action[4]) {
+    static const real weights[3] = {PREFIX_WEIGHT_X, PREFIX_WEIGHT_Y, PREFIX_WEIGHT_Z};
+    const real b_model = PREFIX_B_MODEL;
+    context cx;
+    real obs[N_OBS], measured[4], target[4], u[4], pred[4], first[4] = {0};
+    memcpy(obs, observation, sizeof obs);
+    for (int j = 0; j < 3; j++) cx.weight[j] = weights[j];
+    /* a planned manoeuvre (thrust feed-forward given) makes its vertical target reachable */
+    cx.weight[3] = get(obs, PREFIX_F_THRUST_REF, PREFIX_S_THRUST_REF) > 0
+                       ? PREFIX_PLANNED_VERTICAL_WEIGHT : PREFIX_VERTICAL_WEIGHT;
+    real qx = get(obs, PREFIX_F_Q + 1, PREFIX_S_Q), qy = get(obs, PREFIX_F_Q + 2, PREFIX_S_Q);
+    for (int j = 0; j < 3; j++) cx.xs[X_RATE + j] = get(obs, PREFIX_F_OMEGA + j, PREFIX_S_OMEGA);
+    cx.xs[X_VZ] = get(obs, PREFIX_F_VEL + 2, PREFIX_S_VEL);
+    cx.xs[X_TILT] = 1 - 2 * (qx * qx + qy * qy);
+    for (int j = 0; j < 4; j++) cx.xs[X_ROTOR + j] = get(obs, PREFIX_F_ROTOR + j, PREFIX_S_ROTOR);
+    real z = get(obs, PREFIX_F_POS + 2, PREFIX_S_POS);
+    for (int j = 0; j < 4; j++) measured[j] = cx.xs[X_ROTOR + j];
+    real b_true = b_model;
+    if (PREFIX_OBSERVER && st->has_prev) {
+        observer_update(st, measured);
+        b_true = st->response;
+    }
+    for (int d = MAXD; d > 0; d--) memcpy(st->sent[d], st->sent[d - 1], sizeof st->sent[d]);
+    int delay = PREFIX_OBSERVER && PREFIX_COMPENSATE_DELAY ? st->delay : 0;
+    for (int j = 0; j < 4; j++) cx.eps[j] = st->eps[j];
+    if (st->has_prev) /* eq. (10) on the measured [Ω, v_z] */
+        for (int j = 0; j < 4; j++) cx.eps[j] += PREFIX_ALPHA * (st->pred[j] - cx.xs[j] - cx.eps[j]);
+    if (delay > 0) z = predict_through_map(&cx, obs, z, (const real(*)[4])st->sent, delay, b_true, first);
+    reference_targets(obs, &cx, z, target);
+    search(&cx, st->u, target, u);
+    map_outputs(&cx, u, pred); /* Prediction M at the chosen input, kept for the adaptation */
+    for (int j = 0; j < 4; j++) {
+        st->pred[j] = delay > 0 ? first[j] + cx.eps[j] : pred[j] / cx.weight[j] + cx.eps[j];
+        st->u[j] = u[j];
+        real c = R_SQRT(maxr(u[j], 0));
+        if (PREFIX_OBSERVER) /* at the rotor speed the command meets */
+            c = clampr(cx.xs[X_ROTOR + j] + (b_model / b_true) * (c - cx.xs[X_ROTOR + j]), 0, 1);
+        st->rotor_prev[j] = measured[j];
+        st->sent[0][j] = c;
+        action[j] = 2 * c - 1;
+    }
+    for (int j = 0; j < 4; j++) st->eps[j] = cx.eps[j];
+    st->has_prev = 1;
+}
