@@ -1,4 +1,4 @@
-"""C export of the classical controllers: parity with Python, refusals, the CLI, the build."""
+"""C export of the controllers: parity with Python, refusals, the CLI, the build."""
 
 import json
 import shutil
@@ -10,9 +10,10 @@ import pytest
 
 import controllers
 from controllers.estimation.motor_lag import MotorLagObserver
-from controllers.export import export, read_manifest
+from controllers.export import TABULATED_MAP, export, read_manifest
 from controllers.export.__main__ import main
 from controllers.export.host import CController, compiler
+from controllers.tabulated.prediction_map import GridSpec
 from evaluate.scenarios import ROBUST_WIDE_ENV
 from quad_env import QuadrotorParams
 
@@ -69,7 +70,22 @@ def exports(tmp_path_factory):
 
         return folder
 
-    return {(n, r): exported(n, r) for n in ("geometric", "pid") for r in ("float", "double")}
+    names = ("geometric", "pid", "tabulated")
+    return {(n, r): exported(n, r) for n in names for r in ("float", "double")}
+
+
+#: The Python controller a tabulated export holds: its map (3 rate points, 16-bit values).
+TWIN = {"grid": GridSpec(rate_points=TABULATED_MAP["rate_points"]),
+        "storage": TABULATED_MAP["storage"], "progress": False}  # fmt: skip
+
+
+def as_float_state(state: np.ndarray) -> np.ndarray:
+    """A tabulated export's double state struct (bytes) as its float one: 36 reals (the
+    observer's sums, rotor speeds, commands in flight), two ints, 12 reals (ε̄, u, the
+    prediction)."""
+    head = state[:288].view(np.float64).astype(np.float32).view(np.uint8)
+    tail = state[296:392].view(np.float64).astype(np.float32).view(np.uint8)
+    return np.concatenate([head, state[288:296], tail])
 
 
 @pytest.mark.parametrize("name", ["geometric", "pid"])
@@ -96,9 +112,57 @@ def test_the_export_decides_what_the_python_controller_decides(exports, name):
     assert worst["double"] == (0.0, 0.0)
 
 
+def test_the_tabulated_export_decides_what_its_python_controller_decides(exports):
+    # measured on 12,000 decisions of the flights: double 0 (bit for bit); float, from the
+    # double's state at every step: median 1.3e-5, p99 1.3e-2, max 2.0 (the search is
+    # sensitive to float32 rounding where it ends on another face of the box or takes
+    # another walk: under 0.1 % of decisions differ by more than 0.07)
+    ours, theirs, floats = [], [], []
+    for kwargs in FLIGHTS:
+        env = gym.make("quad_env/Flip-v1", **kwargs)
+        params = env.unwrapped.params
+        py = controllers.make("tabulated", env, **TWIN)
+        double = CController(exports["tabulated", "double"](params), params)
+        single = CController(exports["tabulated", "float"](params), params)
+        assert double._size == 392 and single._size == 200  # the layout as_float_state reads
+        for seed in range(8):
+            obs, _ = env.reset(seed=seed)
+            for k in range(400):
+                start = np.array([True]) if k == 0 else None
+                if k:
+                    single._states[:] = as_float_state(double._states)
+                ours.append(py.predict(obs, episode_start=start)[0])
+                theirs.append(double.predict(obs, episode_start=start)[0])
+                floats.append(single.predict(obs, episode_start=start)[0])
+                obs, _, term, trunc, _ = env.step(ours[-1])
+                if term or trunc:
+                    break
+    ours, theirs, floats = np.array(ours), np.array(theirs), np.array(floats)
+    assert len(ours) >= 10_000
+    assert np.array_equal(ours, theirs)
+    gap = np.abs(floats - theirs).max(axis=1)
+    print(f"float: median {np.median(gap):.1e}, p99 {np.percentile(gap, 99):.1e}, max {gap.max()}")
+    assert np.median(gap) <= 5e-5 and np.mean(gap > 0.1) <= 0.01
+
+
+def test_a_tabulated_export_holds_the_map_it_flies(tmp_path):
+    out = tmp_path / "tab"
+    args = ["--rate-points", "5", "--storage", "float32", "--real", "double"]
+    assert main(["tabulated", "--out", str(out), *args]) == 0
+    manifest = read_manifest(out)
+    assert manifest["map"]["grid"]["rate_points"] == 5 and manifest["map"]["storage"] == "float32"
+    # 5³ × 3³ rotation points × 3 rates read + 21² vertical + 33² motor, 4 bytes each
+    assert manifest["map"]["bytes"] == (5**3 * 27 * 3 + 21 * 21 + 33 * 33) * 4
+    env = gym.make("quad_env/Flip-v1", reference="planned")
+    make = {"grid": GridSpec(rate_points=5), "storage": "float32", "progress": False}
+    py, c = replay("tabulated", out, {"reference": "planned"}, [0], **make)
+    assert np.array_equal(py, c)
+    assert controllers.make(f"c:{out}", env).params == QuadrotorParams()
+
+
 def test_the_float_export_does_no_double_arithmetic(exports):
     # a single-precision FPU (Cortex-M4F) would emulate every double operation in software
-    for name in ("geometric", "pid"):
+    for name in ("geometric", "pid", "tabulated"):
         folder = exports[name, "float"]()
         flags = ["-std=c99", "-O2", "-Wall", "-Wextra", "-pedantic", "-Wdouble-promotion"]
         cmd = [compiler(), *flags, "-Werror", "-c", f"quad_{name}.c", "-o", "/dev/null"]
@@ -155,8 +219,12 @@ def test_the_cli_writes_an_export_and_never_loses_a_file(tmp_path, capsys):
     assert main(["pid", "--out", str(theirs)]) == 2
     assert sorted(p.name for p in theirs.iterdir()) == ["main.c"]
     with pytest.raises(SystemExit):
-        main(["tabulated", "--out", str(tmp_path / "t")])
-    assert "exportable: geometric, pid, ppo, ppo-general, sb3:PATH" in capsys.readouterr().err
+        main(["mpc", "--out", str(tmp_path / "t")])
+    assert "exportable: geometric, pid, tabulated, ppo, ppo-general" in capsys.readouterr().err
+    with pytest.raises(SystemExit):  # a map setting for a controller without a map
+        main(["pid", "--out", str(tmp_path / "t"), "--rate-points", "5"])
+    assert "settings of the tabulated controller's map" in capsys.readouterr().err
+    assert not (tmp_path / "t").exists()
 
 
 @pytest.mark.slow
@@ -189,6 +257,27 @@ def test_every_default_scenario_flies_the_same_with_the_export(tmp_path):
         differ = [key for key, row in own.items() if row["success"] != single[key]["success"]]
         print(f"{name}: float export differs in success on {len(differ)} episodes: {differ}")
         assert len(differ) <= 15
+
+
+@pytest.mark.slow
+def test_every_default_scenario_flies_the_same_with_the_tabulated_exports(tmp_path):
+    # its double export decides bit for bit as its Python controller (above); the float one
+    # gave the same success on all but 14 of 8,296 episodes (robust-wide-flip: drawn
+    # vehicles and latencies it is not built for, 87.0 % against 86.8 %)
+    import csv
+
+    from evaluate.__main__ import main as evaluate
+
+    names = ["c:tabulated", "c:tabulated-double"]
+    assert evaluate(["--controllers", *names, "--no-plots", "--output", str(tmp_path)]) == 0
+    with open(tmp_path / "metrics.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    single = {(r["scenario"], r["seed"]): r["success"] for r in rows if r["controller"] == names[0]}
+    double = {(r["scenario"], r["seed"]): r["success"] for r in rows if r["controller"] == names[1]}
+    assert len(single) == len(double) == 8296
+    differ = [key for key in single if single[key] != double[key]]
+    print(f"tabulated: the float export differs in success on {len(differ)} episodes: {differ}")
+    assert len(differ) <= 70
 
 
 @pytest.mark.skipif(

@@ -25,11 +25,12 @@ from quad_env import LAYOUT_VERSION, OBS_DIM, QuadrotorParams
 #: The model-based controllers that export, and the C prefix of their functions; learned
 #: policies (``sb3:PATH`` and the shipped names) export too (:mod:`controllers.export.policy`).
 EXPORTABLE = {"tabulated": "quad_tabulated", "geometric": "quad_geometric", "pid": "quad_pid"}
-#: The prediction map a tabulated export holds unless told otherwise: 3 points per body-rate
-#: axis and 16-bit values, 7.4 KB of tables for the paper's vehicle (the smallest map of
-#: benchmarks/map_size.py that keeps every flight; the Python default, 21 points in float64,
-#: holds 5.7 MB of them).
-TABULATED_MAP = {"rate_points": 3, "storage": "int16"}
+#: The prediction map a tabulated export holds unless told otherwise: 11 points per body-rate
+#: axis and 16-bit values, 214 KB of tables for the paper's vehicle, within the 256 KB of
+#: flash allowed. Of the maps benchmarks/map_size.py measures, the smallest that flies every
+#: default scenario as the Python default (21 points in float64, 5.7 MB of tables read) does;
+#: 3 points (7 KB) keep the paper, planned and robust flips but lose some wide robust ones.
+TABULATED_MAP = {"rate_points": 11, "storage": "int16"}
 #: Precisions of the exported arithmetic.
 PRECISIONS = ("float", "double")
 #: What an export is written as: C99 (every controller), ONNX (learned policies).

@@ -13,7 +13,22 @@
 #define X_TILT 4
 #define X_ROTOR 5
 #define X_SIZE 9
-#define TOL ((real)1e-10)
+/* The search's tolerances: Python's in double; in single precision, where rounding leaves
+ * ~1e-7 of noise on every weight and step, the same tests at that scale (a weight of -1e-8
+ * is a zero, a Newton step of 1e-7 has converged). */
+#if PREFIX_DOUBLE
+#define TOL 1e-10        /* a barycentric weight above -TOL counts as non-negative */
+#define TOL_PIVOT 1e-13  /* a pivot below this share of the largest entry: singular */
+#define TOL_STEP 1e-13   /* an active-set step below this has converged */
+#define TOL_KKT 1e-12    /* a bound's multiplier below -TOL_KKT (scale + 1) is released */
+#define TOL_BOX 1e-12    /* an input within this of a bound is on it */
+#else
+#define TOL 1e-5f
+#define TOL_PIVOT 1e-6f
+#define TOL_STEP 1e-6f
+#define TOL_KKT 1e-6f
+#define TOL_BOX 1e-6f
+#endif
 
 /* What one evaluation of the outputs reads (outputs.py: Context): the measured outputs, ε̄
  * and the output weights W. */
@@ -115,7 +130,7 @@ static int gauss_solve(real a[4][4], real b[4], int n) {
         int best = col;
         for (int r = col + 1; r < n; r++)
             if (R_FABS(a[r][col]) > R_FABS(a[best][col])) best = r;
-        if (R_FABS(a[best][col]) <= (real)1e-13 * scale) return 0;
+        if (R_FABS(a[best][col]) <= (real)TOL_PIVOT * scale) return 0;
         if (best != col) {
             for (int j = 0; j < n; j++) { real t = a[col][j]; a[col][j] = a[best][j]; a[best][j] = t; }
             real t = b[col]; b[col] = b[best]; b[best] = t;
@@ -209,7 +224,7 @@ static real project_on_simplex(real y[NV][M], const real target[M], real lam[NV]
         }
         int ok = 1;
         for (int i = 0; i < count; i++)
-            if (work[members[i]] < -TOL) ok = 0;
+            if (work[members[i]] < -(real)TOL) ok = 0;
         if (!ok) continue;
         real dist = 0;
         for (int t = 0; t < M; t++) {
@@ -347,7 +362,7 @@ static int box_active_set(real gram[D][D], const real g[D], real x[D], int state
         state[i] = 0;
         scale = maxr(maxr(scale, R_FABS(gram[i][i])), R_FABS(g[i]));
     }
-    real tol = (real)1e-12 * (scale + 1);
+    real tol = (real)TOL_KKT * (scale + 1);
     for (int it = 0; it < 4 * D; it++) {
         for (int i = 0; i < D; i++) {
             real s = g[i];
@@ -370,7 +385,7 @@ static int box_active_set(real gram[D][D], const real g[D], real x[D], int state
             step[i] = 0;
             if (state[i] == 0) { step[i] = rhs[r]; size = maxr(size, R_FABS(rhs[r])); r++; }
         }
-        if (size <= (real)1e-13) { /* at the minimiser of this face: the bounds' multipliers */
+        if (size <= (real)TOL_STEP) { /* at the minimiser of this face: the bounds' multipliers */
             int worst = -1;
             real most = -tol;
             for (int i = 0; i < D; i++) {
@@ -443,7 +458,7 @@ static void box_least_squares(real gain[M][D], const real offset[M], const real 
             if (!gauss_solve(mat, rhs, k)) continue;
             int inside = 1;
             for (int r = 0; r < k; r++) {
-                if (rhs[r] < (real)-1e-12 || rhs[r] > (real)(1 + 1e-12)) inside = 0;
+                if (rhs[r] < -(real)TOL_BOX || rhs[r] > 1 + (real)TOL_BOX) inside = 0;
                 cand[free_[r]] = minr(maxr(rhs[r], 0), 1);
             }
             if (!inside) continue;
@@ -497,7 +512,7 @@ static void search(const context *cx, const real u_start[D], const real target[M
             if (ok) {
                 real low = lam[0];
                 for (int j = 1; j < NV; j++) low = minr(low, lam[j]);
-                if (low >= -TOL) {
+                if (low >= -(real)TOL) {
                     reachable = 1;
                     combine(lam, w.verts, best_u);
                     best_dist = 0;
@@ -509,7 +524,7 @@ static void search(const context *cx, const real u_start[D], const real target[M
             int n_cand = 0;
             if (ok) {
                 for (int j = 0; j < NV; j++)
-                    if (lam[j] < -TOL) order[n_cand++] = j;
+                    if (lam[j] < -(real)TOL) order[n_cand++] = j;
                 sort_by(order, n_cand, lam);
             }
             if (!move(cx, order, n_cand, &w, n_visited)) break; /* blocked by the box */
@@ -528,7 +543,7 @@ static void search(const context *cx, const real u_start[D], const real target[M
         box_least_squares(gain, offset, target, w.u, mat, rhs);
         allowed = PREFIX_WALK_STEPS;
         for (int i = 0; i < D; i++)
-            if (w.u[i] <= (real)1e-12 || w.u[i] >= (real)(1 - 1e-12)) allowed = 0;
+            if (w.u[i] <= (real)TOL_BOX || w.u[i] >= 1 - (real)TOL_BOX) allowed = 0;
         locate(D, w.u, lo, step, npts, new_base, frac, new_perm);
         int same = 1;
         for (int i = 0; i < D; i++)
