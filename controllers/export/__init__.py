@@ -30,7 +30,7 @@ EXPORTABLE = {"tabulated": "quad_tabulated", "geometric": "quad_geometric", "pid
 #: flash allowed. Of the maps benchmarks/map_size.py measures, the smallest that flies every
 #: default scenario as the Python default (21 points in float64, 5.7 MB of tables read) does;
 #: 3 points (7 KB) keep the paper, planned and robust flips but lose some wide robust ones.
-TABULATED_MAP = {"rate_points": 11, "storage": "int16"}
+TABULATED_MAP: dict[str, Any] = {"rate_points": 11, "storage": "int16"}
 #: Precisions of the exported arithmetic.
 PRECISIONS = ("float", "double")
 #: What an export is written as: C99 (every controller), ONNX (learned policies).
