@@ -184,21 +184,28 @@ static int affine_weights(real y[NV][M], const int *members, int count, const re
     return 1;
 }
 
+/* gram ← aᵀ a and p ← aᵀ v of the M × n matrix a whose entry (t, i) is a[t * rows + i * cols]
+ * (simplex_search.py: _gram) */
+static void gram_of(const real *a, int n, int rows, int cols, const real v[M], real *gram,
+                    real *p) {
+    for (int i = 0; i < n; i++) {
+        real s = 0;
+        for (int t = 0; t < M; t++) s += a[t * rows + i * cols] * v[t];
+        p[i] = s;
+        for (int j = i; j < n; j++) {
+            s = 0;
+            for (int t = 0; t < M; t++) s += a[t * rows + i * cols] * a[t * rows + j * cols];
+            gram[i * n + j] = s;
+            gram[j * n + i] = s;
+        }
+    }
+}
+
 /* the point of conv(y) nearest to target, over every face: weights into lam, the distance */
 static real project_on_simplex(real y[NV][M], const real target[M], real lam[NV],
                                real work[NV], int members[NV], real mat[4][4], real rhs[4]) {
-    real gram[NV][NV], p[NV];
-    for (int i = 0; i < NV; i++) {
-        real s = 0;
-        for (int t = 0; t < M; t++) s += y[i][t] * target[t];
-        p[i] = s;
-        for (int j = i; j < NV; j++) {
-            s = 0;
-            for (int t = 0; t < M; t++) s += y[i][t] * y[j][t];
-            gram[i][j] = s;
-            gram[j][i] = s;
-        }
-    }
+    real gram[NV * NV], p[NV];
+    gram_of(&y[0][0], NV, 1, M, target, gram, p); /* of the rows of y */
     real best = INFINITY;
     for (int mask = 1; mask < (1 << NV); mask++) {
         int count = 0;
@@ -213,9 +220,10 @@ static real project_on_simplex(real y[NV][M], const real target[M], real lam[NV]
                 int a = members[r + 1];
                 for (int c = 0; c < k; c++) {
                     int b = members[c + 1];
-                    mat[r][c] = gram[a][b] - gram[a][base] - gram[b][base] + gram[base][base];
+                    mat[r][c] = gram[a * NV + b] - gram[a * NV + base] - gram[b * NV + base]
+                                + gram[base * NV + base];
                 }
-                rhs[r] = p[a] - p[base] - gram[a][base] + gram[base][base];
+                rhs[r] = p[a] - p[base] - gram[a * NV + base] + gram[base * NV + base];
             }
             if (k > 0 && !gauss_solve(mat, rhs, k)) continue;
             real total = 0;
@@ -416,19 +424,10 @@ static int box_active_set(real gram[D][D], const real g[D], real x[D], int state
  * assignment of the coordinates to a bound or free */
 static void box_least_squares(real gain[M][D], const real offset[M], const real target[M],
                               real u_out[D], real mat[4][4], real rhs[4]) {
-    real gram[D][D], g[D], residual[M], c0 = 0;
+    real flat[D * D], gram[D][D], g[D], residual[M], c0 = 0;
     for (int t = 0; t < M; t++) { residual[t] = offset[t] - target[t]; c0 += residual[t] * residual[t]; }
-    for (int i = 0; i < D; i++) {
-        real s = 0;
-        for (int t = 0; t < M; t++) s += gain[t][i] * residual[t];
-        g[i] = s;
-        for (int j = i; j < D; j++) {
-            s = 0;
-            for (int t = 0; t < M; t++) s += gain[t][i] * gain[t][j];
-            gram[i][j] = s;
-            gram[j][i] = s;
-        }
-    }
+    gram_of(&gain[0][0], D, D, 1, residual, flat, g); /* of the columns of gain */
+    memcpy(gram, flat, sizeof gram);
     int state[D] = {0}, free_[D];
     real cand[D], grad[D];
     if (box_active_set(gram, g, cand, state, mat, rhs, grad, u_out)) {
