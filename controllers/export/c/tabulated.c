@@ -37,31 +37,47 @@ typedef struct {
 } context;
 
 /* ---- Kuhn interpolation (kuhn.py) ------------------------------------------------------- */
-static void locate(int d, const real *x, const real *lo, const real *step, const int *npts,
-                   int *cell, real *frac, int *perm) {
-    for (int i = 0; i < d; i++) {
-        real t = (x[i] - lo[i]) / step[i];
-        int top = npts[i] - 1;
-        if (!(t > 0)) t = 0; /* also catches NaN */
-        else if (t > (real)top) t = (real)top;
-        int c = (int)t;
-        if (c > top - 1) c = top - 1;
-        cell[i] = c;
-        frac[i] = t - (real)c;
-        perm[i] = i;
-    }
-    for (int i = 1; i < d; i++) { /* the axes by decreasing fractional part */
+/* cell and fraction of x on one axis of n points, clamped (kuhn.py: locate, _axis) */
+static void axis_of(real x, real lo, real step, int n, int *cell, real *frac) {
+    real t = (x - lo) / step;
+    int top = n - 1;
+    if (!(t > 0)) t = 0; /* also catches NaN */
+    else if (t > (real)top) t = (real)top;
+    int c = (int)t;
+    if (c > top - 1) c = top - 1;
+    *cell = c;
+    *frac = t - (real)c;
+}
+
+/* the axes by decreasing fractional part: the Kuhn simplex holding the point */
+static void kuhn_sort(int d, const real *frac, int *perm) {
+    for (int i = 0; i < d; i++) perm[i] = i;
+    for (int i = 1; i < d; i++) {
         int k = perm[i], j = i - 1;
         while (j >= 0 && frac[perm[j]] < frac[k]) { perm[j + 1] = perm[j]; j--; }
         perm[j + 1] = k;
     }
 }
 
-/* Ω_{k+1} (3) from the rotation table at (Ω_k, Γ) */
-static void rotation_read(const real q[6], real out[3]) {
+static void locate(int d, const real *x, const real *lo, const real *step, const int *npts,
+                   int *cell, real *frac, int *perm) {
+    for (int i = 0; i < d; i++) axis_of(x[i], lo[i], step[i], npts[i], &cell[i], &frac[i]);
+    kuhn_sort(d, frac, perm);
+}
+
+/* Ω_{k+1} (3) from the rotation table at (Ω_k, Γ): the rate axes' cells and fractions given
+ * (the same for every read of a decision's search), the torque axes' computed */
+static void rotation_read(const int rate_cell[3], const real rate_frac[3], const real torque[3],
+                          real out[3]) {
     int cell[6], perm[6];
     real frac[6];
-    locate(6, q, ROTATION_LO, ROTATION_STEP, ROTATION_NPTS, cell, frac, perm);
+    for (int i = 0; i < 3; i++) {
+        cell[i] = rate_cell[i];
+        frac[i] = rate_frac[i];
+        axis_of(torque[i], ROTATION_LO[3 + i], ROTATION_STEP[3 + i], ROTATION_NPTS[3 + i],
+                &cell[3 + i], &frac[3 + i]);
+    }
+    kuhn_sort(6, frac, perm);
     long flat = 0;
     for (int i = 0; i < 6; i++) flat += (long)cell[i] * ROTATION_STRIDES[i];
     real w = 1 - frac[perm[0]];
@@ -74,23 +90,12 @@ static void rotation_read(const real q[6], real out[3]) {
     }
 }
 
-static void axis_of(real x, real lo, real step, int n, int *cell, real *frac) {
-    real t = (x - lo) / step;
-    int top = n - 1;
-    if (!(t > 0)) t = 0;
-    else if (t > (real)top) t = (real)top;
-    int c = (int)t;
-    if (c > top - 1) c = top - 1;
-    *cell = c;
-    *frac = t - (real)c;
-}
-
-/* a 2-D table with one output (kuhn.py: interp_2d); value(i) reads entry i */
+/* a 2-D table with one output (kuhn.py: interp_2d) at (x0, x1), x0's cell and fraction
+ * given; value(i) reads entry i */
 static real read_2d(real (*value)(long), const real lo[2], const real step[2], const int npts[2],
-                    const long strides[2], real x0, real x1) {
-    int c0, c1;
-    real f0, f1;
-    axis_of(x0, lo[0], step[0], npts[0], &c0, &f0);
+                    const long strides[2], int c0, real f0, real x1) {
+    int c1;
+    real f1;
     axis_of(x1, lo[1], step[1], npts[1], &c1, &f1);
     long s0 = strides[0], s1 = strides[1], flat = c0 * s0 + c1 * s1;
     if (f0 >= f1)
@@ -99,25 +104,58 @@ static real read_2d(real (*value)(long), const real lo[2], const real step[2], c
 }
 
 /* ---- Prediction M (prediction_map.py: map_outputs) -------------------------------------- */
-static void map_outputs(const context *cx, const real u[4], real out[4]) {
-    static const real wrench[4][4] = PREFIX_WRENCH;
-    real ueff[4], q6[6], o3[3], thrust = 0;
+/* What every read of the map at the same measured outputs shares: the cells and fractions
+ * of the rate axes, the tilt and each rotor's speed, and the motors' effective inputs at the
+ * search's grid inputs u = level / N (each computed on first use). */
+typedef struct {
+    int rate_cell[3], tilt_cell, rotor_cell[4];
+    real rate_frac[3], tilt_frac, rotor_frac[4];
+    real ueff[4][PREFIX_DIVISIONS + 1];
+    unsigned char have[4][PREFIX_DIVISIONS + 1];
+} located;
+
+static void locate_outputs(const context *cx, located *at) {
+    for (int j = 0; j < 3; j++)
+        axis_of(cx->xs[X_RATE + j], ROTATION_LO[j], ROTATION_STEP[j], ROTATION_NPTS[j],
+                &at->rate_cell[j], &at->rate_frac[j]);
+    axis_of(cx->xs[X_TILT], VERTICAL_LO[0], VERTICAL_STEP[0], VERTICAL_NPTS[0], &at->tilt_cell,
+            &at->tilt_frac);
     for (int i = 0; i < 4; i++)
-        ueff[i] = PREFIX_USE_MOTOR ? read_2d(motor_value, MOTOR_LO, MOTOR_STEP, MOTOR_NPTS,
-                                             MOTOR_STRIDES, cx->xs[X_ROTOR + i], u[i])
-                                   : u[i];
+        axis_of(cx->xs[X_ROTOR + i], MOTOR_LO[0], MOTOR_STEP[0], MOTOR_NPTS[0],
+                &at->rotor_cell[i], &at->rotor_frac[i]);
+    memset(at->have, 0, sizeof at->have);
+}
+
+/* the mean (ω/ω_max)² rotor i delivers over the step for the command u */
+static real effective_input(const located *at, int i, real u) {
+    if (!PREFIX_USE_MOTOR) return u;
+    return read_2d(motor_value, MOTOR_LO, MOTOR_STEP, MOTOR_NPTS, MOTOR_STRIDES,
+                   at->rotor_cell[i], at->rotor_frac[i], u);
+}
+
+/* out ← W (P_y p(x_k, u) − ε̄) from the motors' effective inputs */
+static void outputs_from(const context *cx, const located *at, const real ueff[4], real out[4]) {
+    static const real wrench[4][4] = PREFIX_WRENCH;
+    real torque[3], o3[3], thrust = 0;
     for (int r = 0; r < 4; r++) {
         real s = 0;
         for (int i = 0; i < 4; i++) s += wrench[r][i] * ueff[i];
         if (r == 0) thrust = s;
-        else q6[2 + r] = s;
+        else torque[r - 1] = s;
     }
-    for (int j = 0; j < 3; j++) q6[j] = cx->xs[X_RATE + j];
-    rotation_read(q6, o3);
+    rotation_read(at->rate_cell, at->rate_frac, torque, o3);
     real dvz = read_2d(vertical_value, VERTICAL_LO, VERTICAL_STEP, VERTICAL_NPTS,
-                       VERTICAL_STRIDES, cx->xs[X_TILT], thrust);
+                       VERTICAL_STRIDES, at->tilt_cell, at->tilt_frac, thrust);
     for (int j = 0; j < 3; j++) out[j] = cx->weight[j] * (o3[j] - cx->eps[j]);
     out[3] = cx->weight[3] * (cx->xs[X_VZ] + dvz - cx->eps[3]);
+}
+
+static void map_outputs(const context *cx, const real u[4], real out[4]) {
+    located at;
+    real ueff[4];
+    locate_outputs(cx, &at);
+    for (int i = 0; i < 4; i++) ueff[i] = effective_input(&at, i, u[i]);
+    outputs_from(cx, &at, ueff, out);
 }
 
 /* ---- the simplex search of eq. (9) (simplex_search.py) ---------------------------------- */
@@ -265,9 +303,19 @@ static int seen(const long long *keys, int count, long long key) {
     return 0;
 }
 
-static void evaluate_vertex(const context *cx, const int vertex[D], real u[D], real out[M]) {
-    for (int i = 0; i < D; i++) u[i] = (real)vertex[i] / (real)PREFIX_DIVISIONS;
-    map_outputs(cx, u, out);
+/* the outputs at a vertex of the input grid, u = vertex / N, the motors' effective inputs
+ * at its levels computed once per decision */
+static void evaluate_vertex(const context *cx, located *at, const int vertex[D], real out[M]) {
+    real ueff[D];
+    for (int i = 0; i < D; i++) {
+        int level = vertex[i];
+        if (!at->have[i][level]) {
+            at->ueff[i][level] = effective_input(at, i, (real)level / (real)PREFIX_DIVISIONS);
+            at->have[i][level] = 1;
+        }
+        ueff[i] = at->ueff[i][level];
+    }
+    outputs_from(cx, at, ueff, out);
 }
 
 static void sort_by(int *order, int count, const real *weight) {
@@ -308,6 +356,7 @@ typedef struct {
     int base[D], perm[D], verts[NV][D];
     real y[NV][M], u[D];
     long long visited[PREFIX_MAX_READS + 1];
+    located at;
 } walk;
 
 /* pivot across the first candidate facet that stays in the box and is new; 1 if done */
@@ -340,7 +389,7 @@ static int move(const context *cx, const int *order, int n_cand, walk *w, int n_
         }
         for (int i = 0; i < D; i++) { w->base[i] = new_base[i]; w->perm[i] = new_perm[i]; }
         memcpy(w->verts, new_verts, sizeof new_verts);
-        evaluate_vertex(cx, w->verts[fresh], w->u, w->y[fresh]);
+        evaluate_vertex(cx, &w->at, w->verts[fresh], w->y[fresh]);
         return 1;
     }
     return 0;
@@ -493,7 +542,8 @@ static void search(const context *cx, const real u_start[D], const real target[M
     real frac[D];
     locate(D, u_start, lo, step, npts, w.base, frac, w.perm);
     simplex_vertices(w.base, w.perm, w.verts);
-    for (int j = 0; j < NV; j++) evaluate_vertex(cx, w.verts[j], w.u, w.y[j]);
+    locate_outputs(cx, &w.at);
+    for (int j = 0; j < NV; j++) evaluate_vertex(cx, &w.at, w.verts[j], w.y[j]);
     int reads = NV;
     real lam[NV], plam[NV], work[NV], mat[4][4], rhs[4], best_u[D] = {0}, gain[M][D], offset[M];
     int members[NV], order[NV], new_base[D], new_perm[D];
@@ -554,7 +604,7 @@ static void search(const context *cx, const real u_start[D], const real target[M
         jumped[++n_jumps] = key;
         for (int i = 0; i < D; i++) { w.base[i] = new_base[i]; w.perm[i] = new_perm[i]; }
         simplex_vertices(w.base, w.perm, w.verts);
-        for (int j = 0; j < NV; j++) evaluate_vertex(cx, w.verts[j], w.u, w.y[j]);
+        for (int j = 0; j < NV; j++) evaluate_vertex(cx, &w.at, w.verts[j], w.y[j]);
         reads += NV;
         if (!seen(w.visited, n_visited, key)) w.visited[n_visited++] = key;
     }
