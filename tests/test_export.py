@@ -300,6 +300,26 @@ def test_the_export_runs_on_a_cortex_m4_as_on_the_host():
     assert r["target_vs_host"] < 1e-5 and r["host_vs_python"] < 1e-4
 
 
+@pytest.mark.slow
+@pytest.mark.skipif(
+    shutil.which("arm-none-eabi-gcc") is None or shutil.which("qemu-system-arm") is None,
+    reason="no Cortex-M toolchain and QEMU (make export-target installs them)",
+)
+def test_the_tabulated_export_fits_a_cortex_m4_and_decides_as_on_the_host():
+    # measured (paper vehicle, its 11-point 16-bit map, 900 decisions): .rodata 218,966 B
+    # (the budget 256 KB), state 200 B (8 KB); instructions median 14,226, max
+    # 246,483 (the 50 µs goal would be 8,400); target and host actions equal
+    from controllers.export.target import measure
+
+    r = measure("tabulated", QuadrotorParams())
+    print(r)
+    assert r["decisions"] == 900
+    assert r["object"][".rodata"] <= 256 * 1024 and r["state_bytes"] <= 8 * 1024
+    assert r["object"][".data"] == r["object"][".bss"] == 0
+    assert r["instructions"]["median"] < 50_000 and r["instructions"]["max"] < 1_000_000
+    assert r["target_vs_host"] == 0.0
+
+
 def test_a_policy_export_decides_what_the_policy_decides(tmp_path):
     # ppo-general (a 37-256-256-4 tanh network): acting alone, on every flight, and with the
     # delay predictor on the flights without latency, the export's actions equal the policy's
