@@ -163,11 +163,14 @@ def make(name: str, env: gym.Env | None = None, **kwargs: Any) -> Controller:
         from controllers.export.host import cached_export, load
         from quad_env.sim.params import coerce_params
 
-        kwargs.setdefault("params", _env_params(env))
+        params, plant = env_model(env)
+        kwargs.setdefault("params", params)
+        kwargs.setdefault("plant", plant)
         target = name[2:]
         named = on_the_fly(target)
-        if named is not None:  # exported for the env's vehicle on first use
-            target = str(cached_export(named[0], coerce_params(kwargs["params"]), named[1]))
+        if named is not None:  # exported for the env's vehicle (and plant) on first use
+            vehicle = coerce_params(kwargs["params"])
+            target = str(cached_export(named[0], vehicle, named[1], kwargs["plant"]))
         return load(target, **kwargs)
     if name not in CONTROLLERS:
         raise ValueError(

@@ -158,6 +158,11 @@ def test_a_tabulated_export_holds_the_map_it_flies(tmp_path):
     py, c = replay("tabulated", out, {"reference": "planned"}, [0], **make)
     assert np.array_equal(py, c)
     assert controllers.make(f"c:{out}", env).params == QuadrotorParams()
+    assert read_manifest(out)["plant"] == "full"
+    with pytest.raises(ValueError, match="models the 'full' plant, the env is the 'ideal' one"):
+        controllers.make(f"c:{out}", gym.make("quad_env/Flip-v1", plant="ideal"))
+    ideal = controllers.make("c:tabulated-double", gym.make("quad_env/Flip-v1", plant="ideal"))
+    assert ideal.manifest["plant"] == "ideal"  # c:NAME exports for the env's plant
 
 
 def test_the_float_export_does_no_double_arithmetic(exports):
@@ -223,7 +228,7 @@ def test_the_cli_writes_an_export_and_never_loses_a_file(tmp_path, capsys):
     assert "exportable: geometric, pid, tabulated, ppo, ppo-general" in capsys.readouterr().err
     with pytest.raises(SystemExit):  # a map setting for a controller without a map
         main(["pid", "--out", str(tmp_path / "t"), "--rate-points", "5"])
-    assert "settings of the tabulated controller's map" in capsys.readouterr().err
+    assert "settings of the tabulated controller" in capsys.readouterr().err
     assert not (tmp_path / "t").exists()
 
 

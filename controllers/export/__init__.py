@@ -123,6 +123,7 @@ def export(
     if name == "tabulated":
         from controllers.export import tabulated
 
+        manifest["plant"] = ctrl.plant
         manifest["map"] = {
             "grid": dataclasses.asdict(ctrl.map.spec),
             "storage": ctrl.map.storage,

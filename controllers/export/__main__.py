@@ -17,6 +17,7 @@ from controllers.export import (
     exportable,
 )
 from controllers.tabulated.prediction_map import STORAGES, GridSpec
+from quad_env import PLANTS
 from quad_env.sim.params import coerce_params
 from quad_env.sim.presets import PRESET_NAMES
 
@@ -69,6 +70,12 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
         help=f"tabulated: how the map's values are held (default {TABULATED_MAP['storage']}: "
         "16 bits per value)",
     )
+    p.add_argument(
+        "--plant",
+        default=None,
+        choices=PLANTS,
+        help="tabulated: the plant its map models (default full: rotors that lag)",
+    )
     p.add_argument("--overwrite", action="store_true", help="replace an earlier export in --out")
     args = p.parse_args(argv)
     if not exportable(args.name):
@@ -83,8 +90,9 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
         args.params = coerce_params(vehicle)
     except ValueError as exc:
         p.error(f"--vehicle: {exc}")
-    if args.name != "tabulated" and (args.rate_points is not None or args.storage is not None):
-        p.error("--rate-points and --storage are settings of the tabulated controller's map")
+    tabulated_only = (args.rate_points, args.storage, args.plant)
+    if args.name != "tabulated" and any(v is not None for v in tabulated_only):
+        p.error("--rate-points, --storage and --plant are settings of the tabulated controller")
     if args.rate_points is not None and args.rate_points < 2:
         p.error(f"--rate-points must be an integer >= 2, got {args.rate_points}")
     return args
@@ -102,6 +110,8 @@ def main(argv: list[str] | None = None) -> int:
             kwargs["grid"] = GridSpec(rate_points=args.rate_points)
         if args.storage is not None:
             kwargs["storage"] = args.storage
+        if args.plant is not None:
+            kwargs["plant"] = args.plant
         out = export(
             args.name,
             args.out,

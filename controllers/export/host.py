@@ -84,13 +84,16 @@ def build_library(folder: Path, manifest: dict[str, Any]) -> Path:
     return target
 
 
-def cached_export(name: str, params: QuadrotorParams, real: str = "float") -> Path:
+def cached_export(
+    name: str, params: QuadrotorParams, real: str = "float", plant: str | None = None
+) -> Path:
     """The export of controller ``name`` for ``params`` in the cache, kept under the hash of
     what it holds and the vehicle it is for (so a new version of the controller, its gains or
     a policy's weights makes a new one, never a stale one)."""
     from controllers.export import build, export, render
 
-    _, files = render(name, build(name, params), real)
+    kwargs = {"plant": plant} if plant is not None and name == "tabulated" else {}
+    _, files = render(name, build(name, params, **kwargs), real)
     # the vehicle too: the manifest names it, and a controller may not read all of it (the
     # tabulated map leaves out the rotor drag)
     vehicle = repr(dataclasses.astuple(params))
@@ -103,7 +106,7 @@ def cached_export(name: str, params: QuadrotorParams, real: str = "float") -> Pa
     except (OSError, ValueError):
         pass
     staging = folder.with_name(f"{folder.name}.{os.getpid()}")
-    export(name, staging, params, real, overwrite=True)
+    export(name, staging, params, real, overwrite=True, **kwargs)
     try:
         os.replace(staging, folder)  # another process may have made it meanwhile
     except OSError:
@@ -112,16 +115,29 @@ def cached_export(name: str, params: QuadrotorParams, real: str = "float") -> Pa
     return folder
 
 
-def load(path: str | Path, params: QuadrotorParams | None = None) -> BatchController:
-    """The controller exported into ``path``: compiled C, or an ONNX policy."""
+def load(
+    path: str | Path, params: QuadrotorParams | None = None, plant: str | None = None
+) -> BatchController:
+    """The controller exported into ``path``: compiled C, or an ONNX policy (``params`` and
+    ``plant``: the env's, checked against the export's when given)."""
     if read_manifest(path).get("kind") == "onnx":
-        return OnnxController(path, params)
-    return CController(path, params)
+        return OnnxController(path, params, plant)
+    return CController(path, params, plant)
 
 
-def _checked(folder: Path, params: QuadrotorParams | None) -> tuple[dict, QuadrotorParams]:
-    """The export's manifest and vehicle, refused for another layout or nominal vehicle."""
+def _checked(
+    folder: Path, params: QuadrotorParams | None, plant: str | None = None
+) -> tuple[dict, QuadrotorParams]:
+    """The export's manifest and vehicle, refused for another layout, nominal vehicle or
+    plant (an export that records the plant it models: the tabulated controller's map)."""
     manifest = read_manifest(folder)
+    made_for = manifest.get("plant")
+    if plant is not None and made_for is not None and plant != made_for:
+        raise ValueError(
+            f"the export in {folder} models the {made_for!r} plant, the env is the {plant!r} "
+            f"one; export it for this plant (python -m controllers.export "
+            f"{manifest['controller']} --plant {plant})"
+        )
     layout = manifest.get("observation_layout")
     if layout != LAYOUT_VERSION or manifest.get("obs_dim") != OBS_DIM:
         raise ValueError(
@@ -147,11 +163,13 @@ def _checked(folder: Path, params: QuadrotorParams | None) -> tuple[dict, Quadro
 class OnnxController(BatchController):
     """A policy exported as ONNX (``--format onnx``), run by onnxruntime: the policy alone."""
 
-    def __init__(self, path: str | Path, params: QuadrotorParams | None = None) -> None:
+    def __init__(
+        self, path: str | Path, params: QuadrotorParams | None = None, plant: str | None = None
+    ) -> None:
         from controllers.export.onnx import OnnxPolicy
 
         folder = Path(path)
-        self.manifest, self.params = _checked(folder, params)
+        self.manifest, self.params = _checked(folder, params, plant)
         self.name = f"c:{folder}"
         self.policy = OnnxPolicy(folder / next(iter(self.manifest["files"])))
 
@@ -164,9 +182,11 @@ class CController(BatchController):
 
     stateful = True
 
-    def __init__(self, path: str | Path, params: QuadrotorParams | None = None) -> None:
+    def __init__(
+        self, path: str | Path, params: QuadrotorParams | None = None, plant: str | None = None
+    ) -> None:
         folder = Path(path)
-        manifest, vehicle = _checked(folder, params)
+        manifest, vehicle = _checked(folder, params, plant)
         self.params = vehicle
         self.manifest = manifest
         self.name = f"c:{folder}"
