@@ -6,7 +6,7 @@ import pytest
 
 import controllers
 from controllers.estimation.latency import DelayPredictor
-from controllers.estimation.motor_lag import MotorLagObserver
+from controllers.estimation.motor_lag import M_DELAY, M_RESPONSE, MAX_DELAY, MotorLagObserver
 from controllers.rollout import rollout
 from quad_env import OBS, QuadrotorParams, rotations
 from quad_env.envs.flip import flip_completed
@@ -172,3 +172,24 @@ def test_slow_rotors_are_driven_like_the_tuned_ones_on_a_limit_flip(name):
         assert not tr.failed and flip_completed(tr.state[:, QUAT], "x", 2)
         assert errors[-1] < 1.0
         assert tr.z_start - tr.state[:, 2].min() < 1.2
+
+
+def test_a_rows_prediction_does_not_depend_on_the_rows_beside_it():
+    # each row is integrated with the RK4 substeps of its own estimated rotor lag: fast rotors
+    # beside slow ones (5 substeps against 2) leave the slow row's prediction as it is alone
+    params = QuadrotorParams()
+    env = gym.make("quad_env/Flip-v1")
+    obs = np.stack([env.reset(seed=seed)[0] for seed in (0, 1, 2)])
+    sent = np.random.default_rng(0).uniform(0.3, 0.7, (3, MAX_DELAY + 1, 4))
+    batch = DelayPredictor(params)
+    batch.allocate(3)
+    batch.states[:, M_DELAY] = (2, 3, 1)
+    batch.states[:, M_RESPONSE] = (0.2, 0.95, 0.5)
+    batch.sent[:] = sent
+    states = batch.states.copy()
+    together = batch.observe(obs)
+    for i in range(3):
+        alone = DelayPredictor(params)
+        alone.states[0], alone.sent[0] = states[i], sent[i]
+        assert np.array_equal(alone.observe(obs[i : i + 1])[0], together[i])
+    assert not np.array_equal(together, obs)  # it predicted

@@ -139,13 +139,17 @@ class DelayPredictor:
         # most τ̂ each, where an RK4 step of more than 2.8 τ̂ diverges
         tau = np.maximum(-TS / np.log1p(-np.clip(response, 1e-6, 1 - 1e-9)), MIN_TAU)
         vehicle[:, _TAU] = tau
-        substeps = max(2, int(np.ceil(TS / tau.min() - 1e-9)))
+        # each row with its own substeps, so that its prediction does not depend on the rows
+        # it is batched with (the rows of one count integrated together)
+        substeps = np.maximum(2, np.ceil(TS / tau - 1e-9)).astype(np.int64)
         for s in range(int(delay.max())):
             go = delay > s
             cmd = sent[np.arange(n), np.maximum(delay - s, 0)] * p.omega_max
-            moved = state.copy()  # the env's compiled RK4 (equal to dynamics.integrate)
-            integrate(moved, cmd, vehicle, TS, substeps, True)
-            state = np.where(go[:, None], moved, state)
+            for count in np.unique(substeps[go]):
+                rows = np.flatnonzero(go & (substeps == count))
+                moved = state[rows]  # the env's compiled RK4 (equal to dynamics.integrate)
+                integrate(moved, cmd[rows], vehicle[rows], TS, int(count), True)
+                state[rows] = moved
         t = (delay * TS)[:, None]
         rate_ref, accel_ref = OBS.get(obs, "omega_ref"), OBS.get(obs, "domega_ref")
         q_ref = quat_mul(OBS.get(obs, "q_ref"), quat_exp(rate_ref * t + 0.5 * accel_ref * t**2))
