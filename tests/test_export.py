@@ -18,6 +18,11 @@ from evaluate.scenarios import ROBUST_WIDE_ENV
 from quad_env import QuadrotorParams
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
+#: The Cortex-M4 tests run where the cross compiler and QEMU are (`make export-target`).
+needs_cortex_m = pytest.mark.skipif(
+    shutil.which("arm-none-eabi-gcc") is None or shutil.which("qemu-system-arm") is None,
+    reason="no Cortex-M toolchain and QEMU (make export-target installs them)",
+)
 
 #: The flights replayed: paper, planned, planned limit 720° and the wide robust flips (a
 #: vehicle with drag, ±40 % mass and inertia, 0.5–4× slower motors, wind, 0–2 steps of
@@ -285,10 +290,7 @@ def test_every_default_scenario_flies_the_same_with_the_tabulated_exports(tmp_pa
     assert len(differ) <= 70
 
 
-@pytest.mark.skipif(
-    shutil.which("arm-none-eabi-gcc") is None or shutil.which("qemu-system-arm") is None,
-    reason="no Cortex-M toolchain and QEMU (make export-target installs them)",
-)
+@needs_cortex_m
 def test_the_export_runs_on_a_cortex_m4_as_on_the_host():
     # measured (geometric, paper vehicle, 900 decisions): object .text 5,584 B, .rodata 76 B,
     # state 188 B; instructions median 1,844, max 16,767 (4 steps of latency predicted);
@@ -306,10 +308,7 @@ def test_the_export_runs_on_a_cortex_m4_as_on_the_host():
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(
-    shutil.which("arm-none-eabi-gcc") is None or shutil.which("qemu-system-arm") is None,
-    reason="no Cortex-M toolchain and QEMU (make export-target installs them)",
-)
+@needs_cortex_m
 def test_the_tabulated_export_fits_a_cortex_m4_and_decides_as_on_the_host():
     # measured (paper vehicle, its 11-point 16-bit map, 900 decisions): .rodata 218,966 B
     # (the budget 256 KB), state 200 B (8 KB); instructions median 14,226, max
