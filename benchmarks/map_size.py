@@ -22,23 +22,15 @@ import numpy as np
 
 import controllers
 from controllers.episode import episode_metrics
+from controllers.export.tabulated import map_bytes
 from controllers.rollout import rollout
-from controllers.tabulated.prediction_map import GridSpec, PredictionMap
+from controllers.tabulated.prediction_map import STORAGES, GridSpec
 from evaluate.scenarios import SCENARIOS
 
 SCENARIO_NAMES = ("paper-flip", "planned-flip", "robust-flip", "robust-planned-flip", "limit-720")
 #: Beyond the default scenarios: the planned 720° roll at the vehicle's limit (0.60 s), the
 #: fastest rates the map must cover.
 LIMIT_720 = {"reference": "planned", "n_flips": 2, "flip_duration": 0.6}
-#: Bytes per value of each storage.
-BYTES = {"float64": 8, "float32": 4, "int16": 2}
-
-
-def read_values(pmap: PredictionMap) -> int:
-    """Values of the map the controller reads (what an export holds): every table's but
-    the rotation table's e_R columns, which the one-step search does not read."""
-    n = pmap.rotation.values.shape[0] * 3 + pmap.vertical.values.size
-    return n + (pmap.motor.values.size if pmap.motor is not None else 0)
 
 
 def fly(grid: GridSpec, storage: str, episodes: int) -> dict:
@@ -59,7 +51,7 @@ def fly(grid: GridSpec, storage: str, episodes: int) -> dict:
             float(np.mean([m["rms_error_deg"] for m in metrics])),
         )
         if "bytes" not in out:
-            out["bytes"] = read_values(ctrl.map) * BYTES[storage]
+            out["bytes"] = map_bytes(ctrl)  # what the export holds
     return out
 
 
@@ -74,7 +66,7 @@ def main() -> None:
     print("|---:|---|---:|" + "---:|" * len(SCENARIO_NAMES))
     rows = []
     for points in args.rate_points:
-        for storage in BYTES:
+        for storage in STORAGES:
             r = fly(GridSpec(rate_points=points), storage, args.episodes)
             rows.append((points, storage, r))
             cells = " | ".join(f"{r[s][0]:.0%} · {r[s][1]:.2f}" for s in SCENARIO_NAMES)
@@ -88,7 +80,7 @@ def main() -> None:
         fig, axes = plt.subplots(1, len(SCENARIO_NAMES), figsize=(16, 3.4), sharey=True)
         today = next(r for points, s, r in rows if s == "float64")  # the first grid's
         for ax, name in zip(axes, SCENARIO_NAMES, strict=True):
-            for storage, marker in zip(BYTES, "os^", strict=True):
+            for storage, marker in zip(STORAGES, "os^", strict=True):
                 mine = [r for _, s, r in rows if s == storage]
                 pts = [(r["bytes"] / 1024, r[name][1] / today[name][1], r[name][0]) for r in mine]
                 kb, ratio, ok = (np.array(v) for v in zip(*pts, strict=True))
