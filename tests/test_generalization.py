@@ -116,7 +116,7 @@ def test_faulty_kernel_matches_the_numpy_dynamics(eta, com):
     cmd = state[:, 13:] * rng.uniform(0.7, 1.2, (3, 4))
     want = dynamics.integrate(state.copy(), cmd, rows, TS, 4, True)
     got = state.copy()
-    _kernel.integrate(got, cmd, rows, TS, 4, True, *_kernel.STILL_AIR)
+    _kernel.integrate(got, cmd, rows, _kernel.step_settings(TS, 4, True), _kernel.STILL_AIR)
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-11)
 
 
@@ -138,7 +138,13 @@ def test_a_weak_rotor_gives_the_torque_of_eq_2(rotor):
     )  # fmt: skip
     h = 1e-4  # Ω(h) = Ω̇(0) h + O(h²) from rest
     got = state.copy()
-    _kernel.integrate(got, state[:, 13:], _rows(1, e, np.zeros(2)), h, 1, False, *_kernel.STILL_AIR)
+    _kernel.integrate(
+        got,
+        state[:, 13:],
+        _rows(1, e, np.zeros(2)),
+        _kernel.step_settings(h, 1, False),
+        _kernel.STILL_AIR,
+    )
     np.testing.assert_allclose(got[0, 10:13] / h, want, rtol=1e-3, atol=1e-9)
 
 
@@ -150,7 +156,9 @@ def test_a_centre_of_mass_offset_gives_the_thrust_torque_about_it():
     h = 1e-4
     got = state.copy()
     rows = _rows(1, np.ones(4), com)
-    _kernel.integrate(got, state[:, 13:], rows, h, 1, False, *_kernel.STILL_AIR)
+    _kernel.integrate(
+        got, state[:, 13:], rows, _kernel.step_settings(h, 1, False), _kernel.STILL_AIR
+    )
     # Ω̇z = 0 at h = 0; (J Ω) × Ω gives it O(h) by the end of the step
     np.testing.assert_allclose(got[0, 10:13] / h, want, rtol=1e-3, atol=1e-5)
 

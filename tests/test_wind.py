@@ -69,7 +69,9 @@ def test_kernel_with_wind_and_wrench_matches_the_numpy_reference(motor):
     ext = rng.normal(0, 0.5, (n, 6)) * [1, 1, 1, 0.01, 0.01, 0.01]
     expected = dynamics.integrate(states, cmds, params, TS, substeps, motor, wind, ext, 0.03)
     got = states.copy()
-    _kernel.integrate(got, cmds, params, TS, substeps, motor, wind, ext, 0.03)
+    _kernel.integrate(
+        got, cmds, params, _kernel.step_settings(TS, substeps, motor, 0.03), _kernel.Air(wind, ext)
+    )
     np.testing.assert_allclose(got, expected, rtol=1e-11, atol=1e-11)
 
 

@@ -234,7 +234,7 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
         pipe.reset_rows(rngs, self._row, episodes)
         self._vehicle_info = episodes.info(0)
         self._started, self._ended = True, ""
-        flags = pipe.plant.flags[0]
+        flags = pipe.plant.flags[:, 0]
         info = {
             "state": pipe.plant.state[0].copy(),
             "reference": reference_info(pipe.refs[0]),
@@ -285,9 +285,9 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
                 "Pass finite values in [-1, 1]."
             )
         plant = pipe.plant
-        terms = plant.terms[0].tolist()
+        terms = plant.terms[:, 0].tolist()
         reward = terms.pop()
-        flags = plant.flags[0]
+        flags = plant.flags[:, 0]
         crashed, diverged = bool(flags[_kernel.F_CRASHED]), bool(flags[_kernel.F_DIVERGED])
         lost = bool(flags[_kernel.F_LOST])
         info: dict[str, Any] = {

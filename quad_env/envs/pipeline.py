@@ -118,8 +118,7 @@ class Pipeline:
         self.horizon = horizon
         self.max_steps: int | None = None
         self.disturbances = Disturbances(n, wind, kicks, config.physics_substeps)
-        arm = self.disturbances.arm
-        self.plant = PlantBatch(n, config, weights, max_attitude_error, arm)
+        self.plant = PlantBatch(n, config, weights, max_attitude_error, self.disturbances)
         self.sensors = Sensors(n, sensors, config.params.hover_action)
         self.k = np.zeros(n, dtype=np.int64)
         """Control steps since each row's reset."""
@@ -205,7 +204,7 @@ class Pipeline:
             k = np.zeros_like(k)
         last = int(k.max())
         if table is not None:
-            return table[k] if last < table.shape[0] else self._chunk(k)
+            return np.take(table, k, axis=0) if last < table.shape[0] else self._chunk(k)
         if self._tables is not None and last < self._tables.shape[1]:
             return self._tables[np.arange(self.n) if idx is None else idx, k]
         tp = self.task_params if idx is None else self.task_params[idx]
@@ -322,7 +321,7 @@ class Pipeline:
             applied = sensors.delayed_actions(actions, rows)
         if disturbances.active:
             disturbances.step(rngs, rows)
-        if not self.plant.step(applied, refs, disturbances):
+        if not self.plant.step(applied, refs):
             return False  # the kernel refused it (no noise or disturbance was drawn)
         if not sensors.idle:
             sensors.observe(rngs, self.plant.obs, rows, reset=False)

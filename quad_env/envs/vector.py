@@ -286,10 +286,10 @@ class QuadrotorVectorEnv(VectorEnv):
         if not pipe.step(rngs, a, np.flatnonzero(stepping)):
             self._refuse(a)
         plant = pipe.plant
-        rewards = plant.terms[:, _kernel.T_TOTAL].copy()
+        rewards = plant.terms[_kernel.T_TOTAL].copy()
         flags = plant.flags
-        terminated = flags[:, _kernel.F_CRASHED] | flags[:, _kernel.F_DIVERGED]
-        terminated |= flags[:, _kernel.F_LOST]
+        terminated = flags[_kernel.F_CRASHED] | flags[_kernel.F_DIVERGED]
+        terminated |= flags[_kernel.F_LOST]
         if self.max_episode_steps is None:
             truncated = np.zeros(n, dtype=np.bool_)
         else:
@@ -340,8 +340,8 @@ class QuadrotorVectorEnv(VectorEnv):
         plant = pipe.plant
         refs = pipe.refs if every and pipe.n > 1 else pipe.refs.copy()  # (one row: a view)
         cols = refs.T.copy()  # one transposing copy, then a disjoint block of it per field
-        flags = plant.flags.T.copy()
-        terms = plant.terms.T.copy()
+        flags = plant.flags.copy()
+        terms = plant.terms.copy()
         if every:  # one group per episode start: the same views and mask until a reset
             if self._vehicle_group is None:
                 table, whole = pipe.vehicle_table, np.ones(self.num_envs, dtype=np.bool_)

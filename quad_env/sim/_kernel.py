@@ -10,11 +10,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba.core import types
+from numba.experimental import structref
 
 from quad_env.infra.jit import njit as _jit
 from quad_env.infra.jit import njit_inline as _jit_inline
 from quad_env.sim.dynamics import POS, QUAT, RATE, ROTORS, STATE_DIM, VEL
-from quad_env.sim.observation import OBS, REF_DIM, REF_LAYOUT
+from quad_env.sim.observation import OBS, OBS_DIM, REF_DIM, REF_LAYOUT
 from quad_env.sim.params import FAULT_FIELDS, PARAM_FIELDS
 from quad_env.sim.reward import (
     REWARD_TERMS,
@@ -52,10 +54,10 @@ assert OBS.dim == O_REF + REF_DIM and OBS.names.index("q_ref") == 6
 # limits (5,): |Ω| max, |v| max, |p_i| max, ground z, largest attitude error
 L_RATE, L_SPEED, L_POSITION, L_GROUND, L_ATTITUDE = range(5)
 N_LIMITS = 5
-# failure flags (n, 3)
+# failure flags (3, n): a row per flag
 F_CRASHED, F_DIVERGED, F_LOST = range(3)
 N_FLAGS = 3
-# reward terms (n, 7): the terms in the order of REWARD_TERMS, then their sum
+# reward terms (7, n): a row per term in the order of REWARD_TERMS, then their sum
 T_ALIVE, T_ATTITUDE, T_RATE, T_ALTITUDE, T_SMOOTH, T_CRASH = range(len(REWARD_TERMS))
 T_TOTAL = len(REWARD_TERMS)
 # rows of the per-chunk coefficient block C of integrate()
@@ -83,8 +85,80 @@ SETTINGS = np.dtype(
     align=True,
 )
 
-#: ``wind, ext, arm`` of :func:`integrate` for still air and no external wrench.
-STILL_AIR = (np.zeros((0, 1, 3)), np.zeros((0, N_E)), 0.0)
+
+def step_settings(
+    dt: float,
+    substeps: int,
+    motor: bool,
+    arm: float = 0.0,
+    weights: np.ndarray | None = None,
+    limits: np.ndarray | None = None,
+) -> np.ndarray:
+    """One :data:`SETTINGS` record (an array of one): the integration's period, substeps, motor
+    lag and wind torque arm; the reward weights and episode limits (zeros when not given: an
+    integration alone does not read them)."""
+    out = np.zeros(1, dtype=SETTINGS)
+    out["dt"], out["substeps"], out["motor"], out["arm"] = dt, substeps, motor, arm
+    if weights is not None:
+        out["weights"] = weights
+    if limits is not None:
+        out["limits"] = limits
+    return out
+
+
+#: The arrays of a batch of n vehicles that a step reads and writes (:class:`Batch`): plant
+#: states (n, 17), rotor commands (n, 4), the last clipped actions (n, 4), vehicle parameter
+#: rows (n or 1, 14 or 20), gyro noise (n, 3), the air (:class:`Air`'s ``wind`` and ``ext``),
+#: and the outputs: observations (n, OBS_DIM) float32, reward terms (7, n), failure flags (3, n).
+BATCH_FIELDS = (
+    "state", "cmd", "last_action", "params", "noise", "wind", "ext", "obs", "terms", "flags",
+)  # fmt: skip
+
+
+@structref.register
+class BatchType(types.StructRef):
+    """The numba type of :class:`Batch`."""
+
+    def preprocess_fields(self, fields):  # type: ignore[no-untyped-def]
+        return tuple((name, types.unliteral(t)) for name, t in fields)
+
+
+class Batch(structref.StructRefProxy):  # type: ignore[misc]
+    """The arrays of :data:`BATCH_FIELDS`, by name, as one argument of the compiled step (its
+    fields are read and written in compiled code; the owner keeps the arrays themselves)."""
+
+    def __new__(cls, **arrays: np.ndarray) -> Batch:
+        missing = set(BATCH_FIELDS) ^ set(arrays)
+        if missing:
+            raise TypeError(f"Batch needs exactly the arrays {BATCH_FIELDS}; not {sorted(missing)}")
+        return structref.StructRefProxy.__new__(cls, *(arrays[f] for f in BATCH_FIELDS))
+
+
+structref.define_proxy(Batch, BatchType, list(BATCH_FIELDS))
+
+
+@structref.register
+class AirType(types.StructRef):
+    """The numba type of :class:`Air`."""
+
+    def preprocess_fields(self, fields):  # type: ignore[no-untyped-def]
+        return tuple((name, types.unliteral(t)) for name, t in fields)
+
+
+class Air(structref.StructRefProxy):  # type: ignore[misc]
+    """The air a step meets: ``wind`` (n, substeps, 3) world air velocity held over each RK4
+    step and ``ext`` (n, 6) world force and body torque (rows ``E_*``) held over the period,
+    or both with 0 rows (:data:`STILL_AIR`)."""
+
+    def __new__(cls, wind: np.ndarray, ext: np.ndarray) -> Air:
+        return structref.StructRefProxy.__new__(cls, wind, ext)
+
+
+structref.define_proxy(Air, AirType, ["wind", "ext"])
+
+#: Still air and no external wrench: the arrays, and as one :class:`Air`.
+STILL_AIR_ARRAYS = (np.zeros((0, 1, 3)), np.zeros((0, N_E)))
+STILL_AIR = Air(*STILL_AIR_ARRAYS)
 
 #: Envs integrated together, laid out component-major so the loops over envs vectorise.
 CHUNK = 64
@@ -234,18 +308,28 @@ def _rk4(X, T, K, A, U, C, W, E, arm, m, h, n_steps, wind, start, disturbed, rot
 
 
 @_jit
-def integrate(states, cmds, params, dt, substeps, motor, wind, ext, arm):  # pragma: no cover
-    """In place: advance every state (n, 17) by dt with ``substeps`` RK4 steps.
+def integrate(states, cmds, params, settings, air):  # pragma: no cover
+    """In place: advance every state (n, 17) by the period of ``settings`` (one
+    :data:`SETTINGS` record) in the :data:`Air` ``air``, as :func:`_integrate`."""
+    _integrate(states, cmds, params, settings, air.wind, air.ext)
+
+
+@_jit_inline
+def _integrate(states, cmds, params, settings, wind, ext):  # pragma: no cover
+    """In place: advance every state (n, 17) by the period of ``settings`` (one
+    :data:`SETTINGS` record: ``dt``, RK4 ``substeps``, ``motor`` lag, wind torque ``arm``)
+    in the wind (n, substeps, 3) and external wrench (n, 6) of an :class:`Air`.
 
     ``cmds`` (n, 4) rotor-speed commands in rad/s; ``params`` (n, P) or (1, P), P the 14
     PARAM_FIELDS or the 20 with the FAULT_FIELDS (the faulty variant of the RHS). Envs are
     processed in chunks of CHUNK laid out component-major, so the loops over envs vectorise.
     Rotors without lag (ideal plant or τ = 0) are set to the command and get a zero derivative,
-    so the thrust always comes from the rotor entries of the state. ``wind`` (n, substeps, 3)
-    world air velocity held over each RK4 step and ``ext`` (n, 6) world force and body torque
-    (rows ``E_*``) held over dt, or both with 0 rows: still air, no wrench (the plain kernel);
-    the drag then acts at (0, 0, ``arm``) m in the body frame.
+    so the thrust always comes from the rotor entries of the state. In still air and without
+    wrench (both with 0 rows) the plain kernel runs; otherwise the drag acts at
+    (0, 0, ``arm``) m in the body frame.
     """
+    cfg = settings[0]
+    dt, substeps, motor, arm = cfg.dt, cfg.substeps, cfg.motor, cfg.arm
     n = states.shape[0]
     h = dt / substeps
     faulty = params.shape[1] > N_PARAMS
@@ -341,25 +425,51 @@ def _put(obs, j, value):  # pragma: no cover - compiled
     obs[j] = min(max(x, OBS_LOW[j]), OBS_HIGH[j])
 
 
-@_jit
-def observe(
-    states, refs, noise, action, prev_action, params, settings, obs_out, terms_out, flags_out
-):  # pragma: no cover - compiled
-    """Observation, reward terms and failure flags of every env after a step.
+@_jit_inline
+def _put_row(obs, raw):  # pragma: no cover - compiled
+    """obs[j] = raw[j] / scale for every entry, clipped to the bounds; a non-finite value is
+    written as 0 (one branch-free pass, which vectorises, redone entry by entry only when an
+    entry is not finite)."""
+    finite = True
+    for j in range(OBS_DIM):
+        x = raw[j] * OBS_INV_SCALE[j]
+        finite &= abs(x) < math.inf
+        obs[j] = min(max(x, OBS_LOW[j]), OBS_HIGH[j])
+    if not finite:
+        for j in range(OBS_DIM):
+            _put(obs, j, raw[j])
 
-    ``refs`` (n, REF_DIM) physical reference vectors; ``noise`` (n, 3) gyro noise added to the
-    observed Ω; ``settings`` one :data:`SETTINGS` record (its weights indexed by ``W_*``,
-    :mod:`quad_env.sim.reward`, its limits by ``L_*``). Writes ``obs_out`` (n, OBS_DIM)
-    float32 in the layout of ``OBS``, ``terms_out`` (n, 7) indexed by ``T_*`` (the terms of
-    REWARD_TERMS, then their sum), ``flags_out`` (n, 3) indexed by ``F_*``.
+
+@_jit
+def observe_rows(batch, rows, refs, settings):  # pragma: no cover - compiled
+    """Observation, reward terms and failure flags of the rows ``rows`` (m,) of the
+    :class:`Batch` at their references ``refs`` (m, REF_DIM), as :func:`_observe` (the
+    smoothness term 0: ``batch.last_action`` stands for the action)."""
+    _observe(batch, rows, refs, batch.last_action, settings)
+
+
+@_jit_inline
+def _observe(batch, rows, refs, action, settings):  # pragma: no cover - compiled
+    """Observation, reward terms and failure flags of the rows ``rows`` (m,) of the
+    :class:`Batch` after a step with ``action`` (n, 4) (its smoothness term against
+    ``batch.last_action``).
+
+    ``refs`` (m, REF_DIM) the rows' physical reference vectors; ``batch.noise`` (n, 3) gyro
+    noise added to the observed Ω; ``settings`` one :data:`SETTINGS` record (its weights
+    indexed by ``W_*``, :mod:`quad_env.sim.reward`, its limits by ``L_*``). Writes the rows of
+    ``batch.obs`` (n, OBS_DIM) float32 in the layout of ``OBS``, ``batch.terms`` (7, n), a row
+    per ``T_*`` (the terms of REWARD_TERMS, then their sum), ``batch.flags`` (3, n), a row per
+    ``F_*``.
     """
+    states, noise, params, prev_action = batch.state, batch.noise, batch.params, batch.last_action
+    obs_out, terms_out, flags_out = batch.obs, batch.terms, batch.flags
     weights = settings[0].weights.copy()
     limits = settings[0].limits.copy()
-    n = states.shape[0]
-    for i in range(n):
+    o = np.empty(OBS_DIM)  # one row's observation in physical units, then scaled and clipped
+    for k in range(rows.shape[0]):
+        i = rows[k]
         s = states[i]
-        r = refs[i]
-        o = obs_out[i]
+        r = refs[k]
         total = 0.0  # finite iff every entry is (inf − inf and NaN propagate)
         for j in range(STATE_DIM):
             total += s[j] * 0.0
@@ -376,24 +486,25 @@ def observe(
             or abs(s[S_P + 2]) > p_max
         )
         crashed = finite and s[S_P + 2] <= limits[L_GROUND]
-        flags_out[i, F_CRASHED] = crashed
-        flags_out[i, F_DIVERGED] = diverged
+        flags_out[F_CRASHED, i] = crashed
+        flags_out[F_DIVERGED, i] = diverged
         omega_max = params[0, P_OMEGA_MAX] if params.shape[0] == 1 else params[i, P_OMEGA_MAX]
         for j in range(4):
-            _put(o, O_Q + j, s[S_Q + j])
-            _put(o, O_ROTOR + j, s[S_ROTOR + j] / omega_max)
+            o[O_Q + j] = s[S_Q + j]
+            o[O_ROTOR + j] = s[S_ROTOR + j] / omega_max
         for j in range(3):
-            _put(o, O_OMEGA + j, s[S_W + j] + noise[i, j])
-            _put(o, O_POS + j, s[S_P + j])
-            _put(o, O_VEL + j, s[S_V + j])
+            o[O_OMEGA + j] = s[S_W + j] + noise[i, j]
+            o[O_POS + j] = s[S_P + j]
+            o[O_VEL + j] = s[S_V + j]
         ex, ey, ez, angle = rotation_error(
             r[R_Q], r[R_Q + 1], r[R_Q + 2], r[R_Q + 3], s[S_Q], s[S_Q + 1], s[S_Q + 2], s[S_Q + 3]
         )
-        _put(o, O_ROT_ERR, ex)
-        _put(o, O_ROT_ERR + 1, ey)
-        _put(o, O_ROT_ERR + 2, ez)
+        o[O_ROT_ERR] = ex
+        o[O_ROT_ERR + 1] = ey
+        o[O_ROT_ERR + 2] = ez
         for j in range(REF_DIM):
-            _put(o, O_REF + j, r[j])
+            o[O_REF + j] = r[j]
+        _put_row(obs_out[i], o)
         # reward terms
         if not finite:
             angle = math.pi
@@ -410,36 +521,39 @@ def observe(
         for j in range(4):
             d = action[i, j] - prev_action[i, j]
             du += d * d
-        terms_out[i, T_ALIVE] = weights[W_ALIVE]
-        terms_out[i, T_ATTITUDE] = -weights[W_ATTITUDE] * math.sqrt(angle / math.pi)
-        terms_out[i, T_RATE] = -weights[W_RATE] * min(rate_err / weights[W_RATE_SCALE], 1.0)
-        terms_out[i, T_ALTITUDE] = -weights[W_ALTITUDE] * min(
+        terms_out[T_ALIVE, i] = weights[W_ALIVE]
+        terms_out[T_ATTITUDE, i] = -weights[W_ATTITUDE] * math.sqrt(angle / math.pi)
+        terms_out[T_RATE, i] = -weights[W_RATE] * min(rate_err / weights[W_RATE_SCALE], 1.0)
+        terms_out[T_ALTITUDE, i] = -weights[W_ALTITUDE] * min(
             z_err / weights[W_ALTITUDE_SCALE], 1.0
         )
-        terms_out[i, T_SMOOTH] = -weights[W_SMOOTH] * du / 16.0
+        terms_out[T_SMOOTH, i] = -weights[W_SMOOTH] * du / 16.0
         lost = angle > limits[L_ATTITUDE]
-        flags_out[i, F_LOST] = lost
-        terms_out[i, T_CRASH] = -weights[W_CRASH] if (crashed or diverged or lost) else 0.0
+        flags_out[F_LOST, i] = lost
+        terms_out[T_CRASH, i] = -weights[W_CRASH] if (crashed or diverged or lost) else 0.0
         total = 0.0  # the reward: the terms added in order, as sum() does
         for j in range(T_TOTAL):
-            total += terms_out[i, j]
-        terms_out[i, T_TOTAL] = total
+            total += terms_out[j, i]
+        terms_out[T_TOTAL, i] = total
 
 
 @_jit
-def env_step(
-    actions, last_action, cmds, states, params, wind, ext, refs, noise, settings, obs_out,
-    terms_out, flags_out,
-):  # pragma: no cover - compiled  # fmt: skip
-    """One control step of n envs: check, clip and map the actions, integrate, observe.
+def set_params(batch, params):  # pragma: no cover - compiled
+    """The :class:`Batch` simulates the vehicle rows ``params`` from now on."""
+    batch.params = params
 
-    ``wind`` and ``ext`` as in :func:`integrate`, ``settings`` one :data:`SETTINGS` record
-    (dt, substeps, motor and arm of :func:`integrate`; the weights and limits of
-    :func:`observe`). Returns False, changing nothing,
-    if any action entry is NaN or infinite. Otherwise ``last_action`` (n, 4) holds the
-    clipped actions afterwards (the smoothness term compares against its previous content)
-    and ``cmds`` the rotor-speed commands ω_max (a + 1)/2.
+
+@_jit
+def env_step(actions, batch, refs, settings):  # pragma: no cover - compiled
+    """One control step of the n envs of the :class:`Batch`: check, clip and map the actions
+    (n, 4), integrate in the batch's air, observe at the references ``refs`` (n, REF_DIM).
+
+    ``settings`` one :data:`SETTINGS` record (of :func:`_integrate` and :func:`_observe`).
+    Returns False, changing nothing, if any action entry is NaN or infinite. Otherwise
+    ``batch.last_action`` holds the clipped actions afterwards (the smoothness term compares
+    against its previous content) and ``batch.cmd`` the rotor-speed commands ω_max (a + 1)/2.
     """
+    params, cmds, last_action = batch.params, batch.cmd, batch.last_action
     n = actions.shape[0]
     for i in range(n):
         for j in range(4):
@@ -453,11 +567,8 @@ def env_step(
             a = min(max(actions[i, j], -1.0), 1.0)
             clipped[i, j] = a
             cmds[i, j] = omega_max * (a + 1.0) * 0.5
-    cfg = settings[0]
-    integrate(states, cmds, params, cfg.dt, cfg.substeps, cfg.motor, wind, ext, cfg.arm)
-    observe(
-        states, refs, noise, clipped, last_action, params, settings, obs_out, terms_out, flags_out
-    )
+    _integrate(batch.state, cmds, params, settings, batch.wind, batch.ext)
+    _observe(batch, np.arange(n), refs, clipped, settings)
     for i in range(n):
         for j in range(4):
             last_action[i, j] = clipped[i, j]
