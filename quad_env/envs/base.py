@@ -287,9 +287,9 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
         plant = pipe.plant
         terms = plant.terms[:, 0].tolist()
         reward = terms.pop()
-        flags = plant.flags[:, 0]
-        crashed, diverged = bool(flags[_kernel.F_CRASHED]), bool(flags[_kernel.F_DIVERGED])
-        lost = bool(flags[_kernel.F_LOST])
+        flags = plant.flags[:, 0].tolist()
+        crashed, diverged = flags[_kernel.F_CRASHED], flags[_kernel.F_DIVERGED]
+        lost = flags[_kernel.F_LOST]
         info: dict[str, Any] = {
             "state": plant.state[0].copy(),
             "reference": reference_info(pipe.refs[0]),

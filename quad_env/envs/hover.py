@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -11,6 +12,7 @@ from quad_env.envs.base import QuadrotorEnv, env_doc
 from quad_env.envs.task import standard_uniforms, uniform
 from quad_env.envs.vector import VectorEntryPoint
 from quad_env.infra.checks import check_number, check_range
+from quad_env.infra.jit import njit, njit_inline
 from quad_env.planning.references import PAPER_ALTITUDE, hover_reference, reorientation_reference
 from quad_env.sim.dynamics import QUAT, RATE, hover_state
 from quad_env.sim.observation import REF_LAYOUT
@@ -26,6 +28,48 @@ ALTITUDE, YAW, TILT_X, TILT_Y, TILT_Z, RECOVERY_TIME = range(6)
 #: vectors, θ = max_tilt √u) or "uniform" (the body z axis uniform over the sphere's cap,
 #: cos θ uniform: with max_tilt = π and the uniform heading, the attitude is uniform on SO(3)).
 TILT_DRAWS = ("disc", "uniform")
+
+
+@njit
+def _tilted(u, max_tilt, max_rate, cap, states):  # pragma: no cover - compiled
+    """In place, row by row: the attitude and rates of ``states`` (n, 17) from the standard
+    uniforms ``u`` (n, ≥ 6) (heading, tilt direction, tilt, three rates); the headings (n,).
+
+    The numbers of ``uniform``, ``quat_exp`` and ``quat_mul`` bit for bit (the same
+    operations in the same order, one row at a time): a reset of a few rows costs a few
+    microseconds instead of some sixty NumPy calls. ``cap``: the tilt's cosine is uniform
+    (``attitude="uniform"``), else its vector is uniform over the disc.
+    """
+    n = u.shape[0]
+    yaw = np.empty(n)
+    for i in range(n):
+        psi = -np.pi + (np.pi - -np.pi) * u[i, 0]
+        direction = -np.pi + (np.pi - -np.pi) * u[i, 1]
+        if cap:
+            tilt = math.acos(1.0 + (math.cos(max_tilt) - 1.0) * u[i, 2])
+        else:
+            tilt = max_tilt * math.sqrt(0.0 + (1.0 - 0.0) * u[i, 2])
+        p = _exp(math.cos(direction) * tilt, math.sin(direction) * tilt, 0.0)
+        q = _exp(0.0, 0.0, psi)
+        pw, px, py, pz = p
+        qw, qx, qy, qz = q
+        states[i, QUAT.start] = pw * qw - px * qx - py * qy - pz * qz
+        states[i, QUAT.start + 1] = pw * qx + px * qw + py * qz - pz * qy
+        states[i, QUAT.start + 2] = pw * qy - px * qz + py * qw + pz * qx
+        states[i, QUAT.start + 3] = pw * qz + px * qy - py * qx + pz * qw
+        for j in range(3):
+            states[i, RATE.start + j] = -max_rate + (max_rate - -max_rate) * u[i, 3 + j]
+        yaw[i] = psi
+    return yaw
+
+
+@njit_inline
+def _exp(x, y, z):  # pragma: no cover - compiled
+    """``quat_exp`` of one rotation vector, as a (w, x, y, z) tuple."""
+    angle = math.sqrt(x * x + y * y + z * z)
+    half = 0.5 * angle
+    k = 0.5 - angle**2 / 48.0 if angle < 1e-8 else math.sin(half) / angle
+    return math.cos(half), k * x, k * y, k * z
 
 
 class HoverTask:
@@ -78,23 +122,15 @@ class HoverTask:
         if start is None:  # params are frozen: one hover state per vehicle
             start = self._starts[params] = hover_state(params, self.altitude)
         states = np.repeat(start[None], n, axis=0)
-        yaw = uniform(-np.pi, np.pi, u[:, 0])
-        heading = np.zeros((n, 3))
-        heading[:, 2] = yaw
-        direction = uniform(-np.pi, np.pi, u[:, 1])
-        if self.attitude == "disc":
-            tilt = self.max_tilt * np.sqrt(uniform(0.0, 1.0, u[:, 2]))
-        else:  # cos θ uniform in [cos max_tilt, 1]
-            tilt = np.arccos(uniform(1.0, np.cos(self.max_tilt), u[:, 2]))
-        tilt_vec = np.zeros((n, 3))  # (cos, sin, 0) of the direction, times the tilt (≥ 0)
-        tilt_vec[:, 0] = np.cos(direction) * tilt
-        tilt_vec[:, 1] = np.sin(direction) * tilt
-        states[:, QUAT] = quat_mul(quat_exp(tilt_vec), quat_exp(heading))
-        states[:, RATE] = uniform(-self.max_rate, self.max_rate, u[:, 3:6])
+        # the attitude: the tilt θ about the horizontal direction, after the heading ψ
+        cap = self.attitude == "uniform"  # cos θ uniform in [cos max_tilt, 1]
+        yaw = _tilted(u, self.max_tilt, self.max_rate, cap, states)
         rows = np.empty((n, 2))
         rows[:, ALTITUDE], rows[:, YAW] = self.altitude, yaw
         if self.recovery_time is None:
             return states, rows
+        heading = np.zeros((n, 3))
+        heading[:, 2] = yaw
         level = quat_exp(heading)
         tilt_body = quat_log(quat_mul(quat_conj(level), states[:, QUAT]))
         duration = uniform(*self.recovery_time, u[:, 6])
