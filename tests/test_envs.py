@@ -406,3 +406,29 @@ def test_a_tool_that_takes_only_an_id_string_finds_the_envs_by_module_and_id():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["quad_env/Hover-v1", "2", "(2,", "37)"]
+
+
+@pytest.mark.parametrize("attitude", ["disc", "uniform"])
+@pytest.mark.parametrize("max_tilt", [0.0, 0.4, np.pi])
+def test_a_hover_reset_is_the_tilt_after_the_heading_drawn_from_the_generators(attitude, max_tilt):
+    """The compiled draw against NumPy's rotation maps from the same uniforms, bit for bit."""
+    from quad_env.envs.hover import HoverTask
+
+    task = HoverTask(max_tilt, 2.0, 2.5, None, attitude)
+    states, rows = task.sample([np.random.default_rng(s) for s in range(64)], P, {})
+    u = np.stack([np.random.default_rng(s).random(6) for s in range(64)])
+    yaw = -np.pi + 2 * np.pi * u[:, 0]
+    direction = -np.pi + 2 * np.pi * u[:, 1]
+    if attitude == "disc":
+        tilt = max_tilt * np.sqrt(u[:, 2])
+    else:
+        tilt = np.arccos(1.0 + (np.cos(max_tilt) - 1.0) * u[:, 2])
+    tilt_vec = np.stack([np.cos(direction) * tilt, np.sin(direction) * tilt, 0 * tilt], 1)
+    heading = np.stack([0 * yaw, 0 * yaw, yaw], 1)
+    want = rotations.quat_mul(rotations.quat_exp(tilt_vec), rotations.quat_exp(heading))
+    np.testing.assert_array_equal(states[:, 6:10], want)
+    np.testing.assert_array_equal(states[:, 10:13], -2.0 + 4.0 * u[:, 3:6])
+    np.testing.assert_array_equal(rows[:, 1], yaw)
+    # the body z axis is tilted by θ from the vertical, whatever the heading
+    z_axis = rotations.quat_to_matrix(states[:, 6:10])[:, :, 2]
+    np.testing.assert_allclose(np.arccos(np.clip(z_axis[:, 2], -1, 1)), tilt, atol=1e-7)

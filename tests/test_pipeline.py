@@ -99,3 +99,53 @@ def test_rows_share_a_table_until_their_parameters_differ():
     np.testing.assert_array_equal(pipe.references(k), want)
     venv.reset(seed=1)
     assert pipe._shared_table is not None
+
+
+def _plant_batch(n: int, seed: int):
+    from quad_env.envs.config import PlantConfig
+    from quad_env.sim.plant import PlantBatch
+    from quad_env.sim.reward import RewardWeights
+
+    plant = PlantBatch(n, PlantConfig("full", P), RewardWeights(), 2.0)
+    rng = np.random.default_rng(seed)
+    plant.state[:] = quad_env.dynamics.hover_state(P, 1.0)
+    q = rng.normal(size=(n, 4))
+    plant.state[:, 6:10] = q / np.linalg.norm(q, axis=1, keepdims=True)
+    plant.state[:, 10:13] = rng.normal(0, 20, (n, 3))
+    plant.last_action[:] = rng.uniform(-1, 1, (n, 4))
+    return plant, rng
+
+
+@given(seed=st.integers(0, 2**32 - 1), k=st.integers(1, 9))
+def test_observing_some_rows_writes_what_observing_all_writes_there_and_nothing_else(seed, k):
+    """The compiled observation of a subset of rows (a reset) is the whole batch's, row by row:
+    it reads each row's state, noise and vehicle, and leaves the other rows as they were."""
+    n = 9
+    plant, rng = _plant_batch(n, seed)
+    refs = rng.normal(size=(n, quad_env.REF_LAYOUT.dim))
+    plant.observe(refs)
+    whole = plant.obs.copy(), plant.terms.copy(), plant.flags.copy()
+    rows = np.sort(rng.choice(n, k, replace=False))
+    plant.obs[:], plant.terms[:], plant.flags[:] = 7.0, 7.0, True
+    plant.observe(refs[rows], rows)
+    others = np.setdiff1d(np.arange(n), rows)
+    assert np.array_equal(plant.obs[rows], whole[0][rows])
+    assert np.array_equal(plant.terms[:, rows], whole[1][:, rows])
+    assert np.array_equal(plant.flags[:, rows], whole[2][:, rows])
+    assert (plant.obs[others] == 7.0).all() and (plant.terms[:, others] == 7.0).all()
+    assert plant.flags[:, others].all()
+
+
+def test_the_compiled_batch_follows_replaced_vehicle_rows_and_refuses_missing_arrays():
+    from quad_env.sim import _kernel
+
+    plant, _ = _plant_batch(2, 0)
+    heavy = P.replace(mass=2 * P.mass)
+    plant.set_vehicle(np.array([1]), [heavy])  # one row per vehicle from now on: a new array
+    plant.cmd[:] = P.hover_omega
+    plant.state[:] = quad_env.dynamics.hover_state(P, 1.0)
+    assert plant.step(np.full((2, 4), P.hover_action), np.zeros((2, quad_env.REF_LAYOUT.dim)))
+    vz = plant.state[:, 5]
+    assert abs(vz[0]) < 1e-9 and vz[1] < -0.04  # the heavy one sinks: g/2 over 10 ms
+    with pytest.raises(TypeError, match="Batch needs exactly the arrays"):
+        _kernel.Batch(state=plant.state)
