@@ -254,3 +254,36 @@ def test_specs_serialise(env_id):
     assert "mass" in env.spec.to_json()
     venv = make_vec(env_id, 2, **kw)
     assert venv.spec.to_json()
+
+
+def _arrays(tree, path=""):
+    """Every array of a (nested) info, by its path."""
+    if isinstance(tree, dict):
+        for key, value in tree.items():
+            yield from _arrays(value, f"{path}/{key}")
+    elif isinstance(tree, np.ndarray) and tree.dtype != object:
+        yield path, tree
+
+
+@pytest.mark.parametrize("env_id", ["quad_env/Flip-v1", "quad_env/Hover-v1"])
+def test_an_info_handed_out_never_changes_afterwards(env_id):
+    """Steps, autoresets and masked resets replace what an earlier info holds; they never
+    write into it (the arrays are reused inside the env only until they are handed out)."""
+    env = make_vec(env_id, 4)
+    rng = np.random.default_rng(0)
+    kept = []
+
+    def keep(info):  # the info and a copy of it as it was handed out
+        kept.append((info, {p: a.copy() for p, a in _arrays(info)}))
+
+    keep(env.reset(seed=0)[1])
+    for k in range(120):
+        mask = np.array([True, False, k % 2 == 0, False])
+        if k % 17 == 5:
+            keep(env.reset(options={"reset_mask": mask})[1])
+        else:
+            keep(env.step(rng.uniform(-1, 1, (4, 4)))[4])  # crashes: autoresets
+    env.reset(options={"reset_mask": np.array([False, True, True, False])})
+    for info, copy in kept:
+        for path, array in _arrays(info):
+            np.testing.assert_array_equal(array, copy[path], err_msg=path)

@@ -48,6 +48,11 @@ TASK_PARAMS = ("axis", "n_flips", "flip_start", "flip_duration", "altitude")
 AXIS, N_FLIPS, FLIP_START, FLIP_DURATION, ALTITUDE = range(len(TASK_PARAMS))
 
 
+def _rows(row: np.ndarray, n: int) -> np.ndarray:
+    """n copies of ``row`` (k,) as a fresh (n, k) array."""
+    return np.repeat(row[None], n, axis=0)
+
+
 class FlipTask:
     """A smooth 2π·n rotation of the reference about one body axis, altitude held.
 
@@ -182,7 +187,7 @@ class FlipTask:
                 else self._fixed
             )
             self._fixed = row
-            return np.tile(self._start(params), (n, 1)), np.tile(row, (n, 1))
+            return _rows(self._start(params), n), _rows(row, n)
         rows = np.empty((n, len(TASK_PARAMS)))
         for i, rng in enumerate(rngs):  # drawn only where a parameter is random
 
@@ -197,7 +202,7 @@ class FlipTask:
                 "altitude": self.altitude,
             }
             rows[i] = self.check(**{**drawn, **options})
-        return np.tile(self._start(params), (n, 1)), rows
+        return _rows(self._start(params), n), rows
 
     def episode_end(self, task_params: np.ndarray) -> float:
         """When the reference stops moving (the flip's end), s, for a row of task parameters."""

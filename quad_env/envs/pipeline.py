@@ -125,8 +125,10 @@ class Pipeline:
         self.task_params = np.zeros((n, 0))
         """Each row's task parameters (n, k)."""
         self.refs = np.zeros((n, REF_DIM))
-        """Each row's reference now (replaced, never written in place, once it was read; for
-        a batch of one a view of the reference table: copy it before handing it out)."""
+        """Each row's reference now (replaced, never written in place, once it was handed out
+        by :meth:`hand_out_refs`; for a batch of one a view of the reference table: copy it
+        before handing it out)."""
+        self._refs_own = False  # refs is this step's own array, not yet handed out
         self.vehicles: list[QuadrotorParams] = [config.params] * n
         self.vehicle_table = np.zeros((len(VEHICLE_KEYS), n))
         """``info["vehicle"]`` of every row, a column each (replaced at every reset)."""
@@ -234,6 +236,17 @@ class Pipeline:
             self._extra = (start, self.task.reference(t, tp, self.config.params))
         return self._extra[1][k - start]
 
+    @property
+    def per_row(self) -> bool:
+        """Whether :meth:`step` reads its ``rows`` (noise, latency, disturbances or trails are
+        advanced only there); if not, any rows will do."""
+        return not self.sensors.idle or self.disturbances.active or self._render
+
+    def hand_out_refs(self) -> np.ndarray:
+        """The references now, to go into an info: the array is not written in place again."""
+        self._refs_own = False
+        return self.refs
+
     # -- resets and steps -------------------------------------------------------------------
     def draw(
         self,
@@ -288,7 +301,9 @@ class Pipeline:
             self.fault_table = table
             self._vehicle_rows[idx] = [v.as_array() for v in episodes.vehicles]
             self._apply_faults()  # at t = 0 they change nothing the reset observed
-        self.refs = self.refs.copy()  # the last info may hold the old array (or the table)
+        if not self._refs_own:  # the last info may hold the old array (or it is the table)
+            self.refs = self.refs.copy()
+            self._refs_own = True
         self.refs[idx] = refs
         if self._render:
             for i in idx.tolist():
@@ -330,6 +345,7 @@ class Pipeline:
         else:
             self.k = k_next
         self.refs = refs
+        self._refs_own = self.n > 1  # (a new array; one row is a view of the table)
         if self._render:
             for i in rows.tolist():
                 trail = self.trails[i]

@@ -96,6 +96,8 @@ class QuadrotorVectorEnv(VectorEnv):
         self._seeds: list[int | None] = [None] * n
         self._vehicle_group: dict[str, np.ndarray] | None = None  # views of it, made once
         self._autoreset = np.zeros(n, dtype=np.bool_)
+        self._all = np.arange(n)  # the rows of a step when no row's noise or air is drawn
+        self._all.flags.writeable = False
         self._started = False
         self._user_attrs: dict[str, list[Any]] = {}
 
@@ -277,13 +279,14 @@ class QuadrotorVectorEnv(VectorEnv):
         restart = any_ended and mode is AutoresetMode.NEXT_STEP
         every = np.ones(n, dtype=np.bool_)
         stepping = ~ended if restart else every
-        if restart:
+        restarting = np.flatnonzero(ended) if restart else None
+        if restarting is not None:
             a = a.copy()
-            a[ended] = 0.0  # their actions are ignored, as SyncVectorEnv ignores them
+            a[restarting] = 0.0  # their actions are ignored, as SyncVectorEnv ignores them
         pipe = self.pipeline
         # every generator exists once every sub-env was reset
         rngs: list[np.random.Generator] = self._rngs  # type: ignore[assignment]
-        if not pipe.step(rngs, a, np.flatnonzero(stepping)):
+        if not pipe.step(rngs, a, np.flatnonzero(stepping) if pipe.per_row else self._all):
             self._refuse(a)
         plant = pipe.plant
         rewards = plant.terms[_kernel.T_TOTAL].copy()
@@ -295,12 +298,12 @@ class QuadrotorVectorEnv(VectorEnv):
         else:
             truncated = pipe.k >= self.max_episode_steps
         done = terminated | truncated
-        if restart:
-            rewards[ended] = 0.0
-            terminated[ended] = False
-            truncated[ended] = False
-            done[ended] = False
-            self._reset_rows(np.flatnonzero(ended), None, {})
+        if restarting is not None:
+            rewards[restarting] = 0.0
+            terminated[restarting] = False
+            truncated[restarting] = False
+            done[restarting] = False
+            self._reset_rows(restarting, None, {})
             info = self._info(every, True, stepping)
         elif mode is AutoresetMode.SAME_STEP and done.any():
             final_obs = np.full(n, None, dtype=object)
@@ -338,7 +341,7 @@ class QuadrotorVectorEnv(VectorEnv):
         """
         pipe = self.pipeline
         plant = pipe.plant
-        refs = pipe.refs if every and pipe.n > 1 else pipe.refs.copy()  # (one row: a view)
+        refs = pipe.hand_out_refs() if every and pipe.n > 1 else pipe.refs.copy()  # (1: a view)
         cols = refs.T.copy()  # one transposing copy, then a disjoint block of it per field
         flags = plant.flags.copy()
         terms = plant.terms.copy()
