@@ -307,6 +307,34 @@ def _rk4(X, T, K, A, U, C, W, E, arm, m, h, n_steps, wind, start, disturbed, rot
                 X[S_Q + j, i] /= norm
 
 
+@_jit_inline
+def _coefficients(C, i, params, r, motor, faulty):  # pragma: no cover - compiled
+    """Column i of the coefficient block C from the vehicle row ``params[r]``."""
+    tau = params[r, P_TAU]
+    lagged = motor and tau > 0.0
+    C[C_INV_M, i] = 1.0 / params[r, P_MASS]
+    C[C_IX, i] = params[r, P_IX]
+    C[C_IY, i] = params[r, P_IY]
+    C[C_IZ, i] = params[r, P_IZ]
+    C[C_INV_IX, i] = 1.0 / params[r, P_IX]
+    C[C_INV_IY, i] = 1.0 / params[r, P_IY]
+    C[C_INV_IZ, i] = 1.0 / params[r, P_IZ]
+    C[C_KTL, i] = params[r, P_KT] * params[r, P_L]
+    C[C_KT, i] = params[r, P_KT]
+    C[C_KC, i] = params[r, P_KC]
+    C[C_G, i] = params[r, P_G]
+    C[C_INV_TAU, i] = 1.0 / tau if lagged else 0.0
+    C[C_DRAG_XY, i] = params[r, P_DRAG_XY]
+    C[C_DRAG_Z, i] = params[r, P_DRAG_Z]
+    C[C_ROTOR_DRAG_XY, i] = params[r, P_ROTOR_DRAG_XY]
+    C[C_ROTOR_DRAG_Z, i] = params[r, P_ROTOR_DRAG_Z]
+    if faulty:
+        for j in range(4):
+            C[C_ETA + j, i] = params[r, P_ETA + j]
+        C[C_COM_X, i] = params[r, P_COM_X]
+        C[C_COM_Y, i] = params[r, P_COM_Y]
+
+
 @_jit
 def integrate(states, cmds, params, settings, air):  # pragma: no cover
     """In place: advance every state (n, 17) by the period of ``settings`` (one
@@ -346,34 +374,17 @@ def _integrate(states, cmds, params, settings, wind, ext):  # pragma: no cover
     W = np.zeros((3, CHUNK)) if disturbed else ext
     E = np.zeros((N_E, CHUNK)) if disturbed else ext
     shared = params.shape[0] == 1
+    if shared:  # one vehicle: its coefficients once, in every column
+        for i in range(CHUNK):
+            _coefficients(C, i, params, 0, motor, faulty)
     for start in range(0, n, CHUNK):
         m = min(CHUNK, n - start)
         for i in range(m):
             g = start + i
             r = 0 if shared else g
-            tau = params[r, P_TAU]
-            lagged = motor and tau > 0.0
-            C[C_INV_M, i] = 1.0 / params[r, P_MASS]
-            C[C_IX, i] = params[r, P_IX]
-            C[C_IY, i] = params[r, P_IY]
-            C[C_IZ, i] = params[r, P_IZ]
-            C[C_INV_IX, i] = 1.0 / params[r, P_IX]
-            C[C_INV_IY, i] = 1.0 / params[r, P_IY]
-            C[C_INV_IZ, i] = 1.0 / params[r, P_IZ]
-            C[C_KTL, i] = params[r, P_KT] * params[r, P_L]
-            C[C_KT, i] = params[r, P_KT]
-            C[C_KC, i] = params[r, P_KC]
-            C[C_G, i] = params[r, P_G]
-            C[C_INV_TAU, i] = 1.0 / tau if lagged else 0.0
-            C[C_DRAG_XY, i] = params[r, P_DRAG_XY]
-            C[C_DRAG_Z, i] = params[r, P_DRAG_Z]
-            C[C_ROTOR_DRAG_XY, i] = params[r, P_ROTOR_DRAG_XY]
-            C[C_ROTOR_DRAG_Z, i] = params[r, P_ROTOR_DRAG_Z]
-            if faulty:
-                for j in range(4):
-                    C[C_ETA + j, i] = params[r, P_ETA + j]
-                C[C_COM_X, i] = params[r, P_COM_X]
-                C[C_COM_Y, i] = params[r, P_COM_Y]
+            if not shared:
+                _coefficients(C, i, params, r, motor, faulty)
+            lagged = motor and params[r, P_TAU] > 0.0
             for j in range(STATE_DIM):
                 X[j, i] = states[g, j]
             for j in range(4):
