@@ -272,17 +272,17 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ResetNeeded(
                 f"the episode has ended ({self._ended}); call env.reset() before stepping again"
             )
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (4,):
+        shape = np.shape(action)
+        if shape != (4,):
             raise ValueError(
-                f"action must have shape (4,) (one value in [-1, 1] per rotor), got shape {a.shape}"
+                f"action must have shape (4,) (one value in [-1, 1] per rotor), got shape {shape}"
             )
-        self._action[0] = a
+        self._action[0] = action  # (as float64)
         pipe = self.pipeline
         if not pipe.step([self.np_random], self._action, self._row):
             raise ValueError(
-                f"action contains NaN or inf ({a.tolist()}); the state is unchanged. "
-                "Pass finite values in [-1, 1]."
+                f"action contains NaN or inf ({self._action[0].tolist()}); the state is "
+                "unchanged. Pass finite values in [-1, 1]."
             )
         plant = pipe.plant
         terms = plant.terms[:, 0].tolist()

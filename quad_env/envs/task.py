@@ -101,14 +101,17 @@ def check_state(state: Any, params: QuadrotorParams, n: int | None = None) -> np
     return arr
 
 
+_Q, _OMEGA, _DOMEGA = (REF_LAYOUT.slices[k] for k in ("q_ref", "omega_ref", "domega_ref"))
+_Z, _VZ = REF_LAYOUT.slices["z_ref"].start, REF_LAYOUT.slices["vz_ref"].start
+
+
 def reference_info(ref: np.ndarray) -> dict[str, Any]:
     """``info["reference"]``: the named parts of one reference vector plus the vector itself."""
-    s = REF_LAYOUT.slices
     return {
-        "q": ref[s["q_ref"]].copy(),
-        "omega": ref[s["omega_ref"]].copy(),
-        "domega": ref[s["domega_ref"]].copy(),
-        "z": float(ref[s["z_ref"].start]),
-        "vz": float(ref[s["vz_ref"].start]),
+        "q": ref[_Q].copy(),
+        "omega": ref[_OMEGA].copy(),
+        "domega": ref[_DOMEGA].copy(),
+        "z": float(ref[_Z]),
+        "vz": float(ref[_VZ]),
         "vector": ref.copy(),
     }

@@ -160,6 +160,9 @@ structref.define_proxy(Air, AirType, ["wind", "ext"])
 STILL_AIR_ARRAYS = (np.zeros((0, 1, 3)), np.zeros((0, N_E)))
 STILL_AIR = Air(*STILL_AIR_ARRAYS)
 
+#: The rows argument of :func:`_observe` that stands for every row of the batch.
+EVERY_ROW = np.zeros(0, dtype=np.int64)
+
 #: Envs integrated together, laid out component-major so the loops over envs vectorise.
 CHUNK = 64
 
@@ -456,14 +459,15 @@ def observe_rows(batch, rows, refs, settings):  # pragma: no cover - compiled
     """Observation, reward terms and failure flags of the rows ``rows`` (m,) of the
     :class:`Batch` at their references ``refs`` (m, REF_DIM), as :func:`_observe` (the
     smoothness term 0: ``batch.last_action`` stands for the action)."""
-    _observe(batch, rows, refs, batch.last_action, settings)
+    if rows.shape[0] > 0:
+        _observe(batch, rows, refs, batch.last_action, settings)
 
 
 @_jit_inline
 def _observe(batch, rows, refs, action, settings):  # pragma: no cover - compiled
     """Observation, reward terms and failure flags of the rows ``rows`` (m,) of the
-    :class:`Batch` after a step with ``action`` (n, 4) (its smoothness term against
-    ``batch.last_action``).
+    :class:`Batch` (:data:`EVERY_ROW`: all n) after a step with ``action`` (n, 4) (its
+    smoothness term against ``batch.last_action``).
 
     ``refs`` (m, REF_DIM) the rows' physical reference vectors; ``batch.noise`` (n, 3) gyro
     noise added to the observed Ω; ``settings`` one :data:`SETTINGS` record (its weights
@@ -477,8 +481,9 @@ def _observe(batch, rows, refs, action, settings):  # pragma: no cover - compile
     weights = settings[0].weights.copy()
     limits = settings[0].limits.copy()
     o = np.empty(OBS_DIM)  # one row's observation in physical units, then scaled and clipped
-    for k in range(rows.shape[0]):
-        i = rows[k]
+    every = rows.shape[0] == 0
+    for k in range(states.shape[0] if every else rows.shape[0]):
+        i = k if every else rows[k]
         s = states[i]
         r = refs[k]
         total = 0.0  # finite iff every entry is (inf − inf and NaN propagate)
@@ -579,7 +584,7 @@ def env_step(actions, batch, refs, settings):  # pragma: no cover - compiled
             clipped[i, j] = a
             cmds[i, j] = omega_max * (a + 1.0) * 0.5
     _integrate(batch.state, cmds, params, settings, batch.wind, batch.ext)
-    _observe(batch, np.arange(n), refs, clipped, settings)
+    _observe(batch, EVERY_ROW, refs, clipped, settings)
     for i in range(n):
         for j in range(4):
             last_action[i, j] = clipped[i, j]
