@@ -20,6 +20,11 @@ rate), and with wind, kicks and one step of latency each way, interleaved in one
 every sub-env started at 60 m so that no episode ends (and resets) in the timed steps; the
 ratios are the slowdowns (the issue's goal: wind under 1.5× at 1024 envs).
 
+``--kernel`` splits a step of Flip at 1024 envs and 1 RK4 substep with resets: the compiled
+step (its integration and its observation timed alone on the same states) against the whole
+``VectorEnv.step`` (the API's checks, references, info and resets are the difference), µs per
+step of all 1024 and the env-steps/s each part alone would allow.
+
 ``--baseline REV`` measures the throughput of the git revision REV side by side with the
 working tree: a temporary worktree of REV, then ``--repeats`` rounds that each run one fresh
 process per tree in turn (so drift of the machine hits both alike); it prints the medians and
@@ -256,6 +261,65 @@ def wind_cost(repeats: int, substeps: int = 4) -> None:
         print(f"{n:6d} " + " ".join(f"{med[c]:20,.0f}" for c in WIND_CASES) + f"   {slow}")
 
 
+def kernel_parts(repeats: int) -> None:
+    """µs per step of 1024 Flip envs (1 substep): the compiled parts alone and the whole step."""
+    from quad_env.sim import _kernel
+
+    n = 1024
+    venv = gym.make_vec(
+        ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", physics_substeps=1
+    )
+    actions = [np.random.default_rng(k).uniform(-1, 1, (n, 4)) for k in range(50)]
+    venv.reset(seed=0)
+    for a in actions:  # the episodes' ends spread out; states of random flights
+        venv.step(a)
+    pipe = venv.unwrapped.pipeline  # type: ignore[attr-defined]
+    plant = pipe.plant
+    start, refs, every = plant.state.copy(), pipe.refs.copy(), np.arange(n)
+
+    def timed(fn: object, reps: int = 300) -> float:
+        """Median over ``repeats`` of µs per call, the states restored before each call."""
+        out = []
+        for _ in range(repeats):
+            t = 0.0
+            for _ in range(reps):
+                plant.state[:] = start
+                t0 = time.perf_counter()
+                fn()  # type: ignore[operator]
+                t += time.perf_counter() - t0
+            out.append(t / reps * 1e6)
+        return statistics.median(out)
+
+    a = actions[0]
+    parts = {
+        "integration (RK4, 1 substep)": timed(
+            lambda: _kernel.integrate(
+                plant.state, plant.cmd, plant.params, plant.settings, _kernel.still_air()
+            )
+        ),
+        "observation, reward, flags": timed(
+            lambda: _kernel.observe_rows(plant.batch, every, refs, plant.settings)
+        ),
+        "compiled step (both, actions clipped)": timed(
+            lambda: _kernel.env_step(a, plant.batch, refs, plant.settings)
+        ),
+    }
+    venv.reset(seed=0)
+    for a in actions:
+        venv.step(a)
+    whole = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for k in range(400):
+            venv.step(actions[k % 50])
+        whole.append((time.perf_counter() - t0) / 400 * 1e6)
+    parts["VectorEnv.step with resets (all of it)"] = statistics.median(whole)
+    print(f"{ENV_ID}, 1024 envs, 1 RK4 substep, median of {repeats}\n")
+    print(f"{'part':42s} {'µs per step':>12s} {'env-steps/s alone':>18s}")
+    for name, us in parts.items():
+        print(f"{name:42s} {us:12.1f} {n / us * 1e6:18,.0f}")
+
+
 def compare(baseline: str, steps: int, repeats: int) -> None:
     """Throughput of revision ``baseline`` and of the working tree, interleaved, with ratios."""
     from _trees import ROOT, baseline_tree, worker
@@ -280,10 +344,14 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=20_000, help="single-env steps per run")
     parser.add_argument("--baseline", metavar="REV", help="compare with this git revision")
     parser.add_argument("--wind", action="store_true", help="cost of wind, kicks, latency")
+    parser.add_argument("--kernel", action="store_true", help="the compiled step's parts")
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.wind:
         wind_cost(args.repeats)
+        return
+    if args.kernel:
+        kernel_parts(args.repeats)
         return
     if args.worker:  # one measurement round of the quad_env on PYTHONPATH, as JSON
         print(json.dumps(rates(args.steps, 1)))

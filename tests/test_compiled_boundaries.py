@@ -15,6 +15,9 @@ ROOT = Path(__file__).resolve().parents[1]
 #: The most positional parameters an entry point takes (each a named array or record).
 MOST = 8
 COMPILED = {"_jit", "njit", "jit"}
+#: The named records' own compiled constructors: they take the fields in order, and are
+#: called only by the record's keyword constructor (``_kernel.Batch(state=..., ...)``).
+CONSTRUCTORS = {"_new_batch", "_new_air"}
 
 
 def _decorators(fn: ast.FunctionDef) -> set[str]:
@@ -55,7 +58,7 @@ def entry_points() -> dict[str, tuple[str, int]]:
                 if isinstance(call, ast.Call):
                     f = call.func
                     name = f.attr if isinstance(f, ast.Attribute) else getattr(f, "id", None)
-                    if name in compiled:
+                    if name in compiled and name not in CONSTRUCTORS:
                         called[name] = compiled[name]
     return called
 

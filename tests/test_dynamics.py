@@ -140,7 +140,7 @@ def test_numba_kernel_matches_numpy_twin(motor):
     params[:, 0] *= rng.uniform(0.8, 1.2, n)
     expected = dynamics.integrate(states, cmds, params, 0.01, 4, motor)
     got = states.copy()
-    _kernel.integrate(got, cmds, params, _kernel.step_settings(0.01, 4, motor), _kernel.STILL_AIR)
+    _kernel.integrate(got, cmds, params, _kernel.step_settings(0.01, 4, motor), _kernel.still_air())
     np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
 
 

@@ -116,7 +116,7 @@ def test_faulty_kernel_matches_the_numpy_dynamics(eta, com):
     cmd = state[:, 13:] * rng.uniform(0.7, 1.2, (3, 4))
     want = dynamics.integrate(state.copy(), cmd, rows, TS, 4, True)
     got = state.copy()
-    _kernel.integrate(got, cmd, rows, _kernel.step_settings(TS, 4, True), _kernel.STILL_AIR)
+    _kernel.integrate(got, cmd, rows, _kernel.step_settings(TS, 4, True), _kernel.still_air())
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-11)
 
 
@@ -143,7 +143,7 @@ def test_a_weak_rotor_gives_the_torque_of_eq_2(rotor):
         state[:, 13:],
         _rows(1, e, np.zeros(2)),
         _kernel.step_settings(h, 1, False),
-        _kernel.STILL_AIR,
+        _kernel.still_air(),
     )
     np.testing.assert_allclose(got[0, 10:13] / h, want, rtol=1e-3, atol=1e-9)
 
@@ -157,7 +157,7 @@ def test_a_centre_of_mass_offset_gives_the_thrust_torque_about_it():
     got = state.copy()
     rows = _rows(1, np.ones(4), com)
     _kernel.integrate(
-        got, state[:, 13:], rows, _kernel.step_settings(h, 1, False), _kernel.STILL_AIR
+        got, state[:, 13:], rows, _kernel.step_settings(h, 1, False), _kernel.still_air()
     )
     # Ω̇z = 0 at h = 0; (J Ω) × Ω gives it O(h) by the end of the step
     np.testing.assert_allclose(got[0, 10:13] / h, want, rtol=1e-3, atol=1e-5)

@@ -8,6 +8,7 @@ observation in the order of :data:`quad_env.sim.observation.OBS`.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 from numba.core import types
@@ -131,10 +132,18 @@ class Batch(structref.StructRefProxy):  # type: ignore[misc]
         missing = set(BATCH_FIELDS) ^ set(arrays)
         if missing:
             raise TypeError(f"Batch needs exactly the arrays {BATCH_FIELDS}; not {sorted(missing)}")
-        return structref.StructRefProxy.__new__(cls, *(arrays[f] for f in BATCH_FIELDS))
+        return _new_batch(*(arrays[f] for f in BATCH_FIELDS))  # type: ignore[no-any-return]
 
 
 structref.define_proxy(Batch, BatchType, list(BATCH_FIELDS))
+
+
+@_jit
+def _new_batch(
+    state, cmd, last_action, params, noise, wind, ext, obs, terms, flags
+):  # pragma: no cover
+    """:class:`Batch`'s constructor, compiled once and cached (the fields in their order)."""
+    return Batch(state, cmd, last_action, params, noise, wind, ext, obs, terms, flags)
 
 
 @structref.register
@@ -148,17 +157,31 @@ class AirType(types.StructRef):
 class Air(structref.StructRefProxy):  # type: ignore[misc]
     """The air a step meets: ``wind`` (n, substeps, 3) world air velocity held over each RK4
     step and ``ext`` (n, 6) world force and body torque (rows ``E_*``) held over the period,
-    or both with 0 rows (:data:`STILL_AIR`)."""
+    or both with 0 rows (:func:`still_air`)."""
 
     def __new__(cls, wind: np.ndarray, ext: np.ndarray) -> Air:
-        return structref.StructRefProxy.__new__(cls, wind, ext)
+        return _new_air(wind, ext)  # type: ignore[no-any-return]
 
 
 structref.define_proxy(Air, AirType, ["wind", "ext"])
 
-#: Still air and no external wrench: the arrays, and as one :class:`Air`.
+
+@_jit
+def _new_air(wind, ext):  # pragma: no cover
+    """:class:`Air`'s constructor, compiled once and cached."""
+    return Air(wind, ext)
+
+
+#: Still air and no external wrench: the arrays (:func:`still_air`: as one :class:`Air`).
 STILL_AIR_ARRAYS = (np.zeros((0, 1, 3)), np.zeros((0, N_E)))
-STILL_AIR = Air(*STILL_AIR_ARRAYS)
+
+
+@lru_cache(maxsize=1)
+def still_air() -> Air:
+    """Still air and no external wrench, as one :class:`Air` (made on first use: importing
+    the kernel loads no compiled code)."""
+    return Air(*STILL_AIR_ARRAYS)
+
 
 #: The rows argument of :func:`_observe` that stands for every row of the batch.
 EVERY_ROW = np.zeros(0, dtype=np.int64)

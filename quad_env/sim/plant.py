@@ -58,7 +58,7 @@ def integrate(
     """The plant's compiled RK4 integration of states (n, 17) under rotor commands (n, 4)
     in still air, for vehicles ``params`` (one row, or one per state, ``as_array`` order);
     the new states (in place)."""
-    _kernel.integrate(state, cmd, params, _settings(dt, substeps, motor), _kernel.STILL_AIR)
+    _kernel.integrate(state, cmd, params, _settings(dt, substeps, motor), _kernel.still_air())
     return state
 
 
