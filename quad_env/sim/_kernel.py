@@ -368,7 +368,7 @@ def integrate(states, cmds, params, settings, air):  # pragma: no cover
     _integrate(states, cmds, params, settings, air.wind, air.ext)
 
 
-@_jit_inline
+@_jit
 def _integrate(states, cmds, params, settings, wind, ext):  # pragma: no cover
     """In place: advance every state (n, 17) by the period of ``settings`` (one
     :data:`SETTINGS` record: ``dt``, RK4 ``substeps``, ``motor`` lag, wind torque ``arm``)
@@ -486,7 +486,7 @@ def observe_rows(batch, rows, refs, settings):  # pragma: no cover - compiled
         _observe(batch, rows, refs, batch.last_action, settings)
 
 
-@_jit_inline
+@_jit
 def _observe(batch, rows, refs, action, settings):  # pragma: no cover - compiled
     """Observation, reward terms and failure flags of the rows ``rows`` (m,) of the
     :class:`Batch` (:data:`EVERY_ROW`: all n) after a step with ``action`` (n, 4) (its
