@@ -1,7 +1,7 @@
 """Time to skill: wall time for PPO from scratch to complete the 1 s paper flip ≥ 95 % of the time.
 
 Run: ``.venv/bin/python benchmarks/time_to_skill.py [--seeds 0 1 2] [--budget-min 10]
-[--hyperparams JSON] [--n-envs N]``.
+[--hyperparams JSON] [--n-envs N] [--teacher NAME]``.
 For each seed, PPO with the project's defaults (``train/hyperparams.py``, or those overridden by
 ``--hyperparams`` as ``python -m train`` takes them, 16 envs of
 ``quad_env/Flip-v1``, or ``--env-id``, on the full plant, the native batched VecEnv,
@@ -13,6 +13,10 @@ skill is the training wall time at the first evaluation at ≥ 95 %; the median 
 printed, with where the time went (collecting rollouts, i.e. stepping the envs and the
 policy's forward passes, against the PPO updates). A seed that does not get there within
 ``--budget-min`` minutes of training is reported as not reached.
+
+With ``--teacher NAME`` the policy is first distilled from that model-based controller
+(:mod:`train.distill`, as ``python -m train --teacher``), the teacher's flights and the fit
+counted as training time, and checked at once before any PPO step.
 
 The reference point: the C++ Learning-to-Fly trains a hover policy in 18 s; our goal for the
 flip is 5 min on 2 cores.
@@ -35,6 +39,7 @@ from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
 from evaluate.runner import Cell, fly
 from evaluate.scenarios import SCENARIOS
+from train.distill import Distillation, distill
 from train.hyperparams import HYPERPARAMS, resolve
 from train.run import save_policy
 from train.vec_env import QuadVecEnv
@@ -99,7 +104,7 @@ def one_seed(seed: int, args: argparse.Namespace) -> dict[str, float | None]:
         gamma=hyper["gamma"],
     )
     model = PPO("MlpPolicy", venv, seed=seed, verbose=0, device="cpu", **resolve(hyper))
-    spent = {"rollouts": 0.0, "updates": 0.0}
+    spent = {"rollouts": 0.0, "updates": 0.0, "teacher": 0.0}
 
     def timed(name: str, fn):
         def wrapper(*a, **k):
@@ -115,7 +120,21 @@ def one_seed(seed: int, args: argparse.Namespace) -> dict[str, float | None]:
     model.train = timed("updates", model.train)  # type: ignore[method-assign]
     with tempfile.TemporaryDirectory() as tmp:
         cb = Timed(args.eval_every, args.episodes, args.budget_min * 60, Path(tmp))
-        model.learn(total_timesteps=10**9, callback=cb)
+        if args.teacher:  # the teacher's data and the fit count as training time
+            t0 = time.perf_counter()
+            spec = Distillation(
+                args.teacher, args.teacher_steps, args.teacher_rounds, args.teacher_noise,
+                args.teacher_epochs,
+            )  # fmt: skip
+            distill(model, venv, spec, seed)
+            spent["teacher"] = cb.train_s = time.perf_counter() - t0
+            rate = success_rate(model, venv, Path(tmp) / "distilled", args.episodes)
+            cb.curve.append((0, cb.train_s, rate))
+            print(f"  distilled from {args.teacher}, {cb.train_s:6.1f} s: success {rate:.0%}")
+            if rate >= TARGET:
+                cb.reached = (cb.train_s, 0)
+        if cb.reached is None:
+            model.learn(total_timesteps=10**9, callback=cb)
     return {
         "seed": seed,
         "time_s": cb.reached[0] if cb.reached else None,
@@ -124,6 +143,7 @@ def one_seed(seed: int, args: argparse.Namespace) -> dict[str, float | None]:
         "eval_s": cb.eval_s,
         "rollouts_s": spent["rollouts"],
         "updates_s": spent["updates"],
+        "teacher_s": spent["teacher"],
     }
 
 
@@ -150,6 +170,16 @@ def main() -> None:
     parser.add_argument("--eval-every", type=int, default=200_000, help="environment steps")
     parser.add_argument("--episodes", type=int, default=20, help="paper-flip episodes per check")
     parser.add_argument("--budget-min", type=float, default=10.0, help="training minutes per seed")
+    parser.add_argument(
+        "--teacher",
+        default="",
+        help="distil this controller first (as python -m train --teacher; its time counts), "
+        "checked at once, then PPO as without it",
+    )
+    parser.add_argument("--teacher-steps", type=int, default=64_000)
+    parser.add_argument("--teacher-rounds", type=int, default=1)
+    parser.add_argument("--teacher-epochs", type=int, default=20)
+    parser.add_argument("--teacher-noise", type=float, default=0.1)
     args = parser.parse_args()
     hyper = dict(HYPERPARAMS[ENV_ID]["ppo"]) | args.hyperparams
     resolve(hyper)  # a bad schedule is refused before any training
@@ -158,19 +188,27 @@ def main() -> None:
     for seed in args.seeds:
         print(f"seed {seed}:")
         rows.append(one_seed(seed, args))
-    print(f"\n{'seed':>4s} {'time to 95 %':>13s} {'steps':>11s} {'rollouts':>9s} {'updates':>9s}")
+    print(
+        f"\n{'seed':>4s} {'time to 95 %':>13s} {'PPO steps':>11s} {'teacher':>8s} "
+        f"{'rollouts':>9s} {'updates':>9s}"
+    )
     for r in rows:
         when = f"{r['time_s']:.0f} s" if r["time_s"] is not None else "not reached"
         steps = f"{r['steps']:,}" if r["steps"] is not None else "–"
-        share = r["rollouts_s"] + r["updates_s"]
+        share = (r["rollouts_s"] + r["updates_s"] + r["teacher_s"]) or 1.0
         print(
-            f"{r['seed']:>4d} {when:>13s} {steps:>11s} {r['rollouts_s'] / share:>8.0%} "
-            f"{r['updates_s'] / share:>8.0%}"
+            f"{r['seed']:>4d} {when:>13s} {steps:>11s} {r['teacher_s'] / share:>8.0%} "
+            f"{r['rollouts_s'] / share:>8.0%} {r['updates_s'] / share:>8.0%}"
         )
     times = [r["time_s"] if r["time_s"] is not None else float("inf") for r in rows]
     median = statistics.median(times)
     text = f"{median:.0f} s ({median / 60:.1f} min)" if np.isfinite(median) else "not reached"
-    print(f"median time to skill over {len(rows)} seeds: {text}; goal 5 min")
+    worst = max(times)
+    slowest = f"{worst:.0f} s" if np.isfinite(worst) else "not reached"
+    print(
+        f"median time to skill over {len(rows)} seeds: {text}, slowest seed {slowest}; "
+        "goal: median ≤ 60 s, every seed ≤ 3 min"
+    )
 
 
 if __name__ == "__main__":

@@ -126,6 +126,9 @@ def _make_shipped(name: str) -> Callable[..., Controller]:
     return make_it
 
 
+#: The prefix of a learned policy acting alone (no delay predictor): ``alone:sb3:PATH``.
+ALONE = "alone:"
+
 #: name → factory(env, **kwargs)
 CONTROLLERS: dict[str, Callable[..., Controller]] = {
     "geometric": _make_geometric,
@@ -149,13 +152,26 @@ def make(name: str, env: gym.Env | None = None, **kwargs: Any) -> Controller:
     (:mod:`controllers.export.host`); it must have been exported for the env's nominal vehicle.
     ``"c:geometric"``, ``"c:pid"``, ``"c:ppo-general"``, ``"c:sb3:PATH"`` (no such folder)
     export that controller for the env's nominal vehicle into the cache first
-    (``"c:geometric-double"``: in double precision).
+    (``"c:geometric-double"``: in double precision). ``"alone:POLICY"`` (POLICY ``sb3:PATH``
+    or a shipped name) is that policy acting on the observation as measured, without the
+    delay predictor that the learned policies otherwise act through.
     """
     if not isinstance(name, str):
         raise ValueError(
             f"controller name must be a string, got {name!r}; valid names: "
             f"{sorted(CONTROLLERS)}, 'sb3:PATH' or 'c:DIR'"
         )
+    if name.startswith(ALONE):
+        policy = name[len(ALONE) :]
+        if not (policy.startswith("sb3:") or policy in SHIPPED):
+            raise ValueError(
+                f"{name!r}: {ALONE!r} takes a learned policy (sb3:PATH or one of "
+                f"{sorted(SHIPPED)}), which then acts without the delay predictor; got {policy!r}"
+            )
+        from controllers.estimation.motor_lag import MotorLagObserver
+
+        kwargs.setdefault("latency", MotorLagObserver(enabled=False))
+        return make(policy, env, **kwargs)
     if name.startswith("sb3:"):
         return _make_sb3(name[4:], env, **kwargs)
     if name.startswith("c:"):

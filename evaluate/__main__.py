@@ -104,7 +104,8 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
         metavar="NAME",
         help=f"controllers: {valid_ctrl}, sb3:PATH, c:DIR (a C export of python -m "
         "controllers.export) or c:NAME (NAME exported for each scenario's vehicle, e.g. "
-        "c:pid, c:ppo-general; c:pid-double in double precision) (default: "
+        "c:pid, c:ppo-general; c:pid-double in double precision); alone:POLICY: a learned "
+        "policy (sb3:PATH or shipped) without the delay predictor (default: "
         f"{' '.join(DEFAULT_CONTROLLERS)})",
     )
     p.add_argument(
@@ -167,8 +168,15 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
                 file=sys.stderr,
             )
     for c in args.controllers:
-        if c.startswith("sb3:"):
+        policy = c.removeprefix(controllers.ALONE)
+        if policy != c and not (policy.startswith("sb3:") or policy in SHIPPED):
+            p.error(
+                f"{c!r}: {controllers.ALONE!r} takes a learned policy (sb3:PATH or one of "
+                f"{sorted(SHIPPED)}), which then acts without the delay predictor"
+            )
+        if policy.startswith("sb3:"):
             continue
+        c = policy  # a shipped policy alone is checked as the policy
         if c.startswith("c:"):
             if on_the_fly(c[2:]) is None:
                 _check_export(p, c[2:], args.scenarios)
@@ -401,7 +409,8 @@ def write_plots(results: list[Result], summary: dict, folder: Path, workers: int
         if r.trajectory is not None:
             first.setdefault((r.job.controller, r.job.scenario), r)
     for (name, scenario), r in first.items():
-        label = name.replace("sb3:", "").replace("c:", "c_").replace("/", "_")
+        label = name.replace("alone:", "alone_").replace("sb3:", "").replace("c:", "c_")
+        label = label.replace("/", "_")
         figures: tuple = ()
         if scenario == "paper-tracking":
             figures = (plots.fig5_rpy, plots.fig6_e3)

@@ -77,6 +77,19 @@ class Args:
     and a --history no longer than this run's (a shorter one is widened: the policy starts
     acting as it did, see train.run.start_from); its command and training time go into the
     new run's metadata"""
+    teacher: str = ""
+    """distil this model-based controller (a name of controllers.make, e.g. geometric) into the
+    policy before RL (PPO only; see train/distill.py): DAgger rounds of --teacher-steps env
+    steps, the teacher flying round 0 and the student the later ones, every observation
+    labelled with the teacher's action; then PPO fine-tunes for --total-timesteps (0: none)"""
+    teacher_steps: int = 64_000
+    """env steps (all envs together) of each distillation round"""
+    teacher_rounds: int = 3
+    """distillation rounds (1: behaviour cloning of the teacher alone)"""
+    teacher_noise: float = 0.1
+    """std of the noise on the actions flown while the teacher labels (action units)"""
+    teacher_epochs: int = 20
+    """passes of the least-squares fit over the data after each round"""
     checkpoint_freq: int = 100_000
     """save a checkpoint every this many environment steps (and on Ctrl-C)"""
     snapshot_freq: int = 0
@@ -110,10 +123,17 @@ class Args:
                 raise ValueError(f"--{name.replace('_', '-')} must be a JSON object")
         for name in (
             "total_timesteps", "n_envs", "eval_freq", "eval_episodes", "final_episodes",
-            "torch_threads", "checkpoint_freq",
+            "torch_threads", "checkpoint_freq", "teacher_steps", "teacher_rounds",
+            "teacher_epochs",
         ):  # fmt: skip
-            if getattr(self, name) < 1:
+            if getattr(self, name) < 1 and not (name == "total_timesteps" and self.teacher):
                 raise ValueError(f"--{name.replace('_', '-')} must be >= 1")
+        if self.total_timesteps < 0:
+            raise ValueError("--total-timesteps must be >= 0 (0: distillation alone)")
+        if self.teacher and self.algo != "ppo":
+            raise ValueError("--teacher distils into a PPO policy: pass --algo ppo")
+        if not (0.0 <= self.teacher_noise < float("inf")):
+            raise ValueError("--teacher-noise must be a finite number >= 0")
         if not 0 <= self.seed < 2**32:
             raise ValueError(f"--seed must be in [0, 2**32), got {self.seed}")
         if not (self.max_wall_minutes >= 0 and self.max_wall_minutes < float("inf")):

@@ -212,6 +212,14 @@ def validate(args: Args) -> dict[str, Any]:
         raise ValueError(f"{what} for {args.env_id}: {exc}") from exc
     if args.init_from:
         init_source(args, hyper)
+    if args.teacher:
+        import controllers
+
+        if args.teacher not in controllers.CONTROLLERS:
+            raise ValueError(
+                f"unknown --teacher {args.teacher!r}; valid: {sorted(controllers.CONTROLLERS)} "
+                "(a model-based controller such as geometric, pid or tabulated)"
+            )
     return hyper
 
 
@@ -421,7 +429,17 @@ def _config(args: Args, hyper: dict[str, Any]) -> dict[str, Any]:
         "n_envs": args.n_envs,
         "seed": args.seed,
         "init_from": args.init_from or None,
+        "teacher": _distillation(args).__dict__ if args.teacher else None,
     }
+
+
+def _distillation(args: Args) -> Any:
+    from train.distill import Distillation
+
+    return Distillation(
+        args.teacher, args.teacher_steps, args.teacher_rounds, args.teacher_noise,
+        args.teacher_epochs,
+    )  # fmt: skip
 
 
 def restore_normalization(venv: Any, path: Path, shorter: int | None = None) -> None:
@@ -618,6 +636,12 @@ def train(args: Args, argv: list[str] | None = None) -> Path:
         folder.mkdir(parents=True, exist_ok=True)
         write_marker(folder, TOOL, RUN_ENTRIES)
         write_json(folder / RUN_CONFIG, _config(args, hyper))
+    distilled = None
+    if args.teacher and not args.resume:  # (a resumed run's checkpoint holds it)
+        from train.distill import distill
+
+        say = (lambda line: print(line, file=sys.stderr, flush=True)) if args.progress else None
+        distilled = distill(model, venv, _distillation(args), args.seed, say)
     evaluation, checkpoint = _callbacks(folder, args, venv, eval_env)
 
     def on_sigint(signum: int, frame: Any) -> None:
@@ -630,17 +654,19 @@ def train(args: Args, argv: list[str] | None = None) -> Path:
     t0 = time.time()
     done_before = model.num_timesteps if args.resume else 0
     try:
+        left = max(args.total_timesteps - done_before, 0)
         model.learn(
-            total_timesteps=max(args.total_timesteps - done_before, 0),
+            total_timesteps=left,
             callback=[evaluation, checkpoint],
-            progress_bar=args.progress,
+            progress_bar=args.progress and left > 0,  # (a distillation alone: no RL steps)
             tb_log_name=name,
             reset_num_timesteps=not args.resume,
         )
     finally:
         if main_thread:
             signal.signal(signal.SIGINT, previous)
-    wall = time.time() - t0
+    rl_wall = time.time() - t0
+    wall = rl_wall + (distilled["wall_time_s"] if distilled else 0.0)  # the teacher's included
     if checkpoint.interrupted:
         save_checkpoint(model, venv, folder)
         raise Interrupted(folder, model.num_timesteps)
@@ -659,7 +685,7 @@ def train(args: Args, argv: list[str] | None = None) -> Path:
         "resumed_at": done_before or None,
         "stopped_at_wall_limit": checkpoint.out_of_time,
         "wall_time_s": round(wall, 1),
-        "steps_per_s": round(steps / wall, 1) if wall > 0 else None,
+        "steps_per_s": round(steps / rl_wall, 1) if rl_wall > 0 and steps else None,
         "observation_layout": quad_env.LAYOUT_VERSION,
         "obs_dim": quad_env.OBS_DIM,
         "package_version": quad_env.__version__,
@@ -670,6 +696,8 @@ def train(args: Args, argv: list[str] | None = None) -> Path:
     }
     if args.init_from:
         meta["init_from"] = init_metadata(args)
+    if distilled:
+        meta["distillation"] = distilled
     write_json(folder / "metadata.json", meta)  # the loader reads it for the evaluation
     meta["final_evaluation"] = evaluate_success(folder, args, args.final_episodes, 50_000)
     write_json(folder / "metadata.json", meta)

@@ -50,9 +50,13 @@ class QuadVecEnv(VecEnv):
         self._obs = np.zeros((num_envs, quad_env.OBS_DIM))
         self.hidden = list(hidden)
         """Observation entries zeroed (the policy never sees them)."""
+        self.observations = np.zeros((num_envs, quad_env.OBS_DIM), dtype=np.float32)
+        """The envs' observations now, whole (nothing hidden, no history): what a
+        controller beside the policy, such as a distillation teacher, reads."""
 
     def reset(self) -> np.ndarray:
         obs, _ = self.venv.reset(seed=self._seed)
+        self.observations = obs.copy()
         self._seed = None  # later resets continue the random stream
         self._obs = np.array(self._hide(obs), dtype=np.float64)
         self.history.start(self._obs)
@@ -80,7 +84,8 @@ class QuadVecEnv(VecEnv):
             infos[i]["terminal_observation"] = final[i]
             infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
             infos[i]["crashed"] = bool(info["final_info"]["crashed"][i])
-        self._obs = np.array(self._hide(obs), dtype=np.float64)  # the env may reuse its buffer
+        self.observations = obs.copy()  # (the env may reuse its buffer)
+        self._obs = np.array(self._hide(obs), dtype=np.float64)
         self.history.start(self._obs, dones)
         return self.history.inputs(self._obs), rewards.astype(np.float32), dones, infos
 

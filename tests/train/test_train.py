@@ -162,6 +162,11 @@ def test_an_existing_run_is_never_overwritten_without_overwrite(smoke_runs, tmp_
         ["--init-from", "no/such/run"],
         ["--history", "-1"],
         ["--history", "33"],
+        ["--teacher", "nope"],
+        ["--teacher", "geometric", "--algo", "sac"],
+        ["--teacher", "geometric", "--teacher-rounds", "0"],
+        ["--teacher", "geometric", "--teacher-noise", "-0.1"],
+        ["--total-timesteps", "0"],
     ],
 )
 def test_bad_arguments_write_nothing(bad, tmp_path, capsys):

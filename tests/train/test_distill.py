@@ -1,0 +1,102 @@
+"""Teacher–student distillation (``python -m train --teacher``): the student learns to act as
+the teacher does, and then flies alone."""
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import controllers
+from controllers.estimation.motor_lag import MotorLagObserver
+from train.__main__ import main
+from train.distill import flown
+
+QUICK = [
+    "--n-envs", "8", "--eval-episodes", "1", "--final-episodes", "2", "--tensorboard", "false",
+    "--progress", "false", "--teacher", "geometric", "--teacher-epochs", "8",
+]  # fmt: skip
+
+
+def _teacher_flight(seed: int, steps: int = 120) -> tuple[np.ndarray, np.ndarray]:
+    """Observations of a paper flip flown by the geometric controller, and its actions."""
+    env = gym.make_vec("quad_env/Flip-v1", num_envs=4, vectorization_mode="vector_entry_point")
+    teacher = controllers.make("geometric", env)
+    obs, _ = env.reset(seed=seed)
+    seen, acts = [], []
+    for _ in range(steps):
+        a, _ = teacher.predict(obs)
+        seen.append(obs)
+        acts.append(a)
+        obs, *_ = env.step(a)
+    return np.concatenate(seen), np.concatenate(acts)
+
+
+def _gap(name: str, seen: np.ndarray, acts: np.ndarray) -> float:
+    env = gym.make("quad_env/Flip-v1")
+    policy = controllers.make(name, env)
+    mine, _ = policy.predict(seen)
+    return float(np.mean((np.clip(mine, -1, 1) - acts) ** 2))
+
+
+def test_the_student_acts_as_the_teacher_on_flights_it_never_saw(tmp_path):
+    root = tmp_path / "runs"
+    before = [*QUICK, "--teacher-steps", "8", "--teacher-rounds", "1", "--teacher-epochs", "1"]
+    before += ["--total-timesteps", "0"]
+    assert main([*before, "--output-dir", str(root), "--run-name", "b"]) == 0
+    args = [*QUICK, "--teacher-steps", "12000", "--teacher-rounds", "2", "--total-timesteps", "0"]
+    assert main([*args, "--output-dir", str(root), "--run-name", "a"]) == 0
+    seen, acts = _teacher_flight(seed=987)  # other seeds than the training envs'
+    untaught = _gap(f"alone:sb3:{root / 'b'}", seen, acts)
+    taught = _gap(f"alone:sb3:{root / 'a'}", seen, acts)
+    print(f"mean squared gap to the teacher: {taught:.4f} taught, {untaught:.4f} untaught")
+    assert taught < 0.2 * untaught, (taught, untaught)
+    meta = json.loads((root / "a" / "metadata.json").read_text())
+    report = meta["distillation"]
+    assert report["teacher"] == "geometric" and report["rounds"] == 2
+    assert report["samples"] == 2 * report["steps_per_round"] == 2 * 12000
+    assert meta["teacher"]["steps"] == 12000 and meta["num_timesteps"] == 0
+    assert meta["wall_time_s"] >= report["wall_time_s"] > 0  # the teacher's time counts
+
+
+def test_a_teacher_with_a_delay_predictor_is_told_what_was_flown():
+    env = gym.make_vec("quad_env/Flip-v1", num_envs=3, vectorization_mode="vector_entry_point")
+    teacher = controllers.make("geometric", env)
+    obs, _ = env.reset(seed=0)
+    teacher.predict(obs)
+    flown_actions = np.array([[-1.0, 0.0, 0.5, 1.0], [0.2] * 4, [-0.4] * 4])
+    flown(teacher, flown_actions)
+    np.testing.assert_allclose(teacher.latency.sent[:, 0], (flown_actions + 1) / 2)
+
+
+@pytest.mark.parametrize("name", ["alone:geometric", "alone:sb3"])
+def test_alone_takes_a_learned_policy_only(name):
+    with pytest.raises(ValueError, match="takes a learned policy"):
+        controllers.make(name, gym.make("quad_env/Flip-v1"))
+
+
+def test_a_shipped_policy_alone_acts_without_its_delay_predictor():
+    env = gym.make("quad_env/Flip-v1")
+    alone = controllers.make("alone:ppo", env)
+    assert not alone.latency.observer.enabled
+    assert controllers.make("ppo", env).latency.observer.enabled
+    plain = controllers.make("ppo", env, latency=MotorLagObserver(enabled=False))
+    obs, _ = env.reset(seed=4)
+    np.testing.assert_array_equal(alone.predict(obs)[0], plain.predict(obs)[0])
+
+
+@pytest.mark.slow
+def test_a_student_of_the_geometric_controller_flips_alone(tmp_path):
+    """Behaviour cloning alone (no RL) of one minute's teacher data flies the paper's flip."""
+    from evaluate.runner import Cell, fly
+    from evaluate.scenarios import SCENARIOS
+
+    root = tmp_path / "runs"
+    args = [*QUICK, "--n-envs", "16", "--teacher-steps", "64000", "--teacher-rounds", "1"]
+    args += ["--teacher-epochs", "20", "--total-timesteps", "0"]
+    assert main([*args, "--output-dir", str(root), "--run-name", "s"]) == 0
+    cell = Cell(f"alone:sb3:{root / 's'}", "paper-flip", tuple(range(20)), "full")
+    results = fly(cell, SCENARIOS["paper-flip"])
+    assert np.mean([r.metrics["success"] for r in results]) >= 0.95
+    # the teacher's own RMS error on this flip is 0.19° (docs/results); the student's 0.24°
+    assert np.mean([r.metrics["rms_error_deg"] for r in results]) < 1.0

@@ -1,0 +1,183 @@
+"""Teacher–student distillation: a model-based controller's actions taught to a policy (DAgger)."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+#: Observations per gradient step of the regression.
+BATCH = 512
+
+
+@dataclass(frozen=True)
+class Distillation:
+    """What ``python -m train --teacher geometric`` (or another teacher) does before RL: the
+    ``--teacher-*`` options.
+
+    DAgger (Ross et al. 2011) with noise injection (DART, Laskey et al. 2017): in round 0 the
+    teacher flies the training envs, in each later round the student flies them, and in every
+    round the teacher labels each visited observation with its own action. The executed
+    actions get Gaussian noise of std ``noise`` (in action units), so the data covers the
+    states just off the flown path that the student will meet. After each round the policy's
+    action mean is fitted by least squares to every label so far (``epochs`` passes). The
+    policy's action std is then set to ``noise``, so RL after it explores on that scale.
+    """
+
+    teacher: str
+    """A name of ``controllers.make`` (e.g. ``geometric``), built for the env's nominal vehicle."""
+    steps: int
+    """Env steps (all envs together) per round."""
+    rounds: int
+    """DAgger rounds (1: behaviour cloning of the teacher alone)."""
+    noise: float
+    """Std of the noise on the executed actions."""
+    epochs: int
+    """Passes over the data after each round."""
+    learning_rate: float = 1e-3
+    """Adam's step size for the regression."""
+
+
+def _native_env(venv: Any) -> Any:
+    """The :class:`train.vec_env.QuadVecEnv` under SB3's wrappers."""
+    from train.vec_env import QuadVecEnv
+
+    inner = venv
+    while not isinstance(inner, QuadVecEnv):
+        if not hasattr(inner, "venv"):
+            raise TypeError(f"distillation needs the native QuadVecEnv, got {type(venv).__name__}")
+        inner = inner.venv
+    return inner
+
+
+def make_teacher(name: str, venv: Any) -> Any:
+    """The controller ``name`` for the nominal vehicle of ``venv``'s envs (a ValueError names
+    the valid ones)."""
+    import controllers
+
+    if name not in controllers.CONTROLLERS:
+        raise ValueError(
+            f"unknown teacher {name!r}; valid: {sorted(controllers.CONTROLLERS)} (a model-based "
+            "controller such as geometric, pid or tabulated)"
+        )
+    return controllers.make(name, _native_env(venv).venv.unwrapped)
+
+
+def flown(teacher: Any, actions: np.ndarray) -> None:
+    """Tell a teacher with a delay predictor which commands were flown instead of its own
+    (its estimates of the loop's latency and the rotors' lag compare the measured rotor
+    speeds with the commands sent)."""
+    from controllers.estimation.latency import DelayPredictor
+
+    predictor = getattr(teacher, "latency", None)  # (the classical controllers' and sb3's)
+    if isinstance(predictor, DelayPredictor):
+        predictor.sent[:, 0] = np.clip((actions + 1.0) / 2.0, 0.0, 1.0)
+
+
+def _student_mean(policy: Any, inputs: Any) -> Any:
+    """The policy's action mean (deterministic action before clipping) for normalised inputs."""
+    features = policy.extract_features(inputs)
+    return policy.action_net(policy.mlp_extractor.forward_actor(features))
+
+
+def fit(
+    policy: Any, inputs: np.ndarray, targets: np.ndarray, epochs: int, lr: float, seed: int
+) -> float:
+    """Least-squares fit of the policy's action mean to ``targets`` (m, 4) at the normalised
+    ``inputs`` (m, d), ``epochs`` shuffled passes; returns the last pass's mean squared error."""
+    import torch
+
+    x = torch.as_tensor(inputs, dtype=torch.float32)
+    y = torch.as_tensor(targets, dtype=torch.float32)
+    params = [
+        *policy.features_extractor.parameters(),
+        *policy.mlp_extractor.policy_net.parameters(),
+        *policy.action_net.parameters(),
+    ]
+    opt = torch.optim.Adam(params, lr=lr)
+    gen = torch.Generator().manual_seed(seed)
+    loss_sum = 0.0
+    for _ in range(epochs):
+        order = torch.randperm(x.shape[0], generator=gen)
+        loss_sum = 0.0
+        for start in range(0, x.shape[0], BATCH):
+            rows = order[start : start + BATCH]
+            loss = ((_student_mean(policy, x[rows]) - y[rows]) ** 2).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            loss_sum += float(loss.detach()) * rows.shape[0]
+    return loss_sum / x.shape[0]
+
+
+def distill(
+    model: Any,
+    venv: Any,
+    spec: Distillation,
+    seed: int,
+    log: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """Teach ``model``'s policy (SB3 PPO) the teacher's actions in the training envs ``venv``
+    (a ``VecNormalize`` over the native env, whose observation statistics the data updates)
+    and return what was done: samples, the fit's error per round, the wall time. ``log``
+    gets a line per round."""
+    import torch
+
+    native = _native_env(venv)
+    teacher = make_teacher(spec.teacher, venv)
+    n = venv.num_envs
+    per_round = max(1, -(-spec.steps // n))
+    rng = np.random.default_rng(seed)
+    policy = model.policy
+    inputs: list[np.ndarray] = []
+    labels: list[np.ndarray] = []
+    errors: list[float] = []
+    t0 = time.perf_counter()
+    for round_ in range(spec.rounds):
+        r0 = time.perf_counter()
+        venv.reset()
+        teacher.reset()
+        starts = np.ones(n, dtype=bool)
+        for _ in range(per_round):
+            seen = venv.get_original_obs()  # what the student sees, unnormalised
+            label, _ = teacher.predict(native.observations, episode_start=starts)
+            if round_ == 0:
+                act = np.asarray(label, dtype=np.float64)
+            else:
+                with torch.no_grad():
+                    x = torch.as_tensor(venv.normalize_obs(seen), dtype=torch.float32)
+                    act = _student_mean(policy, x).numpy().astype(np.float64)
+            inputs.append(np.array(seen, dtype=np.float32))
+            labels.append(np.asarray(label, dtype=np.float32))
+            act = np.clip(act + spec.noise * rng.standard_normal(act.shape), -1.0, 1.0)
+            flown(teacher, act)
+            _, _, starts, _ = venv.step(act)
+        flown_s = time.perf_counter() - r0
+        data = venv.normalize_obs(np.concatenate(inputs))
+        targets = np.concatenate(labels)
+        errors.append(fit(policy, data, targets, spec.epochs, spec.learning_rate, seed + round_))
+        if log is not None:
+            who = "the teacher" if round_ == 0 else "the student"
+            log(
+                f"distillation round {round_ + 1}/{spec.rounds}: {per_round * n:,} steps flown "
+                f"by {who} in {flown_s:.0f} s, fit on {len(targets):,} labels: mean squared "
+                f"error {errors[-1]:.2e} ({time.perf_counter() - t0:.0f} s in all)"
+            )
+    if spec.noise > 0.0:  # RL after it explores on the scale the data covered
+        with torch.no_grad():
+            policy.log_std.fill_(math.log(spec.noise))
+    venv.reset()
+    return {
+        "teacher": spec.teacher,
+        "rounds": spec.rounds,
+        "steps_per_round": per_round * n,
+        "noise": spec.noise,
+        "epochs": spec.epochs,
+        "samples": int(sum(len(x) for x in inputs)),
+        "fit_mse_per_round": [round(e, 6) for e in errors],
+        "wall_time_s": round(time.perf_counter() - t0, 1),
+    }
