@@ -15,6 +15,8 @@ from typing import Any
 
 ALGOS = ("ppo", "sac")
 BACKENDS = ("local", "ray")
+#: Whom a distillation teacher is built for (``--teacher-vehicle``, train/distill.py).
+VEHICLES = ("nominal", "true")
 
 
 @dataclass
@@ -90,6 +92,9 @@ class Args:
     """std of the noise on the actions flown while the teacher labels (action units)"""
     teacher_epochs: int = 20
     """passes of the least-squares fit over the data after each round"""
+    teacher_vehicle: str = "nominal"
+    """the teacher is built for the task's nominal vehicle (nominal), or, one per env, for
+    each env's true vehicle of its episode (true: privileged, for randomised vehicles)"""
     checkpoint_freq: int = 100_000
     """save a checkpoint every this many environment steps (and on Ctrl-C)"""
     snapshot_freq: int = 0
@@ -132,6 +137,10 @@ class Args:
             raise ValueError("--total-timesteps must be >= 0 (0: distillation alone)")
         if self.teacher and self.algo != "ppo":
             raise ValueError("--teacher distils into a PPO policy: pass --algo ppo")
+        if self.teacher_vehicle not in VEHICLES:
+            raise ValueError(
+                f"--teacher-vehicle must be nominal or true, got {self.teacher_vehicle!r}"
+            )
         if not (0.0 <= self.teacher_noise < float("inf")):
             raise ValueError("--teacher-noise must be a finite number >= 0")
         if not 0 <= self.seed < 2**32:
@@ -218,7 +227,7 @@ def parse_args(argv: list[str] | None = None) -> Args:
             kind = int if str(f.type) == "list[int]" else str
             parser.add_argument(option, type=kind, nargs="+", default=[], help=docs[f.name])
             continue
-        choices = {"algo": ALGOS, "backend": BACKENDS}.get(f.name)
+        choices = {"algo": ALGOS, "backend": BACKENDS, "teacher_vehicle": VEHICLES}.get(f.name)
         # a switch alone means true (--resume), as the CLI's own hints write it; a value
         # (--resume true, --tensorboard false) still works
         switch = str(f.type) == "bool"

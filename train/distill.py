@@ -10,6 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from train.config import VEHICLES
+
 #: Observations per gradient step of the regression.
 BATCH = 512
 
@@ -38,6 +40,11 @@ class Distillation:
     """Std of the noise on the executed actions."""
     epochs: int
     """Passes over the data after each round."""
+    vehicle: str = "nominal"
+    """Whom the teacher is built for: ``"nominal"``, the task's nominal vehicle (one teacher
+    for every env, as evaluate builds a controller), or ``"true"``, each env's true vehicle
+    of its episode (one teacher per env, rebuilt at each episode start: privileged
+    information the student never sees, for students of randomised or scaled vehicles)."""
     learning_rate: float = 1e-3
     """Adam's step size for the regression."""
 
@@ -54,9 +61,32 @@ def _native_env(venv: Any) -> Any:
     return inner
 
 
-def make_teacher(name: str, venv: Any) -> Any:
-    """The controller ``name`` for the nominal vehicle of ``venv``'s envs (a ValueError names
-    the valid ones)."""
+class TrueVehicleTeachers:
+    """One teacher per env, each built for its env's true vehicle of the episode now."""
+
+    def __init__(self, name: str, native: Any) -> None:
+        self.name = name
+        self.envs = native.venv.unwrapped
+        self.rows: list[Any] = [None] * native.num_envs
+
+    def reset(self) -> None:
+        self.rows = [None] * len(self.rows)
+
+    def predict(self, obs: np.ndarray, episode_start: np.ndarray) -> tuple[np.ndarray, None]:
+        import controllers
+
+        vehicles = self.envs.vehicles
+        out = np.empty((len(self.rows), 4), dtype=np.float32)
+        for i, teacher in enumerate(self.rows):
+            if teacher is None or episode_start[i]:
+                teacher = self.rows[i] = controllers.make(self.name, None, params=vehicles[i])
+            out[i] = teacher.predict(obs[i : i + 1])[0][0]
+        return out, None
+
+
+def make_teacher(name: str, venv: Any, vehicle: str = "nominal") -> Any:
+    """The controller ``name`` for the nominal vehicle of ``venv``'s envs, or (``vehicle=
+    "true"``) one per env for its true vehicle; a ValueError names the valid choices."""
     import controllers
 
     if name not in controllers.CONTROLLERS:
@@ -64,7 +94,12 @@ def make_teacher(name: str, venv: Any) -> Any:
             f"unknown teacher {name!r}; valid: {sorted(controllers.CONTROLLERS)} (a model-based "
             "controller such as geometric, pid or tabulated)"
         )
-    return controllers.make(name, _native_env(venv).venv.unwrapped)
+    if vehicle not in VEHICLES:
+        raise ValueError(f"unknown teacher vehicle {vehicle!r}; valid: {list(VEHICLES)}")
+    native = _native_env(venv)
+    if vehicle == "true":
+        return TrueVehicleTeachers(name, native)
+    return controllers.make(name, native.venv.unwrapped)
 
 
 def flown(teacher: Any, actions: np.ndarray) -> None:
@@ -73,6 +108,10 @@ def flown(teacher: Any, actions: np.ndarray) -> None:
     speeds with the commands sent)."""
     from controllers.estimation.latency import DelayPredictor
 
+    if isinstance(teacher, TrueVehicleTeachers):
+        for i, one in enumerate(teacher.rows):
+            flown(one, actions[i : i + 1])
+        return
     predictor = getattr(teacher, "latency", None)  # (the classical controllers' and sb3's)
     if isinstance(predictor, DelayPredictor):
         predictor.sent[:, 0] = np.clip((actions + 1.0) / 2.0, 0.0, 1.0)
@@ -128,7 +167,7 @@ def distill(
     import torch
 
     native = _native_env(venv)
-    teacher = make_teacher(spec.teacher, venv)
+    teacher = make_teacher(spec.teacher, venv, spec.vehicle)
     n = venv.num_envs
     per_round = max(1, -(-spec.steps // n))
     rng = np.random.default_rng(seed)
@@ -173,6 +212,7 @@ def distill(
     venv.reset()
     return {
         "teacher": spec.teacher,
+        "vehicle": spec.vehicle,
         "rounds": spec.rounds,
         "steps_per_round": per_round * n,
         "noise": spec.noise,

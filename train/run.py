@@ -438,7 +438,7 @@ def _distillation(args: Args) -> Any:
 
     return Distillation(
         args.teacher, args.teacher_steps, args.teacher_rounds, args.teacher_noise,
-        args.teacher_epochs,
+        args.teacher_epochs, args.teacher_vehicle,
     )  # fmt: skip
 
 

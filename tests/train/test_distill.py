@@ -100,3 +100,33 @@ def test_a_student_of_the_geometric_controller_flips_alone(tmp_path):
     assert np.mean([r.metrics["success"] for r in results]) >= 0.95
     # the teacher's own RMS error on this flip is 0.19° (docs/results); the student's 0.24°
     assert np.mean([r.metrics["rms_error_deg"] for r in results]) < 1.0
+
+
+def test_a_true_vehicle_teacher_is_built_for_each_envs_vehicle_of_its_episode():
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from train.distill import make_teacher
+    from train.vec_env import QuadVecEnv
+
+    venv = VecNormalize(
+        QuadVecEnv("quad_env/Hover-v1", 3, seed=2, randomize={"family": {"mass": (0.03, 2.5)}})
+    )
+    teacher = make_teacher("geometric", venv, "true")
+    native = venv.venv
+    venv.reset()
+    starts = np.ones(3, dtype=bool)
+    built = []
+    for step in range(400):  # episodes end and restart with other vehicles
+        obs = native.observations.copy()
+        actions, _ = teacher.predict(obs, episode_start=starts)
+        for i in np.flatnonzero(starts):
+            vehicle = native.venv.unwrapped.vehicles[i]
+            assert teacher.rows[i].params == vehicle
+            built.append(vehicle.mass)
+            if step == 0:  # a fresh controller for that vehicle decides the same
+                alone = controllers.make("geometric", None, params=vehicle)
+                np.testing.assert_array_equal(actions[i], alone.predict(obs[i : i + 1])[0][0])
+        _, _, starts, _ = venv.step(actions)
+    assert len(set(built)) > 3  # new episodes, new vehicles
+    masses = sorted(built)
+    assert masses[0] < 0.3 and masses[-1] > 0.8, masses  # of every size
