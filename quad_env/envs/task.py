@@ -106,12 +106,14 @@ _Z, _VZ = REF_LAYOUT.slices["z_ref"].start, REF_LAYOUT.slices["vz_ref"].start
 
 
 def reference_info(ref: np.ndarray) -> dict[str, Any]:
-    """``info["reference"]``: the named parts of one reference vector plus the vector itself."""
+    """``info["reference"]``: the named parts of one reference vector plus the vector itself
+    (a copy; the parts are views of it)."""
+    vector = ref.copy()
     return {
-        "q": ref[_Q].copy(),
-        "omega": ref[_OMEGA].copy(),
-        "domega": ref[_DOMEGA].copy(),
-        "z": float(ref[_Z]),
-        "vz": float(ref[_VZ]),
-        "vector": ref.copy(),
+        "q": vector[_Q],
+        "omega": vector[_OMEGA],
+        "domega": vector[_DOMEGA],
+        "z": float(vector[_Z]),
+        "vz": float(vector[_VZ]),
+        "vector": vector,
     }
