@@ -82,7 +82,7 @@ class Args:
     teacher: str = ""
     """distil this model-based controller (a name of controllers.make, e.g. geometric) into the
     policy before RL (PPO only; see train/distill.py): DAgger rounds of --teacher-steps env
-    steps, the teacher flying round 0 and the student the later ones, every observation
+    steps, the teacher flying the first and the student the later ones, every observation
     labelled with the teacher's action; then PPO fine-tunes for --total-timesteps (0: none)"""
     teacher_steps: int = 64_000
     """env steps (all envs together) of each distillation round"""

@@ -21,8 +21,8 @@ class Distillation:
     """What ``python -m train --teacher geometric`` (or another teacher) does before RL: the
     ``--teacher-*`` options.
 
-    DAgger (Ross et al. 2011) with noise injection (DART, Laskey et al. 2017): in round 0 the
-    teacher flies the training envs, in each later round the student flies them, and in every
+    DAgger (Ross et al. 2011) with noise injection (DART, Laskey et al. 2017): in the first round
+    the teacher flies the training envs, in each later round the student flies them, and in every
     round the teacher labels each visited observation with its own action. The executed
     actions get Gaussian noise of std ``noise`` (in action units), so the data covers the
     states just off the flown path that the student will meet. After each round the policy's
@@ -31,7 +31,7 @@ class Distillation:
     """
 
     teacher: str
-    """A name of ``controllers.make`` (e.g. ``geometric``), built for the env's nominal vehicle."""
+    """A name of ``controllers.make`` (e.g. ``geometric``), built as ``vehicle`` says."""
     steps: int
     """Env steps (all envs together) per round."""
     rounds: int
