@@ -132,7 +132,7 @@ def test_every_printed_command_names_a_real_cli_and_its_arguments_pass_its_check
 #: What a small budget replaces (option → value), and what is removed.
 SMALL = {"--total-timesteps": "512", "--n-envs": "2", "--eval-freq": "256", "--eval-episodes": "1",
          "--final-episodes": "1", "--checkpoint-freq": "256", "--snapshot-freq": "256",
-         "--episodes": "1"}  # fmt: skip
+         "--episodes": "1", "--teacher-steps": "64", "--teacher-epochs": "1"}  # fmt: skip
 
 
 #: The options a small budget adds to a command that does not give them.
