@@ -129,6 +129,19 @@ def _make_shipped(name: str) -> Callable[..., Controller]:
 #: The prefix of a learned policy acting alone (no delay predictor): ``alone:sb3:PATH``.
 ALONE = "alone:"
 
+
+def alone_policy(name: str) -> str:
+    """The learned policy that ``"alone:POLICY"`` names (``sb3:PATH`` or a shipped name); a
+    ValueError for anything else."""
+    policy = name.removeprefix(ALONE)
+    if not (policy.startswith("sb3:") or policy in SHIPPED):
+        raise ValueError(
+            f"{name!r}: {ALONE!r} takes a learned policy (sb3:PATH or one of "
+            f"{sorted(SHIPPED)}), which then acts without the delay predictor; got {policy!r}"
+        )
+    return policy
+
+
 #: name → factory(env, **kwargs)
 CONTROLLERS: dict[str, Callable[..., Controller]] = {
     "geometric": _make_geometric,
@@ -162,16 +175,10 @@ def make(name: str, env: gym.Env | None = None, **kwargs: Any) -> Controller:
             f"{sorted(CONTROLLERS)}, 'sb3:PATH' or 'c:DIR'"
         )
     if name.startswith(ALONE):
-        policy = name[len(ALONE) :]
-        if not (policy.startswith("sb3:") or policy in SHIPPED):
-            raise ValueError(
-                f"{name!r}: {ALONE!r} takes a learned policy (sb3:PATH or one of "
-                f"{sorted(SHIPPED)}), which then acts without the delay predictor; got {policy!r}"
-            )
         from controllers.estimation.motor_lag import MotorLagObserver
 
         kwargs.setdefault("latency", MotorLagObserver(enabled=False))
-        return make(policy, env, **kwargs)
+        return make(alone_policy(name), env, **kwargs)
     if name.startswith("sb3:"):
         return _make_sb3(name[4:], env, **kwargs)
     if name.startswith("c:"):

@@ -168,12 +168,12 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
                 file=sys.stderr,
             )
     for c in args.controllers:
-        policy = c.removeprefix(controllers.ALONE)
-        if policy != c and not (policy.startswith("sb3:") or policy in SHIPPED):
-            p.error(
-                f"{c!r}: {controllers.ALONE!r} takes a learned policy (sb3:PATH or one of "
-                f"{sorted(SHIPPED)}), which then acts without the delay predictor"
-            )
+        policy = c
+        if c.startswith(controllers.ALONE):
+            try:
+                policy = controllers.alone_policy(c)
+            except ValueError as exc:
+                p.error(str(exc))
         if policy.startswith("sb3:"):
             continue
         c = policy  # a shipped policy alone is checked as the policy

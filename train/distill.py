@@ -84,18 +84,26 @@ class TrueVehicleTeachers:
         return out, None
 
 
-def make_teacher(name: str, venv: Any, vehicle: str = "nominal") -> Any:
-    """The controller ``name`` for the nominal vehicle of ``venv``'s envs, or (``vehicle=
-    "true"``) one per env for its true vehicle; a ValueError names the valid choices."""
+def check_teacher(name: str, vehicle: str = "nominal") -> None:
+    """A ValueError naming the valid choices unless ``name`` is a controller of
+    ``controllers.make`` and ``vehicle`` one of :data:`train.config.VEHICLES`."""
     import controllers
 
     if name not in controllers.CONTROLLERS:
         raise ValueError(
-            f"unknown teacher {name!r}; valid: {sorted(controllers.CONTROLLERS)} (a model-based "
-            "controller such as geometric, pid or tabulated)"
+            f"unknown --teacher {name!r}; valid: {sorted(controllers.CONTROLLERS)} (a "
+            "model-based controller such as geometric, pid or tabulated)"
         )
     if vehicle not in VEHICLES:
-        raise ValueError(f"unknown teacher vehicle {vehicle!r}; valid: {list(VEHICLES)}")
+        raise ValueError(f"unknown --teacher-vehicle {vehicle!r}; valid: {list(VEHICLES)}")
+
+
+def make_teacher(name: str, venv: Any, vehicle: str = "nominal") -> Any:
+    """The controller ``name`` for the nominal vehicle of ``venv``'s envs, or (``vehicle=
+    "true"``) one per env for its true vehicle (checked by :func:`check_teacher`)."""
+    import controllers
+
+    check_teacher(name, vehicle)
     native = _native_env(venv)
     if vehicle == "true":
         return TrueVehicleTeachers(name, native)

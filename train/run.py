@@ -213,13 +213,9 @@ def validate(args: Args) -> dict[str, Any]:
     if args.init_from:
         init_source(args, hyper)
     if args.teacher:
-        import controllers
+        from train.distill import check_teacher
 
-        if args.teacher not in controllers.CONTROLLERS:
-            raise ValueError(
-                f"unknown --teacher {args.teacher!r}; valid: {sorted(controllers.CONTROLLERS)} "
-                "(a model-based controller such as geometric, pid or tabulated)"
-            )
+        check_teacher(args.teacher, args.teacher_vehicle)
     return hyper
 
 
