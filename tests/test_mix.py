@@ -17,6 +17,7 @@ P = QuadrotorParams()
 #: Cheap mixes for tests: no planning, or three planned durations.
 UNPLANNED = {k: w for k, w in DEFAULT_WEIGHTS.items() if not k.startswith("planned")}
 COARSE = {"duration_step": 0.5}
+REF_Z = quad_env.sim.observation.REF_LAYOUT.slices["z_ref"].start
 
 
 def body_rates(q: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -239,3 +240,62 @@ def test_planned_any_axis_task_draws_every_axis():
         env.reset(seed=seed)
         axes.add(float(env.unwrapped.task_params[1]))  # the flip's own parameters follow the index
     assert axes == {0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0}
+
+
+def test_an_altitude_range_flies_each_episode_the_same_task_higher():
+    """The plant does not depend on altitude (but for the ground): a lifted episode, flown by
+    the same controller, is the episode at the tasks' altitude moved up by its lift."""
+    import controllers
+
+    kw = {"weights": {"tumble": 1.0, "paper-flip": 1.0, "tracking": 1.0}}
+    low = gym.make("quad_env/TaskMix-v1", **kw)
+    high = gym.make("quad_env/TaskMix-v1", altitude=(2.5, 30.0), **kw)
+    lifts = []
+    for seed in range(6):
+        paths = []
+        for env in (low, high):
+            ctrl = controllers.make("geometric", env)
+            obs, info = env.reset(seed=seed)
+            ctrl.reset()
+            states = [info["state"]]
+            for _ in range(150):
+                obs, _, term, trunc, info = env.step(ctrl.predict(obs)[0])
+                states.append(info["state"])
+                assert not (term or trunc)
+            paths.append(np.array(states))
+        lift = paths[1][0, 2] - 2.5
+        assert 0.0 <= lift <= 27.5
+        assert high.unwrapped.reference_at(100)[REF_Z] == pytest.approx(
+            low.unwrapped.reference_at(100)[REF_Z] + lift, abs=1e-6
+        )
+        moved = paths[1].copy()
+        moved[:, 2] -= lift
+        # the float32 observation of a higher altitude is coarser: the paths part by at most
+        # 5.4e-7 of a state's scale in 1.5 s
+        scale = np.maximum(np.abs(paths[0]).max(axis=0), 1.0)
+        assert (np.abs(moved - paths[0]) / scale).max() < 2e-6, seed
+        lifts.append(lift)
+    assert max(lifts) - min(lifts) > 5.0  # drawn per episode
+
+
+def test_tumble_starts_anywhere_on_so3_spinning_with_a_level_reference():
+    from quad_env.sim.rotations import body_z_axis
+
+    env = gym.make("quad_env/TaskMix-v1", weights={"tumble": 1.0})
+    tilts, errors = [], []
+    for seed in range(200):
+        _, info = env.reset(seed=seed)
+        tilts.append(np.degrees(np.arccos(body_z_axis(info["state"][6:10])[2])))
+        assert abs(body_z_axis(info["reference"]["q"])[2] - 1.0) < 1e-12  # level at once
+        errors.append(np.degrees(geodesic_angle(info["state"][6:10], info["reference"]["q"])))
+    # cos(tilt) uniform on [-1, 1]: the mean tilt is 90°, a quarter of the starts beyond 120°
+    assert abs(np.mean(tilts) - 90.0) < 8.0 and max(tilts) > 160.0
+    assert abs(np.mean(np.array(tilts) > 120.0) - 0.25) < 0.08
+    assert np.allclose(tilts, errors, atol=1e-9)  # the error is the tilt: the heading is kept
+
+
+def test_an_altitude_range_must_lie_above_the_ground():
+    with pytest.raises(ValueError, match="above the ground"):
+        gym.make("quad_env/TaskMix-v1", altitude=(0.0, 10.0))
+    with pytest.raises(ValueError, match="low <= high"):
+        gym.make("quad_env/TaskMix-v1", altitude=(10.0, 2.0))

@@ -11,18 +11,22 @@ from quad_env.envs.attitude_tracking import TrackingTask
 from quad_env.envs.base import QuadrotorEnv, env_doc
 from quad_env.envs.flip import SETTLE_TIME, FlipTask
 from quad_env.envs.hover import HoverTask
-from quad_env.envs.task import Task, standard_uniforms
+from quad_env.envs.task import Task, standard_uniforms, uniform
 from quad_env.envs.vector import VectorEntryPoint
-from quad_env.infra.checks import check_number
+from quad_env.infra.checks import check_number, check_range
 from quad_env.planning.planner import shortest_duration
 from quad_env.planning.references import PAPER_ALTITUDE
-from quad_env.sim.observation import REF_DIM
+from quad_env.sim.dynamics import POS
+from quad_env.sim.observation import REF_DIM, REF_LAYOUT
 from quad_env.sim.params import TS, QuadrotorParams, coerce_params
 
 #: Start of every flip of the mix, s (as in Flip-v1).
 FLIP_START = 0.5
 #: Longest flip of the mix, s.
 LONGEST_FLIP = 1.5
+
+#: Columns of the altitude in the plant state and in the reference vector.
+Z, Z_REF = POS.start + 2, REF_LAYOUT.slices["z_ref"].start
 
 #: The default mix: task name → probability of an episode (they add up to 1).
 DEFAULT_WEIGHTS: dict[str, float] = {
@@ -39,8 +43,8 @@ DEFAULT_WEIGHTS: dict[str, float] = {
 }
 
 #: Tasks outside the default mix (weight 0 unless ``weights`` names them): any-axis flips
-#: and recovery from attitudes uniform on SO(3).
-EXTRA_TASKS = ("planned-any-axis", "recovery-any")
+#: and recovery from attitudes uniform on SO(3), along a reference or from a level one.
+EXTRA_TASKS = ("planned-any-axis", "recovery-any", "tumble")
 #: Every task of the mix, drawn or not by default.
 TASKS = (*DEFAULT_WEIGHTS, *EXTRA_TASKS)
 #: Axes of the any-axis flips, degrees from body x toward body y (every 45°).
@@ -66,6 +70,8 @@ TASK_DOCS: dict[str, str] = {
     "from the slowest axis's shortest plan to 1.5 s",
     "recovery-any": "from an attitude uniform on SO(3) and up to 10 rad/s per axis, the "
     "reference turning it level in 0.3–1 s",
+    "tumble": "from an attitude uniform on SO(3) and up to 10 rad/s per axis, the reference "
+    "level from the start",
 }
 
 
@@ -106,6 +112,7 @@ def default_tasks(
         "recovery-any": lambda: HoverTask(
             np.pi, 10.0, altitude, recovery_time=(0.3, 1.0), attitude="uniform"
         ),
+        "tumble": lambda: HoverTask(np.pi, 10.0, altitude, attitude="uniform"),
     }
     return {name: builders[name]() for name in names}
 
@@ -133,14 +140,22 @@ class MixTask:
     """Each episode one of several tasks, drawn with the given probabilities.
 
     Task parameters per episode: the index of the task in :attr:`names`, then that task's
-    own parameters (zero-padded to the widest). ``reset(options={"task": name})`` picks it.
+    own parameters (zero-padded to the widest), then, with a ``lift`` range, how far above
+    the tasks' own altitude the episode flies, m. ``reset(options={"task": name})`` picks it.
+
+    A lift moves the start and the reference's altitude up by the same height: the plant
+    does not depend on altitude (but for the ground), so the episode is the task's, higher.
     """
 
     option_keys: tuple[str, ...] = ("task",)
     random = True
 
     def __init__(
-        self, tasks: dict[str, Task], weights: dict[str, float], params: QuadrotorParams
+        self,
+        tasks: dict[str, Task],
+        weights: dict[str, float],
+        params: QuadrotorParams,
+        lift: tuple[float, float] = (0.0, 0.0),
     ) -> None:
         self.names = list(tasks)
         self.tasks = [tasks[name] for name in self.names]
@@ -151,6 +166,9 @@ class MixTask:
         probe = np.random.default_rng(0)
         self.widths = [t.sample([probe], params, {})[1].shape[1] for t in self.tasks]
         self.width = 1 + max(self.widths)
+        self.lift = lift
+        if lift[1] > lift[0]:  # the lift's column, after the widest task's
+            self.width += 1
 
     def sample(
         self, rngs: Sequence[np.random.Generator], params: QuadrotorParams, options: dict[str, Any]
@@ -169,6 +187,9 @@ class MixTask:
             which = np.flatnonzero(kinds == k)
             state, tp = self.tasks[k].sample([rngs[i] for i in which.tolist()], params, opts)
             states[which], rows[which, 0], rows[which, 1 : 1 + tp.shape[1]] = state, k, tp
+        if self.lift[1] > self.lift[0]:
+            rows[:, -1] = uniform(*self.lift, standard_uniforms(rngs, 1)[:, 0])
+            states[:, Z] += rows[:, -1]
         return states, rows
 
     def episode_end(self, task_params: np.ndarray) -> float:
@@ -192,6 +213,8 @@ class MixTask:
             rows = np.flatnonzero(kinds == k)
             own = task_params[rows, 1 : 1 + self.widths[k]]
             out[rows] = self.tasks[k].reference(t[rows], own, params)
+        if self.lift[1] > self.lift[0]:
+            out[:, Z_REF] += task_params[:, -1]
         return out
 
 
@@ -204,16 +227,18 @@ class TaskMixEnv(QuadrotorEnv):
         self,
         *,
         weights: dict[str, float] | None = None,
-        altitude: float = PAPER_ALTITUDE,
+        altitude: float | tuple[float, float] = PAPER_ALTITUDE,
         duration_step: float = TS,
         **kwargs: Any,
     ) -> None:
         chosen = check_weights(weights)
-        altitude = check_number("altitude", altitude, 0, 50, low_open=True, unit="m")
+        low, high = check_range("altitude", altitude, 0, 50, unit="m")
+        if low <= 0.0:
+            raise ValueError(f"altitude must be above the ground (> 0 m), got {altitude!r}")
         params = coerce_params(kwargs.get("params"))
         plant = kwargs.get("plant", "full")
-        tasks = default_tasks(list(chosen), altitude, params, plant, duration_step)
-        super().__init__(MixTask(tasks, chosen, params), **kwargs)
+        tasks = default_tasks(list(chosen), low, params, plant, duration_step)
+        super().__init__(MixTask(tasks, chosen, params, (0.0, high - low)), **kwargs)
 
     def check_time_limit(self, max_episode_steps: int | None) -> None:
         end = FLIP_START + LONGEST_FLIP
@@ -251,10 +276,12 @@ TaskMixEnv.__doc__ = env_doc(
     | keyword | default | meaning |
     |---------|---------|---------|
     | weights | None | task name → weight (normalised; None: the default mix) |
-    | altitude | 2.5 | altitude set point, m |
+    | altitude | 2.5 | altitude set point, m (a (low, high) tuple: drawn per episode) |
     | duration_step | 0.01 | planned flips: the durations planned and drawn lie this far apart, s |
 
-    A task left out of ``weights`` or at 0 is never drawn. The planned flips of the paper's
+    A task left out of ``weights`` or at 0 is never drawn. An ``altitude`` range flies each
+    episode's task at an altitude drawn uniformly in it: start and reference move up
+    together, the task is the same. The planned flips of the paper's
     vehicle ship with the package (``quad_env.planning.planner.BANK_DIR``); for another
     nominal vehicle the first env plans every planned duration (about 380 with the defaults),
     then cached on disk. A duration the solver finds no plan for is left out of the draw.
