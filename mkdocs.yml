@@ -41,6 +41,7 @@ nav:
       - Shipped policies: models.md
       - ppo_flip: models/ppo_flip/README.md
       - ppo_general: models/ppo_general/README.md
+      - ppo_student: models/ppo_student/README.md
   - Evaluation:
       - Evaluation: evaluation.md
       - Results: results.md

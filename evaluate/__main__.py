@@ -48,7 +48,7 @@ from quad_env.infra.owned import (
     replace_entries,
 )
 
-DEFAULT_CONTROLLERS = ("tabulated", "geometric", "pid", "ppo", "ppo-general")
+DEFAULT_CONTROLLERS = ("tabulated", "geometric", "pid", "ppo", "ppo-general", "alone:ppo-student")
 #: The most episodes one run flies (each episode's metrics stay in memory).
 MAX_EPISODES = 1_000_000
 
@@ -92,6 +92,11 @@ LEGEND: dict[str, str] = {
 
 #: Columns shown with their bootstrap 95 % interval of the mean.
 WITH_INTERVAL = ("rms_error_deg_mean", "altitude_loss_m_mean")
+
+
+def shipped(name: str) -> Path | None:
+    """The run folder of the shipped policy that ``name`` flies (``alone:`` or not), else None."""
+    return SHIPPED.get(name.removeprefix(controllers.ALONE))
 
 
 def parse(argv: list[str] | None) -> argparse.Namespace:
@@ -158,12 +163,12 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
         args.controllers = [
             c
             for c in DEFAULT_CONTROLLERS
-            if c not in SHIPPED or (SHIPPED[c] / "model.zip").exists()
+            if shipped(c) is None or (shipped(c) / "model.zip").exists()
         ]
         missing = [c for c in DEFAULT_CONTROLLERS if c not in args.controllers]
         for c in missing:
             print(
-                f"note: no shipped model for {c!r} at {SHIPPED[c]}; train it with the command "
+                f"note: no shipped model for {c!r} at {shipped(c)}; train it with the command "
                 "in its model card (README.md there). Running without it.",
                 file=sys.stderr,
             )
