@@ -230,7 +230,9 @@ def test_the_cli_writes_an_export_and_never_loses_a_file(tmp_path, capsys):
     assert sorted(p.name for p in theirs.iterdir()) == ["main.c"]
     with pytest.raises(SystemExit):
         main(["mpc", "--out", str(tmp_path / "t")])
-    assert "exportable: geometric, pid, tabulated, ppo, ppo-general" in capsys.readouterr().err
+    assert "exportable: geometric, pid, tabulated, ppo, ppo-general, ppo-student" in (
+        capsys.readouterr().err
+    )
     with pytest.raises(SystemExit):  # a map setting for a controller without a map
         main(["pid", "--out", str(tmp_path / "t"), "--rate-points", "5"])
     assert "settings of the tabulated controller" in capsys.readouterr().err

@@ -7,6 +7,7 @@ import json
 import shlex
 import sys
 
+import controllers
 from controllers.estimation.motor_lag import MotorLagObserver
 from controllers.export import (
     EXPORTABLE,
@@ -81,7 +82,7 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     if not exportable(args.name):
         p.error(
             f"cannot export {args.name!r}; exportable: {', '.join(sorted(EXPORTABLE))}, "
-            "ppo, ppo-general, sb3:PATH"
+            f"{', '.join(controllers.SHIPPED)}, sb3:PATH"
         )
     try:
         vehicle = args.vehicle

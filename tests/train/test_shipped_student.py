@@ -20,14 +20,14 @@ def flown(scenario: str) -> tuple[float, float]:
 @pytest.mark.parametrize(
     ("scenario", "least", "rms_bound"),
     [
-        # measured on SEEDS: RMS_PAPER
-        ("paper-flip", 1.0, RMS_PAPER_BOUND),
-        # measured: RMS_ANY
-        ("any-axis-planned-flip", 1.0, RMS_ANY_BOUND),
-        # measured: SUCCESS_REC; the model-based controllers 100 % (evaluate's seeds)
-        ("recovery-any-attitude", REC_LEAST, 60.0),
-        # measured: SUCCESS_WEAK
-        ("weak-rotor-hover", WEAK_LEAST, 20.0),
+        # measured on SEEDS: 100 %, 0.46° (ppo-general, through its predictor: 12.4°)
+        ("paper-flip", 1.0, 1.5),
+        # measured: 100 %, 0.68° (ppo-general: 61 %, 24.4°, on evaluate's seeds)
+        ("any-axis-planned-flip", 1.0, 2.5),
+        # measured: 100 %, 15.3° (a recovery from upside down); ppo-general 0 %
+        ("recovery-any-attitude", 14 / 16, 60.0),
+        # measured: 100 %, 3.30°; ppo-general 24 %
+        ("weak-rotor-hover", 14 / 16, 12.0),
     ],
 )
 def test_the_student_alone_flies_what_its_teacher_flies(scenario, least, rms_bound):
