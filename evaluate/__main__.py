@@ -160,15 +160,14 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
         if s not in SCENARIOS:
             p.error(f"unknown scenario {s!r}; valid scenarios: {list(SCENARIOS)}")
     if args.controllers is None:
+        folders = {c: shipped(c) for c in DEFAULT_CONTROLLERS}
         args.controllers = [
-            c
-            for c in DEFAULT_CONTROLLERS
-            if shipped(c) is None or (shipped(c) / "model.zip").exists()
+            c for c, run in folders.items() if run is None or (run / "model.zip").exists()
         ]
         missing = [c for c in DEFAULT_CONTROLLERS if c not in args.controllers]
         for c in missing:
             print(
-                f"note: no shipped model for {c!r} at {shipped(c)}; train it with the command "
+                f"note: no shipped model for {c!r} at {folders[c]}; train it with the command "
                 "in its model card (README.md there). Running without it.",
                 file=sys.stderr,
             )

@@ -2,8 +2,9 @@
 
 ``--ship-bank`` writes the plans the package ships (``quad_env/data/plans``): every planned
 flip of the task mixes of :data:`SHIPPED_MIXES` (one and two rolls and pitches, from the
-shortest plan to 1.5 s) with their shortest durations: the default mix of the paper's vehicle
-on both plants (every period), and the mix the shipped general policy trains on. To make them
+shortest plan to 1.5 s, and where a mix has them the flips about every 45° axis) with their
+shortest durations: the default mix of the paper's vehicle on both plants (every period), and
+the mix the shipped general policy and the student train on. To make them
 anew: ``rm -r quad_env/data/plans`` and run it with an empty ``QUAD_CACHE_DIR`` (about 860
 solves). ``--ship-cache`` adds every plan of the cache the bank lacks: after
 ``QUAD_CACHE_DIR=$(mktemp -d) python -m evaluate``, the plans the default evaluation solves
@@ -62,11 +63,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{len(written)} entries of {cache_dir() / 'plans'} written to {BANK_DIR}")
         return 0
     if args.ship_bank:
-        for fields, plant, step in SHIPPED_MIXES:
+        for fields, plant, step, any_axis in SHIPPED_MIXES:
             if args.plant and plant != args.plant:
                 continue
             params = QuadrotorParams().replace(**fields)
-            written = ship_bank(mix_requests(params, plant, step), params, plant)
+            written = ship_bank(mix_requests(params, plant, step, any_axis), params, plant)
             print(f"{fields or 'paper vehicle'}, {plant} plant, every {step:g} s: "
                   f"{len(written)} entries written to {BANK_DIR}")  # fmt: skip
         return 0
@@ -99,24 +100,32 @@ def main(argv: list[str] | None = None) -> int:
 
 
 #: The task mixes whose plans the package ships: (nominal vehicle's fields other than the
-#: paper's, plant, duration_step). The paper's vehicle on both plants at every period, and
-#: the mix of ``models/ppo_general`` (its rotor drag; ``tests/test_plan_bank.py`` checks that
-#: every shipped policy's TaskMix is here), so that making it solves nothing.
-SHIPPED_MIXES: tuple[tuple[dict[str, float], str, float], ...] = (
-    ({}, "full", 0.01),
-    ({}, "ideal", 0.01),
-    ({"rotor_drag_xy": 0.000133, "rotor_drag_z": 9.8e-05}, "full", 0.04),
+#: paper's, plant, duration_step, with the any-axis flips). The paper's vehicle on both plants
+#: at every period, and the mix of ``models/ppo_general`` and ``models/ppo_student`` (their
+#: rotor drag; the student's any-axis task; ``tests/test_plan_bank.py`` checks that every
+#: shipped policy's TaskMix is here), so that making it solves nothing.
+SHIPPED_MIXES: tuple[tuple[dict[str, float], str, float, bool], ...] = (
+    ({}, "full", 0.01, False),
+    ({}, "ideal", 0.01, False),
+    ({"rotor_drag_xy": 0.000133, "rotor_drag_z": 9.8e-05}, "full", 0.04, True),
 )
 
 
 def mix_requests(
-    params: QuadrotorParams, plant: str, duration_step: float = 0.01
-) -> list[tuple[str, int, list[float]]]:
+    params: QuadrotorParams, plant: str, duration_step: float = 0.01, any_axis: bool = False
+) -> list[tuple[str | float, int, list[float]]]:
     """(axis, turns, durations) of every planned flip kind of a task mix of ``params``: from
-    the shortest plan to the longest flip, ``duration_step`` apart (as the mix draws them)."""
-    from quad_env.envs.mix import LONGEST_FLIP
+    the shortest plan to the longest flip, ``duration_step`` apart (as the mix draws them);
+    ``any_axis``: also the one-turn flips about every axis of ``planned-any-axis``, from the
+    slowest axis's shortest plan."""
+    from quad_env.envs.mix import ANY_AXIS, LONGEST_FLIP
 
-    return [
+    extra: list[tuple[str | float, int, list[float]]] = []
+    if any_axis:
+        low = max(shortest_duration(a, 1, params, plant) for a in ANY_AXIS)
+        durations = grid_durations(low, LONGEST_FLIP, duration_step).tolist()
+        extra = [(a, 1, durations) for a in ANY_AXIS]
+    return extra + [
         (
             axis,
             turns,
@@ -128,7 +137,7 @@ def mix_requests(
     ]
 
 
-def default_mix_requests(plant: str) -> list[tuple[str, int, list[float]]]:
+def default_mix_requests(plant: str) -> list[tuple[str | float, int, list[float]]]:
     """(axis, turns, durations) of every planned flip kind of the default task mix."""
     return mix_requests(QuadrotorParams(), plant)
 

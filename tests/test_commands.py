@@ -184,6 +184,8 @@ def test_the_printed_training_selection_and_evaluation_commands_run(tmp_path):
         ran.add(key)
         if argv[2] == "evaluate":
             argv += ["--output", str(tmp_path / f"eval{len(ran)}")]
+        if "--output-dir" in argv and Path(argv[argv.index("--output-dir") + 1]).is_absolute():
+            argv[argv.index("--output-dir") + 1] = "runs"  # a record's own folder: kept here
         if argv[2] == "train" and "--run-name" not in argv:  # one folder per command
             argv += ["--run-name", f"command{len(ran)}"]
         out = subprocess.run(

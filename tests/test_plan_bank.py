@@ -93,7 +93,7 @@ def test_every_shipped_policys_task_mix_is_in_the_bank(empty_cache, monkeypatch)
         fields = {k: v for k, v in dataclasses.asdict(params).items() if v != paper[k]}
         entry = (fields, kwargs.get("plant", "full"), kwargs.get("duration_step", TS))
         assert any(entry[0] == f and entry[1] == p and np.isclose(entry[2], s)
-                   for f, p, s in SHIPPED_MIXES), entry  # fmt: skip
+                   for f, p, s, _ in SHIPPED_MIXES), entry  # fmt: skip
         made = {k: kwargs[k] for k in ("params", "duration_step", "weights") if k in kwargs}
         env = gym.make("quad_env/TaskMix-v1", **made)  # every duration of every planned task
         for task in kwargs.get("weights", {"planned-double-pitch": 1.0}):
