@@ -281,7 +281,9 @@ TaskMixEnv.__doc__ = env_doc(
 
     A task left out of ``weights`` or at 0 is never drawn. An ``altitude`` range flies each
     episode's task at an altitude drawn uniformly in it: start and reference move up
-    together, the task is the same. The planned flips of the paper's
+    together, the task is the same. A state given to ``reset(options={"state": s})`` is
+    flown as given while the reference is still lifted by the drawn height: to start from a
+    given state, use a single altitude. The planned flips of the paper's
     vehicle ship with the package (``quad_env.planning.planner.BANK_DIR``); for another
     nominal vehicle the first env plans every planned duration (about 380 with the defaults),
     then cached on disk. A duration the solver finds no plan for is left out of the draw.
