@@ -118,23 +118,16 @@ def mix_requests(
     the shortest plan to the longest flip, ``duration_step`` apart (as the mix draws them);
     ``any_axis``: also the one-turn flips about every axis of ``planned-any-axis``, from the
     slowest axis's shortest plan."""
-    from quad_env.envs.mix import ANY_AXIS, LONGEST_FLIP
+    from quad_env.envs.mix import ANY_AXIS, LONGEST_FLIP, shortest_planned
 
-    extra: list[tuple[str | float, int, list[float]]] = []
-    if any_axis:
-        low = max(shortest_duration(a, 1, params, plant) for a in ANY_AXIS)
+    kinds: list[tuple[tuple[str | float, ...], int]] = [(("x",), 1), (("y",), 1), (("x",), 2)]
+    kinds += [(("y",), 2)] + ([(ANY_AXIS, 1)] if any_axis else [])
+    requests: list[tuple[str | float, int, list[float]]] = []
+    for axes, turns in kinds:
+        low = shortest_planned(axes, turns, params, plant)
         durations = grid_durations(low, LONGEST_FLIP, duration_step).tolist()
-        extra = [(a, 1, durations) for a in ANY_AXIS]
-    return extra + [
-        (
-            axis,
-            turns,
-            grid_durations(
-                shortest_duration(axis, turns, params, plant), LONGEST_FLIP, duration_step
-            ).tolist(),
-        )
-        for axis, turns in (("x", 1), ("y", 1), ("x", 2), ("y", 2))
-    ]
+        requests += [(a, turns, durations) for a in axes]
+    return requests
 
 
 def default_mix_requests(plant: str) -> list[tuple[str | float, int, list[float]]]:

@@ -75,6 +75,14 @@ TASK_DOCS: dict[str, str] = {
 }
 
 
+def shortest_planned(
+    axes: Sequence[str | float], turns: int, params: QuadrotorParams, plant: str
+) -> float:
+    """The shortest duration a planned task of the mix draws, s: the shortest plan of its
+    slowest axis (every axis flies every drawn duration)."""
+    return max(shortest_duration(a, turns, params, plant) for a in axes)
+
+
 def default_tasks(
     names: list[str],
     altitude: float,
@@ -85,8 +93,7 @@ def default_tasks(
     """The tasks ``names`` of the default mix for the nominal vehicle ``params``."""
 
     def planned(axis: str | tuple[float, ...], turns: int) -> FlipTask:
-        axes = axis if isinstance(axis, tuple) else (axis,)
-        low = max(shortest_duration(a, turns, params, plant) for a in axes)
+        low = shortest_planned(axis if isinstance(axis, tuple) else (axis,), turns, params, plant)
         # the mix documents that a duration without a plan is left out: no warning for it
         return FlipTask(
             axis, turns, FLIP_START, (low, LONGEST_FLIP), altitude, "planned", plant, params,
