@@ -338,15 +338,16 @@ def _hidden(norm: Any) -> list[int]:
     return []
 
 
-def save_normalization(norm: Any, path: Path) -> None:
+def save_normalization(norm: Any, path: Path, dim: int | None = None) -> None:
     """A VecNormalize's statistics (observations, and returns) as strict JSON at ``path``,
-    replaced whole; with the observation entries the policy never sees (``hidden``)."""
+    replaced whole; with the observation entries the policy never sees (``hidden``). ``dim``:
+    the first ``dim`` entries only (the policy's input, of a run whose critic saw more)."""
     payload: dict[str, Any] = {
         "format": NORMALIZATION_FORMAT,
         "norm_obs": bool(norm.norm_obs),
         "norm_reward": bool(norm.norm_reward),
-        "mean": np.asarray(norm.obs_rms.mean, dtype=float).tolist(),
-        "var": np.asarray(norm.obs_rms.var, dtype=float).tolist(),
+        "mean": np.asarray(norm.obs_rms.mean, dtype=float)[:dim].tolist(),
+        "var": np.asarray(norm.obs_rms.var, dtype=float)[:dim].tolist(),
         "count": float(norm.obs_rms.count),
         "epsilon": float(norm.epsilon),
         "clip_obs": float(norm.clip_obs),

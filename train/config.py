@@ -17,6 +17,8 @@ ALGOS = ("ppo", "sac")
 BACKENDS = ("local", "ray")
 #: Whom a distillation teacher is built for (``--teacher-vehicle``, train/distill.py).
 VEHICLES = ("nominal", "true")
+#: What PPO's value function sees (``--critic``, train/privileged.py).
+CRITICS = ("policy", "privileged")
 
 
 @dataclass
@@ -59,6 +61,11 @@ class Args:
     """the policy also sees its last this many actions and gyro readings (0–32 steps; see
     controllers/history.py): the memory that tells a slow motor, a heavy vehicle or a delayed
     sensor from the nominal one; recorded in the metadata, kept by the sb3: loader"""
+    critic: str = "policy"
+    """what PPO's value function sees: the policy's input (policy), or that and the episode's
+    true vehicle, faults, air and latency (privileged: an asymmetric actor–critic, see
+    train/privileged.py; the policy acts on its own input alone, and model.zip holds it as
+    a plain MlpPolicy)"""
     normalize_reward: bool = True
     """scale rewards by a running estimate of the return's spread (observations are always
     normalised; the statistics are saved with the model)"""
@@ -140,6 +147,15 @@ class Args:
         if self.teacher_vehicle not in VEHICLES:
             raise ValueError(
                 f"--teacher-vehicle must be nominal or true, got {self.teacher_vehicle!r}"
+            )
+        if self.critic not in CRITICS:
+            raise ValueError(f"--critic must be one of {list(CRITICS)}, got {self.critic!r}")
+        if self.critic == "privileged" and self.algo != "ppo":
+            raise ValueError("--critic privileged is PPO's state-value critic: pass --algo ppo")
+        if self.critic == "privileged" and self.resume:
+            raise ValueError(
+                "--resume does not continue a --critic privileged run yet: start it again "
+                "with --overwrite, or --init-from its model.zip (the policy, a fresh critic)"
             )
         if not (0.0 <= self.teacher_noise < float("inf")):
             raise ValueError("--teacher-noise must be a finite number >= 0")
@@ -227,7 +243,12 @@ def parse_args(argv: list[str] | None = None) -> Args:
             kind = int if str(f.type) == "list[int]" else str
             parser.add_argument(option, type=kind, nargs="+", default=[], help=docs[f.name])
             continue
-        choices = {"algo": ALGOS, "backend": BACKENDS, "teacher_vehicle": VEHICLES}.get(f.name)
+        choices = {
+            "algo": ALGOS,
+            "backend": BACKENDS,
+            "teacher_vehicle": VEHICLES,
+            "critic": CRITICS,
+        }.get(f.name)
         # a switch alone means true (--resume), as the CLI's own hints write it; a value
         # (--resume true, --tensorboard false) still works
         switch = str(f.type) == "bool"

@@ -127,7 +127,7 @@ def flown(teacher: Any, actions: np.ndarray) -> None:
 
 def _student_mean(policy: Any, inputs: Any) -> Any:
     """The policy's action mean (deterministic action before clipping) for normalised inputs."""
-    features = policy.extract_features(inputs)
+    features = policy.pi_features_extractor(inputs)  # the actor's (a privileged critic's too)
     return policy.action_net(policy.mlp_extractor.forward_actor(features))
 
 

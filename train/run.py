@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from controllers.history import PER_STEP
+from controllers.history import PER_STEP, input_dim
 from controllers.sb3 import (
     NORMALIZATION_FILE,
     UNREADABLE,
@@ -31,6 +31,7 @@ from quad_env.infra.owned import owned_entries, remove_entries, write_marker
 from quad_env.sim.observation import OBS, OBS_DIM
 from train.config import Args
 from train.hyperparams import HYPERPARAMS, resolve
+from train.privileged import DIM as PRIVILEGED_DIM
 
 #: Sub-folder of a run with the --snapshot-freq policies, one loadable run folder each.
 SNAPSHOTS = "snapshots"
@@ -94,7 +95,10 @@ def make_vec_env(args: Args, n_envs: int, seed: int):
     from stable_baselines3.common.vec_env import VecMonitor
 
     hidden = OBS.indices(args.hide_obs)
-    venv = QuadVecEnv(args.env_id, n_envs, seed=seed, hidden=hidden, history=args.history, **kwargs)
+    venv = QuadVecEnv(
+        args.env_id, n_envs, seed=seed, hidden=hidden, history=args.history,
+        privileged=args.critic == "privileged", **kwargs,
+    )  # fmt: skip
     return VecMonitor(venv)
 
 
@@ -266,7 +270,9 @@ def start_from(model: Any, venv: Any, folder: Path, history: int) -> None:
     (e.g. a memoryless policy given a memory): every weight as it is except the first layer
     of each network, whose columns move to where their inputs lie now (:func:`positions`)
     and whose new columns are zero, so the policy starts acting exactly as ``folder``'s; the
-    optimiser starts afresh (its moments do not fit the wider layer).
+    optimiser starts afresh (its moments do not fit the wider layer). A ``--critic
+    privileged`` run is widened so too: its critic starts as ``folder``'s, blind to the extra
+    entries until training teaches it to read them.
     """
     import torch
     from stable_baselines3.common.save_util import load_from_zip_file
@@ -275,13 +281,14 @@ def start_from(model: Any, venv: Any, folder: Path, history: int) -> None:
 
     meta = json.loads((folder / "metadata.json").read_text())
     shorter = int(meta.get("history", 0))
+    new = int(model.policy.observation_space.shape[0])  # (a privileged critic's: wider)
     try:
-        if shorter == history:
+        if shorter == history and new == input_dim(history):
             model.set_parameters(str(folder / "model.zip"), device="cpu")
             restore_normalization(venv, folder / NORMALIZATION_FILE)
             return
         _, params, _ = load_from_zip_file(folder / "model.zip", device="cpu", load_data=False)
-        old, new = input_dim(shorter), input_dim(history)
+        old = input_dim(shorter)
         where = torch.as_tensor(positions(shorter, history))
         state = model.policy.state_dict()
         weights: dict[str, Any] = params["policy"]  # type: ignore[assignment]
@@ -426,6 +433,7 @@ def _config(args: Args, hyper: dict[str, Any]) -> dict[str, Any]:
         "seed": args.seed,
         "init_from": args.init_from or None,
         "teacher": _distillation(args).__dict__ if args.teacher else None,
+        "critic": args.critic,
     }
 
 
@@ -444,13 +452,18 @@ def restore_normalization(venv: Any, path: Path, shorter: int | None = None) -> 
     start from the steady state (:func:`controllers.history.steady_statistics`)."""
     from controllers.history import input_dim, positions, steady_statistics
 
-    steps = (venv.observation_space.shape[0] - OBS_DIM) // PER_STEP
+    extra = PRIVILEGED_DIM if getattr(venv, "privileged", False) else 0
+    actor = venv.observation_space.shape[0] - extra
+    steps = (actor - OBS_DIM) // PER_STEP
     norm = read_normalization(path, input_dim(steps if shorter is None else shorter))
     mean, var = norm["mean"], norm["var"]
     if shorter is not None and shorter != steps:
         where = positions(shorter, steps)
         mean, var = steady_statistics(mean[:OBS_DIM], var[:OBS_DIM], steps)
         mean[where], var[where] = norm["mean"], norm["var"]
+    if extra:  # a privileged critic's entries: their statistics start afresh
+        mean = np.concatenate([mean, venv.obs_rms.mean[actor:]])
+        var = np.concatenate([var, venv.obs_rms.var[actor:]])
     venv.obs_rms.mean, venv.obs_rms.var, venv.obs_rms.count = mean, var, norm["count"]
     if "ret_mean" in norm:
         venv.ret_rms.mean, venv.ret_rms.var, venv.ret_rms.count = (
@@ -497,7 +510,7 @@ def _callbacks(folder: Path, args: Args, venv: Any, eval_env: Any) -> tuple[Any,
         eval_env,
         n_eval_episodes=args.eval_episodes,
         eval_freq=max(args.eval_freq // args.n_envs, 1),
-        best_model_save_path=str(folder),
+        best_model_save_path=None if args.critic == "privileged" else str(folder),
         log_path=str(folder),
         deterministic=True,
         verbose=0,
@@ -523,8 +536,7 @@ def save_policy(
     if tmp.exists():
         shutil.rmtree(tmp)
     tmp.mkdir(parents=True)
-    model.save(tmp / "model.zip", exclude=exclude)
-    save_normalization(venv, tmp / NORMALIZATION_FILE)
+    save_acting(model, venv, tmp / "model.zip", tmp / NORMALIZATION_FILE, exclude)
     info = {
         "algo": type(model).__name__.lower(),
         "observation_layout": quad_env.LAYOUT_VERSION,
@@ -535,6 +547,22 @@ def save_policy(
     if folder.exists():
         shutil.rmtree(folder)
     os.replace(tmp, folder)
+
+
+def save_acting(
+    model: Any, venv: Any, model_file: Path, norm_file: Path, exclude: list[str] | None = None
+) -> None:
+    """The policy and its normalisation as ``sb3:`` loads them; of a ``--critic privileged``
+    run, the actor alone, as a plain MlpPolicy of the policy's input
+    (:func:`train.privileged.save_actor`)."""
+    if getattr(venv, "privileged", False):
+        from train.privileged import save_actor
+
+        save_actor(model, model_file, exclude)
+        save_normalization(venv, norm_file, model.policy.actor_dim)
+    else:
+        model.save(model_file, exclude=exclude)
+        save_normalization(venv, norm_file)
 
 
 def snapshot_dir(args: Args, folder: Path) -> Path:
@@ -616,10 +644,17 @@ def train(args: Args, argv: list[str] | None = None) -> Path:
         model = _load_checkpoint(folder, algo_cls, venv, hyper, args.history)
         model.tensorboard_log = tb
     else:
+        policy, settings = "MlpPolicy", resolve(hyper)
+        if args.critic == "privileged":
+            from train.privileged import policy_class
+
+            policy = policy_class()
+            actor = {"actor_dim": input_dim(args.history)}
+            settings["policy_kwargs"] = {**settings.get("policy_kwargs", {}), **actor}
         try:
             model = algo_cls(
-                "MlpPolicy", venv, seed=args.seed, verbose=0, tensorboard_log=tb, device="cpu",
-                **resolve(hyper),
+                policy, venv, seed=args.seed, verbose=0, tensorboard_log=tb, device="cpu",
+                **settings,
             )  # fmt: skip
         except TypeError as exc:  # an unknown hyperparameter
             raise ValueError(f"--hyperparams for {args.algo}: {exc}") from exc
@@ -668,8 +703,7 @@ def train(args: Args, argv: list[str] | None = None) -> Path:
         raise Interrupted(folder, model.num_timesteps)
 
     final = folder / "model.partial.zip"
-    model.save(final)
-    save_normalization(venv, folder / NORMALIZATION_FILE)
+    save_acting(model, venv, final, folder / NORMALIZATION_FILE)
     os.replace(final, folder / "model.zip")
 
     command = "python -m train " + " ".join(shlex.quote(a) for a in (argv or sys.argv[1:]))

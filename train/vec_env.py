@@ -11,6 +11,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 import quad_env  # registers the ids
 from controllers.history import History, input_bounds
+from train.privileged import critic_input_bounds, features
 
 
 class QuadVecEnv(VecEnv):
@@ -20,7 +21,9 @@ class QuadVecEnv(VecEnv):
     is in ``infos[i]["terminal_observation"]`` and a time-limit end is flagged by
     ``infos[i]["TimeLimit.truncated"]``. ``hidden``: observation entries zeroed (the policy
     never sees them); ``history``: the policy's input is the observation followed by its last
-    ``history`` actions and gyro readings (:mod:`controllers.history`).
+    ``history`` actions and gyro readings (:mod:`controllers.history`); ``privileged``: then
+    :data:`train.privileged.FEATURES` of the episode's true vehicle, air and latency, for an
+    asymmetric critic (the actor of :func:`train.privileged.policy_class` never reads them).
     """
 
     def __init__(
@@ -30,6 +33,7 @@ class QuadVecEnv(VecEnv):
         seed: int | None = None,
         hidden: Sequence[int] = (),
         history: int = 0,
+        privileged: bool = False,
         **env_kwargs: Any,
     ) -> None:
         self.venv = gym.make_vec(
@@ -44,6 +48,9 @@ class QuadVecEnv(VecEnv):
         if history:
             low, high = input_bounds(history)
             space = gym.spaces.Box(low, high, dtype=np.float32)
+        self.privileged = bool(privileged)
+        if self.privileged:
+            space = gym.spaces.Box(*critic_input_bounds(space.low, space.high), dtype=np.float32)
         super().__init__(num_envs, space, self.venv.single_action_space)
         self._seed = seed
         self._actions = np.zeros((num_envs, 4))
@@ -60,7 +67,14 @@ class QuadVecEnv(VecEnv):
         self._seed = None  # later resets continue the random stream
         self._obs = np.array(self._hide(obs), dtype=np.float64)
         self.history.start(self._obs)
-        return self.history.inputs(self._obs)
+        return self._inputs(self.history.inputs(self._obs))
+
+    def _inputs(self, inputs: np.ndarray, extra: np.ndarray | None = None) -> np.ndarray:
+        """The policy's inputs, followed with ``privileged`` by the critic's extra entries
+        (``extra``, else those of now)."""
+        if not self.privileged:
+            return inputs
+        return np.hstack([inputs, features(self.venv.unwrapped) if extra is None else extra])
 
     def _hide(self, obs: np.ndarray) -> np.ndarray:
         if self.hidden:
@@ -72,6 +86,7 @@ class QuadVecEnv(VecEnv):
         self._actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, 4)
 
     def step_wait(self):
+        before = features(self.venv.unwrapped) if self.privileged else None  # (episodes ending)
         obs, rewards, terminated, truncated, info = self.venv.step(self._actions)
         dones = terminated | truncated
         self.history.push(self._obs, self._actions)
@@ -79,7 +94,7 @@ class QuadVecEnv(VecEnv):
         final = np.array(self._obs, dtype=np.float64)  # rows that did not end: unused
         for i in np.flatnonzero(dones):
             final[i] = self._hide(np.asarray(info["final_obs"][i], dtype=np.float64))
-        final = self.history.inputs(final)
+        final = self._inputs(self.history.inputs(final), before)
         for i in np.flatnonzero(dones):
             infos[i]["terminal_observation"] = final[i]
             infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
@@ -87,7 +102,12 @@ class QuadVecEnv(VecEnv):
         self.observations = obs.copy()  # (the env may reuse its buffer)
         self._obs = np.array(self._hide(obs), dtype=np.float64)
         self.history.start(self._obs, dones)
-        return self.history.inputs(self._obs), rewards.astype(np.float32), dones, infos
+        return (
+            self._inputs(self.history.inputs(self._obs)),
+            rewards.astype(np.float32),
+            dones,
+            infos,
+        )
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
         self._seed = seed
