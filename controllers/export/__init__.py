@@ -55,6 +55,14 @@ def exportable(name: str) -> bool:
     return name in EXPORTABLE or is_policy(name)
 
 
+def exportable_names() -> str:
+    """What exports, for a message: the model-based controllers, the shipped policies and
+    ``sb3:PATH``."""
+    from controllers import SHIPPED
+
+    return ", ".join([*sorted(EXPORTABLE), *SHIPPED, "sb3:PATH"])
+
+
 def on_the_fly(target: str) -> tuple[str, str] | None:
     """For ``c:TARGET``: (controller, precision) when TARGET names an exportable controller
     (``pid``, ``ppo-general``, ``pid-double``, ...) rather than an existing folder, else None."""
@@ -207,6 +215,12 @@ def _export_onnx(
     from controllers.export import onnx
     from controllers.export.policy import prefix_of
 
+    if getattr(ctrl, "steps", 0):
+        raise ValueError(
+            f"{name!r} remembers its last {ctrl.steps} actions and rates (--history), which "
+            "an ONNX graph of the network alone would leave to the caller: export it as C "
+            "(--format c), which keeps that memory in its state"
+        )
     file = f"{prefix_of(name)}.onnx"
     env = gym.make("quad_env/TaskMix-v1", params=params)
     observations = np.stack([env.reset(seed=seed)[0] for seed in range(64)])

@@ -7,15 +7,14 @@ import json
 import shlex
 import sys
 
-import controllers
 from controllers.estimation.motor_lag import MotorLagObserver
 from controllers.export import (
-    EXPORTABLE,
     FORMATS,
     PRECISIONS,
     TABULATED_MAP,
     export,
     exportable,
+    exportable_names,
 )
 from controllers.tabulated.prediction_map import STORAGES, GridSpec
 from quad_env import PLANTS
@@ -32,8 +31,7 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     )
     p.add_argument(
         "name",
-        help=f"the controller: {', '.join(sorted(EXPORTABLE))}, a shipped policy (ppo, "
-        "ppo-general) or sb3:PATH (a PPO / A2C MlpPolicy)",
+        help=f"the controller: {exportable_names()} (sb3:PATH: a PPO / A2C MlpPolicy)",
     )
     p.add_argument("--out", required=True, help="the folder to write (new or empty)")
     p.add_argument(
@@ -80,10 +78,7 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--overwrite", action="store_true", help="replace an earlier export in --out")
     args = p.parse_args(argv)
     if not exportable(args.name):
-        p.error(
-            f"cannot export {args.name!r}; exportable: {', '.join(sorted(EXPORTABLE))}, "
-            f"{', '.join(controllers.SHIPPED)}, sb3:PATH"
-        )
+        p.error(f"cannot export {args.name!r}; exportable: {exportable_names()}")
     try:
         vehicle = args.vehicle
         if vehicle is not None and vehicle.lstrip().startswith("{"):

@@ -1,5 +1,5 @@
 """Learned policies as portable C: the network's weights as tables, the normalisation, the
-delay predictor the policy acts through (``controllers.sb3``)."""
+memory of a ``--history`` policy, the delay predictor it acts through (``controllers.sb3``)."""
 
 from __future__ import annotations
 
@@ -24,10 +24,6 @@ def layers(ctrl: SB3Controller) -> list[tuple[np.ndarray, np.ndarray, int]]:
         raise ValueError(
             f"only PPO and A2C policies export (their deterministic action is the actor "
             f"network's output); this one is {ctrl.algo}"
-        )
-    if ctrl.steps:
-        raise ValueError(
-            f"a policy with an observation history (--history {ctrl.steps}) does not export yet"
         )
     policy = ctrl.model.policy
     if getattr(policy, "squash_output", False) or type(policy.features_extractor).__name__ != (
@@ -75,10 +71,16 @@ def header(prefix: str, ctrl: SB3Controller, real: str) -> str:
             **cgen.predictor_flags(ctrl.latency),
             "N_LAYERS": len(net),
             "MAX_WIDTH": max(max(w.shape) for w, _, _ in net),
+            "STEPS": ctrl.steps,
+            "N_IN": len(ctrl.mean),
         },
         cgen.predictor_constants(ctrl.params, ctrl.latency),
         {},
-        [],
+        [  # the memory of a --history policy (controllers/history.py; one unused row without)
+            f"{prefix}_real past_action[{max(ctrl.steps, 1)}][4], "
+            f"past_rate[{max(ctrl.steps, 1)}][3];",
+            "int starting;",
+        ],
     )
 
 

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from controllers.export import exportable, read_manifest
+from controllers.export import exportable, exportable_names, read_manifest
 
 HARNESS = Path(__file__).with_name("c") / "target"
 #: The Crazyflie 2.1's STM32F405: a Cortex-M4 with single-precision FPU.
@@ -231,13 +231,11 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(
         prog="python -m controllers.export.target", description=__doc__.split("\n\n")[0]
     )
-    p.add_argument("name", help="tabulated, geometric, pid, ppo, ppo-general or sb3:PATH")
+    p.add_argument("name", help=f"what exports: {exportable_names()}")
     p.add_argument("--vehicle", default=None, help="a preset (default: the paper's vehicle)")
     args = p.parse_args(argv)
     if not exportable(args.name):
-        p.error(
-            f"cannot export {args.name!r}: tabulated, geometric, pid, ppo, ppo-general or sb3:PATH"
-        )
+        p.error(f"cannot export {args.name!r}; exportable: {exportable_names()}")
     try:
         r = measure(args.name, coerce_params(args.vehicle))
     except RuntimeError as exc:
