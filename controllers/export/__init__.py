@@ -77,10 +77,7 @@ def build(name: str, params: QuadrotorParams, **kwargs: Any) -> Any:
     import controllers
 
     if not exportable(name):
-        raise ValueError(
-            f"cannot export {name!r}; exportable: {sorted(EXPORTABLE)}, the shipped policies "
-            f"{sorted(controllers.SHIPPED)} and sb3:PATH"
-        )
+        raise ValueError(f"cannot export {name!r}; exportable: {exportable_names()}")
     if name == "tabulated":
         from controllers.tabulated.prediction_map import GridSpec
 
