@@ -132,10 +132,17 @@ def _student_mean(policy: Any, inputs: Any) -> Any:
 
 
 def fit(
-    policy: Any, inputs: np.ndarray, targets: np.ndarray, epochs: int, lr: float, seed: int
+    policy: Any,
+    inputs: np.ndarray,
+    targets: np.ndarray,
+    epochs: int,
+    lr: float,
+    seed: int,
+    batch: int = BATCH,
 ) -> float:
     """Least-squares fit of the policy's action mean to ``targets`` (m, 4) at the normalised
-    ``inputs`` (m, d), ``epochs`` shuffled passes; returns the last pass's mean squared error."""
+    ``inputs`` (m, d), ``epochs`` shuffled passes of ``batch`` rows per step; returns the last
+    pass's mean squared error."""
     import torch
 
     x = torch.as_tensor(inputs, dtype=torch.float32)
@@ -151,8 +158,8 @@ def fit(
     for _ in range(epochs):
         order = torch.randperm(x.shape[0], generator=gen)
         loss_sum = 0.0
-        for start in range(0, x.shape[0], BATCH):
-            rows = order[start : start + BATCH]
+        for start in range(0, x.shape[0], batch):
+            rows = order[start : start + batch]
             loss = ((_student_mean(policy, x[rows]) - y[rows]) ** 2).mean()
             opt.zero_grad()
             loss.backward()

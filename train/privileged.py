@@ -120,8 +120,10 @@ def actor_weights(state: dict[str, Any], actor_dim: int) -> dict[str, Any]:
 def save_actor(model: Any, file: Any, exclude: list[str] | None = None) -> None:
     """``model`` (SB3 PPO with a :class:`PrivilegedCriticPolicy`) saved at ``file`` as PPO
     with SB3's ``MlpPolicy`` over the policy's input (:func:`actor_weights`): what ``sb3:``
-    loads, evaluates and exports. The model itself is left as it was."""
+    loads, evaluates and exports. The model itself is left as it was, and so is the random
+    stream of its training (a snapshot changes nothing of the run)."""
     import gymnasium as gym
+    import torch
     from stable_baselines3.common.policies import ActorCriticPolicy
 
     dim = model.policy.actor_dim
@@ -129,7 +131,8 @@ def save_actor(model: Any, file: Any, exclude: list[str] | None = None) -> None:
     actor_space = gym.spaces.Box(space.low[:dim], space.high[:dim], dtype=np.float32)
     kwargs = {k: v for k, v in model.policy_kwargs.items() if k != "actor_dim"}
     kwargs.pop("share_features_extractor", None)
-    plain = ActorCriticPolicy(actor_space, model.action_space, model.lr_schedule, **kwargs)
+    with torch.random.fork_rng():  # (its initial weights, overwritten, draw nothing of the run's)
+        plain = ActorCriticPolicy(actor_space, model.action_space, model.lr_schedule, **kwargs)
     plain.load_state_dict(actor_weights(model.policy.state_dict(), dim))
     kept = model.policy, model.observation_space, model.policy_class, model.policy_kwargs
     try:

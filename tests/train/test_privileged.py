@@ -92,6 +92,24 @@ def test_a_privileged_run_saves_a_plain_policy(tmp_path):
     assert action.shape == (1, 4) and np.all(np.isfinite(action))
 
 
+def test_snapshots_change_nothing_of_a_privileged_run(tmp_path):
+    # a snapshot saves the actor as a plain policy; building it must not draw from the run's
+    # random stream (it did: the two runs below then parted after the first snapshot)
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    args = [*QUICK, "--env-kwargs", json.dumps(KWARGS), "--total-timesteps", "4096"]
+    args += ["--critic", "privileged", "--output-dir", str(tmp_path)]
+    assert main([*args, "--run-name", "plain"]) == 0
+    assert main([*args, "--run-name", "snapped", "--snapshot-freq", "2048"]) == 0
+    assert (tmp_path / "snapped" / "snapshots" / "0000002048" / "model.zip").is_file()
+    weights = [
+        load_from_zip_file(tmp_path / run / "model.zip", device="cpu")[1]["policy"]
+        for run in ("plain", "snapped")
+    ]
+    for key, value in weights[0].items():
+        assert torch.equal(value, weights[1][key]), key
+
+
 def test_the_saved_policy_acts_exactly_as_the_trained_actor(tmp_path):
     from stable_baselines3 import PPO
 
