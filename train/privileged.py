@@ -79,6 +79,7 @@ def _make_policy() -> type:
 
         def __init__(self, observation_space: Any, actor_dim: int) -> None:
             super().__init__(observation_space, int(observation_space.shape[0]))
+            self.mask: torch.Tensor
             mask = torch.zeros(int(observation_space.shape[0]))
             mask[:actor_dim] = 1.0
             self.register_buffer("mask", mask)

@@ -644,7 +644,8 @@ def train(args: Args, argv: list[str] | None = None) -> Path:
         model = _load_checkpoint(folder, algo_cls, venv, hyper, args.history)
         model.tensorboard_log = tb
     else:
-        policy, settings = "MlpPolicy", resolve(hyper)
+        policy: Any = "MlpPolicy"
+        settings = resolve(hyper)
         if args.critic == "privileged":
             from train.privileged import policy_class
 

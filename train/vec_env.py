@@ -50,6 +50,7 @@ class QuadVecEnv(VecEnv):
             space = gym.spaces.Box(low, high, dtype=np.float32)
         self.privileged = bool(privileged)
         if self.privileged:
+            assert isinstance(space, gym.spaces.Box)
             space = gym.spaces.Box(*critic_input_bounds(space.low, space.high), dtype=np.float32)
         super().__init__(num_envs, space, self.venv.single_action_space)
         self._seed = seed
