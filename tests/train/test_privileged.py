@@ -14,8 +14,10 @@ from train.__main__ import main
 from train.privileged import DIM, FEATURES, SCALED
 from train.vec_env import QuadVecEnv
 
-#: Randomised vehicles, weak rotors, wind and latency: every feature varies.
+#: Randomised vehicles, weak rotors, wind and latency: every feature varies. (Tasks that
+#: need no flip plan: the planned ones for this vehicle are not in the shipped bank.)
 KWARGS = {
+    "weights": {"tracking": 1.0, "hover": 1.0, "recovery": 1.0, "tumble": 1.0, "paper-flip": 1.0},
     "params": {"rotor_drag_xy": 0.000133, "rotor_drag_z": 9.8e-05},
     "randomize": {"mass": [0.7, 1.3], "Ix": [0.7, 1.3], "kt": [0.9, 1.1], "motor_tau": [0.5, 2]},
     "faults": {"rotor_loss": [0.1, 0.5]},
@@ -90,6 +92,22 @@ def test_a_privileged_run_saves_a_plain_policy(tmp_path):
     env = QuadVecEnv("quad_env/TaskMix-v1", 1, seed=5, **KWARGS)
     action, _ = policy.predict(env.reset())
     assert action.shape == (1, 4) and np.all(np.isfinite(action))
+
+
+def test_a_student_distilled_with_a_privileged_critic_acts_on_its_own_input(tmp_path):
+    # distillation fits the actor alone, through its view of the input
+    args = [*QUICK, "--env-kwargs", json.dumps(KWARGS), "--critic", "privileged"]
+    args += ["--teacher", "geometric", "--teacher-steps", "4000", "--teacher-rounds", "1"]
+    args += ["--teacher-epochs", "20", "--total-timesteps", "0", "--output-dir", str(tmp_path)]
+    assert main([*args, "--run-name", "s"]) == 0
+    meta = json.loads((tmp_path / "s" / "metadata.json").read_text())
+    # measured 0.011; a network blind to its input does no better than the labels' variance,
+    # 0.137 on this task
+    assert meta["distillation"]["fit_mse_per_round"][0] < 0.04
+    assert meta["critic"] == "privileged"
+    policy = controllers.make(f"alone:sb3:{tmp_path / 's'}", None)
+    obs = QuadVecEnv("quad_env/TaskMix-v1", 2, seed=1, **KWARGS).reset()
+    assert policy.predict(obs)[0].shape == (2, 4)
 
 
 def test_snapshots_change_nothing_of_a_privileged_run(tmp_path):
