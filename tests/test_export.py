@@ -388,20 +388,21 @@ def test_a_policy_with_a_memory_exports_and_decides_what_the_policy_decides(tmp_
 @pytest.mark.slow
 def test_policy_exports_fly_the_robust_scenarios_as_the_policies(tmp_path):
     # with the delay predictor, 3,200 episodes each of the paper, planned and robust flips:
-    # the same success on every one (measured for ppo and ppo-general)
+    # the same success on every one (measured for ppo, ppo-general and ppo-student, whose
+    # memory the export keeps)
     import csv
 
     from evaluate.__main__ import main as evaluate
 
     scenarios = ["paper-flip", "planned-flip", "robust-flip", "robust-planned-flip"]
     scenarios += ["robust-wide-flip"]
-    names = ["ppo-general", "c:ppo-general", "ppo", "c:ppo"]
+    names = ["ppo-general", "c:ppo-general", "ppo", "c:ppo", "ppo-student", "c:ppo-student"]
     argv = ["--controllers", *names, "--scenarios", *scenarios, "--no-plots", "--output"]
     assert evaluate([*argv, str(tmp_path)]) == 0
     with open(tmp_path / "metrics.csv") as fh:
         rows = list(csv.DictReader(fh))
     by = {(r["controller"], r["scenario"], r["seed"]): r["success"] for r in rows}
-    for name in ("ppo-general", "ppo"):
+    for name in ("ppo-general", "ppo", "ppo-student"):
         own = {k[1:]: v for k, v in by.items() if k[0] == name}
         assert len(own) == 3200
         differ = [k for k, v in own.items() if v != by[("c:" + name, *k)]]
