@@ -49,6 +49,7 @@ class QuadVecEnv(VecEnv):
             low, high = input_bounds(history)
             space = gym.spaces.Box(low, high, dtype=np.float32)
         self.privileged = bool(privileged)
+        self._extra: np.ndarray | None = None  # the critic's entries of the inputs last returned
         if self.privileged:
             assert isinstance(space, gym.spaces.Box)
             space = gym.spaces.Box(*critic_input_bounds(space.low, space.high), dtype=np.float32)
@@ -72,10 +73,12 @@ class QuadVecEnv(VecEnv):
 
     def _inputs(self, inputs: np.ndarray, extra: np.ndarray | None = None) -> np.ndarray:
         """The policy's inputs, followed with ``privileged`` by the critic's extra entries
-        (``extra``, else those of now)."""
+        (``extra``, else those of now, kept for the episodes that end at the next step)."""
         if not self.privileged:
             return inputs
-        return np.hstack([inputs, features(self.venv.unwrapped) if extra is None else extra])
+        if extra is None:
+            extra = self._extra = features(self.venv.unwrapped)
+        return np.hstack([inputs, extra])
 
     def _hide(self, obs: np.ndarray) -> np.ndarray:
         if self.hidden:
@@ -87,7 +90,6 @@ class QuadVecEnv(VecEnv):
         self._actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, 4)
 
     def step_wait(self):
-        before = features(self.venv.unwrapped) if self.privileged else None  # (episodes ending)
         obs, rewards, terminated, truncated, info = self.venv.step(self._actions)
         dones = terminated | truncated
         self.history.push(self._obs, self._actions)
@@ -95,7 +97,7 @@ class QuadVecEnv(VecEnv):
         final = np.array(self._obs, dtype=np.float64)  # rows that did not end: unused
         for i in np.flatnonzero(dones):
             final[i] = self._hide(np.asarray(info["final_obs"][i], dtype=np.float64))
-        final = self._inputs(self.history.inputs(final), before)
+        final = self._inputs(self.history.inputs(final), self._extra)  # (their episode's)
         for i in np.flatnonzero(dones):
             infos[i]["terminal_observation"] = final[i]
             infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
