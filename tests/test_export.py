@@ -10,7 +10,7 @@ import pytest
 
 import controllers
 from controllers.estimation.motor_lag import MotorLagObserver
-from controllers.export import TABULATED_MAP, export, read_manifest
+from controllers.export import TABULATED_MAP, export, read_manifest, without_predictor
 from controllers.export.__main__ import main
 from controllers.export.host import CController, compiler
 from controllers.tabulated.prediction_map import GridSpec
@@ -324,6 +324,24 @@ def test_the_tabulated_export_fits_a_cortex_m4_and_decides_as_on_the_host():
     assert r["object"][".data"] == r["object"][".bss"] == 0
     assert r["instructions"]["median"] < 50_000 and r["instructions"]["max"] < 1_000_000
     assert r["target_vs_host"] == 0.0
+
+
+@pytest.mark.slow
+@needs_cortex_m
+def test_a_policy_without_its_predictor_runs_on_a_cortex_m4_as_on_the_host():
+    # measured (ppo, a 37-128-128-4 tanh network of 21,632 weights, no predictor, 816
+    # decisions): object .text 864 B; instructions median 122,162 (5.6 per weight: 4 per
+    # fused multiply-add in four running sums, the rest mostly tanhf; with a product and a
+    # sum into one total, about 7.5 per weight); target and host agree to 2.4e-7
+    from controllers.export.target import measure
+
+    weights = 37 * 128 + 128 * 128 + 128 * 4
+    alone = measure("ppo", QuadrotorParams(), **without_predictor("ppo"))
+    print(alone)
+    assert alone["object"][".text"] < 3_000  # no predictor in it
+    assert alone["instructions"]["max"] < 1.5 * alone["instructions"]["median"]
+    assert 3 * weights < alone["instructions"]["median"] < 6.5 * weights
+    assert alone["target_vs_host"] < 1e-5 and alone["host_vs_python"] < 1e-4
 
 
 def test_a_policy_export_decides_what_the_policy_decides(tmp_path):

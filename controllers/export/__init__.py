@@ -72,6 +72,15 @@ def on_the_fly(target: str) -> tuple[str, str] | None:
     return base, "double" if target.endswith("-double") else "float"
 
 
+def without_predictor(name: str) -> dict[str, Any]:
+    """The keyword that builds controller ``name`` without its delay predictor / motor-lag
+    observer (``--no-predictor``): it acts on the observation as measured."""
+    from controllers.estimation.motor_lag import MotorLagObserver
+
+    key = "motor_observer" if name == "tabulated" else "latency"
+    return {key: MotorLagObserver(enabled=False)}
+
+
 def build(name: str, params: QuadrotorParams, **kwargs: Any) -> Any:
     """The Python controller ``name`` for the nominal vehicle ``params`` (what is exported)."""
     import controllers

@@ -7,7 +7,6 @@ import json
 import shlex
 import sys
 
-from controllers.estimation.motor_lag import MotorLagObserver
 from controllers.export import (
     FORMATS,
     PRECISIONS,
@@ -15,6 +14,7 @@ from controllers.export import (
     export,
     exportable,
     exportable_names,
+    without_predictor,
 )
 from controllers.tabulated.prediction_map import STORAGES, GridSpec
 from quad_env import PLANTS
@@ -100,8 +100,7 @@ def main(argv: list[str] | None = None) -> int:
         command = shlex.join(["python", "-m", "controllers.export", *(argv or sys.argv[1:])])
         kwargs: dict = {}
         if args.no_predictor:
-            key = "motor_observer" if args.name == "tabulated" else "latency"
-            kwargs[key] = MotorLagObserver(enabled=False)
+            kwargs |= without_predictor(args.name)
         if args.rate_points is not None:
             kwargs["grid"] = GridSpec(rate_points=args.rate_points)
         if args.storage is not None:

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from controllers.export import exportable, exportable_names, read_manifest
+from controllers.export import exportable, exportable_names, read_manifest, without_predictor
 
 HARNESS = Path(__file__).with_name("c") / "target"
 #: The Crazyflie 2.1's STM32F405: a Cortex-M4 with single-precision FPU.
@@ -170,10 +170,10 @@ def sections_of(elf: Path, cwd: Path) -> dict[str, int]:
     return {r[0]: int(r[1]) for r in rows if len(r) >= 2 and r[1].isdigit() and r[0][:1] == "."}
 
 
-def flights(name: str, params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def flights(name: str, params, **kwargs: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The observations, episode starts and Python actions of a paper flip, of a planned flip
     at the vehicle's limit, and of that flip with 2 + 2 steps of latency (the predictor's
-    longest integration), flown by the Python controller ``name``."""
+    longest integration), flown by the Python controller ``name`` (built with ``kwargs``)."""
     import gymnasium as gym
 
     from controllers.export import build
@@ -184,9 +184,9 @@ def flights(name: str, params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     # with 2 + 2 steps of latency the delay predictor integrates the vehicle 4 steps ahead
     late = {**planned, "sensors": {"observation_delay": 2, "action_delay": 2}}
     observations, starts, actions = [], [], []
-    for kwargs in ({}, planned, late):
-        env = gym.make("quad_env/Flip-v1", params=params, **kwargs)
-        ctrl = build(name, params)  # what is exported (the tabulated one: its map)
+    for flight in ({}, planned, late):
+        env = gym.make("quad_env/Flip-v1", params=params, **flight)
+        ctrl = build(name, params, **kwargs)  # what is exported (the tabulated one: its map)
         obs, _ = env.reset(seed=0)
         steps = (env.spec.max_episode_steps if env.spec else None) or 1000
         for k in range(steps):
@@ -200,15 +200,15 @@ def flights(name: str, params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.array(observations), np.array(starts), np.array(actions)
 
 
-def measure(name: str, params) -> dict:
+def measure(name: str, params, **kwargs: Any) -> dict:
     """Sizes, instructions per decision and parity of controller ``name`` exported for the
-    vehicle ``params`` (see the module docstring)."""
+    vehicle ``params`` (see the module docstring), built with ``kwargs``."""
     from controllers.export import export
     from controllers.export.host import CController
 
     with tempfile.TemporaryDirectory() as tmp:
-        folder = export(name, Path(tmp) / "export", params)
-        obs, starts, py_actions = flights(name, params)
+        folder = export(name, Path(tmp) / "export", params, **kwargs)
+        obs, starts, py_actions = flights(name, params, **kwargs)
         host = CController(folder, params)
         pairs = zip(obs, starts, strict=True)
         host_actions = np.array([host.predict(o, episode_start=np.array([s]))[0] for o, s in pairs])
@@ -233,18 +233,26 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("name", help=f"what exports: {exportable_names()}")
     p.add_argument("--vehicle", default=None, help="a preset (default: the paper's vehicle)")
+    p.add_argument(
+        "--no-predictor",
+        action="store_true",
+        help="without the delay predictor / motor-lag observer (as `python -m controllers."
+        "export --no-predictor` writes it; a student distilled to act alone)",
+    )
     args = p.parse_args(argv)
     if not exportable(args.name):
         p.error(f"cannot export {args.name!r}; exportable: {exportable_names()}")
+    kwargs = without_predictor(args.name) if args.no_predictor else {}
     try:
-        r = measure(args.name, coerce_params(args.vehicle))
+        r = measure(args.name, coerce_params(args.vehicle), **kwargs)
     except RuntimeError as exc:
         print(f"python -m controllers.export.target: error: {exc}", file=sys.stderr)
         return 2
     i = r["instructions"]
     obj = ", ".join(f"{k} {v} B" for k, v in r["object"].items())
     image = ", ".join(f"{k} {r['image'].get(k, 0)} B" for k in (".text", ".data", ".bss"))
-    print(f"{args.name} ({args.vehicle or 'paper'}) for the Cortex-M4F: {obj}")
+    alone = ", no predictor" if args.no_predictor else ""
+    print(f"{args.name} ({args.vehicle or 'paper'}{alone}) for the Cortex-M4F: {obj}")
     print(f"state {r['state_bytes']} B; firmware image (it, newlib's libm, the harness): {image}")
     print(
         f"{r['decisions']} decisions (paper flip, planned limit flip, the same with 4 steps of "

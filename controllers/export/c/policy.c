@@ -3,6 +3,14 @@
  * normalised as in training, the network's mean action, clipped to [-1, 1]
  * (controllers/sb3.py, step for step); its tables are above. */
 
+/* s += a b: fused where the FPU has it (the Cortex-M4F's VFMA, one instruction), else a
+ * product and a sum */
+#if defined(__ARM_FEATURE_FMA) && !PREFIX_DOUBLE
+#define MAC(s, a, b) ((s) = fmaf((a), (b), (s)))
+#else
+#define MAC(s, a, b) ((s) += (a) * (b))
+#endif
+
 static void policy_forward(const real in[PREFIX_N_IN], real out[4]) {
     real a[PREFIX_MAX_WIDTH], b[PREFIX_MAX_WIDTH];
     for (int i = 0; i < PREFIX_N_IN; i++) {
@@ -14,9 +22,17 @@ static void policy_forward(const real in[PREFIX_N_IN], real out[4]) {
         const int rows = PREFIX_OUT[l], cols = PREFIX_IN[l];
         const real *w = PREFIX_WEIGHTS[l], *bias = PREFIX_BIASES[l];
         for (int r = 0; r < rows; r++) {
-            real sum = 0;
-            for (int c = 0; c < cols; c++) sum += w[r * cols + c] * x[c];
-            sum += bias[r];
+            const real *wr = w + r * cols;
+            real s0 = 0, s1 = 0, s2 = 0, s3 = 0; /* four sums: no wait on the last product */
+            int c = 0;
+            for (; c + 4 <= cols; c += 4) {
+                MAC(s0, wr[c], x[c]);
+                MAC(s1, wr[c + 1], x[c + 1]);
+                MAC(s2, wr[c + 2], x[c + 2]);
+                MAC(s3, wr[c + 3], x[c + 3]);
+            }
+            for (; c < cols; c++) MAC(s0, wr[c], x[c]);
+            real sum = (s0 + s1) + (s2 + s3) + bias[r];
             if (PREFIX_ACTIVATION[l] == 1) sum = R_TANH(sum);
             else if (PREFIX_ACTIVATION[l] == 2) sum = sum > 0 ? sum : 0;
             next[r] = sum;
