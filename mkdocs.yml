@@ -42,6 +42,7 @@ nav:
       - ppo_flip: models/ppo_flip/README.md
       - ppo_general: models/ppo_general/README.md
       - ppo_student: models/ppo_student/README.md
+      - ppo_student_small: models/ppo_student_small/README.md
   - Evaluation:
       - Evaluation: evaluation.md
       - Results: results.md

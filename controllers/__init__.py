@@ -101,7 +101,12 @@ def _make_pid(env: gym.Env | None, **kwargs: Any) -> Controller:
 
 
 #: Policies shipped in ``models/`` (installed as ``controllers.models``): name → run folder.
-SHIPPED = {"ppo": "ppo_flip", "ppo-general": "ppo_general", "ppo-student": "ppo_student"}
+SHIPPED = {
+    "ppo": "ppo_flip",
+    "ppo-general": "ppo_general",
+    "ppo-student": "ppo_student",
+    "ppo-student-small": "ppo_student_small",
+}
 
 
 def shipped_path(name: str) -> Path:
@@ -156,10 +161,11 @@ CONTROLLERS: dict[str, Callable[..., Controller]] = {
 def make(name: str, env: gym.Env | None = None, **kwargs: Any) -> Controller:
     """The controller called ``name`` for ``env`` (its parameters and plant are read from it).
 
-    Names: those of :data:`CONTROLLERS` (``"ppo"``, ``"ppo-general"`` and ``"ppo-student"``
-    are the shipped policies, see :data:`SHIPPED`), and ``"sb3:PATH"`` for a policy trained by
-    ``python -m train`` (PATH its run folder or model ``.zip``) or a zip of plain SB3 /
-    rl-zoo3 (:mod:`controllers.sb3`: nothing in it is unpickled unless ``trust_pickle=True``).
+    Names: those of :data:`CONTROLLERS` (``"ppo"``, ``"ppo-general"``, ``"ppo-student"`` and
+    ``"ppo-student-small"`` are the shipped policies, see :data:`SHIPPED`), and
+    ``"sb3:PATH"`` for a policy trained by ``python -m train`` (PATH its run folder or model
+    ``.zip``) or a zip of plain SB3 / rl-zoo3 (:mod:`controllers.sb3`: nothing in it is
+    unpickled unless ``trust_pickle=True``).
     The ``sb3:`` and shipped policies need the ``train`` extra. ``"c:DIR"`` is a controller
     exported as C by ``python -m controllers.export`` into DIR, compiled for this machine
     (:mod:`controllers.export.host`); it must have been exported for the env's nominal vehicle.

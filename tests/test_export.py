@@ -230,7 +230,7 @@ def test_the_cli_writes_an_export_and_never_loses_a_file(tmp_path, capsys):
     assert sorted(p.name for p in theirs.iterdir()) == ["main.c"]
     with pytest.raises(SystemExit):
         main(["mpc", "--out", str(tmp_path / "t")])
-    assert "exportable: geometric, pid, tabulated, ppo, ppo-general, ppo-student" in (
+    assert "exportable: geometric, pid, tabulated, ppo, ppo-general, ppo-student, " in (
         capsys.readouterr().err
     )
     with pytest.raises(SystemExit):  # a map setting for a controller without a map
