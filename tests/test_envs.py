@@ -1,5 +1,6 @@
 """The Gymnasium environments: API checks, determinism, pickling, reward terms, bad input."""
 
+import math
 import pickle
 import warnings
 
@@ -421,8 +422,9 @@ def test_a_hover_reset_is_the_tilt_after_the_heading_drawn_from_the_generators(a
     direction = -np.pi + 2 * np.pi * u[:, 1]
     if attitude == "disc":
         tilt = max_tilt * np.sqrt(u[:, 2])
-    else:
-        tilt = np.arccos(1.0 + (np.cos(max_tilt) - 1.0) * u[:, 2])
+    else:  # libm's acos, as the compiled draw calls it: NumPy's own arccos is another
+        # function on some CPUs (its AVX-512 build differs from libm by an ulp in 1 draw of 10)
+        tilt = np.array([math.acos(1.0 + (math.cos(max_tilt) - 1.0) * x) for x in u[:, 2]])
     tilt_vec = np.stack([np.cos(direction) * tilt, np.sin(direction) * tilt, 0 * tilt], 1)
     heading = np.stack([0 * yaw, 0 * yaw, yaw], 1)
     want = rotations.quat_mul(rotations.quat_exp(tilt_vec), rotations.quat_exp(heading))

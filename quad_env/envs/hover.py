@@ -36,8 +36,9 @@ def _tilted(u, max_tilt, max_rate, cap, states):  # pragma: no cover - compiled
     uniforms ``u`` (n, ≥ 6) (heading, tilt direction, tilt, three rates); the headings (n,).
 
     The numbers of ``uniform``, ``quat_exp`` and ``quat_mul`` bit for bit (the same
-    operations in the same order, one row at a time): a reset of a few rows costs a few
-    microseconds instead of some sixty NumPy calls. ``cap``: the tilt's cosine is uniform
+    operations in the same order, one row at a time; the cap's tilt is libm's ``acos``, which
+    NumPy's AVX-512 ``arccos`` misses by an ulp now and then): a reset of a few rows costs a
+    few microseconds instead of some sixty NumPy calls. ``cap``: the tilt's cosine is uniform
     (``attitude="uniform"``), else its vector is uniform over the disc.
     """
     n = u.shape[0]
