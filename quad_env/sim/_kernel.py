@@ -400,8 +400,8 @@ def _integrate(states, cmds, params, settings, wind, ext):  # pragma: no cover
     W = np.zeros((3, CHUNK)) if disturbed else ext
     E = np.zeros((N_E, CHUNK)) if disturbed else ext
     shared = params.shape[0] == 1
-    if shared:  # one vehicle: its coefficients once, in every column
-        for i in range(CHUNK):
+    if shared:  # one vehicle: its coefficients once, in every column a chunk uses
+        for i in range(min(CHUNK, n)):
             _coefficients(C, i, params, 0, motor, faulty)
     for start in range(0, n, CHUNK):
         m = min(CHUNK, n - start)
