@@ -205,7 +205,7 @@ def flip_gif(
         i = keep[k]
         for rot, alpha, lw in (
             (quat_to_matrix(tr.q_ref[i]), 0.25, 4),
-            (quat_to_matrix(tr.state[i, 6:10]), 1.0, 2.5),
+            (quat_to_matrix(tr.state[i, QUAT]), 1.0, 2.5),
         ):
             for axis, colour in ((0, "tab:red"), (1, "tab:green"), (2, "tab:blue")):
                 tip = rot[:, axis] * (arm if axis < 2 else 0.8)

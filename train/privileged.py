@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from quad_env.sim.params import NO_FAULT, PARAM_FIELDS
+from quad_env.sim.params import FAULT_FIELDS, NO_FAULT, PARAM_FIELDS
 
 #: The vehicle's fields the critic sees, each as log(true / nominal): what the policy must
 #: infer from the motion it causes.
@@ -29,7 +29,14 @@ FEATURES = (
 )
 DIM = len(FEATURES)
 _COLUMNS = [PARAM_FIELDS.index(name) for name in SCALED]
-_N = len(PARAM_FIELDS)
+#: the parameter row's fault columns (after PARAM_FIELDS): rotor efficiencies, then the offset
+_ROW = {name: len(PARAM_FIELDS) + i for i, name in enumerate(FAULT_FIELDS)}
+
+
+def _span(first: str, count: int, names: tuple[str, ...] | dict[str, int] = FEATURES) -> slice:
+    """The ``count`` columns from ``first`` on, of :data:`FEATURES` (or a name → column map)."""
+    start = names[first] if isinstance(names, dict) else names.index(first)
+    return slice(start, start + count)
 
 
 def features(vector_env: Any) -> np.ndarray:
@@ -38,17 +45,19 @@ def features(vector_env: Any) -> np.ndarray:
     pipe = vector_env.pipeline
     n = pipe.n
     rows = np.broadcast_to(pipe.plant.params, (n, pipe.plant.params.shape[1]))
-    if rows.shape[1] == _N:  # no fault columns: an intact vehicle
+    if rows.shape[1] == len(PARAM_FIELDS):  # no fault columns: an intact vehicle
         rows = np.hstack([rows, np.broadcast_to(NO_FAULT, (n, len(NO_FAULT)))])
     nominal = pipe.config.params.as_array()
     out = np.empty((n, DIM))
-    out[:, :9] = np.log(np.maximum(rows[:, _COLUMNS], 1e-12) / nominal[_COLUMNS])
-    out[:, 9:13] = rows[:, _N : _N + 4] - 1.0
-    out[:, 13:15] = rows[:, _N + 4 : _N + 6] / nominal[PARAM_FIELDS.index("L")]
-    out[:, 15:18] = pipe.disturbances.air_velocity() / 5.0
-    out[:, 18] = pipe.vehicle_table[-1] / 0.02
-    out[:, 19] = pipe.sensors.obs_delay
-    out[:, 20] = pipe.sensors.act_delay
+    out[:, _span("log_mass", len(SCALED))] = np.log(
+        np.maximum(rows[:, _COLUMNS], 1e-12) / nominal[_COLUMNS]
+    )
+    out[:, _span("efficiency_1", 4)] = rows[:, _span("efficiency_1", 4, _ROW)] - 1.0
+    out[:, _span("com_x", 2)] = rows[:, _span("com_x", 2, _ROW)] / nominal[PARAM_FIELDS.index("L")]
+    out[:, _span("wind_x", 3)] = pipe.disturbances.air_velocity() / 5.0
+    out[:, FEATURES.index("gyro_noise_std")] = pipe.vehicle_table[-1] / 0.02
+    out[:, FEATURES.index("observation_delay")] = pipe.sensors.obs_delay
+    out[:, FEATURES.index("action_delay")] = pipe.sensors.act_delay
     return out
 
 
