@@ -342,7 +342,7 @@ class QuadrotorVectorEnv(VectorEnv):
         pipe = self.pipeline
         plant = pipe.plant
         refs = pipe.hand_out_refs() if every and pipe.n > 1 else pipe.refs.copy()  # (1: a view)
-        cols = refs.T.copy()  # one transposing copy, then a disjoint block of it per field
+        cols = refs.copy()  # one copy, then a disjoint block of its columns per field
         flags = plant.flags.copy()
         terms = plant.terms.copy()
         if every:  # one group per episode start: the same views and mask until a reset
@@ -365,15 +365,15 @@ class QuadrotorVectorEnv(VectorEnv):
             "state": state,
             "_state": m,
             "reference": {
-                "q": cols[_REF_Q].T,
+                "q": cols[:, _REF_Q],
                 "_q": m,
-                "omega": cols[_REF_OMEGA].T,
+                "omega": cols[:, _REF_OMEGA],
                 "_omega": m,
-                "domega": cols[_REF_DOMEGA].T,
+                "domega": cols[:, _REF_DOMEGA],
                 "_domega": m,
-                "z": cols[_REF_Z],
+                "z": cols[:, _REF_Z],
                 "_z": m,
-                "vz": cols[_REF_VZ],
+                "vz": cols[:, _REF_VZ],
                 "_vz": m,
                 "vector": refs,
                 "_vector": m,
@@ -404,7 +404,7 @@ class QuadrotorVectorEnv(VectorEnv):
         if not every:  # absent entries read 0 in Gymnasium's batched info
             outside = ~rows
             state[outside], t[outside], refs[outside] = 0.0, 0.0, 0.0
-            cols[:, outside], flags[:, outside], vehicle[:, outside] = 0.0, False, 0.0
+            cols[outside], flags[:, outside], vehicle[:, outside] = 0.0, False, 0.0
         if stepped is None:
             terms[:] = 0.0
         elif not (every and stepped is rows):
