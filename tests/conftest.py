@@ -40,3 +40,10 @@ def pytest_configure(config: pytest.Config) -> None:
         # before the xdist workers start, so two workers never race on it.
         import controllers.tabulated  # noqa: F401
         import quad_env  # noqa: F401
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _sb3_logs_in_the_session_temp(tmp_path_factory: pytest.TempPathFactory) -> None:
+    """The tests' own SB3 models log nowhere, but SB3 still makes a folder for it: in this
+    session's temporary folder, not in the system's (``$SB3_LOGDIR``)."""
+    os.environ.setdefault("SB3_LOGDIR", str(tmp_path_factory.mktemp("sb3-logs")))

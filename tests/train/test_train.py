@@ -61,6 +61,19 @@ def test_smoke_run_writes_a_model_that_loads_and_acts(smoke_runs):
     assert batch.shape == (3, 4)
 
 
+def test_a_run_leaves_no_sb3_log_folder_in_the_temp_dir(tmp_path, monkeypatch):
+    # SB3 gives a model without a logger of its own an empty /tmp/SB3-<time> folder per learn()
+    import tempfile
+
+    temp = tmp_path / "temp"
+    temp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(temp))
+    monkeypatch.delenv("SB3_LOGDIR", raising=False)
+    assert main([*SMOKE, "--output-dir", str(tmp_path / "runs"), "--run-name", "t"]) == 0
+    assert [p.name for p in temp.glob("SB3-*")] == []
+    assert (tmp_path / "runs" / "t" / "model.zip").is_file()
+
+
 def test_same_seed_gives_identical_first_actions(smoke_runs):
     a, _ = first_action(smoke_runs / "a")
     b, _ = first_action(smoke_runs / "b")
