@@ -452,6 +452,25 @@ def test_the_worked_example_flies_a_paper_flip_from_a_c_loop(tmp_path, capsys):
     assert "300 periods, flip completed" in capsys.readouterr().out
 
 
+def test_the_commands_refuse_a_missing_model_or_export_in_one_line(tmp_path, capsys):
+    from controllers.export.example import main as example
+    from controllers.export.target import main as target
+
+    missing = tmp_path / "nothing"
+    assert main([f"sb3:{missing}", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "error: no trained model at" in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()
+    assert target([f"sb3:{missing}"]) == 2  # refused before any toolchain is looked for
+    assert "error: no trained model at" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        target(["pid", "--vehicle", "no-such-preset"])
+    assert "--vehicle:" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        example([str(missing)])
+    assert "holds no manifest.json" in capsys.readouterr().err
+
+
 def test_the_cached_export_follows_the_controller(tmp_path, monkeypatch):
     # c:NAME's export is kept under the hash of what it holds: a new version of the gains
     # gives a new export, never the stale one

@@ -117,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
             args.format,
             **kwargs,
         )
-    except (FileExistsError, ValueError, RuntimeError) as exc:
+    except (FileExistsError, FileNotFoundError, ValueError, RuntimeError) as exc:
         print(f"python -m controllers.export: error: {exc}", file=sys.stderr)
         return 2
     files = sorted(p.name for p in out.iterdir())

@@ -74,7 +74,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("folder", help="a float C export (python -m controllers.export ... --out DIR)")
     p.add_argument("--paced", action="store_true", help="hold the 100 Hz period in wall time")
     args = p.parse_args(argv)
-    manifest = read_manifest(args.folder)
+    try:
+        manifest = read_manifest(args.folder)
+    except (FileNotFoundError, ValueError) as exc:
+        p.error(str(exc))
     env = gym.make("quad_env/Flip-v1", params=manifest["vehicle"])
     with tempfile.TemporaryDirectory() as tmp:
         program = build(Path(args.folder), Path(tmp))

@@ -244,8 +244,12 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"cannot export {args.name!r}; exportable: {exportable_names()}")
     kwargs = without_predictor(args.name) if args.no_predictor else {}
     try:
-        r = measure(args.name, coerce_params(args.vehicle), **kwargs)
-    except RuntimeError as exc:
+        params = coerce_params(args.vehicle)
+    except ValueError as exc:
+        p.error(f"--vehicle: {exc}")
+    try:
+        r = measure(args.name, params, **kwargs)
+    except (RuntimeError, FileNotFoundError, ValueError) as exc:
         print(f"python -m controllers.export.target: error: {exc}", file=sys.stderr)
         return 2
     i = r["instructions"]
