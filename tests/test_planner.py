@@ -297,3 +297,21 @@ def test_a_duration_without_a_plan_is_cached_as_such_and_never_solved_again(
     planner.clear_plans()  # a new process: only the disk remembers
     again = planner.feasible_durations([0.62, 0.64, 0.66], "x", 1, None, "ideal", progress=False)
     assert again == [0.62, 0.66] and calls.count(64) == 1  # read, not solved
+
+
+def test_a_vehicle_that_cannot_hover_is_refused_before_anything_is_solved(monkeypatch):
+    weak = QuadrotorParams(omega_max=100.0)  # full thrust 0.92 N under a weight of 4.96 N
+
+    def no_solve(*args, **kwargs):
+        raise AssertionError("the planner solved a problem for a vehicle that cannot hover")
+
+    monkeypatch.setattr(planner, "_shortest", no_solve)
+    monkeypatch.setattr(planner, "_solve_plan", no_solve)
+    for ask in (
+        lambda: plan_flip(1.0, "x", 1, weak),
+        lambda: shortest_duration("y", 1, weak),
+        lambda: planner.feasible_durations(np.array([0.8, 1.0]), "x", 1, weak),
+        lambda: gym.make("quad_env/Flip-v1", reference="planned", params=weak),
+    ):
+        with pytest.raises(ValueError, match=r"cannot hover: its full thrust .* 0.92 N"):
+            ask()

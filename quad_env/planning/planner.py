@@ -47,7 +47,7 @@ from quad_env.infra.cache import cache_dir, write_npz
 from quad_env.planning.references import axis_degrees, axis_unit
 from quad_env.sim import dynamics
 from quad_env.sim.dynamics import POS, QUAT, RATE, VEL
-from quad_env.sim.params import TS, QuadrotorParams
+from quad_env.sim.params import TS, QuadrotorParams, check_can_hover
 from quad_env.sim.plant import PLANTS
 
 #: Rotor commands and speeds stay within [MARGIN, 1 − MARGIN] ω_max when the duration allows.
@@ -357,7 +357,7 @@ def ship_bank(
     now — and of their shortest durations into ``dest`` (the shipped bank); returns them."""
     written = []
     for axis, n_flips, durations in requests:
-        angle = _check(axis, n_flips, plant, OBJECTIVE)
+        angle = _check(axis, n_flips, plant, OBJECTIVE, params)
         feasible_durations(durations, axis, n_flips, params, plant)  # solve what is missing
         names = [f"shortest-{_shortest_key(angle, n_flips, params, plant)}.npz"]
         for d in durations:
@@ -447,9 +447,14 @@ def _known(name: str) -> bool:
     return (cache_dir() / "plans" / name).is_file() or (BANK_DIR / name).is_file()
 
 
-def _check(axis: str | float, n_flips: int, plant: str, objective: str) -> float:
+def _check(
+    axis: str | float, n_flips: int, plant: str, objective: str, params: QuadrotorParams | None
+) -> float:
+    """The request's axis in degrees; ``ValueError`` for a request no plan can answer (a bad
+    axis, count, plant or objective, or a vehicle that cannot hover) before anything is solved."""
     from quad_env.planning.flip_ocp import OBJECTIVES
 
+    check_can_hover(params or QuadrotorParams(), "the plan's vehicle")
     angle = axis_degrees(axis)
     if isinstance(n_flips, bool) or not isinstance(n_flips, (int, np.integer)) or n_flips < 1:
         raise ValueError(f"n_flips must be an integer >= 1, got {n_flips!r}")
@@ -501,7 +506,7 @@ def shortest_duration(
     """The shortest duration a plan can have, s: the minimum-time flip that ends at rest,
     level, at the start altitude and with the rotors at hover speed, over the whole rotor
     range, rounded up to whole control periods. (Solved once per vehicle, then cached.)"""
-    angle = _check(axis, n_flips, plant, OBJECTIVE)
+    angle = _check(axis, n_flips, plant, OBJECTIVE, params)
     return _shortest(angle, int(n_flips), params or QuadrotorParams(), plant)
 
 
@@ -595,7 +600,7 @@ def plan_flip(
     """The planned flip of ``duration`` s (a whole number of control periods) about body
     ``axis`` ("x", "y", or degrees from x toward y) for the nominal vehicle ``params`` on
     ``plant``; ``objective="time"`` plans the shortest one (``duration`` is then ignored)."""
-    angle = _check(axis, n_flips, plant, objective)
+    angle = _check(axis, n_flips, plant, objective, params)
     params = params or QuadrotorParams()
     if objective == "time":
         return _plan(PlanRequest(0, angle, int(n_flips), params, plant, objective))
@@ -661,7 +666,7 @@ def plan_bank(
     from tqdm.auto import tqdm
 
     wanted = [round(float(d), 6) for d in durations]
-    angle = _check(axis, n_flips, plant, objective)
+    angle = _check(axis, n_flips, plant, objective, params)
     vehicle = params or QuadrotorParams()
     if objective != "time":
         shortest = _shortest(angle, int(n_flips), vehicle, plant)
@@ -697,7 +702,7 @@ def feasible_durations(
     simulation up front."""
     from tqdm.auto import tqdm
 
-    angle = _check(axis, n_flips, plant, OBJECTIVE)
+    angle = _check(axis, n_flips, plant, OBJECTIVE, params)
     vehicle = params or QuadrotorParams()
     found: dict[float, bool] = {}
     unknown = []
