@@ -61,7 +61,7 @@ def test_the_bank_knows_which_durations_have_no_plan(empty_cache, monkeypatch):
 )
 def test_a_shipped_plan_is_what_a_fresh_solve_gives(axis, turns, duration, plant, empty_cache):
     params = QuadrotorParams()
-    angle = planner._check(axis, turns, plant, planner.OBJECTIVE)
+    angle = planner._check(axis, turns, plant, planner.OBJECTIVE, params)
     steps = round(duration / TS)
     request = planner.PlanRequest(steps, angle, turns, params, plant)
     key = request.cache_key()
