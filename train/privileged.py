@@ -29,14 +29,14 @@ FEATURES = (
 )
 DIM = len(FEATURES)
 _COLUMNS = [PARAM_FIELDS.index(name) for name in SCALED]
-#: the parameter row's fault columns (after PARAM_FIELDS): rotor efficiencies, then the offset
+#: The columns of :data:`FEATURES`, and of a parameter row's fault fields (after PARAM_FIELDS).
+_COL = {name: i for i, name in enumerate(FEATURES)}
 _ROW = {name: len(PARAM_FIELDS) + i for i, name in enumerate(FAULT_FIELDS)}
 
 
-def _span(first: str, count: int, names: tuple[str, ...] | dict[str, int] = FEATURES) -> slice:
-    """The ``count`` columns from ``first`` on, of :data:`FEATURES` (or a name → column map)."""
-    start = names[first] if isinstance(names, dict) else names.index(first)
-    return slice(start, start + count)
+def _span(first: str, count: int, columns: dict[str, int] = _COL) -> slice:
+    """The ``count`` columns from the one named ``first`` on."""
+    return slice(columns[first], columns[first] + count)
 
 
 def features(vector_env: Any) -> np.ndarray:
@@ -55,9 +55,9 @@ def features(vector_env: Any) -> np.ndarray:
     out[:, _span("efficiency_1", 4)] = rows[:, _span("efficiency_1", 4, _ROW)] - 1.0
     out[:, _span("com_x", 2)] = rows[:, _span("com_x", 2, _ROW)] / nominal[PARAM_FIELDS.index("L")]
     out[:, _span("wind_x", 3)] = pipe.disturbances.air_velocity() / 5.0
-    out[:, FEATURES.index("gyro_noise_std")] = pipe.vehicle_table[-1] / 0.02
-    out[:, FEATURES.index("observation_delay")] = pipe.sensors.obs_delay
-    out[:, FEATURES.index("action_delay")] = pipe.sensors.act_delay
+    out[:, _COL["gyro_noise_std"]] = pipe.vehicle_table[-1] / 0.02
+    out[:, _COL["observation_delay"]] = pipe.sensors.obs_delay
+    out[:, _COL["action_delay"]] = pipe.sensors.act_delay
     return out
 
 
