@@ -116,13 +116,16 @@ UNIT_SLACK = 0.05
 # the bounds with their slack, and the attitude's columns, computed once (a hot path)
 _LOW, _HIGH = OBS.low - BOUND_SLACK, OBS.high + BOUND_SLACK
 _Q = OBS.slices["q"]
+_Q0, _Q1 = _Q.start, _Q.stop
 
 
 @njit
-def _first_fault(batch, low, high, q0, q1, unit_slack):  # pragma: no cover - compiled
-    """0 when every row is finite, within [low, high] and has a unit attitude q = row[q0:q1];
-    else 1 (an entry is NaN, inf or outside the bounds: NaN fails both comparisons) or 3 (not
-    a unit quaternion). One compiled pass, so the check costs a decision almost nothing."""
+def _first_fault(batch):  # pragma: no cover - compiled
+    """0 when every row is finite, within the bounds with their slack and has a unit attitude
+    q; else 1 (an entry is NaN, inf or outside the bounds: NaN fails both comparisons) or 3
+    (not a unit quaternion, by more than UNIT_SLACK). One compiled pass, so the check costs a
+    decision almost nothing."""
+    low, high, q0, q1, unit_slack = _LOW, _HIGH, _Q0, _Q1, UNIT_SLACK
     for i in range(batch.shape[0]):
         inside = True
         for j in range(batch.shape[1]):  # no branch in the loop: it vectorises
@@ -156,7 +159,7 @@ def as_batch(obs: np.ndarray, obs_dim: int) -> tuple[np.ndarray, bool]:
             f"observation must have shape ({obs_dim},) or (n, {obs_dim}), got {arr.shape}"
         )
     if obs_dim == OBS_DIM:
-        fault = _first_fault(batch, _LOW, _HIGH, _Q.start, _Q.stop, UNIT_SLACK)
+        fault = _first_fault(batch)
     else:
         fault = 0 if np.isfinite(batch).all() else 1
     if fault == 0:

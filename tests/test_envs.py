@@ -283,6 +283,24 @@ def test_bad_state_option_raises(state, match):
         env.reset(options={"state": state})
 
 
+@pytest.mark.parametrize(
+    ("column", "value", "match"),
+    [(6, 0.0, "unit norm"), (13, 400.0, "rotor speeds")],
+)
+def test_a_bad_state_of_many_sub_envs_is_named_in_one_line(column, value, match):
+    """Not 1024 values: the first offending rows, their values and how many there are."""
+    n = 1024
+    venv = gym.make_vec("quad_env/Hover-v1", num_envs=n, vectorization_mode="vector_entry_point")
+    states = np.tile(dynamics.hover_state(P), (n, 1))
+    states[2:, column] = value
+    with pytest.raises(ValueError, match=match) as err:
+        venv.reset(options={"state": states})
+    message = str(err.value)
+    assert "row 2: " in message and "row 1: " not in message
+    assert f"({n - 2} rows in all)" in message
+    assert len(message) < 400 and "\n" not in message
+
+
 def test_unknown_reset_option_raises():
     env = gym.make("quad_env/Flip-v1")
     with pytest.raises(ValueError, match=r"unknown reset option\(s\) \['speed'\]"):

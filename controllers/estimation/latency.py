@@ -20,6 +20,7 @@ from controllers.estimation.motor_lag import (
     M_DELAY,
     M_RESPONSE,
     MAX_DELAY,
+    LagRows,
     MotorLagObserver,
     initial_state,
     model_response,
@@ -84,11 +85,8 @@ class DelayPredictor:
         should act on (predicted where a delay was found)."""
         rotor = OBS.get(batch, "rotor")
         if self.observer.enabled:
-            o = self.observer
-            update_rows(
-                self.states, rotor, self.rotor_prev, self.sent, self.has_prev,
-                self.b_model, o.forgetting, o.min_excitation,
-            )  # fmt: skip
+            lag = LagRows(self.states, self.rotor_prev, self.sent, self.has_prev)
+            update_rows(lag, rotor, self.observer.settings(self.b_model, True))
         self.rotor_prev = rotor.copy()
         self.has_prev[:] = True
         self.sent[:, 1:] = self.sent[:, :-1].copy()  # entry d: the command of d steps ago

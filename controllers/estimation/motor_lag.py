@@ -20,6 +20,7 @@ response, ``c_sent = r_k + (b_m / b̂) (c − r_k)``, clipped to [0, 1].
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from dataclasses import dataclass
 
 import numpy as np
@@ -144,11 +145,20 @@ def command_for(c, r_now, b_model, b_true):  # pragma: no cover - compiled
     return min(1.0, max(0.0, r_now + (b_model / b_true) * (c - r_now)))
 
 
+#: n rows of the observer as the compiled update reads them: the estimator states ``motor``
+#: (n, M_SIZE), the rotor speeds last measured ``rotor_prev`` (n, 4), the commands sent
+#: ``sent`` (n, MAX_DELAY + 1, 4), newest first, and whether each row has measured before
+#: ``has_prev`` (n,).
+LagRows = namedtuple("LagRows", "motor rotor_prev sent has_prev")
+
+
 @_jit
-def update_rows(
-    states, r_now, r_prev, sent, active, b_model, forgetting, excitation
-):  # pragma: no cover
-    """:func:`update_response` for every row with ``active`` set; states (n, M_SIZE)."""
+def update_rows(rows, r_now, settings):  # pragma: no cover - compiled
+    """:func:`update_response` with the rotor speeds ``r_now`` (n, 4) for every one of the
+    :data:`LagRows` ``rows`` that has measured before; ``settings`` laid out by ``LAG_*``."""
+    b_model = settings[LAG_B_MODEL]
+    forgetting, excitation = settings[LAG_FORGETTING], settings[LAG_EXCITATION]
+    states, r_prev, sent, active = rows.motor, rows.rotor_prev, rows.sent, rows.has_prev
     for i in range(states.shape[0]):
         if active[i]:
             update_response(

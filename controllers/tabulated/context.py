@@ -12,7 +12,7 @@ weights) and fresh scratch. The layout lives here only.
 from __future__ import annotations
 
 from collections import namedtuple
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -47,10 +47,10 @@ H_INTS = H_REALS + 3 * len(REALS)
 HEADER = H_INTS + 2 * len(INTS)
 
 
-@dataclass(frozen=True)
-class PackedModel:
-    """An output model as the compiled code reads it: ``reals`` (float64) and ``ints``
-    (int64, header first), laid out by :data:`REALS`, :data:`INTS` and the ``H_*`` slots."""
+class PackedModel(NamedTuple):
+    """An output model as the compiled code reads it, by name (one argument of the compiled
+    entry points): ``reals`` (float64) and ``ints`` (int64, header first), laid out by
+    :data:`REALS`, :data:`INTS` and the ``H_*`` slots."""
 
     reals: np.ndarray
     ints: np.ndarray

@@ -123,15 +123,17 @@ def settings_dtype(n_fields: int, obs_dim: int) -> np.dtype:
 
 
 @_jit
-def decide_batch(reals, ints, settings, rows, batch, actions, diag):  # pragma: no cover
+def decide_batch(model, settings, rows, batch, actions):  # pragma: no cover - compiled
     """One step of Figure 3 for every row of ``batch`` (n, obs_dim), in one compiled loop.
 
-    ``reals``, ``ints``: the packed prediction map (:func:`context.pack`, read only);
+    ``model``: the packed prediction map (:class:`context.PackedModel`, read only);
     ``settings``: one record of :func:`settings_dtype`; ``rows``: one :data:`ROW_STATE`
-    record per row, read and updated in place; ``actions`` (n, 4) and the search's
-    ``diag`` written. The motor settings (``LAG_*``) off: the commands go out as found and
-    no delay is estimated.
+    record per row, read and updated in place; ``actions`` (n, 4) written. Returns the
+    search's diagnostics of the last row (:data:`DIAGNOSTICS`). The motor settings
+    (``LAG_*``) off: the commands go out as found and no delay is estimated.
     """
+    reals, ints = model.reals, model.ints
+    diag = np.zeros(DIAGNOSTICS)
     cfg = settings[0]
     idx = cfg.idx.copy()
     scale = cfg.scale.copy()
@@ -219,6 +221,7 @@ def decide_batch(reals, ints, settings, rows, batch, actions, diag):  # pragma: 
         row.weight[:] = weight
         row.motor[:] = motor
         row.sent[:, :] = sent
+    return diag
 
 
 class TabulatedController(BatchController):
@@ -342,7 +345,8 @@ class TabulatedController(BatchController):
         """decide_batch for the rows ``rows`` of the state (None: all of them)."""
         model = self._model
         state = self._state if rows is None else self._state[rows]  # a view: updated in place
-        decide_batch(model.reals, model.ints, self._settings, state, batch, actions, diag)
+        if batch.shape[0]:  # (an empty batch leaves the last diagnostics)
+            diag[:] = decide_batch(model, self._settings, state, batch, actions)
 
     def prepare(self, n: int) -> None:
         if n != self._n:

@@ -101,8 +101,10 @@ def interp_2d(grid, x0, x1):  # pragma: no cover - compiled
 
 
 @_jit
-def interp_batch(points, lo, step, npts, strides, values, out):  # pragma: no cover - compiled
-    """Interpolant at every row of ``points`` (n, d) into ``out`` (n, m)."""
+def interp_batch(grid, points, out):  # pragma: no cover - compiled
+    """Interpolant of the :data:`Grid` ``grid`` at every row of ``points`` (n, d) into
+    ``out`` (n, m)."""
+    lo, step, npts, strides, values = grid.lo, grid.step, grid.npts, grid.strides, grid.values
     d = points.shape[1]
     cell = np.empty(d, dtype=np.int64)
     frac = np.empty(d)
@@ -112,8 +114,10 @@ def interp_batch(points, lo, step, npts, strides, values, out):  # pragma: no co
 
 
 @_jit
-def simplex_weights(x, lo, step, npts, vertices, weights):  # pragma: no cover - compiled
-    """The Kuhn simplex containing x: its vertices (d+1, d) as grid indices and weights."""
+def simplex_weights(grid, x, vertices, weights):  # pragma: no cover - compiled
+    """The Kuhn simplex of the :data:`Grid` ``grid`` containing x: its vertices (d+1, d) as
+    grid indices, and their weights (d+1,)."""
+    lo, step, npts = grid.lo, grid.step, grid.npts
     d = x.shape[0]
     cell = np.empty(d, dtype=np.int64)
     frac = np.empty(d)
@@ -227,7 +231,7 @@ class KuhnGrid:
         if pts.ndim != 2 or pts.shape[1] != self.dim:
             raise ValueError(f"query points must have shape ({self.dim},) or (n, {self.dim})")
         out = np.empty((pts.shape[0], self.m))
-        interp_batch(pts, self.lo, self.step, self.npts, self.strides, self.values, out)
+        interp_batch(self.tables(), pts, out)
         return out[0] if single else out
 
     def simplex(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -235,7 +239,7 @@ class KuhnGrid:
         x = np.asarray(x, dtype=np.float64)
         vertices = np.empty((self.dim + 1, self.dim), dtype=np.int64)
         weights = np.empty(self.dim + 1)
-        simplex_weights(x, self.lo, self.step, self.npts, vertices, weights)
+        simplex_weights(self.tables(), x, vertices, weights)
         return vertices, weights
 
     @classmethod

@@ -104,8 +104,8 @@ def map_outputs(ctx, u, out):  # pragma: no cover - compiled
 
 
 @_jit
-def _predict_rows(reals, ints, xs_rows, u_rows, out):  # pragma: no cover - compiled
-    ctx = unpack(reals, ints, np.zeros(X_SIZE), np.zeros(4), np.ones(4))
+def _predict_rows(model, xs_rows, u_rows, out):  # pragma: no cover - compiled
+    ctx = unpack(model.reals, model.ints, np.zeros(X_SIZE), np.zeros(4), np.ones(4))
     for n in range(xs_rows.shape[0]):
         ctx.xs[:] = xs_rows[n]
         map_outputs(ctx, u_rows[n], out[n])
@@ -519,7 +519,7 @@ class PredictionMap:
             xs[:, X_ROTOR : X_ROTOR + 4] = np.atleast_2d(rotor_ratio)
         out = np.empty((n, 4))
         model = map_model(self)
-        _predict_rows(model.reals, model.ints, xs, u, out)
+        _predict_rows(model, xs, u, out)
         return out
 
 

@@ -645,10 +645,19 @@ def search(ctx, u_start, target, n_div, limits, u_out, diag):  # pragma: no cove
     diag[4] = reads
 
 
+#: A :class:`SimplexSearch`'s settings as the compiled search reads them: the grid's
+#: ``divisions`` and its ``limits`` (:meth:`SimplexSearch.limits`).
+SearchSettings = namedtuple("SearchSettings", "divisions limits")
+
+
 @_jit
-def _search_packed(reals, ints, u_start, target, n_div, limits, u_out, diag):  # pragma: no cover
-    ctx = unpack(reals, ints, np.zeros(X_SIZE), np.zeros(4), np.ones(4))
-    search(ctx, u_start, target, n_div, limits, u_out, diag)
+def _search_packed(model, settings, u_start, target):  # pragma: no cover - compiled
+    """:func:`search` of the :class:`PackedModel` ``model``: the input and the diagnostics."""
+    ctx = unpack(model.reals, model.ints, np.zeros(X_SIZE), np.zeros(4), np.ones(4))
+    u_out = np.empty(u_start.shape[0])
+    diag = np.empty(DIAGNOSTICS)
+    search(ctx, u_start, target, settings.divisions, settings.limits, u_out, diag)
+    return u_out, diag
 
 
 class SimplexSearch:
@@ -694,17 +703,9 @@ class SimplexSearch:
 
         ``model`` is a packed output model from :mod:`controllers.tabulated.outputs`.
         """
-        u = np.empty(np.size(u_start))
-        diag = np.empty(DIAGNOSTICS)
-        _search_packed(
-            model.reals,
-            model.ints,
-            np.asarray(u_start, dtype=float),
-            np.asarray(target, dtype=float),
-            self.divisions,
-            self.limits(),
-            u,
-            diag,
+        settings = SearchSettings(self.divisions, self.limits())
+        u, diag = _search_packed(
+            model, settings, np.asarray(u_start, dtype=float), np.asarray(target, dtype=float)
         )
         return u, diagnostics(diag)
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from quad_env.disturbances.kicks import KickModel, _direction
-from quad_env.disturbances.wind import N_COEF, WindModel, turbulence_step
+from quad_env.disturbances.wind import N_COEF, Turbulence, WindModel, turbulence_step
 from quad_env.sim import _kernel
 from quad_env.sim.params import TS
 
@@ -85,7 +85,8 @@ class Disturbances:
                 self._left[i] = kick.steps
                 self._next[i] = rng.geometric(self._p) - 1
         if self._turbulent and rows.size:
-            turbulence_step(self._z, self._coef, self._streams, self._mean, rows, self.wind)
+            turbulence = Turbulence(self._z, self._coef, self._streams, self._mean)
+            turbulence_step(turbulence, rows, self.wind)
 
     def air_velocity(self) -> np.ndarray:
         """Each env's air velocity over the last RK4 step (n, 3), m/s (a copy)."""

@@ -35,6 +35,7 @@ from the stationary distribution.
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from dataclasses import dataclass
 from typing import Any
 
@@ -235,14 +236,20 @@ def _pair(name: str, value: Any, lo: float, hi: float) -> tuple[float, float]:
     return a, b
 
 
-@njit
-def turbulence_step(z, coef, streams, mean, rows, wind):  # pragma: no cover - compiled
-    """Advance the lags ``z`` (n, 6) of the envs ``rows`` by one control step and write the
-    air velocity of each RK4 step into ``wind`` (n, substeps, 3), world frame.
+#: The turbulence of n envs as the compiled step reads it: the shaping filters' lags ``z``
+#: (n, 6), their coefficients ``coef`` (n, N_COEF), each env's random stream ``streams`` (n,)
+#: uint64 (:mod:`quad_env.sim.prng`) and its mean wind ``mean`` (n, 3), world frame.
+Turbulence = namedtuple("Turbulence", "z coef streams mean")
 
-    Each env draws one standard normal per component and RK4 step from its own stream
-    ``streams[i]`` (:mod:`quad_env.sim.prng`).
+
+@njit
+def turbulence_step(turbulence, rows, wind):  # pragma: no cover - compiled
+    """Advance the :data:`Turbulence` lags of the envs ``rows`` by one control step and write
+    the air velocity of each RK4 step into ``wind`` (n, substeps, 3), world frame.
+
+    Each env draws one standard normal per component and RK4 step from its own stream.
     """
+    z, coef, streams, mean = turbulence.z, turbulence.coef, turbulence.streams, turbulence.mean
     substeps = wind.shape[1]
     for r in range(rows.shape[0]):
         i = rows[r]

@@ -84,21 +84,34 @@ def check_state(state: Any, params: QuadrotorParams, n: int | None = None) -> np
     if not np.all(np.isfinite(arr)):
         raise ValueError("options['state'] must be finite (it contains NaN or inf)")
     norm = np.linalg.norm(arr[:, QUAT], axis=1)
-    if np.any(np.abs(norm - 1.0) > 1e-6):
+    off = np.abs(norm - 1.0) > 1e-6
+    if off.any():
         raise ValueError(
             f"options['state'] quaternion (entries 6:10) must have unit norm, got norm "
-            f"{norm.tolist()}; normalise it first (q / np.linalg.norm(q))"
+            f"{_offending(off, norm)}; normalise it first (q / np.linalg.norm(q))"
         )
     rotors = arr[:, ROTORS]
-    if np.any(rotors < 0) or np.any(rotors > params.omega_max):
+    outside = ((rotors < 0) | (rotors > params.omega_max)).any(axis=1)
+    if outside.any():
         raise ValueError(
             f"options['state'] rotor speeds (entries 13:17) must lie in [0, {params.omega_max}] "
-            f"rad/s, got {rotors.tolist()}"
+            f"rad/s, got {_offending(outside, rotors)}"
         )
     arr[:, QUAT] /= norm[:, None]
     if n is not None and arr.shape[0] == 1:
         arr = np.repeat(arr, n, axis=0)
     return arr
+
+
+def _offending(bad: Any, values: np.ndarray, shown: int = 3) -> str:
+    """The values of the rows ``bad`` of a state check: those of one row as they are, of a
+    batch the first ``shown`` rows by index and how many there are."""
+    if values.shape[0] == 1:
+        return str(values[0].tolist())
+    rows = np.flatnonzero(bad)
+    first = ", ".join(f"row {i}: {values[i].tolist()}" for i in rows[:shown])
+    more = f" … ({rows.size} rows in all)" if rows.size > shown else ""
+    return first + more
 
 
 _Q, _OMEGA, _DOMEGA = (REF_LAYOUT.slices[k] for k in ("q_ref", "omega_ref", "domega_ref"))

@@ -14,6 +14,7 @@ noise in both; a new episode starts new blocks.
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -39,11 +40,18 @@ _INV_SCALE = 1.0 / OBS.scale
 _LOW, _HIGH = OBS.low.astype(np.float64), OBS.high.astype(np.float64)
 
 
+#: The measurement latency of n envs as the compiled step reads it: the last D + 1
+#: measurements ``measured`` (n, D + 1, M) float32, oldest first, and each env's delay this
+#: episode ``delay`` (n,), steps.
+Latency = namedtuple("Latency", "measured delay")
+
+
 @njit
-def _finish(o, buf, rows, delays, reset, obs):  # pragma: no cover - compiled
-    """The measurements of ``o`` (len(rows), OBS.dim) through the latency buffer ``buf``
-    (n, D + 1, M) float32, the rotation error recomputed from the observed attitude and the
-    reference, clipped to the bounds, into ``obs[rows]`` (float32)."""
+def _finish(o, rows, latency, reset, obs):  # pragma: no cover - compiled
+    """The measurements of ``o`` (len(rows), OBS.dim) through the :data:`Latency` line (on
+    a ``reset`` filled with them), the rotation error recomputed from the observed attitude and
+    the reference, clipped to the bounds, into ``obs[rows]`` (float32)."""
+    buf, delays = latency.measured, latency.delay
     depth = buf.shape[1] - 1
     for r in range(rows.shape[0]):
         i = rows[r]
@@ -292,4 +300,4 @@ class Sensors:
         ):
             if stream.active:
                 o[:, block] += stream.draw(rngs, rows) / scale[block]
-        _finish(o, self._measured, rows, self.obs_delay, reset, obs)
+        _finish(o, rows, Latency(self._measured, self.obs_delay), reset, obs)
