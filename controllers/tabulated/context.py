@@ -12,7 +12,7 @@ weights) and fresh scratch. The layout lives here only.
 from __future__ import annotations
 
 from collections import namedtuple
-from typing import NamedTuple
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -40,25 +40,36 @@ Work = namedtuple("Work", "q6 o6 c6 f6 p6 ueff")
 _TABLES = ("rotation", "vertical", "motor")
 REALS = ("a", "b", *(f"{g}.{f}" for g in _TABLES for f in ("lo", "step", "values")), "wrench")
 INTS = tuple(f"{g}.{f}" for g in _TABLES for f in ("npts", "strides"))
-#: Header of the int buffer: kind, use_motor, then (offset, rows, columns) of each float
-#: array (columns 0: one-dimensional) and (offset, length) of each int array.
-H_KIND, H_USE_MOTOR, H_REALS = 0, 1, 2
+#: Header of the int part: kind, use_motor, where the float part starts in the buffer, then
+#: (offset, rows, columns) of each float array (columns 0: one-dimensional) and (offset,
+#: length) of each int array.
+H_KIND, H_USE_MOTOR, H_SPLIT, H_REALS = 0, 1, 2, 3
 H_INTS = H_REALS + 3 * len(REALS)
 HEADER = H_INTS + 2 * len(INTS)
 
 
-class PackedModel(NamedTuple):
-    """An output model as the compiled code reads it, by name (one argument of the compiled
-    entry points): ``reals`` (float64) and ``ints`` (int64, header first), laid out by
-    :data:`REALS`, :data:`INTS` and the ``H_*`` slots."""
+@dataclass(frozen=True)
+class PackedModel:
+    """An output model as the compiled code reads it: one read-only int64 ``buffer`` (one
+    argument of the compiled entry points) holding the int part (header first) and then the
+    float64 values' bits, laid out by :data:`REALS`, :data:`INTS` and the ``H_*`` slots."""
 
-    reals: np.ndarray
-    ints: np.ndarray
+    buffer: np.ndarray
+
+    @property
+    def ints(self) -> np.ndarray:
+        """The int part, header first (a view)."""
+        return self.buffer[: self.buffer[H_SPLIT]]
+
+    @property
+    def reals(self) -> np.ndarray:
+        """The float64 values (a view)."""
+        return self.buffer[self.buffer[H_SPLIT] :].view(np.float64)
 
     @property
     def nbytes(self) -> int:
         """Memory of the model, bytes."""
-        return int(self.reals.nbytes + self.ints.nbytes)
+        return int(self.buffer.nbytes)
 
     def view(self, name: str) -> np.ndarray:
         """The packed array ``name`` of :data:`REALS` (a view, read-only)."""
@@ -91,10 +102,19 @@ def pack(ctx: Context) -> PackedModel:
     for k, arr in enumerate(ints):
         header[H_INTS + 2 * k : H_INTS + 2 * k + 2] = pos, np.size(arr)
         pos += np.size(arr)
-    packed_ints = np.concatenate([header] + [np.asarray(a, dtype=np.int64).ravel() for a in ints])
-    buffer.flags.writeable = False
-    packed_ints.flags.writeable = False
-    return PackedModel(buffer, packed_ints)
+    header[H_SPLIT] = pos
+    packed = np.concatenate(
+        [header] + [np.asarray(a, dtype=np.int64).ravel() for a in ints] + [buffer.view(np.int64)]
+    )
+    packed.flags.writeable = False
+    return PackedModel(packed)
+
+
+@_jit
+def split(buffer):  # pragma: no cover - compiled
+    """The float part and the int part of a packed model's ``buffer`` (views)."""
+    n = buffer[H_SPLIT]
+    return buffer[n:].view(np.float64), buffer[:n]
 
 
 @_jit

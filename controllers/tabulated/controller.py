@@ -56,6 +56,7 @@ from controllers.estimation.motor_lag import (
     model_response,
     update_response,
 )
+from controllers.tabulated.context import split
 from controllers.tabulated.delay import predict_ahead
 from controllers.tabulated.error_adaptation import ErrorAdaptation, adapt
 from controllers.tabulated.internal_reference import InternalReference, reference_targets
@@ -84,8 +85,9 @@ DEFAULT_REFERENCE = {
 #: One row's controller state between decisions, a named record per row of the batch: the
 #: measured outputs ``xs`` (:mod:`observer`), the adaptation ε̄ ``eps``, the output weights,
 #: the previous input ``u`` and prediction ``pred``, whether there is one (``has_prev``), the
-#: motor-lag observer's state ``motor`` (:mod:`motor_lag`), the rotor speeds last measured and
-#: the commands sent in the last MAX_DELAY + 1 steps (newest first).
+#: motor-lag observer's state ``motor`` (:mod:`motor_lag`), the rotor speeds last measured,
+#: the commands sent in the last MAX_DELAY + 1 steps (newest first) and the last search's
+#: diagnostics ``diag`` (:func:`simplex_search.diagnostics`).
 ROW_STATE = np.dtype(
     [
         ("xs", np.float64, (X_SIZE,)),
@@ -97,6 +99,7 @@ ROW_STATE = np.dtype(
         ("motor", np.float64, (M_SIZE,)),
         ("rotor_prev", np.float64, (4,)),
         ("sent", np.float64, (MAX_DELAY + 1, 4)),
+        ("diag", np.float64, (DIAGNOSTICS,)),
     ],
     align=True,
 )
@@ -126,14 +129,13 @@ def settings_dtype(n_fields: int, obs_dim: int) -> np.dtype:
 def decide_batch(model, settings, rows, batch, actions):  # pragma: no cover - compiled
     """One step of Figure 3 for every row of ``batch`` (n, obs_dim), in one compiled loop.
 
-    ``model``: the packed prediction map (:class:`context.PackedModel`, read only);
+    ``model``: the packed prediction map (:attr:`context.PackedModel.buffer`, read only);
     ``settings``: one record of :func:`settings_dtype`; ``rows``: one :data:`ROW_STATE`
-    record per row, read and updated in place; ``actions`` (n, 4) written. Returns the
-    search's diagnostics of the last row (:data:`DIAGNOSTICS`). The motor settings
+    record per row, read and updated in place; ``actions`` (n, 4) written. The motor settings
     (``LAG_*``) off: the commands go out as found and no delay is estimated.
     """
-    reals, ints = model.reals, model.ints
-    diag = np.zeros(DIAGNOSTICS)
+    reals, ints = split(model)
+    diag = np.empty(DIAGNOSTICS)
     cfg = settings[0]
     idx = cfg.idx.copy()
     scale = cfg.scale.copy()
@@ -221,7 +223,7 @@ def decide_batch(model, settings, rows, batch, actions):  # pragma: no cover - c
         row.weight[:] = weight
         row.motor[:] = motor
         row.sent[:, :] = sent
-    return diag
+        row.diag[:] = diag
 
 
 class TabulatedController(BatchController):
@@ -303,7 +305,7 @@ class TabulatedController(BatchController):
         settings["motor"] = self._motor_args
         self._settings = settings
         self._n = 0
-        self._diag = np.zeros(DIAGNOSTICS)
+        self._last = 0  # the row of the last decision
         self.reset()
 
     def _allocate(self, n: int) -> None:
@@ -311,6 +313,7 @@ class TabulatedController(BatchController):
         state = np.zeros(n, dtype=ROW_STATE)
         state["weight"] = self._weights
         self._state = state
+        self._diags = state["diag"]  # (n, DIAGNOSTICS), a view
         self.reset_rows(np.arange(n))
 
     def reset(self) -> None:
@@ -336,17 +339,16 @@ class TabulatedController(BatchController):
     def decide_row(self, i: int, obs: np.ndarray, action: np.ndarray, diag: np.ndarray) -> None:
         """The compiled Figure 3 step for row i of the batch: action (4,), diagnostics (5,)."""
         out = np.empty((1, 4))
-        self._decide(np.asarray(obs, dtype=float)[None], slice(i, i + 1), out, diag)
+        self._decide(np.asarray(obs, dtype=float)[None], slice(i, i + 1), out)
         action[:] = out[0]
+        diag[:] = self._diags[i]
 
-    def _decide(
-        self, batch: np.ndarray, rows: slice | None, actions: np.ndarray, diag: np.ndarray
-    ) -> None:
+    def _decide(self, batch: np.ndarray, rows: slice | None, actions: np.ndarray) -> None:
         """decide_batch for the rows ``rows`` of the state (None: all of them)."""
-        model = self._model
         state = self._state if rows is None else self._state[rows]  # a view: updated in place
-        if batch.shape[0]:  # (an empty batch leaves the last diagnostics)
-            diag[:] = decide_batch(model, self._settings, state, batch, actions)
+        decide_batch(self._model.buffer, self._settings, state, batch, actions)
+        if batch.shape[0]:
+            self._last = batch.shape[0] - 1 if rows is None else rows.start + batch.shape[0] - 1
 
     def prepare(self, n: int) -> None:
         if n != self._n:
@@ -354,13 +356,13 @@ class TabulatedController(BatchController):
 
     def act(self, batch: np.ndarray, deterministic: bool) -> np.ndarray:
         actions = np.empty((batch.shape[0], 4))
-        self._decide(batch, None, actions, self._diag)
+        self._decide(batch, None, actions)
         return actions.astype(np.float32)
 
     @property
     def last_diagnostics(self) -> dict[str, Any]:
         """The search's diagnostics of the last decision (of the batch's last row)."""
-        return diagnostics(self._diag)
+        return diagnostics(self._diags[min(self._last, self._n - 1)])
 
 
 def make_tabulated(env: Any = None, **kwargs: Any) -> TabulatedController:

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from controllers.tabulated.context import unpack
+from controllers.tabulated.context import split, unpack
 from controllers.tabulated.kuhn import KuhnGrid, interp_2d, interp_point
 from controllers.tabulated.observer import X_RATE, X_ROTOR, X_SIZE, X_TILT, X_VZ
 from quad_env import TS, QuadrotorParams
@@ -105,7 +105,8 @@ def map_outputs(ctx, u, out):  # pragma: no cover - compiled
 
 @_jit
 def _predict_rows(model, xs_rows, u_rows, out):  # pragma: no cover - compiled
-    ctx = unpack(model.reals, model.ints, np.zeros(X_SIZE), np.zeros(4), np.ones(4))
+    reals, ints = split(model)
+    ctx = unpack(reals, ints, np.zeros(X_SIZE), np.zeros(4), np.ones(4))
     for n in range(xs_rows.shape[0]):
         ctx.xs[:] = xs_rows[n]
         map_outputs(ctx, u_rows[n], out[n])
@@ -519,7 +520,7 @@ class PredictionMap:
             xs[:, X_ROTOR : X_ROTOR + 4] = np.atleast_2d(rotor_ratio)
         out = np.empty((n, 4))
         model = map_model(self)
-        _predict_rows(model, xs, u, out)
+        _predict_rows(model.buffer, xs, u, out)
         return out
 
 

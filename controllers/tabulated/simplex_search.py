@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from controllers.tabulated.context import split
 from controllers.tabulated.kuhn import locate, pivot, simplex_vertices
 from controllers.tabulated.observer import X_SIZE
 from controllers.tabulated.outputs import PackedModel, affine_model, evaluate, unpack
@@ -652,8 +653,10 @@ SearchSettings = namedtuple("SearchSettings", "divisions limits")
 
 @_jit
 def _search_packed(model, settings, u_start, target):  # pragma: no cover - compiled
-    """:func:`search` of the :class:`PackedModel` ``model``: the input and the diagnostics."""
-    ctx = unpack(model.reals, model.ints, np.zeros(X_SIZE), np.zeros(4), np.ones(4))
+    """:func:`search` of a packed model (:attr:`PackedModel.buffer`): the input and the
+    diagnostics."""
+    reals, ints = split(model)
+    ctx = unpack(reals, ints, np.zeros(X_SIZE), np.zeros(4), np.ones(4))
     u_out = np.empty(u_start.shape[0])
     diag = np.empty(DIAGNOSTICS)
     search(ctx, u_start, target, settings.divisions, settings.limits, u_out, diag)
@@ -705,7 +708,10 @@ class SimplexSearch:
         """
         settings = SearchSettings(self.divisions, self.limits())
         u, diag = _search_packed(
-            model, settings, np.asarray(u_start, dtype=float), np.asarray(target, dtype=float)
+            model.buffer,
+            settings,
+            np.asarray(u_start, dtype=float),
+            np.asarray(target, dtype=float),
         )
         return u, diagnostics(diag)
 
