@@ -17,10 +17,9 @@ from __future__ import annotations
 import numpy as np
 
 from controllers.estimation.motor_lag import (
+    LAG_ROW,
     M_DELAY,
     M_RESPONSE,
-    MAX_DELAY,
-    LagRows,
     MotorLagObserver,
     initial_state,
     model_response,
@@ -56,14 +55,20 @@ class DelayPredictor:
             raise ValueError(f"target_tau must be a time constant > 0 s, got {target_tau!r}")
         self.b_target = self.b_model if target_tau is None else model_response(target_tau)
         self.hover = params.hover_omega / params.omega_max
+        self._settings_of: MotorLagObserver | None = None  # the observer _settings are of
+        self._settings = np.zeros(0)
         self.allocate(1)
 
     def allocate(self, n: int) -> None:
         self.n = n
-        self.states = np.tile(initial_state(self.b_model), (n, 1))
-        self.rotor_prev = np.zeros((n, 4))
-        self.sent = np.full((n, MAX_DELAY + 1, 4), self.hover)
-        self.has_prev = np.zeros(n, dtype=bool)
+        self.rows = np.zeros(n, dtype=LAG_ROW)
+        """Each row's estimate (:data:`motor_lag.LAG_ROW`); the attributes below are views."""
+        self.states = self.rows["motor"]
+        self.states[:] = initial_state(self.b_model)
+        self.rotor_prev = self.rows["rotor_prev"]
+        self.sent = self.rows["sent"]
+        self.sent[:] = self.hover
+        self.has_prev = self.rows["has_prev"]
 
     def reset_rows(self, rows: np.ndarray) -> None:
         self.states[rows] = initial_state(self.b_model)
@@ -85,9 +90,11 @@ class DelayPredictor:
         should act on (predicted where a delay was found)."""
         rotor = OBS.get(batch, "rotor")
         if self.observer.enabled:
-            lag = LagRows(self.states, self.rotor_prev, self.sent, self.has_prev)
-            update_rows(lag, rotor, self.observer.settings(self.b_model, True))
-        self.rotor_prev = rotor.copy()
+            if self._settings_of is not self.observer:
+                self._settings = self.observer.settings(self.b_model, True)
+                self._settings_of = self.observer
+            update_rows(self.rows, rotor, self._settings)
+        self.rotor_prev[:] = rotor
         self.has_prev[:] = True
         self.sent[:, 1:] = self.sent[:, :-1].copy()  # entry d: the command of d steps ago
         delay = self.delay if (self.observer.enabled and self.observer.compensate_delay) else None

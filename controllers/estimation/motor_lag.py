@@ -20,7 +20,6 @@ response, ``c_sent = r_k + (b_m / b̂) (c − r_k)``, clipped to [0, 1].
 from __future__ import annotations
 
 import math
-from collections import namedtuple
 from dataclasses import dataclass
 
 import numpy as np
@@ -145,22 +144,30 @@ def command_for(c, r_now, b_model, b_true):  # pragma: no cover - compiled
     return min(1.0, max(0.0, r_now + (b_model / b_true) * (c - r_now)))
 
 
-#: n rows of the observer as the compiled update reads them: the estimator states ``motor``
-#: (n, M_SIZE), the rotor speeds last measured ``rotor_prev`` (n, 4), the commands sent
-#: ``sent`` (n, MAX_DELAY + 1, 4), newest first, and whether each row has measured before
-#: ``has_prev`` (n,).
-LagRows = namedtuple("LagRows", "motor rotor_prev sent has_prev")
+#: One row of the observer, a named record: the estimator state ``motor`` (M_SIZE,), the
+#: rotor speeds last measured ``rotor_prev`` (4,), the commands sent ``sent`` (MAX_DELAY + 1,
+#: 4), newest first, and whether the row has measured before ``has_prev``.
+LAG_ROW = np.dtype(
+    [
+        ("motor", np.float64, (M_SIZE,)),
+        ("rotor_prev", np.float64, (4,)),
+        ("sent", np.float64, (MAX_DELAY + 1, 4)),
+        ("has_prev", np.bool_),
+    ],
+    align=True,
+)
 
 
 @_jit
 def update_rows(rows, r_now, settings):  # pragma: no cover - compiled
     """:func:`update_response` with the rotor speeds ``r_now`` (n, 4) for every one of the
-    :data:`LagRows` ``rows`` that has measured before; ``settings`` laid out by ``LAG_*``."""
+    :data:`LAG_ROW` records ``rows`` (n,) that has measured before; ``settings`` laid out by
+    ``LAG_*``."""
     b_model = settings[LAG_B_MODEL]
     forgetting, excitation = settings[LAG_FORGETTING], settings[LAG_EXCITATION]
-    states, r_prev, sent, active = rows.motor, rows.rotor_prev, rows.sent, rows.has_prev
-    for i in range(states.shape[0]):
-        if active[i]:
+    for i in range(rows.shape[0]):
+        row = rows[i]
+        if row.has_prev:
             update_response(
-                states[i], r_now[i], r_prev[i], sent[i], b_model, forgetting, excitation
+                row.motor, r_now[i], row.rotor_prev, row.sent, b_model, forgetting, excitation
             )

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from quad_env.disturbances.kicks import KickModel, _direction
-from quad_env.disturbances.wind import N_COEF, Turbulence, WindModel, turbulence_step
+from quad_env.disturbances.wind import F_COEF, F_MEAN, F_SIZE, F_Z, WindModel, turbulence_step
 from quad_env.sim import _kernel
 from quad_env.sim.params import TS
 
@@ -32,10 +32,12 @@ class Disturbances:
         self._h = TS / substeps
         self._turbulent = wind is not None and wind.turbulent
         if self._turbulent:
-            self._z = np.zeros((n, 6))
-            self._coef = np.zeros((n, N_COEF))
+            self._filters = np.zeros((n, F_SIZE))  # what the compiled step reads, by column
+            self._z = self._filters[:, F_Z:F_COEF]
+            self._coef = self._filters[:, F_COEF:F_MEAN]
+            self._mean = self._filters[:, F_MEAN:F_SIZE]
             self._streams = np.zeros(n, dtype=np.uint64)
-        if wind is not None:
+        elif wind is not None:
             self._mean = np.zeros((n, 3))
         if self.kick_model is not None:
             self._p = 1.0 - math.exp(-self.kick_model.rate * TS)
@@ -85,8 +87,7 @@ class Disturbances:
                 self._left[i] = kick.steps
                 self._next[i] = rng.geometric(self._p) - 1
         if self._turbulent and rows.size:
-            turbulence = Turbulence(self._z, self._coef, self._streams, self._mean)
-            turbulence_step(turbulence, rows, self.wind)
+            turbulence_step(self._filters, self._streams, rows, self.wind)
 
     def air_velocity(self) -> np.ndarray:
         """Each env's air velocity over the last RK4 step (n, 3), m/s (a copy)."""

@@ -35,7 +35,6 @@ from the stationary distribution.
 from __future__ import annotations
 
 import math
-from collections import namedtuple
 from dataclasses import dataclass
 from typing import Any
 
@@ -236,20 +235,25 @@ def _pair(name: str, value: Any, lo: float, hi: float) -> tuple[float, float]:
     return a, b
 
 
-#: The turbulence of n envs as the compiled step reads it: the shaping filters' lags ``z``
-#: (n, 6), their coefficients ``coef`` (n, N_COEF), each env's random stream ``streams`` (n,)
-#: uint64 (:mod:`quad_env.sim.prng`) and its mean wind ``mean`` (n, 3), world frame.
-Turbulence = namedtuple("Turbulence", "z coef streams mean")
+#: The columns of a row of turbulence filters (n, F_SIZE): the shaping filters' lags (6),
+#: their coefficients (N_COEF) and the env's mean wind (3), world frame.
+F_Z, F_COEF = 0, 6
+F_MEAN = F_COEF + N_COEF
+F_SIZE = F_MEAN + 3
 
 
 @njit
-def turbulence_step(turbulence, rows, wind):  # pragma: no cover - compiled
-    """Advance the :data:`Turbulence` lags of the envs ``rows`` by one control step and write
-    the air velocity of each RK4 step into ``wind`` (n, substeps, 3), world frame.
+def turbulence_step(filters, streams, rows, wind):  # pragma: no cover - compiled
+    """Advance the lags of the turbulence ``filters`` (n, F_SIZE, columns ``F_*``) of the
+    envs ``rows`` by one control step and write the air velocity of each RK4 step into
+    ``wind`` (n, substeps, 3), world frame.
 
-    Each env draws one standard normal per component and RK4 step from its own stream.
+    Each env draws one standard normal per component and RK4 step from its own stream
+    ``streams[i]`` (:mod:`quad_env.sim.prng`).
     """
-    z, coef, streams, mean = turbulence.z, turbulence.coef, turbulence.streams, turbulence.mean
+    z = filters[:, F_Z : F_Z + 6]
+    coef = filters[:, F_COEF:F_MEAN]
+    mean = filters[:, F_MEAN:F_SIZE]
     substeps = wind.shape[1]
     for r in range(rows.shape[0]):
         i = rows[r]

@@ -14,7 +14,6 @@ noise in both; a new episode starts new blocks.
 from __future__ import annotations
 
 import math
-from collections import namedtuple
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -40,32 +39,21 @@ _INV_SCALE = 1.0 / OBS.scale
 _LOW, _HIGH = OBS.low.astype(np.float64), OBS.high.astype(np.float64)
 
 
-#: The measurement latency of n envs as the compiled step reads it: the last D + 1
-#: measurements ``measured`` (n, D + 1, M) float32, oldest first, and each env's delay this
-#: episode ``delay`` (n,), steps.
-Latency = namedtuple("Latency", "measured delay")
-
-
 @njit
-def _finish(o, rows, latency, reset, obs):  # pragma: no cover - compiled
-    """The measurements of ``o`` (len(rows), OBS.dim) through the :data:`Latency` line (on
-    a ``reset`` filled with them), the rotation error recomputed from the observed attitude and
-    the reference, clipped to the bounds, into ``obs[rows]`` (float32)."""
-    buf, delays = latency.measured, latency.delay
+def _finish(o, rows, buf, delays, obs):  # pragma: no cover - compiled
+    """The measurements of ``o`` (len(rows), OBS.dim) through the latency buffer ``buf``
+    (n, D + 1, M) float32 (the last D + 1 measurements, oldest first) at each env's delay
+    ``delays`` (n,), the rotation error recomputed from the observed attitude and the
+    reference, clipped to the bounds, into ``obs[rows]`` (float32)."""
     depth = buf.shape[1] - 1
     for r in range(rows.shape[0]):
         i = rows[r]
         if depth > 0:
-            if reset:  # before the episode the sensors read its first state
-                for k in range(depth + 1):
-                    for j in range(_M):
-                        buf[i, k, j] = o[r, j]
-            else:
-                for k in range(depth):
-                    for j in range(_M):
-                        buf[i, k, j] = buf[i, k + 1, j]
+            for k in range(depth):
                 for j in range(_M):
-                    buf[i, depth, j] = o[r, j]
+                    buf[i, k, j] = buf[i, k + 1, j]
+            for j in range(_M):
+                buf[i, depth, j] = o[r, j]
             late = depth - delays[i]
             for j in range(_M):
                 o[r, j] = buf[i, late, j]
@@ -300,4 +288,6 @@ class Sensors:
         ):
             if stream.active:
                 o[:, block] += stream.draw(rngs, rows) / scale[block]
-        _finish(o, rows, Latency(self._measured, self.obs_delay), reset, obs)
+        if reset and self._max_obs_delay:  # before the episode the sensors read its first state
+            self._measured[rows] = o[:, None, MEASURED]
+        _finish(o, rows, self._measured, self.obs_delay, obs)
