@@ -41,7 +41,7 @@ from evaluate.runner import Cell, fly
 from evaluate.scenarios import SCENARIOS
 from train.distill import Distillation, distill
 from train.hyperparams import HYPERPARAMS, resolve
-from train.run import save_policy
+from train.run import save_policy, silent_logger
 from train.vec_env import QuadVecEnv
 
 ENV_ID = "quad_env/Flip-v1"
@@ -104,6 +104,7 @@ def one_seed(seed: int, args: argparse.Namespace) -> dict[str, float | None]:
         gamma=hyper["gamma"],
     )
     model = PPO("MlpPolicy", venv, seed=seed, verbose=0, device="cpu", **resolve(hyper))
+    model.set_logger(silent_logger())
     spent = {"rollouts": 0.0, "updates": 0.0, "teacher": 0.0}
 
     def timed(name: str, fn):

@@ -19,6 +19,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 import quad_env  # noqa: F401
 from train.hyperparams import HYPERPARAMS
+from train.run import silent_logger
 from train.vec_env import QuadVecEnv
 
 ENV_ID = "quad_env/Flip-v1"
@@ -47,6 +48,7 @@ def training_rate(make, n: int, timesteps: int) -> float:
     torch.set_num_threads(1)
     venv = VecNormalize(make(n))
     model = PPO("MlpPolicy", venv, seed=0, device="cpu", **HYPERPARAMS[ENV_ID]["ppo"])
+    model.set_logger(silent_logger())
     t0 = time.perf_counter()
     model.learn(total_timesteps=timesteps)
     return timesteps / (time.perf_counter() - t0)

@@ -612,11 +612,18 @@ def _load_checkpoint(
     return model
 
 
+def silent_logger() -> Any:
+    """An SB3 logger that writes nothing anywhere (SB3's own for no output still makes an empty
+    ``/tmp/SB3-<time>`` folder at every ``learn``)."""
+    from stable_baselines3.common.logger import Logger
+
+    return Logger(folder=None, output_formats=[])
+
+
 def train(args: Args, argv: list[str] | None = None) -> Path:
     """Train, evaluate, save; returns the run folder. Raises :class:`Interrupted` after a
     Ctrl-C (a checkpoint saved). Nothing is written before every argument is checked."""
     import torch
-    from stable_baselines3.common.logger import Logger
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -669,8 +676,8 @@ def train(args: Args, argv: list[str] | None = None) -> Path:
         folder.mkdir(parents=True, exist_ok=True)
         write_marker(folder, TOOL, RUN_ENTRIES)
         write_json(folder / RUN_CONFIG, _config(args, hyper))
-    if tb is None:  # SB3's own logger for no output makes an empty /tmp/SB3-<time> folder
-        model.set_logger(Logger(folder=None, output_formats=[]))
+    if tb is None:
+        model.set_logger(silent_logger())
     distilled = None
     if args.teacher and not args.resume:  # (a resumed run's checkpoint holds it)
         from train.distill import distill
