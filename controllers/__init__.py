@@ -70,8 +70,28 @@ def _env_params(env: Any) -> Any:
     return env_model(env)[0]
 
 
+def build(cls: type, *args: Any, **kwargs: Any) -> Any:
+    """``cls(*args, **kwargs)``, a keyword ``cls`` does not take refused first with one
+    TypeError that names the keywords it does take (and the closest one)."""
+    import difflib
+    import inspect
+
+    taken = inspect.signature(cls).parameters
+    if not any(p.kind is inspect.Parameter.VAR_KEYWORD for p in taken.values()):
+        names = [k for k, p in taken.items() if p.kind is not inspect.Parameter.VAR_POSITIONAL]
+        unknown = [k for k in kwargs if k not in taken]
+        if unknown:
+            close = difflib.get_close_matches(unknown[0], names, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise TypeError(
+                f"{cls.__name__} takes no keyword argument {unknown[0]!r}{hint}; "
+                f"it takes {', '.join(names)}"
+            )
+    return cls(*args, **kwargs)
+
+
 def _make_hover(env: gym.Env | None, **kwargs: Any) -> Controller:
-    return HoverController(_env_params(env), **kwargs)
+    return build(HoverController, _env_params(env), **kwargs)
 
 
 def _make_tabulated(env: gym.Env | None, **kwargs: Any) -> Controller:
@@ -90,14 +110,14 @@ def _make_geometric(env: gym.Env | None, **kwargs: Any) -> Controller:
     from controllers.geometric import GeometricController
 
     kwargs.setdefault("params", _env_params(env))
-    return GeometricController(**kwargs)
+    return build(GeometricController, **kwargs)
 
 
 def _make_pid(env: gym.Env | None, **kwargs: Any) -> Controller:
     from controllers.pid import PIDController
 
     kwargs.setdefault("params", _env_params(env))
-    return PIDController(**kwargs)
+    return build(PIDController, **kwargs)
 
 
 #: Policies shipped in ``models/`` (installed as ``controllers.models``): name → run folder.
@@ -121,7 +141,7 @@ def _make_sb3(path: str | Path, env: gym.Env | None, **kwargs: Any) -> Controlle
     from controllers.sb3 import SB3Controller
 
     kwargs.setdefault("params", _env_params(env))
-    return SB3Controller(path, **kwargs)
+    return build(SB3Controller, path, **kwargs)
 
 
 def _make_shipped(name: str) -> Callable[..., Controller]:

@@ -276,9 +276,9 @@ class MPCController(BatchController):
 
 def make_mpc(env: Any = None, **kwargs: Any) -> MPCController:
     """``controllers.make("mpc", env)``: model and plant read from the env."""
-    from controllers import with_env_model
+    from controllers import build, with_env_model
 
-    return MPCController(**with_env_model(env, kwargs))
+    return build(MPCController, **with_env_model(env, kwargs))
 
 
 __all__ = ["MPCController", "MPCWeights", "make_mpc"]

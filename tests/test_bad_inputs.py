@@ -107,6 +107,25 @@ def test_make_refuses_a_name_that_is_not_a_string(bad):
         controllers.make(bad)
 
 
+@pytest.mark.parametrize(
+    ("name", "typo", "hint"),
+    [
+        ("geometric", "gainz", "'gains'"),
+        ("pid", "gain", "'gains'"),
+        ("tabulated", "serch", "'search'"),
+        ("mpc", "horizn", "'horizon'"),
+        ("hover", "altitude", None),
+    ],
+)
+def test_make_names_the_keywords_a_controller_takes(name, typo, hint):
+    """One TypeError before anything is built: the keyword, the closest one, all of them."""
+    with pytest.raises(TypeError) as err:
+        controllers.make(name, gym.make("quad_env/Flip-v1"), **{typo: 1})
+    message = str(err.value)
+    assert f"no keyword argument {typo!r}" in message and "it takes params" in message
+    assert (f"did you mean {hint}?" in message) == (hint is not None)
+
+
 @pytest.mark.parametrize("content", ["", "null", "[1, 2]", "7", "{}"])
 def test_a_run_folder_with_unreadable_metadata_is_refused(content, tmp_path):
     import shutil

@@ -367,9 +367,9 @@ class TabulatedController(BatchController):
 
 def make_tabulated(env: Any = None, **kwargs: Any) -> TabulatedController:
     """``controllers.make("tabulated", env)``: model and plant defaults read from the env."""
-    from controllers import with_env_model
+    from controllers import build, with_env_model
 
-    return TabulatedController(**with_env_model(env, kwargs))
+    return build(TabulatedController, **with_env_model(env, kwargs))
 
 
 __all__ = [
