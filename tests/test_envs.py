@@ -57,17 +57,31 @@ def test_same_seed_and_actions_give_bit_identical_trajectories():
     assert a.tobytes() != c.tobytes()
 
 
-def test_env_pickles_and_continues_identically():
-    env = gym.make("quad_env/Flip-v1", gyro_noise_std=0.02)
+WINDY = {
+    "params": {"rotor_drag_xy": 1.33e-4, "rotor_drag_z": 9.8e-5},
+    "wind": {"speed": (3.0, 5.0), "turbulence": "moderate"},
+    "kicks": {"rate": 2.0, "force": 1.0},
+    "sensors": {"observation_delay": (0, 2), "action_delay": 1, "attitude_noise": 0.01},
+}
+
+
+@pytest.mark.parametrize("kwargs", [{}, WINDY], ids=["still", "wind-kicks-latency"])
+def test_env_pickles_and_continues_identically(kwargs):
+    """Also through a reset after the copy: every array the step and the draws write is one
+    array in the copy too (no view left pointing into the original's)."""
+    env = gym.make("quad_env/Flip-v1", gyro_noise_std=0.02, **kwargs)
     env.reset(seed=3)
     for _ in range(60):
         env.step(np.full(4, 0.4))
     clone = pickle.loads(pickle.dumps(env))
     a = np.array([0.5, 0.5, 0.1, 0.1])
-    for _ in range(20):
-        o1, r1, *_ = env.step(a)
-        o2, r2, *_ = clone.step(a)
-    assert o1.tobytes() == o2.tobytes() and r1 == r2
+    for episode in range(2):
+        for _ in range(20):
+            o1, r1, *_ = env.step(a)
+            o2, r2, *_ = clone.step(a)
+        assert o1.tobytes() == o2.tobytes() and r1 == r2
+        env.reset(seed=4 + episode)
+        clone.reset(seed=4 + episode)
 
 
 @pytest.mark.parametrize("env_id", IDS)

@@ -193,3 +193,28 @@ def test_a_rows_prediction_does_not_depend_on_the_rows_beside_it():
         alone.states[0], alone.sent[0] = states[i], sent[i]
         assert np.array_equal(alone.observe(obs[i : i + 1])[0], together[i])
     assert not np.array_equal(together, obs)  # it predicted
+
+
+@pytest.mark.parametrize("name", ["tabulated", "geometric"])
+def test_a_copied_controller_estimates_and_decides_as_the_original(name):
+    """A deep copy mid-flight (as a worker or a checkpoint makes one) keeps its estimator's
+    rows as one array: the copy's delay and lag estimates move with its own observations."""
+    import copy
+
+    env = flip_env(1, 1, 2.0)
+    kwargs = {"progress": False} if name == "tabulated" else {}
+    ctrl = controllers.make(name, env, **kwargs)
+    obs, _ = env.reset(seed=0)
+    ctrl.reset()
+    for _ in range(5):  # before the estimate has settled
+        obs = env.step(ctrl.predict(obs)[0])[0]
+    twin = copy.deepcopy(ctrl)
+    a, b = [], []
+    for _ in range(80):
+        a.append(ctrl.predict(obs)[0])
+        b.append(twin.predict(obs)[0])
+        obs = env.step(a[-1])[0]
+    assert np.array_equal(np.array(a), np.array(b))
+    rows = ctrl.row_state["motor"] if name == "tabulated" else ctrl.latency.states
+    copied = twin.row_state["motor"] if name == "tabulated" else twin.latency.states
+    assert rows[0, M_DELAY] == 2 and np.array_equal(rows, copied)

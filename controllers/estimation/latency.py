@@ -32,6 +32,8 @@ from quad_env.sim.plant import integrate
 from quad_env.sim.rotations import quat_conj, quat_exp, quat_log, quat_mul
 
 _TAU = PARAM_FIELDS.index("motor_tau")
+#: The attributes of a DelayPredictor that are views of its rows' fields.
+_VIEWS = ("states", "rotor_prev", "sent", "has_prev")
 #: Smallest rotor time constant the prediction integrates, s (1/8 of a control period).
 MIN_TAU = TS / 8
 
@@ -62,13 +64,29 @@ class DelayPredictor:
     def allocate(self, n: int) -> None:
         self.n = n
         self.rows = np.zeros(n, dtype=LAG_ROW)
-        """Each row's estimate (:data:`motor_lag.LAG_ROW`); the attributes below are views."""
-        self.states = self.rows["motor"]
+        """Each row's estimate (:data:`motor_lag.LAG_ROW`); ``states``, ``rotor_prev``,
+        ``sent`` and ``has_prev`` are views of its fields."""
+        self._bind()
         self.states[:] = initial_state(self.b_model)
+        self.sent[:] = self.hover
+
+    def _bind(self) -> None:
+        self.states = self.rows["motor"]
         self.rotor_prev = self.rows["rotor_prev"]
         self.sent = self.rows["sent"]
-        self.sent[:] = self.hover
         self.has_prev = self.rows["has_prev"]
+
+    def __getstate__(self) -> dict:
+        """The attributes without the views of ``rows`` (a copy or a pickle would make them
+        arrays of their own; they are bound again to the copy's ``rows``)."""
+        state = self.__dict__.copy()
+        for view in _VIEWS:
+            state.pop(view, None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind()
 
     def reset_rows(self, rows: np.ndarray) -> None:
         self.states[rows] = initial_state(self.b_model)

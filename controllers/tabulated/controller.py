@@ -313,7 +313,6 @@ class TabulatedController(BatchController):
         state = np.zeros(n, dtype=ROW_STATE)
         state["weight"] = self._weights
         self._state = state
-        self._diags = state["diag"]  # (n, DIAGNOSTICS), a view
         self.reset_rows(np.arange(n))
 
     def reset(self) -> None:
@@ -341,7 +340,7 @@ class TabulatedController(BatchController):
         out = np.empty((1, 4))
         self._decide(np.asarray(obs, dtype=float)[None], slice(i, i + 1), out)
         action[:] = out[0]
-        diag[:] = self._diags[i]
+        diag[:] = self._state[i]["diag"]
 
     def _decide(self, batch: np.ndarray, rows: slice | None, actions: np.ndarray) -> None:
         """decide_batch for the rows ``rows`` of the state (None: all of them)."""
@@ -362,7 +361,7 @@ class TabulatedController(BatchController):
     @property
     def last_diagnostics(self) -> dict[str, Any]:
         """The search's diagnostics of the last decision (of the batch's last row)."""
-        return diagnostics(self._diags[min(self._last, self._n - 1)])
+        return diagnostics(self._state[min(self._last, self._n - 1)]["diag"])
 
 
 def make_tabulated(env: Any = None, **kwargs: Any) -> TabulatedController:

@@ -31,33 +31,43 @@ class Disturbances:
         self.arm = wind.torque_arm if wind is not None else 0.0
         self._h = TS / substeps
         self._turbulent = wind is not None and wind.turbulent
+        # the mean wind and turbulence filters, what the compiled step reads, by column (``_z``,
+        # ``_coef``, ``_mean`` are views made on use, so that a copy or a pickle keeps one array)
+        self._filters = np.zeros((n if wind is not None else 0, F_SIZE))
         if self._turbulent:
-            self._filters = np.zeros((n, F_SIZE))  # what the compiled step reads, by column
-            self._z = self._filters[:, F_Z:F_COEF]
-            self._coef = self._filters[:, F_COEF:F_MEAN]
-            self._mean = self._filters[:, F_MEAN:F_SIZE]
             self._streams = np.zeros(n, dtype=np.uint64)
-        elif wind is not None:
-            self._mean = np.zeros((n, 3))
         if self.kick_model is not None:
             self._p = 1.0 - math.exp(-self.kick_model.rate * TS)
             self._next = np.zeros(n, dtype=np.int64)
             self._left = np.zeros(n, dtype=np.int64)
+
+    @property
+    def _z(self) -> np.ndarray:
+        return self._filters[:, F_Z:F_COEF]
+
+    @property
+    def _coef(self) -> np.ndarray:
+        return self._filters[:, F_COEF:F_MEAN]
+
+    @property
+    def _mean(self) -> np.ndarray:
+        return self._filters[:, F_MEAN:F_SIZE]
 
     def restart(self, rngs: list, rows: np.ndarray) -> None:
         """New episodes in ``rows`` (indices): their mean wind, turbulence and kick clock."""
         if not self.active or rows.size == 0:
             return
         w, kick = self.wind_model, self.kick_model
+        z, coef, mean_wind = self._z, self._coef, self._mean
         for i in rows:
             rng = rngs[i]
             if w is not None:
                 mean = w.draw_mean(rng)
-                self._mean[i] = mean
+                mean_wind[i] = mean
                 self.wind[i] = mean
                 if self._turbulent:
-                    self._coef[i] = w.coefficients(mean, self._h)
-                    self._z[i] = w.initial_state(mean, rng)
+                    coef[i] = w.coefficients(mean, self._h)
+                    z[i] = w.initial_state(mean, rng)
                     self._streams[i] = rng.integers(0, 2**64, dtype=np.uint64)
             if kick is not None:
                 self._next[i] = rng.geometric(self._p) - 1
