@@ -31,8 +31,7 @@ class Disturbances:
         self.arm = wind.torque_arm if wind is not None else 0.0
         self._h = TS / substeps
         self._turbulent = wind is not None and wind.turbulent
-        # the mean wind and turbulence filters, what the compiled step reads, by column (``_z``,
-        # ``_coef``, ``_mean`` are views made on use, so that a copy or a pickle keeps one array)
+        # each env's mean wind and turbulence filters, by column, as the compiled step reads them
         self._filters = np.zeros((n if wind is not None else 0, F_SIZE))
         if self._turbulent:
             self._streams = np.zeros(n, dtype=np.uint64)
@@ -41,33 +40,21 @@ class Disturbances:
             self._next = np.zeros(n, dtype=np.int64)
             self._left = np.zeros(n, dtype=np.int64)
 
-    @property
-    def _z(self) -> np.ndarray:
-        return self._filters[:, F_Z:F_COEF]
-
-    @property
-    def _coef(self) -> np.ndarray:
-        return self._filters[:, F_COEF:F_MEAN]
-
-    @property
-    def _mean(self) -> np.ndarray:
-        return self._filters[:, F_MEAN:F_SIZE]
-
     def restart(self, rngs: list, rows: np.ndarray) -> None:
         """New episodes in ``rows`` (indices): their mean wind, turbulence and kick clock."""
         if not self.active or rows.size == 0:
             return
         w, kick = self.wind_model, self.kick_model
-        z, coef, mean_wind = self._z, self._coef, self._mean
+        filters = self._filters
         for i in rows:
             rng = rngs[i]
             if w is not None:
                 mean = w.draw_mean(rng)
-                mean_wind[i] = mean
+                filters[i, F_MEAN:F_SIZE] = mean
                 self.wind[i] = mean
                 if self._turbulent:
-                    coef[i] = w.coefficients(mean, self._h)
-                    z[i] = w.initial_state(mean, rng)
+                    filters[i, F_COEF:F_MEAN] = w.coefficients(mean, self._h)
+                    filters[i, F_Z:F_COEF] = w.initial_state(mean, rng)
                     self._streams[i] = rng.integers(0, 2**64, dtype=np.uint64)
             if kick is not None:
                 self._next[i] = rng.geometric(self._p) - 1
