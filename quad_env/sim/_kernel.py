@@ -436,21 +436,99 @@ def _integrate(states, cmds, params, settings, wind, ext):  # pragma: no cover
                 states[start + i, j] = X[j, i]
 
 
+# Moshier's rational approximation of atan on |u| <= tan(pi/8) ... 0.66 (Cephes, "Methods and
+# Programs for Mathematical Functions", 1989): atan(u) = u + u z P(z)/Q(z), z = u^2.
+_ATAN_P = (
+    -8.750608600031904122785e-1,
+    -1.615753718733365076637e1,
+    -7.500855792314704667340e1,
+    -1.228866684490136173410e2,
+    -6.485021904942025371773e1,
+)
+_ATAN_Q = (
+    2.485846490142306297962e1,
+    1.650270098316988542046e2,
+    4.328810604912902668951e2,
+    4.853903996359136964868e2,
+    1.945506571482613964425e2,
+)
+_PI_2_LOW = 6.123233995736765886130e-17  # pi/2 - float(pi/2)
+_TAN_3PI_8 = 2.41421356237309504880
+
+
 @_jit_inline
-def rotation_error(rw, rx, ry, rz, qw, qx, qy, qz):  # pragma: no cover - compiled
-    """The rotation vector of d = r* ⊗ q (the short way round) and its angle, rad:
-    the attitude error of q from the reference r."""
+def rotation_angle(s, c):  # pragma: no cover - compiled
+    """2 atan2(s, c) for s, c >= 0 (the angle of a unit quaternion with |w| = c and
+    ||vec|| = s), within 2 ulp of the exact value; NaN in, NaN out.
+
+    Branch-free (every case computed, one selected), so a loop over rows vectorises, which
+    libm's atan2 does not let it do.
+    """
+    p0, p1, p2, p3, p4 = _ATAN_P
+    q0, q1, q2, q3, q4 = _ATAN_Q
+    t = s / c
+    t = 0.0 if s == 0.0 else t
+    high = t > _TAN_3PI_8
+    middle = t > 0.66
+    u = -1.0 / t if high else ((t - 1.0) / (t + 1.0) if middle else t)
+    base = math.pi / 2 if high else (math.pi / 4 if middle else 0.0)
+    low = _PI_2_LOW if high else (0.5 * _PI_2_LOW if middle else 0.0)
+    z = u * u
+    num = (((p0 * z + p1) * z + p2) * z + p3) * z + p4
+    den = ((((z + q0) * z + q1) * z + q2) * z + q3) * z + q4
+    return 2.0 * (base + ((u * (z * num / den) + u) + low))
+
+
+@_jit_inline
+def _error_vector(dw, dx, dy, dz):  # pragma: no cover - compiled
+    """The rotation vector (3) and angle of the quaternion d = (dw, dx, dy, dz), the short
+    way round."""
+    sign = -1.0 if dw < 0.0 else 1.0
+    dw, dx, dy, dz = sign * dw, sign * dx, sign * dy, sign * dz
+    vn = math.sqrt(dx * dx + dy * dy + dz * dz)
+    angle = rotation_angle(vn, dw)
+    k = angle / vn
+    k = k if vn > 1e-12 else 2.0
+    return k * dx, k * dy, k * dz, angle
+
+
+@_jit_inline
+def _error_quaternion(rw, rx, ry, rz, qw, qx, qy, qz):  # pragma: no cover - compiled
+    """d = r* ⊗ q."""
     ax, ay, az = -rx, -ry, -rz
     dw = rw * qw - ax * qx - ay * qy - az * qz
     dx = rw * qx + ax * qw + ay * qz - az * qy
     dy = rw * qy - ax * qz + ay * qw + az * qx
     dz = rw * qz + ax * qy - ay * qx + az * qw
-    if dw < 0.0:
-        dw, dx, dy, dz = -dw, -dx, -dy, -dz
-    vn = math.sqrt(dx * dx + dy * dy + dz * dz)
-    angle = 2.0 * math.atan2(vn, dw)
-    k = angle / vn if vn > 1e-12 else 2.0
-    return k * dx, k * dy, k * dz, angle
+    return dw, dx, dy, dz
+
+
+@_jit_inline
+def rotation_error(rw, rx, ry, rz, qw, qx, qy, qz):  # pragma: no cover - compiled
+    """The rotation vector of d = r* ⊗ q (the short way round) and its angle, rad:
+    the attitude error of q from the reference r."""
+    dw, dx, dy, dz = _error_quaternion(rw, rx, ry, rz, qw, qx, qy, qz)
+    return _error_vector(dw, dx, dy, dz)
+
+
+@_jit_inline
+def _chunk_errors(states, refs, rows, start, m, d):  # pragma: no cover - compiled
+    """:func:`rotation_error` of the m rows from ``start`` of :func:`_observe`'s loop, into
+    d (8, CHUNK): the quaternion d = r* ⊗ q in 0–3 (one row at a time, reading the
+    row-major states), then the rotation vector and angle in 4–7 (one pass over the chunk,
+    which vectorises)."""
+    every = rows.shape[0] == 0
+    for c in range(m):
+        k = start + c
+        i = k if every else rows[k]
+        dw, dx, dy, dz = _error_quaternion(
+            refs[k, R_Q], refs[k, R_Q + 1], refs[k, R_Q + 2], refs[k, R_Q + 3],
+            states[i, S_Q], states[i, S_Q + 1], states[i, S_Q + 2], states[i, S_Q + 3],
+        )  # fmt: skip
+        d[0, c], d[1, c], d[2, c], d[3, c] = dw, dx, dy, dz
+    qw, qx, qy, qz, ex, ey, ez, angle = d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7]
+    for c in range(m):
+        ex[c], ey[c], ez[c], angle[c] = _error_vector(qw[c], qx[c], qy[c], qz[c])
 
 
 @_jit_inline
@@ -504,8 +582,13 @@ def _observe(batch, rows, refs, action, settings):  # pragma: no cover - compile
     weights = settings[0].weights.copy()
     limits = settings[0].limits.copy()
     o = np.empty(OBS_DIM)  # one row's observation in physical units, then scaled and clipped
+    errors = np.empty((8, CHUNK))  # the rotation errors of a chunk of rows (_chunk_errors)
     every = rows.shape[0] == 0
-    for k in range(states.shape[0] if every else rows.shape[0]):
+    m = states.shape[0] if every else rows.shape[0]
+    for k in range(m):
+        c = k % CHUNK
+        if c == 0:
+            _chunk_errors(states, refs, rows, k, min(CHUNK, m - k), errors)
         i = k if every else rows[k]
         s = states[i]
         r = refs[k]
@@ -535,9 +618,7 @@ def _observe(batch, rows, refs, action, settings):  # pragma: no cover - compile
             o[O_OMEGA + j] = s[S_W + j] + noise[i, j]
             o[O_POS + j] = s[S_P + j]
             o[O_VEL + j] = s[S_V + j]
-        ex, ey, ez, angle = rotation_error(
-            r[R_Q], r[R_Q + 1], r[R_Q + 2], r[R_Q + 3], s[S_Q], s[S_Q + 1], s[S_Q + 2], s[S_Q + 3]
-        )
+        ex, ey, ez, angle = errors[4, c], errors[5, c], errors[6, c], errors[7, c]
         o[O_ROT_ERR] = ex
         o[O_ROT_ERR + 1] = ey
         o[O_ROT_ERR + 2] = ez
