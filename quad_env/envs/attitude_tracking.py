@@ -54,7 +54,7 @@ class TrackingTask:
         self, rngs: Sequence[np.random.Generator], params: QuadrotorParams, options: dict[str, Any]
     ) -> tuple[np.ndarray, np.ndarray]:
         n = len(rngs)
-        states = np.repeat(hover_state(params, self.altitude)[None], n, axis=0)
+        states = hover_state(params, self.altitude)[None].repeat(n, axis=0)
         if not self.random:
             return states, np.zeros((n, 0))
         # per episode, in this order: three amplitudes, the frequency (, three phases)

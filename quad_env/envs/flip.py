@@ -50,7 +50,7 @@ AXIS, N_FLIPS, FLIP_START, FLIP_DURATION, ALTITUDE = range(len(TASK_PARAMS))
 
 def _rows(row: np.ndarray, n: int) -> np.ndarray:
     """n copies of ``row`` (k,) as a fresh (n, k) array."""
-    return np.repeat(row[None], n, axis=0)
+    return row[None].repeat(n, axis=0)
 
 
 class FlipTask:

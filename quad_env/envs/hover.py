@@ -122,7 +122,7 @@ class HoverTask:
         start = self._starts.get(params)
         if start is None:  # params are frozen: one hover state per vehicle
             start = self._starts[params] = hover_state(params, self.altitude)
-        states = np.repeat(start[None], n, axis=0)
+        states = start[None].repeat(n, axis=0)
         # the attitude: the tilt θ about the horizontal direction, after the heading ψ
         cap = self.attitude == "uniform"  # cos θ uniform in [cos max_tilt, 1]
         yaw = _tilted(u, self.max_tilt, self.max_rate, cap, states)

@@ -23,6 +23,7 @@ from quad_env.disturbances.wind import WindModel
 from quad_env.envs.config import PlantConfig
 from quad_env.envs.task import Task, check_state
 from quad_env.sim.observation import REF_DIM
+from quad_env.sim import _kernel
 from quad_env.sim.params import TS, QuadrotorParams
 from quad_env.sim.plant import PlantBatch
 from quad_env.sim.reward import RewardWeights
@@ -137,6 +138,7 @@ class Pipeline:
         self.steady = bool(getattr(task, "steady", False))
         self._shared_table: np.ndarray | None = None  # (steps, REF_DIM) while rows agree
         self._shared_row = np.zeros(0)
+        self._shared_bytes = b""
         self._tables: np.ndarray | None = None  # (n, steps, REF_DIM) once rows differ
         self._extra: tuple[int, np.ndarray] | None = None  # a chunk past the table (shared)
         self._render = render
@@ -157,21 +159,26 @@ class Pipeline:
             steps = max(steps, self.max_steps + 2)
         return steps
 
-    def _tabulate(self, idx: np.ndarray) -> None:
+    def _tabulate(self, idx: np.ndarray, new: np.ndarray) -> None:
         """Keep one reference table for all rows while their task parameters agree, and one
         per row once they differ (until a reset of every row); ``idx`` are the rows whose
-        parameters just changed."""
+        parameters just changed, to ``new`` (one row each)."""
         tp, steps = self.task_params, self.table_steps()
         every = idx.size == self.n
         shared = self._shared_table
-        if shared is not None and shared.shape[0] == steps:
-            if tp.shape[1] == self._shared_row.size and bool(np.all(tp[idx] == self._shared_row)):
+        if shared is not None and shared.shape[0] == steps and new.shape[1] == self._shared_row.size:
+            # the same bytes are the same values (the converse can fail, e.g. -0.0 and 0.0:
+            # those take the comparison below)
+            if np.ascontiguousarray(new, float).tobytes() == self._shared_bytes * idx.size:
                 return  # the new episodes have the shared table's parameters
+            if bool(np.all(new == self._shared_row)):
+                return
         per_row = self._tables is not None and self._tables.shape[1] == steps
         if (shared is not None or every or not per_row) and (
             tp.shape[1] == 0 or bool(np.all(tp == tp[:1]))
         ):
             self._shared_row = tp[0].copy()
+            self._shared_bytes = self._shared_row.tobytes()
             self._shared_table = self.task.reference(
                 np.arange(steps) * TS, np.repeat(tp[:1], steps, axis=0), self.config.params
             )
@@ -193,6 +200,13 @@ class Pipeline:
         table = self.task.reference(t, np.repeat(tp[idx], steps, axis=0), self.config.params)
         self._tables[idx] = table.reshape(idx.size, steps, REF_DIM)
 
+    def _first_references(self, idx: np.ndarray) -> np.ndarray:
+        """The references of the rows ``idx`` at step 0 (a new array), once tabulated."""
+        table = self._shared_table
+        if table is not None:
+            return table[:1].repeat(idx.size, axis=0)
+        return self.references(np.zeros(idx.size, dtype=np.int64), idx)
+
     def references(self, k: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
         """Reference vectors (a new array) at steps ``k`` of the rows ``idx`` (all if None)."""
         table = self._shared_table
@@ -204,10 +218,10 @@ class Pipeline:
             if table is None and self._tables is not None:
                 return self._tables[:, 0].copy() if idx is None else self._tables[idx, 0]
             k = np.zeros_like(k)
-        last = int(k.max())
         if table is not None:
-            return np.take(table, k, axis=0) if last < table.shape[0] else self._chunk(k)
-        if self._tables is not None and last < self._tables.shape[1]:
+            rows, within = _kernel.table_rows(table, k)
+            return rows if within else self._chunk(k)
+        if self._tables is not None and int(k.max()) < self._tables.shape[1]:
             return self._tables[np.arange(self.n) if idx is None else idx, k]
         tp = self.task_params if idx is None else self.task_params[idx]
         return self.task.reference(k * TS, tp, self.config.params)
@@ -272,7 +286,6 @@ class Pipeline:
         tp = episodes.task_params
         if self.task_params.shape[1] != tp.shape[1]:
             self.task_params = np.zeros((self.n, tp.shape[1]))
-        plant.state[idx] = episodes.states
         self.task_params[idx] = tp
         if self.config.randomize is not None:
             plant.set_vehicle(idx, list(episodes.vehicles))
@@ -284,13 +297,12 @@ class Pipeline:
             for j, i in enumerate(idx.tolist()):
                 self.vehicles[i] = episodes.vehicles[j]
         self.k[idx] = 0
-        plant.last_action[idx] = self.config.params.hover_action
-        self._tabulate(idx)
-        refs = self.references(self.k[idx], idx)
+        self._tabulate(idx, tp)
+        refs = self._first_references(idx)
         sensors.restart(idx, episodes.gyro_noise_std, rngs)
         plant.noise[idx] = 0.0
         sensors.rate_noise(rngs, plant.noise, idx, walk=False)
-        plant.observe(refs, None if idx.size == self.n else idx)
+        plant.restart(idx, episodes.states, refs)
         sensors.observe(rngs, plant.obs, idx, reset=True)
         self.disturbances.restart(rngs, idx)
         if self.faults is not None:  # drawn last: the draws before them do not shift

@@ -96,6 +96,7 @@ class QuadrotorVectorEnv(VectorEnv):
         self._seeds: list[int | None] = [None] * n
         self._vehicle_group: dict[str, np.ndarray] | None = None  # views of it, made once
         self._autoreset = np.zeros(n, dtype=np.bool_)
+        self._any_ended = False  # whether any of _autoreset is True
         self._all = np.arange(n)  # the rows of a step when no row's noise or air is drawn
         self._all.flags.writeable = False
         self._started = False
@@ -188,11 +189,12 @@ class QuadrotorVectorEnv(VectorEnv):
     ) -> None:
         """Fresh episodes for the sub-envs ``idx``, drawn in one batch, observation written."""
         opts = check_options(options, self.task.option_keys) if options else {}
-        for i in idx.tolist():
-            if seeds is not None and seeds[i] is not None:
-                self._rngs[i], self._seeds[i] = seeding.np_random(seeds[i])
-            else:
-                self._rng(i)
+        if seeds is not None or not self._started:  # (once started, every generator exists)
+            for i in idx.tolist():
+                if seeds is not None and seeds[i] is not None:
+                    self._rngs[i], self._seeds[i] = seeding.np_random(seeds[i])
+                else:
+                    self._rng(i)
         rngs: list[np.random.Generator] = self._rngs  # type: ignore[assignment]
         pipe = self.pipeline
         episodes = pipe.draw(rngs, idx, opts)
@@ -234,6 +236,7 @@ class QuadrotorVectorEnv(VectorEnv):
         idx = np.flatnonzero(rows)
         self._reset_rows(idx, seeds, opts)
         self._autoreset[idx] = False
+        self._any_ended = bool(self._autoreset.any())
         self._started = True
         info = self._info(rows, mask is None, None)
         return self.pipeline.plant.obs.copy(), info
@@ -270,7 +273,7 @@ class QuadrotorVectorEnv(VectorEnv):
             )
         mode = self.autoreset_mode
         ended = self._autoreset
-        any_ended = bool(ended.any())
+        any_ended = self._any_ended
         if any_ended and mode is AutoresetMode.DISABLED:
             raise ResetNeeded(
                 f"sub-env(s) {np.flatnonzero(ended).tolist()} have ended; reset them "
@@ -280,32 +283,27 @@ class QuadrotorVectorEnv(VectorEnv):
         every = np.ones(n, dtype=np.bool_)
         stepping = ~ended if restart else every
         restarting = np.flatnonzero(ended) if restart else None
-        if restarting is not None:
-            a = a.copy()
-            a[restarting] = 0.0  # their actions are ignored, as SyncVectorEnv ignores them
         pipe = self.pipeline
         # every generator exists once every sub-env was reset
         rngs: list[np.random.Generator] = self._rngs  # type: ignore[assignment]
-        if not pipe.step(rngs, a, np.flatnonzero(stepping) if pipe.per_row else self._all):
-            self._refuse(a)
+        rows = np.flatnonzero(stepping) if pipe.per_row else self._all
+        # the actions of the restarting sub-envs are ignored, as SyncVectorEnv ignores them:
+        # their rows are stepped, then started afresh; only a non-finite one needs replacing
+        if not pipe.step(rngs, a, rows):
+            if restarting is not None:
+                a = a.copy()
+                a[restarting] = 0.0
+            if restarting is None or not pipe.step(rngs, a, rows):
+                self._refuse(a)
         plant = pipe.plant
-        rewards = plant.terms[_kernel.T_TOTAL].copy()
-        flags = plant.flags
-        terminated = flags[_kernel.F_CRASHED] | flags[_kernel.F_DIVERGED]
-        terminated |= flags[_kernel.F_LOST]
-        if self.max_episode_steps is None:
-            truncated = np.zeros(n, dtype=np.bool_)
-        else:
-            truncated = pipe.k >= self.max_episode_steps
-        done = terminated | truncated
+        limit = -1 if self.max_episode_steps is None else self.max_episode_steps
+        rewards, terminated, truncated, done, any_done = _kernel.step_outcome(
+            plant.terms, plant.flags, pipe.k, limit, ended if restart else _NO_ROWS
+        )
         if restarting is not None:
-            rewards[restarting] = 0.0
-            terminated[restarting] = False
-            truncated[restarting] = False
-            done[restarting] = False
             self._reset_rows(restarting, None, {})
             info = self._info(every, True, stepping)
-        elif mode is AutoresetMode.SAME_STEP and done.any():
+        elif mode is AutoresetMode.SAME_STEP and any_done:
             final_obs = np.full(n, None, dtype=object)
             for i in np.flatnonzero(done):
                 final_obs[i] = plant.obs[i].copy()
@@ -317,6 +315,7 @@ class QuadrotorVectorEnv(VectorEnv):
         else:
             info = self._info(every, True, every)
         self._autoreset = done
+        self._any_ended = any_done
         return plant.obs.copy(), rewards, terminated, truncated, info
 
     @staticmethod
@@ -429,6 +428,7 @@ class QuadrotorVectorEnv(VectorEnv):
         )
 
 
+_NO_ROWS = np.zeros(0, dtype=np.bool_)  # step_outcome's "no sub-env restarts"
 _VEHICLE_MASKS = tuple("_" + key for key in VEHICLE_KEYS)
 _FAULT_MASKS = tuple("_" + key for key in FAULT_KEYS)
 _REWARD_MASKS = tuple((key, "_" + key) for key in REWARD_KEYS)

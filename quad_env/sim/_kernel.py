@@ -82,6 +82,7 @@ SETTINGS = np.dtype(
         ("arm", np.float64),
         ("weights", np.float64, (W_CRASH + 1,)),
         ("limits", np.float64, (N_LIMITS,)),
+        ("hover", np.float64),
     ],
     align=True,
 )
@@ -94,12 +95,14 @@ def step_settings(
     arm: float = 0.0,
     weights: np.ndarray | None = None,
     limits: np.ndarray | None = None,
+    hover: float = 0.0,
 ) -> np.ndarray:
     """One :data:`SETTINGS` record (an array of one): the integration's period, substeps, motor
     lag and wind torque arm; the reward weights and episode limits (zeros when not given: an
-    integration alone does not read them)."""
+    integration alone does not read them); the action a reset leaves as the last one."""
     out = np.zeros(1, dtype=SETTINGS)
     out["dt"], out["substeps"], out["motor"], out["arm"] = dt, substeps, motor, arm
+    out["hover"] = hover
     if weights is not None:
         out["weights"] = weights
     if limits is not None:
@@ -565,6 +568,23 @@ def observe_rows(batch, rows, refs, settings):  # pragma: no cover - compiled
 
 
 @_jit
+def restart_rows(batch, rows, states, refs, settings):  # pragma: no cover - compiled
+    """New episodes in the rows ``rows`` (m,) of the :class:`Batch`: their states ``states``
+    (m, 17), the last action ``settings.hover`` on every rotor, then their observation,
+    reward terms and flags at the references ``refs`` (m, REF_DIM), as :func:`observe_rows`."""
+    if rows.shape[0] == 0:
+        return
+    state, last_action, hover = batch.state, batch.last_action, settings[0].hover
+    for k in range(rows.shape[0]):
+        i = rows[k]
+        for j in range(STATE_DIM):
+            state[i, j] = states[k, j]
+        for j in range(4):
+            last_action[i, j] = hover
+    _observe(batch, rows, refs, last_action, settings)
+
+
+@_jit
 def _observe(batch, rows, refs, action, settings):  # pragma: no cover - compiled
     """Observation, reward terms and failure flags of the rows ``rows`` (m,) of the
     :class:`Batch` (:data:`EVERY_ROW`: all n) after a step with ``action`` (n, 4) (its
@@ -655,6 +675,48 @@ def _observe(batch, rows, refs, action, settings):  # pragma: no cover - compile
         for j in range(T_TOTAL):
             total += terms_out[j, i]
         terms_out[T_TOTAL, i] = total
+
+
+@_jit
+def table_rows(table, k):  # pragma: no cover - compiled
+    """The rows ``k`` (m,) of ``table`` (steps, d) as a new (m, d) array, and whether every
+    k lay in the table (if not, the array is not complete: do not use it)."""
+    m, d, steps = k.shape[0], table.shape[1], table.shape[0]
+    out = np.empty((m, d))
+    for i in range(m):
+        step = k[i]
+        if step < 0 or step >= steps:
+            return out, False
+        for j in range(d):
+            out[i, j] = table[step, j]
+    return out, True
+
+
+@_jit
+def step_outcome(terms, flags, k, limit, restarting):  # pragma: no cover - compiled
+    """What a vector env's step returns besides the observation: the rewards (n,)
+    (``terms[T_TOTAL]``), terminated (crashed, diverged or lost), truncated (``k >= limit``;
+    never for a negative limit), their union ``done`` and whether any row is done. Rows
+    where ``restarting`` (n, or empty: none) is True report 0 and False."""
+    n = k.shape[0]
+    reward = np.empty(n)
+    terminated = np.empty(n, dtype=np.bool_)
+    truncated = np.empty(n, dtype=np.bool_)
+    done = np.empty(n, dtype=np.bool_)
+    some = restarting.shape[0] > 0
+    any_done = False
+    for i in range(n):
+        term = flags[F_CRASHED, i] or flags[F_DIVERGED, i] or flags[F_LOST, i]
+        trunc = limit >= 0 and k[i] >= limit
+        r = terms[T_TOTAL, i]
+        if some and restarting[i]:
+            r, term, trunc = 0.0, False, False
+        reward[i] = r
+        terminated[i] = term
+        truncated[i] = trunc
+        done[i] = term or trunc
+        any_done |= term or trunc
+    return reward, terminated, truncated, done, any_done
 
 
 @_jit

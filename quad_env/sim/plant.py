@@ -90,10 +90,11 @@ class PlantBatch:
         self.limits = limits
         arm = air.arm if air is not None else 0.0
         self.settings = _kernel.step_settings(
-            TS, config.physics_substeps, config.motor, arm, self.weights, limits
+            TS, config.physics_substeps, config.motor, arm, self.weights, limits, p.hover_action
         )
         """The kernel's fixed settings (one ``_kernel.SETTINGS`` record): period, substeps,
-        motor lag, the wind's torque arm ``arm`` (m), reward weights and limits."""
+        motor lag, the wind's torque arm ``arm`` (m), reward weights and limits, and the hover
+        action a reset leaves as the last action."""
         self.state = np.zeros((n, STATE_DIM))
         """The plant states (n, 17)."""
         self.last_action = np.full((n, 4), p.hover_action)
@@ -160,6 +161,13 @@ class PlantBatch:
         references ``refs`` (one row each)."""
         which = np.arange(self.state.shape[0]) if rows is None else np.asarray(rows, np.int64)
         _kernel.observe_rows(self.batch, which, refs, self.settings)
+
+    def restart(self, rows: np.ndarray, states: np.ndarray, refs: np.ndarray) -> None:
+        """New episodes in ``rows`` (indices): their ``states`` (one row each), the nominal
+        hover action as the last action, and their observation, reward terms and flags at
+        ``refs`` (one row each), as :meth:`observe`."""
+        states, refs = np.ascontiguousarray(states, float), np.ascontiguousarray(refs, float)
+        _kernel.restart_rows(self.batch, rows, states, refs, self.settings)
 
     def step(self, actions: np.ndarray, refs: np.ndarray) -> bool:
         """One control step of every vehicle at the references ``refs`` in the air given at

@@ -210,6 +210,11 @@ class Sensors:
         )
         self.idle = True
         """Nothing to do on a step (no noise, no latency): the envs skip every call."""
+        self._ranged = [
+            (out, delay)
+            for out, delay in ((self.obs_delay, m.observation_delay), (self.act_delay, m.action_delay))
+            if isinstance(delay, tuple)
+        ]  # the delays drawn per episode, with their ranges
         self._model_streams = [
             (stream, std)
             for stream, std in (
@@ -226,15 +231,8 @@ class Sensors:
         """New episodes in ``rows`` (indices): their delays (drawn first, where ranged), fresh
         noise blocks, zero bias, hover commands."""
         m = self.model
-        ranged = [
-            (out, delay)
-            for out, delay in (
-                (self.obs_delay, m.observation_delay),
-                (self.act_delay, m.action_delay),
-            )
-            if isinstance(delay, tuple)
-        ]
-        for i in rows if ranged else ():
+        ranged = self._ranged
+        for i in rows.tolist() if ranged else ():
             for out, (lo, hi) in ranged:
                 out[i] = rngs[i].integers(lo, hi + 1) if lo < hi else lo
         if self.gyro.active or gyro_std.any():
