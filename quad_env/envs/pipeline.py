@@ -22,8 +22,8 @@ from quad_env.disturbances.randomization import VEHICLE_KEYS, vehicle_info, vehi
 from quad_env.disturbances.wind import WindModel
 from quad_env.envs.config import PlantConfig
 from quad_env.envs.task import Task, check_state
-from quad_env.sim.observation import REF_DIM
 from quad_env.sim import _kernel
+from quad_env.sim.observation import REF_DIM
 from quad_env.sim.params import TS, QuadrotorParams
 from quad_env.sim.plant import PlantBatch
 from quad_env.sim.reward import RewardWeights
@@ -166,7 +166,8 @@ class Pipeline:
         tp, steps = self.task_params, self.table_steps()
         every = idx.size == self.n
         shared = self._shared_table
-        if shared is not None and shared.shape[0] == steps and new.shape[1] == self._shared_row.size:
+        width = self._shared_row.size
+        if shared is not None and shared.shape[0] == steps and new.shape[1] == width:
             # the same bytes are the same values (the converse can fail, e.g. -0.0 and 0.0:
             # those take the comparison below)
             if np.ascontiguousarray(new, float).tobytes() == self._shared_bytes * idx.size:

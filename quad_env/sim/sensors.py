@@ -212,7 +212,10 @@ class Sensors:
         """Nothing to do on a step (no noise, no latency): the envs skip every call."""
         self._ranged = [
             (out, delay)
-            for out, delay in ((self.obs_delay, m.observation_delay), (self.act_delay, m.action_delay))
+            for out, delay in (
+                (self.obs_delay, m.observation_delay),
+                (self.act_delay, m.action_delay),
+            )
             if isinstance(delay, tuple)
         ]  # the delays drawn per episode, with their ranges
         self._model_streams = [
