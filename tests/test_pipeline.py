@@ -149,3 +149,45 @@ def test_the_compiled_batch_follows_replaced_vehicle_rows_and_refuses_missing_ar
     assert abs(vz[0]) < 1e-9 and vz[1] < -0.04  # the heavy one sinks: g/2 over 10 ms
     with pytest.raises(TypeError, match="Batch needs exactly the arrays"):
         _kernel.Batch(state=plant.state)
+
+
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n=st.integers(1, 40),
+    limit=st.integers(-1, 6),
+    restart=st.booleans(),
+)
+def test_a_steps_outcome_is_the_flags_and_the_time_limit(seed, n, limit, restart):
+    """The compiled outcome of a vector env's step against its definition in NumPy:
+    terminated = crashed | diverged | lost, truncated = k >= limit (no limit when negative),
+    the restarting rows 0 and False."""
+    from quad_env.sim import _kernel
+
+    rng = np.random.default_rng(seed)
+    terms = rng.normal(size=(_kernel.T_TOTAL + 1, n))
+    flags = rng.random((_kernel.N_FLAGS, n)) < 0.2
+    k = rng.integers(0, 8, n)
+    restarting = rng.random(n) < 0.3 if restart else np.zeros(0, dtype=np.bool_)
+    reward, terminated, truncated, done, any_done = _kernel.step_outcome(
+        terms, flags, k, limit, restarting
+    )
+    want_term = flags[_kernel.F_CRASHED] | flags[_kernel.F_DIVERGED] | flags[_kernel.F_LOST]
+    want_trunc = k >= limit if limit >= 0 else np.zeros(n, dtype=np.bool_)
+    want_reward = terms[_kernel.T_TOTAL].copy()
+    if restart:
+        want_term, want_trunc = want_term & ~restarting, want_trunc & ~restarting
+        want_reward[restarting] = 0.0
+    assert np.array_equal(reward, want_reward)
+    assert np.array_equal(terminated, want_term) and np.array_equal(truncated, want_trunc)
+    assert np.array_equal(done, want_term | want_trunc) and any_done == bool(done.any())
+    assert not np.shares_memory(reward, terms)
+
+
+def test_reference_rows_are_the_tables_rows_and_say_when_a_step_lies_past_it():
+    from quad_env.sim import _kernel
+
+    table = np.arange(12.0).reshape(4, 3)
+    rows, within = _kernel.table_rows(table, np.array([3, 0, 0, 2]))
+    assert within and np.array_equal(rows, table[[3, 0, 0, 2]])
+    for k in ([0, 4], [-1], [7, 1]):
+        assert not _kernel.table_rows(table, np.array(k))[1]

@@ -139,6 +139,31 @@ def test_native_vector_env_returns_what_sync_vector_env_returns(env_id, kwargs, 
     )
 
 
+@pytest.mark.parametrize("kwargs", [{}, CASES[4][1]])
+def test_the_actions_of_restarting_sub_envs_are_ignored_even_when_not_finite(kwargs):
+    """In the NextStep mode a sub-env that ended is reset by the next step, whose action for
+    it SyncVectorEnv ignores: NaN or inf there is no error and changes nothing; a NaN action
+    of a sub-env that steps is still refused."""
+    env_id, n = "quad_env/Hover-v1", 3
+    kw = {**kwargs, "max_episode_steps": 3}
+    native, sync = make_vec(env_id, n, **kw), gym.make_vec(env_id, n, "sync", **kw)
+    mask = np.array([False, True, False])
+    for venv in (native, sync):
+        venv.reset(seed=4)
+        venv.step(np.full((n, 4), P.hover_action))
+        venv.reset(seed=[None, 9, None], options={"reset_mask": mask.copy()})
+        for _ in range(2):
+            venv.step(np.full((n, 4), P.hover_action))  # sub-envs 0 and 2 reach the limit
+    actions = np.full((n, 4), P.hover_action)
+    actions[0, 1], actions[2] = np.nan, np.inf  # theirs: ignored
+    bad = actions.copy()
+    bad[1, 3] = np.nan  # sub-env 1 steps: refused
+    with pytest.raises(ValueError, match=r"env\(s\) \[1\] contain NaN or inf; no state"):
+        native.step(bad)
+    assert_same(native.step(actions), sync.step(actions), "restart step")
+    assert_same(native.step(actions[[1, 1, 1]]), sync.step(actions[[1, 1, 1]]), "next step")
+
+
 def test_seeds_lists_and_partial_resets_match_sync():
     kw = {"gyro_noise_std": 0.01}
     native = make_vec("quad_env/Hover-v1", 3, **kw)
