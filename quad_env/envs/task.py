@@ -48,7 +48,7 @@ def standard_uniforms(rngs: Sequence[np.random.Generator], width: int) -> np.nda
     """``width`` standard uniforms from each generator, in its order: (len(rngs), width)."""
     out = np.empty((len(rngs), width))
     for i, rng in enumerate(rngs):
-        out[i] = rng.random(width)
+        rng.random(out=out[i])  # (into the row: no array made per generator)
     return out
 
 

@@ -184,7 +184,7 @@ def hover_reference(
 ) -> np.ndarray:
     """Level attitude at heading ``yaw``, zero rates, altitude held: the hover set point."""
     n = np.asarray(t).shape[0]
-    half = 0.5 * np.broadcast_to(np.asarray(yaw, dtype=float), (n,))
+    half = 0.5 * np.asarray(yaw, dtype=float)  # () or (n,): the assignments broadcast
     out = np.zeros((n, REF_DIM))  # rates, accelerations, torque and thrust feed-forward: 0
     out[:, _R["q_ref"].start] = np.cos(half)
     out[:, _R["q_ref"].start + 3] = np.sin(half)
