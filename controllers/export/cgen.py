@@ -16,11 +16,11 @@ from controllers.estimation.motor_lag import (
 )
 from quad_env import OBS, TS, QuadrotorParams
 
-C_DIR = Path(__file__).with_name("c")
+SOURCE_DIR = Path(__file__).with_name("c")
 #: The shared part of every source: the observation, the motor-lag and delay observer.
-COMMON = C_DIR / "common.c"
+COMMON = SOURCE_DIR / "common.c"
 #: The delay predictor every controller but the tabulated one acts through.
-PREDICTOR = C_DIR / "predictor.c"
+PREDICTOR = SOURCE_DIR / "predictor.c"
 
 
 def literal(x: float) -> str:

@@ -7,7 +7,7 @@ from controllers.export import cgen
 from controllers.geometric import GeometricController
 from controllers.pid import PIDController
 
-SOURCES = (cgen.COMMON, cgen.PREDICTOR, cgen.C_DIR / "classical.c")
+SOURCES = (cgen.COMMON, cgen.PREDICTOR, cgen.SOURCE_DIR / "classical.c")
 
 
 def constants(ctrl: ClassicalController) -> dict[str, float]:

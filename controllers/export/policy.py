@@ -10,7 +10,7 @@ import numpy as np
 from controllers.export import cgen
 from controllers.sb3 import SB3Controller
 
-SOURCE = cgen.C_DIR / "policy.c"
+SOURCE = cgen.SOURCE_DIR / "policy.c"
 #: Activations the C forward pass knows (PyTorch class name → code in the source).
 ACTIVATIONS = {"Identity": 0, "Tanh": 1, "ReLU": 2}
 

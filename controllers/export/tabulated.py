@@ -9,7 +9,7 @@ from controllers.export import cgen
 from controllers.tabulated.controller import TabulatedController
 from controllers.tabulated.prediction_map import PredictionMap
 
-SOURCE = cgen.C_DIR / "tabulated.c"
+SOURCE = cgen.SOURCE_DIR / "tabulated.c"
 #: Columns of each table the controller reads (the rotation table's e_R columns are not).
 COLUMNS = {"rotation": 3, "vertical": 1, "motor": 1}
 

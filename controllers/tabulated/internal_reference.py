@@ -31,7 +31,7 @@ from quad_env.infra.jit import njit as _jit
 #: Entries of the decays array: e^{−Ts/τ} of the attitude, rate and vertical references.
 D_ATTITUDE, D_RATE, D_VERTICAL = 0, 1, 2
 #: Entries of the altitude-gains array (k_z, k_v).
-K_Z, K_V = 0, 1
+G_Z, G_V = 0, 1
 
 
 @_jit
@@ -85,7 +85,7 @@ def reference_targets(obs, idx, scale, xs, z, decays, alt, weight, target):  # p
     vz_r = field(obs, idx, scale, FIELD_VZ_REF, 0)
     vz = xs[X_VZ]
     z_r = field(obs, idx, scale, FIELD_Z_REF, 0)
-    v_c = vz_r + alt[K_Z] * (z_r - z) + alt[K_V] * (vz_r - vz)
+    v_c = vz_r + alt[G_Z] * (z_r - z) + alt[G_V] * (vz_r - vz)
     accel_z = field(obs, idx, scale, FIELD_AZ_REF, 0)
     target[3] = weight[3] * (reference_step(vz, v_c, decays[D_VERTICAL]) + TS * accel_z)
 

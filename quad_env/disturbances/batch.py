@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from quad_env.disturbances.kicks import KickModel, _direction
-from quad_env.disturbances.wind import F_COEF, F_MEAN, F_SIZE, F_Z, WindModel, turbulence_step
+from quad_env.disturbances.wind import TF_COEF, TF_MEAN, TF_SIZE, TF_Z, WindModel, turbulence_step
 from quad_env.sim import _kernel
 from quad_env.sim.params import TS
 
@@ -32,7 +32,7 @@ class Disturbances:
         self._h = TS / substeps
         self._turbulent = wind is not None and wind.turbulent
         # each env's mean wind and turbulence filters, by column, as the compiled step reads them
-        self._filters = np.zeros((n if wind is not None else 0, F_SIZE))
+        self._filters = np.zeros((n if wind is not None else 0, TF_SIZE))
         if self._turbulent:
             self._streams = np.zeros(n, dtype=np.uint64)
         if self.kick_model is not None:
@@ -50,11 +50,11 @@ class Disturbances:
             rng = rngs[i]
             if w is not None:
                 mean = w.draw_mean(rng)
-                filters[i, F_MEAN:F_SIZE] = mean
+                filters[i, TF_MEAN:TF_SIZE] = mean
                 self.wind[i] = mean
                 if self._turbulent:
-                    filters[i, F_COEF:F_MEAN] = w.coefficients(mean, self._h)
-                    filters[i, F_Z:F_COEF] = w.initial_state(mean, rng)
+                    filters[i, TF_COEF:TF_MEAN] = w.coefficients(mean, self._h)
+                    filters[i, TF_Z:TF_COEF] = w.initial_state(mean, rng)
                     self._streams[i] = rng.integers(0, 2**64, dtype=np.uint64)
             if kick is not None:
                 self._next[i] = rng.geometric(self._p) - 1

@@ -235,25 +235,25 @@ def _pair(name: str, value: Any, lo: float, hi: float) -> tuple[float, float]:
     return a, b
 
 
-#: The columns of a row of turbulence filters (n, F_SIZE): the shaping filters' lags (6),
+#: The columns of a row of turbulence filters (n, TF_SIZE): the shaping filters' lags (6),
 #: their coefficients (N_COEF) and the env's mean wind (3), world frame.
-F_Z, F_COEF = 0, 6
-F_MEAN = F_COEF + N_COEF
-F_SIZE = F_MEAN + 3
+TF_Z, TF_COEF = 0, 6
+TF_MEAN = TF_COEF + N_COEF
+TF_SIZE = TF_MEAN + 3
 
 
 @njit
 def turbulence_step(filters, streams, rows, wind):  # pragma: no cover - compiled
-    """Advance the lags of the turbulence ``filters`` (n, F_SIZE, columns ``F_*``) of the
+    """Advance the lags of the turbulence ``filters`` (n, TF_SIZE, columns ``TF_*``) of the
     envs ``rows`` by one control step and write the air velocity of each RK4 step into
     ``wind`` (n, substeps, 3), world frame.
 
     Each env draws one standard normal per component and RK4 step from its own stream
     ``streams[i]`` (:mod:`quad_env.sim.prng`).
     """
-    z = filters[:, F_Z : F_Z + 6]
-    coef = filters[:, F_COEF:F_MEAN]
-    mean = filters[:, F_MEAN:F_SIZE]
+    z = filters[:, TF_Z : TF_Z + 6]
+    coef = filters[:, TF_COEF:TF_MEAN]
+    mean = filters[:, TF_MEAN:TF_SIZE]
     substeps = wind.shape[1]
     for r in range(rows.shape[0]):
         i = rows[r]
