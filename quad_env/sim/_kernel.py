@@ -1,8 +1,9 @@
 """numba twin of :mod:`quad_env.sim.dynamics` plus the fused observation/reward kernel of the envs.
 
-Scalar loops over the batch, compiled once and cached on disk. ``integrate`` must agree with
-:func:`quad_env.sim.dynamics.integrate` to rounding (a test checks it); ``observe`` writes the
-observation in the order of :data:`quad_env.sim.observation.OBS`.
+Loops over the batch, compiled once and cached on disk; the integration and the rotation
+errors work on chunks of rows laid out component-major, so that their loops vectorise.
+``integrate`` must agree with :func:`quad_env.sim.dynamics.integrate` to rounding (a test checks
+it); ``observe`` writes the observation in the order of :data:`quad_env.sim.observation.OBS`.
 """
 
 from __future__ import annotations
@@ -439,7 +440,7 @@ def _integrate(states, cmds, params, settings, wind, ext):  # pragma: no cover
                 states[start + i, j] = X[j, i]
 
 
-# Moshier's rational approximation of atan on |u| <= tan(pi/8) ... 0.66 (Cephes, "Methods and
+# Moshier's rational approximation of atan for |u| <= 0.66 (Cephes; S. L. Moshier, "Methods and
 # Programs for Mathematical Functions", 1989): atan(u) = u + u z P(z)/Q(z), z = u^2.
 _ATAN_P = (
     -8.750608600031904122785e-1,

@@ -159,10 +159,12 @@ def test_ctrl_c_twice_to_the_process_group_with_workers_ends_cleanly(tmp_path):
     out = tmp_path / "out"
     proc = subprocess.Popen(
         [sys.executable, "-m", "evaluate", "--controllers", "geometric", "pid", "--scenarios",
-         "paper-flip", "robust-flip", "--episodes", "600", "--workers", "2", "--output",
+         "paper-flip", "robust-flip", "--episodes", "1500", "--workers", "2", "--output",
          str(out)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
     )  # fmt: skip
+    # 6,000 episodes: seconds of work left after the first interrupt even on a loaded machine
+    # (at 2,400 the run could end before a busy test process reacted to its 50 % line)
     lines: list[str] = []
     reader = threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True)
     reader.start()
