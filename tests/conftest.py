@@ -1,6 +1,9 @@
-"""Shared test settings: a hypothesis profile without deadlines, and the tests' map/plan cache."""
+"""Shared test settings: a hypothesis profile without deadlines, the tests' map/plan cache, and
+Ctrl-C as a terminal delivers it."""
 
 import os
+import signal
+import warnings
 from pathlib import Path
 
 import pytest
@@ -47,3 +50,36 @@ def _sb3_logs_in_the_session_temp(tmp_path_factory: pytest.TempPathFactory) -> N
     """The tests' own SB3 models log nowhere, but SB3 still makes a folder for it: in this
     session's temporary folder, not in the system's (``$SB3_LOGDIR``)."""
     os.environ.setdefault("SB3_LOGDIR", str(tmp_path_factory.mktemp("sb3-logs")))
+
+
+_DEFAULT_SIGINT = signal.getsignal(signal.SIGINT)
+
+
+def _terminal_signals() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, [signal.SIGINT, signal.SIGTERM])
+
+
+@pytest.fixture
+def terminal_signals():
+    """The ``preexec_fn`` of a subprocess that a test interrupts: Ctrl-C handled and not
+    blocked, as a command started from a terminal has it (whatever the test process has)."""
+    return _terminal_signals
+
+
+@pytest.fixture(autouse=True)
+def _sigint_left_as_it_was(request: pytest.FixtureRequest):
+    """A test that leaves SIGINT ignored, handled otherwise or blocked in its process is named
+    in a warning, and the default is put back (subprocesses inherit an ignored or blocked
+    Ctrl-C, so a later test that interrupts one would see it run on)."""
+    yield
+    handler = signal.getsignal(signal.SIGINT)
+    blocked = signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, [])
+    if handler is not _DEFAULT_SIGINT or blocked:
+        signal.signal(signal.SIGINT, _DEFAULT_SIGINT)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, [signal.SIGINT])
+        warnings.warn(
+            f"{request.node.nodeid} left SIGINT {'blocked' if blocked else handler!r}; the "
+            "default handler is restored",
+            stacklevel=1,
+        )

@@ -146,7 +146,7 @@ def test_a_run_that_cannot_be_written_leaves_the_earlier_one(tmp_path, monkeypat
 
 
 @pytest.mark.slow
-def test_ctrl_c_twice_to_the_process_group_with_workers_ends_cleanly(tmp_path):
+def test_ctrl_c_twice_to_the_process_group_with_workers_ends_cleanly(tmp_path, terminal_signals):
     """A terminal's Ctrl-C reaches every process of the group: the workers ignore it, the
     main process writes the finished cells, and a second one neither stops that nor prints
     a traceback (nor hangs the pool of the figures)."""
@@ -162,6 +162,7 @@ def test_ctrl_c_twice_to_the_process_group_with_workers_ends_cleanly(tmp_path):
          "paper-flip", "robust-flip", "--episodes", "1500", "--workers", "2", "--output",
          str(out)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+        preexec_fn=terminal_signals,
     )  # fmt: skip
     # 6,000 episodes: seconds of work left after the first interrupt even on a loaded machine
     # (at 2,400 the run could end before a busy test process reacted to its 50 % line)
@@ -177,7 +178,7 @@ def test_ctrl_c_twice_to_the_process_group_with_workers_ends_cleanly(tmp_path):
     stdout, _ = proc.communicate(timeout=120)
     reader.join(timeout=5)
     err = "".join(lines)
-    assert proc.returncode == 130, err
+    assert proc.returncode == 130, f"SIGINT here: {signal.getsignal(signal.SIGINT)!r}\n{err}"
     assert "Traceback" not in err and "Process ForkPoolWorker" not in err, err
     if "no cell finished" in err:  # the interrupt came before any cell was whole
         assert not out.exists() or not (out / "metrics.json").exists()

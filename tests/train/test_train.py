@@ -213,7 +213,7 @@ def _garble_weights(model_zip):
 
 
 @pytest.mark.slow
-def test_ctrl_c_saves_a_checkpoint_that_resume_continues(tmp_path, capsys):
+def test_ctrl_c_saves_a_checkpoint_that_resume_continues(tmp_path, capsys, terminal_signals):
     import signal
     import subprocess
     import sys
@@ -225,6 +225,7 @@ def test_ctrl_c_saves_a_checkpoint_that_resume_continues(tmp_path, capsys):
         [sys.executable, "-m", "train", *args, "--total-timesteps", "10000000"],
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=terminal_signals,
     )
     deadline = time.time() + 120
     while not (root / "r" / "checkpoint.zip").exists() and time.time() < deadline:
