@@ -164,20 +164,25 @@ def test_ctrl_c_twice_to_the_process_group_with_workers_ends_cleanly(tmp_path, t
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
         preexec_fn=terminal_signals,
     )  # fmt: skip
-    # 6,000 episodes: seconds of work left after the first interrupt even on a loaded machine
-    # (at 2,400 the run could end before a busy test process reacted to its 50 % line)
+    # 6,000 episodes: seconds of work left after the first interrupt (2,400 fly in about 3 s)
     lines: list[str] = []
-    reader = threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True)
-    reader.start()
+    printed: list[str] = []
+    readers = [  # each pipe read to its end by its own thread: every line is kept
+        threading.Thread(target=lambda: lines.extend(proc.stderr), daemon=True),
+        threading.Thread(target=lambda: printed.extend(proc.stdout), daemon=True),
+    ]
+    for reader in readers:
+        reader.start()
     deadline = time.time() + 120
     while not any("(50%" in line for line in lines) and time.time() < deadline:
         time.sleep(0.05)  # half the episodes flown: most likely a cell or two finished
     os.killpg(proc.pid, signal.SIGINT)
     time.sleep(0.3)
     os.killpg(proc.pid, signal.SIGINT)
-    stdout, _ = proc.communicate(timeout=120)
-    reader.join(timeout=5)
-    err = "".join(lines)
+    proc.wait(timeout=120)
+    for reader in readers:
+        reader.join(timeout=10)
+    err, stdout = "".join(lines), "".join(printed)
     assert proc.returncode == 130, f"SIGINT here: {signal.getsignal(signal.SIGINT)!r}\n{err}"
     assert "Traceback" not in err and "Process ForkPoolWorker" not in err, err
     if "no cell finished" in err:  # the interrupt came before any cell was whole
