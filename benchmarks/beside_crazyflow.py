@@ -31,6 +31,7 @@ import shutil
 import statistics
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 from _trees import ROOT, baseline_tree
@@ -108,7 +109,8 @@ class Server:
 def rounds(crazyflow_python: str, tree: Path, n_rounds: int) -> dict[str, list[float]]:
     """Alternated measurements: crazyflow fused, ours, crazyflow per call, ours."""
     xla = {"XLA_FLAGS": "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"}
-    cf = Server(crazyflow_python, CRAZYFLOW, {**os.environ, **xla}, Path.cwd())
+    scratch = tempfile.TemporaryDirectory()  # crazyflow's MuJoCo writes MUJOCO_LOG.TXT here
+    cf = Server(crazyflow_python, CRAZYFLOW, {**os.environ, **xla}, Path(scratch.name))
     ours = Server(sys.executable, OURS, {**os.environ, "PYTHONPATH": str(tree)}, tree)
     out: dict[str, list[float]] = {"fused": [], "ours_f": [], "per_call": [], "ours_c": []}
     try:
@@ -120,6 +122,7 @@ def rounds(crazyflow_python: str, tree: Path, n_rounds: int) -> dict[str, list[f
     finally:
         cf.close()
         ours.close()
+        scratch.cleanup()
     return out
 
 
