@@ -603,9 +603,9 @@ def _observe(batch, rows, refs, action, settings):  # pragma: no cover - compile
     weights = settings[0].weights.copy()
     limits = settings[0].limits.copy()
     o = np.empty(OBS_DIM)  # one row's observation in physical units, then scaled and clipped
-    errors = np.empty((8, CHUNK))  # the rotation errors of a chunk of rows (_chunk_errors)
     every = rows.shape[0] == 0
     m = states.shape[0] if every else rows.shape[0]
+    errors = np.empty((8, min(CHUNK, m)))  # the rotation errors of a chunk (_chunk_errors)
     for k in range(m):
         c = k % CHUNK
         if c == 0:
