@@ -17,7 +17,7 @@ inside the box (the model reaches the target) and jumps again when it is on the 
 until the target is reached, the jump would stay put or come back, or a limit is met; on an
 affine map the first jump lands on the box-constrained least-squares solution. An unreached
 target gives the projection of the target onto the output simplex (the exact nearest point of Γ, by
-enumeration of its faces), the best such projection met on the way.
+Wolfe's method), the best such projection met on the way.
 
 Bounded time (the paper's "the execution time is completely bounded"): every decision reads
 the map at most ``max_evaluations`` times and makes at most ``max_jumps`` jumps, each with
@@ -44,6 +44,9 @@ from quad_env.infra.jit import njit_inline as _jit_inline
 
 #: Barycentric weights above −TOL count as non-negative.
 TOL = 1e-10
+#: A face's nearest point is the simplex's when no vertex off it makes an angle with the way
+#: back to the target whose cosine is below −TOL_OPTIMAL.
+TOL_OPTIMAL = 1e-9
 #: Length of the diagnostics array :func:`search` fills (see :func:`diagnostics`).
 DIAGNOSTICS = 5
 
@@ -151,20 +154,38 @@ def _gram(a, v, gram, p):  # pragma: no cover - compiled
             gram[j, i] = s
 
 
-@_jit
-def project_on_simplex(y, target, lam, work_lam, members, mat, rhs):  # pragma: no cover
-    """The point of conv(y rows) nearest to target: weights into lam, returns the distance.
+@_jit_inline
+def _face_weights(y, gram, p, members, count, target, work_lam, mat, rhs):  # pragma: no cover
+    """The affine least-squares weights of target on the face y[members[:count]] into
+    work_lam: the normal equations read from the Gram matrix of the vertices, a face of full
+    dimension (as many edges as outputs) solved directly instead, which does not square its
+    condition number. False when the face is degenerate."""
+    m = y.shape[1]
+    k = count - 1
+    if k == m:
+        return affine_weights(y, members, count, target, work_lam, mat, rhs)
+    base = members[0]
+    for r in range(k):
+        a = members[r + 1]
+        for c in range(k):
+            b = members[c + 1]
+            mat[r, c] = gram[a, b] - gram[a, base] - gram[b, base] + gram[base, base]
+        rhs[r] = p[a] - p[base] - gram[a, base] + gram[base, base]
+    if k > 0 and not _gauss_solve(mat, rhs, k):
+        return False
+    total = 0.0
+    for c in range(k):
+        work_lam[members[c + 1]] = rhs[c]
+        total += rhs[c]
+    work_lam[base] = 1.0 - total
+    return True
 
-    Exact: the nearest point is the affine least-squares point of one face with positive
-    weights, so every face (2^(d+1) − 1 of them) is tried. The faces' normal equations are
-    read from the Gram matrix of the vertices P = y yᵀ and p = y target, formed once; a face
-    of full dimension (as many edges as outputs) is solved directly instead, which does not
-    square its condition number.
-    """
+
+@_jit_inline
+def _nearest_by_faces(y, target, gram, p, lam, work_lam, members, mat, rhs):  # pragma: no cover
+    """The nearest point of conv(y rows) to target by trying every face (2^(d+1) − 1):
+    the nearest of the faces whose affine least-squares point has non-negative weights."""
     nv, m = y.shape
-    gram = np.empty((nv, nv))
-    p = np.empty(nv)
-    _gram(y.T, target, gram, p)
     best = math.inf
     for mask in range(1, 1 << nv):
         count = 0
@@ -172,27 +193,10 @@ def project_on_simplex(y, target, lam, work_lam, members, mat, rhs):  # pragma: 
             if mask & (1 << i):
                 members[count] = i
                 count += 1
-        k = count - 1
-        if k > m:
+        if count - 1 > m:
             continue
-        if k == m:
-            if not affine_weights(y, members, count, target, work_lam, mat, rhs):
-                continue
-        else:
-            base = members[0]
-            for r in range(k):
-                a = members[r + 1]
-                for c in range(k):
-                    b = members[c + 1]
-                    mat[r, c] = gram[a, b] - gram[a, base] - gram[b, base] + gram[base, base]
-                rhs[r] = p[a] - p[base] - gram[a, base] + gram[base, base]
-            if k > 0 and not _gauss_solve(mat, rhs, k):
-                continue
-            total = 0.0
-            for c in range(k):
-                work_lam[members[c + 1]] = rhs[c]
-                total += rhs[c]
-            work_lam[base] = 1.0 - total
+        if not _face_weights(y, gram, p, members, count, target, work_lam, mat, rhs):
+            continue
         ok = True
         for i in range(count):
             if work_lam[members[i]] < -TOL:
@@ -211,8 +215,116 @@ def project_on_simplex(y, target, lam, work_lam, members, mat, rhs):  # pragma: 
                 lam[i] = 0.0
             for i in range(count):
                 lam[members[i]] = max(work_lam[members[i]], 0.0)
+    return best
+
+
+@_jit_inline
+def _nearest_by_wolfe(y, target, gram, p, lam, work_lam, members, mat, rhs):  # pragma: no cover
+    """The nearest point of conv(y rows) to target by Wolfe's method (1976): from the vertex
+    nearest to target, add the vertex most against the way back to it, move to the affine
+    minimiser of the face so formed, or toward it until a weight reaches zero and drop that
+    vertex, until no vertex off the face is nearer along the way to the point ((y_j − x)·
+    (x − target) ≥ 0: the optimality condition over the simplex). Returns the squared
+    distance, or −1 when it has not converged in its iterations (rounding)."""
+    nv, m = y.shape
+    point = np.empty(m)
+    inside = np.zeros(nv, np.bool_)
+    first = 0
+    near = math.inf
+    for j in range(nv):
+        dist = 0.0
+        for t in range(m):
+            gap = y[j, t] - target[t]
+            dist += gap * gap
+        if dist < near:
+            near = dist
+            first = j
+    for i in range(nv):
+        lam[i] = 0.0
+    lam[first] = 1.0
+    inside[first] = True
+    count = 1
+    for _ in range(4 * nv):
+        dist = 0.0
+        for t in range(m):
+            s = 0.0
+            for i in range(nv):
+                if inside[i]:
+                    s += lam[i] * y[i, t]
+            point[t] = s
+            gap = s - target[t]
+            dist += gap * gap
+        worst = -1  # the vertex off the face most against the way back to the target
+        most = 0.0
+        for j in range(nv):
+            if inside[j]:
+                continue
+            along = 0.0
+            edge = 0.0
+            for t in range(m):
+                d = y[j, t] - point[t]
+                along += d * (point[t] - target[t])
+                edge += d * d
+            if along < -TOL_OPTIMAL * math.sqrt(edge * dist) and along < most:
+                most = along
+                worst = j
+        if worst < 0:
+            return dist
+        if count > m:
+            return -1.0  # every vertex in and still not optimal: rounding
+        inside[worst] = True
+        count += 1
+        while True:  # the affine minimiser of the face, or toward it until a weight is zero
+            k = 0
+            for i in range(nv):
+                if inside[i]:
+                    members[k] = i
+                    k += 1
+            if not _face_weights(y, gram, p, members, count, target, work_lam, mat, rhs):
+                return -1.0
+            theta = 1.0
+            drop = -1
+            for i in range(count):
+                j = members[i]
+                if work_lam[j] < -TOL and lam[j] - work_lam[j] > 0.0:
+                    reach = lam[j] / (lam[j] - work_lam[j])
+                    if reach < theta:
+                        theta = reach
+                        drop = j
+            if drop < 0:
+                for i in range(count):
+                    lam[members[i]] = work_lam[members[i]]
+                break
+            for i in range(count):
+                j = members[i]
+                lam[j] += theta * (work_lam[j] - lam[j])
+            lam[drop] = 0.0
+            inside[drop] = False
+            count -= 1
+    return -1.0
+
+
+@_jit
+def project_on_simplex(y, target, lam, work_lam, members, mat, rhs):  # pragma: no cover
+    """The point of conv(y rows) nearest to target: weights into lam, returns the distance.
+
+    Exact: the nearest point is the affine least-squares point of one face with
+    non-negative weights. Wolfe's method finds that face in a few small solves; should
+    rounding keep it from converging, every face (2^(d+1) − 1 of them) is tried and the
+    nearest taken. The faces' normal equations are read from the Gram matrix of the
+    vertices P = y yᵀ and p = y target, formed once; a face of full dimension (as many edges
+    as outputs) is solved directly instead, which does not square its condition number.
+    """
+    nv = y.shape[0]
+    gram = np.empty((nv, nv))
+    p = np.empty(nv)
+    _gram(y.T, target, gram, p)
+    best = _nearest_by_wolfe(y, target, gram, p, lam, work_lam, members, mat, rhs)
+    if best < 0.0:
+        best = _nearest_by_faces(y, target, gram, p, lam, work_lam, members, mat, rhs)
     total = 0.0
     for i in range(nv):
+        lam[i] = max(lam[i], 0.0)
         total += lam[i]
     for i in range(nv):
         lam[i] /= total

@@ -92,6 +92,37 @@ def test_projection_on_a_simplex_is_the_nearest_point(seed, nv):
     assert dist <= np.sqrt(ref.fun) + 1e-7
 
 
+@given(
+    st.integers(0, 2**32 - 1),
+    st.integers(2, 5),
+    st.sampled_from(["general", "repeated vertex", "vertex on an edge", "flat"]),
+)
+def test_wolfes_method_finds_the_nearest_face_of_the_enumeration(seed, nv, kind):
+    """Wolfe's method against every face tried, on simplices of any scale, degenerate ones
+    included (a repeated vertex, a vertex on an edge, all vertices in one plane of R^4)."""
+    from controllers.tabulated.simplex_search import _gram, _nearest_by_faces, _nearest_by_wolfe
+
+    rng = np.random.default_rng(seed)
+    y = rng.normal(size=(nv, 4)) * 10.0 ** rng.uniform(-2, 2)
+    if kind == "repeated vertex":
+        y[-1] = y[0]
+    elif kind == "vertex on an edge" and nv > 2:
+        y[-1] = 0.3 * y[0] + 0.7 * y[1]
+    elif kind == "flat":
+        y[:, 2:] = 0.0
+    t = rng.normal(size=4) * 10.0 ** rng.uniform(-1, 2)
+    gram, p = np.empty((nv, nv)), np.empty(nv)
+    _gram(y.T, t, gram, p)
+    scratch = (np.empty(nv), np.empty(nv, np.int64), np.empty((4, 4)), np.empty(4))
+    lam, every = np.zeros(nv), np.zeros(nv)
+    wolfe = _nearest_by_wolfe(y, t, gram, p, lam, *scratch)
+    faces = _nearest_by_faces(y, t, gram, p, every, *scratch)
+    assert wolfe >= 0.0  # converged (the enumeration is its fallback)
+    assert lam.min() >= -1e-10 and lam.sum() == pytest.approx(1.0)
+    assert np.sqrt(wolfe) == pytest.approx(np.linalg.norm(lam @ y - t), rel=1e-9, abs=1e-12)
+    assert np.sqrt(wolfe) == pytest.approx(np.sqrt(faces), rel=1e-9, abs=1e-9)
+
+
 def test_box_least_squares_is_exact():
     rng = np.random.default_rng(5)
     for _ in range(50):

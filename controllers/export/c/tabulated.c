@@ -22,12 +22,14 @@
 #define TOL_STEP 1e-13   /* an active-set step below this has converged */
 #define TOL_KKT 1e-12    /* a bound's multiplier below -TOL_KKT (scale + 1) is released */
 #define TOL_BOX 1e-12    /* an input within this of a bound is on it */
+#define TOL_OPTIMAL 1e-9 /* a face's point is the simplex's: no cosine below -TOL_OPTIMAL */
 #else
 #define TOL 1e-5f
 #define TOL_PIVOT 1e-6f
 #define TOL_STEP 1e-6f
 #define TOL_KKT 1e-6f
 #define TOL_BOX 1e-6f
+#define TOL_OPTIMAL 1e-4f
 #endif
 
 /* What one evaluation of the outputs reads (outputs.py: Context): the measured outputs, ε̄
@@ -239,40 +241,46 @@ static void gram_of(const real *a, int n, int rows, int cols, const real v[M], r
     }
 }
 
-/* the point of conv(y) nearest to target, over every face: weights into lam, the distance */
-static real project_on_simplex(real y[NV][M], const real target[M], real lam[NV],
-                               real work[NV], int members[NV], real mat[4][4], real rhs[4]) {
-    real gram[NV * NV], p[NV];
-    gram_of(&y[0][0], NV, 1, M, target, gram, p); /* of the rows of y */
+/* the affine least-squares weights of target on the face y[members[:count]] into work, from
+ * the Gram matrix of the vertices (a face of full dimension solved directly); 0 if degenerate */
+static int face_weights(real y[NV][M], const real *gram, const real *p, const int *members,
+                        int count, const real target[M], real work[NV], real mat[4][4],
+                        real rhs[4]) {
+    int k = count - 1;
+    if (k == M) return affine_weights(y, members, count, target, work, mat, rhs);
+    int base = members[0];
+    for (int r = 0; r < k; r++) {
+        int a = members[r + 1];
+        for (int c = 0; c < k; c++) {
+            int b = members[c + 1];
+            mat[r][c] = gram[a * NV + b] - gram[a * NV + base] - gram[b * NV + base]
+                        + gram[base * NV + base];
+        }
+        rhs[r] = p[a] - p[base] - gram[a * NV + base] + gram[base * NV + base];
+    }
+    if (k > 0 && !gauss_solve(mat, rhs, k)) return 0;
+    real total = 0;
+    for (int c = 0; c < k; c++) { work[members[c + 1]] = rhs[c]; total += rhs[c]; }
+    work[base] = 1 - total;
+    return 1;
+}
+
+/* the nearest point of conv(y) to target over every face: the nearest of the faces whose
+ * affine least-squares point has non-negative weights; its squared distance */
+static real nearest_by_faces(real y[NV][M], const real target[M], const real *gram,
+                             const real *p, real lam[NV], real work[NV], int members[NV],
+                             real mat[4][4], real rhs[4]) {
     real best = INFINITY;
     for (int mask = 1; mask < (1 << NV); mask++) {
         int count = 0;
         for (int i = 0; i < NV; i++)
             if (mask & (1 << i)) members[count++] = i;
-        int k = count - 1;
-        if (k == M) {
-            if (!affine_weights(y, members, count, target, work, mat, rhs)) continue;
-        } else {
-            int base = members[0];
-            for (int r = 0; r < k; r++) {
-                int a = members[r + 1];
-                for (int c = 0; c < k; c++) {
-                    int b = members[c + 1];
-                    mat[r][c] = gram[a * NV + b] - gram[a * NV + base] - gram[b * NV + base]
-                                + gram[base * NV + base];
-                }
-                rhs[r] = p[a] - p[base] - gram[a * NV + base] + gram[base * NV + base];
-            }
-            if (k > 0 && !gauss_solve(mat, rhs, k)) continue;
-            real total = 0;
-            for (int c = 0; c < k; c++) { work[members[c + 1]] = rhs[c]; total += rhs[c]; }
-            work[base] = 1 - total;
-        }
+        if (!face_weights(y, gram, p, members, count, target, work, mat, rhs)) continue;
         int ok = 1;
         for (int i = 0; i < count; i++)
             if (work[members[i]] < -(real)TOL) ok = 0;
         if (!ok) continue;
-        real dist = 0;
+        real dist = 0; /* directly, not from the Gram matrix: no cancellation near the target */
         for (int t = 0; t < M; t++) {
             real s = -target[t];
             for (int i = 0; i < count; i++) s += work[members[i]] * y[members[i]][t];
@@ -284,8 +292,97 @@ static real project_on_simplex(real y[NV][M], const real target[M], real lam[NV]
             for (int i = 0; i < count; i++) lam[members[i]] = maxr(work[members[i]], 0);
         }
     }
+    return best;
+}
+
+/* the nearest point of conv(y) to target by Wolfe's method: from the vertex nearest to
+ * target, add the vertex most against the way back, move to the face's affine minimiser or
+ * toward it until a weight is zero and drop that vertex, until no vertex off the face is
+ * nearer along the way; the squared distance, or -1 if rounding kept it from converging
+ * (simplex_search.py: _nearest_by_wolfe) */
+static real nearest_by_wolfe(real y[NV][M], const real target[M], const real *gram,
+                             const real *p, real lam[NV], real work[NV], int members[NV],
+                             real mat[4][4], real rhs[4]) {
+    real point[M];
+    int inside[NV] = {0}, first = 0, count = 1;
+    real near = INFINITY;
+    for (int j = 0; j < NV; j++) {
+        real dist = 0;
+        for (int t = 0; t < M; t++) { real gap = y[j][t] - target[t]; dist += gap * gap; }
+        if (dist < near) { near = dist; first = j; }
+    }
+    for (int i = 0; i < NV; i++) lam[i] = 0;
+    lam[first] = 1;
+    inside[first] = 1;
+    for (int it = 0; it < 4 * NV; it++) {
+        real dist = 0;
+        for (int t = 0; t < M; t++) {
+            real s = 0;
+            for (int i = 0; i < NV; i++)
+                if (inside[i]) s += lam[i] * y[i][t];
+            point[t] = s;
+            real gap = s - target[t];
+            dist += gap * gap;
+        }
+        int worst = -1; /* the vertex off the face most against the way back to the target */
+        real most = 0;
+        for (int j = 0; j < NV; j++) {
+            if (inside[j]) continue;
+            real along = 0, edge = 0;
+            for (int t = 0; t < M; t++) {
+                real d = y[j][t] - point[t];
+                along += d * (point[t] - target[t]);
+                edge += d * d;
+            }
+            if (along < -(real)TOL_OPTIMAL * R_SQRT(edge * dist) && along < most) {
+                most = along;
+                worst = j;
+            }
+        }
+        if (worst < 0) return dist;
+        if (count > M) return -1; /* every vertex in and still not optimal: rounding */
+        inside[worst] = 1;
+        count++;
+        for (;;) { /* the face's affine minimiser, or toward it until a weight is zero */
+            int k = 0;
+            for (int i = 0; i < NV; i++)
+                if (inside[i]) members[k++] = i;
+            if (!face_weights(y, gram, p, members, count, target, work, mat, rhs)) return -1;
+            real theta = 1;
+            int drop = -1;
+            for (int i = 0; i < count; i++) {
+                int j = members[i];
+                if (work[j] < -(real)TOL && lam[j] - work[j] > 0) {
+                    real reach = lam[j] / (lam[j] - work[j]);
+                    if (reach < theta) { theta = reach; drop = j; }
+                }
+            }
+            if (drop < 0) {
+                for (int i = 0; i < count; i++) lam[members[i]] = work[members[i]];
+                break;
+            }
+            for (int i = 0; i < count; i++) {
+                int j = members[i];
+                lam[j] += theta * (work[j] - lam[j]);
+            }
+            lam[drop] = 0;
+            inside[drop] = 0;
+            count--;
+        }
+    }
+    return -1;
+}
+
+/* the point of conv(y) nearest to target: weights into lam, the distance (Wolfe's method,
+ * every face should rounding keep it from converging) */
+static real project_on_simplex(real y[NV][M], const real target[M], real lam[NV],
+                               real work[NV], int members[NV], real mat[4][4], real rhs[4]) {
+    real gram[NV * NV], p[NV];
+    gram_of(&y[0][0], NV, 1, M, target, gram, p); /* of the rows of y */
+    real best = nearest_by_wolfe(y, target, gram, p, lam, work, members, mat, rhs);
+    if (best < 0) best = nearest_by_faces(y, target, gram, p, lam, work, members, mat, rhs);
     real total = 0;
-    for (int i = 0; i < NV; i++) total += lam[i];
+    for (int i = 0; i < NV; i++) { lam[i] = maxr(lam[i], 0); total += lam[i]; }
     for (int i = 0; i < NV; i++) lam[i] /= total;
     return R_SQRT(maxr(best, 0));
 }
