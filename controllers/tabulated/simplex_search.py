@@ -457,19 +457,17 @@ def _affine_model(y, verts, perm, n_div, gain, offset):  # pragma: no cover - co
 
 @_jit_inline
 def _box_active_set(gram, g, x, state, mat, rhs, grad, step):  # pragma: no cover - compiled
-    """min xᵀ G x + 2 gᵀ x over [0, 1]^d by a primal active set from the box's centre.
+    """min xᵀ G x + 2 gᵀ x over [0, 1]^d by a primal active set from the given x and state.
 
-    ``state[i]`` ends 0 (free), 1 (at 0) or 2 (at 1). Each iteration solves the free
-    coordinates' Newton step, stops it at the first bound it meets (which joins the active
-    set) or, when the step vanishes, releases the bound with the most negative multiplier.
-    Returns True when the KKT conditions hold; False (a singular G_FF, or no convergence in
-    4d iterations) leaves the answer to the enumeration.
+    ``state[i]`` is 0 (free), 1 (at 0) or 2 (at 1), on entry and on return. Each iteration
+    solves the free coordinates' Newton step, stops it at the first bound it meets (which
+    joins the active set) or, when the step vanishes, releases the bound with the most
+    negative multiplier. Returns True when the KKT conditions hold; False (a singular G_FF,
+    or no convergence in 4d iterations) when it cannot tell.
     """
     d = x.shape[0]
     scale = 0.0
     for i in range(d):
-        x[i] = 0.5
-        state[i] = 0
         scale = max(scale, abs(gram[i, i]), abs(g[i]))
     tol = 1e-12 * (scale + 1.0)
     for _ in range(4 * d):
@@ -534,9 +532,14 @@ def box_least_squares(gain, offset, target, u_out, mat, rhs):  # pragma: no cove
 
     On the Gram matrix G = gainᵀ gain and g = gainᵀ (offset − target), formed once
     (``||gain u + r||² = uᵀ G u + 2 gᵀ u + rᵀ r``): first a primal active set
-    (:func:`_box_active_set`, a few small solves), which ends at a point that satisfies the
-    KKT conditions, hence the optimum of this convex problem. Where it cannot (a singular
-    G), every assignment of each coordinate to its lower bound, upper bound or free (3^d of
+    (:func:`_box_active_set`, a few small solves) from the box's centre, all coordinates
+    free, which ends at a point that satisfies the KKT conditions, hence the optimum of this
+    convex problem. A singular G (an input with no effect, or two with the same) stops it at
+    once; it then starts from a corner with no coordinate free, and releases a bound only
+    where its multiplier is negative, which a coordinate whose column of ``gain`` the free
+    ones span cannot have (its gradient is their residual's), so the free columns stay
+    independent (as in Lawson and Hanson's NNLS). Where that too cannot (rounding), every
+    assignment of each coordinate to its lower bound, upper bound or free (3^d of
     them) gives a least-squares problem in the free ones; the best candidate inside the box
     is the optimum, since the optimum itself is one of them.
     """
@@ -550,9 +553,18 @@ def box_least_squares(gain, offset, target, u_out, mat, rhs):  # pragma: no cove
         c0 += residual[t] * residual[t]
     _gram(gain, residual, gram, g)
     state = np.zeros(d, dtype=np.int64)
-    cand = np.empty(d)
+    cand = np.full(d, 0.5)
     grad = np.empty(d)
-    if _box_active_set(gram, g, cand, state, mat, rhs, grad, u_out):
+    solved = _box_active_set(gram, g, cand, state, mat, rhs, grad, u_out)
+    if not solved:  # a singular G_FF: from the corner the centre's gradient points to
+        for i in range(d):
+            s = g[i]
+            for j in range(d):
+                s += gram[i, j] * 0.5
+            cand[i] = 1.0 if s < 0.0 else 0.0
+            state[i] = 2 if s < 0.0 else 1
+        solved = _box_active_set(gram, g, cand, state, mat, rhs, grad, u_out)
+    if solved:
         value = c0
         for i in range(d):
             u_out[i] = cand[i]

@@ -138,7 +138,7 @@ def test_box_least_squares_is_exact():
 @given(st.integers(0, 2**32 - 1), st.sampled_from(["full", "zero column", "repeated column"]))
 def test_box_least_squares_matches_bvls_on_any_gain(seed, kind):
     """Random scales and targets far outside the reachable set; rank-deficient gains (a rotor
-    with no effect, two rotors with the same) take the enumeration path."""
+    with no effect, two rotors with the same) restart the active set from a corner."""
     rng = np.random.default_rng(seed)
     g = rng.normal(size=(4, 4)) * 10.0 ** rng.uniform(-2, 2, size=4)
     if kind == "zero column":
@@ -156,6 +156,35 @@ def test_box_least_squares_matches_bvls_on_any_gain(seed, kind):
     assert value <= best * (1 + 1e-9) + 1e-9
     if kind == "full":  # a unique minimiser
         np.testing.assert_allclose(u, ref, atol=1e-7)
+
+
+@given(st.integers(0, 2**32 - 1), st.sampled_from(["zero column", "repeated column", "zero row"]))
+def test_the_active_set_from_a_corner_solves_singular_gains(seed, kind):
+    """A singular Gram matrix stops the active set from the centre at once; from the corner
+    the centre's gradient points to it converges, to lsq_linear's optimum value, so the 3^d
+    enumeration is left to rounding alone."""
+    from controllers.tabulated.simplex_search import _box_active_set
+
+    rng = np.random.default_rng(seed)
+    g = rng.normal(size=(4, 4)) * 10.0 ** rng.uniform(-2, 2, size=4)
+    if kind == "zero column":
+        g[:, rng.integers(4)] = 0.0
+    elif kind == "repeated column":
+        g[:, 1] = g[:, 0]
+    else:  # an output no input moves (the vertical table flat where it is read)
+        g[3] = 0.0
+    off, t = rng.normal(size=4), rng.normal(size=4) * 10.0 ** rng.uniform(-1, 2)
+    gram, lin = g.T @ g, g.T @ (off - t)
+    scratch = (np.empty((4, 4)), np.empty(4), np.empty(4), np.empty(4))
+    x, state = np.full(4, 0.5), np.zeros(4, np.int64)
+    assert not _box_active_set(gram, lin, x, state, *scratch)
+    centre = lin + gram @ np.full(4, 0.5)
+    x, state = np.where(centre < 0, 1.0, 0.0), np.where(centre < 0, 2, 1).astype(np.int64)
+    assert _box_active_set(gram, lin, x, state, *scratch)
+    ref = lsq_linear(g, t - off, bounds=(0, 1), method="bvls", tol=1e-13).x
+    best = np.sum((g @ ref + off - t) ** 2)
+    assert np.sum((g @ x + off - t) ** 2) <= best * (1 + 1e-9) + 1e-9
+    assert np.all((x >= 0) & (x <= 1))
 
 
 def test_bad_search_settings_raise():

@@ -507,15 +507,12 @@ static void affine_model(real y[NV][M], int verts[NV][D], const int perm[D], rea
     }
 }
 
-/* min xᵀ G x + 2 gᵀ x over [0, 1]^d by a primal active set from the box's centre */
+/* min xᵀ G x + 2 gᵀ x over [0, 1]^d by a primal active set from the given x and state
+ * (0 free, 1 at 0, 2 at 1); 1 when the KKT conditions hold */
 static int box_active_set(real gram[D][D], const real g[D], real x[D], int state[D],
                           real mat[4][4], real rhs[4], real grad[D], real step[D]) {
     real scale = 0;
-    for (int i = 0; i < D; i++) {
-        x[i] = (real)0.5;
-        state[i] = 0;
-        scale = maxr(maxr(scale, R_FABS(gram[i][i])), R_FABS(g[i]));
-    }
+    for (int i = 0; i < D; i++) scale = maxr(maxr(scale, R_FABS(gram[i][i])), R_FABS(g[i]));
     real tol = (real)TOL_KKT * (scale + 1);
     for (int it = 0; it < 4 * D; it++) {
         for (int i = 0; i < D; i++) {
@@ -566,8 +563,10 @@ static int box_active_set(real gram[D][D], const real g[D], real x[D], int state
     return 0;
 }
 
-/* argmin ||gain u + offset − target|| over u ∈ [0, 1]^d, exactly: the active set, else every
- * assignment of the coordinates to a bound or free */
+/* argmin ||gain u + offset − target|| over u ∈ [0, 1]^d, exactly: the active set from the
+ * centre, all free; on a singular G from the corner the centre's gradient points to, none
+ * free (the free columns then stay independent); else every assignment of the coordinates
+ * to a bound or free */
 static void box_least_squares(real gain[M][D], const real offset[M], const real target[M],
                               real u_out[D], real mat[4][4], real rhs[4]) {
     real flat[D * D], gram[D][D], g[D], residual[M], c0 = 0;
@@ -575,8 +574,18 @@ static void box_least_squares(real gain[M][D], const real offset[M], const real 
     gram_of(&gain[0][0], D, D, 1, residual, flat, g); /* of the columns of gain */
     memcpy(gram, flat, sizeof gram);
     int state[D] = {0}, free_[D];
-    real cand[D], grad[D];
-    if (box_active_set(gram, g, cand, state, mat, rhs, grad, u_out)) {
+    real cand[D] = {(real)0.5, (real)0.5, (real)0.5, (real)0.5}, grad[D];
+    int solved = box_active_set(gram, g, cand, state, mat, rhs, grad, u_out);
+    if (!solved) { /* a singular G_FF: from the corner the centre's gradient points to */
+        for (int i = 0; i < D; i++) {
+            real s = g[i];
+            for (int j = 0; j < D; j++) s += gram[i][j] * (real)0.5;
+            cand[i] = s < 0 ? (real)1 : (real)0;
+            state[i] = s < 0 ? 2 : 1;
+        }
+        solved = box_active_set(gram, g, cand, state, mat, rhs, grad, u_out);
+    }
+    if (solved) {
         for (int i = 0; i < D; i++) u_out[i] = cand[i];
         return;
     }
