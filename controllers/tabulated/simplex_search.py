@@ -244,6 +244,7 @@ def _nearest_by_wolfe(y, target, gram, p, lam, work_lam, members, mat, rhs):  # 
     lam[first] = 1.0
     inside[first] = True
     count = 1
+    stuck = False
     for _ in range(4 * nv):
         dist = 0.0
         for t in range(m):
@@ -254,6 +255,8 @@ def _nearest_by_wolfe(y, target, gram, p, lam, work_lam, members, mat, rhs):  # 
             point[t] = s
             gap = s - target[t]
             dist += gap * gap
+        if stuck:
+            return dist
         worst = -1  # the vertex off the face most against the way back to the target
         most = 0.0
         for j in range(nv):
@@ -280,17 +283,26 @@ def _nearest_by_wolfe(y, target, gram, p, lam, work_lam, members, mat, rhs):  # 
                 if inside[i]:
                     members[k] = i
                     k += 1
-            if not _face_weights(y, gram, p, members, count, target, work_lam, mat, rhs):
-                return -1.0
+            solved = _face_weights(y, gram, p, members, count, target, work_lam, mat, rhs)
             theta = 1.0
             drop = -1
-            for i in range(count):
+            for i in range(count if solved else 0):
                 j = members[i]
                 if work_lam[j] < -TOL and lam[j] - work_lam[j] > 0.0:
                     reach = lam[j] / (lam[j] - work_lam[j])
                     if reach < theta:
                         theta = reach
                         drop = j
+            if lam[worst] == 0.0 and (not solved or drop == worst):
+                # the vertex that entered leaves at once, or its face is degenerate: in exact
+                # arithmetic it gains weight, so this is rounding and nothing nearer is to be
+                # had: the point stays
+                inside[worst] = False
+                count -= 1
+                stuck = True
+                break
+            if not solved:
+                return -1.0
             if drop < 0:
                 for i in range(count):
                     lam[members[i]] = work_lam[members[i]]
@@ -462,14 +474,18 @@ def _box_active_set(gram, g, x, state, mat, rhs, grad, step):  # pragma: no cove
     ``state[i]`` is 0 (free), 1 (at 0) or 2 (at 1), on entry and on return. Each iteration
     solves the free coordinates' Newton step, stops it at the first bound it meets (which
     joins the active set) or, when the step vanishes, releases the bound with the most
-    negative multiplier. Returns True when the KKT conditions hold; False (a singular G_FF,
-    or no convergence in 4d iterations) when it cannot tell.
+    negative multiplier. A release that leaves G_FF singular is undone and that bound held:
+    in exact arithmetic a coordinate whose column the free ones span has a zero multiplier,
+    so its negative one was rounding. Returns True when the KKT conditions hold; False (a
+    singular G_FF at the start, or no convergence in 4d iterations) when it cannot tell.
     """
     d = x.shape[0]
     scale = 0.0
     for i in range(d):
         scale = max(scale, abs(gram[i, i]), abs(g[i]))
     tol = 1e-12 * (scale + 1.0)
+    held = np.zeros(d, np.bool_)
+    released = -1
     for _ in range(4 * d):
         for i in range(d):
             s = g[i]
@@ -487,7 +503,13 @@ def _box_active_set(gram, g, x, state, mat, rhs, grad, step):  # pragma: no cove
                 rhs[k] = -grad[i]
                 k += 1
         if k > 0 and not _gauss_solve(mat, rhs, k):
-            return False
+            if released < 0:
+                return False
+            state[released] = 1 if x[released] == 0.0 else 2
+            held[released] = True
+            released = -1
+            continue
+        released = -1
         size = 0.0
         r = 0
         for i in range(d):
@@ -500,7 +522,7 @@ def _box_active_set(gram, g, x, state, mat, rhs, grad, step):  # pragma: no cove
             worst = -1
             most = -tol
             for i in range(d):
-                if state[i] != 0:
+                if state[i] != 0 and not held[i]:
                     v = grad[i] if state[i] == 1 else -grad[i]
                     if v < most:
                         most = v
@@ -508,6 +530,7 @@ def _box_active_set(gram, g, x, state, mat, rhs, grad, step):  # pragma: no cove
             if worst < 0:
                 return True
             state[worst] = 0
+            released = worst
             continue
         alpha = 1.0
         block = -1

@@ -304,7 +304,7 @@ static real nearest_by_wolfe(real y[NV][M], const real target[M], const real *gr
                              const real *p, real lam[NV], real work[NV], int members[NV],
                              real mat[4][4], real rhs[4]) {
     real point[M];
-    int inside[NV] = {0}, first = 0, count = 1;
+    int inside[NV] = {0}, first = 0, count = 1, stuck = 0;
     real near = INFINITY;
     for (int j = 0; j < NV; j++) {
         real dist = 0;
@@ -324,6 +324,7 @@ static real nearest_by_wolfe(real y[NV][M], const real target[M], const real *gr
             real gap = s - target[t];
             dist += gap * gap;
         }
+        if (stuck) return dist;
         int worst = -1; /* the vertex off the face most against the way back to the target */
         real most = 0;
         for (int j = 0; j < NV; j++) {
@@ -347,16 +348,23 @@ static real nearest_by_wolfe(real y[NV][M], const real target[M], const real *gr
             int k = 0;
             for (int i = 0; i < NV; i++)
                 if (inside[i]) members[k++] = i;
-            if (!face_weights(y, gram, p, members, count, target, work, mat, rhs)) return -1;
+            int solved = face_weights(y, gram, p, members, count, target, work, mat, rhs);
             real theta = 1;
             int drop = -1;
-            for (int i = 0; i < count; i++) {
+            for (int i = 0; i < (solved ? count : 0); i++) {
                 int j = members[i];
                 if (work[j] < -(real)TOL && lam[j] - work[j] > 0) {
                     real reach = lam[j] / (lam[j] - work[j]);
                     if (reach < theta) { theta = reach; drop = j; }
                 }
             }
+            if (lam[worst] == 0 && (!solved || drop == worst)) { /* it leaves at once: rounding */
+                inside[worst] = 0;
+                count--;
+                stuck = 1;
+                break;
+            }
+            if (!solved) return -1;
             if (drop < 0) {
                 for (int i = 0; i < count; i++) lam[members[i]] = work[members[i]];
                 break;
@@ -508,12 +516,14 @@ static void affine_model(real y[NV][M], int verts[NV][D], const int perm[D], rea
 }
 
 /* min xᵀ G x + 2 gᵀ x over [0, 1]^d by a primal active set from the given x and state
- * (0 free, 1 at 0, 2 at 1); 1 when the KKT conditions hold */
+ * (0 free, 1 at 0, 2 at 1); a release that leaves G_FF singular undone and that bound held
+ * (its multiplier was rounding); 1 when the KKT conditions hold */
 static int box_active_set(real gram[D][D], const real g[D], real x[D], int state[D],
                           real mat[4][4], real rhs[4], real grad[D], real step[D]) {
     real scale = 0;
     for (int i = 0; i < D; i++) scale = maxr(maxr(scale, R_FABS(gram[i][i])), R_FABS(g[i]));
     real tol = (real)TOL_KKT * (scale + 1);
+    int held[D] = {0}, released = -1;
     for (int it = 0; it < 4 * D; it++) {
         for (int i = 0; i < D; i++) {
             real s = g[i];
@@ -529,7 +539,14 @@ static int box_active_set(real gram[D][D], const real g[D], real x[D], int state
             rhs[k] = -grad[i];
             k++;
         }
-        if (k > 0 && !gauss_solve(mat, rhs, k)) return 0;
+        if (k > 0 && !gauss_solve(mat, rhs, k)) { /* a release left G_FF singular: rounding */
+            if (released < 0) return 0;
+            state[released] = x[released] == 0 ? 1 : 2;
+            held[released] = 1;
+            released = -1;
+            continue;
+        }
+        released = -1;
         real size = 0;
         int r = 0;
         for (int i = 0; i < D; i++) {
@@ -540,12 +557,13 @@ static int box_active_set(real gram[D][D], const real g[D], real x[D], int state
             int worst = -1;
             real most = -tol;
             for (int i = 0; i < D; i++) {
-                if (state[i] == 0) continue;
+                if (state[i] == 0 || held[i]) continue;
                 real v = state[i] == 1 ? grad[i] : -grad[i];
                 if (v < most) { most = v; worst = i; }
             }
             if (worst < 0) return 1;
             state[worst] = 0;
+            released = worst;
             continue;
         }
         real alpha = 1;
