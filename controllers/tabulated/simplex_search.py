@@ -473,8 +473,9 @@ def _box_active_set(gram, g, x, state, mat, rhs, grad, step):  # pragma: no cove
 
     ``state[i]`` is 0 (free), 1 (at 0) or 2 (at 1), on entry and on return. Each iteration
     solves the free coordinates' Newton step, stops it at the first bound it meets (which
-    joins the active set) or, when the step vanishes, releases the bound with the most
-    negative multiplier. A release that leaves G_FF singular is undone and that bound held:
+    joins the active set) or, when their gradient or the step vanishes (the face's
+    minimiser; an ill-conditioned G_FF leaves steps of rounding), releases the bound with the
+    most negative multiplier. A release that leaves G_FF singular is undone and that bound held:
     in exact arithmetic a coordinate whose column the free ones span has a zero multiplier,
     so its negative one was rounding. Returns True when the KKT conditions hold; False (a
     singular G_FF at the start, or no convergence in 4d iterations) when it cannot tell.
@@ -492,33 +493,38 @@ def _box_active_set(gram, g, x, state, mat, rhs, grad, step):  # pragma: no cove
             for j in range(d):
                 s += gram[i, j] * x[j]
             grad[i] = s
-        k = 0
+        stationary = True  # the free coordinates' gradient within tol: this face's minimiser
         for i in range(d):
-            if state[i] == 0:
-                q = 0
-                for j in range(d):
-                    if state[j] == 0:
-                        mat[k, q] = gram[i, j]
-                        q += 1
-                rhs[k] = -grad[i]
-                k += 1
-        if k > 0 and not _gauss_solve(mat, rhs, k):
-            if released < 0:
-                return False
-            state[released] = 1 if x[released] == 0.0 else 2
-            held[released] = True
-            released = -1
-            continue
-        released = -1
+            if state[i] == 0 and abs(grad[i]) > tol:
+                stationary = False
         size = 0.0
-        r = 0
-        for i in range(d):
-            step[i] = 0.0
-            if state[i] == 0:
-                step[i] = rhs[r]
-                size = max(size, abs(rhs[r]))
-                r += 1
-        if size <= 1e-13:  # at the minimiser of this face: check the bounds' multipliers
+        if not stationary:
+            k = 0
+            for i in range(d):
+                if state[i] == 0:
+                    q = 0
+                    for j in range(d):
+                        if state[j] == 0:
+                            mat[k, q] = gram[i, j]
+                            q += 1
+                    rhs[k] = -grad[i]
+                    k += 1
+            if not _gauss_solve(mat, rhs, k):
+                if released < 0:
+                    return False
+                state[released] = 1 if x[released] == 0.0 else 2
+                held[released] = True
+                released = -1
+                continue
+            released = -1
+            r = 0
+            for i in range(d):
+                step[i] = 0.0
+                if state[i] == 0:
+                    step[i] = rhs[r]
+                    size = max(size, abs(rhs[r]))
+                    r += 1
+        if stationary or size <= 1e-13:  # at the minimiser of this face: the multipliers
             worst = -1
             most = -tol
             for i in range(d):

@@ -530,30 +530,35 @@ static int box_active_set(real gram[D][D], const real g[D], real x[D], int state
             for (int j = 0; j < D; j++) s += gram[i][j] * x[j];
             grad[i] = s;
         }
-        int k = 0;
-        for (int i = 0; i < D; i++) {
-            if (state[i] != 0) continue;
-            int q = 0;
-            for (int j = 0; j < D; j++)
-                if (state[j] == 0) mat[k][q++] = gram[i][j];
-            rhs[k] = -grad[i];
-            k++;
-        }
-        if (k > 0 && !gauss_solve(mat, rhs, k)) { /* a release left G_FF singular: rounding */
-            if (released < 0) return 0;
-            state[released] = x[released] == 0 ? 1 : 2;
-            held[released] = 1;
-            released = -1;
-            continue;
-        }
-        released = -1;
+        int stationary = 1; /* the free coordinates' gradient within tol: the face's minimiser */
+        for (int i = 0; i < D; i++)
+            if (state[i] == 0 && R_FABS(grad[i]) > tol) stationary = 0;
         real size = 0;
-        int r = 0;
-        for (int i = 0; i < D; i++) {
-            step[i] = 0;
-            if (state[i] == 0) { step[i] = rhs[r]; size = maxr(size, R_FABS(rhs[r])); r++; }
+        if (!stationary) {
+            int k = 0;
+            for (int i = 0; i < D; i++) {
+                if (state[i] != 0) continue;
+                int q = 0;
+                for (int j = 0; j < D; j++)
+                    if (state[j] == 0) mat[k][q++] = gram[i][j];
+                rhs[k] = -grad[i];
+                k++;
+            }
+            if (!gauss_solve(mat, rhs, k)) { /* a release left G_FF singular: rounding */
+                if (released < 0) return 0;
+                state[released] = x[released] == 0 ? 1 : 2;
+                held[released] = 1;
+                released = -1;
+                continue;
+            }
+            released = -1;
+            int r = 0;
+            for (int i = 0; i < D; i++) {
+                step[i] = 0;
+                if (state[i] == 0) { step[i] = rhs[r]; size = maxr(size, R_FABS(rhs[r])); r++; }
+            }
         }
-        if (size <= (real)TOL_STEP) { /* at the minimiser of this face: the bounds' multipliers */
+        if (stationary || size <= (real)TOL_STEP) { /* the face's minimiser: the multipliers */
             int worst = -1;
             real most = -tol;
             for (int i = 0; i < D; i++) {
