@@ -67,59 +67,82 @@ static void locate(int d, const real *x, const real *lo, const real *step, const
     kuhn_sort(d, frac, perm);
 }
 
-/* Ω_{k+1} (3) from the rotation table at (Ω_k, Γ): the rate axes' cells and fractions given
- * (the same for every read of a decision's search), the torque axes' computed */
-static void rotation_read(const int rate_cell[3], const real rate_frac[3], const real torque[3],
-                          real out[3]) {
-    int cell[6], perm[6];
-    real frac[6];
-    for (int i = 0; i < 3; i++) {
-        cell[i] = rate_cell[i];
-        frac[i] = rate_frac[i];
-        axis_of(torque[i], ROTATION_LO[3 + i], ROTATION_STEP[3 + i], ROTATION_NPTS[3 + i],
-                &cell[3 + i], &frac[3 + i]);
-    }
-    kuhn_sort(6, frac, perm);
-    long flat = 0;
-    for (int i = 0; i < 6; i++) flat += (long)cell[i] * ROTATION_STRIDES[i];
-    real w = 1 - frac[perm[0]];
-    for (int k = 0; k < 3; k++) out[k] = w * rotation_value(flat, k);
-    for (int j = 0; j < 6; j++) {
-        int axis = perm[j];
-        flat += ROTATION_STRIDES[axis];
-        w = frac[axis] - (j + 1 < 6 ? frac[perm[j + 1]] : (real)0);
-        for (int k = 0; k < 3; k++) out[k] += w * rotation_value(flat, k);
-    }
-}
-
-/* a 2-D table with one output (kuhn.py: interp_2d) at (x0, x1), x0's cell and fraction
- * given; value(i) reads entry i */
-static real read_2d(real (*value)(long), const real lo[2], const real step[2], const int npts[2],
-                    const long strides[2], int c0, real f0, real x1) {
-    int c1;
-    real f1;
-    axis_of(x1, lo[1], step[1], npts[1], &c1, &f1);
-    long s0 = strides[0], s1 = strides[1], flat = c0 * s0 + c1 * s1;
-    if (f0 >= f1)
-        return (1 - f0) * value(flat) + (f0 - f1) * value(flat + s0) + f1 * value(flat + s0 + s1);
-    return (1 - f1) * value(flat) + (f1 - f0) * value(flat + s1) + f0 * value(flat + s0 + s1);
-}
-
 /* ---- Prediction M (prediction_map.py: map_outputs) -------------------------------------- */
 /* What every read of the map at the same measured outputs shares: the cells and fractions
- * of the rate axes, the tilt and each rotor's speed, and the motors' effective inputs at the
- * search's grid inputs u = level / N (each computed on first use). */
+ * of the rate axes (their part of the rotation table's index, their Kuhn order), the tilt
+ * and each rotor's speed, and the motors' effective inputs at the search's grid inputs
+ * u = level / N (each computed on first use). */
 typedef struct {
-    int rate_cell[3], tilt_cell, rotor_cell[4];
+    int rate_perm[3], tilt_cell, rotor_cell[4];
+    long rate_flat;
     real rate_frac[3], tilt_frac, rotor_frac[4];
     real ueff[4][PREFIX_DIVISIONS + 1];
     unsigned char have[4][PREFIX_DIVISIONS + 1];
 } located;
 
+/* Ω_{k+1} (3) from the rotation table at (Ω_k, Γ), the rate axes located once per decision:
+ * the Kuhn order of the six axes (kuhn_sort's: by decreasing fraction, the lower axis first
+ * on a tie) is the merge of the rate axes' order and the torque axes' */
+static void rotation_read(const located *at, const real torque[3], real out[3]) {
+    int perm[6], tperm[3], cell;
+    real frac[6];
+    long flat = at->rate_flat;
+    for (int i = 0; i < 3; i++) {
+        frac[i] = at->rate_frac[i];
+        axis_of(torque[i], ROTATION_LO[3 + i], ROTATION_STEP[3 + i], ROTATION_NPTS[3 + i], &cell,
+                &frac[3 + i]);
+        flat += (long)cell * ROTATION_STRIDES[3 + i];
+    }
+    kuhn_sort(3, frac + 3, tperm);
+    for (int n = 0, a = 0, b = 0; n < 6; n++) {
+        if (b == 3 || (a < 3 && !(frac[at->rate_perm[a]] < frac[3 + tperm[b]])))
+            perm[n] = at->rate_perm[a++];
+        else
+            perm[n] = 3 + tperm[b++];
+    }
+    real w = 1 - frac[perm[0]];
+    real o0 = w * rotation_value(flat, 0), o1 = w * rotation_value(flat, 1),
+         o2 = w * rotation_value(flat, 2);
+    for (int j = 0; j < 6; j++) {
+        int axis = perm[j];
+        flat += ROTATION_STRIDES[axis];
+        w = frac[axis] - (j + 1 < 6 ? frac[perm[j + 1]] : (real)0);
+        o0 += w * rotation_value(flat, 0);
+        o1 += w * rotation_value(flat, 1);
+        o2 += w * rotation_value(flat, 2);
+    }
+    out[0] = o0;
+    out[1] = o1;
+    out[2] = o2;
+}
+
+/* a 2-D table with one output (kuhn.py: interp_2d) at (x0, x1), x0's cell and fraction
+ * given: one function per table, reading its entries directly */
+#define READ_2D(NAME, TABLE, value)                                                          \
+    static real NAME(int c0, real f0, real x1) {                                             \
+        int c1;                                                                              \
+        real f1;                                                                             \
+        axis_of(x1, TABLE##_LO[1], TABLE##_STEP[1], TABLE##_NPTS[1], &c1, &f1);              \
+        const long s0 = TABLE##_STRIDES[0], s1 = TABLE##_STRIDES[1];                         \
+        long flat = c0 * s0 + c1 * s1;                                                       \
+        if (f0 >= f1)                                                                        \
+            return (1 - f0) * value(flat) + (f0 - f1) * value(flat + s0)                     \
+                   + f1 * value(flat + s0 + s1);                                             \
+        return (1 - f1) * value(flat) + (f1 - f0) * value(flat + s1)                         \
+               + f0 * value(flat + s0 + s1);                                                 \
+    }
+READ_2D(vertical_read, VERTICAL, vertical_value)
+READ_2D(motor_read, MOTOR, motor_value)
+
 static void locate_outputs(const context *cx, located *at) {
-    for (int j = 0; j < 3; j++)
-        axis_of(cx->xs[X_RATE + j], ROTATION_LO[j], ROTATION_STEP[j], ROTATION_NPTS[j],
-                &at->rate_cell[j], &at->rate_frac[j]);
+    int cell;
+    at->rate_flat = 0;
+    for (int j = 0; j < 3; j++) {
+        axis_of(cx->xs[X_RATE + j], ROTATION_LO[j], ROTATION_STEP[j], ROTATION_NPTS[j], &cell,
+                &at->rate_frac[j]);
+        at->rate_flat += (long)cell * ROTATION_STRIDES[j];
+    }
+    kuhn_sort(3, at->rate_frac, at->rate_perm);
     axis_of(cx->xs[X_TILT], VERTICAL_LO[0], VERTICAL_STEP[0], VERTICAL_NPTS[0], &at->tilt_cell,
             &at->tilt_frac);
     for (int i = 0; i < 4; i++)
@@ -131,23 +154,20 @@ static void locate_outputs(const context *cx, located *at) {
 /* the mean (ω/ω_max)² rotor i delivers over the step for the command u */
 static real effective_input(const located *at, int i, real u) {
     if (!PREFIX_USE_MOTOR) return u;
-    return read_2d(motor_value, MOTOR_LO, MOTOR_STEP, MOTOR_NPTS, MOTOR_STRIDES,
-                   at->rotor_cell[i], at->rotor_frac[i], u);
+    return motor_read(at->rotor_cell[i], at->rotor_frac[i], u);
 }
 
 /* out ← W (P_y p(x_k, u) − ε̄) from the motors' effective inputs */
 static void outputs_from(const context *cx, const located *at, const real ueff[4], real out[4]) {
     static const real wrench[4][4] = PREFIX_WRENCH;
-    real torque[3], o3[3], thrust = 0;
+    real wr[4], o3[3];
     for (int r = 0; r < 4; r++) {
         real s = 0;
         for (int i = 0; i < 4; i++) s += wrench[r][i] * ueff[i];
-        if (r == 0) thrust = s;
-        else torque[r - 1] = s;
+        wr[r] = s;
     }
-    rotation_read(at->rate_cell, at->rate_frac, torque, o3);
-    real dvz = read_2d(vertical_value, VERTICAL_LO, VERTICAL_STEP, VERTICAL_NPTS,
-                       VERTICAL_STRIDES, at->tilt_cell, at->tilt_frac, thrust);
+    rotation_read(at, wr + 1, o3);
+    real dvz = vertical_read(at->tilt_cell, at->tilt_frac, wr[0]);
     for (int j = 0; j < 3; j++) out[j] = cx->weight[j] * (o3[j] - cx->eps[j]);
     out[3] = cx->weight[3] * (cx->xs[X_VZ] + dvz - cx->eps[3]);
 }
