@@ -10,10 +10,17 @@ import pytest
 
 import controllers
 from controllers.estimation.motor_lag import MotorLagObserver
-from controllers.export import TABULATED_MAP, export, read_manifest, without_predictor
+from controllers.export import (
+    TABULATED_MAP,
+    TABULATED_SEARCH,
+    export,
+    read_manifest,
+    without_predictor,
+)
 from controllers.export.__main__ import main
 from controllers.export.host import CController, compiler
 from controllers.tabulated.prediction_map import GridSpec
+from controllers.tabulated.simplex_search import SimplexSearch
 from evaluate.scenarios import ROBUST_WIDE_ENV
 from quad_env import QuadrotorParams
 
@@ -79,9 +86,11 @@ def exports(tmp_path_factory):
     return {(n, r): exported(n, r) for n in names for r in ("float", "double")}
 
 
-#: The Python controller a tabulated export holds: its map (3 rate points, 16-bit values).
+#: The Python controller a tabulated export holds: its map (11 rate points, 16-bit values)
+#: and its search (one jump).
 TWIN = {"grid": GridSpec(rate_points=TABULATED_MAP["rate_points"]),
-        "storage": TABULATED_MAP["storage"], "progress": False}  # fmt: skip
+        "storage": TABULATED_MAP["storage"], "search": SimplexSearch(**TABULATED_SEARCH),
+        "progress": False}  # fmt: skip
 
 
 def as_float_state(state: np.ndarray) -> np.ndarray:
@@ -152,14 +161,18 @@ def test_the_tabulated_export_decides_what_its_python_controller_decides(exports
 
 def test_a_tabulated_export_holds_the_map_it_flies(tmp_path):
     out = tmp_path / "tab"
-    args = ["--rate-points", "5", "--storage", "float32", "--real", "double"]
+    args = ["--rate-points", "5", "--storage", "float32", "--real", "double", "--search", "15,2,2"]
     assert main(["tabulated", "--out", str(out), *args]) == 0
     manifest = read_manifest(out)
     assert manifest["map"]["grid"]["rate_points"] == 5 and manifest["map"]["storage"] == "float32"
+    assert manifest["search"] == {
+        "divisions": 8, "max_evaluations": 15, "walk_steps": 2, "max_jumps": 2
+    }  # fmt: skip
     # 5³ × 3³ rotation points × 3 rates read + 21² vertical + 33² motor, 4 bytes each
     assert manifest["map"]["bytes"] == (5**3 * 27 * 3 + 21 * 21 + 33 * 33) * 4
     env = gym.make("quad_env/Flip-v1", reference="planned")
-    make = {"grid": GridSpec(rate_points=5), "storage": "float32", "progress": False}
+    make = {"grid": GridSpec(rate_points=5), "storage": "float32", "progress": False,
+            "search": SimplexSearch(max_evaluations=15, walk_steps=2, max_jumps=2)}  # fmt: skip
     py, c = replay("tabulated", out, {"reference": "planned"}, [0], **make)
     assert np.array_equal(py, c)
     assert controllers.make(f"c:{out}", env).params == QuadrotorParams()
@@ -178,6 +191,22 @@ def test_the_float_export_does_no_double_arithmetic(exports):
         cmd = [compiler(), *flags, "-Werror", "-c", f"quad_{name}.c", "-o", "/dev/null"]
         done = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, check=False)
         assert done.returncode == 0, done.stderr
+
+
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        (["tabulated", "--search", "10,0"], "--search takes READS,WALK,JUMPS"),
+        (["tabulated", "--search", "ten,0,1"], "--search takes READS,WALK,JUMPS"),
+        (["tabulated", "--search", "0,0,1"], "max_evaluations must be an integer"),
+        (["pid", "--search", "10,0,1"], "settings of the tabulated controller"),
+    ],
+)
+def test_the_export_refuses_bad_search_limits_in_one_line(args, match, tmp_path, capsys):
+    with pytest.raises(SystemExit) as done:
+        main([*args, "--out", str(tmp_path / "out")])
+    assert done.value.code == 2 and match in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
 
 
 def test_a_vehicle_export_flies_its_vehicle_and_is_refused_by_another(tmp_path):

@@ -31,6 +31,13 @@ EXPORTABLE = {"tabulated": "quad_tabulated", "geometric": "quad_geometric", "pid
 #: default scenario as the Python default (21 points in float64, 5.7 MB of tables read) does;
 #: 3 points (7 KB) keep the paper, planned and robust flips but lose some wide robust ones.
 TABULATED_MAP: dict[str, Any] = {"rate_points": 11, "storage": "int16"}
+#: The simplex search a tabulated export runs unless told otherwise (``SimplexSearch``'s
+#: limits): the first simplex and two quasi-gradient jumps, no walk: 15 map reads, 3
+#: projections and 2 box least squares at most, against 32 reads and 4 and 3 of the Python
+#: default (8 walk steps, 3 jumps). Every default scenario keeps its success, the RMS error
+#: within 1.02x but on the limit flips (benchmarks/search_limits.py, docs/export.md); the
+#: worst decision on a Cortex-M4 is half the default's.
+TABULATED_SEARCH: dict[str, int] = {"max_evaluations": 15, "walk_steps": 0, "max_jumps": 2}
 #: Precisions of the exported arithmetic.
 PRECISIONS = ("float", "double")
 #: What an export is written as: C99 (every controller), ONNX (learned policies).
@@ -90,8 +97,11 @@ def build(name: str, params: QuadrotorParams, **kwargs: Any) -> Any:
     if name == "tabulated":
         from controllers.tabulated.prediction_map import GridSpec
 
+        from controllers.tabulated.simplex_search import SimplexSearch
+
         kwargs.setdefault("grid", GridSpec(rate_points=TABULATED_MAP["rate_points"]))
         kwargs.setdefault("storage", TABULATED_MAP["storage"])
+        kwargs.setdefault("search", SimplexSearch(**TABULATED_SEARCH))
         kwargs.setdefault("progress", False)
     return controllers.make(name, None, params=params, **kwargs)
 
@@ -143,6 +153,7 @@ def export(
             "storage": ctrl.map.storage,
             "bytes": tabulated.map_bytes(ctrl),
         }
+        manifest["search"] = tabulated.search_limits(ctrl)
     manifest["command"] = command or f"controllers.export.export({name!r}, {str(out)!r}, ...)"
     return _write(out, write, manifest)
 

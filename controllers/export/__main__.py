@@ -11,12 +11,14 @@ from controllers.export import (
     FORMATS,
     PRECISIONS,
     TABULATED_MAP,
+    TABULATED_SEARCH,
     export,
     exportable,
     exportable_names,
     without_predictor,
 )
 from controllers.tabulated.prediction_map import STORAGES, GridSpec
+from controllers.tabulated.simplex_search import SimplexSearch
 from quad_env import PLANTS
 from quad_env.sim.params import coerce_params
 from quad_env.sim.presets import PRESET_NAMES
@@ -70,6 +72,14 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
         "16 bits per value)",
     )
     p.add_argument(
+        "--search",
+        default=None,
+        metavar="READS,WALK,JUMPS",
+        help="tabulated: the simplex search's limits, map reads, walk steps and quasi-gradient "
+        "jumps (default {max_evaluations},{walk_steps},{max_jumps}: one jump, a bounded "
+        "decision; the Python controller's default is 32,8,3)".format(**TABULATED_SEARCH),
+    )
+    p.add_argument(
         "--plant",
         default=None,
         choices=PLANTS,
@@ -86,9 +96,19 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
         args.params = coerce_params(vehicle)
     except ValueError as exc:
         p.error(f"--vehicle: {exc}")
-    tabulated_only = (args.rate_points, args.storage, args.plant)
+    tabulated_only = (args.rate_points, args.storage, args.plant, args.search)
     if args.name != "tabulated" and any(v is not None for v in tabulated_only):
-        p.error("--rate-points, --storage and --plant are settings of the tabulated controller")
+        p.error(
+            "--rate-points, --storage, --search and --plant are settings of the tabulated "
+            "controller"
+        )
+    if args.search is not None:
+        try:
+            reads, walk, jumps = (int(v) for v in args.search.split(","))
+            args.search = SimplexSearch(max_evaluations=reads, walk_steps=walk, max_jumps=jumps)
+        except ValueError as exc:
+            why = str(exc) if "must be" in str(exc) else "three integers"
+            p.error(f"--search takes READS,WALK,JUMPS (e.g. 10,0,1): {why}")
     if args.rate_points is not None and args.rate_points < 2:
         p.error(f"--rate-points must be an integer >= 2, got {args.rate_points}")
     return args
@@ -107,6 +127,8 @@ def main(argv: list[str] | None = None) -> int:
             kwargs["storage"] = args.storage
         if args.plant is not None:
             kwargs["plant"] = args.plant
+        if args.search is not None:
+            kwargs["search"] = args.search
         out = export(
             args.name,
             args.out,

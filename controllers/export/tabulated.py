@@ -19,6 +19,17 @@ def settings(ctrl: TabulatedController) -> np.void:
     return ctrl._settings[0]
 
 
+def search_limits(ctrl: TabulatedController) -> dict[str, int]:
+    """The simplex search's settings the export runs (what its manifest records)."""
+    search = ctrl.search
+    return {
+        "divisions": search.divisions,
+        "max_evaluations": search.max_evaluations,
+        "walk_steps": search.walk_steps,
+        "max_jumps": search.max_jumps,
+    }
+
+
 def observer_on(ctrl: TabulatedController) -> bool:
     """Whether the motor-lag observer runs (the full plant's map models a lag)."""
     return bool(ctrl._motor_args[LAG_ON] > 0)

@@ -481,7 +481,7 @@ typedef struct {
     int base[D], perm[D], verts[NV][D];
     real y[NV][M], u[D];
     long long visited[PREFIX_MAX_READS + 1];
-    located at;
+    located *at;
 } walk;
 
 /* pivot across the first candidate facet that stays in the box and is new; 1 if done */
@@ -514,7 +514,7 @@ static int move(const context *cx, const int *order, int n_cand, walk *w, int n_
         }
         for (int i = 0; i < D; i++) { w->base[i] = new_base[i]; w->perm[i] = new_perm[i]; }
         memcpy(w->verts, new_verts, sizeof new_verts);
-        evaluate_vertex(cx, &w->at, w->verts[fresh], w->y[fresh]);
+        evaluate_vertex(cx, w->at, w->verts[fresh], w->y[fresh]);
         return 1;
     }
     return 0;
@@ -680,8 +680,10 @@ static void combine(const real lam[NV], int verts[NV][D], real u[D]) {
     }
 }
 
-/* walk from the simplex of u_start toward target; the input into u_out */
-static void search(const context *cx, const real u_start[D], const real target[M], real u_out[D]) {
+/* walk from the simplex of u_start toward target, the map read at the measured outputs
+ * located in at; the input into u_out */
+static void search(const context *cx, located *at, const real u_start[D], const real target[M],
+                   real u_out[D]) {
     static const real lo[D] = {0, 0, 0, 0};
     static const int npts[D] = {PREFIX_DIVISIONS + 1, PREFIX_DIVISIONS + 1, PREFIX_DIVISIONS + 1,
                                 PREFIX_DIVISIONS + 1};
@@ -691,8 +693,8 @@ static void search(const context *cx, const real u_start[D], const real target[M
     real frac[D];
     locate(D, u_start, lo, step, npts, w.base, frac, w.perm);
     simplex_vertices(w.base, w.perm, w.verts);
-    locate_outputs(cx, &w.at);
-    for (int j = 0; j < NV; j++) evaluate_vertex(cx, &w.at, w.verts[j], w.y[j]);
+    w.at = at;
+    for (int j = 0; j < NV; j++) evaluate_vertex(cx, at, w.verts[j], w.y[j]);
     int reads = NV;
     real lam[NV], plam[NV], work[NV], mat[4][4], rhs[4], best_u[D] = {0}, gain[M][D], offset[M];
     int members[NV], order[NV], new_base[D], new_perm[D];
@@ -753,7 +755,7 @@ static void search(const context *cx, const real u_start[D], const real target[M
         jumped[++n_jumps] = key;
         for (int i = 0; i < D; i++) { w.base[i] = new_base[i]; w.perm[i] = new_perm[i]; }
         simplex_vertices(w.base, w.perm, w.verts);
-        for (int j = 0; j < NV; j++) evaluate_vertex(cx, &w.at, w.verts[j], w.y[j]);
+        for (int j = 0; j < NV; j++) evaluate_vertex(cx, at, w.verts[j], w.y[j]);
         reads += NV;
         if (!seen(w.visited, n_visited, key)) w.visited[n_visited++] = key;
     }
@@ -881,8 +883,12 @@ void PREFIX_decide(const PREFIX_real observation[N_OBS], PREFIX_state *st, PREFI
         for (int j = 0; j < 4; j++) cx.eps[j] += PREFIX_ALPHA * (st->pred[j] - cx.xs[j] - cx.eps[j]);
     if (delay > 0) z = predict_through_map(&cx, obs, z, (const real(*)[4])st->sent, delay, b_true, first);
     reference_targets(obs, &cx, z, target);
-    search(&cx, st->u, target, u);
-    map_outputs(&cx, u, pred); /* Prediction M at the chosen input, kept for the adaptation */
+    located at; /* the measured outputs' cells, for the search and the prediction after it */
+    locate_outputs(&cx, &at);
+    search(&cx, &at, st->u, target, u);
+    real ueff[4]; /* Prediction M at the chosen input, kept for the adaptation */
+    for (int j = 0; j < 4; j++) ueff[j] = effective_input(&at, j, u[j]);
+    outputs_from(&cx, &at, ueff, pred);
     for (int j = 0; j < 4; j++) {
         st->pred[j] = delay > 0 ? first[j] + cx.eps[j] : pred[j] / cx.weight[j] + cx.eps[j];
         st->u[j] = u[j];
