@@ -34,9 +34,10 @@ TABULATED_MAP: dict[str, Any] = {"rate_points": 11, "storage": "int16"}
 #: The simplex search a tabulated export runs unless told otherwise (``SimplexSearch``'s
 #: limits): the first simplex and two quasi-gradient jumps, no walk: 15 map reads, 3
 #: projections and 2 box least squares at most, against 32 reads and 4 and 3 of the Python
-#: default (8 walk steps, 3 jumps). Every default scenario keeps its success, the RMS error
-#: within 1.02x but on the limit flips (benchmarks/search_limits.py, docs/export.md); the
-#: worst decision on a Cortex-M4 is half the default's.
+#: default (8 walk steps, 3 jumps). Every default scenario keeps its success; the RMS error
+#: is within 1.02x of the default's on most, at most 1.41x (the limit flips, the any-axis
+#: flips; benchmarks/search_limits.py, docs/export.md); the worst decision on a Cortex-M4 is
+#: half the default's.
 TABULATED_SEARCH: dict[str, int] = {"max_evaluations": 15, "walk_steps": 0, "max_jumps": 2}
 #: Precisions of the exported arithmetic.
 PRECISIONS = ("float", "double")
