@@ -128,9 +128,9 @@ def test_the_export_decides_what_the_python_controller_decides(exports, name):
 
 def test_the_tabulated_export_decides_what_its_python_controller_decides(exports):
     # measured on 12,000 decisions of the flights: double 0 (bit for bit); float, from the
-    # double's state at every step: median 1.3e-5, p99 1.3e-2, max 2.0 (the search is
-    # sensitive to float32 rounding where it ends on another face of the box or takes
-    # another walk: under 0.1 % of decisions differ by more than 0.07)
+    # double's state at every step: median 1.3e-5, p99 1.6e-2, max 2.0, 88 % within 1e-4
+    # (the search is sensitive to float32 rounding where it ends on another face of the box
+    # or takes another walk)
     ours, theirs, floats = [], [], []
     for kwargs in FLIGHTS:
         env = gym.make("quad_env/Flip-v1", **kwargs)
@@ -155,8 +155,11 @@ def test_the_tabulated_export_decides_what_its_python_controller_decides(exports
     assert len(ours) >= 10_000
     assert np.array_equal(ours, theirs)
     gap = np.abs(floats - theirs).max(axis=1)
-    print(f"float: median {np.median(gap):.1e}, p99 {np.percentile(gap, 99):.1e}, max {gap.max()}")
-    assert np.median(gap) <= 5e-5 and np.mean(gap > 0.1) <= 0.01
+    print(
+        f"float: median {np.median(gap):.1e}, p99 {np.percentile(gap, 99):.1e}, max "
+        f"{gap.max()}, within 1e-4: {np.mean(gap <= 1e-4):.2%} of {len(gap)}"
+    )
+    assert np.median(gap) <= 5e-5 and np.mean(gap > 0.1) <= 0.01 and np.mean(gap > 1e-4) <= 0.35
 
 
 def test_a_tabulated_export_holds_the_map_it_flies(tmp_path):
@@ -303,8 +306,8 @@ def test_every_default_scenario_flies_the_same_with_the_export(tmp_path):
 @pytest.mark.slow
 def test_every_default_scenario_flies_the_same_with_the_tabulated_exports(tmp_path):
     # its double export decides bit for bit as its Python controller (above); the float one
-    # gave the same success on all but 14 of 8,296 episodes (robust-wide-flip: drawn
-    # vehicles and latencies it is not built for, 87.0 % against 86.8 %)
+    # gave the same success on all but 6 of 8,296 episodes (robust-wide-flip: drawn
+    # vehicles and latencies it is not built for, 87.4 % against 87.2 %)
     import csv
 
     from evaluate.__main__ import main as evaluate
@@ -318,7 +321,7 @@ def test_every_default_scenario_flies_the_same_with_the_tabulated_exports(tmp_pa
     assert len(single) == len(double) == 8296
     differ = [key for key in single if single[key] != double[key]]
     print(f"tabulated: the float export differs in success on {len(differ)} episodes: {differ}")
-    assert len(differ) <= 70
+    assert len(differ) <= 30
 
 
 @needs_cortex_m
@@ -341,9 +344,9 @@ def test_the_export_runs_on_a_cortex_m4_as_on_the_host():
 @pytest.mark.slow
 @needs_cortex_m
 def test_the_tabulated_export_fits_a_cortex_m4_and_decides_as_on_the_host():
-    # measured (paper vehicle, its 11-point 16-bit map, 900 decisions): .rodata 218,966 B
-    # (the budget 256 KB), state 200 B (8 KB); instructions median 14,226, max
-    # 246,483 (the 50 µs goal would be 8,400); target and host actions equal
+    # measured (paper vehicle, its 11-point 16-bit map and bounded search, 900 decisions):
+    # .rodata 218,906 B (the budget 256 KB), state 200 B (8 KB); instructions
+    # median 15,976, max 48,752 (the 50 µs goal would be 8,400); target and host equal
     from controllers.export.target import measure
 
     r = measure("tabulated", QuadrotorParams())
@@ -351,7 +354,7 @@ def test_the_tabulated_export_fits_a_cortex_m4_and_decides_as_on_the_host():
     assert r["decisions"] == 900
     assert r["object"][".rodata"] <= 256 * 1024 and r["state_bytes"] <= 8 * 1024
     assert r["object"][".data"] == r["object"][".bss"] == 0
-    assert r["instructions"]["median"] < 50_000 and r["instructions"]["max"] < 1_000_000
+    assert r["instructions"]["median"] < 60_000 and r["instructions"]["max"] < 200_000
     assert r["target_vs_host"] == 0.0
 
 

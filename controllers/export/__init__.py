@@ -97,7 +97,6 @@ def build(name: str, params: QuadrotorParams, **kwargs: Any) -> Any:
         raise ValueError(f"cannot export {name!r}; exportable: {exportable_names()}")
     if name == "tabulated":
         from controllers.tabulated.prediction_map import GridSpec
-
         from controllers.tabulated.simplex_search import SimplexSearch
 
         kwargs.setdefault("grid", GridSpec(rate_points=TABULATED_MAP["rate_points"]))
