@@ -33,9 +33,13 @@ SCENARIO_NAMES = ("paper-flip", "planned-flip", "robust-flip", "robust-planned-f
 LIMIT_720 = {"reference": "planned", "n_flips": 2, "flip_duration": 0.6}
 
 
-def fly(grid: GridSpec, storage: str, episodes: int) -> dict:
+def fly(
+    grid: GridSpec, storage: str, episodes: int, names=SCENARIO_NAMES, **settings: object
+) -> dict:
+    """Success and RMS error of the tabulated controller with this map (``settings``: its
+    other keywords) on the scenarios ``names`` (``limit-720``: :data:`LIMIT_720`)."""
     out: dict = {}
-    for name in SCENARIO_NAMES:
+    for name in names:
         sc = SCENARIOS["planned-double-flip" if name == "limit-720" else name]
         kwargs = {**sc.env_kwargs, **LIMIT_720} if name == "limit-720" else sc.env_kwargs
         env = gym.make_vec(
@@ -43,7 +47,9 @@ def fly(grid: GridSpec, storage: str, episodes: int) -> dict:
             max_episode_steps=sc.episode_steps, **kwargs,
         )  # fmt: skip
         nominal = gym.make(sc.env_id, params=sc.vehicle)
-        ctrl = controllers.make("tabulated", nominal, grid=grid, storage=storage, progress=False)
+        ctrl = controllers.make(
+            "tabulated", nominal, grid=grid, storage=storage, progress=False, **settings
+        )
         trs = rollout(env, ctrl, list(range(episodes)))
         metrics = [episode_metrics(t, sc.flip_axis, sc.n_flips, sc.flip_end) for t in trs]
         out[name] = (

@@ -18,24 +18,17 @@ from __future__ import annotations
 import argparse
 import shutil
 
-import gymnasium as gym
-import numpy as np
+from map_size import fly as fly_map
 
-import controllers
-from controllers.episode import episode_metrics
 from controllers.export import TABULATED_MAP
-from controllers.rollout import rollout
 from controllers.tabulated.prediction_map import GridSpec
 from controllers.tabulated.simplex_search import SimplexSearch
-from evaluate.scenarios import SCENARIOS
 from quad_env import QuadrotorParams
 
 SCENARIO_NAMES = (
     "paper-flip", "planned-flip", "robust-flip", "robust-planned-flip", "limit-720",
     "robust-wide-flip", "robust-wide-planned-flip",
 )  # fmt: skip
-#: The planned 720° roll at the paper vehicle's limit (0.60 s): the fastest rates.
-LIMIT_720 = {"reference": "planned", "n_flips": 2, "flip_duration": 0.6}
 
 
 def parse_limits(text: str) -> SimplexSearch:
@@ -43,27 +36,9 @@ def parse_limits(text: str) -> SimplexSearch:
     return SimplexSearch(max_evaluations=reads, walk_steps=walk, max_jumps=jumps)
 
 
-def fly(search: SimplexSearch, episodes: int) -> dict[str, tuple[float, float]]:
-    out = {}
-    for name in SCENARIO_NAMES:
-        sc = SCENARIOS["planned-double-flip" if name == "limit-720" else name]
-        kwargs = {**sc.env_kwargs, **LIMIT_720} if name == "limit-720" else sc.env_kwargs
-        env = gym.make_vec(
-            sc.env_id, num_envs=episodes, vectorization_mode="vector_entry_point",
-            max_episode_steps=sc.episode_steps, **kwargs,
-        )  # fmt: skip
-        nominal = gym.make(sc.env_id, params=sc.vehicle)
-        ctrl = controllers.make(
-            "tabulated", nominal, grid=GridSpec(rate_points=TABULATED_MAP["rate_points"]),
-            storage=TABULATED_MAP["storage"], search=search, progress=False,
-        )  # fmt: skip
-        trs = rollout(env, ctrl, list(range(episodes)))
-        metrics = [episode_metrics(t, sc.flip_axis, sc.n_flips, sc.flip_end) for t in trs]
-        out[name] = (
-            float(np.mean([m["success"] for m in metrics])),
-            float(np.mean([m["rms_error_deg"] for m in metrics])),
-        )
-    return out
+def fly(search: SimplexSearch, episodes: int) -> dict:
+    grid = GridSpec(rate_points=TABULATED_MAP["rate_points"])
+    return fly_map(grid, TABULATED_MAP["storage"], episodes, SCENARIO_NAMES, search=search)
 
 
 def on_target(search: SimplexSearch) -> str:

@@ -129,12 +129,18 @@ def affine_weights(y, members, count, target, lam, mat, rhs):  # pragma: no cove
             rhs[r] = s
     if not _gauss_solve(mat, rhs, k):
         return False
+    _set_weights(rhs, members, k, lam)
+    return True
+
+
+@_jit_inline
+def _set_weights(rhs, members, k, lam):  # pragma: no cover - compiled
+    """lam of the face's other vertices ← rhs[:k], of its base ← 1 − their sum."""
     total = 0.0
     for c in range(k):
         lam[members[c + 1]] = rhs[c]
         total += rhs[c]
-    lam[base] = 1.0 - total
-    return True
+    lam[members[0]] = 1.0 - total
 
 
 @_jit_inline
@@ -173,11 +179,7 @@ def _face_weights(y, gram, p, members, count, target, work_lam, mat, rhs):  # pr
         rhs[r] = p[a] - p[base] - gram[a, base] + gram[base, base]
     if k > 0 and not _gauss_solve(mat, rhs, k):
         return False
-    total = 0.0
-    for c in range(k):
-        work_lam[members[c + 1]] = rhs[c]
-        total += rhs[c]
-    work_lam[base] = 1.0 - total
+    _set_weights(rhs, members, k, work_lam)
     return True
 
 

@@ -135,16 +135,25 @@ def test_box_least_squares_is_exact():
         np.testing.assert_allclose(u, ref, atol=1e-9)
 
 
-@given(st.integers(0, 2**32 - 1), st.sampled_from(["full", "zero column", "repeated column"]))
-def test_box_least_squares_matches_bvls_on_any_gain(seed, kind):
-    """Random scales and targets far outside the reachable set; rank-deficient gains (a rotor
-    with no effect, two rotors with the same) restart the active set from a corner."""
-    rng = np.random.default_rng(seed)
+def gain_of_kind(rng, kind):
+    """A 4 × 4 gain of random column scales: full, or singular as the map's can be (a rotor
+    with no effect, two rotors with the same, an output no rotor moves)."""
     g = rng.normal(size=(4, 4)) * 10.0 ** rng.uniform(-2, 2, size=4)
     if kind == "zero column":
         g[:, rng.integers(4)] = 0.0
     elif kind == "repeated column":
         g[:, 1] = g[:, 0]
+    elif kind == "zero row":  # the vertical table flat where it is read
+        g[3] = 0.0
+    return g
+
+
+@given(st.integers(0, 2**32 - 1), st.sampled_from(["full", "zero column", "repeated column"]))
+def test_box_least_squares_matches_bvls_on_any_gain(seed, kind):
+    """Random scales and targets far outside the reachable set; rank-deficient gains (a rotor
+    with no effect, two rotors with the same) restart the active set from a corner."""
+    rng = np.random.default_rng(seed)
+    g = gain_of_kind(rng, kind)
     off = rng.normal(size=4)
     t = rng.normal(size=4) * 10.0 ** rng.uniform(-1, 2)
     u = np.empty(4)
@@ -166,13 +175,7 @@ def test_the_active_set_from_a_corner_solves_singular_gains(seed, kind):
     from controllers.tabulated.simplex_search import _box_active_set
 
     rng = np.random.default_rng(seed)
-    g = rng.normal(size=(4, 4)) * 10.0 ** rng.uniform(-2, 2, size=4)
-    if kind == "zero column":
-        g[:, rng.integers(4)] = 0.0
-    elif kind == "repeated column":
-        g[:, 1] = g[:, 0]
-    else:  # an output no input moves (the vertical table flat where it is read)
-        g[3] = 0.0
+    g = gain_of_kind(rng, kind)
     off, t = rng.normal(size=4), rng.normal(size=4) * 10.0 ** rng.uniform(-1, 2)
     gram, lin = g.T @ g, g.T @ (off - t)
     scratch = (np.empty((4, 4)), np.empty(4), np.empty(4), np.empty(4))
