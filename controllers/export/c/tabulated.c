@@ -244,22 +244,26 @@ static int affine_weights(real y[NV][M], const int *members, int count, const re
     return 1;
 }
 
-/* gram ← aᵀ a and p ← aᵀ v of the M × n matrix a whose entry (t, i) is a[t * rows + i * cols]
- * (simplex_search.py: _gram) */
-static void gram_of(const real *a, int n, int rows, int cols, const real v[M], real *gram,
-                    real *p) {
-    for (int i = 0; i < n; i++) {
-        real s = 0;
-        for (int t = 0; t < M; t++) s += a[t * rows + i * cols] * v[t];
-        p[i] = s;
-        for (int j = i; j < n; j++) {
-            s = 0;
-            for (int t = 0; t < M; t++) s += a[t * rows + i * cols] * a[t * rows + j * cols];
-            gram[i * n + j] = s;
-            gram[j * n + i] = s;
-        }
+/* gram ← aᵀ a and p ← aᵀ v of the M × N matrix a whose entry (t, i) is A(t, i), one function
+ * per layout so that the compiler knows its strides (simplex_search.py: _gram) */
+#define GRAM_OF(NAME, N, ARRAY, A)                                                           \
+    static void NAME(ARRAY, const real v[M], real *gram, real *p) {                         \
+        for (int i = 0; i < N; i++) {                                                        \
+            real s = 0;                                                                      \
+            for (int t = 0; t < M; t++) s += A(t, i) * v[t];                                 \
+            p[i] = s;                                                                        \
+            for (int j = i; j < N; j++) {                                                    \
+                s = 0;                                                                       \
+                for (int t = 0; t < M; t++) s += A(t, i) * A(t, j);                          \
+                gram[i * N + j] = s;                                                         \
+                gram[j * N + i] = s;                                                         \
+            }                                                                                \
+        }                                                                                    \
     }
-}
+#define ROW_OF_Y(t, i) y[i][t]
+#define COLUMN_OF_GAIN(t, i) gain[t][i]
+GRAM_OF(gram_of_rows, NV, real y[NV][M], ROW_OF_Y)         /* of the rows of y (NV × M) */
+GRAM_OF(gram_of_columns, D, real gain[M][D], COLUMN_OF_GAIN) /* of the columns of gain */
 
 /* the affine least-squares weights of target on the face y[members[:count]] into work, from
  * the Gram matrix of the vertices (a face of full dimension solved directly); 0 if degenerate */
@@ -406,7 +410,7 @@ static real nearest_by_wolfe(real y[NV][M], const real target[M], const real *gr
 static real project_on_simplex(real y[NV][M], const real target[M], real lam[NV],
                                real work[NV], int members[NV], real mat[4][4], real rhs[4]) {
     real gram[NV * NV], p[NV];
-    gram_of(&y[0][0], NV, 1, M, target, gram, p); /* of the rows of y */
+    gram_of_rows(y, target, gram, p);
     real best = nearest_by_wolfe(y, target, gram, p, lam, work, members, mat, rhs);
     if (best < 0) best = nearest_by_faces(y, target, gram, p, lam, work, members, mat, rhs);
     real total = 0;
@@ -614,7 +618,7 @@ static void box_least_squares(real gain[M][D], const real offset[M], const real 
                               real u_out[D], real mat[4][4], real rhs[4]) {
     real flat[D * D], gram[D][D], g[D], residual[M], c0 = 0;
     for (int t = 0; t < M; t++) { residual[t] = offset[t] - target[t]; c0 += residual[t] * residual[t]; }
-    gram_of(&gain[0][0], D, D, 1, residual, flat, g); /* of the columns of gain */
+    gram_of_columns(gain, residual, flat, g);
     memcpy(gram, flat, sizeof gram);
     int state[D] = {0}, free_[D];
     real cand[D] = {(real)0.5, (real)0.5, (real)0.5, (real)0.5}, grad[D];
