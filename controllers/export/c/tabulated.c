@@ -211,6 +211,13 @@ static int gauss_solve(real a[4][4], real b[4], int n) {
     return 1;
 }
 
+/* lam of the face's other vertices <- rhs[:k], of its base <- 1 - their sum */
+static void set_weights(const real rhs[4], const int *members, int k, real lam[NV]) {
+    real total = 0;
+    for (int c = 0; c < k; c++) { lam[members[c + 1]] = rhs[c]; total += rhs[c]; }
+    lam[members[0]] = 1 - total;
+}
+
 /* least-squares barycentric weights of target on the affine hull of y[members[:count]] */
 static int affine_weights(real y[NV][M], const int *members, int count, const real target[M],
                           real lam[NV], real mat[4][4], real rhs[4]) {
@@ -238,9 +245,7 @@ static int affine_weights(real y[NV][M], const int *members, int count, const re
         }
     }
     if (!gauss_solve(mat, rhs, k)) return 0;
-    real total = 0;
-    for (int c = 0; c < k; c++) { lam[members[c + 1]] = rhs[c]; total += rhs[c]; }
-    lam[base] = 1 - total;
+    set_weights(rhs, members, k, lam);
     return 1;
 }
 
@@ -283,9 +288,7 @@ static int face_weights(real y[NV][M], const real *gram, const real *p, const in
         rhs[r] = p[a] - p[base] - gram[a * NV + base] + gram[base * NV + base];
     }
     if (k > 0 && !gauss_solve(mat, rhs, k)) return 0;
-    real total = 0;
-    for (int c = 0; c < k; c++) { work[members[c + 1]] = rhs[c]; total += rhs[c]; }
-    work[base] = 1 - total;
+    set_weights(rhs, members, k, work);
     return 1;
 }
 
