@@ -346,7 +346,7 @@ def test_the_export_runs_on_a_cortex_m4_as_on_the_host():
 def test_the_tabulated_export_fits_a_cortex_m4_and_decides_as_on_the_host():
     # measured (paper vehicle, its 11-point 16-bit map and bounded search, 900 decisions):
     # .rodata 218,906 B (the budget 256 KB), state 200 B (8 KB); instructions
-    # median 15,826, max 47,754 (the 50 µs goal would be 8,400); target and host equal
+    # median 15,822, max 47,745 (the 50 µs goal would be 8,400); target and host equal
     from controllers.export.target import measure
 
     r = measure("tabulated", QuadrotorParams())
