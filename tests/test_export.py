@@ -128,9 +128,11 @@ def test_the_export_decides_what_the_python_controller_decides(exports, name):
 
 def test_the_tabulated_export_decides_what_its_python_controller_decides(exports):
     # measured on 12,000 decisions of the flights: double 0 (bit for bit); float, from the
-    # double's state at every step: median 1.3e-5, p99 1.6e-2, max 2.0, 88 % within 1e-4
-    # (the search is sensitive to float32 rounding where it ends on another face of the box
-    # or takes another walk)
+    # double's state at every step: median 1.3e-6, p99 1.5e-4, max 2.0, 98.65 % within 1e-4,
+    # 0.16 % beyond 0.1 (all beyond 1e-4 where the target is out of reach: the nearest point's
+    # weights on an ill-conditioned face, or another face or walk). Face weights read from
+    # the vertices' Gram matrix gave 88 % and 5.8 % beyond 1e-3; the measured rates located
+    # without the grid's points as hi + lo, a median of 1.1e-5
     ours, theirs, floats = [], [], []
     for kwargs in FLIGHTS:
         env = gym.make("quad_env/Flip-v1", **kwargs)
@@ -159,7 +161,7 @@ def test_the_tabulated_export_decides_what_its_python_controller_decides(exports
         f"float: median {np.median(gap):.1e}, p99 {np.percentile(gap, 99):.1e}, max "
         f"{gap.max()}, within 1e-4: {np.mean(gap <= 1e-4):.2%} of {len(gap)}"
     )
-    assert np.median(gap) <= 5e-5 and np.mean(gap > 0.1) <= 0.01 and np.mean(gap > 1e-4) <= 0.35
+    assert np.median(gap) <= 5e-6 and np.mean(gap > 0.1) <= 0.005 and np.mean(gap > 1e-4) <= 0.05
 
 
 def test_a_tabulated_export_holds_the_map_it_flies(tmp_path):

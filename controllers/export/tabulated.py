@@ -82,6 +82,26 @@ def _grid(name: str, grid) -> list[str]:
     ]
 
 
+def _rate_points(grid) -> list[str]:
+    """The rotation table's rate-axis points, each as two floats (hi + lo) for the float build
+    (``locate_rate`` in tabulated.c)."""
+    d = 3
+    n = int(grid.npts[0])
+    points = grid.lo[:d, None] + np.arange(n)[None, :] * grid.step[:d, None]
+    hi = points.astype(np.float32)
+    lo = (points - hi.astype(np.float64)).astype(np.float32)
+    rows = [f"{{{', '.join(cgen.literal(float(v)) + 'f' for v in row)}}}" for row in hi]
+    rests = [f"{{{', '.join(cgen.literal(float(v)) + 'f' for v in row)}}}" for row in lo]
+    if not all(int(k) == n for k in grid.npts[:d]):
+        raise ValueError("the rotation table's rate axes must have as many points each")
+    return [
+        "#if !PREFIX_DOUBLE",
+        f"static const float ROTATION_RATE_HI[{d}][{n}] = {{{', '.join(rows)}}};",
+        f"static const float ROTATION_RATE_LO[{d}][{n}] = {{{', '.join(rests)}}};",
+        "#endif",
+    ]
+
+
 def tables(ctrl: TabulatedController) -> str:
     """The map's tables (the columns read, as the controller holds them) and grids as C."""
     pmap = ctrl.map
@@ -99,6 +119,8 @@ def tables(ctrl: TabulatedController) -> str:
             ]
             continue
         lines += _values(name, pmap) + _grid(name, grid)
+        if name == "rotation":
+            lines += _rate_points(grid)
     return "\n".join(lines) + "\n"
 
 

@@ -161,30 +161,7 @@ def _gram(a, v, gram, p):  # pragma: no cover - compiled
 
 
 @_jit_inline
-def _face_weights(y, gram, p, members, count, target, work_lam, mat, rhs):  # pragma: no cover
-    """The affine least-squares weights of target on the face y[members[:count]] into
-    work_lam: the normal equations read from the Gram matrix of the vertices, a face of full
-    dimension (as many edges as outputs) solved directly instead, which does not square its
-    condition number. False when the face is degenerate."""
-    m = y.shape[1]
-    k = count - 1
-    if k == m:
-        return affine_weights(y, members, count, target, work_lam, mat, rhs)
-    base = members[0]
-    for r in range(k):
-        a = members[r + 1]
-        for c in range(k):
-            b = members[c + 1]
-            mat[r, c] = gram[a, b] - gram[a, base] - gram[b, base] + gram[base, base]
-        rhs[r] = p[a] - p[base] - gram[a, base] + gram[base, base]
-    if k > 0 and not _gauss_solve(mat, rhs, k):
-        return False
-    _set_weights(rhs, members, k, work_lam)
-    return True
-
-
-@_jit_inline
-def _nearest_by_faces(y, target, gram, p, lam, work_lam, members, mat, rhs):  # pragma: no cover
+def _nearest_by_faces(y, target, lam, work_lam, members, mat, rhs):  # pragma: no cover
     """The nearest point of conv(y rows) to target by trying every face (2^(d+1) − 1):
     the nearest of the faces whose affine least-squares point has non-negative weights."""
     nv, m = y.shape
@@ -197,7 +174,7 @@ def _nearest_by_faces(y, target, gram, p, lam, work_lam, members, mat, rhs):  # 
                 count += 1
         if count - 1 > m:
             continue
-        if not _face_weights(y, gram, p, members, count, target, work_lam, mat, rhs):
+        if not affine_weights(y, members, count, target, work_lam, mat, rhs):
             continue
         ok = True
         for i in range(count):
@@ -221,7 +198,7 @@ def _nearest_by_faces(y, target, gram, p, lam, work_lam, members, mat, rhs):  # 
 
 
 @_jit_inline
-def _nearest_by_wolfe(y, target, gram, p, lam, work_lam, members, mat, rhs):  # pragma: no cover
+def _nearest_by_wolfe(y, target, lam, work_lam, members, mat, rhs):  # pragma: no cover
     """The nearest point of conv(y rows) to target by Wolfe's method (1976): from the vertex
     nearest to target, add the vertex most against the way back to it, move to the affine
     minimiser of the face so formed, or toward it until a weight reaches zero and drop that
@@ -285,7 +262,7 @@ def _nearest_by_wolfe(y, target, gram, p, lam, work_lam, members, mat, rhs):  # 
                 if inside[i]:
                     members[k] = i
                     k += 1
-            solved = _face_weights(y, gram, p, members, count, target, work_lam, mat, rhs)
+            solved = affine_weights(y, members, count, target, work_lam, mat, rhs)
             theta = 1.0
             drop = -1
             for i in range(count if solved else 0):
@@ -325,17 +302,15 @@ def project_on_simplex(y, target, lam, work_lam, members, mat, rhs):  # pragma: 
     Exact: the nearest point is the affine least-squares point of one face with
     non-negative weights. Wolfe's method finds that face in a few small solves; should
     rounding keep it from converging, every face (2^(d+1) − 1 of them) is tried and the
-    nearest taken. The faces' normal equations are read from the Gram matrix of the
-    vertices P = y yᵀ and p = y target, formed once; a face of full dimension (as many edges
-    as outputs) is solved directly instead, which does not square its condition number.
+    nearest taken. Each face's weights come from its edges from one vertex
+    (:func:`affine_weights`), not from the Gram matrix of the vertices y yᵀ: P_ab − P_a0 −
+    P_b0 + P_00 cancels the outputs' size (about |y|²) down to the edges' (about |y_a −
+    y_0|²), and in float32 that loses the face (the C export's float build; docs/export.md).
     """
     nv = y.shape[0]
-    gram = np.empty((nv, nv))
-    p = np.empty(nv)
-    _gram(y.T, target, gram, p)
-    best = _nearest_by_wolfe(y, target, gram, p, lam, work_lam, members, mat, rhs)
+    best = _nearest_by_wolfe(y, target, lam, work_lam, members, mat, rhs)
     if best < 0.0:
-        best = _nearest_by_faces(y, target, gram, p, lam, work_lam, members, mat, rhs)
+        best = _nearest_by_faces(y, target, lam, work_lam, members, mat, rhs)
     total = 0.0
     for i in range(nv):
         lam[i] = max(lam[i], 0.0)

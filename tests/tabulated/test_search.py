@@ -92,6 +92,28 @@ def test_projection_on_a_simplex_is_the_nearest_point(seed, nv):
     assert dist <= np.sqrt(ref.fun) + 1e-7
 
 
+@given(st.integers(0, 2**32 - 1), st.floats(1e2, 1e6))
+def test_the_nearest_point_of_a_simplex_far_from_the_origin_is_the_one_near_it(seed, far):
+    """Translation invariance: a simplex with edges of 1e-3 whose outputs lie ``far`` from the
+    origin (the map's outputs are rates of up to tens of rad/s, its edges far smaller) has
+    the weights it has at the origin. Normal equations read from the Gram matrix of the
+    vertices, y yᵀ, cancel |y|² down to the edges' size (measured over 300 seeds: 6.7e-6 at
+    1e2, 3.5e-2 at 1e4, no digit at 1e6; from the edges: 2.0e-11, 3.0e-9, 3.4e-7)."""
+    rng = np.random.default_rng(seed)
+    shape = rng.normal(size=(5, 4))
+    if np.linalg.cond(shape[1:] - shape[0]) > 50:  # a well-shaped simplex: its weights unique
+        shape[1:] = shape[0] + np.eye(4) + 0.1 * rng.normal(size=(4, 4))
+    target = rng.normal(size=4) * 3  # mostly outside: the nearest point on a face
+    offset = rng.normal(size=4)
+    offset *= far / np.linalg.norm(offset)
+    scratch = (np.empty(5), np.empty(5, np.int64), np.empty((4, 4)), np.empty(4))
+    near, away = np.empty(5), np.empty(5)
+    d_near = project_on_simplex(1e-3 * shape, 1e-3 * target, near, *scratch)
+    d_away = project_on_simplex(offset + 1e-3 * shape, offset + 1e-3 * target, away, *scratch)
+    assert np.abs(away - near).max() <= 2e-6
+    assert d_away == pytest.approx(d_near, rel=1e-6, abs=1e-12)
+
+
 @given(
     st.integers(0, 2**32 - 1),
     st.integers(2, 5),
@@ -100,7 +122,7 @@ def test_projection_on_a_simplex_is_the_nearest_point(seed, nv):
 def test_wolfes_method_finds_the_nearest_face_of_the_enumeration(seed, nv, kind):
     """Wolfe's method against every face tried, on simplices of any scale, degenerate ones
     included (a repeated vertex, a vertex on an edge, all vertices in one plane of R^4)."""
-    from controllers.tabulated.simplex_search import _gram, _nearest_by_faces, _nearest_by_wolfe
+    from controllers.tabulated.simplex_search import _nearest_by_faces, _nearest_by_wolfe
 
     rng = np.random.default_rng(seed)
     y = rng.normal(size=(nv, 4)) * 10.0 ** rng.uniform(-2, 2)
@@ -111,12 +133,10 @@ def test_wolfes_method_finds_the_nearest_face_of_the_enumeration(seed, nv, kind)
     elif kind == "flat":
         y[:, 2:] = 0.0
     t = rng.normal(size=4) * 10.0 ** rng.uniform(-1, 2)
-    gram, p = np.empty((nv, nv)), np.empty(nv)
-    _gram(y.T, t, gram, p)
     scratch = (np.empty(nv), np.empty(nv, np.int64), np.empty((4, 4)), np.empty(4))
     lam, every = np.zeros(nv), np.zeros(nv)
-    wolfe = _nearest_by_wolfe(y, t, gram, p, lam, *scratch)
-    faces = _nearest_by_faces(y, t, gram, p, every, *scratch)
+    wolfe = _nearest_by_wolfe(y, t, lam, *scratch)
+    faces = _nearest_by_faces(y, t, every, *scratch)
     assert wolfe >= 0.0  # converged (the enumeration is its fallback)
     assert lam.min() >= -1e-10 and lam.sum() == pytest.approx(1.0)
     assert np.sqrt(wolfe) == pytest.approx(np.linalg.norm(lam @ y - t), rel=1e-9, abs=1e-12)

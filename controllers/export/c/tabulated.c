@@ -134,12 +134,24 @@ static void rotation_read(const located *at, const real torque[3], real out[3]) 
 READ_2D(vertical_read, VERTICAL, vertical_value)
 READ_2D(motor_read, MOTOR, motor_value)
 
+/* the cell and fraction of the measured rate x on the rotation table's rate axis j. The
+ * float build takes the fraction from the cell's lower point held as two floats (hi + lo):
+ * (x - lo) / step rounds t in [0, 10] to 1e-6 of a cell, and the table's Ω_{k+1} moves 13
+ * rad/s per rate cell, about 1e-5 rad/s; x - hi is exact there (Sterbenz) */
+static void locate_rate(real x, int j, int *cell, real *frac) {
+    axis_of(x, ROTATION_LO[j], ROTATION_STEP[j], ROTATION_NPTS[j], cell, frac);
+#if !PREFIX_DOUBLE
+    const real below = ROTATION_RATE_HI[j][*cell], above = ROTATION_RATE_HI[j][*cell + 1];
+    if (x > below && x < above)
+        *frac = minr(1, maxr(0, ((x - below) - ROTATION_RATE_LO[j][*cell]) / ROTATION_STEP[j]));
+#endif
+}
+
 static void locate_outputs(const context *cx, located *at) {
     int cell;
     at->rate_flat = 0;
     for (int j = 0; j < 3; j++) {
-        axis_of(cx->xs[X_RATE + j], ROTATION_LO[j], ROTATION_STEP[j], ROTATION_NPTS[j], &cell,
-                &at->rate_frac[j]);
+        locate_rate(cx->xs[X_RATE + j], j, &cell, &at->rate_frac[j]);
         at->rate_flat += (long)cell * ROTATION_STRIDES[j];
     }
     kuhn_sort(3, at->rate_frac, at->rate_perm);
@@ -230,17 +242,19 @@ static int affine_weights(real y[NV][M], const int *members, int count, const re
             for (int c = 0; c < k; c++) mat[r][c] = y[members[c + 1]][r] - y[base][r];
             rhs[r] = target[r] - y[base][r];
         }
-    } else {
+    } else { /* the normal equations of the edges from the base, each edge formed once */
+        real edge[M][M], aim[M];
+        for (int t = 0; t < M; t++) aim[t] = target[t] - y[base][t];
+        for (int r = 0; r < k; r++)
+            for (int t = 0; t < M; t++) edge[r][t] = y[members[r + 1]][t] - y[base][t];
         for (int r = 0; r < k; r++) {
-            int a = members[r + 1];
-            for (int c = 0; c < k; c++) {
-                int b = members[c + 1];
+            for (int c = r; c < k; c++) {
                 real s = 0;
-                for (int t = 0; t < M; t++) s += (y[a][t] - y[base][t]) * (y[b][t] - y[base][t]);
-                mat[r][c] = s;
+                for (int t = 0; t < M; t++) s += edge[r][t] * edge[c][t];
+                mat[r][c] = mat[c][r] = s;
             }
             real s = 0;
-            for (int t = 0; t < M; t++) s += (y[a][t] - y[base][t]) * (target[t] - y[base][t]);
+            for (int t = 0; t < M; t++) s += edge[r][t] * aim[t];
             rhs[r] = s;
         }
     }
@@ -249,60 +263,31 @@ static int affine_weights(real y[NV][M], const int *members, int count, const re
     return 1;
 }
 
-/* gram ← aᵀ a and p ← aᵀ v of the M × N matrix a whose entry (t, i) is A(t, i), one function
- * per layout so that the compiler knows its strides (simplex_search.py: _gram) */
-#define GRAM_OF(NAME, N, ARRAY, A)                                                           \
-    static void NAME(ARRAY, const real v[M], real *gram, real *p) {                         \
-        for (int i = 0; i < N; i++) {                                                        \
-            real s = 0;                                                                      \
-            for (int t = 0; t < M; t++) s += A(t, i) * v[t];                                 \
-            p[i] = s;                                                                        \
-            for (int j = i; j < N; j++) {                                                    \
-                s = 0;                                                                       \
-                for (int t = 0; t < M; t++) s += A(t, i) * A(t, j);                          \
-                gram[i * N + j] = s;                                                         \
-                gram[j * N + i] = s;                                                         \
-            }                                                                                \
-        }                                                                                    \
-    }
-#define ROW_OF_Y(t, i) y[i][t]
-#define COLUMN_OF_GAIN(t, i) gain[t][i]
-GRAM_OF(gram_of_rows, NV, real y[NV][M], ROW_OF_Y)         /* of the rows of y (NV × M) */
-GRAM_OF(gram_of_columns, D, real gain[M][D], COLUMN_OF_GAIN) /* of the columns of gain */
-
-/* the affine least-squares weights of target on the face y[members[:count]] into work, from
- * the Gram matrix of the vertices (a face of full dimension solved directly); 0 if degenerate */
-static int face_weights(real y[NV][M], const real *gram, const real *p, const int *members,
-                        int count, const real target[M], real work[NV], real mat[4][4],
-                        real rhs[4]) {
-    int k = count - 1;
-    if (k == M) return affine_weights(y, members, count, target, work, mat, rhs);
-    int base = members[0];
-    for (int r = 0; r < k; r++) {
-        int a = members[r + 1];
-        for (int c = 0; c < k; c++) {
-            int b = members[c + 1];
-            mat[r][c] = gram[a * NV + b] - gram[a * NV + base] - gram[b * NV + base]
-                        + gram[base * NV + base];
+/* gram ← gainᵀ gain (D × D) and p ← gainᵀ v (simplex_search.py: _gram) */
+static void gram_of_columns(real gain[M][D], const real v[M], real *gram, real *p) {
+    for (int i = 0; i < D; i++) {
+        real s = 0;
+        for (int t = 0; t < M; t++) s += gain[t][i] * v[t];
+        p[i] = s;
+        for (int j = i; j < D; j++) {
+            s = 0;
+            for (int t = 0; t < M; t++) s += gain[t][i] * gain[t][j];
+            gram[i * D + j] = s;
+            gram[j * D + i] = s;
         }
-        rhs[r] = p[a] - p[base] - gram[a * NV + base] + gram[base * NV + base];
     }
-    if (k > 0 && !gauss_solve(mat, rhs, k)) return 0;
-    set_weights(rhs, members, k, work);
-    return 1;
 }
 
 /* the nearest point of conv(y) to target over every face: the nearest of the faces whose
  * affine least-squares point has non-negative weights; its squared distance */
-static real nearest_by_faces(real y[NV][M], const real target[M], const real *gram,
-                             const real *p, real lam[NV], real work[NV], int members[NV],
-                             real mat[4][4], real rhs[4]) {
+static real nearest_by_faces(real y[NV][M], const real target[M], real lam[NV],
+                             real work[NV], int members[NV], real mat[4][4], real rhs[4]) {
     real best = INFINITY;
     for (int mask = 1; mask < (1 << NV); mask++) {
         int count = 0;
         for (int i = 0; i < NV; i++)
             if (mask & (1 << i)) members[count++] = i;
-        if (!face_weights(y, gram, p, members, count, target, work, mat, rhs)) continue;
+        if (!affine_weights(y, members, count, target, work, mat, rhs)) continue;
         int ok = 1;
         for (int i = 0; i < count; i++)
             if (work[members[i]] < -(real)TOL) ok = 0;
@@ -327,9 +312,8 @@ static real nearest_by_faces(real y[NV][M], const real target[M], const real *gr
  * toward it until a weight is zero and drop that vertex, until no vertex off the face is
  * nearer along the way; the squared distance, or -1 if rounding kept it from converging
  * (simplex_search.py: _nearest_by_wolfe) */
-static real nearest_by_wolfe(real y[NV][M], const real target[M], const real *gram,
-                             const real *p, real lam[NV], real work[NV], int members[NV],
-                             real mat[4][4], real rhs[4]) {
+static real nearest_by_wolfe(real y[NV][M], const real target[M], real lam[NV],
+                             real work[NV], int members[NV], real mat[4][4], real rhs[4]) {
     real point[M];
     int inside[NV] = {0}, first = 0, count = 1, stuck = 0;
     real near = INFINITY;
@@ -375,7 +359,7 @@ static real nearest_by_wolfe(real y[NV][M], const real target[M], const real *gr
             int k = 0;
             for (int i = 0; i < NV; i++)
                 if (inside[i]) members[k++] = i;
-            int solved = face_weights(y, gram, p, members, count, target, work, mat, rhs);
+            int solved = affine_weights(y, members, count, target, work, mat, rhs);
             real theta = 1;
             int drop = -1;
             for (int i = 0; i < (solved ? count : 0); i++) {
@@ -409,13 +393,13 @@ static real nearest_by_wolfe(real y[NV][M], const real target[M], const real *gr
 }
 
 /* the point of conv(y) nearest to target: weights into lam, the distance (Wolfe's method,
- * every face should rounding keep it from converging) */
+ * every face should rounding keep it from converging). Each face is solved from its edges
+ * (affine_weights): the vertices' Gram matrix would cancel |y|² down to the edges' size,
+ * which float32 does not survive */
 static real project_on_simplex(real y[NV][M], const real target[M], real lam[NV],
                                real work[NV], int members[NV], real mat[4][4], real rhs[4]) {
-    real gram[NV * NV], p[NV];
-    gram_of_rows(y, target, gram, p);
-    real best = nearest_by_wolfe(y, target, gram, p, lam, work, members, mat, rhs);
-    if (best < 0) best = nearest_by_faces(y, target, gram, p, lam, work, members, mat, rhs);
+    real best = nearest_by_wolfe(y, target, lam, work, members, mat, rhs);
+    if (best < 0) best = nearest_by_faces(y, target, lam, work, members, mat, rhs);
     real total = 0;
     for (int i = 0; i < NV; i++) { lam[i] = maxr(lam[i], 0); total += lam[i]; }
     for (int i = 0; i < NV; i++) lam[i] /= total;
