@@ -212,6 +212,13 @@ def make(name: str, env: gym.Env | None = None, **kwargs: Any) -> Controller:
         from controllers.export.host import cached_export, load
         from quad_env.sim.params import coerce_params
 
+        unknown = sorted(set(kwargs) - {"params", "plant"})
+        if unknown:
+            raise TypeError(
+                f"a c: controller takes no keyword argument {unknown[0]!r}; it takes params, "
+                "plant (its settings are in the export: export again with `python -m "
+                "controllers.export` to change them)"
+            )
         params, plant = env_model(env)
         kwargs.setdefault("params", params)
         kwargs.setdefault("plant", plant)

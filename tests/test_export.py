@@ -309,7 +309,7 @@ def test_every_default_scenario_flies_the_same_with_the_export(tmp_path):
 def test_every_default_scenario_flies_the_same_with_the_tabulated_exports(tmp_path):
     # its double export decides bit for bit as its Python controller (above); the float one
     # gave the same success on all but 6 of 8,296 episodes (robust-wide-flip: drawn
-    # vehicles and latencies it is not built for, 87.4 % against 87.2 %)
+    # vehicles and latencies it is not built for, 87.1 % each)
     import csv
 
     from evaluate.__main__ import main as evaluate
@@ -347,8 +347,8 @@ def test_the_export_runs_on_a_cortex_m4_as_on_the_host():
 @needs_cortex_m
 def test_the_tabulated_export_fits_a_cortex_m4_and_decides_as_on_the_host():
     # measured (paper vehicle, its 11-point 16-bit map and bounded search, 900 decisions):
-    # .rodata 218,906 B (the budget 256 KB), state 200 B (8 KB); instructions
-    # median 15,822, max 47,745 (the 50 µs goal would be 8,400); target and host equal
+    # .rodata 219,170 B (the budget 256 KB), state 200 B (8 KB); instructions
+    # median 15,710, max 49,150 (the 50 µs goal would be 8,400); target and host equal
     from controllers.export.target import measure
 
     r = measure("tabulated", QuadrotorParams())
@@ -503,6 +503,15 @@ def test_the_commands_refuse_a_missing_model_or_export_in_one_line(tmp_path, cap
     with pytest.raises(SystemExit):
         example([str(missing)])
     assert "holds no manifest.json" in capsys.readouterr().err
+
+
+def test_a_c_controller_refuses_a_keyword_it_does_not_take(tmp_path):
+    env = gym.make("quad_env/Flip-v1")
+    folder = tmp_path / "nothing-exported"  # refused before the export is looked for
+    for name in ("c:geometric", f"c:{folder}"):
+        with pytest.raises(TypeError, match="no keyword argument 'gains'; it takes params, plant"):
+            controllers.make(name, env, gains={"kp": 1.0})
+    assert not folder.exists()
 
 
 def test_the_cached_export_follows_the_controller(tmp_path, monkeypatch):
