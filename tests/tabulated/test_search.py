@@ -97,8 +97,9 @@ def test_the_nearest_point_of_a_simplex_far_from_the_origin_is_the_one_near_it(s
     """Translation invariance: a simplex with edges of 1e-3 whose outputs lie ``far`` from the
     origin (the map's outputs are rates of up to tens of rad/s, its edges far smaller) has
     the weights it has at the origin. Normal equations read from the Gram matrix of the
-    vertices, y yᵀ, cancel |y|² down to the edges' size (measured over 300 seeds: 6.7e-6 at
-    1e2, 3.5e-2 at 1e4, no digit at 1e6; from the edges: 2.0e-11, 3.0e-9, 3.4e-7)."""
+    vertices, y yᵀ, cancel |y|² down to the edges' size (the largest change of a weight over
+    300 seeds: 6.7e-6 at 1e2, 3.5e-2 at 1e4, no digit at 1e6; from the edges 2.0e-11, 3.0e-9
+    and 3.4e-7, over 3,000 seeds at 1e6 3.5e-6)."""
     rng = np.random.default_rng(seed)
     shape = rng.normal(size=(5, 4))
     if np.linalg.cond(shape[1:] - shape[0]) > 50:  # a well-shaped simplex: its weights unique
@@ -110,7 +111,7 @@ def test_the_nearest_point_of_a_simplex_far_from_the_origin_is_the_one_near_it(s
     near, away = np.empty(5), np.empty(5)
     d_near = project_on_simplex(1e-3 * shape, 1e-3 * target, near, *scratch)
     d_away = project_on_simplex(offset + 1e-3 * shape, offset + 1e-3 * target, away, *scratch)
-    assert np.abs(away - near).max() <= 2e-6
+    assert np.abs(away - near).max() <= 1e-5
     assert d_away == pytest.approx(d_near, rel=1e-6, abs=1e-12)
 
 
