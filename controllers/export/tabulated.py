@@ -87,13 +87,13 @@ def _rate_points(grid) -> list[str]:
     (``locate_rate`` in tabulated.c)."""
     d = 3
     n = int(grid.npts[0])
+    if not all(int(k) == n for k in grid.npts[:d]):
+        raise ValueError("the rotation table's rate axes must have as many points each")
     points = grid.lo[:d, None] + np.arange(n)[None, :] * grid.step[:d, None]
     hi = points.astype(np.float32)
     lo = (points - hi.astype(np.float64)).astype(np.float32)
     rows = [f"{{{', '.join(cgen.literal(float(v)) + 'f' for v in row)}}}" for row in hi]
     rests = [f"{{{', '.join(cgen.literal(float(v)) + 'f' for v in row)}}}" for row in lo]
-    if not all(int(k) == n for k in grid.npts[:d]):
-        raise ValueError("the rotation table's rate axes must have as many points each")
     return [
         "#if !PREFIX_DOUBLE",
         f"static const float ROTATION_RATE_HI[{d}][{n}] = {{{', '.join(rows)}}};",

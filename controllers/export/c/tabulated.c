@@ -136,8 +136,9 @@ READ_2D(motor_read, MOTOR, motor_value)
 
 /* the cell and fraction of the measured rate x on the rotation table's rate axis j. The
  * float build takes the fraction from the cell's lower point held as two floats (hi + lo):
- * (x - lo) / step rounds t in [0, 10] to 1e-6 of a cell, and the table's Ω_{k+1} moves 13
- * rad/s per rate cell, about 1e-5 rad/s; x - hi is exact there (Sterbenz) */
+ * (x - lo) / step rounds t (up to 10 with 11 points) to 1e-6 of a cell, and Ω_{k+1} moves
+ * about a cell's width of rate per cell (13 rad/s for the paper's vehicle): 1e-5 rad/s on
+ * every read. x - hi is exact there (Sterbenz) */
 static void locate_rate(real x, int j, int *cell, real *frac) {
     axis_of(x, ROTATION_LO[j], ROTATION_STEP[j], ROTATION_NPTS[j], cell, frac);
 #if !PREFIX_DOUBLE
