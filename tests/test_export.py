@@ -164,6 +164,41 @@ def test_the_tabulated_export_decides_what_its_python_controller_decides(exports
     assert np.median(gap) <= 5e-6 and np.mean(gap > 0.1) <= 0.005 and np.mean(gap > 1e-4) <= 0.05
 
 
+@pytest.mark.parametrize(
+    ("preset", "beyond"),
+    [("crazyflie", 0.015), ("iris", 0.10)],
+)
+def test_the_tabulated_float_export_decides_as_the_double_for_other_vehicles(
+    exports, preset, beyond
+):
+    # measured (planned flip, 4 seeds, 1,200 decisions, each vehicle's export): double ==
+    # Python bit for bit; float beyond 1e-4 of the double on 0.33 % (Crazyflie) and 3.0 %
+    # (Iris) of the decisions, median 2.5e-6 and 1.0e-6. With face weights read from the
+    # vertices' Gram matrix and the rates located without hi + lo: 6.0 % and 15.3 %
+    env = gym.make("quad_env/Flip-v1", params=preset, reference="planned")
+    params = env.unwrapped.params
+    py = controllers.make("tabulated", env, **TWIN)
+    double = CController(exports["tabulated", "double"](params), params)
+    single = CController(exports["tabulated", "float"](params), params)
+    gaps = []
+    for seed in range(4):
+        obs, _ = env.reset(seed=seed)
+        for k in range(300):
+            start = np.array([True]) if k == 0 else None
+            if k:
+                single._states[:] = as_float_state(double._states)
+            a = py.predict(obs, episode_start=start)[0]
+            assert np.array_equal(a, double.predict(obs, episode_start=start)[0])
+            gaps.append(np.abs(single.predict(obs, episode_start=start)[0] - a).max())
+            obs, _, term, trunc, _ = env.step(a)
+            if term or trunc:
+                break
+    gaps = np.array(gaps)
+    assert len(gaps) >= 1000
+    print(f"{preset}: float median {np.median(gaps):.1e}, beyond 1e-4 {np.mean(gaps > 1e-4):.2%}")
+    assert np.median(gaps) <= 1e-5 and np.mean(gaps > 1e-4) <= beyond
+
+
 def test_a_tabulated_export_holds_the_map_it_flies(tmp_path):
     out = tmp_path / "tab"
     args = ["--rate-points", "5", "--storage", "float32", "--real", "double", "--search", "15,2,2"]
