@@ -11,14 +11,13 @@ import pytest
 import controllers
 from controllers.estimation.motor_lag import MotorLagObserver
 from controllers.export import (
-    TABULATED_MAP,
-    TABULATED_SEARCH,
     export,
     read_manifest,
     without_predictor,
 )
 from controllers.export.__main__ import main
 from controllers.export.host import CController, compiler
+from controllers.export.parity import three_builds
 from controllers.tabulated.prediction_map import GridSpec
 from controllers.tabulated.simplex_search import SimplexSearch
 from evaluate.scenarios import ROBUST_WIDE_ENV
@@ -86,20 +85,8 @@ def exports(tmp_path_factory):
     return {(n, r): exported(n, r) for n in names for r in ("float", "double")}
 
 
-#: The Python controller a tabulated export holds: its map (11 rate points, 16-bit values)
-#: and its search (one jump).
-TWIN = {"grid": GridSpec(rate_points=TABULATED_MAP["rate_points"]),
-        "storage": TABULATED_MAP["storage"], "search": SimplexSearch(**TABULATED_SEARCH),
-        "progress": False}  # fmt: skip
-
-
-def as_float_state(state: np.ndarray) -> np.ndarray:
-    """A tabulated export's double state struct (bytes) as its float one: 36 reals (the
-    observer's sums, rotor speeds, commands in flight), two ints, 12 reals (ε̄, u, the
-    prediction)."""
-    head = state[:288].view(np.float64).astype(np.float32).view(np.uint8)
-    tail = state[296:392].view(np.float64).astype(np.float32).view(np.uint8)
-    return np.concatenate([head, state[288:296], tail])
+#: The keys of :func:`three_builds`' actions.
+BUILDS = ("python", "double", "float")
 
 
 @pytest.mark.parametrize("name", ["geometric", "pid"])
@@ -133,27 +120,9 @@ def test_the_tabulated_export_decides_what_its_python_controller_decides(exports
     # weights on an ill-conditioned face, or another face or walk). Face weights read from
     # the vertices' Gram matrix gave 88 % and 5.8 % beyond 1e-3; the measured rates located
     # without the grid's points as hi + lo, a median of 1.1e-5
-    ours, theirs, floats = [], [], []
-    for kwargs in FLIGHTS:
-        env = gym.make("quad_env/Flip-v1", **kwargs)
-        params = env.unwrapped.params
-        py = controllers.make("tabulated", env, **TWIN)
-        double = CController(exports["tabulated", "double"](params), params)
-        single = CController(exports["tabulated", "float"](params), params)
-        assert double._size == 392 and single._size == 200  # the layout as_float_state reads
-        for seed in range(8):
-            obs, _ = env.reset(seed=seed)
-            for k in range(400):
-                start = np.array([True]) if k == 0 else None
-                if k:
-                    single._states[:] = as_float_state(double._states)
-                ours.append(py.predict(obs, episode_start=start)[0])
-                theirs.append(double.predict(obs, episode_start=start)[0])
-                floats.append(single.predict(obs, episode_start=start)[0])
-                obs, _, term, trunc, _ = env.step(ours[-1])
-                if term or trunc:
-                    break
-    ours, theirs, floats = np.array(ours), np.array(theirs), np.array(floats)
+    folders = exports["tabulated", "double"], exports["tabulated", "float"]
+    runs = [three_builds(kwargs, 8, 400, *folders) for kwargs in FLIGHTS]
+    ours, theirs, floats = (np.concatenate([r[k] for r in runs]) for k in BUILDS)
     assert len(ours) >= 10_000
     assert np.array_equal(ours, theirs)
     gap = np.abs(floats - theirs).max(axis=1)
@@ -175,25 +144,11 @@ def test_the_tabulated_float_export_decides_as_the_double_for_other_vehicles(
     # Python bit for bit; float beyond 1e-4 of the double on 0.33 % (Crazyflie) and 3.0 %
     # (Iris) of the decisions, median 2.5e-6 and 1.0e-6. With face weights read from the
     # vertices' Gram matrix and the rates located without hi + lo: 6.0 % and 15.3 %
-    env = gym.make("quad_env/Flip-v1", params=preset, reference="planned")
-    params = env.unwrapped.params
-    py = controllers.make("tabulated", env, **TWIN)
-    double = CController(exports["tabulated", "double"](params), params)
-    single = CController(exports["tabulated", "float"](params), params)
-    gaps = []
-    for seed in range(4):
-        obs, _ = env.reset(seed=seed)
-        for k in range(300):
-            start = np.array([True]) if k == 0 else None
-            if k:
-                single._states[:] = as_float_state(double._states)
-            a = py.predict(obs, episode_start=start)[0]
-            assert np.array_equal(a, double.predict(obs, episode_start=start)[0])
-            gaps.append(np.abs(single.predict(obs, episode_start=start)[0] - a).max())
-            obs, _, term, trunc, _ = env.step(a)
-            if term or trunc:
-                break
-    gaps = np.array(gaps)
+    folders = exports["tabulated", "double"], exports["tabulated", "float"]
+    run = three_builds({"params": preset, "reference": "planned"}, 4, 300, *folders)
+    ours, theirs, floats = (run[k] for k in BUILDS)
+    assert np.array_equal(ours, theirs)
+    gaps = np.abs(floats - theirs).max(axis=1)
     assert len(gaps) >= 1000
     print(f"{preset}: float median {np.median(gaps):.1e}, beyond 1e-4 {np.mean(gaps > 1e-4):.2%}")
     assert np.median(gaps) <= 1e-5 and np.mean(gaps > 1e-4) <= beyond

@@ -14,6 +14,37 @@ SOURCE = cgen.SOURCE_DIR / "tabulated.c"
 COLUMNS = {"rotation": 3, "vertical": 1, "motor": 1}
 
 
+#: The reals of the tabulated state struct (the header's ``PREFIX_state``) before and after
+#: its two ints (the delay estimate, has_prev): the observer's sums, the rotors' last speeds
+#: and the commands in flight (36); ε̄, the chosen u and the prediction (12).
+STATE_REALS = (36, 12)
+
+
+def float_state(state: np.ndarray) -> np.ndarray:
+    """A tabulated double export's state struct (its bytes) as the float export's: the same
+    values rounded to float32, so that the two builds can be compared decision by decision
+    from the same state."""
+    head, tail = STATE_REALS
+    ints = head * 8
+    if state.size != ints + 8 + tail * 8:
+        raise ValueError(
+            f"not a tabulated double export's state: {state.size} bytes, expected "
+            f"{ints + 8 + tail * 8}"
+        )
+    reals = [state[:ints], state[ints + 8 :]]
+    down = [r.view(np.float64).astype(np.float32).view(np.uint8) for r in reals]
+    return np.concatenate([down[0], state[ints : ints + 8], down[1]])
+
+
+def state_tail(state: np.ndarray, real: str) -> np.ndarray:
+    """ε̄ (4), the chosen u (4) and the prediction (4) of a tabulated export's state struct."""
+    size = 8 if real == "double" else 4
+    start = STATE_REALS[0] * size + 8
+    return state[start : start + STATE_REALS[1] * size].view(
+        np.float64 if size == 8 else np.float32
+    )
+
+
 def settings(ctrl: TabulatedController) -> np.void:
     """The record of fixed settings the compiled step reads (what the C reads too)."""
     return ctrl._settings[0]
