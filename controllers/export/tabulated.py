@@ -123,12 +123,16 @@ def _rate_points(grid) -> list[str]:
     points = grid.lo[:d, None] + np.arange(n)[None, :] * grid.step[:d, None]
     hi = points.astype(np.float32)
     lo = (points - hi.astype(np.float64)).astype(np.float32)
-    rows = [f"{{{', '.join(cgen.literal(float(v)) + 'f' for v in row)}}}" for row in hi]
-    rests = [f"{{{', '.join(cgen.literal(float(v)) + 'f' for v in row)}}}" for row in lo]
+
+    def floats(a: np.ndarray) -> str:
+        return ", ".join(
+            "{" + ", ".join(cgen.literal(float(v)) + "f" for v in row) + "}" for row in a
+        )
+
     return [
         "#if !PREFIX_DOUBLE",
-        f"static const float ROTATION_RATE_HI[{d}][{n}] = {{{', '.join(rows)}}};",
-        f"static const float ROTATION_RATE_LO[{d}][{n}] = {{{', '.join(rests)}}};",
+        f"static const float ROTATION_RATE_HI[{d}][{n}] = {{{floats(hi)}}};",
+        f"static const float ROTATION_RATE_LO[{d}][{n}] = {{{floats(lo)}}};",
         "#endif",
     ]
 
