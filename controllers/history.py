@@ -1,19 +1,22 @@
-"""A trained policy's short memory: the observation followed by its last actions and gyro readings.
+"""A trained policy's short memory: the observation followed by its last actions and readings.
 
 A policy trained with ``python -m train --history K`` sees, at every decision, the observation
-(:data:`quad_env.OBS`) followed by its own last K actions and the last K body-rate readings
-(the ``omega`` field of the K observations before this one), newest first::
+(:data:`quad_env.OBS`) followed by its own last K actions and the last K readings of the
+observation fields it remembers (``--history-obs``; by default ``omega``, the body rates),
+newest first::
 
-    [obs_t, a_{t-1}, …, a_{t-K}, Ω_{t-1}, …, Ω_{t-K}]      (OBS_DIM + 7 K entries)
+    [obs_t, a_{t-1}, …, a_{t-K}, s_{t-1}, …, s_{t-K}]      (OBS_DIM + (4 + S) K entries)
 
-A memoryless policy cannot tell a slow motor, a heavy vehicle or a delayed sensor from the
-nominal one in a single observation; the response of the rates to the last commands tells
+where ``s`` is the remembered fields' entries of one observation, in the order named (S of
+them: 3 for ``omega``, 7 for ``omega rotor``). A memoryless policy cannot tell a slow motor, a
+heavy vehicle or a delayed sensor from the nominal one in a single observation; the response
+of the rates (and, with ``rotor``, of the measured rotor speeds) to the last commands tells
 them apart, and the actions still in the loop (up to the sensor plus actuator latency) are
 what the next rates depend on. At the start of an episode the history holds a steady state:
 every past action is the one that gives the measured rotor speeds (``a = 2 ω/ω_max − 1``)
-and every past rate is the current one. Training (``train.vec_env.QuadVecEnv``) and loading
-(``controllers.sb3``) build the input with this one class, so a policy sees in evaluation
-exactly what it saw in training.
+and every past reading is the current one. Training (``train.vec_env.QuadVecEnv``) and
+loading (``controllers.sb3``) build the input with this one class, so a policy sees in
+evaluation exactly what it saw in training.
 """
 
 from __future__ import annotations
@@ -22,8 +25,9 @@ import numpy as np
 
 from quad_env import OBS, OBS_DIM
 
-#: Entries of the history per step: the action (4) and the body rates (3).
-PER_STEP = 7
+#: The observation fields a memory remembers unless told otherwise: the body rates (the
+#: layout of every run before ``--history-obs``).
+RATES = ("omega",)
 #: The longest history accepted (steps).
 MAX_STEPS = 32
 
@@ -37,28 +41,59 @@ def check_steps(steps: object) -> int:
     return int(steps)
 
 
-def input_dim(steps: int) -> int:
-    """Length of the policy's input for a history of ``steps``."""
-    return OBS_DIM + PER_STEP * check_steps(steps)
+def check_fields(fields: object) -> tuple[str, ...]:
+    """``fields`` as the names of distinct fields of :data:`quad_env.OBS` (e.g. ``("omega",
+    "rotor")``), or one ``ValueError`` that names the valid ones."""
+    if not isinstance(fields, (list, tuple)) or not all(isinstance(f, str) for f in fields):
+        raise ValueError(f"the remembered fields must be a list of names, got {fields!r}")
+    names = tuple(fields)
+    unknown = [f for f in names if f not in OBS.slices]
+    if unknown:
+        raise ValueError(
+            f"cannot remember {unknown}: not fields of the observation; valid: {list(OBS.slices)}"
+        )
+    if len(set(names)) != len(names):
+        raise ValueError(f"each remembered field once, got {list(names)}")
+    return names
 
 
-def input_bounds(steps: int) -> tuple[np.ndarray, np.ndarray]:
+def remembered(fields: tuple[str, ...] = RATES) -> np.ndarray:
+    """The observation's indices that one step of the memory keeps, in order."""
+    return np.concatenate(
+        [np.arange(OBS.slices[f].start, OBS.slices[f].stop) for f in check_fields(fields)]
+        or [np.zeros(0, dtype=int)]
+    ).astype(int)
+
+
+def per_step(fields: tuple[str, ...] = RATES) -> int:
+    """Entries of the memory per step: the action (4) and the remembered readings."""
+    return 4 + len(remembered(fields))
+
+
+def input_dim(steps: int, fields: tuple[str, ...] = RATES) -> int:
+    """Length of the policy's input for a history of ``steps`` remembering ``fields``."""
+    return OBS_DIM + per_step(fields) * check_steps(steps)
+
+
+def input_bounds(steps: int, fields: tuple[str, ...] = RATES) -> tuple[np.ndarray, np.ndarray]:
     """(low, high) of the policy's input, float32: the observation's, then [-1, 1] for the
-    actions and the ``omega`` field's bounds for the rates."""
-    omega = OBS.slices["omega"]
-    low = [OBS.low, -np.ones(4 * steps), np.tile(OBS.low[omega], steps)]
-    high = [OBS.high, np.ones(4 * steps), np.tile(OBS.high[omega], steps)]
+    actions and the remembered fields' bounds for their readings."""
+    seen = remembered(fields)
+    low = [OBS.low, -np.ones(4 * steps), np.tile(OBS.low[seen], steps)]
+    high = [OBS.high, np.ones(4 * steps), np.tile(OBS.high[seen], steps)]
     return np.concatenate(low).astype(np.float32), np.concatenate(high).astype(np.float32)
 
 
 class History:
-    """The last ``steps`` actions and body-rate readings of each of ``n`` episodes."""
+    """The last ``steps`` actions and readings of ``fields`` of each of ``n`` episodes."""
 
-    def __init__(self, steps: int, n: int) -> None:
+    def __init__(self, steps: int, n: int, fields: tuple[str, ...] = RATES) -> None:
         self.steps = check_steps(steps)
         self.n = int(n)
+        self.fields = check_fields(fields)
+        self.index = remembered(self.fields)
         self.actions = np.zeros((self.n, self.steps, 4))
-        self.rates = np.zeros((self.n, self.steps, 3))
+        self.readings = np.zeros((self.n, self.steps, len(self.index)))
 
     def start(self, obs: np.ndarray, rows: np.ndarray | None = None) -> None:
         """Begin the episodes of ``rows`` (a mask or indices; all when None) at ``obs``
@@ -67,12 +102,12 @@ class History:
         obs = np.asarray(obs, dtype=np.float64)
         hold = np.clip(2.0 * obs[sel, OBS.slices["rotor"]] - 1.0, -1.0, 1.0)
         self.actions[sel] = hold[:, None, :]
-        self.rates[sel] = obs[sel, OBS.slices["omega"]][:, None, :]
+        self.readings[sel] = obs[sel][:, self.index][:, None, :]
 
     def inputs(self, obs: np.ndarray) -> np.ndarray:
-        """The policy's input (n, OBS_DIM + 7 steps), float32, for observations ``obs``."""
+        """The policy's input (n, :func:`input_dim`), float32, for observations ``obs``."""
         obs = np.asarray(obs, dtype=np.float64)
-        parts = [obs, self.actions.reshape(self.n, -1), self.rates.reshape(self.n, -1)]
+        parts = [obs, self.actions.reshape(self.n, -1), self.readings.reshape(self.n, -1)]
         return np.concatenate(parts, axis=1).astype(np.float32)
 
     def push(self, obs: np.ndarray, actions: np.ndarray) -> None:
@@ -81,29 +116,33 @@ class History:
             return
         obs = np.asarray(obs, dtype=np.float64)
         self.actions[:, 1:] = self.actions[:, :-1]
-        self.rates[:, 1:] = self.rates[:, :-1]
+        self.readings[:, 1:] = self.readings[:, :-1]
         self.actions[:, 0] = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
-        self.rates[:, 0] = obs[:, OBS.slices["omega"]]
+        self.readings[:, 0] = obs[:, self.index]
 
 
-def positions(shorter: int, steps: int) -> np.ndarray:
+def positions(shorter: int, steps: int, fields: tuple[str, ...] = RATES) -> np.ndarray:
     """Where each entry of the input with a history of ``shorter`` steps lies in the input
-    with ``steps`` (≥ ``shorter``): the observation in place, each remembered action and rate
-    at its own step (``train --init-from`` a run with a shorter history)."""
+    with ``steps`` (≥ ``shorter``), both remembering ``fields``: the observation in place,
+    each remembered action and reading at its own step (``train --init-from`` a run with a
+    shorter history)."""
     shorter, steps = check_steps(shorter), check_steps(steps)
     if shorter > steps:
         raise ValueError(f"a history of {shorter} steps does not fit in one of {steps}")
+    size = len(remembered(fields))
     actions = OBS_DIM + np.arange(4 * shorter)
-    rates = OBS_DIM + 4 * steps + np.arange(3 * shorter)
-    return np.concatenate([np.arange(OBS_DIM), actions, rates])
+    readings = OBS_DIM + 4 * steps + np.arange(size * shorter)
+    return np.concatenate([np.arange(OBS_DIM), actions, readings])
 
 
-def steady_statistics(mean: np.ndarray, var: np.ndarray, steps: int) -> tuple[np.ndarray, ...]:
-    """(mean, var) of the input with a history of ``steps`` from those of the observation
-    alone (each ``OBS_DIM`` long): a remembered action is distributed as the action that holds
-    the measured rotor speeds, a remembered rate as the current rate (the steady state of
-    :meth:`History.start`)."""
-    rotor, omega = OBS.slices["rotor"], OBS.slices["omega"]
-    means = [mean, np.tile(2.0 * mean[rotor] - 1.0, steps), np.tile(mean[omega], steps)]
-    variances = [var, np.tile(4.0 * var[rotor], steps), np.tile(var[omega], steps)]
+def steady_statistics(
+    mean: np.ndarray, var: np.ndarray, steps: int, fields: tuple[str, ...] = RATES
+) -> tuple[np.ndarray, ...]:
+    """(mean, var) of the input with a history of ``steps`` remembering ``fields`` from those
+    of the observation alone (each ``OBS_DIM`` long): a remembered action is distributed as
+    the action that holds the measured rotor speeds, a remembered reading as the current one
+    (the steady state of :meth:`History.start`)."""
+    rotor, seen = OBS.slices["rotor"], remembered(fields)
+    means = [mean, np.tile(2.0 * mean[rotor] - 1.0, steps), np.tile(mean[seen], steps)]
+    variances = [var, np.tile(4.0 * var[rotor], steps), np.tile(var[seen], steps)]
     return np.concatenate(means), np.concatenate(variances)

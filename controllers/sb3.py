@@ -51,7 +51,7 @@ import numpy as np
 from controllers.base import BatchController
 from controllers.estimation.latency import DelayPredictor
 from controllers.estimation.motor_lag import MotorLagObserver
-from controllers.history import History, check_steps, input_bounds, input_dim
+from controllers.history import RATES, History, check_fields, check_steps, input_bounds, input_dim
 from controllers.sbx import is_sbx
 from controllers.sbx import read_policy as read_sbx_policy
 from quad_env import LAYOUT_VERSION, OBS_DIM, QuadrotorParams
@@ -226,17 +226,23 @@ def load_model(algo_cls: Any, model_file: Path, **kwargs: Any) -> Any:
 
 
 def safe_objects(
-    model_file: Path, data: dict[str, Any], algo: str, trust: bool, history: int = 0
+    model_file: Path,
+    data: dict[str, Any],
+    algo: str,
+    trust: bool,
+    history: int = 0,
+    fields: tuple[str, ...] = RATES,
 ) -> dict[str, Any]:
     """``custom_objects`` for every pickled entry of ``data``: SB3 then unpickles nothing.
 
     Checks that the observation space is this quad_env's (shape and bounds), followed by
-    ``history`` steps of actions and rates (:mod:`controllers.history`), and the action space
-    the rotor box; with ``trust`` an entry not known here is left to SB3 (unpickled).
+    ``history`` steps of actions and readings of ``fields`` (:mod:`controllers.history`), and
+    the action space the rotor box; with ``trust`` an entry not known here is left to SB3
+    (unpickled).
     """
     import gymnasium as gym
 
-    obs_space = check_spaces(model_file, data, history)
+    obs_space = check_spaces(model_file, data, history, fields)
     algo_cls = _algorithms()[algo]
     objects: dict[str, Any] = {
         "observation_space": obs_space,
@@ -263,23 +269,26 @@ def safe_objects(
     return objects
 
 
-def check_spaces(model_file: Path, data: dict[str, Any], history: int = 0) -> Any:
+def check_spaces(
+    model_file: Path, data: dict[str, Any], history: int = 0, fields: tuple[str, ...] = RATES
+) -> Any:
     """This quad_env's observation space (a gymnasium Box), once the zip's ``data`` states
     that its model was trained for it (shape and bounds, ``history`` steps of actions and
-    rates after it) and for the rotor box; ``ValueError`` otherwise."""
+    readings of ``fields`` after it) and for the rotor box; ``ValueError`` otherwise."""
     import gymnasium as gym
 
     obs_shape = _space_shape(model_file, data, "observation_space")
     act_shape = _space_shape(model_file, data, "action_space")
-    dim = input_dim(history)
+    dim = input_dim(history, fields)
     if obs_shape != (dim,) or act_shape != (4,):
-        with_history = f" with a history of {history} steps" if history else ""
+        kept = "actions" + "".join(f", {f}" for f in fields)
+        with_history = f" with a history of {history} steps of {kept}" if history else ""
         raise ValueError(
             f"{model_file}: trained for observations {obs_shape} and actions {act_shape}; "
             f"this quad_env has ({dim},) ({LAYOUT_VERSION}{with_history}) and (4,). Retrain "
             f"it on a quad_env task (or state its --history in metadata.json): {TRAIN_HINT}"
         )
-    obs_space = gym.spaces.Box(*input_bounds(history), dtype=np.float32)
+    obs_space = gym.spaces.Box(*input_bounds(history, fields), dtype=np.float32)
     for side, ours in (("low", obs_space.low), ("high", obs_space.high)):
         stated = _bounds(data["observation_space"].get(side))
         if stated is not None and (stated.shape != ours.shape or not np.allclose(stated, ours)):
@@ -507,8 +516,9 @@ class SB3Controller(BatchController):
 
     ``trust_pickle`` (default ``$QUAD_TRUST_PICKLE == "1"``): allow unpickling what cannot
     be loaded otherwise (see the module docstring). A run trained with ``--history K``
-    (``"history"`` in its metadata) keeps each row's last K actions and rates
-    (:mod:`controllers.history`): it is then stateful, and :meth:`reset` or
+    (``"history"`` in its metadata) keeps each row's last K actions and readings of the
+    fields ``"history_obs"`` names (the rates when it names none; :mod:`controllers.history`):
+    it is then stateful, and :meth:`reset` or
     ``episode_start`` begins new episodes.
 
     ``params``: the nominal vehicle of the delay predictor (default: the one the run trained
@@ -551,6 +561,7 @@ class SB3Controller(BatchController):
                 )
         try:
             self.steps = check_steps(self.metadata.get("history", 0))
+            self.fields = check_fields(self.metadata.get("history_obs", list(RATES)))
         except ValueError as exc:
             raise ValueError(f"{meta_file}: {exc}") from exc
         if params is None:
@@ -565,7 +576,7 @@ class SB3Controller(BatchController):
         self._starting = np.zeros(0, dtype=bool)
         data = read_zip(model_file)
         if is_sbx(data):  # SBX (JAX): its actor's weights, evaluated in NumPy
-            check_spaces(model_file, data, self.steps)
+            check_spaces(model_file, data, self.steps, self.fields)
             self.model: Any = read_sbx_policy(model_file, data)
             self.algo = "sbx-" + self.model.kind
         else:
@@ -575,7 +586,7 @@ class SB3Controller(BatchController):
                     f"{meta_file} says {self.metadata.get('algo')!r} but {model_file} holds a "
                     f"{algo} policy"
                 )
-            objects = safe_objects(model_file, data, algo, trust, self.steps)
+            objects = safe_objects(model_file, data, algo, trust, self.steps, self.fields)
             self.algo = algo
             self.model = load_model(
                 _algorithms()[algo], model_file, device="cpu", custom_objects=objects
@@ -586,7 +597,7 @@ class SB3Controller(BatchController):
     def _normalization(
         self, folder: Path, model_file: Path, trust: bool
     ) -> tuple[np.ndarray, np.ndarray, float]:
-        dim = input_dim(self.steps)
+        dim = input_dim(self.steps, self.fields)
         # next to the model, or in rl-zoo3's <run>/<env>/ beside <run>/<env>.zip
         places = (folder, folder / model_file.stem)
         json_file = next(
@@ -639,7 +650,7 @@ class SB3Controller(BatchController):
         if self.latency.n != n:
             self.latency.allocate(n)
         if self.steps and (self._history is None or self._history.n != n):
-            self._history = History(self.steps, n)
+            self._history = History(self.steps, n, self.fields)
             self._starting = np.ones(n, dtype=bool)
 
     def reset_rows(self, rows: np.ndarray) -> None:

@@ -427,6 +427,23 @@ def test_a_policy_with_a_memory_exports_and_decides_what_the_policy_decides(tmp_
     assert not (tmp_path / "onnx").exists()
 
 
+def test_a_memory_of_rotor_speeds_exports_and_decides_what_the_policy_decides(tmp_path):
+    # a smoke run whose memory keeps the rates and the measured rotor speeds (7 readings per
+    # step, in that order): its export remembers the same entries
+    from tests.train.test_train import SMOKE
+    from train.__main__ import main as train
+
+    args = [*SMOKE, "--history", "3", "--history-obs", "omega", "rotor"]
+    assert train([*args, "--output-dir", str(tmp_path), "--run-name", "rotors"]) == 0
+    name, alone = f"sb3:{tmp_path / 'rotors'}", MotorLagObserver(enabled=False)
+    folder = export(name, tmp_path / "c", QuadrotorParams(), latency=alone)
+    gaps = [np.abs(np.subtract(*replay(name, folder, kwargs, range(2), latency=alone))).max()
+            for kwargs in FLIGHTS[:2]]  # fmt: skip
+    assert max(gaps) < 1e-5
+    header = next(folder.glob("*.h")).read_text()
+    assert "_N_SEEN 7" in header and "past_seen[3][7]" in header
+
+
 @pytest.mark.slow
 def test_policy_exports_fly_the_robust_scenarios_as_the_policies(tmp_path):
     # with the delay predictor, 3,200 episodes each of the paper, planned and robust flips:

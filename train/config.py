@@ -61,6 +61,10 @@ class Args:
     """the policy also sees its last this many actions and gyro readings (0–32 steps; see
     controllers/history.py): the memory that tells a slow motor, a heavy vehicle or a delayed
     sensor from the nominal one; recorded in the metadata, kept by the sb3: loader"""
+    history_obs: list[str] = dataclasses.field(default_factory=lambda: ["omega"])
+    """the observation fields whose last --history readings the memory keeps beside the
+    actions (fields of quad_env.OBS; omega: the gyro; omega rotor adds the measured rotor
+    speeds, whose response to the commands shows the motors' lag and the loop's latency)"""
     critic: str = "policy"
     """what PPO's value function sees: the policy's input (policy), or that and the episode's
     true vehicle, faults, air and latency (privileged: an asymmetric actor–critic, see
@@ -172,6 +176,14 @@ class Args:
             check_steps(self.history)
         except ValueError as exc:
             raise ValueError(f"--history: {exc}") from exc
+        from controllers.history import RATES, check_fields
+
+        try:
+            check_fields(self.history_obs)
+        except ValueError as exc:
+            raise ValueError(f"--history-obs: {exc}") from exc
+        if not self.history and tuple(self.history_obs) != RATES:
+            raise ValueError("--history-obs names what a memory keeps: pass --history K too")
         if self.snapshot_freq < 0:
             raise ValueError("--snapshot-freq must be >= 0 (0: no snapshots)")
         if self.max_episode_steps < 0:
@@ -241,7 +253,9 @@ def parse_args(argv: list[str] | None = None) -> Args:
         option = f"--{f.name.replace('_', '-')}"
         if str(f.type) in ("list[int]", "list[str]"):
             kind = int if str(f.type) == "list[int]" else str
-            parser.add_argument(option, type=kind, nargs="+", default=[], help=docs[f.name])
+            factory = f.default_factory  # type: ignore[misc]
+            default = factory() if callable(factory) else []
+            parser.add_argument(option, type=kind, nargs="+", default=default, help=docs[f.name])
             continue
         choices = {
             "algo": ALGOS,

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from controllers.history import PER_STEP, input_dim
+from controllers.history import RATES, input_dim, per_step
 from controllers.sb3 import (
     NORMALIZATION_FILE,
     UNREADABLE,
@@ -97,6 +97,7 @@ def make_vec_env(args: Args, n_envs: int, seed: int):
     hidden = OBS.indices(args.hide_obs)
     venv = QuadVecEnv(
         args.env_id, n_envs, seed=seed, hidden=hidden, history=args.history,
+        fields=tuple(args.history_obs),
         privileged=args.critic == "privileged", **kwargs,
     )  # fmt: skip
     return VecMonitor(venv)
@@ -175,7 +176,7 @@ RUN_CONFIG = "run_config.json"
 #: Settings a resumed run must share with the run it continues.
 SAME_ON_RESUME = (
     "env_id", "env_kwargs", "algo", "n_envs", "seed", "hyperparams", "max_episode_steps",
-    "hide_obs", "init_from", "history",
+    "hide_obs", "init_from", "history", "history_obs",
 )  # fmt: skip
 
 
@@ -260,9 +261,17 @@ def init_source(args: Args, hyper: dict[str, Any]) -> None:
             f"--init-from {folder} was trained with --history {meta['history']}, this run has "
             f"{args.history}; pass at least as long a history"
         )
+    fields = meta.get("history_obs", list(RATES))
+    if meta.get("history", 0) and fields != args.history_obs:
+        raise ValueError(
+            f"--init-from {folder} remembers {fields} (--history-obs), this run "
+            f"{args.history_obs}; pass --history-obs {' '.join(fields)}"
+        )
 
 
-def start_from(model: Any, venv: Any, folder: Path, history: int) -> None:
+def start_from(
+    model: Any, venv: Any, folder: Path, history: int, fields: tuple[str, ...] = RATES
+) -> None:
     """``--init-from``: ``folder``'s policy and normalisation statistics in ``model`` and
     ``venv`` (weights read with ``torch.load(weights_only=True)``: nothing unpickled).
 
@@ -283,13 +292,13 @@ def start_from(model: Any, venv: Any, folder: Path, history: int) -> None:
     shorter = int(meta.get("history", 0))
     new = int(model.policy.observation_space.shape[0])  # (a privileged critic's: wider)
     try:
-        if shorter == history and new == input_dim(history):
+        if shorter == history and new == input_dim(history, fields):
             model.set_parameters(str(folder / "model.zip"), device="cpu")
             restore_normalization(venv, folder / NORMALIZATION_FILE)
             return
         _, params, _ = load_from_zip_file(folder / "model.zip", device="cpu", load_data=False)
-        old = input_dim(shorter)
-        where = torch.as_tensor(positions(shorter, history))
+        old = input_dim(shorter, fields)
+        where = torch.as_tensor(positions(shorter, history, fields))
         state = model.policy.state_dict()
         weights: dict[str, Any] = params["policy"]  # type: ignore[assignment]
         for key, value in weights.items():
@@ -307,7 +316,7 @@ def start_from(model: Any, venv: Any, folder: Path, history: int) -> None:
             f"--init-from {folder}: its model.zip cannot be read or does not fit "
             f"({why_unreadable(exc)})"
         ) from None
-    restore_normalization(venv, folder / NORMALIZATION_FILE, shorter)
+    restore_normalization(venv, folder / NORMALIZATION_FILE, shorter, fields)
 
 
 def init_metadata(args: Args) -> dict[str, Any] | None:
@@ -381,7 +390,7 @@ def run_folder(args: Args, name: str, hyper: dict[str, Any]) -> Path:
         config = json.loads((folder / RUN_CONFIG).read_text())
         now = _config(args, hyper)
         # a run config without hide_obs or history: nothing hidden, no history
-        before = {"hide_obs": [], "history": 0, **config}
+        before = {"hide_obs": [], "history": 0, "history_obs": list(RATES), **config}
         changed = [k for k in SAME_ON_RESUME if before.get(k) != now.get(k)]
         if changed:
             raise ValueError(f"--resume: {folder} was trained with other {changed}; pass those")
@@ -427,6 +436,7 @@ def _config(args: Args, hyper: dict[str, Any]) -> dict[str, Any]:
         "max_episode_steps": args.max_episode_steps or None,
         "hide_obs": args.hide_obs,
         "history": args.history,
+        "history_obs": args.history_obs,
         "algo": args.algo,
         "hyperparams": hyper,
         "n_envs": args.n_envs,
@@ -446,20 +456,23 @@ def _distillation(args: Args) -> Any:
     )  # fmt: skip
 
 
-def restore_normalization(venv: Any, path: Path, shorter: int | None = None) -> None:
-    """A VecNormalize's running statistics from :func:`save_normalization`'s file; with
-    ``shorter``, the file is of a policy with that shorter history, and the entries it lacks
-    start from the steady state (:func:`controllers.history.steady_statistics`)."""
+def restore_normalization(
+    venv: Any, path: Path, shorter: int | None = None, fields: tuple[str, ...] = RATES
+) -> None:
+    """A VecNormalize's running statistics from :func:`save_normalization`'s file, of a policy
+    whose memory remembers ``fields``; with ``shorter``, the file is of a policy with that
+    shorter history, and the entries it lacks start from the steady state
+    (:func:`controllers.history.steady_statistics`)."""
     from controllers.history import input_dim, positions, steady_statistics
 
     extra = PRIVILEGED_DIM if getattr(venv, "privileged", False) else 0
     actor = venv.observation_space.shape[0] - extra
-    steps = (actor - OBS_DIM) // PER_STEP
-    norm = read_normalization(path, input_dim(steps if shorter is None else shorter))
+    steps = (actor - OBS_DIM) // per_step(fields)
+    norm = read_normalization(path, input_dim(steps if shorter is None else shorter, fields))
     mean, var = norm["mean"], norm["var"]
     if shorter is not None and shorter != steps:
-        where = positions(shorter, steps)
-        mean, var = steady_statistics(mean[:OBS_DIM], var[:OBS_DIM], steps)
+        where = positions(shorter, steps, fields)
+        mean, var = steady_statistics(mean[:OBS_DIM], var[:OBS_DIM], steps, fields)
         mean[where], var[where] = norm["mean"], norm["var"]
     if extra:  # a privileged critic's entries: their statistics start afresh
         mean = np.concatenate([mean, venv.obs_rms.mean[actor:]])
@@ -498,7 +511,7 @@ def _callbacks(folder: Path, args: Args, venv: Any, eval_env: Any) -> tuple[Any,
                 save_policy(
                     self.model, venv, snapshot_dir(args, folder) / f"{self.num_timesteps:010d}",
                     {"num_timesteps": self.num_timesteps, "wall_time_s": round(wall, 1),
-                     "history": args.history},
+                     "history": args.history, "history_obs": args.history_obs},
                 )  # fmt: skip
             return not self.interrupted
 
@@ -588,7 +601,12 @@ def save_checkpoint(model: Any, venv: Any, folder: Path) -> None:
 
 
 def _load_checkpoint(
-    folder: Path, algo_cls: Any, venv: Any, hyper: dict[str, Any], history: int = 0
+    folder: Path,
+    algo_cls: Any,
+    venv: Any,
+    hyper: dict[str, Any],
+    history: int = 0,
+    fields: tuple[str, ...] = RATES,
 ) -> Any:
     """The run's checkpoint, nothing in it unpickled (controllers.sb3.safe_objects), its
     schedules rebuilt from the run's hyperparameters."""
@@ -596,7 +614,8 @@ def _load_checkpoint(
 
     file = folder / CHECKPOINT
     data = read_zip(file)
-    objects = safe_objects(file, data, detect_algorithm(file, data), trust=False, history=history)
+    algo = detect_algorithm(file, data)
+    objects = safe_objects(file, data, algo, trust=False, history=history, fields=fields)
     rebuilt = resolve(hyper)
     for key, default in (("clip_range", 0.2), ("clip_range_vf", None), ("learning_rate", None)):
         if key in objects:
@@ -608,7 +627,7 @@ def _load_checkpoint(
             f"--resume: {exc}; the run cannot continue from it: start it again with "
             "--overwrite (or --init-from an intact run)"
         ) from None
-    restore_normalization(venv, folder / CHECKPOINT_NORMALIZATION)
+    restore_normalization(venv, folder / CHECKPOINT_NORMALIZATION, fields=fields)
     return model
 
 
@@ -649,7 +668,8 @@ def train(args: Args, argv: list[str] | None = None) -> Path:
     algo_cls = _algorithms()[args.algo]
     tb = str(folder / "tensorboard") if args.tensorboard else None
     if args.resume:
-        model = _load_checkpoint(folder, algo_cls, venv, hyper, args.history)
+        fields = tuple(args.history_obs)
+        model = _load_checkpoint(folder, algo_cls, venv, hyper, args.history, fields)
         model.tensorboard_log = tb
     else:
         policy: Any = "MlpPolicy"
@@ -658,7 +678,7 @@ def train(args: Args, argv: list[str] | None = None) -> Path:
             from train.privileged import policy_class
 
             policy = policy_class()
-            actor = {"actor_dim": input_dim(args.history)}
+            actor = {"actor_dim": input_dim(args.history, tuple(args.history_obs))}
             settings["policy_kwargs"] = {**settings.get("policy_kwargs", {}), **actor}
         try:
             model = algo_cls(
@@ -668,7 +688,7 @@ def train(args: Args, argv: list[str] | None = None) -> Path:
         except TypeError as exc:  # an unknown hyperparameter
             raise ValueError(f"--hyperparams for {args.algo}: {exc}") from exc
         if args.init_from:
-            start_from(model, venv, Path(args.init_from), args.history)
+            start_from(model, venv, Path(args.init_from), args.history, tuple(args.history_obs))
         if folder.exists():  # --overwrite, checked in run_folder: only what a run wrote
             remove_entries(folder, run_entries(folder) or [])
         if args.snapshot_dir:  # --overwrite too: only the snapshots

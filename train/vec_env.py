@@ -10,7 +10,7 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 import quad_env  # registers the ids
-from controllers.history import History, input_bounds
+from controllers.history import RATES, History, input_bounds
 from train.privileged import critic_input_bounds, features
 
 
@@ -21,7 +21,8 @@ class QuadVecEnv(VecEnv):
     is in ``infos[i]["terminal_observation"]`` and a time-limit end is flagged by
     ``infos[i]["TimeLimit.truncated"]``. ``hidden``: observation entries zeroed (the policy
     never sees them); ``history``: the policy's input is the observation followed by its last
-    ``history`` actions and gyro readings (:mod:`controllers.history`); ``privileged``: then
+    ``history`` actions and readings of ``fields`` (:mod:`controllers.history`; the gyro by
+    default); ``privileged``: then
     :data:`train.privileged.FEATURES` of the episode's true vehicle, air and latency, for an
     asymmetric critic (the actor of :func:`train.privileged.policy_class` never reads them).
     """
@@ -34,6 +35,7 @@ class QuadVecEnv(VecEnv):
         hidden: Sequence[int] = (),
         history: int = 0,
         privileged: bool = False,
+        fields: tuple[str, ...] = RATES,
         **env_kwargs: Any,
     ) -> None:
         self.venv = gym.make_vec(
@@ -43,10 +45,10 @@ class QuadVecEnv(VecEnv):
             autoreset_mode="SameStep",
             **env_kwargs,
         )
-        self.history = History(history, num_envs)
+        self.history = History(history, num_envs, fields)
         space = self.venv.single_observation_space
         if history:
-            low, high = input_bounds(history)
+            low, high = input_bounds(history, fields)
             space = gym.spaces.Box(low, high, dtype=np.float32)
         self.privileged = bool(privileged)
         self._extra: np.ndarray | None = None  # the critic's entries of the inputs last returned

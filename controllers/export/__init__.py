@@ -234,7 +234,7 @@ def _export_onnx(
 
     if getattr(ctrl, "steps", 0):
         raise ValueError(
-            f"{name!r} remembers its last {ctrl.steps} actions and rates (--history), which "
+            f"{name!r} remembers its last {ctrl.steps} actions and readings (--history), which "
             "an ONNX graph of the network alone would leave to the caller: export it as C "
             "(--format c), which keeps that memory in its state"
         )

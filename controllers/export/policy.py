@@ -8,6 +8,7 @@ import re
 import numpy as np
 
 from controllers.export import cgen
+from controllers.history import remembered
 from controllers.sb3 import SB3Controller
 
 SOURCE = cgen.SOURCE_DIR / "policy.c"
@@ -72,13 +73,14 @@ def header(prefix: str, ctrl: SB3Controller, real: str) -> str:
             "N_LAYERS": len(net),
             "MAX_WIDTH": max(max(w.shape) for w, _, _ in net),
             "STEPS": ctrl.steps,
+            "N_SEEN": len(remembered(ctrl.fields)),
             "N_IN": len(ctrl.mean),
         },
         cgen.predictor_constants(ctrl.params, ctrl.latency),
         {},
         [  # the memory of a --history policy (controllers/history.py; one unused row without)
             f"{prefix}_real past_action[{max(ctrl.steps, 1)}][4], "
-            f"past_rate[{max(ctrl.steps, 1)}][3];",
+            f"past_seen[{max(ctrl.steps, 1)}][{max(len(remembered(ctrl.fields)), 1)}];",
             "int starting;",
         ],
     )
@@ -91,12 +93,16 @@ def source(prefix: str, ctrl: SB3Controller, real: str) -> str:
     hidden = np.isinf(ctrl.std)
     std = np.where(hidden, 1.0, ctrl.std)  # hidden entries are zero, whatever their scale
     clip = float(ctrl.clip)
+    seen = remembered(ctrl.fields)
     tables = [
         "/* ---- the policy's tables ---------------------------------------------------------- */",
         f"static const unsigned char {p}_HIDDEN[{len(hidden)}] = "
         "{" + ", ".join(str(int(h)) for h in hidden) + "};",
         f"static const real {p}_MEAN[{len(hidden)}] = {cgen.array(p, ctrl.mean)};",
         f"static const real {p}_STD[{len(hidden)}] = {cgen.array(p, std)};",
+        "/* the observation's entries that the memory remembers at each step, in order */",
+        f"static const int {p}_SEEN[{max(len(seen), 1)}] = "
+        "{" + ", ".join(str(int(i)) for i in (seen if len(seen) else [0])) + "};",
         f"#define {p}_CLIPPED {int(np.isfinite(clip))}",
         f"#define {p}_CLIP {cgen.literal(clip if np.isfinite(clip) else 0.0)}",
     ]

@@ -1,4 +1,5 @@
-"""A policy's memory (--history): what it holds, and the same input in training and loading."""
+"""A policy's memory (--history, --history-obs): what it holds, the same input in training and
+loading."""
 
 import json
 import shutil
@@ -8,7 +9,7 @@ import numpy as np
 import pytest
 
 import controllers
-from controllers.history import History, input_bounds, input_dim
+from controllers.history import History, check_fields, input_bounds, input_dim
 from quad_env import OBS, OBS_DIM
 from train.__main__ import main
 from train.vec_env import QuadVecEnv
@@ -51,6 +52,41 @@ def test_history_holds_the_last_actions_and_rates_newest_first():
     assert np.all((again >= low) & (again <= high))
 
 
+def test_a_memory_of_more_fields_holds_each_reading_newest_first():
+    rng = np.random.default_rng(1)
+    fields = ("rotor", "omega")  # in the order named: 4 + 3 readings per step
+
+    def draw():
+        return OBS.pack(
+            rotor=rng.uniform(0, 1, (2, 4)), omega=rng.normal(0, 3, (2, 3)), z_ref=[[1.0], [2.0]]
+        )
+
+    obs = [draw()]
+    h = History(2, 2, fields)
+    h.start(obs[0])
+    per_step = 4 + 7
+    assert input_dim(2, fields) == OBS_DIM + 2 * per_step == h.inputs(obs[0]).shape[1]
+    for k in range(3):
+        h.push(obs[k], rng.uniform(-1, 1, (2, 4)))
+        obs.append(draw())
+    got = h.inputs(obs[3])
+    readings = got[:, OBS_DIM + 8 :].reshape(2, 2, 7)  # (rows, steps, readings), newest first
+    for step, k in enumerate((2, 1)):
+        want = np.hstack([obs[k][:, OBS.slices["rotor"]], obs[k][:, OBS.slices["omega"]]])
+        np.testing.assert_allclose(readings[:, step], want, atol=1e-6)
+    low, high = input_bounds(2, fields)
+    assert np.all((got >= low) & (got <= high))
+    # the default remembers the rates alone: the layout of every run before --history-obs
+    assert input_dim(2) == input_dim(2, ("omega",)) == OBS_DIM + 14
+    for bad, match in (
+        (("omega", "nope"), "not fields of the observation"),
+        (("omega", "omega"), "each remembered field once"),
+        ("omega", "a list of names"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            check_fields(bad)
+
+
 @pytest.fixture(scope="module")
 def history_run(tmp_path_factory):
     root = tmp_path_factory.mktemp("runs")
@@ -60,18 +96,33 @@ def history_run(tmp_path_factory):
     return root / "memory"
 
 
-def test_the_loaded_policy_sees_what_it_saw_in_training(history_run):
-    meta = json.loads((history_run / "metadata.json").read_text())
+@pytest.fixture(scope="module")
+def rotor_run(tmp_path_factory):
+    """A smoke run whose memory also keeps the measured rotor speeds."""
+    root = tmp_path_factory.mktemp("runs")
+    args = [*SMOKE, "--env-id", "quad_env/Hover-v1", "--history", "3", "--hide-obs", *HIDE]
+    args += ["--max-episode-steps", "40", "--history-obs", "omega", "rotor"]
+    assert main([*args, "--output-dir", str(root), "--run-name", "rotors"]) == 0
+    return root / "rotors"
+
+
+@pytest.mark.parametrize("which", ["rates", "rates and rotors"])
+def test_the_loaded_policy_sees_what_it_saw_in_training(which, request):
+    run = request.getfixturevalue("history_run" if which == "rates" else "rotor_run")
+    fields = ("omega",) if which == "rates" else ("omega", "rotor")
+    meta = json.loads((run / "metadata.json").read_text())
     assert meta["history"] == 3 and meta["obs_dim"] == OBS_DIM
-    snapshot_free = json.loads((history_run / "normalization.json").read_text())
-    assert len(snapshot_free["mean"]) == input_dim(3)
-    ctrl = controllers.make(f"sb3:{history_run}")
-    assert ctrl.stateful and ctrl.steps == 3
+    assert meta["history_obs"] == list(fields)
+    snapshot_free = json.loads((run / "normalization.json").read_text())
+    assert len(snapshot_free["mean"]) == input_dim(3, fields)
+    ctrl = controllers.make(f"sb3:{run}")
+    assert ctrl.stateful and ctrl.steps == 3 and ctrl.fields == fields
     n = 3
     venv = QuadVecEnv(
-        "quad_env/Hover-v1", n, seed=7, hidden=OBS.indices(HIDE), history=3, max_episode_steps=40
-    )
-    assert venv.observation_space.shape == (input_dim(3),)
+        "quad_env/Hover-v1", n, seed=7, hidden=OBS.indices(HIDE), history=3,
+        max_episode_steps=40, fields=fields,
+    )  # fmt: skip
+    assert venv.observation_space.shape == (input_dim(3, fields),)
     mean, var = np.array(snapshot_free["mean"]), np.array(snapshot_free["var"])
     std = np.sqrt(var + snapshot_free["epsilon"])
     std[OBS.indices(HIDE)] = np.inf
@@ -86,7 +137,7 @@ def test_the_loaded_policy_sees_what_it_saw_in_training(history_run):
         inputs, _, starts, infos = venv.step_wait()
         ends += int(starts.sum())
         for i in np.flatnonzero(starts):
-            assert infos[i]["terminal_observation"].shape == (input_dim(3),)
+            assert infos[i]["terminal_observation"].shape == (input_dim(3, fields),)
     assert ends >= n * 2  # the loop went through restarts
 
 
@@ -102,6 +153,15 @@ def test_a_history_that_does_not_fit_is_refused(history_run, tmp_path):
     code = main([*SMOKE, "--output-dir", str(tmp_path), "--init-from", str(history_run)])
     assert code == 2  # --init-from a run with a history, this one has none
     assert not any(p.name.startswith("Flip") for p in tmp_path.iterdir())
+
+
+def test_a_memory_of_other_fields_is_not_widened(history_run, tmp_path, capsys):
+    # --init-from a memory of the rates into one of rates and rotors: the layouts differ
+    args = [*SMOKE, "--env-id", "quad_env/Hover-v1", "--hide-obs", *HIDE, "--history", "3"]
+    args += ["--history-obs", "omega", "rotor", "--init-from", str(history_run)]
+    assert main([*args, "--output-dir", str(tmp_path)]) == 2
+    assert "pass --history-obs omega" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())
 
 
 def test_a_memoryless_policy_given_a_memory_starts_acting_as_before(tmp_path):

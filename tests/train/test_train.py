@@ -175,6 +175,8 @@ def test_an_existing_run_is_never_overwritten_without_overwrite(smoke_runs, tmp_
         ["--init-from", "no/such/run"],
         ["--history", "-1"],
         ["--history", "33"],
+        ["--history", "3", "--history-obs", "omega", "nope"],
+        ["--history-obs", "rotor"],
         ["--teacher", "nope"],
         ["--teacher", "geometric", "--algo", "sac"],
         ["--teacher", "geometric", "--teacher-rounds", "0"],

@@ -1,5 +1,6 @@
 /* A learned policy (a PPO / A2C multilayer perceptron of Stable-Baselines3): the observation,
- * followed by its memory of the last PREFIX_STEPS actions and body rates (controllers/history.py),
+ * followed by its memory of the last PREFIX_STEPS actions and readings of the observation's
+ * entries PREFIX_SEEN (the body rates, or more: controllers/history.py),
  * normalised as in training, the network's mean action, clipped to [-1, 1]
  * (controllers/sb3.py, step for step); its tables are above. */
 
@@ -49,34 +50,35 @@ void PREFIX_reset(PREFIX_state *st) {
 }
 
 /* The policy's input: the observation (hidden entries zero), its last actions, newest first,
- * then its last body rates. The first decision of an episode starts the memory at a steady
- * state: every past action the one that holds the measured rotor speeds, every past rate the
- * current one (controllers.history.History.start). */
+ * then its last readings, one row of PREFIX_N_SEEN per step. The first decision of an episode
+ * starts the memory at a steady state: every past action the one that holds the measured rotor
+ * speeds, every past reading the current one (controllers.history.History.start). */
 static void policy_input(PREFIX_state *st, const real obs[N_OBS], real in[PREFIX_N_IN]) {
     for (int i = 0; i < N_OBS; i++) in[i] = PREFIX_HIDDEN[i] ? (real)0 : obs[i];
     if (st->starting) {
         for (int k = 0; k < PREFIX_STEPS; k++) {
             for (int j = 0; j < 4; j++)
                 st->past_action[k][j] = clampr(2 * in[PREFIX_F_ROTOR + j] - 1, -1, 1);
-            for (int j = 0; j < 3; j++) st->past_rate[k][j] = in[PREFIX_F_OMEGA + j];
+            for (int j = 0; j < PREFIX_N_SEEN; j++) st->past_seen[k][j] = in[PREFIX_SEEN[j]];
         }
         st->starting = 0;
     }
     for (int k = 0; k < PREFIX_STEPS; k++) {
         for (int j = 0; j < 4; j++) in[N_OBS + 4 * k + j] = st->past_action[k][j];
-        for (int j = 0; j < 3; j++) in[N_OBS + 4 * PREFIX_STEPS + 3 * k + j] = st->past_rate[k][j];
+        for (int j = 0; j < PREFIX_N_SEEN; j++)
+            in[N_OBS + 4 * PREFIX_STEPS + PREFIX_N_SEEN * k + j] = st->past_seen[k][j];
     }
 }
 
-/* The decision just taken, remembered: its action (clipped) and the rates it was taken at. */
+/* The decision just taken, remembered: its action (clipped) and the readings it was taken at. */
 static void policy_remember(PREFIX_state *st, const real in[PREFIX_N_IN], const real raw[4]) {
     for (int k = PREFIX_STEPS - 1; k > 0; k--) {
         for (int j = 0; j < 4; j++) st->past_action[k][j] = st->past_action[k - 1][j];
-        for (int j = 0; j < 3; j++) st->past_rate[k][j] = st->past_rate[k - 1][j];
+        for (int j = 0; j < PREFIX_N_SEEN; j++) st->past_seen[k][j] = st->past_seen[k - 1][j];
     }
     if (PREFIX_STEPS > 0) {
         for (int j = 0; j < 4; j++) st->past_action[0][j] = raw[j];
-        for (int j = 0; j < 3; j++) st->past_rate[0][j] = in[PREFIX_F_OMEGA + j];
+        for (int j = 0; j < PREFIX_N_SEEN; j++) st->past_seen[0][j] = in[PREFIX_SEEN[j]];
     }
 }
 
