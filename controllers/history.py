@@ -42,27 +42,26 @@ def check_steps(steps: object) -> int:
 
 
 def check_fields(fields: object) -> tuple[str, ...]:
-    """``fields`` as the names of distinct fields of :data:`quad_env.OBS` (e.g. ``("omega",
-    "rotor")``), or one ``ValueError`` that names the valid ones."""
+    """``fields`` as names of the observation's entries to remember, each a field of
+    :data:`quad_env.OBS` or one component of it (``("omega", "rotor", "vel.z")``), no entry
+    twice; or one ``ValueError`` that says what is valid."""
     if not isinstance(fields, (list, tuple)) or not all(isinstance(f, str) for f in fields):
         raise ValueError(f"the remembered fields must be a list of names, got {fields!r}")
     names = tuple(fields)
-    unknown = [f for f in names if f not in OBS.slices]
-    if unknown:
-        raise ValueError(
-            f"cannot remember {unknown}: not fields of the observation; valid: {list(OBS.slices)}"
-        )
-    if len(set(names)) != len(names):
-        raise ValueError(f"each remembered field once, got {list(names)}")
+    entries: list[int] = []
+    for name in names:
+        try:
+            entries += OBS.indices([name])
+        except ValueError as exc:
+            raise ValueError(f"cannot remember {name!r}: {exc}") from None
+    if len(set(entries)) != len(entries):
+        raise ValueError(f"each remembered entry once, got {list(names)}")
     return names
 
 
 def remembered(fields: tuple[str, ...] = RATES) -> np.ndarray:
-    """The observation's indices that one step of the memory keeps, in order."""
-    return np.concatenate(
-        [np.arange(OBS.slices[f].start, OBS.slices[f].stop) for f in check_fields(fields)]
-        or [np.zeros(0, dtype=int)]
-    ).astype(int)
+    """The observation's indices that one step of the memory keeps, in the order named."""
+    return np.array([i for name in check_fields(fields) for i in OBS.indices([name])], dtype=int)
 
 
 def per_step(fields: tuple[str, ...] = RATES) -> int:

@@ -62,9 +62,10 @@ class Args:
     controllers/history.py): the memory that tells a slow motor, a heavy vehicle or a delayed
     sensor from the nominal one; recorded in the metadata, kept by the sb3: loader"""
     history_obs: list[str] = dataclasses.field(default_factory=lambda: ["omega"])
-    """the observation fields whose last --history readings the memory keeps beside the
-    actions (fields of quad_env.OBS; omega: the gyro; omega rotor adds the measured rotor
-    speeds, whose response to the commands shows the motors' lag and the loop's latency)"""
+    """the observation entries whose last --history readings the memory keeps beside the
+    actions (fields of quad_env.OBS or components such as vel.z; omega: the gyro; omega rotor
+    adds the measured rotor speeds, whose response to the commands shows the motors' lag and
+    the loop's latency)"""
     critic: str = "policy"
     """what PPO's value function sees: the policy's input (policy), or that and the episode's
     true vehicle, faults, air and latency (privileged: an asymmetric actor–critic, see

@@ -54,33 +54,37 @@ def test_history_holds_the_last_actions_and_rates_newest_first():
 
 def test_a_memory_of_more_fields_holds_each_reading_newest_first():
     rng = np.random.default_rng(1)
-    fields = ("rotor", "omega")  # in the order named: 4 + 3 readings per step
+    fields = ("rotor", "omega", "vel.z")  # in the order named: 4 + 3 + 1 readings per step
 
     def draw():
         return OBS.pack(
-            rotor=rng.uniform(0, 1, (2, 4)), omega=rng.normal(0, 3, (2, 3)), z_ref=[[1.0], [2.0]]
+            rotor=rng.uniform(0, 1, (2, 4)),
+            omega=rng.normal(0, 3, (2, 3)),
+            vel=rng.normal(0, 1, (2, 3)),
         )
 
     obs = [draw()]
     h = History(2, 2, fields)
     h.start(obs[0])
-    per_step = 4 + 7
+    per_step = 4 + 8
     assert input_dim(2, fields) == OBS_DIM + 2 * per_step == h.inputs(obs[0]).shape[1]
     for k in range(3):
         h.push(obs[k], rng.uniform(-1, 1, (2, 4)))
         obs.append(draw())
     got = h.inputs(obs[3])
-    readings = got[:, OBS_DIM + 8 :].reshape(2, 2, 7)  # (rows, steps, readings), newest first
+    readings = got[:, OBS_DIM + 8 :].reshape(2, 2, 8)  # (rows, steps, readings), newest first
     for step, k in enumerate((2, 1)):
-        want = np.hstack([obs[k][:, OBS.slices["rotor"]], obs[k][:, OBS.slices["omega"]]])
+        vz = obs[k][:, OBS.indices(["vel.z"])]
+        want = np.hstack([obs[k][:, OBS.slices["rotor"]], obs[k][:, OBS.slices["omega"]], vz])
         np.testing.assert_allclose(readings[:, step], want, atol=1e-6)
     low, high = input_bounds(2, fields)
     assert np.all((got >= low) & (got <= high))
     # the default remembers the rates alone: the layout of every run before --history-obs
     assert input_dim(2) == input_dim(2, ("omega",)) == OBS_DIM + 14
     for bad, match in (
-        (("omega", "nope"), "not fields of the observation"),
-        (("omega", "omega"), "each remembered field once"),
+        (("omega", "nope"), "cannot remember 'nope': no observation field"),
+        (("vel.q",), "cannot remember 'vel.q': no component"),
+        (("omega", "omega.z"), "each remembered entry once"),
         ("omega", "a list of names"),
     ):
         with pytest.raises(ValueError, match=match):
