@@ -286,7 +286,8 @@ def check_spaces(
         raise ValueError(
             f"{model_file}: trained for observations {obs_shape} and actions {act_shape}; "
             f"this quad_env has ({dim},) ({LAYOUT_VERSION}{with_history}) and (4,). Retrain "
-            f"it on a quad_env task (or state its --history in metadata.json): {TRAIN_HINT}"
+            "it on a quad_env task (or state its history and history_obs in metadata.json): "
+            f"{TRAIN_HINT}"
         )
     obs_space = gym.spaces.Box(*input_bounds(history, fields), dtype=np.float32)
     for side, ours in (("low", obs_space.low), ("high", obs_space.high)):
@@ -518,8 +519,7 @@ class SB3Controller(BatchController):
     be loaded otherwise (see the module docstring). A run trained with ``--history K``
     (``"history"`` in its metadata) keeps each row's last K actions and readings of the
     fields ``"history_obs"`` names (the rates when it names none; :mod:`controllers.history`):
-    it is then stateful, and :meth:`reset` or
-    ``episode_start`` begins new episodes.
+    it is then stateful, and :meth:`reset` or ``episode_start`` begins new episodes.
 
     ``params``: the nominal vehicle of the delay predictor (default: the one the run trained
     for, from its metadata; the paper's for a zip without one); ``controllers.make`` passes
