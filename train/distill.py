@@ -61,12 +61,38 @@ def _native_env(venv: Any) -> Any:
     return inner
 
 
+def feedforward_for(obs: np.ndarray, planned_for: Any, vehicle: Any) -> np.ndarray:
+    """The observation ``obs`` (OBS_DIM,) whose reference was made for the vehicle
+    ``planned_for`` with its feed-forward made for ``vehicle`` (both
+    :class:`quad_env.QuadrotorParams`): the same motion asked of another vehicle. A planned
+    thrust ``thrust_ref`` = m a becomes m' a, and a feed-forward torque ``torque_ref`` =
+    J Ω̇_r − (J Ω_r) × Ω_r becomes J' Ω̇_r − (J' Ω_r) × Ω_r; a feed-forward the task does not
+    give (zero) stays zero."""
+    from quad_env import OBS
+
+    out = np.array(obs, dtype=np.float64)
+    thrust = OBS.slices["thrust_ref"]
+    out[thrust] *= vehicle.mass / planned_for.mass
+    torque = OBS.slices["torque_ref"]
+    if np.any(out[torque] != 0.0):
+        rate, accel = OBS.get(out, "omega_ref"), OBS.get(out, "domega_ref")
+        dj = np.array([vehicle.Ix, vehicle.Iy, vehicle.Iz]) - np.array(
+            [planned_for.Ix, planned_for.Iy, planned_for.Iz]
+        )
+        extra = dj * accel - np.cross(dj * rate, rate)  # (J' − J) Ω̇ − ((J' − J) Ω) × Ω
+        out[torque] += extra / OBS.field("torque_ref").scale
+    return out.astype(np.asarray(obs).dtype)
+
+
 class TrueVehicleTeachers:
-    """One teacher per env, each built for its env's true vehicle of the episode now."""
+    """One teacher per env, each built for its env's true vehicle of the episode now and
+    given the reference's feed-forward for that vehicle (:func:`feedforward_for`: a plan is
+    made for the nominal vehicle, and its thrust would make a lighter vehicle climb away)."""
 
     def __init__(self, name: str, native: Any) -> None:
         self.name = name
         self.envs = native.venv.unwrapped
+        self.nominal = self.envs.pipeline.config.params
         self.rows: list[Any] = [None] * native.num_envs
 
     def reset(self) -> None:
@@ -80,7 +106,8 @@ class TrueVehicleTeachers:
         for i, teacher in enumerate(self.rows):
             if teacher is None or episode_start[i]:
                 teacher = self.rows[i] = controllers.make(self.name, None, params=vehicles[i])
-            out[i] = teacher.predict(obs[i : i + 1])[0][0]
+            seen = feedforward_for(obs[i], self.nominal, vehicles[i])
+            out[i] = teacher.predict(seen[None])[0][0]
         return out, None
 
 

@@ -130,3 +130,59 @@ def test_a_true_vehicle_teacher_is_built_for_each_envs_vehicle_of_its_episode():
     assert len(set(built)) > 3  # new episodes, new vehicles
     masses = sorted(built)
     assert masses[0] < 0.3 and masses[-1] > 0.8, masses  # of every size
+
+
+def test_a_true_vehicle_teacher_is_given_the_plans_feed_forward_for_its_vehicle():
+    # a planned flip's feed-forward is made for the nominal vehicle: thrust m a and torque
+    # J Ω̇_r − (J Ω_r) × Ω_r; for another vehicle it is m' a and J' Ω̇_r − (J' Ω_r) × Ω_r
+    from quad_env import OBS, QuadrotorParams
+    from train.distill import feedforward_for
+
+    nominal = QuadrotorParams()
+    env = gym.make("quad_env/Flip-v1", reference="planned")
+    obs, _ = env.reset(seed=0)
+    other = nominal.replace(mass=0.3, Ix=0.004, Iy=0.009, Iz=0.02)
+    flying = 0
+    for _ in range(120):
+        obs, *_ = env.step(controllers.make("geometric", env).predict(obs[None])[0][0])
+        rate, accel = OBS.get(obs, "omega_ref"), OBS.get(obs, "domega_ref")
+        for vehicle in (nominal, other):
+            j = np.array([vehicle.Ix, vehicle.Iy, vehicle.Iz])
+            torque = j * accel - np.cross(j * rate, rate)
+            seen = feedforward_for(obs, nominal, vehicle)
+            assert seen.dtype == obs.dtype
+            np.testing.assert_allclose(OBS.get(seen, "torque_ref"), torque, atol=1e-5)
+            thrust = OBS.get(obs, "thrust_ref") * vehicle.mass / nominal.mass
+            np.testing.assert_allclose(OBS.get(seen, "thrust_ref"), thrust, rtol=1e-6)
+            rest = np.ones(OBS.dim, dtype=bool)
+            rest[OBS.slices["torque_ref"]] = rest[OBS.slices["thrust_ref"]] = False
+            np.testing.assert_array_equal(seen[rest], obs[rest])
+        flying += bool(np.abs(rate).max() > 1.0)
+    assert flying > 20  # the flip's rates, not only the hover before it
+    # a task without a feed-forward (the paper's flip) is given none
+    paper, _ = gym.make("quad_env/Flip-v1").reset(seed=0)
+    assert not np.any(OBS.get(feedforward_for(paper, nominal, other), "torque_ref"))
+
+
+def test_true_vehicle_teachers_of_the_family_hold_the_planned_altitude():
+    # planned rolls over vehicles of every size (30 g to 2.5 kg), each flown by a geometric
+    # controller for its own vehicle: given the plan's thrust for the paper's vehicle a light
+    # one climbs away (measured here: mean |z − z_ref| 3.29 m, 95th percentile 16.8 m);
+    # given the thrust for its own vehicle 0.035 m and 0.10 m
+    from quad_env import OBS
+    from train.distill import make_teacher
+    from train.vec_env import QuadVecEnv
+
+    family = {"family": {"mass": (0.03, 2.5)}}
+    kwargs = {"weights": {"planned-roll": 1.0}, "randomize": family, "duration_step": 0.04}
+    venv = QuadVecEnv("quad_env/TaskMix-v1", 8, seed=3, **kwargs)
+    teacher = make_teacher("geometric", venv, "true")
+    venv.reset()
+    starts, gaps = np.ones(8, dtype=bool), []
+    for _ in range(700):
+        actions, _ = teacher.predict(venv.observations, episode_start=starts)
+        _, _, starts, _ = venv.step(actions)
+        seen = venv.observations
+        gaps.append(np.abs(OBS.get(seen, "pos")[:, 2] - OBS.get(seen, "z_ref")[:, 0]))
+    print(f"mean |z − z_ref| {np.mean(gaps):.3f} m, 95th percentile {np.percentile(gaps, 95):.3f}")
+    assert np.mean(gaps) < 0.15 and np.percentile(gaps, 95) < 0.4
