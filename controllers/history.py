@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from controllers import given as given_vehicle
 from quad_env import OBS, OBS_DIM
 
 #: The observation fields a memory remembers unless told otherwise: the body rates (the
@@ -69,17 +70,22 @@ def per_step(fields: tuple[str, ...] = RATES) -> int:
     return 4 + len(remembered(fields))
 
 
-def input_dim(steps: int, fields: tuple[str, ...] = RATES) -> int:
-    """Length of the policy's input for a history of ``steps`` remembering ``fields``."""
-    return OBS_DIM + per_step(fields) * check_steps(steps)
+def input_dim(steps: int, fields: tuple[str, ...] = RATES, given: bool = False) -> int:
+    """Length of the policy's input for a history of ``steps`` remembering ``fields``, then
+    with ``given`` the vehicle given (:mod:`controllers.given`)."""
+    return OBS_DIM + per_step(fields) * check_steps(steps) + given_vehicle.DIM * bool(given)
 
 
-def input_bounds(steps: int, fields: tuple[str, ...] = RATES) -> tuple[np.ndarray, np.ndarray]:
+def input_bounds(
+    steps: int, fields: tuple[str, ...] = RATES, given: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
     """(low, high) of the policy's input, float32: the observation's, then [-1, 1] for the
-    actions and the remembered fields' bounds for their readings."""
+    actions and the remembered fields' bounds for their readings, then with ``given`` those
+    of the vehicle given."""
     seen = remembered(fields)
-    low = [OBS.low, -np.ones(4 * steps), np.tile(OBS.low[seen], steps)]
-    high = [OBS.high, np.ones(4 * steps), np.tile(OBS.high[seen], steps)]
+    told = given_vehicle.bounds() if given else (np.zeros(0), np.zeros(0))
+    low = [OBS.low, -np.ones(4 * steps), np.tile(OBS.low[seen], steps), told[0]]
+    high = [OBS.high, np.ones(4 * steps), np.tile(OBS.high[seen], steps), told[1]]
     return np.concatenate(low).astype(np.float32), np.concatenate(high).astype(np.float32)
 
 
@@ -120,28 +126,37 @@ class History:
         self.readings[:, 0] = obs[:, self.index]
 
 
-def positions(shorter: int, steps: int, fields: tuple[str, ...] = RATES) -> np.ndarray:
+def positions(
+    shorter: int, steps: int, fields: tuple[str, ...] = RATES, given: bool = False
+) -> np.ndarray:
     """Where each entry of the input with a history of ``shorter`` steps lies in the input
-    with ``steps`` (≥ ``shorter``), both remembering ``fields``: the observation in place,
-    each remembered action and reading at its own step (``train --init-from`` a run with a
-    shorter history)."""
+    with ``steps`` (≥ ``shorter``), both remembering ``fields`` (and both given the vehicle
+    or neither): the observation in place, each remembered action and reading at its own
+    step, the vehicle given last (``train --init-from`` a run with a shorter history)."""
     shorter, steps = check_steps(shorter), check_steps(steps)
     if shorter > steps:
         raise ValueError(f"a history of {shorter} steps does not fit in one of {steps}")
     size = len(remembered(fields))
     actions = OBS_DIM + np.arange(4 * shorter)
     readings = OBS_DIM + 4 * steps + np.arange(size * shorter)
-    return np.concatenate([np.arange(OBS_DIM), actions, readings])
+    told = input_dim(steps, fields) + np.arange(given_vehicle.DIM * bool(given))
+    return np.concatenate([np.arange(OBS_DIM), actions, readings, told])
 
 
 def steady_statistics(
-    mean: np.ndarray, var: np.ndarray, steps: int, fields: tuple[str, ...] = RATES
+    mean: np.ndarray,
+    var: np.ndarray,
+    steps: int,
+    fields: tuple[str, ...] = RATES,
+    given: bool = False,
 ) -> tuple[np.ndarray, ...]:
     """(mean, var) of the input with a history of ``steps`` remembering ``fields`` from those
     of the observation alone (each ``OBS_DIM`` long): a remembered action is distributed as
     the action that holds the measured rotor speeds, a remembered reading as the current one
-    (the steady state of :meth:`History.start`)."""
+    (the steady state of :meth:`History.start`); with ``given``, the vehicle given as the
+    paper's (mean 0, variance 1)."""
     rotor, seen = OBS.slices["rotor"], remembered(fields)
+    told = given_vehicle.DIM * bool(given)
     means = [mean, np.tile(2.0 * mean[rotor] - 1.0, steps), np.tile(mean[seen], steps)]
     variances = [var, np.tile(4.0 * var[rotor], steps), np.tile(var[seen], steps)]
-    return np.concatenate(means), np.concatenate(variances)
+    return np.concatenate([*means, np.zeros(told)]), np.concatenate([*variances, np.ones(told)])

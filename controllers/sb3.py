@@ -51,6 +51,7 @@ import numpy as np
 from controllers.base import BatchController
 from controllers.estimation.latency import DelayPredictor
 from controllers.estimation.motor_lag import MotorLagObserver
+from controllers.given import check_spread, describe
 from controllers.history import RATES, History, check_fields, check_steps, input_bounds, input_dim
 from controllers.sbx import is_sbx
 from controllers.sbx import read_policy as read_sbx_policy
@@ -232,17 +233,18 @@ def safe_objects(
     trust: bool,
     history: int = 0,
     fields: tuple[str, ...] = RATES,
+    given: bool = False,
 ) -> dict[str, Any]:
     """``custom_objects`` for every pickled entry of ``data``: SB3 then unpickles nothing.
 
     Checks that the observation space is this quad_env's (shape and bounds), followed by
-    ``history`` steps of actions and readings of ``fields`` (:mod:`controllers.history`), and
-    the action space the rotor box; with ``trust`` an entry not known here is left to SB3
-    (unpickled).
+    ``history`` steps of actions and readings of ``fields`` (:mod:`controllers.history`) and,
+    with ``given``, the vehicle given (:mod:`controllers.given`), and the action space the
+    rotor box; with ``trust`` an entry not known here is left to SB3 (unpickled).
     """
     import gymnasium as gym
 
-    obs_space = check_spaces(model_file, data, history, fields)
+    obs_space = check_spaces(model_file, data, history, fields, given)
     algo_cls = _algorithms()[algo]
     objects: dict[str, Any] = {
         "observation_space": obs_space,
@@ -270,26 +272,32 @@ def safe_objects(
 
 
 def check_spaces(
-    model_file: Path, data: dict[str, Any], history: int = 0, fields: tuple[str, ...] = RATES
+    model_file: Path,
+    data: dict[str, Any],
+    history: int = 0,
+    fields: tuple[str, ...] = RATES,
+    given: bool = False,
 ) -> Any:
     """This quad_env's observation space (a gymnasium Box), once the zip's ``data`` states
     that its model was trained for it (shape and bounds, ``history`` steps of actions and
-    readings of ``fields`` after it) and for the rotor box; ``ValueError`` otherwise."""
+    readings of ``fields`` after it, then with ``given`` the vehicle given) and for the
+    rotor box; ``ValueError`` otherwise."""
     import gymnasium as gym
 
     obs_shape = _space_shape(model_file, data, "observation_space")
     act_shape = _space_shape(model_file, data, "action_space")
-    dim = input_dim(history, fields)
+    dim = input_dim(history, fields, given)
     if obs_shape != (dim,) or act_shape != (4,):
         kept = "actions" + "".join(f", {f}" for f in fields)
         with_history = f" with a history of {history} steps of {kept}" if history else ""
+        with_history += " given the vehicle" if given else ""
         raise ValueError(
             f"{model_file}: trained for observations {obs_shape} and actions {act_shape}; "
             f"this quad_env has ({dim},) ({LAYOUT_VERSION}{with_history}) and (4,). Retrain "
-            "it on a quad_env task (or state its history and history_obs in metadata.json): "
-            f"{TRAIN_HINT}"
+            "it on a quad_env task (or state its history, history_obs and given_vehicle in "
+            f"metadata.json): {TRAIN_HINT}"
         )
-    obs_space = gym.spaces.Box(*input_bounds(history, fields), dtype=np.float32)
+    obs_space = gym.spaces.Box(*input_bounds(history, fields, given), dtype=np.float32)
     for side, ours in (("low", obs_space.low), ("high", obs_space.high)):
         stated = _bounds(data["observation_space"].get(side))
         if stated is not None and (stated.shape != ours.shape or not np.allclose(stated, ours)):
@@ -519,13 +527,15 @@ class SB3Controller(BatchController):
     be loaded otherwise (see the module docstring). A run trained with ``--history K``
     (``"history"`` in its metadata) keeps each row's last K actions and readings of the
     fields ``"history_obs"`` names (the rates when it names none; :mod:`controllers.history`):
-    it is then stateful, and :meth:`reset` or ``episode_start`` begins new episodes.
+    it is then stateful, and :meth:`reset` or ``episode_start`` begins new episodes. A run
+    trained with ``--given-vehicle`` (``"given_vehicle"``) is given ``params``
+    (:mod:`controllers.given`).
 
-    ``params``: the nominal vehicle of the delay predictor (default: the one the run trained
-    for, from its metadata; the paper's for a zip without one); ``controllers.make`` passes
-    the env's. ``latency``: the predictor's settings (default: on, as for the classical
-    controllers; ``MotorLagObserver(enabled=False)``: the policy acts on the observation as
-    measured). With the predictor on the controller is stateful.
+    ``params``: the nominal vehicle of the delay predictor and the one given (default: the
+    one the run trained for, from its metadata; the paper's for a zip without one);
+    ``controllers.make`` passes the env's. ``latency``: the predictor's settings (default:
+    on, as for the classical controllers; ``MotorLagObserver(enabled=False)``: the policy
+    acts on the observation as measured). With the predictor on the controller is stateful.
     """
 
     def __init__(
@@ -562,12 +572,14 @@ class SB3Controller(BatchController):
         try:
             self.steps = check_steps(self.metadata.get("history", 0))
             self.fields = check_fields(self.metadata.get("history_obs", list(RATES)))
+            self.given = check_spread(self.metadata.get("given_vehicle")) is not None
         except ValueError as exc:
             raise ValueError(f"{meta_file}: {exc}") from exc
         if params is None:
             trained_for = (self.metadata.get("env_kwargs") or {}).get("params")
             params = coerce_params(trained_for)
         self.params = params
+        self.told = describe([params]).astype(np.float32) if self.given else None
         # a policy learnt the lag of the rotors it trained on: faster ones are eased to it
         self.latency = DelayPredictor(params, latency, slow_faster=True)
         self.stateful = self.steps > 0 or self.latency.observer.enabled
@@ -576,7 +588,7 @@ class SB3Controller(BatchController):
         self._starting = np.zeros(0, dtype=bool)
         data = read_zip(model_file)
         if is_sbx(data):  # SBX (JAX): its actor's weights, evaluated in NumPy
-            check_spaces(model_file, data, self.steps, self.fields)
+            check_spaces(model_file, data, self.steps, self.fields, self.given)
             self.model: Any = read_sbx_policy(model_file, data)
             self.algo = "sbx-" + self.model.kind
         else:
@@ -586,7 +598,9 @@ class SB3Controller(BatchController):
                     f"{meta_file} says {self.metadata.get('algo')!r} but {model_file} holds a "
                     f"{algo} policy"
                 )
-            objects = safe_objects(model_file, data, algo, trust, self.steps, self.fields)
+            objects = safe_objects(
+                model_file, data, algo, trust, self.steps, self.fields, self.given
+            )
             self.algo = algo
             self.model = load_model(
                 _algorithms()[algo], model_file, device="cpu", custom_objects=objects
@@ -597,7 +611,7 @@ class SB3Controller(BatchController):
     def _normalization(
         self, folder: Path, model_file: Path, trust: bool
     ) -> tuple[np.ndarray, np.ndarray, float]:
-        dim = input_dim(self.steps, self.fields)
+        dim = input_dim(self.steps, self.fields, self.given)
         # next to the model, or in rl-zoo3's <run>/<env>/ beside <run>/<env>.zip
         places = (folder, folder / model_file.stem)
         json_file = next(
@@ -669,6 +683,8 @@ class SB3Controller(BatchController):
                 self._history.start(seen, self._starting)
                 self._starting[:] = False
             inputs = self._history.inputs(seen)
+        if self.told is not None:  # the vehicle given, after the memory
+            inputs = np.hstack([inputs, np.repeat(self.told, len(batch), axis=0)])
         action, _ = self.model.predict(self.normalise(inputs), deterministic=deterministic)
         action = np.clip(action, -1.0, 1.0)
         if self._history is not None:

@@ -534,3 +534,28 @@ def test_the_cached_export_follows_the_controller(tmp_path, monkeypatch):
     second = cached_export("pid", QuadrotorParams())
     assert second != first
     assert "quad_pid_K_Q ((quad_pid_real)13.88888" in (second / "quad_pid.h").read_text()
+
+
+def test_a_policy_given_its_vehicle_exports_with_that_vehicle_and_decides_as_the_policy(
+    tmp_path, capsys
+):
+    # a smoke run given its vehicle (--given-vehicle): its export for the Crazyflie holds the
+    # Crazyflie's entries as constants, and decides what the policy built for it decides
+    from tests.train.test_train import SMOKE
+    from train.__main__ import main as train
+
+    args = [*SMOKE, "--history", "2", "--given-vehicle"]
+    assert train([*args, "--output-dir", str(tmp_path), "--run-name", "given"]) == 0
+    name, alone = f"sb3:{tmp_path / 'given'}", MotorLagObserver(enabled=False)
+    crazyflie = QuadrotorParams.preset("crazyflie")
+    folder = export(name, tmp_path / "c", crazyflie, latency=alone)
+    kwargs = {"params": "crazyflie", "reference": "planned"}
+    gap = np.abs(np.subtract(*replay(name, folder, kwargs, range(2), latency=alone))).max()
+    assert gap < 1e-5
+    header, source = next(folder.glob("*.h")).read_text(), next(folder.glob("*.c")).read_text()
+    assert "_N_GIVEN 9" in header
+    assert f"{np.log(crazyflie.mass / 0.506):.6f}"[:8] in source  # its mass, given
+    paper = export(name, tmp_path / "paper", QuadrotorParams(), latency=alone)
+    assert next(paper.glob("*.c")).read_text() != source  # another vehicle, other constants
+    assert main([name, "--out", str(tmp_path / "onnx"), "--format", "onnx"]) == 2
+    assert "export it as C" in capsys.readouterr().err

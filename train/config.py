@@ -66,6 +66,15 @@ class Args:
     actions (fields of quad_env.OBS or components such as vel.z; omega: the gyro; omega rotor
     adds the measured rotor speeds, whose response to the commands shows the motors' lag and
     the loop's latency)"""
+    given_vehicle: bool = False
+    """the policy also sees the vehicle it is built for (see controllers/given.py): its mass,
+    inertia, arm, rotor constants and motor time constant as log ratios to the paper's
+    vehicle, the env's nominal vehicle once loaded (as a model-based controller is given); in
+    training, each episode's true vehicle, off by up to --given-spread"""
+    given_spread: float = 0.2
+    """with --given-vehicle: in training, each entry of the vehicle given is the true one's
+    moved by a uniform draw in [-spread, spread] (log units; 0.2: about ±20 %, the error of a
+    nominal vehicle in evaluate's randomised scenarios)"""
     critic: str = "policy"
     """what PPO's value function sees: the policy's input (policy), or that and the episode's
     true vehicle, faults, air and latency (privileged: an asymmetric actor–critic, see
@@ -185,6 +194,16 @@ class Args:
             raise ValueError(f"--history-obs: {exc}") from exc
         if not self.history and tuple(self.history_obs) != RATES:
             raise ValueError("--history-obs names what a memory keeps: pass --history K too")
+        from controllers.given import check_spread
+
+        try:
+            check_spread(self.given_spread)
+        except ValueError as exc:
+            raise ValueError(f"--given-spread: {exc}") from exc
+        if self.given_spread != 0.2 and not self.given_vehicle:
+            raise ValueError(
+                "--given-spread is the training error of the vehicle given: pass --given-vehicle"
+            )
         if self.snapshot_freq < 0:
             raise ValueError("--snapshot-freq must be >= 0 (0: no snapshots)")
         if self.max_episode_steps < 0:
@@ -208,6 +227,12 @@ class Args:
             raise ValueError("--resume needs the --run-name of the run to continue")
         if not self.output_dir.strip():
             raise ValueError("--output-dir must name a folder")
+
+    @property
+    def given(self) -> float | None:
+        """The training error of the vehicle given (--given-spread), None without
+        --given-vehicle."""
+        return self.given_spread if self.given_vehicle else None
 
     def env_kwargs_dict(self) -> dict[str, Any]:
         return json.loads(self.env_kwargs)

@@ -6,11 +6,12 @@ from typing import Any
 
 import numpy as np
 
+from controllers.given import FIELDS as GIVEN_FIELDS
 from quad_env.sim.params import FAULT_FIELDS, NO_FAULT, PARAM_FIELDS
 
 #: The vehicle's fields the critic sees, each as log(true / nominal): what the policy must
-#: infer from the motion it causes.
-SCALED = ("mass", "Ix", "Iy", "Iz", "L", "kt", "kc", "omega_max", "motor_tau")
+#: infer from the motion it causes (those a policy may be given, :mod:`controllers.given`).
+SCALED = GIVEN_FIELDS
 #: Everything the critic sees beyond the policy's input, in order: the fields of
 #: :data:`SCALED`, each rotor's thrust efficiency less 1 (a weak rotor), the centre of mass's
 #: offset over the arm length (a payload), the air velocity (m/s over 5), the gyro noise's

@@ -97,7 +97,7 @@ def make_vec_env(args: Args, n_envs: int, seed: int):
     hidden = OBS.indices(args.hide_obs)
     venv = QuadVecEnv(
         args.env_id, n_envs, seed=seed, hidden=hidden, history=args.history,
-        fields=tuple(args.history_obs),
+        fields=tuple(args.history_obs), given=args.given,
         privileged=args.critic == "privileged", **kwargs,
     )  # fmt: skip
     return VecMonitor(venv)
@@ -176,7 +176,7 @@ RUN_CONFIG = "run_config.json"
 #: Settings a resumed run must share with the run it continues.
 SAME_ON_RESUME = (
     "env_id", "env_kwargs", "algo", "n_envs", "seed", "hyperparams", "max_episode_steps",
-    "hide_obs", "init_from", "history", "history_obs",
+    "hide_obs", "init_from", "history", "history_obs", "given_vehicle",
 )  # fmt: skip
 
 
@@ -267,10 +267,22 @@ def init_source(args: Args, hyper: dict[str, Any]) -> None:
             f"--init-from {folder} remembers {fields} (--history-obs), this run "
             f"{args.history_obs}; pass --history-obs {' '.join(fields)}"
         )
+    if (meta.get("given_vehicle") is None) != (args.given is None):
+        given = args.given is not None
+        fix = "leave out --given-vehicle" if given else "pass --given-vehicle"
+        raise ValueError(
+            f"--init-from {folder} was {'not ' if given else ''}given its vehicle in training "
+            f"(--given-vehicle), this run {'is' if given else 'is not'}; {fix}"
+        )
 
 
 def start_from(
-    model: Any, venv: Any, folder: Path, history: int, fields: tuple[str, ...] = RATES
+    model: Any,
+    venv: Any,
+    folder: Path,
+    history: int,
+    fields: tuple[str, ...] = RATES,
+    given: bool = False,
 ) -> None:
     """``--init-from``: ``folder``'s policy and normalisation statistics in ``model`` and
     ``venv`` (weights read with ``torch.load(weights_only=True)``: nothing unpickled).
@@ -292,13 +304,13 @@ def start_from(
     shorter = int(meta.get("history", 0))
     new = int(model.policy.observation_space.shape[0])  # (a privileged critic's: wider)
     try:
-        if shorter == history and new == input_dim(history, fields):
+        if shorter == history and new == input_dim(history, fields, given):
             model.set_parameters(str(folder / "model.zip"), device="cpu")
-            restore_normalization(venv, folder / NORMALIZATION_FILE)
+            restore_normalization(venv, folder / NORMALIZATION_FILE, fields=fields, given=given)
             return
         _, params, _ = load_from_zip_file(folder / "model.zip", device="cpu", load_data=False)
-        old = input_dim(shorter, fields)
-        where = torch.as_tensor(positions(shorter, history, fields))
+        old = input_dim(shorter, fields, given)
+        where = torch.as_tensor(positions(shorter, history, fields, given))
         state = model.policy.state_dict()
         weights: dict[str, Any] = params["policy"]  # type: ignore[assignment]
         for key, value in weights.items():
@@ -316,7 +328,7 @@ def start_from(
             f"--init-from {folder}: its model.zip cannot be read or does not fit "
             f"({why_unreadable(exc)})"
         ) from None
-    restore_normalization(venv, folder / NORMALIZATION_FILE, shorter, fields)
+    restore_normalization(venv, folder / NORMALIZATION_FILE, shorter, fields, given)
 
 
 def init_metadata(args: Args) -> dict[str, Any] | None:
@@ -390,7 +402,10 @@ def run_folder(args: Args, name: str, hyper: dict[str, Any]) -> Path:
         config = json.loads((folder / RUN_CONFIG).read_text())
         now = _config(args, hyper)
         # a run config without hide_obs or history: nothing hidden, no history
-        before = {"hide_obs": [], "history": 0, "history_obs": list(RATES), **config}
+        before = {
+            "hide_obs": [], "history": 0, "history_obs": list(RATES), "given_vehicle": None,
+            **config,
+        }  # fmt: skip
         changed = [k for k in SAME_ON_RESUME if before.get(k) != now.get(k)]
         if changed:
             raise ValueError(f"--resume: {folder} was trained with other {changed}; pass those")
@@ -437,6 +452,7 @@ def _config(args: Args, hyper: dict[str, Any]) -> dict[str, Any]:
         "hide_obs": args.hide_obs,
         "history": args.history,
         "history_obs": args.history_obs,
+        "given_vehicle": args.given,
         "algo": args.algo,
         "hyperparams": hyper,
         "n_envs": args.n_envs,
@@ -457,22 +473,28 @@ def _distillation(args: Args) -> Any:
 
 
 def restore_normalization(
-    venv: Any, path: Path, shorter: int | None = None, fields: tuple[str, ...] = RATES
+    venv: Any,
+    path: Path,
+    shorter: int | None = None,
+    fields: tuple[str, ...] = RATES,
+    given: bool = False,
 ) -> None:
     """A VecNormalize's running statistics from :func:`save_normalization`'s file, of a policy
-    whose memory remembers ``fields``; with ``shorter``, the file is of a policy with that
-    shorter history, and the entries it lacks start from the steady state
-    (:func:`controllers.history.steady_statistics`)."""
+    whose memory remembers ``fields`` (and, with ``given``, given the vehicle); with
+    ``shorter``, the file is of a policy with that shorter history, and the entries it lacks
+    start from the steady state (:func:`controllers.history.steady_statistics`)."""
+    from controllers.given import DIM as GIVEN_DIM
     from controllers.history import input_dim, positions, steady_statistics
 
     extra = PRIVILEGED_DIM if getattr(venv, "privileged", False) else 0
     actor = venv.observation_space.shape[0] - extra
-    steps = (actor - OBS_DIM) // per_step(fields)
-    norm = read_normalization(path, input_dim(steps if shorter is None else shorter, fields))
+    steps = (actor - OBS_DIM - GIVEN_DIM * given) // per_step(fields)
+    before = steps if shorter is None else shorter
+    norm = read_normalization(path, input_dim(before, fields, given))
     mean, var = norm["mean"], norm["var"]
     if shorter is not None and shorter != steps:
-        where = positions(shorter, steps, fields)
-        mean, var = steady_statistics(mean[:OBS_DIM], var[:OBS_DIM], steps, fields)
+        where = positions(shorter, steps, fields, given)
+        mean, var = steady_statistics(mean[:OBS_DIM], var[:OBS_DIM], steps, fields, given)
         mean[where], var[where] = norm["mean"], norm["var"]
     if extra:  # a privileged critic's entries: their statistics start afresh
         mean = np.concatenate([mean, venv.obs_rms.mean[actor:]])
@@ -511,7 +533,8 @@ def _callbacks(folder: Path, args: Args, venv: Any, eval_env: Any) -> tuple[Any,
                 save_policy(
                     self.model, venv, snapshot_dir(args, folder) / f"{self.num_timesteps:010d}",
                     {"num_timesteps": self.num_timesteps, "wall_time_s": round(wall, 1),
-                     "history": args.history, "history_obs": args.history_obs},
+                     "history": args.history, "history_obs": args.history_obs,
+                     "given_vehicle": args.given},
                 )  # fmt: skip
             return not self.interrupted
 
@@ -607,6 +630,7 @@ def _load_checkpoint(
     hyper: dict[str, Any],
     history: int = 0,
     fields: tuple[str, ...] = RATES,
+    given: bool = False,
 ) -> Any:
     """The run's checkpoint, nothing in it unpickled (controllers.sb3.safe_objects), its
     schedules rebuilt from the run's hyperparameters."""
@@ -615,7 +639,9 @@ def _load_checkpoint(
     file = folder / CHECKPOINT
     data = read_zip(file)
     algo = detect_algorithm(file, data)
-    objects = safe_objects(file, data, algo, trust=False, history=history, fields=fields)
+    objects = safe_objects(
+        file, data, algo, trust=False, history=history, fields=fields, given=given
+    )
     rebuilt = resolve(hyper)
     for key, default in (("clip_range", 0.2), ("clip_range_vf", None), ("learning_rate", None)):
         if key in objects:
@@ -627,7 +653,7 @@ def _load_checkpoint(
             f"--resume: {exc}; the run cannot continue from it: start it again with "
             "--overwrite (or --init-from an intact run)"
         ) from None
-    restore_normalization(venv, folder / CHECKPOINT_NORMALIZATION, fields=fields)
+    restore_normalization(venv, folder / CHECKPOINT_NORMALIZATION, fields=fields, given=given)
     return model
 
 
@@ -669,7 +695,9 @@ def train(args: Args, argv: list[str] | None = None) -> Path:
     tb = str(folder / "tensorboard") if args.tensorboard else None
     if args.resume:
         fields = tuple(args.history_obs)
-        model = _load_checkpoint(folder, algo_cls, venv, hyper, args.history, fields)
+        model = _load_checkpoint(
+            folder, algo_cls, venv, hyper, args.history, fields, args.given is not None
+        )
         model.tensorboard_log = tb
     else:
         policy: Any = "MlpPolicy"
@@ -678,7 +706,8 @@ def train(args: Args, argv: list[str] | None = None) -> Path:
             from train.privileged import policy_class
 
             policy = policy_class()
-            actor = {"actor_dim": input_dim(args.history, tuple(args.history_obs))}
+            actor_dim = input_dim(args.history, tuple(args.history_obs), args.given is not None)
+            actor = {"actor_dim": actor_dim}
             settings["policy_kwargs"] = {**settings.get("policy_kwargs", {}), **actor}
         try:
             model = algo_cls(
@@ -688,7 +717,10 @@ def train(args: Args, argv: list[str] | None = None) -> Path:
         except TypeError as exc:  # an unknown hyperparameter
             raise ValueError(f"--hyperparams for {args.algo}: {exc}") from exc
         if args.init_from:
-            start_from(model, venv, Path(args.init_from), args.history, tuple(args.history_obs))
+            start_from(
+                model, venv, Path(args.init_from), args.history, tuple(args.history_obs),
+                args.given is not None,
+            )  # fmt: skip
         if folder.exists():  # --overwrite, checked in run_folder: only what a run wrote
             remove_entries(folder, run_entries(folder) or [])
         if args.snapshot_dir:  # --overwrite too: only the snapshots

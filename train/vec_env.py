@@ -10,6 +10,7 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 import quad_env  # registers the ids
+from controllers import given as given_vehicle
 from controllers.history import RATES, History, input_bounds
 from train.privileged import critic_input_bounds, features
 
@@ -22,7 +23,9 @@ class QuadVecEnv(VecEnv):
     ``infos[i]["TimeLimit.truncated"]``. ``hidden``: observation entries zeroed (the policy
     never sees them); ``history``: the policy's input is the observation followed by its last
     ``history`` actions and readings of ``fields`` (:mod:`controllers.history`; the gyro by
-    default); ``privileged``: then
+    default); ``given`` (a spread, or None): then the vehicle given
+    (:mod:`controllers.given`), each episode its true vehicle with each entry moved by a
+    uniform draw in [−given, given]; ``privileged``: then
     :data:`train.privileged.FEATURES` of the episode's true vehicle, air and latency, for an
     asymmetric critic (the actor of :func:`train.privileged.policy_class` never reads them).
     """
@@ -36,6 +39,7 @@ class QuadVecEnv(VecEnv):
         history: int = 0,
         privileged: bool = False,
         fields: tuple[str, ...] = RATES,
+        given: float | None = None,
         **env_kwargs: Any,
     ) -> None:
         self.venv = gym.make_vec(
@@ -47,8 +51,11 @@ class QuadVecEnv(VecEnv):
         )
         self.history = History(history, num_envs, fields)
         space = self.venv.single_observation_space
-        if history:
-            low, high = input_bounds(history, fields)
+        self.given = given_vehicle.check_spread(given)
+        self._told = np.zeros((num_envs, given_vehicle.DIM))  # the vehicle given now
+        self._told_rng = np.random.default_rng(None if seed is None else [seed, 7])
+        if history or self.given is not None:
+            low, high = input_bounds(history, fields, self.given is not None)
             space = gym.spaces.Box(low, high, dtype=np.float32)
         self.privileged = bool(privileged)
         self._extra: np.ndarray | None = None  # the critic's entries of the inputs last returned
@@ -71,11 +78,23 @@ class QuadVecEnv(VecEnv):
         self._seed = None  # later resets continue the random stream
         self._obs = np.array(self._hide(obs), dtype=np.float64)
         self.history.start(self._obs)
+        self._tell(np.arange(self.num_envs))
         return self._inputs(self.history.inputs(self._obs))
 
+    def _tell(self, rows: np.ndarray) -> None:
+        """Draw the vehicle given to the episodes of ``rows`` (which have just begun)."""
+        if self.given is None or not len(rows):
+            return
+        vehicles = self.venv.unwrapped.vehicles  # type: ignore[attr-defined]
+        error = self._told_rng.uniform(-self.given, self.given, (len(rows), given_vehicle.DIM))
+        self._told[rows] = given_vehicle.describe([vehicles[i] for i in rows]) + error
+
     def _inputs(self, inputs: np.ndarray, extra: np.ndarray | None = None) -> np.ndarray:
-        """The policy's inputs, followed with ``privileged`` by the critic's extra entries
-        (``extra``, else those of now, kept for the episodes that end at the next step)."""
+        """The policy's inputs (then the vehicle given), followed with ``privileged`` by the
+        critic's extra entries (``extra``, else those of now, kept for the episodes that end
+        at the next step)."""
+        if self.given is not None:
+            inputs = np.hstack([inputs, self._told.astype(np.float32)])
         if not self.privileged:
             return inputs
         if extra is None:
@@ -107,6 +126,7 @@ class QuadVecEnv(VecEnv):
         self.observations = obs.copy()  # (the env may reuse its buffer)
         self._obs = np.array(self._hide(obs), dtype=np.float64)
         self.history.start(self._obs, dones)
+        self._tell(np.flatnonzero(dones))
         return (
             self._inputs(self.history.inputs(self._obs)),
             rewards.astype(np.float32),

@@ -238,6 +238,12 @@ def _export_onnx(
             "an ONNX graph of the network alone would leave to the caller: export it as C "
             "(--format c), which keeps that memory in its state"
         )
+    if getattr(ctrl, "told", None) is not None:
+        raise ValueError(
+            f"{name!r} is given its vehicle (--given-vehicle), which an ONNX graph of the "
+            "network alone would leave to the caller: export it as C (--format c), which "
+            "holds the vehicle given as constants"
+        )
     file = f"{prefix_of(name)}.onnx"
     env = gym.make("quad_env/TaskMix-v1", params=params)
     observations = np.stack([env.reset(seed=seed)[0] for seed in range(64)])

@@ -1,5 +1,6 @@
 """Learned policies as portable C: the network's weights as tables, the normalisation, the
-memory of a ``--history`` policy, the delay predictor it acts through (``controllers.sb3``)."""
+memory of a ``--history`` policy, the vehicle a ``--given-vehicle`` policy is given, the delay
+predictor it acts through (``controllers.sb3``)."""
 
 from __future__ import annotations
 
@@ -74,6 +75,7 @@ def header(prefix: str, ctrl: SB3Controller, real: str) -> str:
             "MAX_WIDTH": max(max(w.shape) for w, _, _ in net),
             "STEPS": ctrl.steps,
             "N_SEEN": len(remembered(ctrl.fields)),
+            "N_GIVEN": 0 if ctrl.told is None else ctrl.told.shape[1],
             "N_IN": len(ctrl.mean),
         },
         cgen.predictor_constants(ctrl.params, ctrl.latency),
@@ -94,6 +96,7 @@ def source(prefix: str, ctrl: SB3Controller, real: str) -> str:
     std = np.where(hidden, 1.0, ctrl.std)  # hidden entries are zero, whatever their scale
     clip = float(ctrl.clip)
     seen = remembered(ctrl.fields)
+    given = np.zeros(1) if ctrl.told is None else ctrl.told[0].astype(np.float64)
     tables = [
         "/* ---- the policy's tables ---------------------------------------------------------- */",
         f"static const unsigned char {p}_HIDDEN[{len(hidden)}] = "
@@ -103,6 +106,8 @@ def source(prefix: str, ctrl: SB3Controller, real: str) -> str:
         "/* the observation's entries that the memory remembers at each step, in order */",
         f"static const int {p}_SEEN[{max(len(seen), 1)}] = "
         "{" + ", ".join(str(int(i)) for i in (seen if len(seen) else [0])) + "};",
+        "/* the vehicle given (controllers/given.py): the one exported for */",
+        f"static const real {p}_GIVEN[{len(given)}] = {cgen.array(p, given)};",
         f"#define {p}_CLIPPED {int(np.isfinite(clip))}",
         f"#define {p}_CLIP {cgen.literal(clip if np.isfinite(clip) else 0.0)}",
     ]

@@ -1,7 +1,7 @@
 /* A learned policy (a PPO / A2C multilayer perceptron of Stable-Baselines3): the observation,
  * followed by its memory of the last PREFIX_STEPS actions and readings of the observation's
- * entries PREFIX_SEEN (the body rates, or more: controllers/history.py),
- * normalised as in training, the network's mean action, clipped to [-1, 1]
+ * entries PREFIX_SEEN (the body rates, or more: controllers/history.py), then the
+ * PREFIX_N_GIVEN entries of the vehicle it is given (controllers/given.py; constants), normalised as in training, the network's mean action, clipped to [-1, 1]
  * (controllers/sb3.py, step for step); its tables are above. */
 
 /* s += a b: fused where the FPU has it (the Cortex-M4F's VFMA, one instruction), else a
@@ -50,7 +50,7 @@ void PREFIX_reset(PREFIX_state *st) {
 }
 
 /* The policy's input: the observation (hidden entries zero), its last actions, newest first,
- * then its last readings, one row of PREFIX_N_SEEN per step. The first decision of an episode
+ * then its last readings, one row of PREFIX_N_SEEN per step, then the vehicle given. The first decision of an episode
  * starts the memory at a steady state: every past action the one that holds the measured rotor
  * speeds, every past reading the current one (controllers.history.History.start). */
 static void policy_input(PREFIX_state *st, const real obs[N_OBS], real in[PREFIX_N_IN]) {
@@ -68,6 +68,8 @@ static void policy_input(PREFIX_state *st, const real obs[N_OBS], real in[PREFIX
         for (int j = 0; j < PREFIX_N_SEEN; j++)
             in[N_OBS + 4 * PREFIX_STEPS + PREFIX_N_SEEN * k + j] = st->past_seen[k][j];
     }
+    for (int j = 0; j < PREFIX_N_GIVEN; j++)
+        in[N_OBS + (4 + PREFIX_N_SEEN) * PREFIX_STEPS + j] = PREFIX_GIVEN[j];
 }
 
 /* The decision just taken, remembered: its action (clipped) and the readings it was taken at. */

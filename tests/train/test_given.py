@@ -1,0 +1,122 @@
+"""The vehicle given to a learned policy (--given-vehicle): its entries, the same input in
+training and loading, the error of training's vehicle given."""
+
+import json
+
+import numpy as np
+import pytest
+
+import controllers
+from controllers import given
+from controllers.history import input_dim
+from quad_env import OBS, QuadrotorParams
+from train.__main__ import main
+from train.vec_env import QuadVecEnv
+
+from .test_train import SMOKE
+
+HIDE = ["pos.x", "pos.y", "vel.x", "vel.y"]
+RANDOM = {"randomize": {"mass": [0.7, 1.3], "Ix": [0.7, 1.3], "motor_tau": [0.5, 2.0]}}
+
+
+def test_the_vehicle_given_is_its_log_ratios_to_the_papers():
+    paper, crazyflie = QuadrotorParams(), QuadrotorParams.preset("crazyflie")
+    np.testing.assert_array_equal(given.describe([paper]), np.zeros((1, given.DIM)))
+    out = given.describe([paper, crazyflie])
+    assert out.shape == (2, given.DIM)
+    # the Crazyflie's own numbers, field by field
+    assert out[1, 0] == pytest.approx(np.log(crazyflie.mass / 0.506))
+    assert out[1, 1] == pytest.approx(np.log(crazyflie.Ix / paper.Ix))
+    assert out[1, 8] == pytest.approx(np.log(crazyflie.motor_tau / 0.02))
+    assert out[1, 0] < -2.5  # 27 g against 506 g
+    # an ideal motor (τ = 0) is the bound, not −inf
+    assert given.describe([paper.replace(motor_tau=0.0)])[0, 8] == -given.BOUND
+
+
+@pytest.mark.parametrize("bad", [True, "0.2", -0.1, 1.5, float("nan")])
+def test_a_spread_that_is_not_one_is_refused(bad):
+    with pytest.raises(ValueError, match="spread"):
+        given.check_spread(bad)
+
+
+def test_a_spread_without_a_vehicle_given_is_refused(tmp_path, capsys):
+    argv = [*SMOKE, "--given-spread", "0.1", "--output-dir", str(tmp_path), "--run-name", "x"]
+    with pytest.raises(SystemExit):
+        main(argv)
+    assert "pass --given-vehicle" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+def test_training_gives_each_episode_its_true_vehicle_off_by_the_spread():
+    n, spread = 4, 0.2
+    venv = QuadVecEnv(
+        "quad_env/Hover-v1", n, seed=5, given=spread, max_episode_steps=30, **RANDOM
+    )  # fmt: skip
+    assert venv.observation_space.shape == (input_dim(0, given=True),)
+    inputs = venv.reset()
+    told = inputs[:, -given.DIM :].copy()
+    errors, restarts = [], 0
+    for _ in range(95):  # three episodes each
+        truth = given.describe(venv.venv.unwrapped.vehicles)
+        errors.append(told - truth)
+        inputs, _, dones, infos = venv.step(np.zeros((n, 4)))
+        for i in np.flatnonzero(dones):  # the episode that ended was given its own vehicle
+            np.testing.assert_array_equal(infos[i]["terminal_observation"][-given.DIM :], told[i])
+            restarts += 1
+        now = inputs[:, -given.DIM :]
+        np.testing.assert_array_equal(now[~dones], told[~dones])  # held within an episode
+        assert not np.any(np.all(now[dones] == told[dones], axis=1))  # redrawn at a restart
+        told = now.copy()
+    errors = np.concatenate(errors)
+    assert restarts >= 2 * n
+    assert np.abs(errors).max() <= spread + 1e-6  # float32 inputs
+    assert np.abs(errors).max() > 0.9 * spread and abs(errors.mean()) < 0.05  # uniform
+    np.testing.assert_array_equal(inputs[:, : OBS.dim], venv._obs.astype(np.float32))
+
+
+@pytest.fixture(scope="module")
+def given_run(tmp_path_factory):
+    root = tmp_path_factory.mktemp("runs")
+    args = [*SMOKE, "--env-id", "quad_env/Hover-v1", "--history", "2", "--hide-obs", *HIDE]
+    args += ["--max-episode-steps", "40", "--given-vehicle", "--env-kwargs", json.dumps(RANDOM)]
+    assert main([*args, "--output-dir", str(root), "--run-name", "given"]) == 0
+    return root / "given"
+
+
+def test_the_loaded_policy_is_given_the_vehicle_it_is_built_for(given_run):
+    import gymnasium as gym
+
+    meta = json.loads((given_run / "metadata.json").read_text())
+    assert meta["given_vehicle"] == 0.2
+    norm = json.loads((given_run / "normalization.json").read_text())
+    assert len(norm["mean"]) == input_dim(2, given=True)
+    # exactly the vehicle (spread 0, no randomisation): the input of training
+    n = 3
+    venv = QuadVecEnv(
+        "quad_env/Hover-v1", n, seed=7, hidden=OBS.indices(HIDE), history=2,
+        max_episode_steps=40, given=0.0,
+    )  # fmt: skip
+    ctrl = controllers.make(f"sb3:{given_run}", gym.make("quad_env/Hover-v1"))
+    np.testing.assert_array_equal(ctrl.told, np.zeros((1, given.DIM)))
+    mean, var = np.array(norm["mean"]), np.array(norm["var"])
+    std = np.sqrt(var + norm["epsilon"])
+    std[OBS.indices(HIDE)] = np.inf
+    inputs, starts = venv.reset(), np.ones(n, dtype=bool)
+    for _ in range(60):
+        trained, _ = ctrl.model.predict(np.clip((inputs - mean) / std, -10, 10), deterministic=True)
+        loaded, _ = ctrl.predict(venv._obs, episode_start=starts)
+        np.testing.assert_allclose(loaded, np.clip(trained, -1, 1), atol=1e-5)
+        inputs, _, starts, _ = venv.step(loaded)
+    # another env's nominal vehicle is the one given
+    crazyflie = gym.make("quad_env/Hover-v1", params="crazyflie")
+    other = controllers.make(f"sb3:{given_run}", crazyflie)
+    np.testing.assert_allclose(other.told, given.describe([crazyflie.unwrapped.params]), atol=1e-6)
+
+
+def test_a_vehicle_given_or_not_is_kept_by_init_from(given_run, tmp_path, capsys):
+    argv = [*SMOKE, "--env-id", "quad_env/Hover-v1", "--history", "2", "--hide-obs", *HIDE]
+    argv += ["--init-from", str(given_run), "--output-dir", str(tmp_path), "--run-name", "x"]
+    assert main(argv) == 2
+    assert "pass --given-vehicle" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+    assert main([*argv[:-1], "y", "--given-vehicle"]) == 0  # the same layout: it goes on
