@@ -39,7 +39,8 @@ def teacher_data(steps: int, n: int = 32) -> tuple[VecNormalize, np.ndarray, np.
     hidden = OBS.indices(meta["hide_obs"])
     native = QuadVecEnv(
         meta["env_id"], n, seed=0, hidden=hidden, history=meta["history"],
-        fields=tuple(meta.get("history_obs", ["omega"])), **meta["env_kwargs"],
+        fields=tuple(meta.get("history_obs", ["omega"])), given=meta.get("given_vehicle"),
+        **meta["env_kwargs"],
     )  # fmt: skip
     venv = VecNormalize(native, norm_obs=True, norm_reward=False)
     teacher = make_teacher("geometric", venv)
