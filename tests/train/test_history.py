@@ -199,3 +199,15 @@ def test_a_memoryless_policy_given_a_memory_starts_acting_as_before(tmp_path):
         from train.run import init_source
 
         init_source(Args(init_from=str(tmp_path / "widened"), history=2), {})
+
+
+def test_a_memory_of_more_fields_is_kept_by_init_from(rotor_run, tmp_path):
+    # the same history and fields: the weights and the statistics as they were
+    args = [*SMOKE, "--env-id", "quad_env/Hover-v1", "--history", "3", "--hide-obs", *HIDE]
+    args += ["--max-episode-steps", "40", "--history-obs", "omega", "rotor", "--init-from"]
+    argv = [*args, str(rotor_run), "--output-dir", str(tmp_path)]
+    assert main([*argv, "--run-name", "again"]) == 0
+    before = json.loads((rotor_run / "normalization.json").read_text())
+    after = json.loads((tmp_path / "again" / "normalization.json").read_text())
+    assert len(after["mean"]) == input_dim(3, ("omega", "rotor"))
+    np.testing.assert_allclose(after["mean"], before["mean"], rtol=0.2, atol=0.2)
