@@ -18,7 +18,7 @@ import gymnasium as gym  # noqa: E402
 
 from quad_env.disturbances.family import VehicleFamily  # noqa: E402
 from quad_env.disturbances.kicks import KickModel  # noqa: E402
-from quad_env.disturbances.randomization import VehicleRandomization  # noqa: E402
+from quad_env.disturbances.randomization import VehicleMix, VehicleRandomization  # noqa: E402
 from quad_env.disturbances.wind import WindModel  # noqa: E402
 from quad_env.envs.attitude_tracking import AttitudeTrackingEnv  # noqa: E402
 from quad_env.envs.base import QuadrotorEnv  # noqa: E402
@@ -115,6 +115,7 @@ __all__ = [
     "TaskMixEnv",
     "VectorEntryPoint",
     "VehicleFamily",
+    "VehicleMix",
     "VehicleRandomization",
     "WindModel",
     "register_envs",

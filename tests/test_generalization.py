@@ -97,6 +97,46 @@ def test_family_through_gym_make_and_unknown_field():
         gym.make("quad_env/Hover-v1", randomize={"family": {}, "mass": (0.9, 1.1)})
 
 
+def test_a_mix_draws_each_member_as_often_as_its_weight_and_only_its_vehicles():
+    # members told apart by their supports: masses within ±10 % of the paper's, or a fixed
+    # inertia factor of 2 with the nominal mass
+    mix = {"mix": [{"mass": (0.9, 1.1)}, {"Ix": (2.0, 2.0)}], "weights": [1, 3]}
+    env = gym.make("quad_env/Hover-v1", randomize=mix)
+    nominal, n, second = QuadrotorParams(), 2000, 0
+    for seed in range(n):
+        vehicle = env.reset(seed=seed)[1]["vehicle"]
+        if vehicle["Ix"] == pytest.approx(2.0 * nominal.Ix):
+            assert vehicle["mass"] == nominal.mass
+            second += 1
+        else:
+            assert vehicle["Ix"] == nominal.Ix
+            assert 0.9 * nominal.mass <= vehicle["mass"] <= 1.1 * nominal.mass
+    # binomial: 3/4 of the draws, within 4 standard deviations
+    assert abs(second - 0.75 * n) < 4 * np.sqrt(n * 0.75 * 0.25)
+    assert env.reset(seed=3)[1]["vehicle"] == env.reset(seed=3)[1]["vehicle"]
+    family = {"mix": [{"mass": (0.9, 1.1)}, {"family": {"mass": (0.03, 2.5)}}]}
+    masses = [gym.make("quad_env/Hover-v1", randomize=family).reset(seed=s)[1]["vehicle"]["mass"]
+              for s in range(200)]  # fmt: skip
+    assert min(masses) < 0.1 and max(masses) > 1.5  # the family's share: of every size
+
+
+@pytest.mark.parametrize(
+    "mix, match",
+    [
+        ({"mix": [{"mass": (0.9, 1.1)}]}, "two or more"),
+        ({"mix": [{"mass": (0.9, 1.1)}, {"mass": (1, 2)}], "weights": [1]}, "one per draw"),
+        ({"mix": [{"mass": (0.9, 1.1)}, {"mass": (1, 2)}], "weights": [0, 0]}, "all be zero"),
+        ({"mix": [{"mass": (0.9, 1.1)}, {"mas": (1, 2)}]}, r"mix\[1\].*unknown field"),
+        ({"mix": [{"mass": (0.9, 1.1)}, None]}, "null"),
+        ({"mix": [{"mass": (0.9, 1.1)}, {"mass": (1, 2)}], "weight": [1, 1]}, "unknown key"),
+        ({"mix": [{"mass": (0.9, 1.1)}, {"mass": (1.0, 90.0)}]}, r"mix\[1\].*hover"),
+    ],
+)
+def test_a_mix_that_is_not_one_says_what_is_wrong(mix, match):
+    with pytest.raises(ValueError, match=match):
+        gym.make("quad_env/Hover-v1", randomize=mix)
+
+
 # -- actuator faults --------------------------------------------------------------------------
 def _rows(n: int, eta: np.ndarray, com: np.ndarray, p: QuadrotorParams = NOMINAL) -> np.ndarray:
     rows = np.tile(np.concatenate([p.as_array(), NO_FAULT]), (n, 1))

@@ -86,11 +86,14 @@ class VehicleRandomization:
             object.__setattr__(self, f.name, (lo, hi))
 
     @classmethod
-    def coerce(cls, value: Any) -> VehicleRandomization | VehicleFamily | None:
-        """``None``, a :class:`VehicleRandomization` or a dict of its fields, or a
-        :class:`~quad_env.disturbances.family.VehicleFamily` or ``{"family": {...}}``."""
-        if isinstance(value, VehicleFamily):
+    def coerce(cls, value: Any) -> VehicleRandomization | VehicleFamily | VehicleMix | None:
+        """``None``, a :class:`VehicleRandomization` or a dict of its fields, a
+        :class:`~quad_env.disturbances.family.VehicleFamily` or ``{"family": {...}}``, or a
+        :class:`VehicleMix` or ``{"mix": [...], "weights": [...]}``."""
+        if isinstance(value, (VehicleFamily, VehicleMix)):
             return value
+        if isinstance(value, dict) and "mix" in value:
+            return VehicleMix.coerce(value)
         if isinstance(value, dict) and "family" in value:
             if len(value) > 1:
                 raise ValueError(
@@ -129,6 +132,80 @@ class VehicleRandomization:
             lo, hi = self.gyro_noise_std
             gyro_noise_std = float(rng.uniform(lo, hi)) if lo < hi else lo
         return (nominal.replace(**changes) if changes else nominal), gyro_noise_std
+
+
+@dataclass(frozen=True)
+class VehicleMix:
+    """Each episode's true vehicle drawn from one of several draws, chosen at random.
+
+    ``{"mix": [{"mass": (0.75, 1.25)}, {"family": {"mass": (0.03, 2.5)}}], "weights": [1, 1]}``
+    draws half the episodes near the nominal vehicle and half over the vehicle family. Each
+    member is what ``randomize`` takes (:class:`VehicleRandomization`,
+    :class:`~quad_env.disturbances.family.VehicleFamily`); ``weights`` (default: equal) are
+    their chances. A draw takes one uniform of the episode's generator to choose the member,
+    then the member's own.
+    """
+
+    members: tuple[VehicleRandomization | VehicleFamily, ...]
+    """The draws mixed (two or more)."""
+    weights: tuple[float, ...] | None = None
+    """Their chances, normalised (None: equal)."""
+
+    def __post_init__(self) -> None:
+        members = self.members
+        if not isinstance(members, (list, tuple)) or len(members) < 2:
+            raise ValueError(
+                "randomize.mix must list two or more draws, e.g. [{'mass': (0.8, 1.2)}, "
+                f"{{'family': {{'mass': (0.03, 2.5)}}}}], got {members!r}"
+            )
+        drawn = []
+        for k, member in enumerate(members):
+            if (isinstance(member, dict) and "mix" in member) or isinstance(member, VehicleMix):
+                raise ValueError(f"randomize.mix[{k}] is itself a mix; list its draws instead")
+            try:
+                one = VehicleRandomization.coerce(member)
+            except ValueError as exc:
+                raise ValueError(f"randomize.mix[{k}]: {exc}") from None
+            if one is None:
+                raise ValueError(f"randomize.mix[{k}] is null; give a draw (or leave it out)")
+            drawn.append(one)
+        weights: Any = self.weights if self.weights is not None else [1.0] * len(drawn)
+        w = np.asarray(weights, dtype=float) if isinstance(weights, (list, tuple)) else None
+        if w is None or w.shape != (len(drawn),) or not np.all(np.isfinite(w)) or np.any(w < 0):
+            raise ValueError(
+                f"randomize.weights must be {len(drawn)} numbers >= 0, one per draw of the "
+                f"mix, got {weights!r}"
+            )
+        if w.sum() <= 0:
+            raise ValueError("randomize.weights must not all be zero")
+        object.__setattr__(self, "members", tuple(drawn))
+        object.__setattr__(self, "weights", tuple(float(x) for x in w / w.sum()))
+
+    @classmethod
+    def coerce(cls, value: Any) -> VehicleMix:
+        """A :class:`VehicleMix` or ``{"mix": [...], "weights": [...]}``."""
+        if isinstance(value, cls):
+            return value
+        unknown = sorted(set(value) - {"mix", "weights"})
+        if unknown:
+            raise ValueError(f"randomize: unknown key(s) {unknown} beside 'mix'; valid: weights")
+        return cls(value["mix"], value.get("weights"))
+
+    def check(self, nominal: QuadrotorParams) -> None:
+        """Every member's vehicles must be valid and able to hover; else ``ValueError``."""
+        for k, member in enumerate(self.members):
+            try:
+                member.check(nominal)
+            except ValueError as exc:
+                raise ValueError(f"randomize.mix[{k}]: {exc}") from None
+
+    def draw(
+        self, rng: np.random.Generator, nominal: QuadrotorParams, gyro_noise_std: float
+    ) -> tuple[QuadrotorParams, float]:
+        """The true vehicle and gyro noise std of one episode."""
+        edges = np.cumsum(np.asarray(self.weights, dtype=float))
+        k = min(int(np.searchsorted(edges, rng.random(), side="right")), len(self.members) - 1)
+        return self.members[k].draw(rng, nominal, gyro_noise_std)
 
 
 #: The keys of ``info["vehicle"]``: every field of the vehicle, then its gyro noise std.

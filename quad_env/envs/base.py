@@ -14,7 +14,7 @@ from gymnasium.error import ResetNeeded
 from quad_env.disturbances.family import VehicleFamily
 from quad_env.disturbances.faults import FaultModel, fault_info
 from quad_env.disturbances.kicks import KickModel
-from quad_env.disturbances.randomization import VehicleRandomization
+from quad_env.disturbances.randomization import VehicleMix, VehicleRandomization
 from quad_env.disturbances.wind import WindModel
 from quad_env.envs.config import PlantConfig
 from quad_env.envs.pipeline import Pipeline
@@ -106,7 +106,7 @@ class QuadrotorEnv(gym.Env[np.ndarray, np.ndarray]):
         *,
         plant: str = "full",
         params: QuadrotorParams | dict[str, float] | None = None,
-        randomize: VehicleRandomization | VehicleFamily | dict[str, Any] | None = None,
+        randomize: VehicleRandomization | VehicleFamily | VehicleMix | dict[str, Any] | None = None,
         physics_substeps: int = 4,
         gyro_noise_std: float = 0.0,
         sensors: SensorModel | dict[str, Any] | None = None,
@@ -354,7 +354,8 @@ _ARGUMENTS_DOC = """
     |           |      | (or a dict): ranges of mass, Ix, Iy, Iz, L, kt, kc, motor_tau as |
     |           |      | factors of the nominal value, gyro_noise_std in rad/s; or a |
     |           |      | ``VehicleFamily`` (``{"family": {"mass": (0.03, 2.5)}}``): vehicles |
-    |           |      | of any size, by Froude scaling laws fitted to the vehicle zoo |
+    |           |      | of any size, by Froude scaling laws fitted to the vehicle zoo; or |
+    |           |      | a ``VehicleMix`` (``{"mix": [draw, draw], "weights": [1, 1]}``) |
     | physics_substeps | 4 | RK4 steps per 10 ms control step (env.dt = 0.01 s exactly) |
     | gyro_noise_std | 0.0 | std of white noise on the observed Ω, rad/s |
     | sensors | None | ``SensorModel`` (or dict): gyro bias walk, attitude, position, |

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from quad_env.disturbances.family import VehicleFamily
-from quad_env.disturbances.randomization import VehicleRandomization
+from quad_env.disturbances.randomization import VehicleMix, VehicleRandomization
 from quad_env.infra.checks import check_number
 from quad_env.sim.params import QuadrotorParams, check_can_hover, coerce_params
 from quad_env.sim.plant import PLANTS
@@ -22,7 +22,7 @@ class PlantConfig:
     """The nominal vehicle."""
     physics_substeps: int = 4
     gyro_noise_std: float = 0.0
-    randomize: VehicleRandomization | VehicleFamily | None = None
+    randomize: VehicleRandomization | VehicleFamily | VehicleMix | None = None
 
     def __post_init__(self) -> None:
         if self.plant not in PLANTS:
