@@ -67,7 +67,7 @@ def feedforward_for(obs: np.ndarray, planned_for: Any, vehicle: Any) -> np.ndarr
     :class:`quad_env.QuadrotorParams`): the same motion asked of another vehicle. A planned
     thrust ``thrust_ref`` = m a becomes m' a, and a feed-forward torque ``torque_ref`` =
     J Ω̇_r − (J Ω_r) × Ω_r becomes J' Ω̇_r − (J' Ω_r) × Ω_r; a feed-forward the task does not
-    give (zero) stays zero."""
+    give (zero) stays zero. Each is clipped to the observation's bounds, as the env clips."""
     from quad_env import OBS
 
     out = np.array(obs, dtype=np.float64)
@@ -81,6 +81,8 @@ def feedforward_for(obs: np.ndarray, planned_for: Any, vehicle: Any) -> np.ndarr
         )
         extra = dj * accel - np.cross(dj * rate, rate)  # (J' − J) Ω̇ − ((J' − J) Ω) × Ω
         out[torque] += extra / OBS.field("torque_ref").scale
+    for part in (thrust, torque):
+        out[part] = np.clip(out[part], OBS.low[part], OBS.high[part])
     return out.astype(np.asarray(obs).dtype)
 
 

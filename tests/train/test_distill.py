@@ -158,6 +158,8 @@ def test_a_true_vehicle_teacher_is_given_the_plans_feed_forward_for_its_vehicle(
             rest[OBS.slices["torque_ref"]] = rest[OBS.slices["thrust_ref"]] = False
             np.testing.assert_array_equal(seen[rest], obs[rest])
         flying += bool(np.abs(rate).max() > 1.0)
+        heavy = feedforward_for(obs, nominal, other.replace(mass=500.0, Ix=9.0, Iy=9.0, Iz=9.0))
+        assert np.all((heavy >= OBS.low) & (heavy <= OBS.high))  # clipped as the env clips
     assert flying > 20  # the flip's rates, not only the hover before it
     # a task without a feed-forward (the paper's flip) is given none
     paper, _ = gym.make("quad_env/Flip-v1").reset(seed=0)
