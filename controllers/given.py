@@ -1,7 +1,7 @@
 """The nominal vehicle given to a learned policy: its parameters as log ratios to the paper's.
 
-A policy trained with ``python -m train --given-vehicle SPREAD`` sees, after its observation
-and memory (:mod:`controllers.history`), the vehicle it is built for::
+A policy trained with ``python -m train --given-vehicle`` sees, after its observation and
+memory (:mod:`controllers.history`), the vehicle it is built for::
 
     g = [log(m / m₀), log(Ix / Ix₀), log(Iy / Iy₀), log(Iz / Iz₀), log(L / L₀), log(kt / kt₀),
          log(kc / kc₀), log(ω_max / ω_max₀), log(τ / τ₀)]
@@ -9,8 +9,8 @@ and memory (:mod:`controllers.history`), the vehicle it is built for::
 with ₀ the paper's vehicle (Table 2; ``QuadrotorParams()``). It is what a model-based
 controller is given: ``controllers.make(name, env)`` builds both for the env's nominal
 vehicle. In training, the vehicle given is the episode's true vehicle with each entry moved
-by a uniform draw in [−SPREAD, SPREAD], the error a nominal vehicle has; the policy's memory
-tells the rest apart.
+by a uniform draw in [−s, s] (``--given-spread s``), the error a nominal vehicle has; the
+policy's memory tells the rest apart.
 """
 
 from __future__ import annotations

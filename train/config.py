@@ -73,7 +73,7 @@ class Args:
     training, each episode's true vehicle, off by up to --given-spread"""
     given_spread: float = 0.2
     """with --given-vehicle: in training, each entry of the vehicle given is the true one's
-    moved by a uniform draw in [-spread, spread] (log units; 0.2: about ±20 %, the error of a
+    moved by a uniform draw in [-spread, spread] (log units; 0.2: about ±20 percent, the error of a
     nominal vehicle in evaluate's randomised scenarios)"""
     critic: str = "policy"
     """what PPO's value function sees: the policy's input (policy), or that and the episode's
