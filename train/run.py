@@ -674,6 +674,7 @@ def train(args: Args, argv: list[str] | None = None) -> Path:
 
     import quad_env
 
+    source = _commit()  # the code that trains (the tree may change while it does)
     hyper = validate(args)
     name = run_name(args)
     folder = run_folder(args, name, hyper)
@@ -782,7 +783,7 @@ def train(args: Args, argv: list[str] | None = None) -> Path:
         "observation_layout": quad_env.LAYOUT_VERSION,
         "obs_dim": quad_env.OBS_DIM,
         "package_version": quad_env.__version__,
-        **_commit(),
+        **source,
         "command": command,
         "run_name": name,
         "best_eval_mean_reward": _finite(evaluation.best_mean_reward),

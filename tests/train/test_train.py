@@ -130,6 +130,17 @@ def test_metadata_is_strict_json_with_the_commit_of_this_checkout(smoke_runs):
     _strict((smoke_runs / "a" / "normalization.json").read_text())
 
 
+def test_the_commit_recorded_is_the_one_training_started_from(tmp_path, monkeypatch):
+    # a commit made while a run trains is not the code that trained it
+    import train.run
+
+    states = iter([{"commit": "a" * 40, "dirty": False}, {"commit": "b" * 40, "dirty": True}])
+    monkeypatch.setattr(train.run, "_commit", lambda: next(states))
+    assert main([*SMOKE, "--output-dir", str(tmp_path), "--run-name", "r"]) == 0
+    meta = json.loads((tmp_path / "r" / "metadata.json").read_text())
+    assert (meta["commit"], meta["dirty"]) == ("a" * 40, False)
+
+
 def test_commit_is_unknown_when_the_code_is_not_a_checkout(tmp_path, monkeypatch):
     import subprocess
 
