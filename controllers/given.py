@@ -6,7 +6,10 @@ memory (:mod:`controllers.history`), the vehicle it is built for::
     g = [log(m / m₀), log(Ix / Ix₀), log(Iy / Iy₀), log(Iz / Iz₀), log(L / L₀), log(kt / kt₀),
          log(kc / kc₀), log(ω_max / ω_max₀), log(τ / τ₀)]
 
-with ₀ the paper's vehicle (Table 2; ``QuadrotorParams()``). It is what a model-based
+with ₀ the paper's vehicle (Table 2; ``QuadrotorParams()``). The reference's feed-forward,
+made for the nominal vehicle, is seen in the paper's vehicle's units (the thrust ``thrust_ref``
+times m₀ / m, each axis of the torque ``torque_ref`` times I₀ / I: :func:`feedforward_scale`),
+so that it means the same manoeuvre for a vehicle of any size. It is what a model-based
 controller is given: ``controllers.make(name, env)`` builds both for the env's nominal
 vehicle. In training, the vehicle given is the episode's true vehicle with each entry moved
 by a uniform draw in [−s, s] (``--given-spread s``), the error a nominal vehicle has; the
@@ -19,6 +22,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from quad_env import OBS
 from quad_env.sim.params import QuadrotorParams
 
 #: The parameters given, in order (log ratios to the paper's vehicle).
@@ -60,3 +64,15 @@ def describe(vehicles: Sequence[QuadrotorParams]) -> np.ndarray:
 def bounds() -> tuple[np.ndarray, np.ndarray]:
     """(low, high) of the given entries in the policy's input space, float32."""
     return np.full(DIM, -BOUND, dtype=np.float32), np.full(DIM, BOUND, dtype=np.float32)
+
+
+def feedforward_scale(nominal: QuadrotorParams) -> np.ndarray:
+    """The factor on each observation entry (OBS.dim,) that a policy given its vehicle sees
+    it with: m₀ / m on ``thrust_ref``, I₀ / I on each axis of ``torque_ref``, 1 elsewhere
+    (1 everywhere for the paper's vehicle)."""
+    paper = QuadrotorParams()
+    scale = np.ones(OBS.dim)
+    scale[OBS.slices["thrust_ref"]] = paper.mass / nominal.mass
+    axes = ("Ix", "Iy", "Iz")
+    scale[OBS.slices["torque_ref"]] = [getattr(paper, a) / getattr(nominal, a) for a in axes]
+    return scale

@@ -51,7 +51,7 @@ import numpy as np
 from controllers.base import BatchController
 from controllers.estimation.latency import DelayPredictor
 from controllers.estimation.motor_lag import MotorLagObserver
-from controllers.given import check_spread, describe
+from controllers.given import check_spread, describe, feedforward_scale
 from controllers.history import RATES, History, check_fields, check_steps, input_bounds, input_dim
 from controllers.sbx import is_sbx
 from controllers.sbx import read_policy as read_sbx_policy
@@ -606,6 +606,10 @@ class SB3Controller(BatchController):
                 _algorithms()[algo], model_file, device="cpu", custom_objects=objects
             )
         self.mean, self.std, self.clip = self._normalization(folder, model_file, trust)
+        if self.given:  # the feed-forward in the paper's vehicle's units: (k x − μ) / σ
+            scale = feedforward_scale(params)
+            self.mean[:OBS_DIM] /= scale
+            self.std[:OBS_DIM] /= scale
         self.deterministic = deterministic
 
     def _normalization(

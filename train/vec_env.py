@@ -52,6 +52,9 @@ class QuadVecEnv(VecEnv):
         self.history = History(history, num_envs, fields)
         space = self.venv.single_observation_space
         self.given = given_vehicle.check_spread(given)
+        nominal = self.venv.unwrapped.pipeline.config.params  # type: ignore[attr-defined]
+        # a policy given its vehicle sees the feed-forward in the paper's vehicle's units
+        self._scale = given_vehicle.feedforward_scale(nominal) if self.given is not None else None
         self._told = np.zeros((num_envs, given_vehicle.DIM))  # the vehicle given now
         self._told_rng = np.random.default_rng(None if seed is None else [seed, 7])
         if history or self.given is not None:
@@ -102,6 +105,8 @@ class QuadVecEnv(VecEnv):
         return np.hstack([inputs, extra])
 
     def _hide(self, obs: np.ndarray) -> np.ndarray:
+        if self._scale is not None:
+            obs = obs * self._scale
         if self.hidden:
             obs = obs.copy()
             obs[..., self.hidden] = 0.0

@@ -83,34 +83,46 @@ def given_run(tmp_path_factory):
     return root / "given"
 
 
-def test_the_loaded_policy_is_given_the_vehicle_it_is_built_for(given_run):
+def test_the_feed_forward_is_seen_in_the_papers_vehicles_units():
+    paper, crazyflie = QuadrotorParams(), QuadrotorParams.preset("crazyflie")
+    np.testing.assert_array_equal(given.feedforward_scale(paper), np.ones(OBS.dim))
+    scale = given.feedforward_scale(crazyflie)
+    assert scale[OBS.slices["thrust_ref"]][0] == pytest.approx(0.506 / crazyflie.mass)
+    assert scale[OBS.slices["torque_ref"]][2] == pytest.approx(paper.Iz / crazyflie.Iz)
+    rest = np.ones(OBS.dim, dtype=bool)
+    rest[OBS.slices["thrust_ref"]] = rest[OBS.slices["torque_ref"]] = False
+    assert np.all(scale[rest] == 1.0)
+
+
+@pytest.mark.parametrize("vehicle", ["paper", "crazyflie"])
+def test_the_loaded_policy_is_given_the_vehicle_it_is_built_for(given_run, vehicle):
     import gymnasium as gym
 
     meta = json.loads((given_run / "metadata.json").read_text())
     assert meta["given_vehicle"] == 0.2
     norm = json.loads((given_run / "normalization.json").read_text())
     assert len(norm["mean"]) == input_dim(2, given=True)
-    # exactly the vehicle (spread 0, no randomisation): the input of training
-    n = 3
+    # training's input for exactly this nominal vehicle (spread 0, no randomisation) on a
+    # planned flip (a feed-forward in the observation)
+    n, kwargs = 3, {"params": vehicle, "reference": "planned", "flip_start": 0.1}
     venv = QuadVecEnv(
-        "quad_env/Hover-v1", n, seed=7, hidden=OBS.indices(HIDE), history=2,
-        max_episode_steps=40, given=0.0,
+        "quad_env/Flip-v1", n, seed=7, hidden=OBS.indices(HIDE), history=2, given=0.0, **kwargs
     )  # fmt: skip
-    ctrl = controllers.make(f"sb3:{given_run}", gym.make("quad_env/Hover-v1"))
-    np.testing.assert_array_equal(ctrl.told, np.zeros((1, given.DIM)))
+    env = gym.make("quad_env/Flip-v1", **kwargs)
+    ctrl = controllers.make(f"sb3:{given_run}", env)
+    np.testing.assert_allclose(ctrl.told, given.describe([env.unwrapped.params]), atol=1e-6)
+    assert np.any(ctrl.told != 0.0) == (vehicle != "paper")
     mean, var = np.array(norm["mean"]), np.array(norm["var"])
     std = np.sqrt(var + norm["epsilon"])
     std[OBS.indices(HIDE)] = np.inf
-    inputs, starts = venv.reset(), np.ones(n, dtype=bool)
-    for _ in range(60):
+    inputs, starts, fed = venv.reset(), np.ones(n, dtype=bool), 0
+    for _ in range(250):
         trained, _ = ctrl.model.predict(np.clip((inputs - mean) / std, -10, 10), deterministic=True)
-        loaded, _ = ctrl.predict(venv._obs, episode_start=starts)
+        loaded, _ = ctrl.predict(venv.observations, episode_start=starts)
         np.testing.assert_allclose(loaded, np.clip(trained, -1, 1), atol=1e-5)
+        fed += int(np.any(OBS.get(venv.observations, "thrust_ref") > 0))
         inputs, _, starts, _ = venv.step(loaded)
-    # another env's nominal vehicle is the one given
-    crazyflie = gym.make("quad_env/Hover-v1", params="crazyflie")
-    other = controllers.make(f"sb3:{given_run}", crazyflie)
-    np.testing.assert_allclose(other.told, given.describe([crazyflie.unwrapped.params]), atol=1e-6)
+    assert fed > 10  # the plan's feed-forward was in the observations
 
 
 def test_a_vehicle_given_or_not_is_kept_by_init_from(given_run, tmp_path, capsys):
