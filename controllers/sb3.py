@@ -51,8 +51,17 @@ import numpy as np
 from controllers.base import BatchController
 from controllers.estimation.latency import DelayPredictor
 from controllers.estimation.motor_lag import MotorLagObserver
+from controllers.given import DIM as GIVEN_DIM
 from controllers.given import check_spread, describe, feedforward_scale
-from controllers.history import RATES, History, check_fields, check_steps, input_bounds, input_dim
+from controllers.history import (
+    RATES,
+    History,
+    check_fields,
+    check_steps,
+    input_bounds,
+    input_dim,
+    remembered,
+)
 from controllers.sbx import is_sbx
 from controllers.sbx import read_policy as read_sbx_policy
 from quad_env import LAYOUT_VERSION, OBS_DIM, QuadrotorParams
@@ -607,9 +616,11 @@ class SB3Controller(BatchController):
             )
         self.mean, self.std, self.clip = self._normalization(folder, model_file, trust)
         if self.given:  # the feed-forward in the paper's vehicle's units: (k x − μ) / σ
-            scale = feedforward_scale(params)
-            self.mean[:OBS_DIM] /= scale
-            self.std[:OBS_DIM] /= scale
+            scale = feedforward_scale(params)  # (also where the memory keeps it)
+            seen = np.tile(scale[remembered(self.fields)], self.steps)
+            full = np.concatenate([scale, np.ones(4 * self.steps), seen, np.ones(GIVEN_DIM)])
+            self.mean /= full
+            self.std /= full
         self.deterministic = deterministic
 
     def _normalization(

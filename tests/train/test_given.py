@@ -94,22 +94,38 @@ def test_the_feed_forward_is_seen_in_the_papers_vehicles_units():
     assert np.all(scale[rest] == 1.0)
 
 
+@pytest.fixture(scope="module")
+def remembering_run(tmp_path_factory):
+    """A run given its vehicle whose memory also keeps the planned thrust (trained on planned
+    flips: its normalisation has seen the thrust)."""
+    root = tmp_path_factory.mktemp("runs")
+    args = [*SMOKE, "--env-id", "quad_env/Flip-v1", "--history", "2", "--hide-obs", *HIDE]
+    args += ["--env-kwargs", json.dumps({"reference": "planned", "flip_start": 0.1})]
+    args += ["--given-vehicle", "--history-obs", "omega", "thrust_ref"]
+    assert main([*args, "--output-dir", str(root), "--run-name", "given"]) == 0
+    return root / "given"
+
+
 @pytest.mark.parametrize("vehicle", ["paper", "crazyflie"])
-def test_the_loaded_policy_is_given_the_vehicle_it_is_built_for(given_run, vehicle):
+@pytest.mark.parametrize("memory", ["rates", "rates and planned thrust"])
+def test_the_loaded_policy_is_given_the_vehicle_it_is_built_for(memory, vehicle, request):
     import gymnasium as gym
 
-    meta = json.loads((given_run / "metadata.json").read_text())
+    run = request.getfixturevalue("given_run" if memory == "rates" else "remembering_run")
+    fields = ("omega",) if memory == "rates" else ("omega", "thrust_ref")
+    meta = json.loads((run / "metadata.json").read_text())
     assert meta["given_vehicle"] == 0.2
-    norm = json.loads((given_run / "normalization.json").read_text())
-    assert len(norm["mean"]) == input_dim(2, given=True)
+    norm = json.loads((run / "normalization.json").read_text())
+    assert len(norm["mean"]) == input_dim(2, fields, given=True)
     # training's input for exactly this nominal vehicle (spread 0, no randomisation) on a
     # planned flip (a feed-forward in the observation)
     n, kwargs = 3, {"params": vehicle, "reference": "planned", "flip_start": 0.1}
     venv = QuadVecEnv(
-        "quad_env/Flip-v1", n, seed=7, hidden=OBS.indices(HIDE), history=2, given=0.0, **kwargs
+        "quad_env/Flip-v1", n, seed=7, hidden=OBS.indices(HIDE), history=2, given=0.0,
+        fields=fields, **kwargs,
     )  # fmt: skip
     env = gym.make("quad_env/Flip-v1", **kwargs)
-    ctrl = controllers.make(f"sb3:{given_run}", env)
+    ctrl = controllers.make(f"sb3:{run}", env)
     np.testing.assert_allclose(ctrl.told, given.describe([env.unwrapped.params]), atol=1e-6)
     assert np.any(ctrl.told != 0.0) == (vehicle != "paper")
     mean, var = np.array(norm["mean"]), np.array(norm["var"])
