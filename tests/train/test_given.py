@@ -148,3 +148,21 @@ def test_a_vehicle_given_or_not_is_kept_by_init_from(given_run, tmp_path, capsys
     assert "pass --given-vehicle" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
     assert main([*argv[:-1], "y", "--given-vehicle"]) == 0  # the same layout: it goes on
+
+
+def test_a_run_given_its_vehicle_resumes_given_it(tmp_path, capsys):
+    args = [*SMOKE, "--history", "2", "--given-vehicle", "--checkpoint-freq", "1024"]
+    args += ["--output-dir", str(tmp_path), "--run-name", "r"]
+    assert main(args) == 0
+    folder = tmp_path / "r"
+    assert (folder / "checkpoint.zip").is_file()
+    before = json.loads((folder / "normalization.json").read_text())
+    drop = args.index("--given-vehicle")
+    assert main([*args[:drop], *args[drop + 1 :], "--resume"]) == 2  # the layout differs
+    assert "given_vehicle" in capsys.readouterr().err
+    longer = [*args, "--resume", "--total-timesteps", "4096"]
+    assert main(longer) == 0
+    meta = json.loads((folder / "metadata.json").read_text())
+    assert meta["given_vehicle"] == 0.2 and meta["num_timesteps"] >= 4096
+    after = json.loads((folder / "normalization.json").read_text())
+    assert len(after["mean"]) == len(before["mean"]) == input_dim(2, given=True)
