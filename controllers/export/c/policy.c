@@ -1,7 +1,8 @@
 /* A learned policy (a PPO / A2C multilayer perceptron of Stable-Baselines3): the observation,
  * followed by its memory of the last PREFIX_STEPS actions and readings of the observation's
  * entries PREFIX_SEEN (the body rates, or more: controllers/history.py), then the
- * PREFIX_N_GIVEN entries of the vehicle it is given (controllers/given.py; constants), normalised as in training, the network's mean action, clipped to [-1, 1]
+ * PREFIX_N_GIVEN entries of the vehicle it is given (controllers/given.py; constants),
+ * normalised as in training, the network's mean action, clipped to [-1, 1]
  * (controllers/sb3.py, step for step); its tables are above. */
 
 /* s += a b: fused where the FPU has it (the Cortex-M4F's VFMA, one instruction), else a
@@ -50,9 +51,10 @@ void PREFIX_reset(PREFIX_state *st) {
 }
 
 /* The policy's input: the observation (hidden entries zero), its last actions, newest first,
- * then its last readings, one row of PREFIX_N_SEEN per step, then the vehicle given. The first decision of an episode
- * starts the memory at a steady state: every past action the one that holds the measured rotor
- * speeds, every past reading the current one (controllers.history.History.start). */
+ * then its last readings, one row of PREFIX_N_SEEN per step, then the vehicle given. The first
+ * decision of an episode starts the memory at a steady state: every past action the one that
+ * holds the measured rotor speeds, every past reading the current one
+ * (controllers.history.History.start). */
 static void policy_input(PREFIX_state *st, const real obs[N_OBS], real in[PREFIX_N_IN]) {
     for (int i = 0; i < N_OBS; i++) in[i] = PREFIX_HIDDEN[i] ? (real)0 : obs[i];
     if (st->starting) {
