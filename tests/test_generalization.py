@@ -64,6 +64,55 @@ def test_family_spread_stays_within_its_documented_band():
             assert abs(np.log(ratio / c)) <= spread * width + 1e-12, name
 
 
+@given(
+    st.lists(st.floats(-1.5, 1.5), min_size=8, max_size=8),  # mass, then the 7 laws
+    st.floats(0.0, 1.0),
+    st.floats(0.2, 2.0),
+)
+def test_family_place_inverts_the_draw(v, u_tw, spread):
+    """place() recovers the spread positions a vehicle was built from (in and out of the band)."""
+    family = VehicleFamily(mass=(0.05, 1.0), thrust_to_weight=(2.0, 4.0), spread=spread)
+    mass = 0.05 * 20.0 ** ((v[0] + 1.0) / 2.0)  # log position v[0] in [0.05, 1] kg
+    e = family._factors(np.array([*v[1:5], 0.0, *v[5:8]]))  # slot 4 is the T/W ratio
+    e[4] = 2.0 + 2.0 * u_tw
+    place = family.place(family.scaled(NOMINAL, mass, e))
+    laws = ("L", "Ix", "Iy", "Iz", "omega_max", "kappa", "motor_tau")
+    expected = {
+        "mass": v[0],
+        "thrust_to_weight": 2.0 * u_tw - 1.0,
+        **dict(zip(laws, v[1:], strict=True)),
+    }
+    assert set(place) == set(expected)
+    for name, want in expected.items():
+        assert place[name] == pytest.approx(want, abs=1e-9), name
+
+
+def test_family_contains_its_draws_and_tells_the_zoo_apart():
+    family = VehicleFamily()
+    assert all(family.contains(v) for v in _draws(family, 300))
+    # the default thrust-to-weight range (2.05–4) leaves out three of the zoo: their own
+    # T/W = 4 kt ω_max² / (m g) is 1.95 (Crazyflie), 1.86 (Iris) and 4.61 (racer)
+    outside = {"crazyflie": -1.0, "iris": -1.0, "racer": 1.0}
+    for name in ZOO:
+        p = QuadrotorParams.preset(name)
+        tw = 4.0 * p.kt * p.omega_max**2 / (p.mass * p.g)
+        place = family.place(p)
+        assert place["thrust_to_weight"] == pytest.approx(2.0 * (tw - 2.05) / 1.95 - 1.0)
+        assert family.contains(p) == (name not in outside), name
+        if name in outside:
+            assert np.sign(place["thrust_to_weight"]) == outside[name]
+            assert abs(place["thrust_to_weight"]) > 1.0
+    wide = VehicleFamily(mass=(0.02, 3.0), thrust_to_weight=(1.7, 5.0), spread=1.3)
+    assert all(wide.contains(QuadrotorParams.preset(name)) for name in ZOO)
+    # the paper's vehicle is off the laws (a long arm for its inertia, slow rotors)
+    assert not wide.contains(NOMINAL)
+    # without spread the laws are exact: on them 0, off them ±inf
+    exact = VehicleFamily(spread=0.0)
+    on_law = exact.draw(np.random.default_rng(0), NOMINAL, 0.0)[0]
+    assert exact.contains(on_law)
+    assert exact.place(on_law.replace(L=on_law.L * 1.01))["L"] == np.inf
+
+
 def test_family_laws_are_fitted_to_the_zoo():
     zoo = [QuadrotorParams.preset(name) for name in ZOO]
     masses = [p.mass for p in zoo]

@@ -50,6 +50,14 @@ from quad_env.sim.presets import ZOO
 #: at the default low end).
 HOVER_SPEED_FRACTION = 0.7
 
+
+def _unit(x: float, lo: float, hi: float) -> float:
+    """``x`` mapped from [lo, hi] to [−1, 1] (a single point: 0 on it, ±inf off it)."""
+    if hi > lo:
+        return 2.0 * (x - lo) / (hi - lo) - 1.0
+    return 0.0 if x == lo else math.copysign(math.inf, x - lo)
+
+
 #: The laws in the order a draw spreads them: (name, exponent of m in the law's base).
 _LAWS = (
     ("L", 1 / 3),
@@ -189,6 +197,43 @@ class VehicleFamily:
             rotor_drag_xy=r.rotor_drag_xy * drag,
             rotor_drag_z=r.rotor_drag_z * drag,
         )
+
+    def place(self, vehicle: QuadrotorParams) -> dict[str, float]:
+        """Where ``vehicle`` lies in this family, one number per drawn quantity: the mass and
+        the thrust-to-weight ratio in their ranges (log and linear), each law's deviation
+        (``L``, ``Ix``, ``Iy``, ``Iz``, ``omega_max``, ``kappa`` = kc/kt, ``motor_tau``) in
+        its spread band. −1 and 1 are the ends of the draw: a vehicle the family draws has
+        every entry in [−1, 1]. A law without spread gives 0 on the law (to 1e-9 in log),
+        ±inf off it."""
+        c = {name: law[0] for name, law in LAWS.items()}
+        m, arm = vehicle.mass, vehicle.L
+        lo, hi = self.mass
+        out = {"mass": _unit(math.log(m), math.log(lo), math.log(hi))}
+        out["thrust_to_weight"] = _unit(
+            vehicle.max_thrust / (m * vehicle.g), *self.thrust_to_weight
+        )
+        law_of = {
+            "L": (arm, c["L"] * m ** (1.0 / 3.0)),
+            "Ix": (vehicle.Ix, c["Ix"] * m * arm**2),
+            "Iy": (vehicle.Iy, c["Iy"] * m * arm**2),
+            "Iz": (vehicle.Iz, c["Iz"] * m * arm**2),
+            "omega_max": (vehicle.omega_max, c["omega_max"] * m ** (-1.0 / 6.0)),
+            "kappa": (vehicle.kc / vehicle.kt, c["kappa"] * arm),
+            "motor_tau": (vehicle.motor_tau, c["motor_tau"] * m ** (1.0 / 6.0)),
+        }
+        for name, (value, law) in law_of.items():
+            width = self.spread * LAWS[name][1]
+            off = math.log(value / law) if value > 0.0 else -math.inf
+            if width > 0.0:
+                out[name] = off / width
+            else:  # on the law to rounding, or off it
+                out[name] = 0.0 if abs(off) <= 1e-9 else math.copysign(math.inf, off)
+        return out
+
+    def contains(self, vehicle: QuadrotorParams, tol: float = 1e-9) -> bool:
+        """Whether the family can draw ``vehicle``: every entry of :meth:`place` in [−1, 1]
+        (to ``tol``; the drag, which follows the nominal vehicle, is not compared)."""
+        return all(abs(v) <= 1.0 + tol for v in self.place(vehicle).values())
 
     def draw(
         self, rng: np.random.Generator, nominal: QuadrotorParams, gyro_noise_std: float
