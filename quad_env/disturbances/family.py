@@ -58,33 +58,31 @@ def _unit(x: float, lo: float, hi: float) -> float:
     return 0.0 if x == lo else math.copysign(math.inf, x - lo)
 
 
-#: The laws in the order a draw spreads them: (name, exponent of m in the law's base).
-_LAWS = (
-    ("L", 1 / 3),
-    ("Ix", None),
-    ("Iy", None),
-    ("Iz", None),
-    ("omega_max", -1 / 6),
-    ("kappa", None),
-    ("motor_tau", 1 / 6),
-)
+#: The laws in the order a draw spreads them.
+_LAWS = ("L", "Ix", "Iy", "Iz", "omega_max", "kappa", "motor_tau")
+
+
+def _law_terms(p: QuadrotorParams) -> dict[str, tuple[float, float]]:
+    """Each law's (value, base) for the vehicle ``p``: the law says value = c · base."""
+    m, arm = p.mass, p.L
+    return {
+        "L": (arm, m ** (1.0 / 3.0)),
+        "Ix": (p.Ix, m * arm**2),
+        "Iy": (p.Iy, m * arm**2),
+        "Iz": (p.Iz, m * arm**2),
+        "omega_max": (p.omega_max, m ** (-1.0 / 6.0)),
+        "kappa": (p.kc / p.kt, arm),
+        "motor_tau": (p.motor_tau, m ** (1.0 / 6.0)),
+    }
 
 
 def _fit_laws() -> dict[str, tuple[float, float]]:
     """Each law's constant c (geometric mean over the zoo) and its spread width (the largest
     |log| deviation of a zoo vehicle from it)."""
-    zoo = [QuadrotorParams.preset(name) for name in ZOO]
-    m = np.array([p.mass for p in zoo])
-    arm = np.array([p.L for p in zoo])
-    bases = {"Ix": m * arm**2, "Iy": m * arm**2, "Iz": m * arm**2, "kappa": arm}
+    terms = [_law_terms(QuadrotorParams.preset(name)) for name in ZOO]
     laws = {}
-    for name, exponent in _LAWS:
-        if name == "kappa":
-            values = np.array([p.kc / p.kt for p in zoo])
-        else:
-            values = np.array([getattr(p, name) for p in zoo])
-        base = m**exponent if exponent is not None else bases[name]
-        r = np.log(values / base)
+    for name in _LAWS:
+        r = np.log([value / base for value, base in (t[name] for t in terms)])
         laws[name] = (float(np.exp(r.mean())), float(np.abs(r - r.mean()).max()))
     return laws
 
@@ -167,7 +165,7 @@ class VehicleFamily:
 
     def _factors(self, v: np.ndarray) -> np.ndarray:
         """The spread factors of L, Ix, Iy, Iz, (T/W), ω_max, κ, τ for v in [−1, 1] each."""
-        widths = [LAWS[name][1] for name, _ in _LAWS]
+        widths = [LAWS[name][1] for name in _LAWS]
         w = np.array([*widths[:4], 0.0, *widths[4:]])
         return np.exp(self.spread * w * v)
 
@@ -205,23 +203,14 @@ class VehicleFamily:
         its spread band. −1 and 1 are the ends of the draw: a vehicle the family draws has
         every entry in [−1, 1]. A law without spread gives 0 on the law (to 1e-9 in log),
         ±inf off it."""
-        c = {name: law[0] for name, law in LAWS.items()}
-        m, arm = vehicle.mass, vehicle.L
+        m = vehicle.mass
         lo, hi = self.mass
         out = {"mass": _unit(math.log(m), math.log(lo), math.log(hi))}
         out["thrust_to_weight"] = _unit(
             vehicle.max_thrust / (m * vehicle.g), *self.thrust_to_weight
         )
-        law_of = {
-            "L": (arm, c["L"] * m ** (1.0 / 3.0)),
-            "Ix": (vehicle.Ix, c["Ix"] * m * arm**2),
-            "Iy": (vehicle.Iy, c["Iy"] * m * arm**2),
-            "Iz": (vehicle.Iz, c["Iz"] * m * arm**2),
-            "omega_max": (vehicle.omega_max, c["omega_max"] * m ** (-1.0 / 6.0)),
-            "kappa": (vehicle.kc / vehicle.kt, c["kappa"] * arm),
-            "motor_tau": (vehicle.motor_tau, c["motor_tau"] * m ** (1.0 / 6.0)),
-        }
-        for name, (value, law) in law_of.items():
+        for name, (value, base) in _law_terms(vehicle).items():
+            law = LAWS[name][0] * base
             width = self.spread * LAWS[name][1]
             off = math.log(value / law) if value > 0.0 else -math.inf
             if width > 0.0:
