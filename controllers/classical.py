@@ -211,15 +211,18 @@ class ClassicalController(BatchController):
         params: QuadrotorParams | None = None,
         altitude: AltitudeLoop | None = None,
         latency: MotorLagObserver | None = None,
+        rotor_tau: float | None = None,
     ) -> None:
         self.params = params or QuadrotorParams()
         self.altitude = altitude or AltitudeLoop()
-        # rotors slower than those the gains were tuned on are driven to respond like them
-        # while the command lies inside the rotor box (lag shaping, :meth:`DelayPredictor.send`)
-        tau = self.params.motor_tau
-        self.latency = DelayPredictor(
-            self.params, latency, target_tau=min(tau, TUNED_MOTOR_TAU) if tau > 0 else None
-        )
+        # the rotors are driven to respond with ``rotor_tau`` while the command lies inside the
+        # rotor box (lag shaping, :meth:`DelayPredictor.send`); by default rotors slower than
+        # those the gains were tuned on respond like them. 0 inverts the lag: each rotor
+        # reaches the mixer's command within one period
+        if rotor_tau is None:
+            tau = self.params.motor_tau
+            rotor_tau = min(tau, TUNED_MOTOR_TAU) if tau > 0 else None
+        self.latency = DelayPredictor(self.params, latency, target_tau=rotor_tau)
         self.mixer = Mixer(self.params)
         self.braking = BrakingLimit(self.params)
         self.inertia = self.params.inertia

@@ -67,8 +67,9 @@ class GeometricController(ClassicalController):
         altitude: AltitudeLoop | None = None,
         error_function: str = "log",
         latency: MotorLagObserver | None = None,
+        rotor_tau: float | None = None,
     ) -> None:
-        super().__init__(params, altitude, latency)
+        super().__init__(params, altitude, latency, rotor_tau)
         self.gains = (gains or GeometricGains()).for_vehicle(self.params)
         if error_function not in ERROR_FUNCTIONS:
             raise ValueError(

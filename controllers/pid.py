@@ -70,8 +70,9 @@ class PIDController(ClassicalController):
         gains: PIDGains | None = None,
         altitude: AltitudeLoop | None = None,
         latency: MotorLagObserver | None = None,
+        rotor_tau: float | None = None,
     ) -> None:
-        super().__init__(params, altitude, latency)
+        super().__init__(params, altitude, latency, rotor_tau)
         self.gains = (gains or PIDGains()).for_vehicle(self.params)
         self._allocate(1)
 

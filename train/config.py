@@ -113,6 +113,10 @@ class Args:
     """std of the noise on the actions flown while the teacher labels (action units)"""
     teacher_epochs: int = 20
     """passes of the least-squares fit over the data after each round"""
+    teacher_kwargs: str = "{}"
+    """JSON of the teacher's keyword arguments for controllers.make, e.g. '{"rotor_tau": 0}'
+    (geometric or pid with the rotors' lag inverted: each rotor driven to reach its command
+    within one control period)"""
     teacher_vehicle: str = "nominal"
     """the teacher is built for the task's nominal vehicle (nominal), or, one per env, for
     each env's true vehicle of its episode (true: privileged, for randomised vehicles)"""
@@ -140,7 +144,7 @@ class Args:
     def __post_init__(self) -> None:
         if self.algo not in ALGOS:
             raise ValueError(f"unknown algo {self.algo!r}; valid: {list(ALGOS)}")
-        for name in ("env_kwargs", "hyperparams"):
+        for name in ("env_kwargs", "hyperparams", "teacher_kwargs"):
             try:
                 value = json.loads(getattr(self, name))
             except json.JSONDecodeError as exc:
@@ -156,6 +160,8 @@ class Args:
                 raise ValueError(f"--{name.replace('_', '-')} must be >= 1")
         if self.total_timesteps < 0:
             raise ValueError("--total-timesteps must be >= 0 (0: distillation alone)")
+        if json.loads(self.teacher_kwargs) and not self.teacher:
+            raise ValueError("--teacher-kwargs are the teacher's: pass --teacher NAME too")
         if self.teacher and self.algo != "ppo":
             raise ValueError("--teacher distils into a PPO policy: pass --algo ppo")
         if self.teacher_vehicle not in VEHICLES:

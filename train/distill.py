@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -47,6 +47,9 @@ class Distillation:
     information the student never sees, for students of randomised or scaled vehicles)."""
     learning_rate: float = 1e-3
     """Adam's step size for the regression."""
+    kwargs: dict[str, Any] = field(default_factory=dict)
+    """Keyword arguments of ``controllers.make`` for the teacher (e.g. ``{"rotor_tau": 0}``:
+    geometric or PID with the rotors' lag inverted)."""
 
 
 def _native_env(venv: Any) -> Any:
@@ -91,8 +94,9 @@ class TrueVehicleTeachers:
     given the reference's feed-forward for that vehicle (:func:`feedforward_for`: a plan is
     made for the nominal vehicle, and its thrust would make a lighter vehicle climb away)."""
 
-    def __init__(self, name: str, native: Any) -> None:
+    def __init__(self, name: str, native: Any, kwargs: dict[str, Any] | None = None) -> None:
         self.name = name
+        self.kwargs = dict(kwargs or {})
         self.envs = native.venv.unwrapped
         self.nominal = self.envs.pipeline.config.params
         self.rows: list[Any] = [None] * native.num_envs
@@ -107,15 +111,20 @@ class TrueVehicleTeachers:
         out = np.empty((len(self.rows), 4), dtype=np.float32)
         for i, teacher in enumerate(self.rows):
             if teacher is None or episode_start[i]:
-                teacher = self.rows[i] = controllers.make(self.name, None, params=vehicles[i])
+                teacher = self.rows[i] = controllers.make(
+                    self.name, None, **{**self.kwargs, "params": vehicles[i]}
+                )
             seen = feedforward_for(obs[i], self.nominal, vehicles[i])
             out[i] = teacher.predict(seen[None])[0][0]
         return out, None
 
 
-def check_teacher(name: str, vehicle: str = "nominal") -> None:
+def check_teacher(
+    name: str, vehicle: str = "nominal", kwargs: dict[str, Any] | None = None
+) -> None:
     """A ValueError naming the valid choices unless ``name`` is a controller of
-    ``controllers.make`` and ``vehicle`` one of :data:`train.config.VEHICLES`."""
+    ``controllers.make``, ``vehicle`` one of :data:`train.config.VEHICLES` and ``kwargs``
+    keyword arguments that build it (it is built once to tell)."""
     import controllers
 
     if name not in controllers.CONTROLLERS:
@@ -125,18 +134,26 @@ def check_teacher(name: str, vehicle: str = "nominal") -> None:
         )
     if vehicle not in VEHICLES:
         raise ValueError(f"unknown --teacher-vehicle {vehicle!r}; valid: {list(VEHICLES)}")
+    if kwargs:
+        try:
+            controllers.make(name, None, **kwargs)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"--teacher-kwargs {kwargs} do not build {name!r}: {exc}") from exc
 
 
-def make_teacher(name: str, venv: Any, vehicle: str = "nominal") -> Any:
-    """The controller ``name`` for the nominal vehicle of ``venv``'s envs, or (``vehicle=
-    "true"``) one per env for its true vehicle (checked by :func:`check_teacher`)."""
+def make_teacher(
+    name: str, venv: Any, vehicle: str = "nominal", kwargs: dict[str, Any] | None = None
+) -> Any:
+    """The controller ``name`` (``controllers.make``'s ``kwargs``) for the nominal vehicle of
+    ``venv``'s envs, or (``vehicle="true"``) one per env for its true vehicle (checked by
+    :func:`check_teacher`)."""
     import controllers
 
-    check_teacher(name, vehicle)
+    check_teacher(name, vehicle, kwargs)
     native = _native_env(venv)
     if vehicle == "true":
-        return TrueVehicleTeachers(name, native)
-    return controllers.make(name, native.venv.unwrapped)
+        return TrueVehicleTeachers(name, native, kwargs)
+    return controllers.make(name, native.venv.unwrapped, **(kwargs or {}))
 
 
 def flown(teacher: Any, actions: np.ndarray) -> None:
@@ -211,7 +228,7 @@ def distill(
     import torch
 
     native = _native_env(venv)
-    teacher = make_teacher(spec.teacher, venv, spec.vehicle)
+    teacher = make_teacher(spec.teacher, venv, spec.vehicle, spec.kwargs)
     n = venv.num_envs
     per_round = max(1, -(-spec.steps // n))
     rng = np.random.default_rng(seed)

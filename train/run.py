@@ -220,7 +220,7 @@ def validate(args: Args) -> dict[str, Any]:
     if args.teacher:
         from train.distill import check_teacher
 
-        check_teacher(args.teacher, args.teacher_vehicle)
+        check_teacher(args.teacher, args.teacher_vehicle, json.loads(args.teacher_kwargs))
     return hyper
 
 
@@ -469,6 +469,7 @@ def _distillation(args: Args) -> Any:
     return Distillation(
         args.teacher, args.teacher_steps, args.teacher_rounds, args.teacher_noise,
         args.teacher_epochs, args.teacher_vehicle,
+        kwargs=json.loads(args.teacher_kwargs),
     )  # fmt: skip
 
 

@@ -53,9 +53,15 @@ class DelayPredictor:
         self.slow_faster = slow_faster
         tau = params.motor_tau if params.motor_tau > 0 else 0.02
         self.b_model = model_response(tau)
-        if target_tau is not None and not (target_tau > 0.0 and np.isfinite(target_tau)):
-            raise ValueError(f"target_tau must be a time constant > 0 s, got {target_tau!r}")
-        self.b_target = self.b_model if target_tau is None else model_response(target_tau)
+        if target_tau is not None and not (target_tau >= 0.0 and np.isfinite(target_tau)):
+            raise ValueError(
+                f"target_tau must be a time constant >= 0 s (0: the command reached in one "
+                f"period), got {target_tau!r}"
+            )
+        if target_tau is None:
+            self.b_target = self.b_model
+        else:  # τ_t = 0: b_t = 1, the shaped rotors reach the command within one period
+            self.b_target = model_response(target_tau) if target_tau > 0.0 else 1.0
         self.hover = params.hover_omega / params.omega_max
         self._settings_of: MotorLagObserver | None = None  # the observer _settings are of
         self._settings = np.zeros(0)
@@ -128,7 +134,9 @@ class DelayPredictor:
         the observations ``seen`` (those :meth:`observe` returned), then recorded.
 
         Each command is shaped so that rotors of the estimated response b̂ respond as rotors of
-        the target response b_t would (the nominal rotors' unless ``target_tau`` was given):
+        the target response b_t would (the nominal rotors' unless ``target_tau`` was given;
+        ``target_tau=0`` gives b_t = 1, the lag inverted so that the command is reached within
+        one period):
         ``c_sent = r + (b_t / b̂) (c − r)``, r the measured speed, clipped to [0, 1] — by the
         closed form of the first-order lag the rotors then reach ``r + b_t (c − r)`` after one
         period. Rotors slower than the target are sped up; faster ones (the ideal plant's

@@ -188,3 +188,26 @@ def test_true_vehicle_teachers_of_the_family_hold_the_planned_altitude():
         gaps.append(np.abs(OBS.get(seen, "pos")[:, 2] - OBS.get(seen, "z_ref")[:, 0]))
     print(f"mean |z − z_ref| {np.mean(gaps):.3f} m, 95th percentile {np.percentile(gaps, 95):.3f}")
     assert np.mean(gaps) < 0.15 and np.percentile(gaps, 95) < 0.4
+
+
+def test_teacher_kwargs_build_the_teacher_for_every_vehicle_and_bad_ones_are_refused():
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from train.config import parse_args
+    from train.distill import make_teacher
+    from train.vec_env import QuadVecEnv
+
+    venv = VecNormalize(QuadVecEnv("quad_env/Flip-v1", 2, seed=0))
+    inverted = {"rotor_tau": 0.0}  # b_t = 1: the rotors' lag inverted
+    assert make_teacher("geometric", venv, "nominal", inverted).latency.b_target == 1.0
+    assert make_teacher("geometric", venv).latency.b_target < 0.5  # 1 − e^(−Ts/0.02)
+    per_env = make_teacher("pid", venv, "true", inverted)
+    venv.reset()
+    per_env.predict(venv.venv.observations.copy(), episode_start=np.ones(2, dtype=bool))
+    assert [row.latency.b_target for row in per_env.rows] == [1.0, 1.0]
+    with pytest.raises(ValueError, match=r"--teacher-kwargs .* do not build 'geometric'"):
+        make_teacher("geometric", venv, "nominal", {"no_such_gain": 1})
+    with pytest.raises(SystemExit):
+        parse_args(["--teacher-kwargs", '{"rotor_tau": 0}'])  # no --teacher
+    with pytest.raises(SystemExit):
+        parse_args(["--teacher", "geometric", "--teacher-kwargs", "[0]"])  # not an object
