@@ -163,39 +163,42 @@ def test_commands_are_shaped_to_the_target_lag():
 
 
 @pytest.mark.parametrize("name", ["geometric", "pid"])
-def test_slow_rotors_are_driven_to_their_command_on_a_limit_flip(name):
+@pytest.mark.parametrize(("rotor_tau", "loss"), [(None, 1.2), (0.0, 0.08)])
+def test_slow_rotors_are_driven_like_the_tuned_ones_on_a_limit_flip(name, rotor_tau, loss):
     # The Crazyflie's motors (τ = 0.072 s) are 3.6× slower than the paper vehicle's the gains
     # were tuned on. Its planned 720° roll at 1.1× its own limit (0.77 s): without lag shaping
     # both laws fell to the ground (2.5 m) at every duration up to 1.5 s; shaped to respond
-    # like 0.02 s motors they lost at most 0.38 m (geometric) / 0.33 m (PID) on 10 seeds; with
-    # the lag inverted (the default) 0.015 m for both.
+    # like the tuned 0.02 s motors (the default) they complete it on every seed, losing at
+    # most 0.38 m (geometric) / 0.33 m (PID) on 10 seeds; with the lag inverted
+    # (rotor_tau=0) 0.015 m for both.
     env = gym.make_vec(
         "quad_env/Flip-v1", num_envs=3, vectorization_mode="vector_entry_point",
         params="crazyflie", reference="planned", n_flips=2, flip_duration=0.77,
     )  # fmt: skip
-    ctrl = controllers.make(name, env)
+    ctrl = controllers.make(name, env, **({} if rotor_tau is None else {"rotor_tau": rotor_tau}))
     for tr in rollout(env, ctrl, [0, 1, 2]):
         errors = np.degrees(rotations.geodesic_angle(tr.state[:, QUAT], tr.q_ref))
         assert not tr.failed and flip_completed(tr.state[:, QUAT], "x", 2)
         assert errors[-1] < 1.0
-        assert tr.z_start - tr.state[:, 2].min() < 0.08
+        assert tr.z_start - tr.state[:, 2].min() < loss
 
 
 @pytest.mark.parametrize("name", ["geometric", "pid"])
 def test_inverting_the_rotor_lag_follows_the_shortest_planned_roll_closer(name):
-    # The planner's shortest roll of the paper's vehicle (0.41 s, 1.04× its limit): driven to
-    # respond like their own 0.02 s motors the laws trail the plan's boost and overshoot its
-    # stop (RMS 17.0° / 16.8°, 83° at worst); with the lag inverted, 5.6° / 5.5°.
+    # The planner's shortest roll of the paper's vehicle (0.41 s, 1.04× its limit): shaped to
+    # respond like their own 0.02 s motors (the default) the laws trail the plan's boost and
+    # overshoot its stop (RMS 16.4° / 16.2° on this seed, 83° at worst); with the lag
+    # inverted (rotor_tau=0), 5.6° / 5.5°.
     env = gym.make("quad_env/Flip-v1", reference="planned", flip_duration=0.41)
     rms = {}
-    for tau in (None, 0.02):
+    for tau in (None, 0.0):
         ctrl = controllers.make(name, env, **({} if tau is None else {"rotor_tau": tau}))
         (tr,) = rollout(env, ctrl, [0])
         errors = rotations.geodesic_angle(tr.state[:, QUAT], tr.q_ref)
         assert not tr.failed and flip_completed(tr.state[:, QUAT], "x", 1)
         rms[tau] = float(np.degrees(np.sqrt(np.mean(errors**2))))
-    print(f"{name}: RMS {rms[None]:.2f}° inverted, {rms[0.02]:.2f}° as 0.02 s motors")
-    assert rms[None] < 0.5 * rms[0.02]
+    print(f"{name}: RMS {rms[0.0]:.2f}° inverted, {rms[None]:.2f}° as 0.02 s motors")
+    assert rms[0.0] < 0.5 * rms[None]
 
 
 def test_a_rows_prediction_does_not_depend_on_the_rows_beside_it():
