@@ -19,6 +19,8 @@ BACKENDS = ("local", "ray")
 VEHICLES = ("nominal", "true")
 #: What PPO's value function sees (``--critic``, train/privileged.py).
 CRITICS = ("policy", "privileged")
+#: The distillation's regression errors (``--teacher-loss``; train.distill.Distillation.loss).
+LOSSES = ("mse", "box")
 
 
 @dataclass
@@ -117,6 +119,11 @@ class Args:
     """JSON of the teacher's keyword arguments for controllers.make, e.g. '{"rotor_tau": 0}'
     (geometric or pid with the rotors' lag inverted: each rotor driven to reach its command
     within one control period)"""
+    teacher_loss: str = "mse"
+    """the distillation's regression error: mse (squared difference of the policy's action
+    mean and the teacher's action) or box (the same on the actions as flown: a mean beyond the
+    action box's bound where the teacher's action is at that bound counts as the bound, so a
+    saturated, bang-bang teacher is matched without pulling the mean inside the box)"""
     teacher_vehicle: str = "nominal"
     """the teacher is built for the task's nominal vehicle (nominal), or, one per env, for
     each env's true vehicle of its episode (true: privileged, for randomised vehicles)"""
@@ -164,6 +171,12 @@ class Args:
             raise ValueError("--teacher-kwargs are the teacher's: pass --teacher NAME too")
         if self.teacher and self.algo != "ppo":
             raise ValueError("--teacher distils into a PPO policy: pass --algo ppo")
+        if self.teacher_loss not in LOSSES:
+            raise ValueError(
+                f"--teacher-loss must be one of {list(LOSSES)}, got {self.teacher_loss!r}"
+            )
+        if self.teacher_loss != "mse" and not self.teacher:
+            raise ValueError("--teacher-loss is the distillation's: pass --teacher NAME too")
         if self.teacher_vehicle not in VEHICLES:
             raise ValueError(
                 f"--teacher-vehicle must be nominal or true, got {self.teacher_vehicle!r}"
@@ -293,6 +306,7 @@ def parse_args(argv: list[str] | None = None) -> Args:
             "algo": ALGOS,
             "backend": BACKENDS,
             "teacher_vehicle": VEHICLES,
+            "teacher_loss": LOSSES,
             "critic": CRITICS,
         }.get(f.name)
         # a switch alone means true (--resume), as the CLI's own hints write it; a value

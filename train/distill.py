@@ -10,10 +10,12 @@ from typing import Any
 
 import numpy as np
 
-from train.config import VEHICLES
+from train.config import LOSSES, VEHICLES
 
 #: Observations per gradient step of the regression.
 BATCH = 512
+#: A label this close to a bound of the action box is at the bound.
+AT_BOUND = 1e-6
 
 
 @dataclass(frozen=True)
@@ -50,6 +52,11 @@ class Distillation:
     kwargs: dict[str, Any] = field(default_factory=dict)
     """Keyword arguments of ``controllers.make`` for the teacher (e.g. ``{"rotor_tau": 0}``:
     geometric or PID with the rotors' lag inverted)."""
+    loss: str = "mse"
+    """The regression's error: ``"mse"``, the squared difference of mean and label; or
+    ``"box"``, the same on the actions as flown: where the label is at a bound of the action
+    box, a mean beyond that bound counts as the bound (the env clips it), so a teacher's
+    saturated, bang-bang commands are matched without pulling the mean inside the box."""
 
 
 def _native_env(venv: Any) -> Any:
@@ -177,6 +184,12 @@ def _student_mean(policy: Any, inputs: Any) -> Any:
     return policy.action_net(policy.mlp_extractor.forward_actor(features))
 
 
+def _beyond(labels: Any, error: Any) -> Any:
+    """Where a mean lies beyond the bound of the action box its label is at (``error`` =
+    mean − label): the env flies the bound there, as the label asks."""
+    return ((labels >= 1.0 - AT_BOUND) & (error > 0)) | ((labels <= -1.0 + AT_BOUND) & (error < 0))
+
+
 def fit(
     policy: Any,
     inputs: np.ndarray,
@@ -185,12 +198,17 @@ def fit(
     lr: float,
     seed: int,
     batch: int = BATCH,
+    loss: str = "mse",
 ) -> float:
     """Least-squares fit of the policy's action mean to ``targets`` (m, 4) at the normalised
     ``inputs`` (m, d), ``epochs`` shuffled passes of ``batch`` rows per step; returns the last
-    pass's mean squared error."""
+    pass's mean squared error (with ``loss="box"``, of the actions as flown: see
+    :attr:`Distillation.loss`)."""
     import torch
 
+    if loss not in LOSSES:
+        raise ValueError(f"unknown distillation loss {loss!r}; valid: {list(LOSSES)}")
+    box = loss == "box"
     x = torch.as_tensor(inputs, dtype=torch.float32)
     y = torch.as_tensor(targets, dtype=torch.float32)
     params = [
@@ -206,11 +224,14 @@ def fit(
         loss_sum = 0.0
         for start in range(0, x.shape[0], batch):
             rows = order[start : start + batch]
-            loss = ((_student_mean(policy, x[rows]) - y[rows]) ** 2).mean()
+            error = _student_mean(policy, x[rows]) - y[rows]
+            if box:
+                error = torch.where(_beyond(y[rows], error), torch.zeros_like(error), error)
+            mse = (error**2).mean()
             opt.zero_grad()
-            loss.backward()
+            mse.backward()
             opt.step()
-            loss_sum += float(loss.detach()) * rows.shape[0]
+            loss_sum += float(mse.detach()) * rows.shape[0]
     return loss_sum / x.shape[0]
 
 
@@ -259,7 +280,17 @@ def distill(
         flown_s = time.perf_counter() - r0
         data = venv.normalize_obs(np.concatenate(inputs))
         targets = np.concatenate(labels)
-        errors.append(fit(policy, data, targets, spec.epochs, spec.learning_rate, seed + round_))
+        errors.append(
+            fit(
+                policy,
+                data,
+                targets,
+                spec.epochs,
+                spec.learning_rate,
+                seed + round_,
+                loss=spec.loss,
+            )
+        )
         if log is not None:
             who = "the teacher" if round_ == 0 else "the student"
             log(
@@ -279,6 +310,7 @@ def distill(
         "noise": spec.noise,
         "epochs": spec.epochs,
         "samples": int(sum(len(x) for x in inputs)),
+        "loss": spec.loss,
         "fit_mse_per_round": [round(e, 6) for e in errors],
         "wall_time_s": round(time.perf_counter() - t0, 1),
     }

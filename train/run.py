@@ -469,7 +469,7 @@ def _distillation(args: Args) -> Any:
     return Distillation(
         args.teacher, args.teacher_steps, args.teacher_rounds, args.teacher_noise,
         args.teacher_epochs, args.teacher_vehicle,
-        kwargs=json.loads(args.teacher_kwargs),
+        kwargs=json.loads(args.teacher_kwargs), loss=args.teacher_loss,
     )  # fmt: skip
 
 
