@@ -35,6 +35,9 @@ from quad_env.sim.rotations import body_z_axis, quat_to_matrix
 #: Flip references: the paper's (altitude set point held) or planned
 #: (:mod:`quad_env.planning.planner`).
 REFERENCES = ("paper", "planned")
+#: How a range of flip durations is drawn (``FlipTask(draw=)``): uniformly in the duration, or
+#: in the mean rate 2πn/T.
+DURATION_DRAWS = ("duration", "rate")
 
 #: Time given after the flip to settle, s (sets the registered episode length with the defaults).
 SETTLE_TIME = 1.5
@@ -60,7 +63,10 @@ class FlipTask:
     flip_start, flip_duration, altitude).
     ``axis="random"`` (x or y) or a tuple of axis choices (e.g. ``(0, 45, …, 315)`` degrees),
     a ``(low, high)`` flip_duration or a tuple of n_flips choices draw that parameter per
-    episode from the env's random generator (for training on a task mix).
+    episode from the env's random generator (for training on a task mix). ``draw`` says how a
+    duration range is drawn: ``"duration"``, uniformly in the duration; ``"rate"``, uniformly in
+    the flip's mean rate 2πn/T (density ∝ 1/T², so a mix sees its fast, near-limit flips as
+    often as its slow ones per unit of rate).
     """
 
     option_keys: tuple[str, ...] = ("axis", "n_flips", "flip_start", "flip_duration")
@@ -77,9 +83,16 @@ class FlipTask:
         params: QuadrotorParams | None = None,
         duration_step: float = TS,
         warn_infeasible: bool = True,
+        draw: str = "duration",
     ) -> None:
         if reference not in REFERENCES:
             raise ValueError(f"reference must be one of {list(REFERENCES)}, got {reference!r}")
+        if draw not in DURATION_DRAWS:
+            raise ValueError(
+                f"draw must be one of {list(DURATION_DRAWS)} (how a flip_duration range is "
+                f"drawn), got {draw!r}"
+            )
+        self.draw = draw
         duration_step = check_number("duration_step", duration_step, TS, 20, unit="s")
         self.kind = reference
         self.plant = plant
@@ -211,11 +224,18 @@ class FlipTask:
 
     def _draw_duration(self, rng: np.random.Generator) -> float:
         """Uniform on [low, high]; for planned flips, uniform on the durations planned in
-        advance (every ``duration_step`` from low)."""
+        advance (every ``duration_step`` from low). With ``draw="rate"``, uniform in 1/T
+        instead: T = 1/U(1/high, 1/low), and each planned duration T_i with probability
+        ∝ 1/T_i² (the same density over the grid's equal steps)."""
         low, high = self.duration_range
         if self.kind == "planned":
             grid = self.duration_grid
+            if self.draw == "rate":
+                weights = grid**-2.0
+                return float(grid[int(rng.choice(grid.size, p=weights / weights.sum()))])
             return float(grid[int(rng.integers(grid.size))])
+        if self.draw == "rate":
+            return float(1.0 / rng.uniform(1.0 / high, 1.0 / low))
         return float(rng.uniform(low, high))
 
     def _start(self, params: QuadrotorParams) -> np.ndarray:

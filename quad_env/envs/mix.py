@@ -89,15 +89,18 @@ def default_tasks(
     params: QuadrotorParams,
     plant: str,
     duration_step: float = TS,
+    duration_draw: str = "duration",
 ) -> dict[str, Task]:
-    """The tasks ``names`` of the default mix for the nominal vehicle ``params``."""
+    """The tasks ``names`` of the default mix for the nominal vehicle ``params``, their flip
+    durations drawn as ``duration_draw`` says (:class:`quad_env.envs.flip.FlipTask`'s
+    ``draw``)."""
 
     def planned(axis: str | tuple[float, ...], turns: int) -> FlipTask:
         low = shortest_planned(axis if isinstance(axis, tuple) else (axis,), turns, params, plant)
         # the mix documents that a duration without a plan is left out: no warning for it
         return FlipTask(
             axis, turns, FLIP_START, (low, LONGEST_FLIP), altitude, "planned", plant, params,
-            duration_step, warn_infeasible=False,
+            duration_step, warn_infeasible=False, draw=duration_draw,
         )  # fmt: skip
 
     builders: dict[str, Callable[[], Task]] = {
@@ -106,10 +109,26 @@ def default_tasks(
         "hover": lambda: HoverTask(np.pi / 3, 1.0, altitude),
         "recovery": lambda: HoverTask(np.pi, 3.0, altitude, recovery_time=(0.3, 1.0)),
         "paper-flip": lambda: FlipTask(
-            "random", 1, FLIP_START, (0.5, LONGEST_FLIP), altitude, "paper", plant, params
+            "random",
+            1,
+            FLIP_START,
+            (0.5, LONGEST_FLIP),
+            altitude,
+            "paper",
+            plant,
+            params,
+            draw=duration_draw,
         ),
         "paper-double-flip": lambda: FlipTask(
-            "random", 2, FLIP_START, (1.0, LONGEST_FLIP), altitude, "paper", plant, params
+            "random",
+            2,
+            FLIP_START,
+            (1.0, LONGEST_FLIP),
+            altitude,
+            "paper",
+            plant,
+            params,
+            draw=duration_draw,
         ),
         "planned-roll": lambda: planned("x", 1),
         "planned-pitch": lambda: planned("y", 1),
@@ -236,6 +255,7 @@ class TaskMixEnv(QuadrotorEnv):
         weights: dict[str, float] | None = None,
         altitude: float | tuple[float, float] = PAPER_ALTITUDE,
         duration_step: float = TS,
+        duration_draw: str = "duration",
         **kwargs: Any,
     ) -> None:
         chosen = check_weights(weights)
@@ -244,7 +264,7 @@ class TaskMixEnv(QuadrotorEnv):
             raise ValueError(f"altitude must be above the ground (> 0 m), got {altitude!r}")
         params = coerce_params(kwargs.get("params"))
         plant = kwargs.get("plant", "full")
-        tasks = default_tasks(list(chosen), low, params, plant, duration_step)
+        tasks = default_tasks(list(chosen), low, params, plant, duration_step, duration_draw)
         super().__init__(MixTask(tasks, chosen, params, (0.0, high - low)), **kwargs)
 
     def check_time_limit(self, max_episode_steps: int | None) -> None:
@@ -285,6 +305,12 @@ TaskMixEnv.__doc__ = env_doc(
     | weights | None | task name → weight (normalised; None: the default mix) |
     | altitude | 2.5 | altitude set point, m (a (low, high) tuple: drawn per episode) |
     | duration_step | 0.01 | planned flips: the durations planned and drawn lie this far apart, s |
+    | duration_draw | "duration" | flips: durations drawn uniformly, or ("rate") in the mean rate |
+
+    ``duration_draw="rate"`` draws a flip's duration T uniformly in its mean rate 2πn/T
+    (density ∝ 1/T²), so a policy trained on the mix meets the fast flips near the vehicle's
+    limit as often per unit of rate as the slow ones (with the defaults, the shortest planned
+    roll 13 times as often as the 1.5 s one).
 
     A task left out of ``weights`` or at 0 is never drawn. An ``altitude`` range flies each
     episode's task at an altitude drawn uniformly in it: start and reference move up

@@ -211,3 +211,47 @@ def test_teacher_kwargs_build_the_teacher_for_every_vehicle_and_bad_ones_are_ref
         parse_args(["--teacher-kwargs", '{"rotor_tau": 0}'])  # no --teacher
     with pytest.raises(SystemExit):
         parse_args(["--teacher", "geometric", "--teacher-kwargs", "[0]"])  # not an object
+
+
+def _linear_policy(seed: int):
+    """An SB3 PPO policy whose action mean is one linear map of its 1-d input (no hidden
+    layers), for fits with a closed-form answer."""
+    import gymnasium.spaces as spaces
+    import torch
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    torch.manual_seed(seed)
+    box = spaces.Box(-1.0, 1.0, (1,), np.float32)
+    return ActorCriticPolicy(box, box, lambda _: 1e-3, net_arch={"pi": [], "vf": []})
+
+
+@pytest.mark.parametrize("loss, slope", [("mse", 13 / 9), ("box", 3.0)])
+def test_the_box_loss_matches_a_saturated_teacher_that_least_squares_pulls_inside(loss, slope):
+    """Labels clip(3x, −1, 1) for x uniform on [−1, 1]. Least squares of a line through them
+    has the slope E[x·clip(3x)]/E[x²] = (13/27)/(1/3) = 13/9 (closed form): its actions are
+    inside the box where the teacher's are saturated. The box loss lets the mean pass the
+    bound where the label is at it, so the line 3x, flown clipped, is every label exactly."""
+    from train.distill import fit
+
+    x = np.linspace(-1.0, 1.0, 4001, dtype=np.float32)[:, None]
+    y = np.clip(3.0 * x, -1.0, 1.0)
+    policy = _linear_policy(seed=0)
+    fit(policy, x, y, epochs=150, lr=0.02, seed=0, batch=256, loss=loss)
+    weight = float(policy.action_net.weight.detach()[0, 0])
+    bias = float(policy.action_net.bias.detach()[0])
+    print(f"{loss}: slope {weight:.4f} (closed form {slope:.4f}), intercept {bias:.2e}")
+    assert weight == pytest.approx(slope, rel=0.02) and abs(bias) < 0.01
+    flown_gap = np.abs(np.clip(weight * x + bias, -1, 1) - y).max()
+    assert (flown_gap < 0.03) == (loss == "box"), flown_gap
+
+
+def test_an_unknown_or_teacherless_distillation_loss_is_refused():
+    from train.config import parse_args
+    from train.distill import fit
+
+    with pytest.raises(SystemExit):
+        parse_args(["--teacher", "geometric", "--teacher-loss", "huber"])
+    with pytest.raises(SystemExit):
+        parse_args(["--teacher-loss", "box"])  # no --teacher
+    with pytest.raises(ValueError, match="unknown distillation loss 'l1'"):
+        fit(_linear_policy(0), np.zeros((4, 1)), np.zeros((4, 1)), 1, 1e-3, 0, loss="l1")
