@@ -299,3 +299,42 @@ def test_an_altitude_range_must_lie_above_the_ground():
         gym.make("quad_env/TaskMix-v1", altitude=(0.0, 10.0))
     with pytest.raises(ValueError, match="low <= high"):
         gym.make("quad_env/TaskMix-v1", altitude=(10.0, 2.0))
+
+
+def _durations(draw: str, task: str, episodes: int = 3000, **kw) -> np.ndarray:
+    env = gym.make("quad_env/TaskMix-v1", weights={task: 1.0}, duration_draw=draw, **kw)
+    out = []
+    for seed in range(episodes):
+        env.reset(seed=seed)
+        out.append(env.unwrapped.task.split(env.unwrapped.task_params)[2][3])
+    return np.array(out)
+
+
+def test_a_rate_draw_is_uniform_in_the_flips_mean_rate():
+    """The paper flips' durations T on [0.5, 1.5] s drawn uniformly in 1/T: the mean of 1/T
+    is (2 + 2/3)/2 = 4/3 s⁻¹, and P(T < 0.75 s) = (2 − 4/3)/(2 − 2/3) = 1/2 (closed forms);
+    the duration draw gives 1/T a mean of ln 3 = 1.0986 s⁻¹ and P = 1/4."""
+    rate = _durations("rate", "paper-flip")
+    uniform = _durations("duration", "paper-flip")
+    assert rate.min() >= 0.5 - 1e-12 and rate.max() <= 1.5 + 1e-12
+    se = 0.3 / np.sqrt(rate.size)  # 1/T spans 4/3 ± 2/3: std ≈ 0.38
+    assert np.mean(1 / rate) == pytest.approx(4 / 3, abs=4 * se)
+    assert np.mean(rate < 0.75) == pytest.approx(0.5, abs=0.04)
+    assert np.mean(1 / uniform) == pytest.approx(np.log(3), abs=4 * se)
+    assert np.mean(uniform < 0.75) == pytest.approx(0.25, abs=0.04)
+
+
+def test_a_rate_draw_weights_each_planned_duration_by_one_over_its_square():
+    draws = _durations("rate", "planned-roll", duration_step=0.04)
+    grid = np.unique(np.round(draws, 6))
+    assert grid[0] == pytest.approx(0.41) and grid[-1] == pytest.approx(1.49)
+    expected = grid**-2.0 / np.sum(grid**-2.0)
+    seen = np.array([np.mean(np.isclose(draws, d)) for d in grid])
+    chi2 = draws.size * np.sum((seen - expected) ** 2 / expected)
+    assert chi2 < 2.5 * grid.size, (chi2, grid.size)  # the 99.9 % point of χ²(27) is 55
+    assert seen[0] / seen[-1] == pytest.approx((1.49 / 0.41) ** 2, rel=0.5)  # 13 : 1
+
+
+def test_an_unknown_duration_draw_is_refused():
+    with pytest.raises(ValueError, match=r"draw must be one of \['duration', 'rate'\]"):
+        gym.make("quad_env/TaskMix-v1", duration_draw="speed")
