@@ -396,7 +396,7 @@ def test_a_policy_with_a_memory_exports_and_decides_what_the_policy_decides(tmp_
     # ppo-student (a 93-256-256-4 network over the observation and its last 8 actions and
     # rates): alone, on every flight, its export keeps the same memory and gives the same
     # actions but for float32 summation order; so with the predictor on a flight without
-    # latency. Measured at most 1.8e-5 (the student fitted with --teacher-loss box; the
+    # latency. Measured at most 1.4e-5 (the student fitted with --teacher-loss box; the
     # previous student, fitted by plain least squares to the same lag-inverting teacher, had
     # a higher gain and 1.2e-4)
     alone = MotorLagObserver(enabled=False)
@@ -410,7 +410,7 @@ def test_a_policy_with_a_memory_exports_and_decides_what_the_policy_decides(tmp_
     a, b = replay("ppo-student", folder, {}, range(2))
     gaps.append(np.abs(a - b).max())
     print(f"ppo-student: max |Δa| per flight {gaps}")
-    assert max(gaps) < 8e-5
+    assert max(gaps) < 6e-5
     # the memory matters: the policy restarting its memory at every step decides otherwise
     env = gym.make("quad_env/Flip-v1")
     py = controllers.make("ppo-student", env, latency=alone)
