@@ -338,3 +338,5 @@ def test_a_rate_draw_weights_each_planned_duration_by_one_over_its_square():
 def test_an_unknown_duration_draw_is_refused():
     with pytest.raises(ValueError, match=r"draw must be one of \['duration', 'rate'\]"):
         gym.make("quad_env/TaskMix-v1", duration_draw="speed")
+    with pytest.raises(ValueError, match=r"duration_draw must be one of"):  # no flip drawn
+        gym.make("quad_env/TaskMix-v1", weights={"hover": 1.0}, duration_draw="speed")

@@ -9,7 +9,7 @@ import numpy as np
 
 from quad_env.envs.attitude_tracking import TrackingTask
 from quad_env.envs.base import QuadrotorEnv, env_doc
-from quad_env.envs.flip import SETTLE_TIME, FlipTask
+from quad_env.envs.flip import DURATION_DRAWS, SETTLE_TIME, FlipTask
 from quad_env.envs.hover import HoverTask
 from quad_env.envs.task import Task, standard_uniforms, uniform
 from quad_env.envs.vector import VectorEntryPoint
@@ -259,6 +259,11 @@ class TaskMixEnv(QuadrotorEnv):
         **kwargs: Any,
     ) -> None:
         chosen = check_weights(weights)
+        if duration_draw not in DURATION_DRAWS:  # also for a mix without flips
+            raise ValueError(
+                f"duration_draw must be one of {list(DURATION_DRAWS)} (how flip durations are "
+                f"drawn), got {duration_draw!r}"
+            )
         low, high = check_range("altitude", altitude, 0, 50, unit="m")
         if low <= 0.0:
             raise ValueError(f"altitude must be above the ground (> 0 m), got {altitude!r}")
